@@ -31,6 +31,10 @@ SYSID, COMPID = 1, mavlink.MAV_COMP_ID_AUTOPILOT1
 ARMED_MODE = mavlink.MAV_MODE_FLAG_SAFETY_ARMED | mavlink.MAV_MODE_FLAG_HIL_ENABLED
 LOCKSTEP_FLAG = mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 DEBUG_ARRAY_LEN = 58  # floats in one DEBUG_FLOAT_ARRAY
+# Unused slots of the last array are NaN, "no signal", not 0: pymavlink strips a MAVLink 2
+# payload's trailing zero bytes one at a time in Python, which for a 12-signal array is 184
+# bytes and doubles the cost of packing it (19 -> 9 us, benchmarks/bench_link.py).
+_NO_SIGNAL = float("nan")
 
 
 class Endpoint:
@@ -162,7 +166,7 @@ class Endpoint:
             vals = self.internals
             for array_id, start in enumerate(range(0, len(vals), DEBUG_ARRAY_LEN)):
                 chunk = vals[start:start + DEBUG_ARRAY_LEN]
-                chunk = chunk + [0.0] * (DEBUG_ARRAY_LEN - len(chunk))
+                chunk = chunk + [_NO_SIGNAL] * (DEBUG_ARRAY_LEN - len(chunk))
                 out.append(self.mav.debug_float_array_encode(
                     time_usec, self.debug_name, array_id, chunk).pack(self.mav))
         w = self.wrench

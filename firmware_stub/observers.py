@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 
 from .differentiators import solve_levant2
-from .scalar import clamp, sign, spow
+from .scalar import clamp, fal, sign, spow
 
 
 class FTO:
@@ -140,14 +140,17 @@ class FXESO:
     """
 
     __slots__ = ("dt", "r1", "r2", "r3", "rb1", "rb2", "rb3", "a1", "a2", "a3", "b1", "b2", "b3",
-                 "lp", "h", "delta", "current", "innov_max", "v_max", "d_max", "g1", "g2", "g3", "c1", "c2", "c3",
+                 "lp", "h", "delta", "fal_delta", "current", "innov_max", "v_max", "d_max", "g1", "g2", "g3", "c1", "c2", "c3",
                  "started")
 
     def __init__(self, dt: float, rho: float, rhobar: float, a_bar: float, b_bar: float,
                  l_p: float, h: float, innov_max: float = 2.0, v_max: float = 50.0,
-                 d_max: float = 50.0, delta: float | None = None, current: int = 0) -> None:
+                 d_max: float = 50.0, delta: float | None = None, current: int = 0,
+                 fal_delta: float = 0.0) -> None:
         if not (dt > 0.0 and h > 0.0):
             raise ValueError("FXESO needs dt > 0 and h > 0")
+        if not fal_delta >= 0.0:
+            raise ValueError("FXESO needs fal_delta >= 0 (0 = the printed powers)")
         if not (2.0 / 3.0 < a_bar < 1.0 and b_bar > 1.0):
             raise ValueError("FXESO needs 2/3 < a_bar < 1 (so a3 > 0) and b_bar > 1")
         self.dt = dt
@@ -162,6 +165,7 @@ class FXESO:
         self.lp = l_p
         self.h = h
         self.delta = 1.0 / h if delta is None else delta  # (49)'s delta
+        self.fal_delta = fal_delta  # m: linear zone of the powers a_i < 1 (0 = as printed)
         self.current = int(current)  # 0 explicit, 1 predictor-corrector, 2 linearly implicit
         self.innov_max = innov_max  # m: innovation gate (firmware guard; inactive in flight)
         self.v_max = v_max
@@ -177,6 +181,15 @@ class FXESO:
         self.c3 = 0.0
         self.started = False
 
+    def _corrections(self, l1: float) -> None:
+        """The correction terms of (48) for the innovation l1; the powers a_i < 1 through fal
+        (linear inside |l1| <= fal_delta, docs/fcs4.md §4), the b_i > 1 as printed."""
+        d = self.fal_delta
+        self.c1 = self.r1 * fal(l1, self.a1, d) + self.rb1 * spow(l1, self.b1)  # (48), line 1
+        self.c2 = self.r2 * fal(l1, self.a2, d) + self.rb2 * spow(l1, self.b2)  # (48), line 2
+        self.c3 = (self.r3 * fal(l1, self.a3, d) + self.rb3 * spow(l1, self.b3)
+                   + self.lp * sgmf(l1, self.h, self.delta))  # (48), line 3, with (49)
+
     def correct(self, pos: float) -> None:
         """Innovation with the newest measured position P_k (m): forms the correction terms of
         (48) from the state at t_k. Gamma_1..3 (``g1, g2, g3``) are then P^, v^, d^ at t_k."""
@@ -184,10 +197,7 @@ class FXESO:
             self.g1 = pos
             self.started = True
         l1 = clamp(pos - self.g1, -self.innov_max, self.innov_max)  # (48): l1 = P - Gamma_1
-        self.c1 = self.r1 * spow(l1, self.a1) + self.rb1 * spow(l1, self.b1)  # (48), line 1
-        self.c2 = self.r2 * spow(l1, self.a2) + self.rb2 * spow(l1, self.b2)  # (48), line 2
-        self.c3 = (self.r3 * spow(l1, self.a3) + self.rb3 * spow(l1, self.b3)
-                   + self.lp * sgmf(l1, self.h, self.delta))  # (48), line 3, with (49)
+        self._corrections(l1)
 
     def step(self, pos: float, model_accel: float) -> None:
         """One period ending at t_k: the Euler step from t_k-1 with F_p (47) over [t_k-1, t_k]
@@ -227,24 +237,26 @@ class FXESO:
                   -self.innov_max, self.innov_max)
         a = abs(r)
         if a > 0.0:
-            p1 = self.r1 * math.pow(a, self.a1)
+            d = self.fal_delta
+            p1 = self.r1 * fal(a, self.a1, d)
             q1 = self.rb1 * math.pow(a, self.b1)
-            p2 = self.r2 * math.pow(a, self.a2)
+            p2 = self.r2 * fal(a, self.a2, d)
             q2 = self.rb2 * math.pow(a, self.b2)
-            p3 = self.r3 * math.pow(a, self.a3)
+            p3 = self.r3 * fal(a, self.a3, d)
             q3 = self.rb3 * math.pow(a, self.b3)
             dl = dt * (p1 + q1) + dt2 * (p2 + q2) + dt3 * (p3 + q3 + self.lp * sgmf(a, self.h,
                                                                                       self.delta))
-            gp = 1.0 + (dt * (self.a1 * p1 + self.b1 * q1) + dt2 * (self.a2 * p2 + self.b2 * q2)
-                        + dt3 * (self.a3 * p3 + self.b3 * q3)) / a
+            if a > d:  # d(a^e)/da = e a^e / a; inside the linear zone of fal, e = 1
+                gp = 1.0 + (dt * (self.a1 * p1 + self.b1 * q1) + dt2 * (self.a2 * p2 + self.b2 * q2)
+                            + dt3 * (self.a3 * p3 + self.b3 * q3)) / a
+            else:
+                gp = 1.0 + (dt * (p1 + self.b1 * q1) + dt2 * (p2 + self.b2 * q2)
+                            + dt3 * (p3 + self.b3 * q3)) / a
             a -= dl / gp  # Newton step on l + D(l) = |r| from l = |r| (D(|r|) = dl)
             if a < 0.0:
                 a = 0.0
         l1 = a if r > 0.0 else -a
-        self.c1 = self.r1 * spow(l1, self.a1) + self.rb1 * spow(l1, self.b1)  # (48), line 1
-        self.c2 = self.r2 * spow(l1, self.a2) + self.rb2 * spow(l1, self.b2)  # (48), line 2
-        self.c3 = (self.r3 * spow(l1, self.a3) + self.rb3 * spow(l1, self.b3)
-                   + self.lp * sgmf(l1, self.h, self.delta))  # (48), line 3, with (49)
+        self._corrections(l1)
         self.g3 = clamp(self.g3 + dt * self.c3, -self.d_max, self.d_max)  # (48), line 3
         self.g2 = clamp(self.g2 + dt * (self.g3 + model_accel + self.c2), -self.v_max, self.v_max)
         self.g1 += dt * (self.g2 + self.c1)  # (48), line 1

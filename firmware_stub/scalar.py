@@ -16,6 +16,17 @@ def spow(x: float, a: float) -> float:
     return 0.0
 
 
+def fal(x: float, a: float, delta: float) -> float:
+    """Han's fal(x, a, delta) (ADRC): [x]^a outside |x| <= delta, the straight line through 0 and
+    (delta, delta^a) inside, so a power a < 1 keeps a finite slope delta^(a-1) at 0 instead of an
+    infinite one; delta = 0 is [x]^a itself."""
+    if x > delta:
+        return math.pow(x, a)
+    if x < -delta:
+        return -math.pow(-x, a)
+    return x * math.pow(delta, a - 1.0) if delta > 0.0 else 0.0
+
+
 def sign(x: float) -> float:
     if x > 0.0:
         return 1.0

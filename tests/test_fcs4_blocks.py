@@ -13,6 +13,7 @@ import pathlib
 import random
 import tracemalloc
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -22,7 +23,7 @@ from firmware_stub.differentiators import REDBTD, SMBF
 from firmware_stub.fcs import lookup
 from firmware_stub.fcs.fcs4 import _25HZ, _PAPER, CNTSMCAttitude, TSMBAADC, reaching_flow
 from firmware_stub.observers import FTO, FXESO
-from firmware_stub.scalar import spow, wrap_pi
+from firmware_stub.scalar import fal, spow, wrap_pi
 from firmware_stub.signals import Setpoint, StateEstimate, Wrench
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -519,3 +520,55 @@ def test_fxeso_discretisations_converge_on_the_euler_double_integrator(disc):
             worst_v = max(worst_v, abs(obs.g2 - v_ref))
             worst_d = max(worst_d, abs(obs.g3 - d))
     assert worst_v < 0.01 and worst_d < 0.06, (worst_v, worst_d)  # lag of a varying d
+
+
+@given(st.floats(-5.0, 5.0), st.floats(0.2, 0.95), st.floats(0.001, 0.5))
+def test_fal_is_the_signed_power_outside_its_linear_zone(x, a, delta):
+    """Han's fal: [x]^a for |x| > delta, the chord through 0 and (delta, delta^a) inside, so it
+    is continuous, odd, and its slope at 0 is delta^(a-1) instead of infinite; delta = 0 is [x]^a."""
+    assert fal(x, a, 0.0) == spow(x, a)
+    if abs(x) > delta:
+        assert fal(x, a, delta) == spow(x, a)
+    else:
+        assert fal(x, a, delta) == pytest.approx(x * delta ** (a - 1.0), rel=1e-12, abs=1e-300)
+    assert fal(-x, a, delta) == -fal(x, a, delta)
+    assert fal(delta * (1 + 1e-12), a, delta) == pytest.approx(fal(delta, a, delta), rel=1e-9)
+
+
+def _fxeso_on_noisy_double_integrator(fal_delta: float, sigma: float, seed: int = 3):
+    """The FXESO (implicit form, 25 Hz) on an Euler double integrator with a slowly varying
+    disturbance, its position read with white noise of std sigma; returns the RMS errors of v^
+    (against the mean velocity of the last interval, see the test above) and d^ after 20 s."""
+    p = _PAPER
+    dt = 0.04
+    obs = FXESO(dt, p["rho_y"], p["rhobar_y"], p["a_bar"], p["b_bar"], p["l_p"], p["sigmoid_h"],
+                delta=p["sigmoid_delta_h"] / p["sigmoid_h"], current=2, fal_delta=fal_delta)
+    rng = np.random.default_rng(seed)
+    x, v, f_prev = 0.0, 0.0, 0.0
+    obs.step(x, 0.0)
+    ev, ed = [], []
+    for k in range(1, 3000):
+        t = k * dt
+        d = 0.5 * math.sin(0.3 * t)
+        v_prev = v
+        x, v = x + dt * v, v + dt * (f_prev + d)
+        obs.step(x + sigma * rng.standard_normal(), f_prev)
+        f_prev = 0.3 * math.sin(0.5 * t)
+        if t > 20.0:
+            ev.append(obs.g2 - v_prev)
+            ed.append(obs.g3 - d)
+    return float(np.sqrt(np.mean(np.square(ev)))), float(np.sqrt(np.mean(np.square(ed))))
+
+
+def test_fxeso_fal_zone_cuts_noise_and_keeps_the_disturbance_estimate():
+    """The printed powers a_i < 1 have an infinite slope at l1 = 0, so 2 cm of position noise is
+    amplified most where the innovation is smallest; fal with delta = the noise's std caps it.
+    Noise-free, the estimate still converges (to within the lag of a varying d, a little more
+    for v^ as the gain near 0 is now finite: 0.012 against 0.006 m/s); with the noise, the d^
+    and v^ errors fall by at least a quarter (measured: 0.18 -> 0.11 m/s^2, 0.056 -> 0.037 m/s)."""
+    ev0, ed0 = _fxeso_on_noisy_double_integrator(0.02, 0.0)
+    assert ev0 < 0.015 and ed0 < 0.06, (ev0, ed0)
+    ev_print, ed_print = _fxeso_on_noisy_double_integrator(0.0, 0.02)
+    ev_fal, ed_fal = _fxeso_on_noisy_double_integrator(0.02, 0.02)
+    assert ed_fal < 0.75 * ed_print, (ed_fal, ed_print)
+    assert ev_fal < 0.75 * ev_print, (ev_fal, ev_print)

@@ -69,7 +69,9 @@ _PAPER: dict[str, float] = {
     "eso_disc": 2.0,  # FXESO (48): 0 = explicit Euler, 1 = predictor-corrector (current) form,
     #                   2 = linearly implicit Euler (corrections at t_k)
     "att_ref_source": 1.0,  # eta_d in e1 of (26): 0 = REDBTD z0, 1 = the (80) angle itself
-    "fp_attitude": 0.0,  # angles in F_p (47): 0 = measured, 1 = desired (80) (ERRATA 7)  # P in e of (53): 0 = the measured position, 1 = the FXESO's Gamma_1
+    "fp_attitude": 0.0,  # angles in F_p (47): 0 = measured, 1 = desired (80) (ERRATA 7)
+    "eso_fal_delta": 0.0,  # m: FXESO powers a_i < 1 through Han's fal, linear within this
+    #                        (0 = the printed [l]^a_i, infinite slope at 0; docs/fcs4.md §4)
 }
 
 # 25 Hz (docs/fcs4.md §8): the paper set with phi_1' of (77) in closed form instead of the
@@ -349,7 +351,8 @@ class TSMBAADC(FlightControlSystem):
         self.eso = tuple(FXESO(dt, p["rho_" + a], p["rhobar_" + a], p["a_bar"], p["b_bar"],
                                p["l_p"], p["sigmoid_h"],
                                delta=p["sigmoid_delta_h"] / p["sigmoid_h"],
-                               current=int(p["eso_disc"])) for a in POS_NAMES)
+                               current=int(p["eso_disc"]), fal_delta=p["eso_fal_delta"])
+                         for a in POS_NAMES)
         self.pos = tuple(BSITSMCAxis(dt, p["k1_" + a], p["k2_" + a], p) for a in POS_NAMES)
         self.fd = [0.0, 0.0, 0.0]
         self.f_model = [0.0, 0.0, 0.0]  # F_p (47) over the interval now starting, for (48)
