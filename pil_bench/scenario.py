@@ -65,6 +65,12 @@ SCENARIO_SCHEMA = {
             "enabled": Field("bool", default=False),
             "sigma": Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0),
         },
+        # Not in the paper (its eq. 85 errs the position only): the GPS velocity's error, for
+        # the controllers that read it (FCS1-3; FCS4 is velocity-free).
+        "velocity": {
+            "enabled": Field("bool", default=False),
+            "sigma": Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0),
+        },
     },
     # Per-controller choices: [controllers.fcs4] param_set = "25hz", [controllers.fcs4.params] ...
     "controllers": Field("table", default={}),

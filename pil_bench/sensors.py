@@ -68,14 +68,14 @@ class Measurement:
     temperature: float  # deg C
     position: tuple  # m, NED, with the GPS/baro error (eq. 85)
     position_error: tuple
-    velocity: tuple  # m/s NED (GPS)
+    velocity: tuple  # m/s NED (GPS), with its error if [sensors.velocity] is on
     quaternion: tuple  # (w, x, y, z), true attitude
     geodetic: tuple  # lat deg, lon deg, alt m AMSL of the measured position
 
 
 class Sensors:
     def __init__(self, cfg: dict, seed: int) -> None:
-        g, pos = cfg["gyro"], cfg["position"]
+        g, pos, vel = cfg["gyro"], cfg["position"], cfg["velocity"]
         self.gyro_on = g["enabled"]
         self.gyro_bias = tuple(g["bias"])
         self.gyro_sigma = g["sigma"]
@@ -83,12 +83,15 @@ class Sensors:
         self.pos_sigma = tuple(pos["sigma"])
         self.gyro_noise = NormalTriples(stream(seed, "sensors.gyro"))
         self.pos_noise = NormalTriples(stream(seed, "sensors.position"))
+        self.vel_on = vel["enabled"]
+        self.vel_sigma = tuple(vel["sigma"])
+        self.vel_noise = NormalTriples(stream(seed, "sensors.velocity"))
 
     def measure(self, s, accel_ned, g: float) -> Measurement:
         phi, theta, psi = s[plant.PHI], s[plant.THETA], s[plant.PSI]
         rot = rotation(phi, theta, psi)
         rates = plant.body_rates(s)
-        # Both streams are drawn every step, whether enabled or not, so switching one source
+        # Every stream is drawn every step, whether enabled or not, so switching one source
         # off never shifts another's numbers.
         n = self.gyro_noise.next()
         if self.gyro_on:  # eq. (84): zeta = zeta_true + beta + N, N ~ N(0, sigma^2)
@@ -104,12 +107,17 @@ class Sensors:
         else:
             err = (0.0, 0.0, 0.0)
         pos = (s[plant.X] + err[0], s[plant.Y] + err[1], s[plant.Z] + err[2])
+        ev = self.vel_noise.next()
+        vel = (s[plant.VX], s[plant.VY], s[plant.VZ])
+        if self.vel_on:  # GPS velocity, N(0, sigma^2) per axis (not in the paper)
+            sv = self.vel_sigma
+            vel = (vel[0] + sv[0] * ev[0], vel[1] + sv[1] * ev[1], vel[2] + sv[2] * ev[2])
         geo = ned_to_geodetic(*pos)
         f_ned = (accel_ned[0], accel_ned[1], accel_ned[2] - g)
         return Measurement(
             gyro=gyro, gyro_true=rates, accel=to_body(rot, f_ned), mag=to_body(rot, MAG_NED),
             pressure_hpa=isa_pressure_hpa(geo[2]), pressure_alt=geo[2],
             temperature=15.0 - 0.0065 * geo[2], position=pos, position_error=err,
-            velocity=(s[plant.VX], s[plant.VY], s[plant.VZ]),
+            velocity=vel,
             quaternion=quaternion(phi, theta, psi), geodetic=geo,
         )

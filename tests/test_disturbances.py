@@ -132,3 +132,27 @@ def test_a_hard_touchdown_ends_the_run(tmp_path, write_scenario):
                  RunOptions(duration=10.0, out=tmp_path, params={"MPC_THR_MAX": 0.2}))
     assert result.status == "diverged"
     assert "hit the ground at" in result.reason
+
+
+def test_sensor_errors_have_the_stated_bias_and_standard_deviation():
+    """Eqs. (84), (85) and the optional GPS velocity error, sampled 20 000 times at a state at
+    rest: each error's mean is its bias and its std its sigma, within 4 standard errors."""
+    from pil_bench.sensors import Sensors
+
+    cfg = {"gyro": {"enabled": True, "bias": [0.002, -0.002, 0.001], "sigma": 0.005},
+           "position": {"enabled": True, "sigma": [0.02, 0.03, 0.01]},
+           "velocity": {"enabled": True, "sigma": [0.05, 0.05, 0.1]}}
+    sensors = Sensors(cfg, seed=4)
+    state = [1.0, -2.0, -3.0] + [0.0] * 13
+    n = 20000
+    gyro, pos, vel = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    for k in range(n):
+        m = sensors.measure(state, (0.0, 0.0, 0.0), 9.81)
+        gyro[k], pos[k], vel[k] = m.gyro, np.subtract(m.position, state[:3]), m.velocity
+    for err, bias, sigma in ((gyro, cfg["gyro"]["bias"], [0.005] * 3),
+                             (pos, [0.0] * 3, cfg["position"]["sigma"]),
+                             (vel, [0.0] * 3, cfg["velocity"]["sigma"])):
+        sigma = np.array(sigma)
+        assert np.all(np.abs(err.mean(axis=0) - bias) < 4 * sigma / math.sqrt(n)), err.mean(0)
+        # the std of a sample std is sigma / sqrt(2 n)
+        assert np.all(np.abs(err.std(axis=0) - sigma) < 4 * sigma / math.sqrt(2 * n)), err.std(0)
