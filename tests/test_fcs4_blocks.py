@@ -21,7 +21,8 @@ from hypothesis import strategies as st
 from firmware_stub.airframe import Airframe
 from firmware_stub.differentiators import REDBTD, SMBF
 from firmware_stub.fcs import lookup
-from firmware_stub.fcs.fcs4 import _25HZ, _PAPER, CNTSMCAttitude, TSMBAADC, reaching_flow
+from firmware_stub.fcs.fcs4 import (_25HZ, _PAPER, BSITSMCAxis, CNTSMCAttitude, TSMBAADC,
+                                     reaching_flow)
 from firmware_stub.observers import FTO, FXESO
 from firmware_stub.scalar import fal, spow, wrap_pi
 from firmware_stub.signals import Setpoint, StateEstimate, Wrench
@@ -572,3 +573,37 @@ def test_fxeso_fal_zone_cuts_noise_and_keeps_the_disturbance_estimate():
     ev_fal, ed_fal = _fxeso_on_noisy_double_integrator(0.02, 0.02)
     assert ed_fal < 0.75 * ed_print, (ed_fal, ed_print)
     assert ev_fal < 0.75 * ev_print, (ev_fal, ev_print)
+
+
+def _bsitsmc_settles(exact: bool, axis: str, e0=0.05, t_end=120.0, dt=0.001) -> float:
+    """BSITSMC alone on the double integrator P'' = F^d with exact velocity and no disturbance,
+    from an error of e0: the largest |e| over the last 20 s."""
+    p = dict(_PAPER)
+    p["dphi1_source"] = 1.0
+    if exact:
+        p["s2dot_exact"], p["tsm_fal_delta"] = 1.0, 0.02
+    law = BSITSMCAxis(dt, p["k1_" + axis], p["k2_" + axis], p)
+    x, v, tail = e0, 0.0, 0.0
+    for k in range(int(t_end / dt)):
+        a = law.update(x, v, 0.0, 0.0)
+        x, v = x + dt * v, v + dt * a
+        if k * dt > t_end - 20.0:
+            tail = max(tail, abs(x))
+    return tail
+
+
+def test_printed_s2dot_leaves_a_limit_cycle_that_the_exact_one_removes():
+    """(77) uses (62)'s s2' evaluated on the sliding motion (57) (ERRATA 8). Off (57) that leaves
+    e1' = -xi2 e1 - s1 + alpha (k2/k1) |e|^(alpha-1) s2: positive feedback whose gain grows
+    without bound as e -> 0, so for x (k2/k1 = 0.6) it cancels xi2 = 1.2 below |e| ~ 1 cm and
+    the error never settles. With s2' exact ([e]^alpha through fal, slope bounded) it does."""
+    assert _bsitsmc_settles(False, "x") > 1e-3
+    assert _bsitsmc_settles(True, "x") < 1e-4
+    assert _bsitsmc_settles(True, "y") < 1e-4
+
+
+def test_exact_s2dot_needs_a_fal_zone():
+    p = dict(_PAPER)
+    p["s2dot_exact"] = 1.0
+    with pytest.raises(ValueError, match="tsm_fal_delta"):
+        BSITSMCAxis(0.04, 0.25, 0.15, p)

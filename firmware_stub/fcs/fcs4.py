@@ -24,7 +24,7 @@ from typing import ClassVar, Mapping
 from ..airframe import Airframe
 from ..differentiators import REDBTD, SMBF
 from ..observers import FTO, FXESO, fxeso_settling_bound
-from ..scalar import clamp, sign, spow, wrap_pi
+from ..scalar import clamp, fal, sign, spow, wrap_pi
 from ..signals import Setpoint, StateEstimate, Wrench
 from .base import FlightControlSystem
 
@@ -70,15 +70,21 @@ _PAPER: dict[str, float] = {
     #                   2 = linearly implicit Euler (corrections at t_k)
     "att_ref_source": 1.0,  # eta_d in e1 of (26): 0 = REDBTD z0, 1 = the (80) angle itself
     "fp_attitude": 0.0,  # angles in F_p (47): 0 = measured, 1 = desired (80) (ERRATA 7)
+    "s2dot_exact": 0.0,  # s2' in (77): 0 = (62) on the sliding motion (57) as printed,
+    #                      1 = the exact derivative, [e]^alpha regularised by fal (docs/fcs4.md §4)
+    "tsm_fal_delta": 0.0,  # m: fal's linear zone for [e]^alpha in (54), (61) (0 = as printed)
     "eso_fal_delta": 0.0,  # m: FXESO powers a_i < 1 through Han's fal, linear within this
     #                        (0 = the printed [l]^a_i, infinite slope at 0; docs/fcs4.md §4)
 }
 
-# 25 Hz (docs/fcs4.md §8): the paper set with phi_1' of (77) in closed form instead of the
-# SMBF's z1 (ERRATA's mechanism (b)); every gain is §4.2's.
+# 25 Hz (docs/fcs4.md §8): every gain is §4.2's; three readings of the discrete-time law differ
+# from the paper set, each measured alone in docs/fcs4.md §9.
 _25HZ: dict[str, float] = dict(_PAPER)
 _25HZ.update({
     "dphi1_source": 1.0,  # (b): phi_1' = d/dt of (67) = -xi1 s2 - lam1 s1, exact; SMBF logged
+    "s2dot_exact": 1.0,  # s2' of (62) exact, not its value on (57): no residual near e = 0
+    "tsm_fal_delta": 0.02,  # m: fal zone of [e]^alpha, so that its derivative stays bounded
+    "eso_fal_delta": 0.02,  # m: FXESO powers capped at the position noise's std (eq. 85)
 })
 
 ATT_NAMES = ("phi", "theta", "psi")
@@ -256,6 +262,10 @@ class BSITSMCAxis:
         self.lam2 = p["lam2"]
         self.int_max = p["int_max"]
         self.dphi1_source = int(p["dphi1_source"])
+        self.s2dot_exact = p["s2dot_exact"] == 1.0
+        self.tsm_delta = p["tsm_fal_delta"]
+        if self.s2dot_exact and not self.tsm_delta > 0.0:
+            raise ValueError("s2dot_exact = 1 needs tsm_fal_delta > 0 (fal' is unbounded at 0)")
         self.smbf = SMBF(dt, p["smbf_L"], p["smbf_theta0"], p["smbf_theta1"], p["smbf_theta2"],
                          implicit=p["smbf_disc"] == 1.0)
         self.ie = 0.0  # integral of [e]^alpha, (54)
@@ -277,7 +287,8 @@ class BSITSMCAxis:
         k1 = self.k1
         k2 = self.k2
         al = self.alpha
-        ea = spow(e, al)
+        dz = self.tsm_delta
+        ea = fal(e, al, dz)  # [e]^alpha of (54), (61); fal's linear zone only if tsm_delta > 0
         s1 = k1 * e + k2 * self.ie  # (54)
         s2 = k1 * ev + k2 * ea  # (61): s2 = s1' with the FXESO's velocity
         phi1 = -self.xi1 * s1 - self.lam1 * self.w1  # (67): virtual control phi_1 = s2^d
@@ -286,10 +297,17 @@ class BSITSMCAxis:
             # d/dt of (67) with (64) and (61): phi_1' = -xi1 s1' - lam1 w1' = -xi1 s2 - lam1 s1.
             dphi1 = -self.xi1 * s2 - self.lam1 * s1
         e1 = s2 - phi1  # (69)
+        if self.s2dot_exact:
+            # s2' = k1 e'' + k2 (d/de fal) e' exactly (docs/fcs4.md §4, "The printed s2' and its
+            # residual"): the (62) term is -k2 fal'(e) v~ instead of its value on (57).
+            fal_slope = al * math.pow(abs(e), al - 1.0) if abs(e) > dz else math.pow(dz, al - 1.0)
+            tsm = -k2 * fal_slope * ev
+        else:
+            tsm = (al * k2 * k2 / k1) * spow(e, 2.0 * al - 1.0)  # (62)-(63) as printed, ERRATA 8
         # (77) with ERRATA 8-9: F^d = -(d^ - P_d'') + (1/k1)((al k2^2/k1)[e]^(2al-1) + phi1'
         #                                                  - xi2 e1 - s1 - lam2 w2)
-        fd = -(dhat - acc_d) + (1.0 / k1) * ((al * k2 * k2 / k1) * spow(e, 2.0 * al - 1.0)
-                                               + dphi1 - self.xi2 * e1 - s1 - self.lam2 * self.w2)
+        fd = -(dhat - acc_d) + (1.0 / k1) * (tsm + dphi1 - self.xi2 * e1 - s1
+                                               - self.lam2 * self.w2)
         self.s1 = s1
         self.s2 = s2
         self.phi1 = phi1
