@@ -54,14 +54,34 @@ def load_run(run_dir: Path) -> RunData:
     return RunData(run_dir, info, read_steps(run_dir))
 
 
+def _smooth(u: np.ndarray) -> np.ndarray:
+    b, a = butter(2, 0.1)  # cut-off at a tenth of the sampling rate (0.1 of Nyquist = fs/20)
+    return filtfilt(b, a, u)
+
+
 def chatter_index(u: np.ndarray) -> float:
     u = np.asarray(u, float)
     if u.size < 30:
         return float("nan")
-    b, a = butter(2, 0.1)  # cut-off at a tenth of the sampling rate (0.1 of Nyquist = fs/20)
-    smooth = filtfilt(b, a, u)
-    tv_s = iadu(smooth)
+    tv_s = iadu(_smooth(u))
     return float(iadu(u) / tv_s) if tv_s > 0 else float("inf")
+
+
+def chatter_amplitude(u: np.ndarray) -> float:
+    """RMS of what the low-pass of chatter_index removes: how large the reversals are, in the
+    control's own unit (the index alone says how many, and is huge for a near-constant u)."""
+    u = np.asarray(u, float)
+    if u.size < 30:
+        return float("nan")
+    return float(np.sqrt(np.mean(np.square(u - _smooth(u)))))
+
+
+def authority(r: RunData) -> dict:
+    """What the run's rotors can produce per input (N, N m), from its resolved vehicle."""
+    from .plant import PlantParams, authority as rotor_authority
+
+    p = PlantParams.from_vehicle(r.info["vehicle"]["resolved"])
+    return dict(zip(WRENCH, rotor_authority(p)))
 
 
 def _ise(r: RunData) -> dict:
@@ -107,11 +127,13 @@ def _group_report(runs: list[RunData], paper: dict, fig_dir: Path) -> tuple[str,
             "stopped.", ""]
     # IADU, layout of Table 4
     p_iadu = paper.get("iadu", {})
-    iadu_ours, chatter = {}, {}
+    iadu_ours, chatter, amplitude = {}, {}, {}
     for c in order:
         cols = by[c].cols
         iadu_ours[c] = {u: iadu(wrench(cols, u)) for u in WRENCH}
         chatter[c] = {u: chatter_index(wrench(cols, u)) for u in WRENCH}
+        full = authority(by[c])
+        amplitude[c] = {u: 100.0 * chatter_amplitude(wrench(cols, u)) / full[u] for u in WRENCH}
     duration = {c: float(by[c].cols["t"][-1] - by[c].cols["t"][0]) for c in order}
     rows = []
     for c in [c for c in ("fcs3", "fcs2", "fcs4", "fcs1") if c in by]:
@@ -127,26 +149,31 @@ def _group_report(runs: list[RunData], paper: dict, fig_dir: Path) -> tuple[str,
             "paper's values are far smaller than any raw total variation of a thrust of ~20 N "
             "flying these trajectories, so they must be normalised in a way the paper does not "
             "state; compare orderings, not magnitudes.", ""]
-    rows = [[LABELS.get(c, c)] + [_fmt(chatter[c][u]) for u in WRENCH] for c in order]
-    out += ["### Chattering index", "",
+    rows = [[LABELS.get(c, c)] + [f"{_fmt(chatter[c][u])} ({_fmt(amplitude[c][u], 2)} %)"
+                                  for u in WRENCH] for c in order]
+    out += ["### Chattering index (amplitude, % of what the rotors can produce)", "",
             markdown_table(["control strategy"] + list(WRENCH), rows), "",
-            f"Total variation of the control over that of the same signal low-passed at a tenth "
-            f"of the sampling rate (2nd-order Butterworth, zero phase): about 1 for a smooth "
-            f"control; above {CHATTER_LIMIT:g} we call it chattering. The index counts every "
-            f"sample-to-sample reversal, whatever its cause: the gyro and position noise of eqs. "
-            f"(84)-(85) passed through a controller's gains raise it as the sign terms of a "
-            f"sliding mode do; fly with `--nominal` to see the sign terms alone.", ""]
-    claims, data = _claims(order, by, flown, iadu_ours, chatter)
+            f"Index: total variation of the control over that of the same signal low-passed at a "
+            f"tenth of the sampling rate (2nd-order Butterworth, zero phase): about 1 for a "
+            f"smooth control; above {CHATTER_LIMIT:g} we call it chattering. It counts every "
+            f"sample-to-sample reversal, however small, and whatever its cause: the gyro and "
+            f"position noise of eqs. (84)-(85) passed through a controller's gains raise it as "
+            f"the sign terms of a sliding mode do; fly with `--nominal` to see the sign terms "
+            f"alone. In brackets, how large the reversals are: the RMS of what the low-pass "
+            f"removes, in per cent of the input's authority (eqs. 12-13 at the rotor limits).",
+            ""]
+    claims, data = _claims(order, by, flown, iadu_ours, chatter, amplitude)
     out += ["### The paper's claims on this bench", "", markdown_table(["claim", "verdict", "numbers"],
                                                               claims), ""]
     notes = _factor_notes(order, by, p_ise, p_iadu, iadu_ours, sc)
     if notes:
         out += ["### Where our figures differ from the paper's by more than ×3", ""] + notes + [""]
     return "\n".join(out), {"claims": data, "iadu": iadu_ours, "chatter": chatter,
+                            "chatter_amplitude_pct": amplitude,
                             "ise": {c: _ise(by[c]) for c in order}}
 
 
-def _claims(order, by, flown, iadu_ours, chatter):
+def _claims(order, by, flown, iadu_ours, chatter, amplitude):
     rows, data = [], {}
     if "fcs4" in order:
         for a in AXES:
@@ -171,13 +198,15 @@ def _claims(order, by, flown, iadu_ours, chatter):
         worst = max(ch, key=lambda u: ch[u])
         rows.append(["FCS4's control is free of chattering (Figures 11, 23)",
                      "held" if held else f"not held (worst: {worst})",
-                     ", ".join(f"{u} {_fmt(x)}" for u, x in ch.items())])
+                     ", ".join(f"{u} {_fmt(x)} ({_fmt(amplitude['fcs4'][u], 2)} %)"
+                               for u, x in ch.items())])
         data["chattering_free"] = held
     if "fcs3" in order:
         ch = chatter["fcs3"]
         held = max(ch.values()) >= CHATTER_LIMIT
         rows.append(["FCS3 (IBSMC) chatters (section 4.2.1)", "held" if held else "not held",
-                     ", ".join(f"{u} {_fmt(x)}" for u, x in ch.items())])
+                     ", ".join(f"{u} {_fmt(x)} ({_fmt(amplitude['fcs3'][u], 2)} %)"
+                               for u, x in ch.items())])
         data["fcs3_chatters"] = held
     return rows, data
 

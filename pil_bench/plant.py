@@ -14,6 +14,7 @@ Departures from the print, each argued in docs/plant.md:
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -76,6 +77,16 @@ def rotor_wrench(omega, p: PlantParams) -> tuple[float, float, float, float, flo
     # omega_bar: net rotor speed about body +z (down); CW rotors spin about +z.
     omega_bar = -(SPIN[0] * w0 + SPIN[1] * w1 + SPIN[2] * w2 + SPIN[3] * w3)
     return u_z, u_phi, u_theta, u_psi, omega_bar
+
+
+def authority(p: PlantParams) -> tuple[float, float, float, float]:
+    """The largest |u_z|, |u_phi|, |u_theta|, |u_psi| the rotors can produce: eqs. (12)-(13) are
+    linear in Omega^2, so the extremes lie at the corners of 0 <= Omega_i <= Omega_max."""
+    best = [0.0, 0.0, 0.0, 0.0]
+    for corner in itertools.product((0.0, p.omega_max), repeat=4):
+        for i, u in enumerate(rotor_wrench(corner, p)[:4]):
+            best[i] = max(best[i], abs(u))
+    return best[0], best[1], best[2], best[3]
 
 
 def derivatives(s, cmd, p: PlantParams, dist) -> list:

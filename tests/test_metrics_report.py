@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pil_bench.bench import RunOptions, run
-from pil_bench.compare import build_report, chatter_index
+from pil_bench.compare import build_report, chatter_amplitude, chatter_index
 from pil_bench.metrics import iadu, ise
 from pil_bench.scenario import load_scenario
 
@@ -33,6 +33,36 @@ def test_chatter_index_tells_smooth_from_switching():
     switching = smooth + 0.2 * np.sign(np.sin(np.pi * t / 0.04 + 0.1))  # period-2 chatter
     assert chatter_index(smooth) < 1.2
     assert chatter_index(switching) > 5.0
+
+
+def test_chatter_amplitude_is_the_size_of_the_reversals():
+    """A smooth signal plus +-a every other sample: the amplitude is a (the RMS of +-a), within
+    the few per cent the low-pass lets through or takes from the smooth part; 0 for the smooth
+    signal alone. The index of a near-constant signal is huge, its amplitude is not."""
+    t = np.arange(0, 40, 0.04)
+    smooth = 10.0 + 2.0 * np.sin(0.5 * t)
+    alternation = np.where(np.arange(t.size) % 2 == 0, 1.0, -1.0)
+    for a in (0.01, 0.3):
+        assert chatter_amplitude(smooth + a * alternation) == pytest.approx(a, rel=0.05, abs=1e-3)
+    assert chatter_amplitude(smooth) < 1e-3
+    tiny = 1e-4 * alternation
+    assert chatter_index(tiny) > 100 and chatter_amplitude(tiny) < 2e-4
+
+
+def test_rotor_authority_by_hand():
+    """Eqs. (12)-(13) at the rotor limits, PX4 quad-X: all four at Omega_max for u_z, two
+    against two for each torque."""
+    import tomllib
+
+    from pil_bench.plant import PlantParams, authority
+    from pil_bench.scenario import find_scenario
+
+    vehicle = tomllib.loads((find_scenario("scenario1").parent / "vehicles" / "paper-quad.toml")
+                            .read_text())
+    p = PlantParams.from_vehicle(vehicle)
+    w2 = p.omega_max ** 2
+    assert authority(p) == pytest.approx((4 * p.ct * w2, 2 * p.arm * p.ct * w2,
+                                          2 * p.arm * p.ct * w2, 2 * p.cd * w2))
 
 
 @pytest.fixture(scope="module")
