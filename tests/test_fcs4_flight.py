@@ -25,3 +25,18 @@ def test_scenario2_with_the_papers_disturbances_completes(tmp_path):
         r = run(sc, RunOptions(controller="fcs4", param_set=pset, rate=rate, out=tmp_path))
         assert r.status == "completed", (pset, r.reason)
         assert r.metrics["ise"]["x"] < 10.0 and r.metrics["ise"]["y"] < 10.0, (pset, r.metrics)
+
+
+def test_fcs4_nominal_flights(tmp_path):
+    """Without noise or disturbance the errors reach the region where the printed fractional
+    powers of (48) and (77) have unbounded gain (docs/fcs4.md §9.2): the 25hz set flies nominal
+    scenario 2 at 25 and 50 Hz within centimetres; the paper set at 50 Hz loses the vehicle."""
+    sc = load_scenario("scenario2").nominal()
+    for rate in (25.0, 50.0):
+        r = run(sc, RunOptions(controller="fcs4", param_set="25hz", rate=rate, out=tmp_path,
+                               internals=False))
+        assert r.status == "completed", (rate, r.reason)
+        assert r.metrics["ise"]["x"] < 0.2 and r.metrics["ise"]["y"] < 0.2, (rate, r.metrics)
+    r = run(sc, RunOptions(controller="fcs4", param_set="paper", rate=50.0, out=tmp_path,
+                           internals=False))
+    assert r.status == "diverged" or r.metrics["ise"]["y"] > 100.0, r.metrics
