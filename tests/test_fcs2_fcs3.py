@@ -73,7 +73,8 @@ def test_sliding_variable_reaches_zero_and_stays_in_band(cls):
     if cls is IBSMC:
         fcs = cls(AF, 0.001, "bound")
     else:
-        fcs = cls(AF, 0.001, overrides={"rp_h": 22.0, "yaw_h": 15.0})
+        # the source's sign(sigma) (the default set's 0.2 boundary layer only reaches |sigma| < 0.2)
+        fcs = cls(AF, 0.001, overrides={"rp_h": 22.0, "yaw_h": 15.0, "rp_bl": 0.0, "yaw_bl": 0.0})
     sig = []
 
     def log(k, t, x, out):
@@ -245,3 +246,18 @@ def test_update_allocates_no_new_state():
         vals = [0.0] * len(cls.internals)
         fcs.internal_values(vals)
         assert all(math.isfinite(v) for v in vals)
+
+
+@pytest.mark.parametrize("controller", ["fcs1", "fcs2", "fcs3", "fcs4"])
+def test_every_default_set_flies_both_nominal_scenarios(tmp_path, controller):
+    """A set tuned only on the disturbed flights can be lost without them (FCS2 with the source's
+    sign() in its attitude loop was, in nominal scenario 2): each default set flies both
+    scenarios with every disturbance, uncertainty and sensor error off, within 0.2 m^2 s."""
+    from pil_bench.bench import RunOptions, run
+    from pil_bench.scenario import load_scenario
+
+    for name in ("scenario1", "scenario2"):
+        r = run(load_scenario(name).nominal(), RunOptions(controller=controller, out=tmp_path,
+                                                          internals=False))
+        assert r.status == "completed", (name, r.reason)
+        assert r.metrics["ise"]["x"] < 0.2 and r.metrics["ise"]["y"] < 0.2, (name, r.metrics)
