@@ -1,0 +1,139 @@
+"""Random search (log-normal steps, keep the best) over some gains of one flight control system,
+on the bench itself: the method FCS2's and FCS3's gains were found by (docs/fcs2_fcs3.md),
+written down so that any set it produced can be reproduced.
+
+    python tools/tune.py fcs4 --param-set 25hz --gains xi1,xi2,k1_x,k2_x --rate 25 \
+        --seeds 21,22 --budget 150 --out /tmp/tune
+
+Objective: the sum over the scenarios and tuning seeds of ISE x + ISE y (eq. 86); a run that does
+not complete costs 1e3. With --match-iadu fcs4, a flight whose IADU (eq. 87) exceeds FCS4's in
+the same flight on any input is penalised: the comparison at equal control effort. Tune on seeds other than the ones you report (the scenario seeds, 11-15).
+Every evaluation is appended to OUT/tune.jsonl (its flights' run folders are not kept), the best
+set is printed as --param arguments.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from firmware_stub.fcs import lookup
+from pil_bench.bench import RunOptions, run
+from pil_bench.scenario import load_scenario
+
+FAILED = 1.0e3
+
+
+def objective(scenarios, controller, param_set, params, rate, seeds, out: Path,
+              caps: dict | None = None, duration: float | None = None) -> float:
+    """Sum of ISE x + y; with ``caps`` ((scenario, seed) -> IADU per input), each flight's ISE is
+    multiplied by 1 + 10 * (the summed relative excess of its IADU over the caps; flights without
+    a cap, the nominal ones, only have to complete)."""
+    total = 0.0
+    for sc in scenarios:
+        for seed in seeds:
+            with tempfile.TemporaryDirectory(dir=out) as tmp:
+                r = run(sc, RunOptions(controller=controller, param_set=param_set, params=params,
+                                       rate=rate, seed=seed, duration=duration, out=Path(tmp),
+                                       internals=False))
+            if not r.ok:
+                return FAILED
+            ise = r.metrics["ise"]["x"] + r.metrics["ise"]["y"]
+            if caps is not None and (sc.name, seed) in caps:
+                cap = caps[(sc.name, seed)]
+                ise *= 1.0 + 10.0 * sum(max(0.0, r.metrics["iadu"][k] / cap[k] - 1.0)
+                                        for k in cap)
+            total += ise
+    return total
+
+
+def iadu_caps(scenarios, reference: str, rate, seeds, out: Path,
+              duration: float | None = None) -> dict:
+    """IADU per input of the reference controller (NAME or NAME:SET) in each tuning flight."""
+    name, _, pset = reference.partition(":")
+    caps = {}
+    for sc in scenarios:
+        if sc.name.endswith("-nominal"):  # nominal flights need only fly: no effort to match
+            continue
+        for seed in seeds:
+            with tempfile.TemporaryDirectory(dir=out) as tmp:
+                r = run(sc, RunOptions(controller=name, param_set=pset or None, rate=rate,
+                                       seed=seed, duration=duration, out=Path(tmp),
+                                       internals=False))
+            if not r.ok:
+                raise SystemExit(f"reference {reference} did not complete {sc.name} seed {seed}")
+            caps[(sc.name, seed)] = dict(r.metrics["iadu"])
+    return caps
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("controller")
+    p.add_argument("--param-set", default=None)
+    p.add_argument("--gains", required=True, help="comma-separated parameter names to tune")
+    p.add_argument("--scenarios", default="scenario1,scenario2")
+    p.add_argument("--rate", type=float, default=25.0)
+    p.add_argument("--seeds", default="21,22")
+    p.add_argument("--duration", type=float, default=None, help="s per flight (default: whole)")
+    p.add_argument("--budget", type=int, default=150, help="evaluations after the start point")
+    p.add_argument("--start", action="append", default=[], metavar="NAME=VALUE",
+                   help="start value other than the parameter set's (repeatable)")
+    p.add_argument("--step", type=float, default=0.3, help="std of the log-normal step")
+    p.add_argument("--rng", type=int, default=0, help="seed of the search itself")
+    p.add_argument("--match-iadu", default=None, metavar="CONTROLLER[:SET]",
+                   help="penalise IADU above this controller's in the same flight, per input")
+    p.add_argument("--with-nominal", action="store_true",
+                   help="also fly each scenario with every disturbance off (--nominal)")
+    p.add_argument("--out", type=Path, default=Path("runs/tune"))
+    a = p.parse_args(argv)
+    cls = lookup(a.controller)
+    start = dict(cls.parameter_sets[a.param_set or cls.default_set])
+    for item in a.start:
+        n, _, v = item.partition("=")
+        if n not in start:
+            p.error(f"{a.controller} has no parameter {n!r}")
+        start[n] = float(v)
+    names = a.gains.split(",")
+    for n in names:
+        if n not in start:
+            p.error(f"{a.controller} has no parameter {n!r}")
+        if not start[n] > 0.0:
+            p.error(f"{n} = {start[n]}: a log-normal search needs a positive start")
+    scenarios = [load_scenario(s) for s in a.scenarios.split(",")]
+    if a.with_nominal:  # the same flights with every disturbance off must fly too
+        scenarios += [dataclasses.replace(s.nominal(), name=s.name + "-nominal")
+                      for s in scenarios]
+    seeds = [int(s) for s in a.seeds.split(",")]
+    rng = np.random.default_rng(a.rng)
+    a.out.mkdir(parents=True, exist_ok=True)
+    log = (a.out / "tune.jsonl").open("a")
+    caps = (iadu_caps(scenarios, a.match_iadu, a.rate, seeds, a.out, a.duration)
+            if a.match_iadu else None)
+    best = {n: start[n] for n in names}
+    best_j = objective(scenarios, a.controller, a.param_set, best, a.rate, seeds, a.out,
+                       caps, a.duration)
+    log.write(json.dumps({"k": 0, "J": best_j, "params": best}) + "\n")
+    print(f"start J = {best_j:.4g}", flush=True)
+    for k in range(1, a.budget + 1):
+        trial = {n: best[n] * math.exp(a.step * rng.standard_normal()) for n in names}
+        j = objective(scenarios, a.controller, a.param_set, trial, a.rate, seeds, a.out,
+                      caps, a.duration)
+        log.write(json.dumps({"k": k, "J": j, "params": trial}) + "\n")
+        log.flush()
+        if j < best_j:
+            best, best_j = trial, j
+            print(f"{k}: J = {j:.4g} " + " ".join(f"{n}={v:.4g}" for n, v in best.items()),
+                  flush=True)
+    print("best: " + " ".join(f"--param {n}={v:.4g}" for n, v in best.items()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
