@@ -25,7 +25,7 @@ from .estimator import Estimator  # noqa: E402
 from .fcs import lookup  # noqa: E402
 from .mixer import Mixer  # noqa: E402
 from .signals import Wrench  # noqa: E402
-from .signing import drop_partial, enable, refusal, repack  # noqa: E402
+from .signing import drop_partial, enable, frame, refusal, repack  # noqa: E402
 
 SYSID, COMPID = 1, mavlink.MAV_COMP_ID_AUTOPILOT1
 ARMED_MODE = mavlink.MAV_MODE_FLAG_SAFETY_ARMED | mavlink.MAV_MODE_FLAG_HIL_ENABLED
@@ -33,7 +33,7 @@ LOCKSTEP_FLAG = mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 DEBUG_ARRAY_LEN = 58  # floats in one DEBUG_FLOAT_ARRAY
 # Unused slots of the last array are NaN, "no signal", not 0: pymavlink strips a MAVLink 2
 # payload's trailing zero bytes one at a time in Python, which for a 12-signal array is 184
-# bytes and doubles the cost of packing it (19 -> 9 us, benchmarks/bench_link.py).
+# bytes and doubled the cost of packing it (19 -> 9 us per array, timeit on this machine).
 _NO_SIGNAL = float("nan")
 
 
@@ -60,14 +60,20 @@ class Endpoint:
         self.last_usec = -1  # time_usec of the last HIL_SENSOR answered
         self.last_answer = b""
         self.last_heartbeat_seen = False
+        # The answer's message objects, refilled and packed each step (building new ones costs a
+        # third of the packing): the internals in arrays of 58, then HIL_ACTUATOR_CONTROLS.
         name = self.fcs.name.encode()[:10]
-        self.debug_name = name
+        n_arrays = -(-len(self.internals) // DEBUG_ARRAY_LEN) if self.internals else 0
+        self.debug_arrays = [mavlink.MAVLink_debug_float_array_message(
+            0, name, k, [_NO_SIGNAL] * DEBUG_ARRAY_LEN) for k in range(n_arrays)]
+        self.answer = mavlink.MAVLink_hil_actuator_controls_message(0, self.controls, 0,
+                                                                    LOCKSTEP_FLAG)
 
     def heartbeat(self) -> bytes:
-        return self.mav.heartbeat_encode(
+        return frame(self.mav.heartbeat_encode(
             mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC,
             ARMED_MODE | mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0,
-            mavlink.MAV_STATE_ACTIVE).pack(self.mav)
+            mavlink.MAV_STATE_ACTIVE), self.mav)
 
     def receive(self, data: bytes) -> bytes:
         """Consume bytes from the link; return the bytes to send back (possibly empty)."""
@@ -161,16 +167,17 @@ class Endpoint:
         c = self.controls
         c[0], c[1], c[2], c[3] = self.motors
         out = []
-        if self.internals is not None and self.internals:
+        if self.internals:
             self.fcs.internal_values(self.internals)
             vals = self.internals
-            for array_id, start in enumerate(range(0, len(vals), DEBUG_ARRAY_LEN)):
-                chunk = vals[start:start + DEBUG_ARRAY_LEN]
-                chunk = chunk + [_NO_SIGNAL] * (DEBUG_ARRAY_LEN - len(chunk))
-                out.append(self.mav.debug_float_array_encode(
-                    time_usec, self.debug_name, array_id, chunk).pack(self.mav))
+            for k, msg in enumerate(self.debug_arrays):
+                chunk = vals[k * DEBUG_ARRAY_LEN:(k + 1) * DEBUG_ARRAY_LEN]
+                msg.data[:len(chunk)] = chunk
+                msg.time_usec = time_usec
+                out.append(frame(msg, self.mav))
         w = self.wrench
         c[4], c[5], c[6], c[7] = w.u_z, w.u_phi, w.u_theta, w.u_psi
-        out.append(self.mav.hil_actuator_controls_encode(
-            time_usec, c, mode, LOCKSTEP_FLAG).pack(self.mav))
+        ans = self.answer
+        ans.time_usec, ans.mode = time_usec, mode
+        out.append(frame(ans, self.mav))
         return b"".join(out)

@@ -1,5 +1,5 @@
-"""What both ends of the link refuse, and MAVLink 2 message signing, shared by the autopilot and
-the bench: the key file and pymavlink's ``MAVLink.signing`` set up the same way on both sides.
+"""What both ends of the link refuse, how they pack a frame, and MAVLink 2 message signing, shared
+by the autopilot and the bench: the key file and pymavlink's ``MAVLink.signing`` set up the same way on both sides.
 
 A key file holds the 32-byte secret as 64 hexadecimal digits (whitespace ignored), e.g. made with
 ``python -c "import secrets; print(secrets.token_hex(32))" > link.key``. Both sides sign every
@@ -97,6 +97,15 @@ def refusal(msg, key: bytes | None = None) -> tuple[str, int] | None:
     return None
 
 
+def frame(msg, mav) -> bytes:
+    """``msg`` packed as pymavlink's MAVLink.send() packs it: with ``mav``'s sequence number, which
+    then advances. pack() alone leaves it, so every frame would carry seq 0 and a receiver that
+    counts gaps (PX4, QGroundControl, mavutil) would see 255 frames lost before each one."""
+    buf = msg.pack(mav)
+    mav.seq = (mav.seq + 1) % 256
+    return buf
+
+
 def repack(data: bytes, mav) -> bytes:
     """The frames in ``data`` packed again by ``mav``: a fresh sequence number and, when it signs,
     a fresh signature. A signed frame sent twice is refused as a replay, so a re-sent step (host)
@@ -104,7 +113,7 @@ def repack(data: bytes, mav) -> bytes:
     from pymavlink.dialects.v20 import common as mavlink
 
     reader = mavlink.MAVLink(None)  # no key: reads our own frames without checking them
-    return b"".join(msg.pack(mav) for msg in reader.parse_buffer(data) or ()
+    return b"".join(frame(msg, mav) for msg in reader.parse_buffer(data) or ()
                     if msg.get_type() != "BAD_DATA")
 
 

@@ -14,6 +14,8 @@ import os
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
+from firmware_stub.signing import frame  # noqa: E402
+
 HOST_SYSID, HOST_COMPID = 250, 1  # the simulator
 FW_SYSID, FW_COMPID = 1, mavlink.MAV_COMP_ID_AUTOPILOT1  # the autopilot
 # PX4's HIL_SENSOR groups: accel 0x7, gyro 0x38, mag 0x1C0, baro (abs, alt, temp) 0x1A00, diff 0x400.
@@ -23,44 +25,63 @@ TARGET_TYPEMASK = mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
 
 
 class HostEncoder:
-    """Builds the host's messages; one MAVLink object keeps the sequence numbers."""
+    """Builds the host's messages; one MAVLink object keeps the sequence numbers. Each step refills
+    one message object per type and packs it: building a new one costs a third of the packing."""
 
     def __init__(self) -> None:
         self.mav = mavlink.MAVLink(None, srcSystem=HOST_SYSID, srcComponent=HOST_COMPID)
+        self.gps = mavlink.MAVLink_hil_gps_message(0, 3, 0, 0, 0, 100, 100, 0, 0, 0, 0, 65535, 12)
+        self.state = mavlink.MAVLink_hil_state_quaternion_message(
+            0, (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+        self.target = mavlink.MAVLink_set_position_target_local_ned_message(
+            0, FW_SYSID, FW_COMPID, mavlink.MAV_FRAME_LOCAL_NED, TARGET_TYPEMASK,
+            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        self.sensor = mavlink.MAVLink_hil_sensor_message(
+            0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, FIELDS_ALL, 0)
 
     def heartbeat(self) -> bytes:
-        return self.mav.heartbeat_encode(mavlink.MAV_TYPE_GENERIC, mavlink.MAV_AUTOPILOT_INVALID,
-                                         0, 0, mavlink.MAV_STATE_ACTIVE).pack(self.mav)
+        return frame(self.mav.heartbeat_encode(mavlink.MAV_TYPE_GENERIC,
+                                               mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                               mavlink.MAV_STATE_ACTIVE), self.mav)
 
     def origin(self, lat: float, lon: float, alt: float, time_usec: int = 0) -> bytes:
-        return self.mav.set_gps_global_origin_encode(
+        return frame(self.mav.set_gps_global_origin_encode(
             FW_SYSID, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
-            time_usec).pack(self.mav)
+            time_usec), self.mav)
 
     def step(self, time_usec: int, m, ref_pos, ref_vel, ref_acc, ref_yaw: float) -> list[bytes]:
         """The four messages of one control step, in sending order."""
         mav = self.mav
         lat, lon, alt = m.geodetic
+        lat_e7, lon_e7, alt_mm = int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000))
         v = m.velocity
-        gps = mav.hil_gps_encode(
-            time_usec, 3, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
-            100, 100, int(round((v[0] * v[0] + v[1] * v[1]) ** 0.5 * 100)),
-            _cm(v[0]), _cm(v[1]), _cm(v[2]), 65535, 12).pack(mav)
-        q = m.quaternion
+        vn, ve, vd = _cm(v[0]), _cm(v[1]), _cm(v[2])
+        gps = self.gps
+        gps.time_usec, gps.lat, gps.lon, gps.alt = time_usec, lat_e7, lon_e7, alt_mm
+        gps.vel = int(round((v[0] * v[0] + v[1] * v[1]) ** 0.5 * 100))
+        gps.vn, gps.ve, gps.vd = vn, ve, vd
+        st = self.state
         w = m.gyro_true
-        state = mav.hil_state_quaternion_encode(
-            time_usec, q, w[0], w[1], w[2], int(round(lat * 1e7)), int(round(lon * 1e7)),
-            int(round(alt * 1000)), _cm(v[0]), _cm(v[1]), _cm(v[2]), 0, 0,
-            _mg(m.accel[0]), _mg(m.accel[1]), _mg(m.accel[2])).pack(mav)
-        target = mav.set_position_target_local_ned_encode(
-            (time_usec // 1000) & 0xFFFFFFFF, FW_SYSID, FW_COMPID, mavlink.MAV_FRAME_LOCAL_NED,
-            TARGET_TYPEMASK, ref_pos[0], ref_pos[1], ref_pos[2], ref_vel[0], ref_vel[1],
-            ref_vel[2], ref_acc[0], ref_acc[1], ref_acc[2], ref_yaw, 0.0).pack(mav)
+        st.time_usec, st.attitude_quaternion = time_usec, m.quaternion
+        st.rollspeed, st.pitchspeed, st.yawspeed = w[0], w[1], w[2]
+        st.lat, st.lon, st.alt = lat_e7, lon_e7, alt_mm
+        st.vx, st.vy, st.vz = vn, ve, vd
+        st.xacc, st.yacc, st.zacc = _mg(m.accel[0]), _mg(m.accel[1]), _mg(m.accel[2])
+        tg = self.target
+        tg.time_boot_ms = (time_usec // 1000) & 0xFFFFFFFF
+        tg.x, tg.y, tg.z = ref_pos[0], ref_pos[1], ref_pos[2]
+        tg.vx, tg.vy, tg.vz = ref_vel[0], ref_vel[1], ref_vel[2]
+        tg.afx, tg.afy, tg.afz = ref_acc[0], ref_acc[1], ref_acc[2]
+        tg.yaw = ref_yaw
+        se = self.sensor
         a, g, b = m.accel, m.gyro, m.mag
-        sensor = mav.hil_sensor_encode(
-            time_usec, a[0], a[1], a[2], g[0], g[1], g[2], b[0], b[1], b[2], m.pressure_hpa, 0.0,
-            m.pressure_alt, m.temperature, FIELDS_ALL, 0).pack(mav)
-        return [gps, state, target, sensor]
+        se.time_usec = time_usec
+        se.xacc, se.yacc, se.zacc = a[0], a[1], a[2]
+        se.xgyro, se.ygyro, se.zgyro = g[0], g[1], g[2]
+        se.xmag, se.ymag, se.zmag = b[0], b[1], b[2]
+        se.abs_pressure, se.pressure_alt, se.temperature = (m.pressure_hpa, m.pressure_alt,
+                                                            m.temperature)
+        return [frame(gps, mav), frame(st, mav), frame(tg, mav), frame(se, mav)]
 
 
 def _cm(v: float) -> int:

@@ -171,3 +171,63 @@ def test_endpoint_is_not_moved_by_frames_that_fail_the_crc(which, changes):
     ep, enc = _flown_endpoint()
     # the host's HIL_GPS, HIL_STATE_QUATERNION, target and HIL_SENSOR of another state (z=2 m)
     _endpoint_checks(ep, enc, _mutate(_frames()[which], changes))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(-50.0, 50.0), min_size=24, max_size=24), st.integers(0, 2**40))
+def test_refilled_messages_are_the_bytes_of_freshly_encoded_ones(x, t):
+    """HostEncoder refills one message object per type each step; its frames must equal, byte for
+    byte, those of pymavlink's *_encode with every field given (a field left stale would not)."""
+    from types import SimpleNamespace
+
+    from firmware_stub.signing import frame
+    from pil_bench.hil import FIELDS_ALL, FW_COMPID, FW_SYSID, TARGET_TYPEMASK, _cm, _mg
+
+    m = SimpleNamespace(geodetic=(47.3 + x[0] * 1e-3, 8.5 + x[1] * 1e-3, 488.0 + x[2]),
+                        velocity=tuple(x[3:6]), quaternion=(0.5, 0.5, -0.5, 0.5),
+                        gyro_true=tuple(x[6:9]), accel=tuple(x[9:12]), gyro=tuple(x[12:15]),
+                        mag=tuple(v * 0.01 for v in x[15:18]), pressure_hpa=950.0 + x[18],
+                        pressure_alt=488.0 + x[19], temperature=15.0 + x[20])
+    ref = (x[21], x[22], -abs(x[23])), (x[22], x[23], x[21]), (x[23], x[21], x[22])
+    enc = HostEncoder()
+    for _ in range(2):  # the second step refills objects the first one filled
+        got = enc.step(t, m, *ref, x[0] * 0.01)
+    mav = mavlink.MAVLink(None, srcSystem=enc.mav.srcSystem, srcComponent=enc.mav.srcComponent)
+    mav.seq = 4  # the second step's frames carry sequence numbers 4..7
+    lat, lon, alt = (int(round(m.geodetic[0] * 1e7)), int(round(m.geodetic[1] * 1e7)),
+                     int(round(m.geodetic[2] * 1000)))
+    v, w, a, g, b = m.velocity, m.gyro_true, m.accel, m.gyro, m.mag
+    want = [frame(msg, mav) for msg in (
+        mav.hil_gps_encode(t, 3, lat, lon, alt, 100, 100,
+                           int(round((v[0] * v[0] + v[1] * v[1]) ** 0.5 * 100)),
+                           _cm(v[0]), _cm(v[1]), _cm(v[2]), 65535, 12),
+        mav.hil_state_quaternion_encode(t, m.quaternion, w[0], w[1], w[2], lat, lon, alt,
+                                        _cm(v[0]), _cm(v[1]), _cm(v[2]), 0, 0, _mg(a[0]),
+                                        _mg(a[1]), _mg(a[2])),
+        mav.set_position_target_local_ned_encode(
+            (t // 1000) & 0xFFFFFFFF, FW_SYSID, FW_COMPID, mavlink.MAV_FRAME_LOCAL_NED,
+            TARGET_TYPEMASK, *ref[0], *ref[1], *ref[2], x[0] * 0.01, 0.0),
+        mav.hil_sensor_encode(t, a[0], a[1], a[2], g[0], g[1], g[2], b[0], b[1], b[2],
+                              m.pressure_hpa, 0.0, m.pressure_alt, m.temperature, FIELDS_ALL,
+                              0),
+    )]
+    assert got == want
+
+
+def test_every_frame_carries_the_next_sequence_number():
+    """As pymavlink's send() does: host and autopilot each number their frames 0, 1, 2, ...
+    (mod 256), so a receiver counting gaps (PX4, QGroundControl) sees none."""
+    enc, fw = HostEncoder(), endpoint()
+    rx = parser()
+    seqs_host, seqs_fw = [], []
+    fw_rx = mavlink.MAVLink(None)
+    fw_rx.robust_parsing = True
+    data = enc.heartbeat() + enc.origin(*HOME)
+    seqs_host += [m.get_seq() for m in rx.parse_buffer(data)]
+    seqs_fw += [m.get_seq() for m in fw_rx.parse_buffer(fw.receive(data))]
+    for k in range(70):
+        frames = _host_step(enc, t=T + 40_000 * k)
+        seqs_host += [m.get_seq() for m in rx.parse_buffer(b"".join(frames))]
+        seqs_fw += [m.get_seq() for m in fw_rx.parse_buffer(fw.receive(b"".join(frames)))]
+    assert seqs_host == [i % 256 for i in range(len(seqs_host))] and len(seqs_host) == 282
+    assert seqs_fw == [i % 256 for i in range(len(seqs_fw))] and len(seqs_fw) > 70
