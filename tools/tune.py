@@ -5,8 +5,8 @@ written down so that any set it produced can be reproduced.
     python tools/tune.py fcs4 --param-set 25hz --gains xi1,xi2,k1_x,k2_x --rate 25 \
         --seeds 21,22 --budget 150 --out /tmp/tune
 
-Objective: the sum over the scenarios and tuning seeds of ISE x + ISE y (eq. 86); a run that does
-not complete costs 1e3. With --match-iadu fcs4, a flight whose IADU (eq. 87) exceeds FCS4's in
+Objective: the sum over the scenarios and tuning seeds of ISE x + ISE y (eq. 86; --axes x,y,z
+adds z); a run that does not complete costs 1e3. With --match-iadu fcs4, a flight whose IADU (eq. 87) exceeds FCS4's in
 the same flight on any input is penalised: the comparison at equal control effort. Tune on seeds other than the ones you report (the scenario seeds, 11-15).
 Every evaluation is appended to OUT/tune.jsonl (its flights' run folders are not kept), the best
 set is printed as --param arguments.
@@ -32,10 +32,11 @@ FAILED = 1.0e3
 
 
 def objective(scenarios, controller, param_set, params, rate, seeds, out: Path,
-              caps: dict | None = None, duration: float | None = None) -> float:
-    """Sum of ISE x + y; with ``caps`` ((scenario, seed) -> IADU per input), each flight's ISE is
-    multiplied by 1 + 10 * (the summed relative excess of its IADU over the caps; flights without
-    a cap, the nominal ones, only have to complete)."""
+              caps: dict | None = None, duration: float | None = None,
+              axes: tuple = ("x", "y")) -> float:
+    """Sum of the ISE of ``axes``; with ``caps`` ((scenario, seed) -> IADU per input), each
+    flight's ISE is multiplied by 1 + 10 * (the summed relative excess of its IADU over the caps;
+    flights without a cap, the nominal ones, only have to complete)."""
     total = 0.0
     for sc in scenarios:
         for seed in seeds:
@@ -45,7 +46,7 @@ def objective(scenarios, controller, param_set, params, rate, seeds, out: Path,
                                        internals=False))
             if not r.ok:
                 return FAILED
-            ise = r.metrics["ise"]["x"] + r.metrics["ise"]["y"]
+            ise = sum(r.metrics["ise"][a] for a in axes)
             if caps is not None and (sc.name, seed) in caps:
                 cap = caps[(sc.name, seed)]
                 ise *= 1.0 + 10.0 * sum(max(0.0, r.metrics["iadu"][k] / cap[k] - 1.0)
@@ -81,6 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--scenarios", default="scenario1,scenario2")
     p.add_argument("--rate", type=float, default=25.0)
     p.add_argument("--seeds", default="21,22")
+    p.add_argument("--axes", default="x,y", help="ISE axes summed in the objective")
     p.add_argument("--duration", type=float, default=None, help="s per flight (default: whole)")
     p.add_argument("--budget", type=int, default=150, help="evaluations after the start point")
     p.add_argument("--start", action="append", default=[], metavar="NAME=VALUE",
@@ -111,6 +113,9 @@ def main(argv: list[str] | None = None) -> int:
         scenarios += [dataclasses.replace(s.nominal(), name=s.name + "-nominal")
                       for s in scenarios]
     seeds = [int(s) for s in a.seeds.split(",")]
+    axes = tuple(a.axes.split(","))
+    if not set(axes) <= {"x", "y", "z"}:
+        p.error(f"--axes: x, y and/or z, got {a.axes!r}")
     rng = np.random.default_rng(a.rng)
     a.out.mkdir(parents=True, exist_ok=True)
     log = (a.out / "tune.jsonl").open("a")
@@ -118,13 +123,13 @@ def main(argv: list[str] | None = None) -> int:
             if a.match_iadu else None)
     best = {n: start[n] for n in names}
     best_j = objective(scenarios, a.controller, a.param_set, best, a.rate, seeds, a.out,
-                       caps, a.duration)
+                       caps, a.duration, axes)
     log.write(json.dumps({"k": 0, "J": best_j, "params": best}) + "\n")
     print(f"start J = {best_j:.4g}", flush=True)
     for k in range(1, a.budget + 1):
         trial = {n: best[n] * math.exp(a.step * rng.standard_normal()) for n in names}
         j = objective(scenarios, a.controller, a.param_set, trial, a.rate, seeds, a.out,
-                      caps, a.duration)
+                      caps, a.duration, axes)
         log.write(json.dumps({"k": k, "J": j, "params": trial}) + "\n")
         log.flush()
         if j < best_j:
