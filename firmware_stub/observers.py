@@ -140,8 +140,8 @@ class FXESO:
     """
 
     __slots__ = ("dt", "r1", "r2", "r3", "rb1", "rb2", "rb3", "a1", "a2", "a3", "b1", "b2", "b3",
-                 "lp", "h", "delta", "fal_delta", "current", "innov_max", "v_max", "d_max", "g1", "g2", "g3", "c1", "c2", "c3",
-                 "started")
+                 "lp", "h", "delta", "fal_delta", "current", "innov_max", "v_max", "d_max",
+                 "g1", "g2", "g3", "c1", "c2", "c3", "started")
 
     def __init__(self, dt: float, rho: float, rhobar: float, a_bar: float, b_bar: float,
                  l_p: float, h: float, innov_max: float = 2.0, v_max: float = 50.0,

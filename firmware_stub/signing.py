@@ -1,5 +1,6 @@
 """What both ends of the link refuse, how they pack a frame, and MAVLink 2 message signing, shared
-by the autopilot and the bench: the key file and pymavlink's ``MAVLink.signing`` set up the same way on both sides.
+by the autopilot and the bench: the key file and pymavlink's ``MAVLink.signing`` set up the same
+way on both sides.
 
 A key file holds the 32-byte secret as 64 hexadecimal digits (whitespace ignored), e.g. made with
 ``python -c "import secrets; print(secrets.token_hex(32))" > link.key``. Both sides sign every

@@ -304,8 +304,8 @@ class BSITSMCAxis:
             tsm = -k2 * fal_slope * ev
         else:
             tsm = (al * k2 * k2 / k1) * spow(e, 2.0 * al - 1.0)  # (62)-(63) as printed, ERRATA 8
-        # (77) with ERRATA 8-9: F^d = -(d^ - P_d'') + (1/k1)((al k2^2/k1)[e]^(2al-1) + phi1'
-        #                                                  - xi2 e1 - s1 - lam2 w2)
+        # (77) with ERRATA 8-9: F^d = -(d^ - P_d'') + (1/k1)(tsm + phi1' - xi2 e1 - s1 - lam2 w2),
+        # tsm the (62) term above (printed: (al k2^2/k1)[e]^(2al-1)).
         fd = -(dhat - acc_d) + (1.0 / k1) * (tsm + dphi1 - self.xi2 * e1 - s1
                                                - self.lam2 * self.w2)
         self.s1 = s1
