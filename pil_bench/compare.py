@@ -181,6 +181,13 @@ def _claims(order, by, flown, iadu_ours, chatter, amplitude):
             held = flown["fcs4"] and all(vals["fcs4"] < v for c, v in vals.items() if c != "fcs4")
             nums = ", ".join(f"{c} {_fmt(v)}" for c, v in vals.items())
             why = "" if flown["fcs4"] else f" (fcs4 {by['fcs4'].info['status']})"
+            best = min(vals, key=vals.get)
+            if not held and best != "fcs4" and flown["fcs4"]:
+                # what the better one pays for it: its control activity against FCS4's
+                ratio = {u: iadu_ours[best][u] / iadu_ours["fcs4"][u]
+                         for u in WRENCH if iadu_ours["fcs4"][u] > 0}
+                nums += f"; {best}'s IADU is " + ", ".join(
+                    f"{_fmt(r, 2)}× on {u}" for u, r in ratio.items()) + " FCS4's"
             rows.append([f"FCS4 has the smallest ISE on {a} (Tables 3, 5)",
                          "held" if held else "not held" + why, nums])
             data[f"smallest_ise_{a}"] = held
