@@ -248,16 +248,18 @@ def test_update_allocates_no_new_state():
         assert all(math.isfinite(v) for v in vals)
 
 
-@pytest.mark.parametrize("controller", ["fcs1", "fcs2", "fcs3", "fcs4"])
-def test_every_default_set_flies_both_nominal_scenarios(tmp_path, controller):
+@pytest.mark.parametrize("controller,pset", [("fcs1", None), ("fcs2", None), ("fcs3", None),
+                                              ("fcs4", None), ("fcs3", "matched")])
+def test_every_default_set_flies_both_nominal_scenarios(tmp_path, controller, pset):
     """A set tuned only on the disturbed flights can be lost without them (FCS2 with the source's
-    sign() in its attitude loop was, in nominal scenario 2): each default set flies both
-    scenarios with every disturbance, uncertainty and sensor error off, within 0.2 m^2 s."""
+    sign() in its attitude loop was, in nominal scenario 2): each default set, and FCS3's
+    matched one, flies both scenarios with every disturbance, uncertainty and sensor error off,
+    within 0.2 m^2 s."""
     from pil_bench.bench import RunOptions, run
     from pil_bench.scenario import load_scenario
 
     for name in ("scenario1", "scenario2"):
-        r = run(load_scenario(name).nominal(), RunOptions(controller=controller, out=tmp_path,
-                                                          internals=False))
+        r = run(load_scenario(name).nominal(), RunOptions(controller=controller, param_set=pset,
+                                                          out=tmp_path, internals=False))
         assert r.status == "completed", (name, r.reason)
         assert r.metrics["ise"]["x"] < 0.2 and r.metrics["ise"]["y"] < 0.2, (name, r.metrics)

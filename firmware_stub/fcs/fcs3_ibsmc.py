@@ -71,12 +71,13 @@ _DEF_YAW = dict(c1=20.0, lam=2.0, k1=5.0, k2=1.5, chi_max=10.0)
 _BND_RP = dict(_DEF_RP, k1=22.0)
 _BND_YAW = dict(_DEF_YAW, k1=15.0)
 _BND_Z = dict(_DEF_Z, k1=3.0)
-# At FCS4's control effort: tools/tune.py with --match-iadu fcs4 --with-nominal (IADU no higher than
-# FCS4's 25hz set in the same flight, per input; seeds 21, 22; docs/fcs2_fcs3.md, "matched").
-_MAT_XY = dict(c1=0.1933, lam=1.285, k1=0.06391, k2=8.032, chi_max=0.5)
-_MAT_Z = dict(c1=0.462, lam=3.0, k1=0.5, k2=0.1552, chi_max=2.0)
-_MAT_RP = dict(c1=9.074, lam=7.052, k1=0.5146, k2=30.08, chi_max=10.0)
-_MAT_YAW = dict(c1=15.67, lam=2.0, k1=0.4401, k2=5.748, chi_max=10.0)
+# At FCS4's control effort: tools/tune.py with --match-iadu fcs4 --with-nominal --axes x,y,z
+# (IADU no higher than FCS4's 25hz set in the same flight, per input; seeds 21, 22;
+# docs/fcs2_fcs3.md, "At FCS4's control effort").
+_MAT_XY = dict(c1=0.2667, lam=0.5587, k1=0.05055, k2=7.951, chi_max=0.5)
+_MAT_Z = dict(c1=1.898, lam=5.251, k1=0.1464, k2=0.2381, chi_max=2.0)
+_MAT_RP = dict(c1=18.05, lam=3.968, k1=0.5706, k2=19.83, chi_max=10.0)
+_MAT_YAW = dict(c1=28.72, lam=2.0, k1=0.2938, k2=7.799, chi_max=10.0)
 
 
 class IBSMC(FlightControlSystem):
