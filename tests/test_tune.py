@@ -7,6 +7,8 @@ import importlib.util
 import json
 import pathlib
 
+import pytest
+
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 
 
@@ -41,3 +43,16 @@ def test_the_objective_penalises_effort_above_the_caps(tmp_path):
     caps = {("scenario2", 3): {"u_z": 1e-9, "u_phi": 1e9, "u_theta": 1e9, "u_psi": 1e9}}
     capped = tune.objective([sc], "fcs1", None, {}, 25.0, [3], out, caps, 6.0)
     assert capped > 100.0 * free > 0.0
+
+
+def test_bad_arguments_are_refused_by_name(tmp_path, capsys):
+    tune = _tune()
+    for argv, words in ((["fcs9", "--gains", "x"], "fcs9"),
+                        (["fcs3", "--param-set", "nope", "--gains", "xy_c1"], "nope"),
+                        (["fcs3", "--gains", "xy_c1,bogus"], "bogus"),
+                        (["fcs3", "--gains", "xy_c1", "--start", "xy_c1=abc"], "abc"),
+                        (["fcs3", "--gains", "xy_c1", "--scenarios", "scenario9"], "scenario9")):
+        with pytest.raises(SystemExit) as err:
+            tune.main(argv + ["--out", str(tmp_path)])
+        assert err.value.code == 2
+        assert words in capsys.readouterr().err

@@ -1,13 +1,14 @@
 """Random search (log-normal steps, keep the best) over some gains of one flight control system,
-on the bench itself: the method FCS2's and FCS3's gains were found by (docs/fcs2_fcs3.md),
-written down so that any set it produced can be reproduced.
+on the bench itself: the search behind FCS3's `matched` set (docs/fcs2_fcs3.md). The default
+FCS2/FCS3 sets were found the same way on a model of the plant, before this script existed.
 
-    python tools/tune.py fcs4 --param-set 25hz --gains xi1,xi2,k1_x,k2_x --rate 25 \
-        --seeds 21,22 --budget 150 --out /tmp/tune
+    python tools/tune.py fcs3 --gains xy_c1,xy_k2,rp_k2 --match-iadu fcs4 --with-nominal \
+        --seeds 21,22 --budget 100 --out /tmp/tune
 
 Objective: the sum over the scenarios and tuning seeds of ISE x + ISE y (eq. 86; --axes x,y,z
-adds z); a run that does not complete costs 1e3. With --match-iadu fcs4, a flight whose IADU (eq. 87) exceeds FCS4's in
-the same flight on any input is penalised: the comparison at equal control effort. Tune on seeds other than the ones you report (the scenario seeds, 11-15).
+adds z); a run that does not complete costs 1e3. With --match-iadu fcs4, a flight whose IADU
+(eq. 87) exceeds FCS4's in the same flight on any input is penalised: the comparison at equal
+control effort. Tune on seeds other than the ones you report (the scenario seeds, 11-15).
 Every evaluation is appended to OUT/tune.jsonl (its flights' run folders are not kept), the best
 set is printed as --param arguments.
 """
@@ -26,6 +27,7 @@ import numpy as np
 
 from firmware_stub.fcs import lookup
 from pil_bench.bench import RunOptions, run
+from pil_bench.errors import BenchError
 from pil_bench.scenario import load_scenario
 
 FAILED = 1.0e3
@@ -95,20 +97,35 @@ def main(argv: list[str] | None = None) -> int:
                    help="also fly each scenario with every disturbance off (--nominal)")
     p.add_argument("--out", type=Path, default=Path("runs/tune"))
     a = p.parse_args(argv)
-    cls = lookup(a.controller)
-    start = dict(cls.parameter_sets[a.param_set or cls.default_set])
+    try:
+        cls = lookup(a.controller)
+    except ValueError as err:
+        p.error(str(err))
+    pset = a.param_set or cls.default_set
+    if pset not in cls.parameter_sets:
+        p.error(f"{a.controller} has no parameter set {pset!r}; known: "
+                f"{', '.join(cls.parameter_sets)}")
+    start = dict(cls.parameter_sets[pset])
+    given = {}
     for item in a.start:
         n, _, v = item.partition("=")
         if n not in start:
             p.error(f"{a.controller} has no parameter {n!r}")
-        start[n] = float(v)
+        try:
+            given[n] = start[n] = float(v)
+        except ValueError:
+            p.error(f"--start {item!r}: not a number")
     names = a.gains.split(",")
+    fixed = {n: v for n, v in given.items() if n not in names}  # --start values held fixed
     for n in names:
         if n not in start:
             p.error(f"{a.controller} has no parameter {n!r}")
         if not start[n] > 0.0:
             p.error(f"{n} = {start[n]}: a log-normal search needs a positive start")
-    scenarios = [load_scenario(s) for s in a.scenarios.split(",")]
+    try:
+        scenarios = [load_scenario(s) for s in a.scenarios.split(",")]
+    except BenchError as err:
+        p.error(str(err))
     if a.with_nominal:  # the same flights with every disturbance off must fly too
         scenarios += [dataclasses.replace(s.nominal(), name=s.name + "-nominal")
                       for s in scenarios]
@@ -122,13 +139,13 @@ def main(argv: list[str] | None = None) -> int:
     caps = (iadu_caps(scenarios, a.match_iadu, a.rate, seeds, a.out, a.duration)
             if a.match_iadu else None)
     best = {n: start[n] for n in names}
-    best_j = objective(scenarios, a.controller, a.param_set, best, a.rate, seeds, a.out,
+    best_j = objective(scenarios, a.controller, pset, {**fixed, **best}, a.rate, seeds, a.out,
                        caps, a.duration, axes)
     log.write(json.dumps({"k": 0, "J": best_j, "params": best}) + "\n")
     print(f"start J = {best_j:.4g}", flush=True)
     for k in range(1, a.budget + 1):
         trial = {n: best[n] * math.exp(a.step * rng.standard_normal()) for n in names}
-        j = objective(scenarios, a.controller, a.param_set, trial, a.rate, seeds, a.out,
+        j = objective(scenarios, a.controller, pset, {**fixed, **trial}, a.rate, seeds, a.out,
                       caps, a.duration, axes)
         log.write(json.dumps({"k": k, "J": j, "params": trial}) + "\n")
         log.flush()
@@ -136,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
             best, best_j = trial, j
             print(f"{k}: J = {j:.4g} " + " ".join(f"{n}={v:.4g}" for n, v in best.items()),
                   flush=True)
-    print("best: " + " ".join(f"--param {n}={v:.4g}" for n, v in best.items()))
+    print("best: " + " ".join(f"--param {n}={v:.4g}" for n, v in {**fixed, **best}.items()))
     return 0
 
 
