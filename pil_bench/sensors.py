@@ -57,6 +57,11 @@ def isa_pressure_hpa(altitude_amsl: float) -> float:
     return 1013.25 * (1.0 - 2.25577e-5 * altitude_amsl) ** 5.25588
 
 
+def _noise(n, sigma) -> tuple[float, float, float]:
+    """A standard-normal triple scaled to the per-axis std ``sigma``."""
+    return sigma[0] * n[0], sigma[1] * n[1], sigma[2] * n[2]
+
+
 @dataclass
 class Measurement:
     gyro: tuple  # rad/s, body FRD, with bias and noise (eq. 84)
@@ -78,7 +83,7 @@ class Sensors:
         g, pos, vel = cfg["gyro"], cfg["position"], cfg["velocity"]
         self.gyro_on = g["enabled"]
         self.gyro_bias = tuple(g["bias"])
-        self.gyro_sigma = g["sigma"]
+        self.gyro_sigma = (g["sigma"],) * 3
         self.pos_on = pos["enabled"]
         self.pos_sigma = tuple(pos["sigma"])
         self.gyro_noise = NormalTriples(stream(seed, "sensors.gyro"))
@@ -93,25 +98,19 @@ class Sensors:
         rates = plant.body_rates(s)
         # Every stream is drawn every step, whether enabled or not, so switching one source
         # off never shifts another's numbers.
-        n = self.gyro_noise.next()
+        n, e, ev = self.gyro_noise.next(), self.pos_noise.next(), self.vel_noise.next()
         if self.gyro_on:  # eq. (84): zeta = zeta_true + beta + N, N ~ N(0, sigma^2)
-            sg, b = self.gyro_sigma, self.gyro_bias
-            gyro = (rates[0] + b[0] + sg * n[0], rates[1] + b[1] + sg * n[1],
-                    rates[2] + b[2] + sg * n[2])
+            b, n = self.gyro_bias, _noise(n, self.gyro_sigma)
+            gyro = (rates[0] + b[0] + n[0], rates[1] + b[1] + n[1], rates[2] + b[2] + n[2])
         else:
             gyro = rates
-        e = self.pos_noise.next()
-        if self.pos_on:  # eq. (85): P = P_true + P_e, zero-mean (docs/disturbances.md)
-            sp = self.pos_sigma
-            err = (sp[0] * e[0], sp[1] * e[1], sp[2] * e[2])
-        else:
-            err = (0.0, 0.0, 0.0)
+        # eq. (85): P = P_true + P_e, zero-mean (docs/disturbances.md)
+        err = _noise(e, self.pos_sigma) if self.pos_on else (0.0, 0.0, 0.0)
         pos = (s[plant.X] + err[0], s[plant.Y] + err[1], s[plant.Z] + err[2])
-        ev = self.vel_noise.next()
         vel = (s[plant.VX], s[plant.VY], s[plant.VZ])
         if self.vel_on:  # GPS velocity, N(0, sigma^2) per axis (not in the paper)
-            sv = self.vel_sigma
-            vel = (vel[0] + sv[0] * ev[0], vel[1] + sv[1] * ev[1], vel[2] + sv[2] * ev[2])
+            ev = _noise(ev, self.vel_sigma)
+            vel = (vel[0] + ev[0], vel[1] + ev[1], vel[2] + ev[2])
         geo = ned_to_geodetic(*pos)
         f_ned = (accel_ned[0], accel_ned[1], accel_ned[2] - g)
         return Measurement(
