@@ -246,12 +246,10 @@ class FXESO:
             q3 = self.rb3 * math.pow(a, self.b3)
             dl = dt * (p1 + q1) + dt2 * (p2 + q2) + dt3 * (p3 + q3 + self.lp * sgmf(a, self.h,
                                                                                       self.delta))
-            if a > d:  # d(a^e)/da = e a^e / a; inside the linear zone of fal, e = 1
-                gp = 1.0 + (dt * (self.a1 * p1 + self.b1 * q1) + dt2 * (self.a2 * p2 + self.b2 * q2)
-                            + dt3 * (self.a3 * p3 + self.b3 * q3)) / a
-            else:
-                gp = 1.0 + (dt * (p1 + self.b1 * q1) + dt2 * (p2 + self.b2 * q2)
-                            + dt3 * (p3 + self.b3 * q3)) / a
+            # d(a^e)/da = e a^e / a; inside fal's linear zone the a_i terms are linear (e = 1)
+            e1, e2, e3 = (self.a1, self.a2, self.a3) if a > d else (1.0, 1.0, 1.0)
+            gp = 1.0 + (dt * (e1 * p1 + self.b1 * q1) + dt2 * (e2 * p2 + self.b2 * q2)
+                        + dt3 * (e3 * p3 + self.b3 * q3)) / a
             a -= dl / gp  # Newton step on l + D(l) = |r| from l = |r| (D(|r|) = dl)
             if a < 0.0:
                 a = 0.0

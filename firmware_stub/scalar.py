@@ -27,6 +27,13 @@ def fal(x: float, a: float, delta: float) -> float:
     return x * math.pow(delta, a - 1.0) if delta > 0.0 else 0.0
 
 
+def fal_slope(x: float, a: float, delta: float) -> float:
+    """d fal(x, a, delta)/dx: a |x|^(a-1) outside the linear zone, delta^(a-1) inside it."""
+    if x > delta or x < -delta:
+        return a * math.pow(abs(x), a - 1.0)
+    return math.pow(delta, a - 1.0)
+
+
 def sign(x: float) -> float:
     if x > 0.0:
         return 1.0

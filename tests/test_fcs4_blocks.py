@@ -24,7 +24,7 @@ from firmware_stub.fcs import lookup
 from firmware_stub.fcs.fcs4 import (_25HZ, _PAPER, BSITSMCAxis, CNTSMCAttitude, TSMBAADC,
                                      reaching_flow)
 from firmware_stub.observers import FTO, FXESO
-from firmware_stub.scalar import fal, spow, wrap_pi
+from firmware_stub.scalar import fal, fal_slope, spow, wrap_pi
 from firmware_stub.signals import Setpoint, StateEstimate, Wrench
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
@@ -534,6 +534,10 @@ def test_fal_is_the_signed_power_outside_its_linear_zone(x, a, delta):
         assert fal(x, a, delta) == pytest.approx(x * delta ** (a - 1.0), rel=1e-12, abs=1e-300)
     assert fal(-x, a, delta) == -fal(x, a, delta)
     assert fal(delta * (1 + 1e-12), a, delta) == pytest.approx(fal(delta, a, delta), rel=1e-9)
+    h = 1e-7 * max(abs(x), delta)  # fal_slope is fal's derivative, off the zone's edge
+    if abs(abs(x) - delta) > 2 * h:
+        fd = (fal(x + h, a, delta) - fal(x - h, a, delta)) / (2 * h)
+        assert fal_slope(x, a, delta) == pytest.approx(fd, rel=1e-5)
 
 
 def _fxeso_on_noisy_double_integrator(fal_delta: float, sigma: float, seed: int = 3):

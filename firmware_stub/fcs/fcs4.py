@@ -24,7 +24,7 @@ from typing import ClassVar, Mapping
 from ..airframe import Airframe
 from ..differentiators import REDBTD, SMBF
 from ..observers import FTO, FXESO, fxeso_settling_bound
-from ..scalar import clamp, fal, sign, spow, wrap_pi
+from ..scalar import clamp, fal, fal_slope, sign, spow, wrap_pi
 from ..signals import Setpoint, StateEstimate, Wrench
 from .base import FlightControlSystem
 
@@ -300,8 +300,7 @@ class BSITSMCAxis:
         if self.s2dot_exact:
             # s2' = k1 e'' + k2 (d/de fal) e' exactly (docs/fcs4.md §4, "The printed s2' and its
             # residual"): the (62) term is -k2 fal'(e) v~ instead of its value on (57).
-            fal_slope = al * math.pow(abs(e), al - 1.0) if abs(e) > dz else math.pow(dz, al - 1.0)
-            tsm = -k2 * fal_slope * ev
+            tsm = -k2 * fal_slope(e, al, dz) * ev
         else:
             tsm = (al * k2 * k2 / k1) * spow(e, 2.0 * al - 1.0)  # (62)-(63) as printed, ERRATA 8
         # (77) with ERRATA 8-9: F^d = -(d^ - P_d'') + (1/k1)(tsm + phi1' - xi2 e1 - s1 - lam2 w2),
