@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from scipy.signal import butter, filtfilt
 
-from . import figures
+from . import figures, plant
 from .metrics import WRENCH, iadu, wrench
 from .recorder import read_steps, write_json
 
@@ -78,10 +78,8 @@ def chatter_amplitude(u: np.ndarray) -> float:
 
 def authority(r: RunData) -> dict:
     """What the run's rotors can produce per input (N, N m), from its resolved vehicle."""
-    from .plant import PlantParams, authority as rotor_authority
-
-    p = PlantParams.from_vehicle(r.info["vehicle"]["resolved"])
-    return dict(zip(WRENCH, rotor_authority(p)))
+    p = plant.PlantParams.from_vehicle(r.info["vehicle"]["resolved"])
+    return dict(zip(WRENCH, plant.authority(p)))
 
 
 def _ise(r: RunData) -> dict:

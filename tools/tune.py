@@ -33,6 +33,14 @@ from pil_bench.scenario import load_scenario
 FAILED = 1.0e3
 
 
+def _fly(sc, controller, param_set, params, rate, seed, duration, out: Path):
+    """One flight, its run folder deleted afterwards (only the metrics are kept)."""
+    with tempfile.TemporaryDirectory(dir=out) as tmp:
+        return run(sc, RunOptions(controller=controller, param_set=param_set, params=params,
+                                  rate=rate, seed=seed, duration=duration, out=Path(tmp),
+                                  internals=False))
+
+
 def objective(scenarios, controller, param_set, params, rate, seeds, out: Path,
               caps: dict | None = None, duration: float | None = None,
               axes: tuple = ("x", "y")) -> float:
@@ -42,10 +50,7 @@ def objective(scenarios, controller, param_set, params, rate, seeds, out: Path,
     total = 0.0
     for sc in scenarios:
         for seed in seeds:
-            with tempfile.TemporaryDirectory(dir=out) as tmp:
-                r = run(sc, RunOptions(controller=controller, param_set=param_set, params=params,
-                                       rate=rate, seed=seed, duration=duration, out=Path(tmp),
-                                       internals=False))
+            r = _fly(sc, controller, param_set, params, rate, seed, duration, out)
             if not r.ok:
                 return FAILED
             ise = sum(r.metrics["ise"][a] for a in axes)
@@ -66,10 +71,7 @@ def iadu_caps(scenarios, reference: str, rate, seeds, out: Path,
         if sc.name.endswith("-nominal"):  # nominal flights need only fly: no effort to match
             continue
         for seed in seeds:
-            with tempfile.TemporaryDirectory(dir=out) as tmp:
-                r = run(sc, RunOptions(controller=name, param_set=pset or None, rate=rate,
-                                       seed=seed, duration=duration, out=Path(tmp),
-                                       internals=False))
+            r = _fly(sc, name, pset or None, {}, rate, seed, duration, out)
             if not r.ok:
                 raise SystemExit(f"reference {reference} did not complete {sc.name} seed {seed}")
             caps[(sc.name, seed)] = dict(r.metrics["iadu"])
