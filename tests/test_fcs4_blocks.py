@@ -21,7 +21,7 @@ from hypothesis import strategies as st
 from firmware_stub.airframe import Airframe
 from firmware_stub.differentiators import REDBTD, SMBF
 from firmware_stub.fcs import lookup
-from firmware_stub.fcs.fcs4 import (_25HZ, _PAPER, BSITSMCAxis, CNTSMCAttitude, TSMBAADC,
+from firmware_stub.fcs.fcs4 import (_25HZ, _PAPER, BSITSMCAxis, _rho, CNTSMCAttitude, TSMBAADC,
                                      reaching_flow)
 from firmware_stub.observers import FTO, FXESO
 from firmware_stub.scalar import fal, fal_slope, spow, wrap_pi
@@ -163,7 +163,7 @@ def test_fxeso_recovers_velocity_and_disturbance_within_T2(axis):
     fcs = TSMBAADC(AIRFRAME, 0.02, "paper")
     t2 = fcs.settling_bounds()["fxeso_T2_" + axis]
     dt, sub = 0.005, 5
-    obs = FXESO(dt, p["rho_" + axis], p["rhobar_" + axis], p["a_bar"], p["b_bar"], p["l_p"],
+    obs = FXESO(dt, _rho(p, axis), p["rhobar_" + axis], p["a_bar"], p["b_bar"], p["l_p"],
                 p["sigmoid_h"])
     pos, vel = 0.0, 1.5  # unknown initial velocity
     d_fn = lambda t: 1.0 + 0.5 * math.sin(0.7 * t)
@@ -409,7 +409,7 @@ def test_bsitsmc_with_fxeso_tracks_on_a_double_integrator(pset):
     from firmware_stub.fcs.fcs4 import BSITSMCAxis
     p = TSMBAADC.parameter_sets[pset]
     dt, sub = 0.04, 8
-    obs = FXESO(dt, p["rho_x"], p["rhobar_x"], p["a_bar"], p["b_bar"], p["l_p"], p["sigmoid_h"])
+    obs = FXESO(dt, _rho(p, "x"), p["rhobar_x"], p["a_bar"], p["b_bar"], p["l_p"], p["sigmoid_h"])
     ctl = BSITSMCAxis(dt, p["k1_x"], p["k2_x"], p)
     x, v, h = 0.3, 0.0, dt / sub
     late = []
@@ -504,7 +504,7 @@ def test_fxeso_discretisations_converge_on_the_euler_double_integrator(disc):
     velocity over the last interval (x_k - x_k-1)/dt = v_k-1 of the Euler plant)."""
     p = _PAPER
     dt = 0.04
-    obs = FXESO(dt, p["rho_x"], p["rhobar_x"], p["a_bar"], p["b_bar"], p["l_p"], p["sigmoid_h"],
+    obs = FXESO(dt, _rho(p, "x"), p["rhobar_x"], p["a_bar"], p["b_bar"], p["l_p"], p["sigmoid_h"],
                 delta=p["sigmoid_delta_h"] / p["sigmoid_h"], current=disc)
     x, v, f_prev, v_prev = 0.0, 0.0, 0.0, 0.0
     obs.step(x, 0.0)
@@ -546,7 +546,7 @@ def _fxeso_on_noisy_double_integrator(fal_delta: float, sigma: float, seed: int 
     (against the mean velocity of the last interval, see the test above) and d^ after 20 s."""
     p = _PAPER
     dt = 0.04
-    obs = FXESO(dt, p["rho_y"], p["rhobar_y"], p["a_bar"], p["b_bar"], p["l_p"], p["sigmoid_h"],
+    obs = FXESO(dt, _rho(p, "y"), p["rhobar_y"], p["a_bar"], p["b_bar"], p["l_p"], p["sigmoid_h"],
                 delta=p["sigmoid_delta_h"] / p["sigmoid_h"], current=2, fal_delta=fal_delta)
     rng = np.random.default_rng(seed)
     x, v, f_prev = 0.0, 0.0, 0.0
@@ -563,6 +563,34 @@ def _fxeso_on_noisy_double_integrator(fal_delta: float, sigma: float, seed: int 
             ev.append(obs.g2 - v_prev)
             ed.append(obs.g3 - d)
     return float(np.sqrt(np.mean(np.square(ev)))), float(np.sqrt(np.mean(np.square(ed))))
+
+
+@pytest.mark.parametrize("rho", [(5.0, 5.0, 5.0), (8.0, 20.0, 4.0)])
+def test_fxeso_inside_the_fal_zone_is_the_linear_eso_of_its_poles(rho):
+    """Inside fal's linear zone (48) is a linear ESO: the response of d^ to a small disturbance
+    step (errors of micrometres, so |l1| << fal_delta and h |l1| << 1) is the step response of
+    L3 / (s^3 + L1 s^2 + L2 s + L3) with the polynomial whose roots fxeso_linear_poles gives,
+    lightly damped pair included (zeta 0.29 for the paper's equal rho_i)."""
+    from scipy import signal
+
+    from firmware_stub.observers import fxeso_linear_poles
+    p = _PAPER
+    delta = 0.02
+    poles = fxeso_linear_poles(rho, p["a_bar"], delta, p["l_p"], p["sigmoid_h"])
+    den = np.real(np.poly(poles))
+    dt, d = 2e-4, 1e-3
+    obs = FXESO(dt, rho, p["rhobar_x"], p["a_bar"], p["b_bar"], p["l_p"], p["sigmoid_h"],
+                delta=p["sigmoid_delta_h"] / p["sigmoid_h"], fal_delta=delta)
+    t = np.arange(int(4.0 / dt)) * dt
+    dhat = np.empty_like(t)
+    for k, tk in enumerate(t):
+        obs.step(0.5 * d * tk * tk, 0.0)  # P'' = d from rest, F = 0
+        dhat[k] = obs.g3
+    _, lin = signal.step(signal.lti([den[3]], den), T=t)
+    assert np.max(np.abs(dhat - d * lin)) < 0.03 * d
+    zeta = min(-z.real / abs(z) for z in poles)
+    if rho == (5.0, 5.0, 5.0):  # the overshoot of d^ is the pair's: about 40 %
+        assert zeta == pytest.approx(0.29, abs=0.01) and np.max(dhat) > 1.3 * d
 
 
 def test_fxeso_fal_zone_cuts_noise_and_keeps_the_disturbance_estimate():

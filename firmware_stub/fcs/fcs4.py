@@ -23,7 +23,7 @@ from typing import ClassVar, Mapping
 
 from ..airframe import Airframe
 from ..differentiators import REDBTD, SMBF
-from ..observers import FTO, FXESO, fxeso_settling_bound
+from ..observers import FTO, FXESO, fxeso_linear_poles, fxeso_settling_bound
 from ..scalar import clamp, fal, fal_slope, sign, spow, wrap_pi
 from ..signals import Setpoint, StateEstimate, Wrench
 from .base import FlightControlSystem
@@ -45,8 +45,10 @@ _PAPER: dict[str, float] = {
     "smbf_theta0": 1.2, "smbf_theta1": 1.6, "smbf_theta2": 2.5, "smbf_L": 1.5,
     # FXESO (48), §4.2: a_bar = 1 - eps1 = 0.74, b_bar = 1 + eps2 = 1.2
     "a_bar": 0.74, "b_bar": 1.2,
-    "rho_x": 5.0, "rhobar_x": 5.0, "rho_y": 10.0, "rhobar_y": 10.0,
-    "rho_z": 10.0, "rhobar_z": 12.0, "l_p": 5.0,
+    # (48)'s rho_i per order i = 1..3; §4.2 gives one value per axis for all three.
+    "rho1_x": 5.0, "rho2_x": 5.0, "rho3_x": 5.0, "rhobar_x": 5.0,
+    "rho1_y": 10.0, "rho2_y": 10.0, "rho3_y": 10.0, "rhobar_y": 10.0,
+    "rho1_z": 10.0, "rho2_z": 10.0, "rho3_z": 10.0, "rhobar_z": 12.0, "l_p": 5.0,
     # --- constants the paper leaves open (chosen; reasons in docs/fcs4.md) ---
     "td_L": 2.5,  # REDBTD Lipschitz constant L (rad/s^3), ERRATA 5
     "sigmoid_h": 20.0,  # h of (49)
@@ -89,6 +91,11 @@ _25HZ.update({
 
 ATT_NAMES = ("phi", "theta", "psi")
 POS_NAMES = ("x", "y", "z")
+
+
+def _rho(p: Mapping[str, float], axis: str) -> tuple[float, float, float]:
+    """(48)'s rho_1..3 of one position axis."""
+    return (p["rho1_" + axis], p["rho2_" + axis], p["rho3_" + axis])
 
 
 def _flow_lam(a: float, lam: float, xi: float, h: float) -> float:
@@ -365,7 +372,7 @@ class TSMBAADC(FlightControlSystem):
         self.cmd = [0.0, 0.0, 0.0, 0.0]  # the wrench commanded at t_k
         self.trig = [1.0, 0.0, 1.0, 0.0, 1.0, 0.0]  # cos/sin of the measured phi, theta, psi
         self.pending = False  # update() ran, allocated() not yet
-        self.eso = tuple(FXESO(dt, p["rho_" + a], p["rhobar_" + a], p["a_bar"], p["b_bar"],
+        self.eso = tuple(FXESO(dt, _rho(p, a), p["rhobar_" + a], p["a_bar"], p["b_bar"],
                                p["l_p"], p["sigmoid_h"],
                                delta=p["sigmoid_delta_h"] / p["sigmoid_h"],
                                current=int(p["eso_disc"]), fal_delta=p["eso_fal_delta"])
@@ -569,8 +576,13 @@ class TSMBAADC(FlightControlSystem):
         # Integrating (37) directly (from |s| <= 1 by mu, above 1 by lambda), a tighter bound.
         out["attitude_reaching_T_direct"] = 1.0 / (lam * (xi - 1.0)) + 1.0 / (mu * (1.0 - eps))
         for a in POS_NAMES:
-            out["fxeso_T2_" + a] = fxeso_settling_bound(p["rho_" + a], p["rhobar_" + a],
+            out["fxeso_T2_" + a] = fxeso_settling_bound(_rho(p, a), p["rhobar_" + a],
                                                         p["a_bar"], p["b_bar"])
+            if p["eso_fal_delta"] > 0.0:  # the least damped pole of the linear zone
+                z = min(fxeso_linear_poles(_rho(p, a), p["a_bar"], p["eso_fal_delta"], p["l_p"],
+                                           p["sigmoid_h"]), key=lambda z: -z.real / abs(z))
+                out["fxeso_linear_zeta_" + a] = -z.real / abs(z)
+                out["fxeso_linear_wn_" + a] = abs(z)
         # (60) with the exponent of (58) corrected to theta = (alpha+1)/2 (docs/fcs4.md), for an
         # initial error of 1 m on the sliding motion (57): T3 = |e0|^(1-alpha)/((k2/k1)(1-alpha)).
         al = p["alpha"]
