@@ -65,6 +65,9 @@ _PAPER: dict[str, float] = {
     "observer_input": 2.0,  # input FTO/FXESO integrate over [t_k-1, t_k]: 0 = previous (u_k-2,
     #                         one sample late), 1 = commanded u_k-1, 2 = achieved u_k-1 (mixer)
     "torque_limit": 0.0,  # 1 = clamp torques to a conservative rotor headroom, 0 = mixer only
+    "takeoff_height": 0.0,  # m: until the vehicle first climbs this far above its first sample,
+    #                         the FTO is told the torques move nothing (the ground holds it);
+    #                         0 = the FTO integrates them from t = 0 (docs/fcs4.md §2)
     "fto_disc": 1.0,  # FTO (22): 0 = explicit Euler, 1 = implicit Euler (set-valued sign)
     "td_disc": 1.0,  # REDBTD (19): 0 = explicit Euler, 1 = implicit Euler
     "smbf_disc": 1.0,  # SMBF (68): 0 = explicit Euler, 1 = implicit Euler
@@ -372,6 +375,10 @@ class TSMBAADC(FlightControlSystem):
         self.cmd = [0.0, 0.0, 0.0, 0.0]  # the wrench commanded at t_k
         self.trig = [1.0, 0.0, 1.0, 0.0, 1.0, 0.0]  # cos/sin of the measured phi, theta, psi
         self.pending = False  # update() ran, allocated() not yet
+        self.takeoff_height = p["takeoff_height"]
+        self.landed = self.takeoff_height > 0.0
+        self.z_ground = math.nan  # NED z of the first sample: where the vehicle stood
+        self.no_torque = [0.0, 0.0, 0.0]  # the FTO's model input on the ground: eta'' = 0
         self.eso = tuple(FXESO(dt, _rho(p, a), p["rhobar_" + a], p["a_bar"], p["b_bar"],
                                p["l_p"], p["sigmoid_h"],
                                delta=p["sigmoid_delta_h"] / p["sigmoid_h"],
@@ -402,6 +409,8 @@ class TSMBAADC(FlightControlSystem):
             self.m_att[i] = 0.0
             self.m_att_prev[i] = 0.0
         self.pending = False
+        self.landed = self.takeoff_height > 0.0
+        self.z_ground = math.nan
         self.u_z = 0.0
         self.phi_d_raw = 0.0
         self.theta_d_raw = 0.0
@@ -510,6 +519,15 @@ class TSMBAADC(FlightControlSystem):
             att.tau_max[1] = rp
             att.tau_max[2] = 4.0 * self.cd * head * 0.5
         # ---- attitude loop, §3.1.2-3.1.3 (FTO stepped with the attitude input of the interval).
+        # Resting on the ground the torques turn nothing; an FTO fed g u there reads the ground's
+        # reaction as a disturbance and winds d^ up until lift-off tips the vehicle over.
+        if self.landed:
+            if self.z_ground != self.z_ground:  # first sample (NaN)
+                self.z_ground = est.z
+            if self.z_ground - est.z > self.takeoff_height:
+                self.landed = False
+            else:
+                m_att = self.no_torque
         att.update(est, m_att)
         # ---- for (47) over [t_k, t_k+1]: the measured attitude at t_k (ERRATA 7).
         tr = self.trig
