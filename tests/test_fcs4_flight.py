@@ -45,19 +45,19 @@ def test_fcs4_nominal_flights(tmp_path):
 def test_takeoff_height_keeps_the_fto_from_winding_up_on_the_ground(tmp_path):
     """Scenario 1 starts on the ground, which holds the vehicle level whatever the torques: an FTO
     fed g u there reads the ground's reaction as a disturbance. With takeoff_height the FTO is
-    told the torques move nothing until the vehicle has climbed 5 cm: d^_eta stays near zero
+    told the torques move nothing until the vehicle has climbed 15 cm: d^_eta stays near zero
     through lift-off and the vehicle leaves the ground less tilted."""
     import numpy as np
 
     from pil_bench.recorder import read_steps
     sc = load_scenario("scenario1")
     peak = {}
-    for h in (0.0, 0.05):
+    for h in (0.0, 0.15):
         r = run(sc, RunOptions(controller="fcs4", param_set="paper", rate=50.0, duration=6.0,
                                params={"takeoff_height": h}, out=tmp_path / str(h)))
         assert r.status == "completed", r.reason
         s = read_steps(r.run_dir)
         peak[h] = (float(np.max(np.abs(s["fcs_dhat_phi"]) + np.abs(s["fcs_dhat_theta"]))),
                    float(np.max(np.hypot(s["phi"], s["theta"]))))
-    assert peak[0.0][0] > 10.0 and peak[0.05][0] < 3.0, peak
-    assert peak[0.05][1] < peak[0.0][1], peak
+    assert peak[0.0][0] > 10.0 and peak[0.15][0] < 3.0, peak
+    assert peak[0.15][1] < peak[0.0][1], peak

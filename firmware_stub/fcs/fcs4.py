@@ -82,14 +82,33 @@ _PAPER: dict[str, float] = {
     #                        (0 = the printed [l]^a_i, infinite slope at 0; docs/fcs4.md §4)
 }
 
-# 25 Hz (docs/fcs4.md §8): every gain is §4.2's; three readings of the discrete-time law differ
-# from the paper set, each measured alone in docs/fcs4.md §9.
-_25HZ: dict[str, float] = dict(_PAPER)
-_25HZ.update({
+# §4.2's gains with three readings of the discrete-time law that differ from the paper set, each
+# measured alone in docs/fcs4.md §9.2 (the default set of issue 4).
+_READINGS: dict[str, float] = dict(_PAPER)
+_READINGS.update({
     "dphi1_source": 1.0,  # (b): phi_1' = d/dt of (67) = -xi1 s2 - lam1 s1, exact; SMBF logged
     "s2dot_exact": 1.0,  # s2' of (62) exact, not its value on (57): no residual near e = 0
     "tsm_fal_delta": 0.02,  # m: fal zone of [e]^alpha, so that its derivative stays bounded
     "eso_fal_delta": 0.02,  # m: FXESO powers capped at the position noise's std (eq. 85)
+})
+
+# 25 Hz (docs/fcs4.md §8, §0b): the readings above, and the gains §4.2 leaves too slow on this
+# bench, found by a random search at no more control activity (IADU, every input) than FCS2's.
+_25HZ: dict[str, float] = dict(_READINGS)
+_25HZ.update({
+    # (28): k1 on e sets the slow root of the sliding motion ~ s^2 + k2' s + k1' (primes: with
+    # the fractional powers' slopes); §4.2's 10/10 leave it near -1.3 rad/s, inside the position
+    # loop's band. Below ~45 the nominal flights limit-cycle at ~0.9 Hz (x).
+    "k1_phi": 53.0, "k2_phi": 6.7, "k1_theta": 53.0, "k2_theta": 6.7,
+    # (67), (72): xi_{i,1}, xi_{i,2} (common to x, y, z as in §4.2); (54), (61): k_{x,2}.
+    "xi1": 1.1, "xi2": 3.1, "k2_x": 0.175,
+    # (48): rho_1..3 that make the FXESO's error poles inside fal's 2 cm zone well damped:
+    # -5.8 +- 1.5j, -4.2 (x) and -5.6 +- 1.0j, -8.7 rad/s (y); §4.2's equal rho_i leave a pair
+    # with zeta 0.29 (x) and 0.41 (y) (fxeso_linear_poles; each axis's zeta is in run.json).
+    "rho1_x": 5.7, "rho2_x": 11.0, "rho3_x": 4.7,
+    "rho1_y": 7.2, "rho2_y": 17.0, "rho3_y": 11.0,
+    "takeoff_height": 0.15,  # m: FTO blind to the torques until lift-off; 7 sigma of the altitude
+    #                          error (2 cm on a sample and on the first one): no false lift-off
 })
 
 ATT_NAMES = ("phi", "theta", "psi")
@@ -331,7 +350,9 @@ class BSITSMCAxis:
 
 class TSMBAADC(FlightControlSystem):
     name: ClassVar[str] = "fcs4"
-    parameter_sets: ClassVar[dict[str, dict[str, float]]] = {"paper": _PAPER, "25hz": _25HZ}
+    parameter_sets: ClassVar[dict[str, dict[str, float]]] = {"paper": _PAPER,
+                                                             "readings": _READINGS,
+                                                             "25hz": _25HZ}
     default_set: ClassVar[str] = "25hz"
     internals: ClassVar[tuple[str, ...]] = (
         "dhat_phi", "dhat_theta", "dhat_psi",  # FTO Gamma_1 = g_eta d_eta, rad/s^2 (Fig. 16)
