@@ -238,8 +238,10 @@ def _factor_notes(order, by, p_ise, p_iadu, iadu_ours, sc) -> list[str]:
             elif c == "fcs4" and ratio > 3:
                 why = ("FCS4 is velocity-free: its FXESO differentiates the measured position, so "
                        "the position error of eq. (85), whose size the paper does not state "
-                       "(ours: 2 cm), sets its floor; with it off, FCS4's x and y ISE in "
-                       "scenario 2 fall 2-3× (docs/fcs4.md, §9.2).")
+                       "(ours: 2 cm), sets its floor (off, the readings set's x and y ISE in "
+                       "scenario 2 fall 2-3×, docs/fcs4.md §9.2); and with section 4.2's gains "
+                       "the attitude surface's slow root (-1.3 rad/s) and the FXESO's lightly "
+                       "damped poles bound it (docs/fcs4.md §0b; the 25hz set retunes them).")
             elif c == "fcs4" or ratio < 1 / 3:
                 why = ("the floor of the ISE is set by the measurement errors and disturbance "
                        "intensities, which the paper does not state (P_e, gyro noise, wind "
