@@ -145,8 +145,7 @@ class FXESO:
                  "g1", "g2", "g3", "c1", "c2", "c3", "started")
 
     def __init__(self, dt: float, rho: tuple[float, float, float], rhobar: float, a_bar: float,
-                 b_bar: float,
-                 l_p: float, h: float, innov_max: float = 2.0, v_max: float = 50.0,
+                 b_bar: float, l_p: float, h: float, innov_max: float = 2.0, v_max: float = 50.0,
                  d_max: float = 50.0, delta: float | None = None, current: int = 0,
                  fal_delta: float = 0.0) -> None:
         if not (dt > 0.0 and h > 0.0):
@@ -305,7 +304,8 @@ def fxeso_linear_poles(rho: tuple[float, float, float], a_bar: float, fal_delta:
     """Poles of the FXESO's estimation error inside fal's linear zone (|l1| <= fal_delta and
     h |l1| small): there (48) is a linear ESO with gains L_i = rho_i fal_delta^(a_i - 1), fal's
     slope, plus l_p h / 2 on the third, the sigmoid's slope at 0; the b_i > 1 terms have zero
-    slope at 0. The error e = P - Gamma_1 then obeys e^(3) + L1 e^(2) + L2 e' + L3 e = d''.
+    slope at 0. The error e = P - Gamma_1 then obeys e^(3) + L1 e^(2) + L2 e' + L3 e = d', d the
+    lumped disturbance.
     The printed powers (fal_delta = 0) have infinite slope at 0, hence no linear zone."""
     import numpy as np
 

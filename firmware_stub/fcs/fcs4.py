@@ -398,7 +398,7 @@ class TSMBAADC(FlightControlSystem):
         self.pending = False  # update() ran, allocated() not yet
         self.takeoff_height = p["takeoff_height"]
         self.landed = self.takeoff_height > 0.0
-        self.z_ground = math.nan  # NED z of the first sample: where the vehicle stood
+        self.z_ground = math.nan  # NED z of the first sample (set by the first update)
         self.no_torque = [0.0, 0.0, 0.0]  # the FTO's model input on the ground: eta'' = 0
         self.eso = tuple(FXESO(dt, _rho(p, a), p["rhobar_" + a], p["a_bar"], p["b_bar"],
                                p["l_p"], p["sigmoid_h"],
@@ -543,7 +543,7 @@ class TSMBAADC(FlightControlSystem):
         # Resting on the ground the torques turn nothing; an FTO fed g u there reads the ground's
         # reaction as a disturbance and winds d^ up until lift-off tips the vehicle over.
         if self.landed:
-            if self.z_ground != self.z_ground:  # first sample (NaN)
+            if math.isnan(self.z_ground):  # the first sample: where the vehicle stands
                 self.z_ground = est.z
             if self.z_ground - est.z > self.takeoff_height:
                 self.landed = False
