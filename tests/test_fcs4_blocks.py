@@ -195,6 +195,31 @@ def _true_surface(loop, e1, e2, i, acc, acc_d):
                           + k2 * (spow(e2, loop.a12) + e2 + spow(e2, loop.a22)))
 
 
+def _attitude_on_rigid_body(loop, ang, rate, duration, dt, sub, observe):
+    """Fly CNTSMCAttitude ``loop`` (zero reference) on the rotational dynamics (20) with the
+    nominal inertia, integrated with ``sub`` Euler substeps per control period ``dt``, from
+    ``ang``, ``rate`` (changed in place); ``observe(t, ang, rate, u)`` after each update."""
+    jx, jy, jz = AIRFRAME.jxx, AIRFRAME.jyy, AIRFRAME.jzz
+    est = StateEstimate()
+    m_in = [0.0, 0.0, 0.0]  # f + g u over the interval just ended (the FTO's input)
+    h = dt / sub
+    for k in range(int(duration / dt)):
+        est.phi, est.theta, est.psi = ang
+        est.phi_dot, est.theta_dot, est.psi_dot = rate
+        loop.update(est, m_in)
+        u = loop.u
+        for i in range(3):
+            m_in[i] = loop.f[i] + loop.gain[i] * u[i]
+        observe(k * dt, ang, rate, u)
+        for _ in range(sub):
+            acc = [((jy - jz) * rate[1] * rate[2] + u[0]) / jx,
+                   ((jz - jx) * rate[0] * rate[2] + u[1]) / jy,
+                   ((jx - jy) * rate[0] * rate[1] + u[2]) / jz]
+            for i in range(3):
+                ang[i] += h * rate[i]
+                rate[i] += h * acc[i]
+
+
 @pytest.mark.parametrize("pset", ["paper", "25hz"])
 @pytest.mark.parametrize("s0", [2.0, 20.0, 150.0])
 def test_attitude_loop_reaches_surface_within_lemma4_bound(pset, s0):
@@ -202,30 +227,19 @@ def test_attitude_loop_reaches_surface_within_lemma4_bound(pset, s0):
     from the true eta'', reaches 0 no later than T* of (5) (Lemma 4) from any initial s (a
     fixed-time bound: the same T* for s0 = 2 and s0 = 150), and stays there."""
     params = dict(_PAPER if pset == "paper" else _25HZ)
-    dt, sub = 1e-3, 4
+    dt = 1e-3
     loop = CNTSMCAttitude(AIRFRAME, dt, params)
     t_star = TSMBAADC(AIRFRAME, dt, pset).settling_bounds()["attitude_reaching_T_star"]
     jx, jy, jz = AIRFRAME.jxx, AIRFRAME.jyy, AIRFRAME.jzz
-    est = StateEstimate()
     ang = [0.1, -0.05, 0.2]
     rate = [0.0, 0.0, 0.0]
-    ref = loop.ref
-    ref[0], ref[1], ref[2] = 0.0, 0.0, 0.0
-    m_in = [0.0, 0.0, 0.0]  # f + g u over the interval just ended (the FTO's input)
-    loop.update(est, m_in)  # arm the observers
+    loop.update(StateEstimate(), [0.0, 0.0, 0.0])  # arm the observers
     for i in range(3):
         loop.ur[i] = s0 if i != 1 else -s0  # initial condition of the reaching-law integrator
-    h = dt / sub
     reached = [None, None, None]
-    worst_after = 0.0
-    for k in range(int(2.0 * t_star / dt)):
-        t = k * dt
-        est.phi, est.theta, est.psi = ang
-        est.phi_dot, est.theta_dot, est.psi_dot = rate
-        loop.update(est, m_in)
-        u = loop.u
-        for i in range(3):
-            m_in[i] = loop.f[i] + loop.gain[i] * u[i]
+    worst_after = [0.0]
+
+    def observe(t, ang, rate, u):
         acc = [((jy - jz) * rate[1] * rate[2] + u[0]) / jx,
                ((jz - jx) * rate[0] * rate[2] + u[1]) / jy,
                ((jx - jy) * rate[0] * rate[1] + u[2]) / jz]
@@ -234,17 +248,29 @@ def test_attitude_loop_reaches_surface_within_lemma4_bound(pset, s0):
             if reached[i] is None and abs(s) < 0.05:
                 reached[i] = t
             if reached[i] is not None:
-                worst_after = max(worst_after, abs(s))
-        for _ in range(sub):
-            acc = [((jy - jz) * rate[1] * rate[2] + u[0]) / jx,
-                   ((jz - jx) * rate[0] * rate[2] + u[1]) / jy,
-                   ((jx - jy) * rate[0] * rate[1] + u[2]) / jz]
-            for i in range(3):
-                ang[i] += h * rate[i]
-                rate[i] += h * acc[i]
+                worst_after[0] = max(worst_after[0], abs(s))
+
+    _attitude_on_rigid_body(loop, ang, rate, 2.0 * t_star, dt, 4, observe)
     assert all(r is not None and r <= t_star for r in reached), (reached, t_star)
-    assert worst_after < 0.1, worst_after
+    assert worst_after[0] < 0.1, worst_after
     assert max(abs(a) for a in ang) < 0.05  # and the sliding motion (44) takes e towards 0
+
+
+@pytest.mark.parametrize("pset, lo, hi", [("paper", 0.8, 1.4), ("25hz", 0.0, 0.25)])
+def test_sliding_motion_of_28_decays_at_its_slow_root(pset, lo, hi):
+    """On s_eta = 0, (28) is e'' + k2 g2(e') + k1 g1(e) = 0; at a 1-2 cm-rad error the slopes of
+    g1, g2 are about 3.7 and 3.1, so §4.2's k1 = k2 = 10 leave a root near -1.3 rad/s: the
+    error takes ln 4 / 1.3 = 1.07 s to fall from 0.02 to 0.005 rad. The 25hz set's k1 = 53,
+    k2 = 6.7 (about s^2 + 21 s + 198) takes ~0.15 s (docs/fcs4.md §0b, item 1)."""
+    loop = CNTSMCAttitude(AIRFRAME, 1e-3, TSMBAADC.parameter_sets[pset])
+    crossed = []
+
+    def observe(t, ang, rate, u):
+        if not crossed and abs(ang[0]) < 0.005:
+            crossed.append(t)
+
+    _attitude_on_rigid_body(loop, [0.02, 0.02, 0.0], [0.0, 0.0, 0.0], 3.0, 1e-3, 4, observe)
+    assert crossed and lo <= crossed[0] <= hi, crossed
 
 
 def test_reaching_flow_is_the_solution_of_37():
