@@ -57,5 +57,6 @@ class FlightControlSystem:
         """Write the current values of ``internals`` into ``out`` (same order)."""
 
     def settling_bounds(self) -> dict[str, float]:
-        """Finite-time bounds the method's theory gives for these gains (s), for run.json."""
+        """What the method's theory gives for these gains, for run.json: finite-time bounds (s),
+        and linearised figures such as an observer's damping (named so)."""
         return {}
