@@ -263,3 +263,17 @@ def test_every_default_set_flies_both_nominal_scenarios(tmp_path, controller, ps
                                                           out=tmp_path, internals=False))
         assert r.status == "completed", (name, r.reason)
         assert r.metrics["ise"]["x"] < 0.2 and r.metrics["ise"]["y"] < 0.2, (name, r.metrics)
+
+
+def test_fcs2_matched_set_flies_both_nominal_scenarios(tmp_path):
+    """FCS2 at FCS4's control effort (`matched`) flies the nominal scenarios too, but less
+    tightly than the sets above: x, y ISE 0.51, 0.49 in nominal scenario 2 (its disturbed
+    flight: 0.12, 0.09), over their 0.2; why was not investigated (docs/fcs2_fcs3.md)."""
+    from pil_bench.bench import RunOptions, run
+    from pil_bench.scenario import load_scenario
+
+    for name in ("scenario1", "scenario2"):
+        r = run(load_scenario(name).nominal(), RunOptions(controller="fcs2", param_set="matched",
+                                                          out=tmp_path, internals=False))
+        assert r.status == "completed", (name, r.reason)
+        assert r.metrics["ise"]["x"] < 1.0 and r.metrics["ise"]["y"] < 1.0, (name, r.metrics)

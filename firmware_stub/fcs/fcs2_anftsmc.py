@@ -102,6 +102,13 @@ _DEF_RP = dict(b1=38.0, b2=0.39, c=16.0, alpha=1.2, beta=1.0885, h=0.88,
                mu0=2.0, mu1=0.5, mu2=0.5, a_max=25.0, sigma_dz=0.1, bl=0.2)
 _DEF_YAW = dict(b1=38.0, b2=0.78, c=2.3, alpha=1.2, beta=1.0885, h=1.3,
                 mu0=2.0, mu1=0.5, mu2=0.5, a_max=25.0, sigma_dz=0.1, bl=0.2)
+# At FCS4's control effort: tools/tune.py with --match-iadu fcs4 --with-nominal --axes x,y,z
+# (IADU no higher than FCS4's 25hz set in the same flight, per input; seeds 21, 22; the boundary
+# layers widen and the attitude gains drop; docs/fcs2_fcs3.md, "At FCS4's control effort").
+_MAT_XY = dict(_DEF_XY, b2=1.12, c=9.16, h=0.562, bl=0.111)
+_MAT_Z = dict(_DEF_Z, b2=0.494, c=7.17, h=2.18, bl=0.0153)
+_MAT_RP = dict(_DEF_RP, b1=21.6, b2=0.536, c=25.4, h=0.390, bl=0.263)
+_MAT_YAW = dict(_DEF_YAW, b2=0.593, c=2.10, h=1.84, bl=0.886)
 
 
 class ANFTSMC(FlightControlSystem):
@@ -110,6 +117,7 @@ class ANFTSMC(FlightControlSystem):
         "default": _params(_DEF_XY, _DEF_Z, _DEF_RP, _DEF_YAW, _COMMON),
         "50hz": _params(_DEF_XY, _DEF_Z, _DEF_RP, _DEF_YAW, _COMMON),
         "source": _params(_SRC_POS, _SRC_POS, _SRC_ATT, _SRC_ATT, _COMMON),
+        "matched": _params(_MAT_XY, _MAT_Z, _MAT_RP, _MAT_YAW, _COMMON),
     }
     internals = (
         "sigma_x", "sigma_y", "sigma_z", "sigma_phi", "sigma_theta", "sigma_psi",
