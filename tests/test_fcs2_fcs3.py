@@ -248,13 +248,17 @@ def test_update_allocates_no_new_state():
         assert all(math.isfinite(v) for v in vals)
 
 
-@pytest.mark.parametrize("controller,pset", [("fcs1", None), ("fcs2", None), ("fcs3", None),
-                                              ("fcs4", None), ("fcs3", "matched")])
-def test_every_default_set_flies_both_nominal_scenarios(tmp_path, controller, pset):
+@pytest.mark.parametrize("controller,pset,bound", [
+    ("fcs1", None, 0.2), ("fcs2", None, 0.2), ("fcs3", None, 0.2), ("fcs4", None, 0.2),
+    ("fcs3", "matched", 0.2),
+    # FCS2 at FCS4's effort flies less tightly: x, y ISE 0.51, 0.49 in nominal scenario 2 (its
+    # disturbed flight: 0.12, 0.09); why was not investigated (docs/fcs2_fcs3.md).
+    ("fcs2", "matched", 1.0)])
+def test_every_default_set_flies_both_nominal_scenarios(tmp_path, controller, pset, bound):
     """A set tuned only on the disturbed flights can be lost without them (FCS2 with the source's
-    sign() in its attitude loop was, in nominal scenario 2): each default set, and FCS3's
-    matched one, flies both scenarios with every disturbance, uncertainty and sensor error off,
-    within 0.2 m^2 s."""
+    sign() in its attitude loop was, in nominal scenario 2): each default set, and the matched
+    ones, flies both scenarios with every disturbance, uncertainty and sensor error off, within
+    ``bound`` m^2 s."""
     from pil_bench.bench import RunOptions, run
     from pil_bench.scenario import load_scenario
 
@@ -262,18 +266,4 @@ def test_every_default_set_flies_both_nominal_scenarios(tmp_path, controller, ps
         r = run(load_scenario(name).nominal(), RunOptions(controller=controller, param_set=pset,
                                                           out=tmp_path, internals=False))
         assert r.status == "completed", (name, r.reason)
-        assert r.metrics["ise"]["x"] < 0.2 and r.metrics["ise"]["y"] < 0.2, (name, r.metrics)
-
-
-def test_fcs2_matched_set_flies_both_nominal_scenarios(tmp_path):
-    """FCS2 at FCS4's control effort (`matched`) flies the nominal scenarios too, but less
-    tightly than the sets above: x, y ISE 0.51, 0.49 in nominal scenario 2 (its disturbed
-    flight: 0.12, 0.09), over their 0.2; why was not investigated (docs/fcs2_fcs3.md)."""
-    from pil_bench.bench import RunOptions, run
-    from pil_bench.scenario import load_scenario
-
-    for name in ("scenario1", "scenario2"):
-        r = run(load_scenario(name).nominal(), RunOptions(controller="fcs2", param_set="matched",
-                                                          out=tmp_path, internals=False))
-        assert r.status == "completed", (name, r.reason)
-        assert r.metrics["ise"]["x"] < 1.0 and r.metrics["ise"]["y"] < 1.0, (name, r.metrics)
+        assert r.metrics["ise"]["x"] < bound and r.metrics["ise"]["y"] < bound, (name, r.metrics)

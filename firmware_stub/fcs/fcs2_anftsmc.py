@@ -103,8 +103,8 @@ _DEF_RP = dict(b1=38.0, b2=0.39, c=16.0, alpha=1.2, beta=1.0885, h=0.88,
 _DEF_YAW = dict(b1=38.0, b2=0.78, c=2.3, alpha=1.2, beta=1.0885, h=1.3,
                 mu0=2.0, mu1=0.5, mu2=0.5, a_max=25.0, sigma_dz=0.1, bl=0.2)
 # At FCS4's control effort: tools/tune.py with --match-iadu fcs4 --with-nominal --axes x,y,z
-# (IADU no higher than FCS4's 25hz set in the same flight, per input; seeds 21, 22; the boundary
-# layers widen and the attitude gains drop; docs/fcs2_fcs3.md, "At FCS4's control effort").
+# (IADU no higher than FCS4's 25hz set in the same flight, per input; seeds 21, 22; the x/y and
+# attitude boundary layers widen, z's narrows, roll/pitch b1 and h drop; docs/fcs2_fcs3.md).
 _MAT_XY = dict(_DEF_XY, b2=1.12, c=9.16, h=0.562, bl=0.111)
 _MAT_Z = dict(_DEF_Z, b2=0.494, c=7.17, h=2.18, bl=0.0153)
 _MAT_RP = dict(_DEF_RP, b1=21.6, b2=0.536, c=25.4, h=0.390, bl=0.263)
