@@ -111,6 +111,7 @@ class World:
         self.torque = disturbances.AttitudeTorque(d["attitude_disturbance"])
         self.sensors = Sensors(d["sensors"], seed)
         self.crash_speed = sc.vehicle["limits"]["crash_speed"]
+        self.crash_tilt = math.radians(sc.vehicle["limits"]["crash_tilt_deg"])
         self.lost_distance = sc.vehicle["limits"]["lost_distance"]
 
 
@@ -161,7 +162,8 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
     columns = COLUMNS + internals + COLUMNS_TIMING
     run_dir = make_run_dir(opt.out, sc.name, controller, opt.link)
     info = {
-        "scenario": {"name": sc.name, "file": str(sc.path), "resolved": sc.data},
+        "scenario": {"name": sc.name, "file": str(sc.path), "variant": sc.variant,
+                     "resolved": sc.data},
         "vehicle": {"file": str(sc.vehicle_path), "resolved": sc.vehicle,
                     "plant": world.params.__dict__, "firmware_airframe": airframe},
         "controller": {"name": controller, "param_set": probe.param_set,
@@ -308,9 +310,15 @@ def _loop(world: World, session: HostSession, rec: Recorder, rows: list, timing:
         state = plant.step(state, cmd, p, dist, dt, world.method, world.substeps)
         if not _sane(state):
             return "diverged", f"the vehicle diverged at t={t + dt:.2f} s (state out of bounds)"
-        if airborne and state[plant.Z] == 0.0 and sink > world.crash_speed:
-            return "diverged", (f"the vehicle hit the ground at {sink:.1f} m/s at t={t + dt:.2f} s "
-                                f"(crash speed {world.crash_speed:g} m/s)")
+        if state[plant.Z] == 0.0:
+            if airborne and sink > world.crash_speed:
+                return "diverged", (f"the vehicle hit the ground at {sink:.1f} m/s at "
+                                    f"t={t + dt:.2f} s (crash speed {world.crash_speed:g} m/s)")
+            tilt = plant.tilt(state)
+            if tilt > world.crash_tilt:
+                return "diverged", (f"the vehicle is on the ground at {math.degrees(tilt):.0f} deg "
+                                    f"of tilt at t={t + dt:.2f} s: its propellers strike it "
+                                    f"(crash tilt {math.degrees(world.crash_tilt):g} deg)")
     return "completed", f"all {steps} steps flown"
 
 

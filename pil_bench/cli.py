@@ -221,17 +221,26 @@ def report_main(argv: list[str] | None = None) -> int:
         prog="pil-report",
         description="Re-render the comparison tables (Tables 3-5 layout), the paper's claims and "
                     "the figures from stored run folders, without flying again.")
-    p.add_argument("runs", nargs="+", type=Path, help="run folders (each with run.json)")
+    p.add_argument("runs", nargs="+", type=Path,
+                   help="run folders (each with run.json), or folders holding them (a "
+                        "pil-compare folder: every run under it)")
     p.add_argument("--out", type=Path, default=None,
-                   help="folder for report.md and figures (default: the single run's folder, "
-                        "or ./report)")
+                   help="folder for report.md and figures (default: the single run's "
+                        "report/, the single pil-compare folder itself, or ./report)")
     a = p.parse_args(argv)
+    runs = []
     for d in a.runs:
-        if not (d / "run.json").is_file():
-            _error(console, f"pil-report: {d}: not a run folder (no run.json)")
+        found = [d] if (d / "run.json").is_file() else sorted(
+            f.parent for f in d.glob("**/run.json"))
+        if not found:
+            _error(console, f"pil-report: {d}: not a run folder (no run.json) and no run "
+                            f"folder under it")
             return 2
-    out = a.out or (a.runs[0] / "report" if len(a.runs) == 1 else Path("report"))
-    report = build_report(a.runs, out)
+        runs += found
+    single = len(a.runs) == 1
+    out = a.out or (a.runs[0] / "report" if single and runs == a.runs else
+                    a.runs[0] if single else Path("report"))
+    report = build_report(runs, out)
     console.print(f"report: {report}", markup=False, highlight=False)
     return 0
 
@@ -246,7 +255,7 @@ def compare_main(argv: list[str] | None = None) -> int:
     from firmware_stub.fcs import names
 
     from .bench import RunOptions, run
-    from .compare import build_report
+    from .compare import build_report, explain_plan, load_run
     from .scenario import load_scenario
 
     console = Console(stderr=True)
@@ -269,6 +278,10 @@ def compare_main(argv: list[str] | None = None) -> int:
                         "(e.g. fcs4@50=paper); repeatable")
     p.add_argument("--nominal", action="store_true",
                    help="switch off every disturbance, uncertainty and sensor error")
+    p.add_argument("--no-explain", action="store_true",
+                   help="where FCS4 is not the smallest on x or y, do not fly it and those "
+                        "ahead of it again with each source of error off in turn (the report's "
+                        "'why'; by default they are, into explain/)")
     p.add_argument("--out", type=Path, default=Path("runs"))
     a = p.parse_args(argv)
     try:
@@ -291,14 +304,23 @@ def compare_main(argv: list[str] | None = None) -> int:
         dirs = []
         for sc in scenarios:
             for rate in rates or [sc.rate]:
-                for c in controllers:
+                def fly(scenario, c: str, out: Path) -> Path:
                     pset = sets.get((c, rate), sets.get((c, None)))
-                    console.print(f"{sc.name} at {rate:g} Hz: flying {c} ({pset or 'default'})",
+                    console.print(f"{sc.name} at {rate:g} Hz: flying {c} ({pset or 'default'})"
+                                  + (f" {scenario.variant}" if scenario.variant else ""),
                                   markup=False, highlight=False)
-                    r = run(sc, RunOptions(link=a.link, controller=c, param_set=pset, rate=rate,
-                                           seed=a.seed, duration=a.duration, out=folder))
+                    r = run(scenario, RunOptions(link=a.link, controller=c, param_set=pset,
+                                                 rate=rate, seed=a.seed, duration=a.duration,
+                                                 out=out))
                     console.print(f"  {r.status}: {r.reason}", markup=False, highlight=False)
-                    dirs.append(r.run_dir)
+                    return r.run_dir
+
+                group = [fly(sc, c, folder) for c in controllers]
+                dirs += group
+                plan = [] if a.no_explain else explain_plan([load_run(d) for d in group])
+                for variant in ([sc.without(k) for k in sc.sources_on()] + [sc.nominal()]
+                                if plan and not a.nominal else []):
+                    dirs += [fly(variant, c, folder / "explain") for c in plan]
     except BenchError as err:
         _error(console, f"pil-compare: {err}")
         return 2

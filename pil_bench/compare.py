@@ -16,10 +16,12 @@ from scipy.signal import butter, filtfilt
 from . import figures, plant
 from .metrics import WRENCH, iadu, wrench
 from .recorder import read_steps, write_json
+from .scenario import SOURCES, load_scenario
 
 LABELS = {"fcs1": "FCS 1 (Pixhawk)", "fcs2": "FCS 2 [53] ANFTSMC", "fcs3": "FCS 3 [29] IBSMC",
           "fcs4": "FCS 4 (proposed)"}
 AXES = ("x", "y", "z")
+EXPLAIN_AXES = ("x", "y")  # the axes of the acceptance: FCS4 smallest on x and y
 # A control is called chattering when its total variation is more than twice that of the same
 # signal low-passed at a tenth of the sampling rate: a smooth signal scores about 1.
 CHATTER_LIMIT = 2.0
@@ -42,6 +44,11 @@ class RunData:
     @property
     def scenario(self) -> str:
         return self.info["scenario"]["name"]
+
+    @property
+    def variant(self) -> str | None:
+        """Which sources were switched off (Scenario.without), None for the scenario as written."""
+        return self.info["scenario"].get("variant")
 
     @property
     def label(self) -> str:
@@ -98,8 +105,10 @@ def markdown_table(header: list, rows: list) -> str:
     return "\n".join(lines)
 
 
-def _group_report(runs: list[RunData], paper: dict, fig_dir: Path) -> tuple[str, dict]:
-    """Markdown for one (scenario, rate) group, and its figures as data."""
+def _group_report(runs: list[RunData], paper: dict, fig_dir: Path,
+                  variants: list[RunData] = ()) -> tuple[str, dict]:
+    """Markdown for one (scenario, rate) group, and its figures as data; ``variants`` are the
+    group's flights with sources switched off (explain_plan)."""
     by = {r.controller: r for r in runs}
     order = [c for c in ("fcs1", "fcs2", "fcs3", "fcs4") if c in by]
     sc, rate = runs[0].scenario, runs[0].rate
@@ -163,12 +172,17 @@ def _group_report(runs: list[RunData], paper: dict, fig_dir: Path) -> tuple[str,
     claims, data = _claims(order, by, flown, iadu_ours, chatter, amplitude)
     out += ["### The paper's claims on this bench", "", markdown_table(["claim", "verdict", "numbers"],
                                                               claims), ""]
+    explained = {}
+    if variants:
+        text, explained = _explain(runs, list(variants))
+        out += text
     notes = _factor_notes(order, by, p_ise, p_iadu, iadu_ours, sc)
     if notes:
         out += ["### Where our figures differ from the paper's by more than ×3", ""] + notes + [""]
     return "\n".join(out), {"claims": data, "iadu": iadu_ours, "chatter": chatter,
                             "chatter_amplitude_pct": amplitude,
-                            "ise": {c: _ise(by[c]) for c in order}}
+                            "ise": {c: _ise(by[c]) for c in order},
+                            "ise_with_sources_off": explained}
 
 
 def _claims(order, by, flown, iadu_ours, chatter, amplitude):
@@ -214,6 +228,110 @@ def _claims(order, by, flown, iadu_ours, chatter, amplitude):
                                for u, x in ch.items())])
         data["fcs3_chatters"] = held
     return rows, data
+
+
+def explain_plan(runs: list[RunData]) -> list[str]:
+    """Who to fly again with each source switched off, to show why FCS4 is not the smallest on
+    x or y in this group: FCS4 and every controller that beat it there; [] if it was smallest."""
+    by = {r.controller: r for r in runs if r.variant is None}
+    if "fcs4" not in by:
+        return []
+    plan = []
+    for a in EXPLAIN_AXES:
+        others = [c for c in by if c != "fcs4" and by[c].info["status"] == "completed"]
+        best = min(others, key=lambda c: _ise(by[c]).get(a, math.inf), default=None)
+        if best is None:
+            continue
+        if (by["fcs4"].info["status"] != "completed"
+                or _ise(by[best]).get(a, math.inf) <= _ise(by["fcs4"]).get(a, math.inf)):
+            plan.append(best)
+    return ["fcs4"] + sorted(set(plan)) if plan else []
+
+
+def _variant_label(variant: str | None) -> str:
+    if variant is None:
+        return "nothing (as flown)"
+    if variant == "nominal":
+        return "everything (`--nominal`)"
+    return ", ".join(f"{SOURCES.get(k, k)} (`{k}`)" for k in
+                     (v.removeprefix("-") for v in variant.split()))
+
+
+def _explain(runs: list[RunData], variants: list[RunData]) -> tuple[list[str], dict]:
+    """The ISE of FCS4 and of those that beat it with each source off in turn, and what that
+    says: which source the gap comes from, or that it stays with everything off."""
+    main = {r.controller: r for r in runs}
+    who = [c for c in ("fcs4", "fcs1", "fcs2", "fcs3") if c in main
+           and any(v.controller == c for v in variants)]
+    rows_by = {None: main}
+    for v in variants:
+        rows_by.setdefault(v.variant, {})[v.controller] = v
+    order = [None] + [k for k in rows_by if k not in (None, "nominal")] \
+        + (["nominal"] if "nominal" in rows_by else [])
+    ratio: dict = {}
+    rows = []
+    for k in order:
+        cell = rows_by[k]
+        ise = {c: _ise(cell[c]) if c in cell else {} for c in who}
+        r = {}
+        for a in EXPLAIN_AXES:
+            rivals = [ise[c].get(a, math.inf) for c in who if c != "fcs4"]
+            best = min(rivals, default=math.inf)
+            mine = ise["fcs4"].get(a, math.inf)
+            r[a] = mine / best if best > 0 and math.isfinite(best) else math.nan
+        ratio[k] = r
+        lost = [c for c in who if c in cell and cell[c].info["status"] != "completed"]
+        rows.append([_variant_label(k)]
+                    + [_fmt(ise[c].get(a)) for c in who for a in EXPLAIN_AXES]
+                    + [_fmt(r[a], 2) for a in EXPLAIN_AXES]
+                    + [", ".join(f"{c} {cell[c].info['status']}" for c in lost) or "—"])
+    header = (["switched off"] + [f"{c} {a}" for c in who for a in EXPLAIN_AXES]
+              + [f"FCS4 / best other, {a}" for a in EXPLAIN_AXES] + ["not completed"])
+    out = ["### Why FCS4 is not the smallest on x and y: each source switched off in turn", "",
+           f"FCS4 and {', '.join(c for c in who if c != 'fcs4')} flown again, same seed, "
+           "parameter sets and rate, with one source of error off (and then all of them); "
+           "ISE in m² s. A ratio below 1 is FCS4 ahead.", "",
+           markdown_table(header, rows), ""]
+    # A source switched off should make a flight easier. Where a controller does more than
+    # ×3 worse without one (its gains were tuned with it on), that row says nothing about the
+    # gap's cause; it is reported as a finding of its own.
+    worse = {k: [c for c in who if c in rows_by[k] and (
+        rows_by[k][c].info["status"] != "completed"
+        or any(_ise(rows_by[k][c]).get(a, math.inf) > 3.0 * _ise(main[c]).get(a, math.inf)
+               for a in EXPLAIN_AXES))] for k in order if k is not None}
+    for a in EXPLAIN_AXES:
+        r0 = ratio[None][a]
+        if not r0 >= 1.0:
+            continue
+        singles = {k: ratio[k][a] for k in order if k not in (None, "nominal") and not worse[k]
+                   and math.isfinite(ratio[k][a])}
+        text = f"- {a}: as flown FCS4 has {_fmt(r0, 2)}× the best other's ISE."
+        if singles:
+            k = min(singles, key=singles.get)
+            text += (f" The gap narrows most with {_variant_label(k)} off: "
+                     f"{_fmt(singles[k], 2)}×"
+                     + (" (FCS4 then smallest)." if singles[k] < 1.0 else "."))
+        if "nominal" in ratio:
+            rn = ratio["nominal"][a]
+            text += f" With every source off: {_fmt(rn, 2)}×" + (
+                ": the gap stays, so it is in the controllers' gains and the step, not in the "
+                "disturbances or sensor errors." if rn >= 1.1 else
+                ": the gap comes from the disturbances and sensor errors." if rn <= 0.9 else
+                ": about even, so the gap comes from the disturbances and sensor errors.")
+        out.append(text)
+    for k, cs in worse.items():
+        for c in cs:
+            got = rows_by[k][c]
+            out.append(f"- {c} does worse with {_variant_label(k)} off than with it on: "
+                       + ("it " + got.info["status"] + f" ({got.info.get('reason', '')})"
+                          if got.info["status"] != "completed" else
+                          ", ".join(f"ISE {a} {_fmt(_ise(got).get(a))} against "
+                                    f"{_fmt(_ise(main[c]).get(a))}" for a in EXPLAIN_AXES))
+                       + ". Its gains were tuned with the source on; this row does not "
+                         "explain the gap.")
+    out.append("")
+    return out, {str(k): {c: _ise(rows_by[k][c]) for c in who if c in rows_by[k]}
+                 for k in order}
 
 
 def _factor_notes(order, by, p_ise, p_iadu, iadu_ours, sc) -> list[str]:
@@ -271,21 +389,20 @@ def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench compar
     out.mkdir(parents=True, exist_ok=True)
     runs = [load_run(d) for d in run_dirs]
     groups: dict[tuple, list[RunData]] = {}
+    variants: dict[tuple, list[RunData]] = {}
     for r in runs:
-        groups.setdefault((r.scenario, r.rate), []).append(r)
+        (groups if r.variant is None else variants).setdefault((r.scenario, r.rate), []).append(r)
     parts = [f"# {title}", "",
              "Runs: " + ", ".join(f"`{r.dir.name}`" for r in runs), ""]
     tables = {}
     for (sc, rate), group in sorted(groups.items()):
-        from .scenario import load_scenario
-
         try:
             paper = load_scenario(sc).data["paper"]
         except Exception:  # a scenario of the user's own, no longer findable: no paper values
             paper = {}
         tag = f"{sc}-{rate:g}hz"
         fig_dir = out / f"figures-{tag}"
-        text, data = _group_report(group, paper, fig_dir)
+        text, data = _group_report(group, paper, fig_dir, variants.get((sc, rate), []))
         made = figures.render_all([(r.label, r.cols) for r in group], fig_dir)
         parts.append(text)
         parts.append("### Figures\n")

@@ -165,6 +165,12 @@ def initial_state(position_up, attitude_deg) -> list:
     return s
 
 
+def tilt(s) -> float:
+    """Angle between the body z axis and the vertical, rad (0 level, pi upside down)."""
+    c = math.cos(s[PHI]) * math.cos(s[THETA])
+    return math.acos(-1.0 if c < -1.0 else 1.0 if c > 1.0 else c)
+
+
 def body_rates(s) -> tuple[float, float, float]:
     """Body rates (p, q, r) FRD from Euler angles and their rates (ZYX kinematics)."""
     phi, th = s[PHI], s[THETA]

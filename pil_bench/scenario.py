@@ -3,6 +3,7 @@ anything runs. A refusal names the file, the key and what is wrong."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass
@@ -138,8 +139,22 @@ VEHICLE_SCHEMA = {
     },
     "limits": {
         "crash_speed": Field("float", default=3.0, positive=True),
+        "crash_tilt_deg": Field("float", default=30.0, positive=True, maximum=90.0),
         "lost_distance": Field("float", default=50.0, positive=True),
     },
+}
+
+
+# The sources of error a scenario can switch on, by their TOML table, with what each is.
+SOURCES = {
+    "wind": "Dryden wind (82)",
+    "aero_disturbance": "aerodynamic force d_P",
+    "attitude_disturbance": "attitude torques (83)",
+    "uncertainty": "+30 % mass, +50 % inertia",
+    "unmodelled": "unmodelled dynamics (15)-(16)",
+    "sensors.gyro": "gyro error (84)",
+    "sensors.position": "position error (85)",
+    "sensors.velocity": "GPS velocity error",
 }
 
 
@@ -150,6 +165,7 @@ class Scenario:
     data: dict  # validated scenario, defaults filled in
     vehicle_path: Path
     vehicle: dict  # validated vehicle file
+    variant: str | None = None  # which SOURCES were switched off (without()), None as written
 
     @property
     def rate(self) -> float:
@@ -172,17 +188,39 @@ class Scenario:
             raise err.in_file(str(self.path)) from None
         return (c["param_set"] or None), c["params"]
 
-    def nominal(self) -> "Scenario":
-        """The same flight with every disturbance, uncertainty and sensor error switched off."""
+    def sources_on(self) -> list[str]:
+        """The disturbance, uncertainty and sensor-error sources (SOURCES) this scenario has on."""
+        return [k for k in SOURCES if self._table(self.data, k)["enabled"]]
+
+    def without(self, *sources: str) -> "Scenario":
+        """The same flight with the named SOURCES switched off; run.json records which as the
+        scenario's ``variant`` ("nominal" when none is left)."""
         import copy
 
+        unknown = [k for k in sources if k not in SOURCES]
+        if unknown:
+            raise ConfigError("source", f"unknown {', '.join(unknown)}; known: "
+                              f"{', '.join(SOURCES)}")
+        on = self.sources_on()
         data = copy.deepcopy(self.data)
-        for key in ("uncertainty", "unmodelled", "aero_disturbance", "attitude_disturbance"):
-            data[key]["enabled"] = False
-        data["wind"]["enabled"] = False
-        for sensor in data["sensors"].values():
-            sensor["enabled"] = False
-        return Scenario(self.name, self.path, data, self.vehicle_path, self.vehicle)
+        for k in sources:
+            self._table(data, k)["enabled"] = False
+        off = [f"-{k}" for k in on if k in sources]
+        if len(off) == len(on):
+            variant = "nominal" if on or self.variant else None
+        else:
+            variant = " ".join(([self.variant] if self.variant else []) + off) or None
+        return dataclasses.replace(self, data=data, variant=variant)
+
+    def nominal(self) -> "Scenario":
+        """The same flight with every disturbance, uncertainty and sensor error switched off."""
+        return self.without(*SOURCES)
+
+    @staticmethod
+    def _table(data: dict, source: str) -> dict:
+        for part in source.split("."):
+            data = data[part]
+        return data
 
 
 def _scenario_root() -> Path:
@@ -263,7 +301,19 @@ def load_scenario(name_or_path: str) -> Scenario:
         vehicle = validate(_read_toml(vpath), VEHICLE_SCHEMA)
     except ConfigError as err:
         raise err.in_file(str(vpath)) from None
+    _check_initial_tilt(data["initial"], vehicle["limits"]["crash_tilt_deg"], path)
     return Scenario(data["name"], path, data, vpath, vehicle)
+
+
+def _check_initial_tilt(initial: dict, crash_tilt_deg: float, path: Path) -> None:
+    """A vehicle that starts on the ground tilted past its crash tilt would end the run at once."""
+    phi, theta = (math.radians(a) for a in initial["attitude_deg"][:2])
+    tilt = math.degrees(math.acos(max(-1.0, min(1.0, math.cos(phi) * math.cos(theta)))))
+    if initial["position"][2] <= 0.0 and tilt > crash_tilt_deg:
+        raise ConfigError("initial.attitude_deg",
+                          f"tilts the vehicle {tilt:.0f} deg on the ground, past its vehicle's "
+                          f"crash_tilt_deg ({crash_tilt_deg:g}): start it level or in the air",
+                          str(path))
 
 
 def _check_wind(data: dict) -> None:

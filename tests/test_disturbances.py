@@ -2,12 +2,14 @@
 bit, independent per source, and a scenario with every source off is the nominal plant."""
 
 import math
+import re
 
 import numpy as np
 import pytest
 
 from pil_bench import disturbances, plant
 from pil_bench.bench import RunOptions, run
+from pil_bench.errors import ConfigError
 from pil_bench.recorder import read_steps
 from pil_bench.scenario import load_scenario
 
@@ -132,6 +134,33 @@ def test_a_hard_touchdown_ends_the_run(tmp_path, write_scenario):
                  RunOptions(duration=10.0, out=tmp_path, params={"MPC_THR_MAX": 0.2}))
     assert result.status == "diverged"
     assert "hit the ground at" in result.reason
+
+
+def test_a_tilted_touchdown_ends_the_run(tmp_path, write_scenario):
+    """Dropped from 0.15 m at 45 deg of roll with the thrust capped near zero and no roll
+    angle gain (the rate loop holds the tilt), the vehicle lands tilted; the ground would hold
+    it there, so the run ends, saying at what tilt."""
+    path = write_scenario("scenario2", lambda t: t.replace(
+        "position = [0.0, 0.0, 0.0]      # m, on the ground", "position = [0.0, 0.0, 0.15]")
+        .replace("attitude_deg = [0.0, 0.0, 0.0]", "attitude_deg = [45.0, 0.0, 0.0]"))
+    result = run(load_scenario(str(path)),
+                 RunOptions(duration=5.0, out=tmp_path,
+                            params={"MPC_THR_MAX": 0.02, "MC_ROLL_P": 0.0}))
+    assert result.status == "diverged"
+    assert re.search(r"on the ground at 4\d deg of tilt at t=0\.\d\d s", result.reason), \
+        result.reason
+    assert "(crash tilt 30 deg)" in result.reason
+    c = read_steps(result.run_dir)  # every step up to the touchdown is kept
+    assert len(c["t"]) == round(float(result.reason.split("t=")[1].split(" ")[0]) / 0.04)
+
+
+def test_a_scenario_that_starts_tilted_on_the_ground_is_refused(write_scenario):
+    path = write_scenario("scenario2", lambda t: t.replace(
+        "attitude_deg = [0.0, 0.0, 0.0]", "attitude_deg = [25.0, 25.0, 0.0]"))
+    with pytest.raises(ConfigError, match=r"initial\.attitude_deg.*tilts the vehicle 35 deg"):
+        load_scenario(str(path))
+    assert math.degrees(plant.tilt(plant.initial_state([0, 0, 0], [25.0, 25.0, 0.0]))) \
+        == pytest.approx(math.degrees(math.acos(math.cos(math.radians(25.0)) ** 2)))
 
 
 def test_sensor_errors_have_the_stated_bias_and_standard_deviation():

@@ -1,6 +1,7 @@
 """ISE and IADU against hand-computed signals; the report renders from a small stored run."""
 
 import json
+from pathlib import Path
 import subprocess
 import sys
 
@@ -96,10 +97,71 @@ def test_pil_report_cli(small_runs, tmp_path):
                          timeout=300)
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "r" / "report.md").is_file()
+    # a folder holding run folders (as pil-compare leaves them): every run under it
+    out = subprocess.run([sys.executable, "-c", "import sys; from pil_bench.cli import report_main;"
+                          " sys.exit(report_main(sys.argv[1:]))", str(small_runs[0].parent),
+                          "--out", str(tmp_path / "all")], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    text = (tmp_path / "all" / "report.md").read_text()
+    assert all(f"`{d.name}`" in text for d in small_runs)
     bad = subprocess.run([sys.executable, "-c", "import sys; from pil_bench.cli import report_main;"
                           " sys.exit(report_main(sys.argv[1:]))", str(tmp_path)],
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "not a run folder" in bad.stderr
+
+
+def _fake_run(controller, status="completed", variant=None, **ise):
+    from pil_bench.compare import RunData
+
+    return RunData(Path("."), {"controller": {"name": controller, "param_set": "default"},
+                               "status": status, "metrics": {"ise": ise},
+                               "scenario": {"name": "scenario2", "variant": variant},
+                               "rate_hz": 25.0}, {})
+
+
+def test_explain_plan_flies_fcs4_and_whoever_beat_it_on_x_or_y():
+    from pil_bench.compare import explain_plan
+
+    def plan(*runs):
+        return explain_plan(list(runs))
+
+    f4 = _fake_run("fcs4", x=1.0, y=1.0, z=9.0)
+    assert plan(f4, _fake_run("fcs1", x=2.0, y=2.0, z=1.0)) == []  # z is not asked of FCS4
+    assert plan(f4, _fake_run("fcs1", x=2.0, y=0.8), _fake_run("fcs2", x=0.9, y=0.7)) \
+        == ["fcs4", "fcs2"]
+    assert plan(f4, _fake_run("fcs1", x=2.0, y=0.5), _fake_run("fcs2", x=0.9, y=3.0)) \
+        == ["fcs4", "fcs1", "fcs2"]
+    assert plan(f4, _fake_run("fcs2", "diverged", x=0.1, y=0.1)) == []  # a lost run wins nothing
+    assert plan(_fake_run("fcs4", "diverged", x=0.1, y=0.1), _fake_run("fcs3", x=5.0, y=5.0)) \
+        == ["fcs4", "fcs3"]
+    assert plan(_fake_run("fcs1", x=1.0, y=1.0)) == []  # no FCS4, no claim to explain
+    assert plan(f4, _fake_run("fcs2", x=0.1, y=0.1, variant="-wind")) == []  # variants aside
+
+
+def test_report_explains_a_lost_claim_source_by_source(tmp_path):
+    """Stored flights with sources off render as the 'why' table: each row's ISE is its run's,
+    the ratio is FCS4 over the best other, and tables.json keeps the numbers."""
+    sc = load_scenario("scenario2")
+    out = tmp_path / "runs"
+    dirs = {}
+    for variant in (sc, sc.without("wind"), sc.nominal()):
+        for c in ("fcs2", "fcs4"):
+            dirs[variant.variant, c] = run(variant, RunOptions(controller=c, duration=16.0,
+                                                               out=out)).run_dir
+    report = build_report(list(dirs.values()), tmp_path / "report").read_text()
+    section = report.split("### Why FCS4 is not the smallest on x and y")[1].split("\n### ")[0]
+    ise = {k: json.loads((d / "run.json").read_text())["metrics"]["ise"] for k, d in dirs.items()}
+    rows = {line.split(" | ")[0].strip("| "): line.split(" | ")[1:]
+            for line in section.splitlines() if line.startswith("| ") and "---" not in line}
+    for label, variant in (("nothing (as flown)", None), ("Dryden wind (82) (`wind`)", "-wind"),
+                           ("everything (`--nominal`)", "nominal")):
+        cells = rows[label]
+        assert cells[:4] == [f"{ise[variant, c][a]:.3g}" for c in ("fcs4", "fcs2") for a in "xy"]
+        assert cells[4] == f"{ise[variant, 'fcs4']['x'] / ise[variant, 'fcs2']['x']:.2g}"
+    assert report.count("## scenario2 at 25 Hz") == 1  # the variants are not a group of their own
+    tables = json.loads((tmp_path / "report" / "tables.json").read_text())
+    assert tables["scenario2-25hz"]["ise_with_sources_off"]["-wind"]["fcs4"] == ise["-wind", "fcs4"]
 
 
 def test_pil_compare_flies_each_rate_and_reports_claims(tmp_path):

@@ -69,3 +69,22 @@ def test_unknown_vehicle_is_refused(write_scenario):
     path = write_scenario("scenario2", lambda t: t.replace('"paper-quad"', '"no-such-quad"'))
     with pytest.raises(ConfigError, match="no vehicle file 'no-such-quad'"):
         load_scenario(str(path))
+
+
+def test_without_switches_off_exactly_the_named_sources():
+    from pil_bench.scenario import SOURCES
+
+    sc = load_scenario("scenario2")
+    on = sc.sources_on()
+    assert "wind" in on and "sensors.position" in on and "sensors.velocity" not in on
+    for k in on:
+        v = sc.without(k)
+        assert v.variant == f"-{k}" and v.sources_on() == [s for s in on if s != k]
+        assert sc.sources_on() == on  # the scenario itself is left as it was
+    both = sc.without("wind").without("sensors.gyro")
+    assert both.variant == "-wind -sensors.gyro"
+    assert sc.without("sensors.velocity").variant is None  # already off: the same flight
+    assert sc.nominal().sources_on() == [] and sc.nominal().variant == "nominal"
+    assert list(sc.without(*SOURCES).data.items()) == list(sc.nominal().data.items())
+    with pytest.raises(ConfigError, match="source: unknown rain; known: wind,"):
+        sc.without("rain")
