@@ -136,11 +136,7 @@ def _group_report(runs: list[RunData], paper: dict, fig_dir: Path,
     p_iadu = paper.get("iadu", {})
     iadu_ours, chatter, amplitude = {}, {}, {}
     for c in order:
-        cols = by[c].cols
-        iadu_ours[c] = {u: iadu(wrench(cols, u)) for u in WRENCH}
-        chatter[c] = {u: chatter_index(wrench(cols, u)) for u in WRENCH}
-        full = authority(by[c])
-        amplitude[c] = {u: 100.0 * chatter_amplitude(wrench(cols, u)) / full[u] for u in WRENCH}
+        iadu_ours[c], chatter[c], amplitude[c] = activity(by[c])
     duration = {c: float(by[c].cols["t"][-1] - by[c].cols["t"][0]) for c in order}
     rows = []
     for c in [c for c in ("fcs3", "fcs2", "fcs4", "fcs1") if c in by]:
@@ -182,7 +178,7 @@ def _group_report(runs: list[RunData], paper: dict, fig_dir: Path,
     return "\n".join(out), {"claims": data, "iadu": iadu_ours, "chatter": chatter,
                             "chatter_amplitude_pct": amplitude,
                             "ise": {c: _ise(by[c]) for c in order},
-                            "ise_with_sources_off": explained}
+                            "with_sources_off": explained}
 
 
 def _claims(order, by, flown, iadu_ours, chatter, amplitude):
@@ -230,13 +226,21 @@ def _claims(order, by, flown, iadu_ours, chatter, amplitude):
     return rows, data
 
 
-def explain_plan(runs: list[RunData]) -> list[str]:
-    """Who to fly again with each source switched off, to show why FCS4 is not the smallest on
-    x or y in this group: FCS4 and every controller that beat it there; [] if it was smallest."""
-    by = {r.controller: r for r in runs if r.variant is None}
-    if "fcs4" not in by:
-        return []
-    plan = []
+def activity(r: RunData) -> tuple[dict, dict, dict]:
+    """Per input of one run: IADU (eq. 87), chatter index, chatter amplitude (% of authority)."""
+    full = authority(r)
+    u = {k: wrench(r.cols, k) for k in WRENCH}
+    return ({k: iadu(u[k]) for k in WRENCH}, {k: chatter_index(u[k]) for k in WRENCH},
+            {k: 100.0 * chatter_amplitude(u[k]) / full[k] for k in WRENCH})
+
+
+def _iadu_ordered(iadu_of: dict, u: str) -> bool:
+    return iadu_of["fcs4"][u] < iadu_of["fcs2"][u] < iadu_of["fcs3"][u]
+
+
+def _ise_gap(by: dict) -> list[str]:
+    """The controllers that have no more ISE than FCS4 on x or y (all of them if FCS4 was lost)."""
+    out = set()
     for a in EXPLAIN_AXES:
         others = [c for c in by if c != "fcs4" and by[c].info["status"] == "completed"]
         best = min(others, key=lambda c: _ise(by[c]).get(a, math.inf), default=None)
@@ -244,8 +248,24 @@ def explain_plan(runs: list[RunData]) -> list[str]:
             continue
         if (by["fcs4"].info["status"] != "completed"
                 or _ise(by[best]).get(a, math.inf) <= _ise(by["fcs4"]).get(a, math.inf)):
-            plan.append(best)
-    return ["fcs4"] + sorted(set(plan)) if plan else []
+            out.add(best)
+    return sorted(out)
+
+
+def explain_plan(runs: list[RunData]) -> list[str]:
+    """Who to fly again with each source of error switched off, so that the report can show why
+    a claim about FCS4 is not held in this group: FCS4, whoever beat it on x or y, and FCS2 and
+    FCS3 if the IADU ordering of Table 4 fails; [] if every claim about FCS4 holds."""
+    by = {r.controller: r for r in runs if r.variant is None}
+    if "fcs4" not in by:
+        return []
+    plan = set(_ise_gap(by))
+    if "fcs2" in by and "fcs3" in by:
+        iadu_of = {c: activity(by[c])[0] for c in ("fcs2", "fcs3", "fcs4")}
+        if not all(_iadu_ordered(iadu_of, u) for u in WRENCH):
+            plan |= {"fcs2", "fcs3"}
+    chatters = any(not x < CHATTER_LIMIT for x in activity(by["fcs4"])[1].values())
+    return ["fcs4"] + sorted(plan) if plan or chatters else []
 
 
 def _variant_label(variant: str | None) -> str:
@@ -258,16 +278,89 @@ def _variant_label(variant: str | None) -> str:
 
 
 def _explain(runs: list[RunData], variants: list[RunData]) -> tuple[list[str], dict]:
-    """The ISE of FCS4 and of those that beat it with each source off in turn, and what that
-    says: which source the gap comes from, or that it stays with everything off."""
+    """Each failed claim about FCS4 with each source of error off in turn: for the ISE, which
+    source the gap comes from (or that it stays with everything off); for the IADU ordering and
+    FCS4's chatter, whether they are the sensor noise through the gains or the laws' own."""
     main = {r.controller: r for r in runs}
-    who = [c for c in ("fcs4", "fcs1", "fcs2", "fcs3") if c in main
-           and any(v.controller == c for v in variants)]
-    rows_by = {None: main}
+    rows_by: dict = {None: main}
     for v in variants:
         rows_by.setdefault(v.variant, {})[v.controller] = v
     order = [None] + [k for k in rows_by if k not in (None, "nominal")] \
         + (["nominal"] if "nominal" in rows_by else [])
+    flown = [c for c in ("fcs4", "fcs1", "fcs2", "fcs3")
+             if c in main and any(v.controller == c for v in variants)]
+    act = {k: {c: activity(rows_by[k][c]) for c in flown if c in rows_by[k]} for k in order}
+
+    def lost(k):
+        cell = rows_by[k]
+        return ", ".join(f"{c} {cell[c].info['status']}" for c in flown
+                         if c in cell and cell[c].info["status"] != "completed") or "—"
+
+    out = ["### Why a claim is not held: each source of error switched off in turn", "",
+           f"{', '.join(flown)} flown again (same seed, parameter sets and rate) with one source "
+           "of error off, then with all of them off.", ""]
+    data: dict = {}
+    rivals = [c for c in _ise_gap(main) if c in flown]
+    if rivals:
+        text, data["ise"] = _explain_ise(main, rows_by, order, ["fcs4"] + rivals, lost)
+        out += text
+    if all(c in flown for c in ("fcs2", "fcs3", "fcs4")):
+        iadu_of = {k: {c: a[0] for c, a in act[k].items()} for k in order}
+        held = {k: [u for u in WRENCH if len(iadu_of[k]) == len(flown)
+                    and _iadu_ordered(iadu_of[k], u)] for k in order}
+        if len(held[None]) < len(WRENCH):
+            rows = [[_variant_label(k)]
+                    + [" / ".join(_fmt(iadu_of[k].get(c, {}).get(u)) for c in
+                                  ("fcs4", "fcs2", "fcs3")) for u in WRENCH]
+                    + [", ".join(held[k]) or "none", lost(k)] for k in order]
+            out += ["#### IADU (eq. 87), FCS4 / FCS2 / FCS3", "",
+                    markdown_table(["switched off"] + list(WRENCH) + ["FCS4 < FCS2 < FCS3 on",
+                                                                       "not completed"], rows),
+                    ""]
+            most = max(order[1:], key=lambda k: len(held[k]), default=None)
+            text = f"- As flown the ordering holds on {len(held[None])} of {len(WRENCH)} inputs."
+            if most is not None and len(held[most]) > len(held[None]):
+                text += (f" It holds on the most, {len(held[most])}, with "
+                         f"{_variant_label(most)} off.")
+            if "nominal" in held:
+                text += (f" With every source off: {len(held['nominal'])} of {len(WRENCH)}"
+                         + (", so as flown it is decided by the disturbances and the sensor "
+                            "noise passed through each controller's gains, whose sizes the paper "
+                            "does not state." if len(held["nominal"]) > len(held[None]) else
+                            ", so it is the control laws' own, not the noise's."))
+            out += [text, ""]
+            data["iadu"] = {str(k): iadu_of[k] for k in order}
+    chat = {k: act[k]["fcs4"][1] for k in order if "fcs4" in act[k]}
+    amp = {k: act[k]["fcs4"][2] for k in order if "fcs4" in act[k]}
+    if any(not x < CHATTER_LIMIT for x in chat[None].values()):
+        rows = [[_variant_label(k)] + [f"{_fmt(chat[k][u])} ({_fmt(amp[k][u], 2)} %)"
+                                       for u in WRENCH] + [lost(k)] for k in chat]
+        out += ["#### FCS4's chattering index (amplitude, % of authority)", "",
+                markdown_table(["switched off"] + list(WRENCH) + ["not completed"], rows), ""]
+        worst = {k: max(chat[k].values()) for k in chat}
+
+        def at(k):
+            u = max(chat[k], key=chat[k].get)
+            return f"{_fmt(worst[k])} ({u}, amplitude {_fmt(amp[k][u], 2)} %)"
+
+        singles = {k: w for k, w in worst.items() if k not in (None, "nominal")}
+        text = f"- As flown the worst index is {at(None)}."
+        if singles:
+            k = min(singles, key=singles.get)
+            text += f" It falls most with {_variant_label(k)} off: {at(k)}."
+        if "nominal" in worst:
+            text += (f" With every source off: {at('nominal')}, "
+                     + ("free of chattering: the chatter as flown is the disturbances and "
+                        "sensor noise through the gains, not the laws' sign terms."
+                        if worst["nominal"] < CHATTER_LIMIT else
+                        "still chattering with nothing to excite it: the laws' own in discrete "
+                        "time (sign terms, the step)."))
+        out += [text, ""]
+        data["fcs4_chatter"] = {str(k): chat[k] for k in chat}
+    return out, data
+
+
+def _explain_ise(main, rows_by, order, who, lost) -> tuple[list[str], dict]:
     ratio: dict = {}
     rows = []
     for k in order:
@@ -275,26 +368,20 @@ def _explain(runs: list[RunData], variants: list[RunData]) -> tuple[list[str], d
         ise = {c: _ise(cell[c]) if c in cell else {} for c in who}
         r = {}
         for a in EXPLAIN_AXES:
-            rivals = [ise[c].get(a, math.inf) for c in who if c != "fcs4"]
-            best = min(rivals, default=math.inf)
+            best = min((ise[c].get(a, math.inf) for c in who if c != "fcs4"), default=math.inf)
             mine = ise["fcs4"].get(a, math.inf)
             r[a] = mine / best if best > 0 and math.isfinite(best) else math.nan
         ratio[k] = r
-        lost = [c for c in who if c in cell and cell[c].info["status"] != "completed"]
         rows.append([_variant_label(k)]
                     + [_fmt(ise[c].get(a)) for c in who for a in EXPLAIN_AXES]
-                    + [_fmt(r[a], 2) for a in EXPLAIN_AXES]
-                    + [", ".join(f"{c} {cell[c].info['status']}" for c in lost) or "—"])
+                    + [_fmt(r[a], 2) for a in EXPLAIN_AXES] + [lost(k)])
     header = (["switched off"] + [f"{c} {a}" for c in who for a in EXPLAIN_AXES]
               + [f"FCS4 / best other, {a}" for a in EXPLAIN_AXES] + ["not completed"])
-    out = ["### Why FCS4 is not the smallest on x and y: each source switched off in turn", "",
-           f"FCS4 and {', '.join(c for c in who if c != 'fcs4')} flown again, same seed, "
-           "parameter sets and rate, with one source of error off (and then all of them); "
-           "ISE in m² s. A ratio below 1 is FCS4 ahead.", "",
-           markdown_table(header, rows), ""]
+    out = ["#### ISE, m² s: FCS4 is not the smallest on x or y", "",
+           "A ratio below 1 is FCS4 ahead.", "", markdown_table(header, rows), ""]
     # A source switched off should make a flight easier. Where a controller does more than
-    # ×3 worse without one (its gains were tuned with it on), that row says nothing about the
-    # gap's cause; it is reported as a finding of its own.
+    # ×3 worse without one (or is lost), that row says nothing about the gap's cause; it is
+    # reported as a finding of its own.
     worse = {k: [c for c in who if c in rows_by[k] and (
         rows_by[k][c].info["status"] != "completed"
         or any(_ise(rows_by[k][c]).get(a, math.inf) > 3.0 * _ise(main[c]).get(a, math.inf)
@@ -322,16 +409,16 @@ def _explain(runs: list[RunData], variants: list[RunData]) -> tuple[list[str], d
     for k, cs in worse.items():
         for c in cs:
             got = rows_by[k][c]
-            out.append(f"- {c} does worse with {_variant_label(k)} off than with it on: "
+            out.append(f"- {c} does worse with {_variant_label(k)} off than as flown: "
                        + ("it " + got.info["status"] + f" ({got.info.get('reason', '')})"
                           if got.info["status"] != "completed" else
                           ", ".join(f"ISE {a} {_fmt(_ise(got).get(a))} against "
                                     f"{_fmt(_ise(main[c]).get(a))}" for a in EXPLAIN_AXES))
-                       + ". Its gains were tuned with the source on; this row does not "
-                         "explain the gap.")
+                       + ". Taking a source away made this flight harder: the row shows a "
+                         "failure of its own (gains that lean on the source), not the cause of "
+                         "the gap.")
     out.append("")
-    return out, {str(k): {c: _ise(rows_by[k][c]) for c in who if c in rows_by[k]}
-                 for k in order}
+    return out, {str(k): {c: _ise(rows_by[k][c]) for c in who if c in rows_by[k]} for k in order}
 
 
 def _factor_notes(order, by, p_ise, p_iadu, iadu_ours, sc) -> list[str]:

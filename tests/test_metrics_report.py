@@ -111,23 +111,36 @@ def test_pil_report_cli(small_runs, tmp_path):
     assert bad.returncode == 2 and "not a run folder" in bad.stderr
 
 
-def _fake_run(controller, status="completed", variant=None, **ise):
-    from pil_bench.compare import RunData
+def _fake_run(controller, status="completed", variant=None, effort=1.0, chatter=0.0, **ise):
+    """A stored run as the report sees it: ISE as given, a smooth wrench of total variation
+    proportional to ``effort`` on every input, plus a period-2 alternation of ``chatter``."""
+    import tomllib
 
+    from pil_bench.compare import RunData
+    from pil_bench.scenario import find_scenario
+
+    vehicle = tomllib.loads((find_scenario("scenario2").parent / "vehicles" / "paper-quad.toml")
+                            .read_text())
+    t = np.arange(0, 20, 0.04)
+    u = effort * np.sin(0.5 * t) + chatter * np.where(np.arange(t.size) % 2 == 0, 1.0, -1.0)
     return RunData(Path("."), {"controller": {"name": controller, "param_set": "default"},
                                "status": status, "metrics": {"ise": ise},
                                "scenario": {"name": "scenario2", "variant": variant},
-                               "rate_hz": 25.0}, {})
+                               "vehicle": {"resolved": vehicle}, "rate_hz": 25.0},
+                   {"t": t, **{n: u for n in ("u_z", "u_phi", "u_theta", "u_psi")}})
 
 
-def test_explain_plan_flies_fcs4_and_whoever_beat_it_on_x_or_y():
+def test_explain_plan_flies_fcs4_and_whoever_beat_it():
+    """On x or y (z is not asked of FCS4), on the IADU ordering FCS4 < FCS2 < FCS3 (then FCS2
+    and FCS3), or on FCS4's chatter (then FCS4 alone); [] when every claim about FCS4 holds."""
     from pil_bench.compare import explain_plan
 
     def plan(*runs):
         return explain_plan(list(runs))
 
     f4 = _fake_run("fcs4", x=1.0, y=1.0, z=9.0)
-    assert plan(f4, _fake_run("fcs1", x=2.0, y=2.0, z=1.0)) == []  # z is not asked of FCS4
+    f2, f3 = _fake_run("fcs2", effort=2.0, x=2.0, y=2.0), _fake_run("fcs3", effort=3.0, x=2, y=2)
+    assert plan(f4, f2, f3, _fake_run("fcs1", x=2.0, y=2.0, z=1.0)) == []
     assert plan(f4, _fake_run("fcs1", x=2.0, y=0.8), _fake_run("fcs2", x=0.9, y=0.7)) \
         == ["fcs4", "fcs2"]
     assert plan(f4, _fake_run("fcs1", x=2.0, y=0.5), _fake_run("fcs2", x=0.9, y=3.0)) \
@@ -137,31 +150,57 @@ def test_explain_plan_flies_fcs4_and_whoever_beat_it_on_x_or_y():
         == ["fcs4", "fcs3"]
     assert plan(_fake_run("fcs1", x=1.0, y=1.0)) == []  # no FCS4, no claim to explain
     assert plan(f4, _fake_run("fcs2", x=0.1, y=0.1, variant="-wind")) == []  # variants aside
+    assert plan(f4, _fake_run("fcs2", effort=0.5, x=2, y=2), f3) == ["fcs4", "fcs2", "fcs3"]
+    f2, f3 = _fake_run("fcs2", effort=4.0, x=2, y=2), _fake_run("fcs3", effort=6.0, x=2, y=2)
+    assert plan(_fake_run("fcs4", chatter=0.015, x=1.0, y=1.0), f2, f3) == ["fcs4"]
+
+
+def _table_rows(section: str) -> dict:
+    return {line.split(" | ")[0].strip("| "): [c.strip(" |") for c in line.split(" | ")[1:]]
+            for line in section.splitlines() if line.startswith("| ") and "---" not in line}
 
 
 def test_report_explains_a_lost_claim_source_by_source(tmp_path):
-    """Stored flights with sources off render as the 'why' table: each row's ISE is its run's,
-    the ratio is FCS4 over the best other, and tables.json keeps the numbers."""
+    """Stored flights with sources off render as the 'why' tables: each row's ISE, IADU and
+    chatter are its run's, the ratio is FCS4 over the best other, tables.json keeps them."""
+    from pil_bench.compare import activity, load_run
+
     sc = load_scenario("scenario2")
     out = tmp_path / "runs"
     dirs = {}
     for variant in (sc, sc.without("wind"), sc.nominal()):
-        for c in ("fcs2", "fcs4"):
+        for c in ("fcs2", "fcs3", "fcs4"):
             dirs[variant.variant, c] = run(variant, RunOptions(controller=c, duration=16.0,
                                                                out=out)).run_dir
     report = build_report(list(dirs.values()), tmp_path / "report").read_text()
-    section = report.split("### Why FCS4 is not the smallest on x and y")[1].split("\n### ")[0]
+    why = report.split("### Why a claim is not held")[1].split("\n### ")[0]
     ise = {k: json.loads((d / "run.json").read_text())["metrics"]["ise"] for k, d in dirs.items()}
-    rows = {line.split(" | ")[0].strip("| "): line.split(" | ")[1:]
-            for line in section.splitlines() if line.startswith("| ") and "---" not in line}
-    for label, variant in (("nothing (as flown)", None), ("Dryden wind (82) (`wind`)", "-wind"),
-                           ("everything (`--nominal`)", "nominal")):
+    act = {k: activity(load_run(d)) for k, d in dirs.items()}
+    labels = (("nothing (as flown)", None), ("Dryden wind (82) (`wind`)", "-wind"),
+              ("everything (`--nominal`)", "nominal"))
+    # this short flight: FCS2 ahead of FCS4 on x and y, FCS3 below FCS4 in thrust IADU
+    rows = _table_rows(why.split("#### ISE")[1].split("#### ")[0])
+    for label, variant in labels:
         cells = rows[label]
         assert cells[:4] == [f"{ise[variant, c][a]:.3g}" for c in ("fcs4", "fcs2") for a in "xy"]
         assert cells[4] == f"{ise[variant, 'fcs4']['x'] / ise[variant, 'fcs2']['x']:.2g}"
+    rows = _table_rows(why.split("#### IADU")[1].split("#### ")[0])
+    for label, variant in labels:
+        iadu_of = {c: act[variant, c][0] for c in ("fcs4", "fcs2", "fcs3")}
+        assert rows[label][0] == " / ".join(f"{iadu_of[c]['u_z']:.3g}"
+                                            for c in ("fcs4", "fcs2", "fcs3"))
+        held = [u for u in ("u_z", "u_phi", "u_theta", "u_psi")
+                if iadu_of["fcs4"][u] < iadu_of["fcs2"][u] < iadu_of["fcs3"][u]]
+        assert rows[label][4] == (", ".join(held) or "none")
+    rows = _table_rows(why.split("#### FCS4's chattering index")[1])
+    for label, variant in labels:
+        index, amplitude = act[variant, "fcs4"][1]["u_phi"], act[variant, "fcs4"][2]["u_phi"]
+        assert rows[label][1] == f"{index:.3g} ({amplitude:.2g} %)"
     assert report.count("## scenario2 at 25 Hz") == 1  # the variants are not a group of their own
     tables = json.loads((tmp_path / "report" / "tables.json").read_text())
-    assert tables["scenario2-25hz"]["ise_with_sources_off"]["-wind"]["fcs4"] == ise["-wind", "fcs4"]
+    off = tables["scenario2-25hz"]["with_sources_off"]
+    assert off["ise"]["-wind"]["fcs4"] == ise["-wind", "fcs4"]
+    assert off["iadu"]["nominal"]["fcs3"] == act["nominal", "fcs3"][0]
 
 
 def test_pil_compare_flies_each_rate_and_reports_claims(tmp_path):
