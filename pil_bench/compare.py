@@ -323,11 +323,14 @@ def _explain(runs: list[RunData], variants: list[RunData]) -> tuple[list[str], d
                 text += (f" It holds on the most, {len(held[most])}, with "
                          f"{_variant_label(most)} off.")
             if "nominal" in held:
-                text += (f" With every source off: {len(held['nominal'])} of {len(WRENCH)}"
-                         + (", so as flown it is decided by the disturbances and the sensor "
-                            "noise passed through each controller's gains, whose sizes the paper "
-                            "does not state." if len(held["nominal"]) > len(held[None]) else
-                            ", so it is the control laws' own, not the noise's."))
+                fails = [u for u in WRENCH if u not in held["nominal"]]
+                text += (f" With every source off it holds on "
+                         f"{', '.join(held['nominal']) or 'none'}" + (
+                             ": as flown it is decided by the disturbances and the sensor noise "
+                             "passed through each controller's gains, whose sizes the paper does "
+                             "not state." if not fails else
+                             f"; on {', '.join(fails)} it fails with nothing to excite the "
+                             f"controllers, so there the ordering is the control laws' own."))
             out += [text, ""]
             data["iadu"] = {str(k): iadu_of[k] for k in order}
     chat = {k: act[k]["fcs4"][1] for k in order if "fcs4" in act[k]}
@@ -393,14 +396,16 @@ def _explain_ise(main, rows_by, order, who, lost) -> tuple[list[str], dict]:
         singles = {k: ratio[k][a] for k in order if k not in (None, "nominal") and not worse[k]
                    and math.isfinite(ratio[k][a])}
         text = f"- {a}: as flown FCS4 has {_fmt(r0, 2)}× the best other's ISE."
-        if singles:
-            k = min(singles, key=singles.get)
+        k = min(singles, key=singles.get) if singles else None
+        if k is not None:
             text += (f" The gap narrows most with {_variant_label(k)} off: "
                      f"{_fmt(singles[k], 2)}×"
                      + (" (FCS4 then smallest)." if singles[k] < 1.0 else "."))
         if "nominal" in ratio:
             rn = ratio["nominal"][a]
             text += f" With every source off: {_fmt(rn, 2)}×" + (
+                f": the other tracks closer when nothing disturbs either, but as flown what "
+                f"decides it is {_variant_label(k)}." if rn >= 1.1 and singles[k] < 1.0 else
                 ": the gap stays, so it is in the controllers' gains and the step, not in the "
                 "disturbances or sensor errors." if rn >= 1.1 else
                 ": the gap comes from the disturbances and sensor errors." if rn <= 0.9 else

@@ -6,7 +6,9 @@ FCS2/FCS3 sets were found the same way on a model of the plant, before this scri
         --seeds 21,22 --budget 100 --out /tmp/tune
 
 Objective: the sum over the scenarios and tuning seeds of ISE x + ISE y (eq. 86; --axes x,y,z
-adds z); a run that does not complete costs 1e3. With --match-iadu fcs4, a flight whose IADU
+adds z); a run that does not complete costs 1e3. --with-nominal and --without SOURCE add the same
+flights with every source of error off, or with one off (e.g. --without uncertainty: the plant
+of the controller's own model), which must fly too. With --match-iadu fcs4, a flight whose IADU
 (eq. 87) exceeds FCS4's in the same flight on any input is penalised: the comparison at equal
 control effort. Tune on seeds other than the ones you report (the scenario seeds, 11-15).
 Every evaluation is appended to OUT/tune.jsonl (its flights' run folders are not kept), the best
@@ -68,7 +70,7 @@ def iadu_caps(scenarios, reference: str, rate, seeds, out: Path,
     name, _, pset = reference.partition(":")
     caps = {}
     for sc in scenarios:
-        if sc.name.endswith("-nominal"):  # nominal flights need only fly: no effort to match
+        if sc.variant is not None:  # flights with sources off need only fly: no effort to match
             continue
         for seed in seeds:
             r = _fly(sc, name, pset or None, {}, rate, seed, duration, out)
@@ -97,6 +99,10 @@ def main(argv: list[str] | None = None) -> int:
                    help="penalise IADU above this controller's in the same flight, per input")
     p.add_argument("--with-nominal", action="store_true",
                    help="also fly each scenario with every disturbance off (--nominal)")
+    p.add_argument("--without", default="", metavar="SOURCE[,SOURCE...]",
+                   help="also fly each scenario with each of these sources of error off in turn "
+                        "(e.g. uncertainty: the plant of the controller's own model); those "
+                        "flights must complete and their ISE counts, with no IADU cap")
     p.add_argument("--out", type=Path, default=Path("runs/tune"))
     a = p.parse_args(argv)
     try:
@@ -128,9 +134,16 @@ def main(argv: list[str] | None = None) -> int:
         scenarios = [load_scenario(s) for s in a.scenarios.split(",")]
     except BenchError as err:
         p.error(str(err))
+    written = list(scenarios)
+    try:
+        for source in filter(None, a.without.split(",")):
+            scenarios += [dataclasses.replace(s.without(source), name=f"{s.name}-{source}")
+                          for s in written]
+    except BenchError as err:
+        p.error(f"--without: {err}")
     if a.with_nominal:  # the same flights with every disturbance off must fly too
         scenarios += [dataclasses.replace(s.nominal(), name=s.name + "-nominal")
-                      for s in scenarios]
+                      for s in written]
     seeds = [int(s) for s in a.seeds.split(",")]
     axes = tuple(a.axes.split(","))
     if not set(axes) <= {"x", "y", "z"}:

@@ -93,7 +93,8 @@ _READINGS.update({
 })
 
 # 25 Hz (docs/fcs4.md §8, §0b): the readings above, and the gains §4.2 leaves too slow on this
-# bench, found by a random search at no more control activity (IADU, every input) than FCS2's.
+# bench, found by a random search at no more control activity (IADU, every input) than FCS2's
+# first default (docs/fcs2_fcs3.md).
 _25HZ: dict[str, float] = dict(_READINGS)
 _25HZ.update({
     # (28): k1 on e sets the slow root of the sliding motion ~ s^2 + k2' s + k1' (primes: with
