@@ -56,3 +56,27 @@ def test_bad_arguments_are_refused_by_name(tmp_path, capsys):
             tune.main(argv + ["--out", str(tmp_path)])
         assert err.value.code == 2
         assert words in capsys.readouterr().err
+
+
+def test_without_adds_the_flights_with_that_source_off(tmp_path, monkeypatch, capsys):
+    """--without uncertainty flies each scenario again on the plant of the controller's own
+    model; those flights get no IADU cap, the scenario as written does."""
+    tune = _tune()
+    flown, fly = [], tune._fly
+
+    def record(sc, controller, *args):
+        flown.append((sc.name, controller, "uncertainty" in sc.sources_on()))
+        return fly(sc, controller, *args)
+
+    monkeypatch.setattr(tune, "_fly", record)
+    rc = tune.main(["fcs3", "--gains", "xy_c1", "--scenarios", "scenario2", "--seeds", "3",
+                    "--duration", "4", "--budget", "1", "--match-iadu", "fcs4",
+                    "--without", "uncertainty", "--out", str(tmp_path)])
+    assert rc == 0
+    assert flown[0] == ("scenario2", "fcs4", True)  # the only cap: the scenario as written
+    assert sorted(set(flown[1:])) == [("scenario2", "fcs3", True),
+                                      ("scenario2-uncertainty", "fcs3", False)]
+    assert len(flown) == 1 + 2 * 2  # the cap, then start and one trial, each on both flights
+    with pytest.raises(SystemExit) as err:
+        tune.main(["fcs3", "--gains", "xy_c1", "--without", "rain", "--out", str(tmp_path)])
+    assert err.value.code == 2 and "--without" in capsys.readouterr().err
