@@ -112,6 +112,12 @@ class World:
         self.sensors = Sensors(d["sensors"], seed)
         self.crash_speed = sc.vehicle["limits"]["crash_speed"]
         self.crash_tilt = math.radians(sc.vehicle["limits"]["crash_tilt_deg"])
+        if self.state[plant.Z] >= 0.0 and plant.tilt(self.state) > self.crash_tilt:
+            # on the ground past its crash tilt, the run would end at its first step
+            raise ConfigError("initial.attitude_deg", (
+                f"tilts the vehicle {math.degrees(plant.tilt(self.state)):.0f} deg on the ground, "
+                f"past its vehicle's crash_tilt_deg ({math.degrees(self.crash_tilt):g}): start it "
+                f"level or in the air"), str(sc.path))
         self.lost_distance = sc.vehicle["limits"]["lost_distance"]
 
 

@@ -279,9 +279,9 @@ def compare_main(argv: list[str] | None = None) -> int:
     p.add_argument("--nominal", action="store_true",
                    help="switch off every disturbance, uncertainty and sensor error")
     p.add_argument("--no-explain", action="store_true",
-                   help="where FCS4 is not the smallest on x or y, do not fly it and those "
-                        "ahead of it again with each source of error off in turn (the report's "
-                        "'why'; by default they are, into explain/)")
+                   help="where a claim about FCS4 is not held, do not fly it (and those the "
+                        "claim compares it with) again with each source of error off in turn "
+                        "(the report's 'why'; by default they are, into explain/)")
     p.add_argument("--out", type=Path, default=Path("runs"))
     a = p.parse_args(argv)
     try:

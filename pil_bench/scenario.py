@@ -301,19 +301,7 @@ def load_scenario(name_or_path: str) -> Scenario:
         vehicle = validate(_read_toml(vpath), VEHICLE_SCHEMA)
     except ConfigError as err:
         raise err.in_file(str(vpath)) from None
-    _check_initial_tilt(data["initial"], vehicle["limits"]["crash_tilt_deg"], path)
     return Scenario(data["name"], path, data, vpath, vehicle)
-
-
-def _check_initial_tilt(initial: dict, crash_tilt_deg: float, path: Path) -> None:
-    """A vehicle that starts on the ground tilted past its crash tilt would end the run at once."""
-    phi, theta = (math.radians(a) for a in initial["attitude_deg"][:2])
-    tilt = math.degrees(math.acos(max(-1.0, min(1.0, math.cos(phi) * math.cos(theta)))))
-    if initial["position"][2] <= 0.0 and tilt > crash_tilt_deg:
-        raise ConfigError("initial.attitude_deg",
-                          f"tilts the vehicle {tilt:.0f} deg on the ground, past its vehicle's "
-                          f"crash_tilt_deg ({crash_tilt_deg:g}): start it level or in the air",
-                          str(path))
 
 
 def _check_wind(data: dict) -> None:

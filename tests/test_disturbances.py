@@ -154,11 +154,12 @@ def test_a_tilted_touchdown_ends_the_run(tmp_path, write_scenario):
     assert len(c["t"]) == round(float(result.reason.split("t=")[1].split(" ")[0]) / 0.04)
 
 
-def test_a_scenario_that_starts_tilted_on_the_ground_is_refused(write_scenario):
+def test_a_scenario_that_starts_tilted_on_the_ground_is_refused(tmp_path, write_scenario):
     path = write_scenario("scenario2", lambda t: t.replace(
         "attitude_deg = [0.0, 0.0, 0.0]", "attitude_deg = [25.0, 25.0, 0.0]"))
     with pytest.raises(ConfigError, match=r"initial\.attitude_deg.*tilts the vehicle 35 deg"):
-        load_scenario(str(path))
+        run(load_scenario(str(path)), RunOptions(out=tmp_path / "runs"))
+    assert not (tmp_path / "runs").exists()  # refused before a run folder is made
     assert math.degrees(plant.tilt(plant.initial_state([0, 0, 0], [25.0, 25.0, 0.0]))) \
         == pytest.approx(math.degrees(math.acos(math.cos(math.radians(25.0)) ** 2)))
 
