@@ -169,7 +169,7 @@ def _group_report(runs: list[RunData], paper: dict, fig_dir: Path,
     out += ["### The paper's claims on this bench", "", markdown_table(["claim", "verdict", "numbers"],
                                                               claims), ""]
     explained = {}
-    if variants:
+    if variants and "fcs4" in by:
         text, explained = _explain(runs, list(variants))
         out += text
     notes = _factor_notes(order, by, p_ise, p_iadu, iadu_ours, sc)
@@ -317,7 +317,8 @@ def _explain(runs: list[RunData], variants: list[RunData]) -> tuple[list[str], d
                     markdown_table(["switched off"] + list(WRENCH) + ["FCS4 < FCS2 < FCS3 on",
                                                                        "not completed"], rows),
                     ""]
-            most = max(order[1:], key=lambda k: len(held[k]), default=None)
+            most = max((k for k in order[1:] if k != "nominal"), key=lambda k: len(held[k]),
+                       default=None)
             text = f"- As flown the ordering holds on {len(held[None])} of {len(WRENCH)} inputs."
             if most is not None and len(held[most]) > len(held[None]):
                 text += (f" It holds on the most, {len(held[most])}, with "
@@ -405,7 +406,8 @@ def _explain_ise(main, rows_by, order, who, lost) -> tuple[list[str], dict]:
             rn = ratio["nominal"][a]
             text += f" With every source off: {_fmt(rn, 2)}×" + (
                 f": the other tracks closer when nothing disturbs either, but as flown what "
-                f"decides it is {_variant_label(k)}." if rn >= 1.1 and singles[k] < 1.0 else
+                f"decides it is {_variant_label(k)}."
+                if rn >= 1.1 and k is not None and singles[k] < 1.0 else
                 ": the gap stays, so it is in the controllers' gains and the step, not in the "
                 "disturbances or sensor errors." if rn >= 1.1 else
                 ": the gap comes from the disturbances and sensor errors." if rn <= 0.9 else

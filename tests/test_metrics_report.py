@@ -155,6 +155,19 @@ def test_explain_plan_flies_fcs4_and_whoever_beat_it():
     assert plan(_fake_run("fcs4", chatter=0.015, x=1.0, y=1.0), f2, f3) == ["fcs4"]
 
 
+def test_explain_with_only_the_nominal_flight_says_whether_the_gap_stays():
+    from pil_bench.compare import _explain
+
+    main = [_fake_run("fcs4", x=2.0, y=1.0), _fake_run("fcs2", x=1.0, y=2.0)]
+    text, data = _explain(main, [_fake_run("fcs4", variant="nominal", x=3.0, y=1.0),
+                                 _fake_run("fcs2", variant="nominal", x=1.0, y=2.0)])
+    text = "\n".join(text)
+    assert "- x: as flown FCS4 has 2× the best other's ISE. With every source off: 3×: the gap " \
+        "stays" in text
+    assert "- y:" not in text  # FCS4 is ahead on y
+    assert data["ise"]["nominal"]["fcs4"]["x"] == 3.0
+
+
 def _table_rows(section: str) -> dict:
     return {line.split(" | ")[0].strip("| "): [c.strip(" |") for c in line.split(" | ")[1:]]
             for line in section.splitlines() if line.startswith("| ") and "---" not in line}
