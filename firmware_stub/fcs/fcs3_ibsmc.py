@@ -71,13 +71,14 @@ _DEF_YAW = dict(c1=20.0, lam=2.0, k1=5.0, k2=1.5, chi_max=10.0)
 _BND_RP = dict(_DEF_RP, k1=22.0)
 _BND_YAW = dict(_DEF_YAW, k1=15.0)
 _BND_Z = dict(_DEF_Z, k1=3.0)
-# At FCS4's control effort: tools/tune.py with --match-iadu fcs4 --with-nominal --axes x,y,z
-# (IADU no higher than FCS4's readings set, the default before issue 5, in the same flight,
-# per input; seeds 21, 22; docs/fcs2_fcs3.md, "At FCS4's control effort").
-_MAT_XY = dict(c1=0.2667, lam=0.5587, k1=0.05055, k2=7.951, chi_max=0.5)
-_MAT_Z = dict(c1=1.898, lam=5.251, k1=0.1464, k2=0.2381, chi_max=2.0)
-_MAT_RP = dict(c1=18.05, lam=3.968, k1=0.5706, k2=19.83, chi_max=10.0)
-_MAT_YAW = dict(c1=28.72, lam=2.0, k1=0.2938, k2=7.799, chi_max=10.0)
+# At FCS4's control effort: tools/tune.py from the set matched to FCS4's readings, with
+# --match-iadu fcs4 --with-nominal --without uncertainty --axes x,y,z (IADU no higher than FCS4's
+# default 25hz set in the same flight, per input; seeds 21, 22; docs/fcs2_fcs3.md, "At FCS4's
+# control effort").
+_MAT_XY = dict(c1=0.134, lam=0.533, k1=0.0636, k2=9.32, chi_max=0.5)
+_MAT_Z = dict(c1=4.81, lam=11.0, k1=0.0838, k2=0.230, chi_max=2.0)
+_MAT_RP = dict(c1=40.7, lam=3.62, k1=0.380, k2=29.1, chi_max=10.0)
+_MAT_YAW = dict(c1=29.0, lam=2.0, k1=0.550, k2=3.53, chi_max=10.0)
 
 
 class IBSMC(FlightControlSystem):
