@@ -301,7 +301,7 @@ def _explain(runs: list[RunData], variants: list[RunData]) -> tuple[list[str], d
            "of error off, then with all of them off.", ""]
     data: dict = {}
     rivals = [c for c in _ise_gap(main) if c in flown]
-    if rivals:
+    if rivals and "fcs4" in flown:
         text, data["ise"] = _explain_ise(main, rows_by, order, ["fcs4"] + rivals, lost)
         out += text
     if all(c in flown for c in ("fcs2", "fcs3", "fcs4")):
@@ -336,7 +336,7 @@ def _explain(runs: list[RunData], variants: list[RunData]) -> tuple[list[str], d
             data["iadu"] = {str(k): iadu_of[k] for k in order}
     chat = {k: act[k]["fcs4"][1] for k in order if "fcs4" in act[k]}
     amp = {k: act[k]["fcs4"][2] for k in order if "fcs4" in act[k]}
-    if any(not x < CHATTER_LIMIT for x in chat[None].values()):
+    if None in chat and any(not x < CHATTER_LIMIT for x in chat[None].values()):
         rows = [[_variant_label(k)] + [f"{_fmt(chat[k][u])} ({_fmt(amp[k][u], 2)} %)"
                                        for u in WRENCH] + [lost(k)] for k in chat]
         out += ["#### FCS4's chattering index (amplitude, % of authority)", "",
@@ -365,6 +365,7 @@ def _explain(runs: list[RunData], variants: list[RunData]) -> tuple[list[str], d
 
 
 def _explain_ise(main, rows_by, order, who, lost) -> tuple[list[str], dict]:
+    """The ISE part of _explain: FCS4 against the best of ``who`` on x and y, row by row."""
     ratio: dict = {}
     rows = []
     for k in order:
