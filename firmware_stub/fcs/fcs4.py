@@ -112,6 +112,17 @@ _25HZ.update({
     #                          error (2 cm on a sample and on the first one): no false lift-off
 })
 
+# At FCS2's control effort: tools/tune.py from 25hz over the gains it changed, with
+# --match-iadu fcs2 --with-nominal --without uncertainty (IADU no higher than FCS2's default in the
+# same flight, per input; seeds 21, 22; docs/fcs4.md §0b). Roll and pitch come out apart.
+_MATCHED: dict[str, float] = dict(_25HZ)
+_MATCHED.update({
+    "k1_phi": 33.4, "k2_phi": 4.56, "k1_theta": 45.6, "k2_theta": 5.49,
+    "xi1": 0.745, "xi2": 2.17, "k2_x": 0.117,
+    "rho1_x": 9.45, "rho2_x": 11.6, "rho3_x": 7.49,
+    "rho1_y": 7.24, "rho2_y": 12.4, "rho3_y": 12.3,
+})
+
 ATT_NAMES = ("phi", "theta", "psi")
 POS_NAMES = ("x", "y", "z")
 
@@ -353,7 +364,8 @@ class TSMBAADC(FlightControlSystem):
     name: ClassVar[str] = "fcs4"
     parameter_sets: ClassVar[dict[str, dict[str, float]]] = {"paper": _PAPER,
                                                              "readings": _READINGS,
-                                                             "25hz": _25HZ}
+                                                             "25hz": _25HZ,
+                                                             "matched": _MATCHED}
     default_set: ClassVar[str] = "25hz"
     internals: ClassVar[tuple[str, ...]] = (
         "dhat_phi", "dhat_theta", "dhat_psi",  # FTO Gamma_1 = g_eta d_eta, rad/s^2 (Fig. 16)
