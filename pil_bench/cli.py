@@ -352,8 +352,9 @@ def _is_number(text: str) -> bool:
 
 
 def sweep_main(argv: list[str] | None = None) -> int:
-    """pil-sweep: fly one controller at several control rates and tabulate what held."""
+    """pil-sweep: fly one controller at several control rates and seeds and tabulate what held."""
     from datetime import datetime
+    from statistics import mean
 
     from rich.console import Console
     from rich.table import Table
@@ -361,64 +362,99 @@ def sweep_main(argv: list[str] | None = None) -> int:
     from firmware_stub.fcs import names
 
     from .bench import RunOptions, run
+    from .compare import markdown_table
+    from .metrics import WRENCH
     from .recorder import write_json
     from .scenario import load_scenario
 
     console = Console(stderr=True)
     p = argparse.ArgumentParser(
         prog="pil-sweep",
-        description="Fly one controller and parameter set at several control rates on one or "
-                    "more scenarios (same seed) and tabulate diverged/stable, ISE and IADU. "
-                    "E.g. pil-sweep scenario1 scenario2 --controller fcs4 --param-set paper")
+        description="Fly one controller and parameter set at several control rates and seeds on "
+                    "one or more scenarios and tabulate diverged/stable, ISE and IADU, with the "
+                    "mean over the seeds. E.g. pil-sweep scenario1 scenario2 --controller fcs4 "
+                    "--param-set paper; pil-sweep scenario2 --controller fcs2 --rates 25 "
+                    "--seeds scenario,11,12,13,14,15 --without uncertainty")
     p.add_argument("scenarios", nargs="+")
     p.add_argument("--controller", default="fcs4", choices=names())
     p.add_argument("--param-set", default=None)
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="override one controller parameter (repeatable)")
     p.add_argument("--rates", default="25,33,40,50,100", help="comma-separated Hz")
     p.add_argument("--link", default="inproc")
-    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--seeds", default="scenario",
+                   help="comma-separated run seeds; 'scenario' is each scenario's own "
+                        "(default: scenario)")
     p.add_argument("--duration", type=float, default=None)
     p.add_argument("--nominal", action="store_true",
                    help="switch off every disturbance, uncertainty and sensor error")
+    p.add_argument("--without", default="", metavar="SOURCE[,SOURCE...]",
+                   help="switch these sources of error off (e.g. uncertainty, wind, "
+                        "sensors.position)")
     p.add_argument("--out", type=Path, default=Path("runs"))
     a = p.parse_args(argv)
     try:
         rates = _rates(a.rates)
-        scenarios = [load_scenario(s) for s in a.scenarios]
+        params = _params(a.param)
+        seeds = [None if t == "scenario" else _seed(t) for t in a.seeds.split(",")]
+        off = [k for k in a.without.split(",") if k]
+        scenarios = [load_scenario(s).without(*off) for s in a.scenarios]
         scenarios = [s.nominal() for s in scenarios] if a.nominal else scenarios
     except BenchError as err:
         _error(console, f"pil-sweep: {err}")
         return 2
     folder = a.out / f"sweep-{datetime.now():%Y%m%d-%H%M%S}-{a.controller}"
-    table = Table(title=f"{a.controller} ({a.param_set or 'default set'}) rate sweep")
-    for col in ("scenario", "rate Hz", "outcome", "ISE x", "ISE y", "ISE z", "IADU u_z",
-                "IADU u_phi", "IADU u_theta", "IADU u_psi"):
-        table.add_column(col, justify="right")
-    rows = []
-    for sc in scenarios:
-        for rate in rates:
-            r = run(sc, RunOptions(link=a.link, controller=a.controller, param_set=a.param_set,
-                                   rate=rate, seed=a.seed, duration=a.duration, out=folder))
-            outcome = "stable" if r.ok else r.reason if r.status == "diverged" else r.status
-            ise_, iadu_ = r.metrics.get("ise", {}), r.metrics.get("iadu", {})
-            rows.append({"scenario": sc.name, "rate": rate, "status": r.status,
-                         "reason": r.reason, "ise": ise_, "iadu": iadu_,
-                         "run": str(r.run_dir)})
-            table.add_row(sc.name, f"{rate:g}", outcome,
-                          *(f"{ise_.get(k, float('nan')):.3g}" for k in "xyz"),
-                          *(f"{iadu_.get(k, float('nan')):.3g}"
-                            for k in ("u_z", "u_phi", "u_theta", "u_psi")))
-    write_json(folder / "sweep.json", {"controller": a.controller, "param_set": a.param_set,
-                                       "rows": rows})
-    from .compare import markdown_table
+    title = f"{a.controller} ({a.param_set or 'default set'}) sweep"
+    header = (["scenario", "rate Hz", "seed", "outcome", "ISE x", "ISE y", "ISE z"]
+              + [f"IADU {u}" for u in WRENCH])
 
-    md = [[r["scenario"], f"{r['rate']:g}", r["status"] if r["status"] != "diverged"
-           else r["reason"]] + [f"{r['ise'].get(k, float('nan')):.3g}" for k in "xyz"]
-          + [f"{r['iadu'].get(k, float('nan')):.3g}" for k in ("u_z", "u_phi", "u_theta", "u_psi")]
-          for r in rows]
-    (folder / "sweep.md").write_text(
-        f"# {a.controller} ({a.param_set or 'default set'}) rate sweep\n\n" + markdown_table(
-            ["scenario", "rate Hz", "outcome", "ISE x", "ISE y", "ISE z", "IADU u_z",
-             "IADU u_phi", "IADU u_theta", "IADU u_psi"], md) + "\n")
-    Console().print(table)
+    def cells(ise_: dict, iadu_: dict) -> list[str]:
+        return ([f"{ise_.get(k, math.nan):.3g}" for k in "xyz"]
+                + [f"{iadu_.get(u, math.nan):.3g}" for u in WRENCH])
+
+    rows, lines = [], []
+    for sc in scenarios:
+        label = sc.name + (f" {sc.variant}" if sc.variant else "")
+        for rate in rates:
+            flown = []
+            for seed in seeds:
+                try:
+                    r = run(sc, RunOptions(link=a.link, controller=a.controller,
+                                           param_set=a.param_set, params=params, rate=rate,
+                                           seed=seed, duration=a.duration, out=folder))
+                except BenchError as err:
+                    _error(console, f"pil-sweep: {err}")
+                    return 2
+                used = sc.data["seed"] if seed is None else seed
+                flown.append({"scenario": sc.name, "variant": sc.variant, "rate": rate,
+                              "seed": used, "status": r.status, "reason": r.reason,
+                              "ise": r.metrics.get("ise", {}), "iadu": r.metrics.get("iadu", {}),
+                              "run": str(r.run_dir)})
+                outcome = "stable" if r.ok else r.reason if r.status == "diverged" else r.status
+                lines.append([label, f"{rate:g}", str(used), outcome]
+                             + cells(flown[-1]["ise"], flown[-1]["iadu"]))
+            rows += flown
+            if len(flown) > 1:
+                lost = sum(f["status"] != "completed" for f in flown)
+                means = ({k: mean(f["ise"].get(k, math.nan) for f in flown) for k in "xyz"},
+                         {u: mean(f["iadu"].get(u, math.nan) for f in flown) for u in WRENCH})
+                lines.append([label, f"{rate:g}", f"mean of {len(flown)}",
+                              f"{lost} not completed" if lost else "all stable"] + cells(*means))
+    write_json(folder / "sweep.json", {"controller": a.controller, "param_set": a.param_set,
+                                       "params": params, "rows": rows})
+    (folder / "sweep.md").write_text(f"# {title}\n\n" + markdown_table(header, lines) + "\n")
+    table = Table(title=title)
+    for col in header:
+        table.add_column(col, justify="right")
+    for line in lines:
+        table.add_row(*line)
+    Console(width=None if sys.stdout.isatty() else 200).print(table)  # not cut to 80 in logs
     console.print(f"sweep folder: {folder}", markup=False, highlight=False)
     return 0
+
+
+def _seed(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise ConfigError("--seeds", f"expected integers or 'scenario', got {text!r}") from None

@@ -245,3 +245,25 @@ def test_iadu_uses_the_commanded_wrench_only_when_the_autopilot_reports_it():
     assert m["iadu_signal"] == "commanded" and m["iadu"]["u_z"] == pytest.approx(1.0)
     m = run_metrics({**base, **applied, **silent})
     assert m["iadu_signal"] == "applied" and m["iadu"]["u_z"] == pytest.approx(4.0)
+
+
+def test_pil_sweep_flies_each_rate_and_seed_and_means_them(tmp_path):
+    code = "import sys; from pil_bench.cli import sweep_main; sys.exit(sweep_main(sys.argv[1:]))"
+    out = subprocess.run([sys.executable, "-c", code, "scenario2", "--controller", "fcs1",
+                          "--rates", "25,50", "--seeds", "scenario,11", "--duration", "6",
+                          "--without", "uncertainty", "--param", "MPC_XY_P=0.9",
+                          "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    folder = next(tmp_path.glob("sweep-*"))
+    rows = json.loads((folder / "sweep.json").read_text())["rows"]
+    assert [(r["rate"], r["seed"]) for r in rows] == [(25.0, 2), (25.0, 11), (50.0, 2), (50.0, 11)]
+    assert all(r["variant"] == "-uncertainty" for r in rows)
+    run_json = json.loads((Path(rows[0]["run"]) / "run.json").read_text())
+    assert run_json["controller"]["params"]["MPC_XY_P"] == 0.9
+    assert not run_json["scenario"]["resolved"]["uncertainty"]["enabled"]
+    md = (folder / "sweep.md").read_text()
+    mean_x = (rows[0]["ise"]["x"] + rows[1]["ise"]["x"]) / 2
+    assert f"| scenario2 -uncertainty | 25 | mean of 2 | all stable | {mean_x:.3g} |" in md
+    bad = subprocess.run([sys.executable, "-c", code, "scenario2", "--seeds", "1,x"],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "--seeds: expected integers or 'scenario', got 'x'" in bad.stderr
