@@ -169,7 +169,7 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
     run_dir = make_run_dir(opt.out, sc.name, controller, opt.link)
     info = {
         "scenario": {"name": sc.name, "file": str(sc.path), "variant": sc.variant,
-                     "resolved": sc.data},
+                     "overrides": sc.overrides, "resolved": sc.data},
         "vehicle": {"file": str(sc.vehicle_path), "resolved": sc.vehicle,
                     "plant": world.params.__dict__, "firmware_airframe": airframe},
         "controller": {"name": controller, "param_set": probe.param_set,

@@ -20,6 +20,12 @@ def _error(console, text: str) -> None:
     console.print(text, style="bold red", markup=False, highlight=False, soft_wrap=True)
 
 
+def _add_set_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override one scenario value, VALUE in TOML syntax (repeatable; e.g. "
+                        "--set wind.w20=30 --set sensors.velocity.enabled=true)")
+
+
 def _params(items: list[str]) -> dict:
     out = {}
     for text in items:
@@ -79,6 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="do not log the controller's internal signals")
     p.add_argument("--nominal", action="store_true",
                    help="switch off every disturbance, uncertainty and sensor error of the scenario")
+    _add_set_option(p)
     p.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
                    help="MAVLink 2 signing with the key in FILE (64 hex digits), given to pil-fw "
                         "too; unsigned or wrongly signed messages are refused and counted")
@@ -156,9 +163,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         _check_args(args)
         from .bench import RunOptions
-        from .scenario import load_scenario
+        from .scenario import load_scenario, parse_overrides
 
-        sc = load_scenario(args.scenario)
+        sc = load_scenario(args.scenario, parse_overrides(args.set))
         if args.nominal:
             sc = sc.nominal()
         opt = RunOptions(link=args.link, controller=args.controller, param_set=args.param_set,
@@ -256,7 +263,7 @@ def compare_main(argv: list[str] | None = None) -> int:
 
     from .bench import RunOptions, run
     from .compare import build_report, explain_plan, load_run
-    from .scenario import load_scenario
+    from .scenario import load_scenario, parse_overrides
 
     console = Console(stderr=True)
     p = argparse.ArgumentParser(
@@ -278,6 +285,7 @@ def compare_main(argv: list[str] | None = None) -> int:
                         "(e.g. fcs4@50=paper); repeatable")
     p.add_argument("--nominal", action="store_true",
                    help="switch off every disturbance, uncertainty and sensor error")
+    _add_set_option(p)
     p.add_argument("--no-explain", action="store_true",
                    help="where a claim about FCS4 is not held, do not fly it (and those the "
                         "claim compares it with) again with each source of error off in turn "
@@ -298,7 +306,7 @@ def compare_main(argv: list[str] | None = None) -> int:
         if unknown:
             raise ConfigError("--controllers", f"unknown {', '.join(unknown)}; known: "
                               f"{', '.join(names())}")
-        scenarios = [load_scenario(s) for s in a.scenarios]
+        scenarios = [load_scenario(s, parse_overrides(a.set)) for s in a.scenarios]
         scenarios = [s.nominal() for s in scenarios] if a.nominal else scenarios
         folder = a.out / f"compare-{datetime.now():%Y%m%d-%H%M%S}"
         dirs = []
@@ -365,7 +373,7 @@ def sweep_main(argv: list[str] | None = None) -> int:
     from .compare import markdown_table
     from .metrics import WRENCH
     from .recorder import write_json
-    from .scenario import load_scenario
+    from .scenario import load_scenario, parse_overrides
 
     console = Console(stderr=True)
     p = argparse.ArgumentParser(
@@ -388,6 +396,7 @@ def sweep_main(argv: list[str] | None = None) -> int:
     p.add_argument("--duration", type=float, default=None)
     p.add_argument("--nominal", action="store_true",
                    help="switch off every disturbance, uncertainty and sensor error")
+    _add_set_option(p)
     p.add_argument("--without", default="", metavar="SOURCE[,SOURCE...]",
                    help="switch these sources of error off (e.g. uncertainty, wind, "
                         "sensors.position)")
@@ -398,7 +407,7 @@ def sweep_main(argv: list[str] | None = None) -> int:
         params = _params(a.param)
         seeds = [None if t == "scenario" else _seed(t) for t in a.seeds.split(",")]
         off = [k for k in a.without.split(",") if k]
-        scenarios = [load_scenario(s).without(*off) for s in a.scenarios]
+        scenarios = [load_scenario(s, parse_overrides(a.set)).without(*off) for s in a.scenarios]
         scenarios = [s.nominal() for s in scenarios] if a.nominal else scenarios
     except BenchError as err:
         _error(console, f"pil-sweep: {err}")

@@ -166,6 +166,7 @@ class Scenario:
     vehicle_path: Path
     vehicle: dict  # validated vehicle file
     variant: str | None = None  # which SOURCES were switched off (without()), None as written
+    overrides: dict | None = None  # the --set KEY=VALUE applied over the file, if any
 
     @property
     def rate(self) -> float:
@@ -277,9 +278,37 @@ def _find_vehicle(name: str, scenario_path: Path) -> Path:
                       str(scenario_path))
 
 
-def load_scenario(name_or_path: str) -> Scenario:
+def parse_overrides(items: list[str]) -> dict[str, object]:
+    """``--set KEY=VALUE`` items: KEY a dotted scenario key (e.g. ``sensors.velocity.sigma``),
+    VALUE in TOML syntax (``true``, ``0.05``, ``[0.05, 0.05, 0.05]``, ``"text"``)."""
+    out: dict[str, object] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key or any(not part for part in key.split(".")):
+            raise ConfigError("--set", f"expected KEY=VALUE with a dotted scenario key, "
+                                       f"got {item!r}")
+        try:
+            out[key] = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            raise ConfigError("--set", f"{key}: {text!r} is not a TOML value (strings need "
+                                       f"quotes)") from None
+    return out
+
+
+def load_scenario(name_or_path: str, overrides: dict[str, object] | None = None) -> Scenario:
+    """Read, override (``parse_overrides``) and validate a scenario and its vehicle."""
     path = find_scenario(name_or_path)
     raw = _read_toml(path)
+    where = f"{path} with --set" if overrides else str(path)
+    for key, value in (overrides or {}).items():
+        table = raw
+        *parents, last = key.split(".")
+        for part in parents:
+            table = table.setdefault(part, {})
+            if not isinstance(table, dict):
+                raise ConfigError(key, f"{part} is not a table", where)
+        table[last] = value
     try:
         data = validate(raw, SCENARIO_SCHEMA)
         traj = data["trajectory"]
@@ -295,13 +324,13 @@ def load_scenario(name_or_path: str) -> Scenario:
                 check_field(f"paper.{table}.{cname}", values, Field("vec", size=size))
         _check_wind(data)
     except ConfigError as err:
-        raise err.in_file(str(path)) from None
+        raise err.in_file(where) from None
     vpath = _find_vehicle(data["vehicle"], path)
     try:
         vehicle = validate(_read_toml(vpath), VEHICLE_SCHEMA)
     except ConfigError as err:
         raise err.in_file(str(vpath)) from None
-    return Scenario(data["name"], path, data, vpath, vehicle)
+    return Scenario(data["name"], path, data, vpath, vehicle, overrides=overrides or None)
 
 
 def _check_wind(data: dict) -> None:

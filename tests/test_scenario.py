@@ -88,3 +88,24 @@ def test_without_switches_off_exactly_the_named_sources():
     assert list(sc.without(*SOURCES).data.items()) == list(sc.nominal().data.items())
     with pytest.raises(ConfigError, match="source: unknown rain; known: wind,"):
         sc.without("rain")
+
+
+def test_set_overrides_a_scenario_value_and_bad_ones_are_refused_by_name():
+    from pil_bench.scenario import parse_overrides
+
+    sc = load_scenario("scenario2", parse_overrides(
+        ["sensors.velocity.enabled=true", "sensors.velocity.sigma=[0.05, 0.05, 0.05]",
+         "wind.w20 = 30", 'trajectory.kind="figure_eight"']))
+    assert sc.data["sensors"]["velocity"] == {"enabled": True, "sigma": [0.05, 0.05, 0.05]}
+    assert sc.data["wind"]["w20"] == 30.0 and "sensors.velocity" in sc.sources_on()
+    assert sc.overrides["wind.w20"] == 30 and load_scenario("scenario2").overrides is None
+    for items, words in ((["wind.w20"], "--set: expected KEY=VALUE"),
+                         (["wind.w20=abc"], "--set: wind.w20: 'abc' is not a TOML value"),
+                         ([".x=1"], "--set: expected KEY=VALUE")):
+        with pytest.raises(ConfigError, match=words):
+            parse_overrides(items)
+    for items, words in ((["wind.bogus=1"], r"with --set: wind\.bogus: unknown key"),
+                         (["duration=-1"], "with --set: duration: must be positive"),
+                         (["duration.x=1"], "with --set: duration.x: duration is not a table")):
+        with pytest.raises(ConfigError, match=words):
+            load_scenario("scenario2", parse_overrides(items))
