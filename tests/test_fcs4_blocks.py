@@ -329,7 +329,7 @@ def test_settling_bounds_are_positive_finite_seconds():
 def test_registry_and_interface():
     cls = lookup("fcs4")
     assert cls is TSMBAADC and cls.default_set == "25hz"
-    assert set(cls.parameter_sets) == {"paper", "readings", "25hz"}
+    assert set(cls.parameter_sets) == {"paper", "readings", "25hz", "matched"}
     assert len(cls.internals) == len(set(cls.internals)) == 27
 
 
