@@ -96,8 +96,10 @@ _COMMON = {
 # a model (10)-(11) plant; x, y, roll/pitch and yaw by tools/tune.py on the bench with the
 # scenarios as written, with the +30 % mass and +50 % inertia off (the plant of the controller's
 # own model) and nominal (--without uncertainty --with-nominal, x, y, z, seeds 21, 22;
-# docs/fcs2_fcs3.md). The first default, tuned on the perturbed plant only, lost the vehicle in
-# 12 of 12 flights with the uncertainty off: its roll/pitch torques alternated every sample.
+# docs/fcs2_fcs3.md); then the yaw boundary layer widened by hand from the search's 0.1 to 0.3,
+# which cuts the yaw IADU 3-8x for 6 % more yaw error. The first default, tuned on the perturbed
+# plant only, lost the vehicle in 12 of 12 flights with the uncertainty off: its roll/pitch
+# torques alternated every sample.
 _DEF_XY = dict(b1=0.03, b2=0.750, c=11.2, alpha=2.0, beta=5.0 / 3.0, h=0.619,
                mu0=0.5, mu1=0.05, mu2=0.05, a_max=4.0, sigma_dz=0.05, bl=0.180)
 _DEF_Z = dict(b1=0.03, b2=0.75, c=2.6, alpha=2.0, beta=5.0 / 3.0, h=3.0,
@@ -105,7 +107,7 @@ _DEF_Z = dict(b1=0.03, b2=0.75, c=2.6, alpha=2.0, beta=5.0 / 3.0, h=3.0,
 _DEF_RP = dict(b1=42.4, b2=0.647, c=14.2, alpha=1.2, beta=1.0885, h=0.503,
                mu0=2.0, mu1=0.5, mu2=0.5, a_max=25.0, sigma_dz=0.1, bl=0.928)
 _DEF_YAW = dict(b1=38.0, b2=0.665, c=1.96, alpha=1.2, beta=1.0885, h=0.514,
-                mu0=2.0, mu1=0.5, mu2=0.5, a_max=25.0, sigma_dz=0.1, bl=0.100)
+                mu0=2.0, mu1=0.5, mu2=0.5, a_max=25.0, sigma_dz=0.1, bl=0.3)
 # At FCS4's control effort: tools/tune.py with --match-iadu fcs4 --with-nominal --axes x,y,z
 # (IADU no higher than FCS4's 25hz set in the same flight, per input; seeds 21, 22; the x/y and
 # attitude boundary layers widen, z's narrows, roll/pitch b1 and h drop; docs/fcs2_fcs3.md).
