@@ -260,11 +260,13 @@ def explain_plan(runs: list[RunData]) -> list[str]:
     if "fcs4" not in by:
         return []
     plan = set(_ise_gap(by))
+    fcs4 = activity(by["fcs4"])
     if "fcs2" in by and "fcs3" in by:
-        iadu_of = {c: activity(by[c])[0] for c in ("fcs2", "fcs3", "fcs4")}
+        iadu_of = {"fcs4": fcs4[0], "fcs2": activity(by["fcs2"])[0],
+                   "fcs3": activity(by["fcs3"])[0]}
         if not all(_iadu_ordered(iadu_of, u) for u in WRENCH):
             plan |= {"fcs2", "fcs3"}
-    chatters = any(not x < CHATTER_LIMIT for x in activity(by["fcs4"])[1].values())
+    chatters = any(not x < CHATTER_LIMIT for x in fcs4[1].values())
     return ["fcs4"] + sorted(plan) if plan or chatters else []
 
 
