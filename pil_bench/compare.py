@@ -14,7 +14,7 @@ import numpy as np
 from scipy.signal import butter, filtfilt
 
 from . import figures, plant
-from .metrics import WRENCH, iadu, wrench
+from .metrics import WRENCH, band_gain, iadu, ise, wrench
 from .recorder import read_steps, write_json
 from .scenario import SOURCES, load_scenario
 
@@ -25,6 +25,11 @@ EXPLAIN_AXES = ("x", "y")  # the axes of the acceptance: FCS4 smallest on x and 
 # A control is called chattering when its total variation is more than twice that of the same
 # signal low-passed at a tenth of the sampling rate: a smooth signal scores about 1.
 CHATTER_LIMIT = 2.0
+# Sources whose signal the rows log per position axis, so that the report can measure how each
+# controller passes it to the vehicle (_explain_paths): source -> (unit of the gain, columns).
+SOURCE_SIGNALS = {"sensors.position": ("m per m", {"x": "pos_err_x", "y": "pos_err_y"}),
+                  "wind": ("m per m/s", {"x": "wind_n", "y": "wind_e"})}
+PATH_BANDS = ((0.05, 0.2), (0.2, 0.5), (0.5, 1.0), (1.0, 2.0))  # Hz
 
 
 @dataclass
@@ -306,6 +311,8 @@ def _explain(runs: list[RunData], variants: list[RunData]) -> tuple[list[str], d
     if rivals and "fcs4" in flown:
         text, data["ise"] = _explain_ise(main, rows_by, order, ["fcs4"] + rivals, lost)
         out += text
+        text, data["paths"] = _explain_paths(main, rows_by, ["fcs4"] + rivals)
+        out += text
     if all(c in flown for c in ("fcs2", "fcs3", "fcs4")):
         iadu_of = {k: {c: a[0] for c, a in act[k].items()} for k in order}
         held = {k: [u for u in WRENCH if len(iadu_of[k]) == len(flown)
@@ -372,15 +379,15 @@ def _explain_ise(main, rows_by, order, who, lost) -> tuple[list[str], dict]:
     rows = []
     for k in order:
         cell = rows_by[k]
-        ise = {c: _ise(cell[c]) if c in cell else {} for c in who}
+        ise_of = {c: _ise(cell[c]) if c in cell else {} for c in who}
         r = {}
         for a in EXPLAIN_AXES:
-            best = min((ise[c].get(a, math.inf) for c in who if c != "fcs4"), default=math.inf)
-            mine = ise["fcs4"].get(a, math.inf)
+            best = min((ise_of[c].get(a, math.inf) for c in who if c != "fcs4"), default=math.inf)
+            mine = ise_of["fcs4"].get(a, math.inf)
             r[a] = mine / best if best > 0 and math.isfinite(best) else math.nan
         ratio[k] = r
         rows.append([_variant_label(k)]
-                    + [_fmt(ise[c].get(a)) for c in who for a in EXPLAIN_AXES]
+                    + [_fmt(ise_of[c].get(a)) for c in who for a in EXPLAIN_AXES]
                     + [_fmt(r[a], 2) for a in EXPLAIN_AXES] + [lost(k)])
     header = (["switched off"] + [f"{c} {a}" for c in who for a in EXPLAIN_AXES]
               + [f"FCS4 / best other, {a}" for a in EXPLAIN_AXES] + ["not completed"])
@@ -429,6 +436,58 @@ def _explain_ise(main, rows_by, order, who, lost) -> tuple[list[str], dict]:
                          "the gap.")
     out.append("")
     return out, {str(k): {c: _ise(rows_by[k][c]) for c in who if c in rows_by[k]} for k in order}
+
+
+def source_path(on: RunData, off: RunData, source: str, axis: str) -> dict | None:
+    """How ``source`` reaches ``axis``'s position in one controller's flight: the position error
+    it causes (``on`` as flown minus ``off``, the same flight with the source switched off: every
+    random stream is drawn whether its source is on or not, so the two differ by that source
+    and what it sets off), that error's ISE, and the gain from the source's logged signal to it
+    per PATH_BANDS (metrics.band_gain). A gain above 1 in m per m means the loop amplifies a
+    sensor's error: a peak of its complementary sensitivity, the mark of a small stability
+    margin. None if either flight did not complete."""
+    if on.info["status"] != "completed" or off.info["status"] != "completed":
+        return None
+    n = min(on.cols["t"].size, off.cols["t"].size)
+    caused = on.cols[axis][:n] - off.cols[axis][:n]
+    return {"ise": ise(on.cols["t"][:n], caused),
+            "bands": band_gain(on.cols[SOURCE_SIGNALS[source][1][axis]][:n], caused, on.rate,
+                               PATH_BANDS)}
+
+
+def _explain_paths(main, rows_by, who) -> tuple[list[str], dict]:
+    """For each logged source switched off in turn: how FCS4 and its rivals pass it to x, y."""
+    out, data = [], {}
+    for source, (unit, _) in SOURCE_SIGNALS.items():
+        off = rows_by.get("-" + source)
+        if not off:
+            continue
+        paths = {c: {a: source_path(main[c], off[c], source, a) for a in EXPLAIN_AXES}
+                 for c in who if c in main and c in off}
+        data[source] = paths
+        rows = [[c, a, _fmt(p["ise"])] + [f"{_fmt(g, 2)} ({_fmt(k, 2)})" for g, k in p["bands"]]
+                for c, by_axis in paths.items() for a, p in by_axis.items() if p is not None]
+        if not rows:
+            continue
+        out += [f"#### How {SOURCES[source]} reaches the position, per frequency band", "",
+                f"The position error it causes is the flight as flown minus the same flight "
+                f"with it off; the gain ({unit}) is from its logged signal to that error "
+                f"(Welch H1), coherence in brackets.", "",
+                markdown_table(["controller", "axis", "ISE of the error it causes, m² s"]
+                               + [f"{lo:g}–{hi:g} Hz" for lo, hi in PATH_BANDS], rows), ""]
+        peaks = {}
+        for c, by_axis in paths.items():
+            best = [(g, a, b) for a, p in by_axis.items() if p is not None
+                    for (g, k), b in zip(p["bands"], PATH_BANDS) if k >= 0.5]
+            if best:
+                peaks[c] = max(best)
+        if "fcs4" in peaks and len(peaks) > 1:
+            out.append("- Largest gain where the coherence is at least 0.5: " + "; ".join(
+                f"{c} {_fmt(g, 2)} ({a}, {b[0]:g}–{b[1]:g} Hz)" for c, (g, a, b) in peaks.items())
+                + "." + (" Above 1 the loop amplifies the sensor's own error." if unit == "m per m"
+                         and peaks["fcs4"][0] > 1.0 else ""))
+            out.append("")
+    return out, data
 
 
 def _factor_notes(order, by, p_ise, p_iadu, iadu_ours, sc) -> list[str]:

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.integrate import trapezoid
+from scipy.signal import csd, welch
 
 
 def ise(t: np.ndarray, e: np.ndarray) -> float:
@@ -25,6 +28,36 @@ def percentiles(x: np.ndarray, qs=(50, 99)) -> dict[str, float]:
         return {f"p{q}": float("nan") for q in qs} | {"max": float("nan")}
     out = {f"p{q}": float(np.percentile(x, q)) for q in qs}
     out["max"] = float(x.max())
+    return out
+
+
+def band_gain(u: np.ndarray, y: np.ndarray, fs: float, bands, nperseg: int = 256) -> list:
+    """How a signal ``u`` reaches a response ``y``, per frequency band (Hz): the magnitude of
+    Welch's H1 estimate of the frequency response, |P_uy| / P_uu, averaged over the band's bins,
+    and the coherence |P_uy|^2 / (P_uu P_yy) there (1 when y is u through a linear system; lower
+    when other inputs or nonlinearity move y too). H1 is unbiased by output noise that is not
+    correlated with u. Returns one (gain, coherence) per band; (nan, nan) for a band with no bin."""
+    u, y = np.asarray(u, float), np.asarray(y, float)
+    if u.shape != y.shape or u.ndim != 1:
+        raise ValueError(f"band_gain needs two 1-D signals of one length, got {u.shape} and "
+                         f"{y.shape}")
+    if u.size < 64:
+        raise ValueError(f"band_gain needs at least 64 samples, got {u.size}")
+    if any(not 0.0 <= lo < hi <= fs / 2 for lo, hi in bands):
+        raise ValueError(f"bands must lie in [0, fs/2] = [0, {fs / 2:g}] Hz: {list(bands)}")
+    n = min(nperseg, u.size // 4)
+    f, puu = welch(u, fs, nperseg=n)
+    _, pyy = welch(y, fs, nperseg=n)
+    _, puy = csd(u, y, fs, nperseg=n)
+    ok = puu > 0
+    h = np.where(ok, np.abs(puy) / np.where(ok, puu, 1.0), np.nan)
+    coh = np.where(ok & (pyy > 0), np.abs(puy) ** 2 / np.where(ok & (pyy > 0), puu * pyy, 1.0),
+                   np.nan)
+    out = []
+    for lo, hi in bands:
+        sel = (f >= lo) & (f < hi)
+        out.append((float(np.mean(h[sel])), float(np.mean(coh[sel]))) if sel.any()
+                   else (math.nan, math.nan))
     return out
 
 

@@ -10,7 +10,7 @@ import pytest
 
 from pil_bench.bench import RunOptions, run
 from pil_bench.compare import build_report, chatter_amplitude, chatter_index
-from pil_bench.metrics import iadu, ise
+from pil_bench.metrics import band_gain, iadu, ise
 from pil_bench.scenario import load_scenario
 
 
@@ -48,6 +48,89 @@ def test_chatter_amplitude_is_the_size_of_the_reversals():
     assert chatter_amplitude(smooth) < 1e-3
     tiny = 1e-4 * alternation
     assert chatter_index(tiny) > 100 and chatter_amplitude(tiny) < 2e-4
+
+
+def _resonance(fs, f0=0.7, zeta=0.2):
+    """A unit-DC-gain resonance at f0 (peak about 1/(2 zeta)), discretised at fs."""
+    from scipy import signal
+
+    w0 = 2 * np.pi * f0
+    return signal.bilinear([w0 * w0], [1.0, 2 * zeta * w0, w0 * w0], fs)
+
+
+def test_band_gain_recovers_a_known_filter():
+    """White noise through a known resonance: the band gains are |H| averaged over the same
+    Welch bins, the coherence near 1; output noise uncorrelated with u leaves the H1 gain where
+    the coherence stays fair, and lowers the coherence; bad input names the problem."""
+    from scipy import signal
+
+    fs, bands = 25.0, [(0.05, 0.2), (0.2, 0.5), (0.5, 1.0), (1.0, 2.0), (2.0, 5.0)]
+    rng = np.random.default_rng(3)
+    u = rng.standard_normal(20000)
+    b, a = _resonance(fs)
+    y = signal.lfilter(b, a, u)
+    f = np.fft.rfftfreq(256, 1 / fs)
+    h = np.abs(signal.freqz(b, a, worN=f, fs=fs)[1])
+    exact = [h[(f >= lo) & (f < hi)].mean() for lo, hi in bands]
+    got = band_gain(u, y, fs, bands)
+    assert max(exact) > 1.5  # a peak above 1 is in the test
+    assert [g for g, _ in got] == pytest.approx(exact, rel=0.08)
+    assert all(k > 0.9 for _, k in got)
+    noisy = band_gain(u, y + 0.5 * rng.standard_normal(u.size), fs, bands)
+    # where the coherence is tiny the magnitude of the noisy cross-spectrum is biased upwards
+    assert [g for g, _ in noisy[:4]] == pytest.approx(exact[:4], rel=0.15)
+    assert all(k < kk for (_, k), (_, kk) in zip(noisy, got)) and noisy[-1][1] < 0.5
+    assert all(np.isnan(v) for v in band_gain(u, y, fs, [(0.01, 0.05)])[0])  # no bin there
+    with pytest.raises(ValueError, match="one length"):
+        band_gain(u, y[:-1], fs, bands)
+    with pytest.raises(ValueError, match="fs/2"):
+        band_gain(u, y, fs, [(1.0, 13.0)])
+    with pytest.raises(ValueError, match="64 samples"):
+        band_gain(u[:10], y[:10], fs, bands)
+
+
+def test_explain_paths_measure_how_a_sensor_error_reaches_the_vehicle():
+    """Hand-built pairs of flights, as flown and with the position error off: FCS4's position
+    moves by the error through a resonance (peak ~1.7), FCS2's by a tenth of it. The table's
+    gains are those of the filters, its ISE that of the difference, and the sentence names the
+    peak and the amplification."""
+    from scipy import signal
+
+    from pil_bench.compare import RunData, _explain_paths
+
+    fs = 25.0
+    t = np.arange(0, 100, 1 / fs)
+    rng = np.random.default_rng(5)
+    err = 0.02 * rng.standard_normal((2, t.size))
+    b, a = _resonance(fs)
+
+    def flight(controller, variant, caused):
+        ref = np.sin(0.2 * t)
+        cols = {"t": t, "x": ref + caused[0], "y": ref + caused[1], "ref_x": ref, "ref_y": ref,
+                "pos_err_x": err[0], "pos_err_y": err[1]}
+        return RunData(Path("."), {"controller": {"name": controller, "param_set": "default"},
+                                   "status": "completed", "rate_hz": fs,
+                                   "scenario": {"name": "scenario2", "variant": variant}}, cols)
+
+    resonant = signal.lfilter(b, a, err, axis=1)
+    zero = np.zeros_like(err)
+    main = {"fcs4": flight("fcs4", None, resonant), "fcs2": flight("fcs2", None, 0.1 * err)}
+    off = {c: flight(c, "-sensors.position", zero) for c in main}
+    text, data = _explain_paths(main, {None: main, "-sensors.position": off}, ["fcs4", "fcs2"])
+    text = "\n".join(text)
+    assert "How position error (85) reaches the position" in text
+    rows = [[c.strip() for c in line.strip("| ").split(" | ")] for line in text.splitlines()
+            if line.startswith("| fcs")]
+    assert [r[:3] for r in rows] == [["fcs4", "x", f"{ise(t, resonant[0]):.3g}"],
+                                     ["fcs4", "y", f"{ise(t, resonant[1]):.3g}"],
+                                     ["fcs2", "x", f"{ise(t, 0.1 * err[0]):.3g}"],
+                                     ["fcs2", "y", f"{ise(t, 0.1 * err[1]):.3g}"]]
+    p4 = data["sensors.position"]["fcs4"]["x"]["bands"]
+    assert p4[2][0] == pytest.approx(1.5, rel=0.2) and all(k > 0.9 for _, k in p4)
+    assert all(g == pytest.approx(0.1, rel=0.05)
+               for g, _ in data["sensors.position"]["fcs2"]["y"]["bands"])
+    assert "fcs4 1.7 (" in text and "fcs2 0.1 (" in text and "amplifies" in text
+    assert "wind" not in data  # not switched off, not measured
 
 
 def test_rotor_authority_by_hand():
@@ -177,6 +260,7 @@ def test_report_explains_a_lost_claim_source_by_source(tmp_path):
     """Stored flights with sources off render as the 'why' tables: each row's ISE, IADU and
     chatter are its run's, the ratio is FCS4 over the best other, tables.json keeps them."""
     from pil_bench.compare import activity, load_run
+    from pil_bench.metrics import ise as ise_of
 
     sc = load_scenario("scenario2")
     out = tmp_path / "runs"
@@ -209,6 +293,13 @@ def test_report_explains_a_lost_claim_source_by_source(tmp_path):
     for label, variant in labels:
         index, amplitude = act[variant, "fcs4"][1]["u_phi"], act[variant, "fcs4"][2]["u_phi"]
         assert rows[label][1] == f"{index:.3g} ({amplitude:.2g} %)"
+    # how the wind reaches x: the error it causes is as flown minus wind off, sample by sample
+    paths = [[c.strip() for c in line.strip("| ").split(" | ")] for line in
+             why.split("#### How Dryden wind (82) reaches the position")[1].split("#### ")[0]
+             .splitlines() if line.startswith("| fcs")]
+    on, off = load_run(dirs[None, "fcs4"]).cols, load_run(dirs["-wind", "fcs4"]).cols
+    assert paths[0][:3] == ["fcs4", "x", f"{ise_of(on['t'], on['x'] - off['x']):.3g}"]
+    assert [p[0] for p in paths] == ["fcs4", "fcs4", "fcs2", "fcs2"]
     assert report.count("## scenario2 at 25 Hz") == 1  # the variants are not a group of their own
     tables = json.loads((tmp_path / "report" / "tables.json").read_text())
     off = tables["scenario2-25hz"]["with_sources_off"]
