@@ -475,18 +475,26 @@ def _explain_paths(main, rows_by, who) -> tuple[list[str], dict]:
                 f"(Welch H1), coherence in brackets.", "",
                 markdown_table(["controller", "axis", "ISE of the error it causes, m² s"]
                                + [f"{lo:g}–{hi:g} Hz" for lo, hi in PATH_BANDS], rows), ""]
-        peaks = {}
+        peaks, apart = {}, {}
         for c, by_axis in paths.items():
-            best = [(g, a, b) for a, p in by_axis.items() if p is not None
-                    for (g, k), b in zip(p["bands"], PATH_BANDS) if k >= 0.5]
-            if best:
-                peaks[c] = max(best)
-        if "fcs4" in peaks and len(peaks) > 1:
+            cells = [(g, k, a, b) for a, p in by_axis.items() if p is not None
+                     for (g, k), b in zip(p["bands"], PATH_BANDS)]
+            linear = [(g, a, b) for g, k, a, b in cells if k >= 0.5]
+            if len(linear) * 2 >= len(cells):
+                peaks[c] = max(linear)
+            else:
+                apart[c] = (len(linear), len(cells))
+        if peaks:
             out.append("- Largest gain where the coherence is at least 0.5: " + "; ".join(
                 f"{c} {_fmt(g, 2)} ({a}, {b[0]:g}–{b[1]:g} Hz)" for c, (g, a, b) in peaks.items())
                 + "." + (" Above 1 the loop amplifies the sensor's own error." if unit == "m per m"
-                         and peaks["fcs4"][0] > 1.0 else ""))
-            out.append("")
+                         and max(g for g, _, _ in peaks.values()) > 1.0 else ""))
+        for c, (n, m) in apart.items():
+            out.append(f"- {c}: the coherence is at least 0.5 in only {n} of {m} cells, so its "
+                       f"flight with this source off parts from the flight as flown: the error "
+                       f"the source causes is not a linear response to it. Read its ISE, not its "
+                       f"gains.")
+        out.append("")
     return out, data
 
 

@@ -93,7 +93,8 @@ def test_explain_paths_measure_how_a_sensor_error_reaches_the_vehicle():
     """Hand-built pairs of flights, as flown and with the position error off: FCS4's position
     moves by the error through a resonance (peak ~1.7), FCS2's by a tenth of it. The table's
     gains are those of the filters, its ISE that of the difference, and the sentence names the
-    peak and the amplification."""
+    peak and the amplification; a flight whose difference is not a response to the error is named
+    as such."""
     from scipy import signal
 
     from pil_bench.compare import RunData, _explain_paths
@@ -114,9 +115,12 @@ def test_explain_paths_measure_how_a_sensor_error_reaches_the_vehicle():
 
     resonant = signal.lfilter(b, a, err, axis=1)
     zero = np.zeros_like(err)
-    main = {"fcs4": flight("fcs4", None, resonant), "fcs2": flight("fcs2", None, 0.1 * err)}
+    main = {"fcs4": flight("fcs4", None, resonant), "fcs2": flight("fcs2", None, 0.1 * err),
+            # a flight that parts from its twin: what differs is not the error's response
+            "fcs1": flight("fcs1", None, 0.05 * rng.standard_normal(err.shape))}
     off = {c: flight(c, "-sensors.position", zero) for c in main}
-    text, data = _explain_paths(main, {None: main, "-sensors.position": off}, ["fcs4", "fcs2"])
+    text, data = _explain_paths(main, {None: main, "-sensors.position": off},
+                                ["fcs4", "fcs2", "fcs1"])
     text = "\n".join(text)
     assert "How position error (85) reaches the position" in text
     rows = [[c.strip() for c in line.strip("| ").split(" | ")] for line in text.splitlines()
@@ -124,12 +128,15 @@ def test_explain_paths_measure_how_a_sensor_error_reaches_the_vehicle():
     assert [r[:3] for r in rows] == [["fcs4", "x", f"{ise(t, resonant[0]):.3g}"],
                                      ["fcs4", "y", f"{ise(t, resonant[1]):.3g}"],
                                      ["fcs2", "x", f"{ise(t, 0.1 * err[0]):.3g}"],
-                                     ["fcs2", "y", f"{ise(t, 0.1 * err[1]):.3g}"]]
+                                     ["fcs2", "y", f"{ise(t, 0.1 * err[1]):.3g}"],
+                                     ["fcs1", "x", rows[4][2]], ["fcs1", "y", rows[5][2]]]
     p4 = data["sensors.position"]["fcs4"]["x"]["bands"]
     assert p4[2][0] == pytest.approx(1.5, rel=0.2) and all(k > 0.9 for _, k in p4)
     assert all(g == pytest.approx(0.1, rel=0.05)
                for g, _ in data["sensors.position"]["fcs2"]["y"]["bands"])
     assert "fcs4 1.7 (" in text and "fcs2 0.1 (" in text and "amplifies" in text
+    assert "- fcs1: the coherence is at least 0.5 in only 0 of 8 cells" in text
+    assert "fcs1 0" not in text.split("- Largest gain")[1].split("\n")[0]
     assert "wind" not in data  # not switched off, not measured
 
 
