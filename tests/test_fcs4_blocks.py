@@ -362,6 +362,24 @@ def test_velocity_free_position_loop():
     assert fly(False) == fly(True)
 
 
+def test_velocity_source_gps_puts_the_measured_velocity_in_61():
+    """velocity_source = 1 (not the paper): (61)'s s2 is built on the GPS velocity instead of
+    the FXESO's Gamma_2; any other value is refused by name."""
+    fcs = TSMBAADC(AIRFRAME, 0.04, overrides={"velocity_source": 1.0})
+    est, sp, w = StateEstimate(), Setpoint(), Wrench()
+    sp.z, sp.vx = -1.0, 0.1
+    for k in range(50):
+        est.z, est.x, est.vx = -0.01 * k, 0.005 * k, 0.3 + 0.01 * k
+        fcs.update(est, sp, w)
+        axis = fcs.pos[0]
+        e = est.x - sp.x
+        assert axis.s2 == pytest.approx(axis.k1 * (est.vx - sp.vx)
+                                        + axis.k2 * fal(e, axis.alpha, axis.tsm_delta))
+    assert abs(fcs.eso[0].g2 - est.vx) > 0.1  # the observer still runs, on position only
+    with pytest.raises(ValueError, match="velocity_source"):
+        TSMBAADC(AIRFRAME, 0.04, overrides={"velocity_source": 2.0})
+
+
 def test_update_does_not_grow_memory():
     fcs = TSMBAADC(AIRFRAME, 0.04)
     est, sp, w = StateEstimate(), Setpoint(), Wrench()

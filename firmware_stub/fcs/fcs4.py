@@ -75,6 +75,9 @@ _PAPER: dict[str, float] = {
     #                   2 = linearly implicit Euler (corrections at t_k)
     "att_ref_source": 1.0,  # eta_d in e1 of (26): 0 = REDBTD z0, 1 = the (80) angle itself
     "fp_attitude": 0.0,  # angles in F_p (47): 0 = measured, 1 = desired (80) (ERRATA 7)
+    # velocity in (61): 0 = the FXESO's Gamma_2 (48), the paper's velocity-free FCS4; 1 = the GPS
+    # velocity FCS1-3 read (not the paper: measures what the observer's estimate costs)
+    "velocity_source": 0.0,
     "s2dot_exact": 0.0,  # s2' in (77): 0 = (62) on the sliding motion (57) as printed,
     #                      1 = the exact derivative, [e]^alpha regularised by fal (docs/fcs4.md §4)
     "tsm_fal_delta": 0.0,  # m: fal's linear zone for [e]^alpha in (54), (61) (0 = as printed)
@@ -401,6 +404,9 @@ class TSMBAADC(FlightControlSystem):
         self.torque_limit = p["torque_limit"] == 1.0
         self.att_ref_source = int(p["att_ref_source"])
         self.fp_attitude = int(p["fp_attitude"])
+        self.velocity_gps = int(p["velocity_source"])
+        if self.velocity_gps not in (0, 1):
+            raise ValueError("velocity_source must be 0 (FXESO Gamma_2) or 1 (GPS velocity)")
         # Model inputs of the observers over the interval now running ([t_k, t_k+1]) and the one
         # before: f_eta + g_eta u (FTO, rad/s^2) and F_p (47) (FXESO, m/s^2).
         self.m_att = [0.0, 0.0, 0.0]
@@ -497,7 +503,8 @@ class TSMBAADC(FlightControlSystem):
                 pos, ref, vref, aref = est.z, sp.z, sp.vz, sp.az
             eso = self.eso[i]
             eso.step(pos, f_in[i])  # (48): step to t_k with F_p of the interval, innovation at t_k
-            self.fd[i] = self.pos[i].update(pos - ref, eso.g2 - vref, aref, eso.g3)  # (53)-(77)
+            vel = eso.g2 if self.velocity_gps == 0 else (est.vx, est.vy, est.vz)[i]
+            self.fd[i] = self.pos[i].update(pos - ref, vel - vref, aref, eso.g3)  # (53)-(77)
         fx = self.fd[0]
         fy = self.fd[1]
         # ---- (80) with guards: vertical specific force g - F_z^d kept in [az_min, az_max]
