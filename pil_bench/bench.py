@@ -173,6 +173,7 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         "vehicle": {"file": str(sc.vehicle_path), "resolved": sc.vehicle,
                     "plant": world.params.__dict__, "firmware_airframe": airframe},
         "controller": {"name": controller, "param_set": probe.param_set,
+                       "overrides": dict(opt.params),  # --param: over the set and the scenario
                        "params": probe.params, "settling_bounds": probe.settling_bounds()},
         "link": {"transport": opt.link, "external": opt.external, "pace": opt.pace,
                  "faults": faults.as_dict() if faults.active else None,

@@ -262,7 +262,7 @@ def compare_main(argv: list[str] | None = None) -> int:
     from firmware_stub.fcs import names
 
     from .bench import RunOptions, run
-    from .compare import build_report, explain_plan, load_run
+    from .compare import build_report, explain_plan, explain_readings, load_run
     from .scenario import load_scenario, parse_overrides
 
     console = Console(stderr=True)
@@ -312,23 +312,27 @@ def compare_main(argv: list[str] | None = None) -> int:
         dirs = []
         for sc in scenarios:
             for rate in rates or [sc.rate]:
-                def fly(scenario, c: str, out: Path) -> Path:
+                def fly(scenario, c: str, out: Path, params=None) -> Path:
                     pset = sets.get((c, rate), sets.get((c, None)))
                     console.print(f"{sc.name} at {rate:g} Hz: flying {c} ({pset or 'default'})"
-                                  + (f" {scenario.variant}" if scenario.variant else ""),
+                                  + (f" {scenario.variant}" if scenario.variant else "")
+                                  + "".join(f" {k}={v:g}" for k, v in (params or {}).items()),
                                   markup=False, highlight=False)
                     r = run(scenario, RunOptions(link=a.link, controller=c, param_set=pset,
-                                                 rate=rate, seed=a.seed, duration=a.duration,
-                                                 out=out))
+                                                 params=params or {}, rate=rate, seed=a.seed,
+                                                 duration=a.duration, out=out))
                     console.print(f"  {r.status}: {r.reason}", markup=False, highlight=False)
                     return r.run_dir
 
                 group = [fly(sc, c, folder) for c in controllers]
                 dirs += group
-                plan = [] if a.no_explain else explain_plan([load_run(d) for d in group])
+                flown = [] if a.no_explain else [load_run(d) for d in group]
+                plan = explain_plan(flown) if flown else []
                 for variant in ([sc.without(k) for k in sc.sources_on()] + [sc.nominal()]
                                 if plan and not a.nominal else []):
                     dirs += [fly(variant, c, folder / "explain") for c in plan]
+                dirs += [fly(sc, "fcs4", folder / "explain", params)
+                         for params in (explain_readings(flown) if flown else [])]
     except BenchError as err:
         _error(console, f"pil-compare: {err}")
         return 2

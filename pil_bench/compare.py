@@ -30,6 +30,15 @@ CHATTER_LIMIT = 2.0
 SOURCE_SIGNALS = {"sensors.position": ("m per m", {"x": "pos_err_x", "y": "pos_err_y"}),
                   "wind": ("m per m/s", {"x": "wind_n", "y": "wind_e"})}
 PATH_BANDS = ((0.05, 0.2), (0.2, 0.5), (0.5, 1.0), (1.0, 2.0))  # Hz
+# Readings the paper does not make, flown as flown wherever FCS4 is not the smallest on x or y:
+# parameters over FCS4's set, and what the flight measures.
+FCS4_READINGS = {
+    "velocity_source = 1": ({"velocity_source": 1.0},
+                            "FCS4's law with the GPS velocity that FCS1–3 read, in (61), in place "
+                            "of its velocity-free observer's estimate (the FXESO still estimates "
+                            "the disturbance): what giving up the velocity costs on this bench "
+                            "(docs/fcs4.md §9.1b)."),
+}
 
 
 @dataclass
@@ -54,6 +63,17 @@ class RunData:
     def variant(self) -> str | None:
         """Which sources were switched off (Scenario.without), None for the scenario as written."""
         return self.info["scenario"].get("variant")
+
+    @property
+    def overrides(self) -> dict:
+        """Parameters given over the controller's set (--param); {} for the set as it is."""
+        return self.info["controller"].get("overrides") or {}
+
+    @property
+    def extra(self) -> bool:
+        """A flight beside the comparison (a source off, or parameters over the set), not one of
+        its four runs."""
+        return self.variant is not None or bool(self.overrides)
 
     @property
     def label(self) -> str:
@@ -117,7 +137,8 @@ def _group_report(runs: list[RunData], paper: dict, fig_dir: Path,
     by = {r.controller: r for r in runs}
     order = [c for c in ("fcs1", "fcs2", "fcs3", "fcs4") if c in by]
     sc, rate = runs[0].scenario, runs[0].rate
-    out = [f"## {sc} at {rate:g} Hz", ""]
+    beside = sorted({_extra_label(r) for r in runs if r.extra})
+    out = [f"## {sc} at {rate:g} Hz" + (f", {'; '.join(beside)}" if beside else ""), ""]
     out.append(markdown_table(["run", "parameter set", "status", "why it stopped"],
                       [[LABELS.get(c, c), by[c].info["controller"]["param_set"],
                         by[c].info["status"], by[c].info.get("reason", "")] for c in order]))
@@ -261,7 +282,7 @@ def explain_plan(runs: list[RunData]) -> list[str]:
     """Who to fly again with each source of error switched off, so that the report can show why
     a claim about FCS4 is not held in this group: FCS4, whoever beat it on x or y, and FCS2 and
     FCS3 if the IADU ordering of Table 4 fails; [] if every claim about FCS4 holds."""
-    by = {r.controller: r for r in runs if r.variant is None}
+    by = {r.controller: r for r in runs if not r.extra}
     if "fcs4" not in by:
         return []
     plan = set(_ise_gap(by))
@@ -273,6 +294,23 @@ def explain_plan(runs: list[RunData]) -> list[str]:
             plan |= {"fcs2", "fcs3"}
     chatters = any(not x < CHATTER_LIMIT for x in fcs4[1].values())
     return ["fcs4"] + sorted(plan) if plan or chatters else []
+
+
+def explain_readings(runs: list[RunData]) -> list[dict]:
+    """The FCS4 parameters to fly once more, as flown, beside the sources-off flights:
+    FCS4_READINGS if FCS4 is not the smallest on x or y, else none."""
+    by = {r.controller: r for r in runs if not r.extra}
+    return [params for params, _ in FCS4_READINGS.values()] if "fcs4" in by and _ise_gap(by) \
+        else []
+
+
+def _extra_label(r: RunData) -> str:
+    """What sets a flight beside the scenario as written apart: sources off, parameters."""
+    parts = [f"{_variant_label(r.variant)} off"] if r.variant else []
+    if r.overrides:
+        parts.append(f"{r.controller} with " + ", ".join(f"{k} = {v:g}"
+                                                         for k, v in r.overrides.items()))
+    return ", ".join(parts)
 
 
 def _variant_label(variant: str | None) -> str:
@@ -290,6 +328,8 @@ def _explain(runs: list[RunData], variants: list[RunData]) -> tuple[list[str], d
     FCS4's chatter, whether they are the sensor noise through the gains or the laws' own."""
     main = {r.controller: r for r in runs}
     rows_by: dict = {None: main}
+    readings = [v for v in variants if v.overrides]
+    variants = [v for v in variants if not v.overrides]
     for v in variants:
         rows_by.setdefault(v.variant, {})[v.controller] = v
     order = [None] + [k for k in rows_by if k not in (None, "nominal")] \
@@ -312,6 +352,9 @@ def _explain(runs: list[RunData], variants: list[RunData]) -> tuple[list[str], d
         text, data["ise"] = _explain_ise(main, rows_by, order, ["fcs4"] + rivals, lost)
         out += text
         text, data["paths"] = _explain_paths(main, rows_by, ["fcs4"] + rivals)
+        out += text
+    if rivals and readings:
+        text, data["readings"] = _explain_readings(main, readings, rivals)
         out += text
     if all(c in flown for c in ("fcs2", "fcs3", "fcs4")):
         iadu_of = {k: {c: a[0] for c, a in act[k].items()} for k in order}
@@ -438,6 +481,36 @@ def _explain_ise(main, rows_by, order, who, lost) -> tuple[list[str], dict]:
     return out, {str(k): {c: _ise(rows_by[k][c]) for c in who if c in rows_by[k]} for k in order}
 
 
+def _explain_readings(main, readings, rivals) -> tuple[list[str], dict]:
+    """FCS4 flown as flown with parameters over its set (FCS4_READINGS), against the best of
+    ``rivals`` on x and y."""
+    best = {a: min((_ise(main[c]).get(a, math.inf), c) for c in rivals) for a in EXPLAIN_AXES}
+    rows, data = [], {}
+    for r in readings:
+        name = ", ".join(f"{k} = {v:g}" for k, v in r.overrides.items())
+        got = _ise(r) if r.info["status"] == "completed" else {}
+        data[name] = {"controller": r.controller, "status": r.info["status"], "ise": got}
+        rows.append([f"{r.controller}, `{name}`", r.info["status"]]
+                    + [_fmt(got.get(a)) for a in EXPLAIN_AXES]
+                    + [_fmt(got.get(a, math.nan) / best[a][0], 2) for a in EXPLAIN_AXES])
+    out = ["#### FCS4 with a reading the paper does not make", "",
+           "Flown as flown, with parameters over FCS4's set; ratios are to the best other as "
+           "flown (" + ", ".join(f"{a}: {best[a][1]} {_fmt(best[a][0])}" for a in EXPLAIN_AXES)
+           + ").", "",
+           markdown_table(["flight", "status"] + [f"ISE {a}" for a in EXPLAIN_AXES]
+                          + [f"/ best other, {a}" for a in EXPLAIN_AXES], rows), ""]
+    for name, d in data.items():
+        what = FCS4_READINGS.get(name, (None, ""))[1]
+        ahead = [a for a in EXPLAIN_AXES if d["ise"].get(a, math.inf) < best[a][0]]
+        out.append(f"- `{name}`: {what} " + (
+            "With it FCS4 is the smallest on x and y: as flown, what it gives up decides the "
+            "comparison." if len(ahead) == len(EXPLAIN_AXES) else
+            f"With it FCS4 is the smallest on {ahead[0]} only." if ahead else
+            "With it FCS4 is still not the smallest on x or y: the gap is not this."))
+    out.append("")
+    return out, data
+
+
 def source_path(on: RunData, off: RunData, source: str, axis: str) -> dict | None:
     """How ``source`` reaches ``axis``'s position in one controller's flight: the position error
     it causes (``on`` as flown minus ``off``, the same flight with the source switched off: every
@@ -555,7 +628,10 @@ def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench compar
     groups: dict[tuple, list[RunData]] = {}
     variants: dict[tuple, list[RunData]] = {}
     for r in runs:
-        (groups if r.variant is None else variants).setdefault((r.scenario, r.rate), []).append(r)
+        (variants if r.extra else groups).setdefault((r.scenario, r.rate), []).append(r)
+    for key in [k for k in variants if k not in groups]:
+        groups[key] = variants.pop(key)  # only flights beside the scenario as written (pil-run
+        #                                  --nominal, --param): they are the comparison
     parts = [f"# {title}", "",
              "Runs: " + ", ".join(f"`{r.dir.name}`" for r in runs), ""]
     tables = {}

@@ -201,7 +201,8 @@ def test_pil_report_cli(small_runs, tmp_path):
     assert bad.returncode == 2 and "not a run folder" in bad.stderr
 
 
-def _fake_run(controller, status="completed", variant=None, effort=1.0, chatter=0.0, **ise):
+def _fake_run(controller, status="completed", variant=None, effort=1.0, chatter=0.0,
+              overrides=None, **ise):
     """A stored run as the report sees it: ISE as given, a smooth wrench of total variation
     proportional to ``effort`` on every input, plus a period-2 alternation of ``chatter``."""
     import tomllib
@@ -213,7 +214,8 @@ def _fake_run(controller, status="completed", variant=None, effort=1.0, chatter=
                             .read_text())
     t = np.arange(0, 20, 0.04)
     u = effort * np.sin(0.5 * t) + chatter * np.where(np.arange(t.size) % 2 == 0, 1.0, -1.0)
-    return RunData(Path("."), {"controller": {"name": controller, "param_set": "default"},
+    return RunData(Path("."), {"controller": {"name": controller, "param_set": "default",
+                                              "overrides": overrides or {}},
                                "status": status, "metrics": {"ise": ise},
                                "scenario": {"name": "scenario2", "variant": variant},
                                "vehicle": {"resolved": vehicle}, "rate_hz": 25.0},
@@ -243,6 +245,18 @@ def test_explain_plan_flies_fcs4_and_whoever_beat_it():
     assert plan(f4, _fake_run("fcs2", effort=0.5, x=2, y=2), f3) == ["fcs4", "fcs2", "fcs3"]
     f2, f3 = _fake_run("fcs2", effort=4.0, x=2, y=2), _fake_run("fcs3", effort=6.0, x=2, y=2)
     assert plan(_fake_run("fcs4", chatter=0.015, x=1.0, y=1.0), f2, f3) == ["fcs4"]
+    # a flight with parameters over the set is beside the comparison, as a variant is
+    assert plan(f4, _fake_run("fcs2", x=0.1, y=0.1, overrides={"k": 1.0})) == []
+
+
+def test_explain_readings_fly_fcs4_with_the_velocity_only_where_it_loses_on_x_or_y():
+    from pil_bench.compare import explain_readings
+
+    f4 = _fake_run("fcs4", x=1.0, y=1.0, z=9.0)
+    assert explain_readings([f4, _fake_run("fcs2", x=2.0, y=2.0, z=1.0)]) == []
+    assert explain_readings([f4, _fake_run("fcs2", x=2.0, y=0.5)]) == [{"velocity_source": 1.0}]
+    assert explain_readings([_fake_run("fcs2", x=0.1, y=0.1)]) == []  # no FCS4
+    assert explain_readings([f4, _fake_run("fcs2", x=0.1, y=0.1, variant="-wind")]) == []
 
 
 def test_explain_with_only_the_nominal_flight_says_whether_the_gap_stays():
@@ -276,7 +290,9 @@ def test_report_explains_a_lost_claim_source_by_source(tmp_path):
         for c in ("fcs2", "fcs3", "fcs4"):
             dirs[variant.variant, c] = run(variant, RunOptions(controller=c, duration=16.0,
                                                                out=out)).run_dir
-    report = build_report(list(dirs.values()), tmp_path / "report").read_text()
+    reading = run(sc, RunOptions(controller="fcs4", duration=16.0, out=out,
+                                 params={"velocity_source": 1.0})).run_dir
+    report = build_report(list(dirs.values()) + [reading], tmp_path / "report").read_text()
     why = report.split("### Why a claim is not held")[1].split("\n### ")[0]
     ise = {k: json.loads((d / "run.json").read_text())["metrics"]["ise"] for k, d in dirs.items()}
     act = {k: activity(load_run(d)) for k, d in dirs.items()}
@@ -307,11 +323,33 @@ def test_report_explains_a_lost_claim_source_by_source(tmp_path):
     on, off = load_run(dirs[None, "fcs4"]).cols, load_run(dirs["-wind", "fcs4"]).cols
     assert paths[0][:3] == ["fcs4", "x", f"{ise_of(on['t'], on['x'] - off['x']):.3g}"]
     assert [p[0] for p in paths] == ["fcs4", "fcs4", "fcs2", "fcs2"]
+    # FCS4 with parameters over its set: beside the comparison, not one of its four runs
     assert report.count("## scenario2 at 25 Hz") == 1  # the variants are not a group of their own
+    ise_table = _table_rows(report.split("### ISE, m² s")[1].split("### ")[0])
+    assert ise_table["FCS 4 (proposed)"][0].strip("*") == f"{ise[None, 'fcs4']['x']:.3g}"
+    got = json.loads((reading / "run.json").read_text())["metrics"]["ise"]
+    row = _table_rows(why.split("#### FCS4 with a reading")[1].split("#### ")[0])[
+        "fcs4, `velocity_source = 1`"]
+    assert row[:3] == ["completed", f"{got['x']:.3g}", f"{got['y']:.3g}"]
+    assert row[3] == f"{got['x'] / ise[None, 'fcs2']['x']:.2g}"
+    assert "- `velocity_source = 1`: FCS4's law with the GPS velocity" in why
     tables = json.loads((tmp_path / "report" / "tables.json").read_text())
     off = tables["scenario2-25hz"]["with_sources_off"]
     assert off["ise"]["-wind"]["fcs4"] == ise["-wind", "fcs4"]
     assert off["iadu"]["nominal"]["fcs3"] == act["nominal", "fcs3"][0]
+
+
+def test_report_of_flights_beside_the_scenario_alone_is_their_own_comparison(tmp_path):
+    """pil-report on a `pil-run --nominal` or `--param` flight alone: nothing to set it beside,
+    so it is the comparison, under a heading that says what it is."""
+    sc = load_scenario("scenario2")
+    dirs = [run(sc.nominal(), RunOptions(controller="fcs1", duration=2.0, out=tmp_path)).run_dir,
+            run(sc, RunOptions(controller="fcs4", duration=2.0, rate=50.0, out=tmp_path,
+                               params={"velocity_source": 1.0})).run_dir]
+    report = build_report(dirs, tmp_path / "report").read_text()
+    assert "## scenario2 at 25 Hz, everything (`--nominal`) off\n" in report
+    assert "## scenario2 at 50 Hz, fcs4 with velocity_source = 1\n" in report
+    assert "| FCS 1 (Pixhawk) |" in report and "| FCS 4 (proposed) |" in report
 
 
 def test_pil_compare_flies_each_rate_and_reports_claims(tmp_path):
