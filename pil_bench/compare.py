@@ -518,14 +518,18 @@ def source_path(on: RunData, off: RunData, source: str, axis: str) -> dict | Non
     and what it sets off), that error's ISE, and the gain from the source's logged signal to it
     per PATH_BANDS (metrics.band_gain). A gain above 1 in m per m means the loop amplifies a
     sensor's error: a peak of its complementary sensitivity, the mark of a small stability
-    margin. None if either flight did not complete."""
-    if on.info["status"] != "completed" or off.info["status"] != "completed":
+    margin. None if either flight did not complete, or is too short or too slowly sampled to
+    estimate the bands."""
+    column = SOURCE_SIGNALS[source][1][axis]
+    if on.info["status"] != "completed" or off.info["status"] != "completed" \
+            or column not in on.cols or on.rate / 2 < PATH_BANDS[-1][1]:
         return None
     n = min(on.cols["t"].size, off.cols["t"].size)
+    if n < 64:
+        return None
     caused = on.cols[axis][:n] - off.cols[axis][:n]
     return {"ise": ise(on.cols["t"][:n], caused),
-            "bands": band_gain(on.cols[SOURCE_SIGNALS[source][1][axis]][:n], caused, on.rate,
-                               PATH_BANDS)}
+            "bands": band_gain(on.cols[column][:n], caused, on.rate, PATH_BANDS)}
 
 
 def _explain_paths(main, rows_by, who) -> tuple[list[str], dict]:

@@ -138,6 +138,10 @@ def test_explain_paths_measure_how_a_sensor_error_reaches_the_vehicle():
     assert "- fcs1: the coherence is at least 0.5 in only 0 of 8 cells" in text
     assert "fcs1 0" not in text.split("- Largest gain")[1].split("\n")[0]
     assert "wind" not in data  # not switched off, not measured
+    short = {c: RunData(r.dir, r.info, {k: v[:50] for k, v in r.cols.items()})
+             for c, r in main.items()}
+    text, data = _explain_paths(short, {None: short, "-sensors.position": off}, ["fcs4"])
+    assert text == [] and data["sensors.position"]["fcs4"] == {"x": None, "y": None}
 
 
 def test_rotor_authority_by_hand():
