@@ -49,10 +49,9 @@ def band_gain(u: np.ndarray, y: np.ndarray, fs: float, bands, nperseg: int = 256
     f, puu = welch(u, fs, nperseg=n)
     _, pyy = welch(y, fs, nperseg=n)
     _, puy = csd(u, y, fs, nperseg=n)
-    ok = puu > 0
-    h = np.where(ok, np.abs(puy) / np.where(ok, puu, 1.0), np.nan)
-    coh = np.where(ok & (pyy > 0), np.abs(puy) ** 2 / np.where(ok & (pyy > 0), puu * pyy, 1.0),
-                   np.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):  # a silent u or y: nan, not a warning
+        h = np.abs(puy) / puu
+        coh = np.abs(puy) ** 2 / (puu * pyy)
     out = []
     for lo, hi in bands:
         sel = (f >= lo) & (f < hi)

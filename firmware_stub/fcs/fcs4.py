@@ -404,8 +404,8 @@ class TSMBAADC(FlightControlSystem):
         self.torque_limit = p["torque_limit"] == 1.0
         self.att_ref_source = int(p["att_ref_source"])
         self.fp_attitude = int(p["fp_attitude"])
-        self.velocity_gps = int(p["velocity_source"])
-        if self.velocity_gps not in (0, 1):
+        self.velocity_source = int(p["velocity_source"])
+        if self.velocity_source not in (0, 1):
             raise ValueError("velocity_source must be 0 (FXESO Gamma_2) or 1 (GPS velocity)")
         # Model inputs of the observers over the interval now running ([t_k, t_k+1]) and the one
         # before: f_eta + g_eta u (FTO, rad/s^2) and F_p (47) (FXESO, m/s^2).
@@ -496,14 +496,15 @@ class TSMBAADC(FlightControlSystem):
         # ---- position loop, §3.2: FXESO (48) per axis on position only, then (77).
         for i in range(3):
             if i == 0:
-                pos, ref, vref, aref = est.x, sp.x, sp.vx, sp.ax
+                pos, vel, ref, vref, aref = est.x, est.vx, sp.x, sp.vx, sp.ax
             elif i == 1:
-                pos, ref, vref, aref = est.y, sp.y, sp.vy, sp.ay
+                pos, vel, ref, vref, aref = est.y, est.vy, sp.y, sp.vy, sp.ay
             else:
-                pos, ref, vref, aref = est.z, sp.z, sp.vz, sp.az
+                pos, vel, ref, vref, aref = est.z, est.vz, sp.z, sp.vz, sp.az
             eso = self.eso[i]
             eso.step(pos, f_in[i])  # (48): step to t_k with F_p of the interval, innovation at t_k
-            vel = eso.g2 if self.velocity_gps == 0 else (est.vx, est.vy, est.vz)[i]
+            if self.velocity_source == 0:
+                vel = eso.g2  # the paper's velocity-free law: Gamma_2 of (48)
             self.fd[i] = self.pos[i].update(pos - ref, vel - vref, aref, eso.g3)  # (53)-(77)
         fx = self.fd[0]
         fy = self.fd[1]
