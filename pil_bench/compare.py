@@ -605,6 +605,12 @@ def _factor_notes(order, by, p_ise, p_iadu, iadu_ours, sc) -> list[str]:
                 why = ("the floor of the ISE is set by the measurement errors and disturbance "
                        "intensities, which the paper does not state (P_e, gyro noise, wind "
                        "intensity; ours in the scenario file), and by the B-spline's time law.")
+                if c != "fcs4":
+                    why += (" And it reads the GPS velocity, which the scenarios leave exact "
+                            "(eqs. 84-85 err only the gyro and the position) where the paper's "
+                            "premise is that measured velocities are noisy: at 0.15 m/s of "
+                            "velocity error FCS2's x and y ISE in scenario 2 rise 3.5× "
+                            "(docs/fcs4.md §9.1b).")
             else:
                 why = ("wind intensity, k_dP and the B-spline time law are not stated by the "
                        "paper; and its PID gains for FCS1 and the comparison controllers' gains "

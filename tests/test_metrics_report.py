@@ -174,6 +174,10 @@ def test_report_renders_from_stored_runs(small_runs, tmp_path):
     assert "## scenario2 at 25 Hz" in text
     assert "layout of Table 5" in text and "layout of Table 4" in text
     assert "50.4" in text  # the paper's FCS1 x ISE of Table 5, beside ours
+    # far below the paper's 8.12: the note names the velocity FCS2 reads exactly
+    note = next(line for line in text.splitlines()
+                if line.startswith("- FCS 2 [53] ANFTSMC, ISE x"))
+    assert "reads the GPS velocity, which the scenarios leave exact" in note
     figs = sorted(p.name for p in (tmp_path / "report" / "figures-scenario2-25hz").iterdir())
     for name in ("trajectory_3d.png", "xy_plane.png", "tracking_errors.png", "positions.png",
                  "attitudes.png", "controls.png", "wind.png"):
