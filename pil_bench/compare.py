@@ -32,13 +32,12 @@ SOURCE_SIGNALS = {"sensors.position": ("m per m", {"x": "pos_err_x", "y": "pos_e
 PATH_BANDS = ((0.05, 0.2), (0.2, 0.5), (0.5, 1.0), (1.0, 2.0))  # Hz
 # Readings the paper does not make, flown as flown wherever FCS4 is not the smallest on x or y:
 # parameters over FCS4's set, and what the flight measures.
-FCS4_READINGS = {
-    "velocity_source = 1": ({"velocity_source": 1.0},
-                            "FCS4's law with the GPS velocity that FCS1–3 read, in (61), in place "
-                            "of its velocity-free observer's estimate (the FXESO still estimates "
-                            "the disturbance): what giving up the velocity costs on this bench "
-                            "(docs/fcs4.md §9.1b)."),
-}
+FCS4_READINGS = (
+    ({"velocity_source": 1.0},
+     "FCS4's law with the GPS velocity that FCS1–3 read, in (61), in place of its velocity-free "
+     "observer's estimate (the FXESO still estimates the disturbance): what giving up the "
+     "velocity costs on this bench (docs/fcs4.md §9.1b)."),
+)
 
 
 @dataclass
@@ -300,17 +299,19 @@ def explain_readings(runs: list[RunData]) -> list[dict]:
     """The FCS4 parameters to fly once more, as flown, beside the sources-off flights:
     FCS4_READINGS if FCS4 is not the smallest on x or y, else none."""
     by = {r.controller: r for r in runs if not r.extra}
-    return [params for params, _ in FCS4_READINGS.values()] if "fcs4" in by and _ise_gap(by) \
-        else []
+    return [params for params, _ in FCS4_READINGS] if "fcs4" in by and _ise_gap(by) else []
 
 
 def _extra_label(r: RunData) -> str:
     """What sets a flight beside the scenario as written apart: sources off, parameters."""
     parts = [f"{_variant_label(r.variant)} off"] if r.variant else []
     if r.overrides:
-        parts.append(f"{r.controller} with " + ", ".join(f"{k} = {v:g}"
-                                                         for k, v in r.overrides.items()))
+        parts.append(f"{r.controller} with {_overrides_text(r.overrides)}")
     return ", ".join(parts)
+
+
+def _overrides_text(overrides: dict) -> str:
+    return ", ".join(f"{k} = {v:g}" for k, v in overrides.items())
 
 
 def _variant_label(variant: str | None) -> str:
@@ -487,9 +488,10 @@ def _explain_readings(main, readings, rivals) -> tuple[list[str], dict]:
     best = {a: min((_ise(main[c]).get(a, math.inf), c) for c in rivals) for a in EXPLAIN_AXES}
     rows, data = [], {}
     for r in readings:
-        name = ", ".join(f"{k} = {v:g}" for k, v in r.overrides.items())
+        name = _overrides_text(r.overrides)
         got = _ise(r) if r.info["status"] == "completed" else {}
-        data[name] = {"controller": r.controller, "status": r.info["status"], "ise": got}
+        data[name] = {"controller": r.controller, "status": r.info["status"], "ise": got,
+                      "what": next((w for p, w in FCS4_READINGS if p == r.overrides), "")}
         rows.append([f"{r.controller}, `{name}`", r.info["status"]]
                     + [_fmt(got.get(a)) for a in EXPLAIN_AXES]
                     + [_fmt(got.get(a, math.nan) / best[a][0], 2) for a in EXPLAIN_AXES])
@@ -500,9 +502,8 @@ def _explain_readings(main, readings, rivals) -> tuple[list[str], dict]:
            markdown_table(["flight", "status"] + [f"ISE {a}" for a in EXPLAIN_AXES]
                           + [f"/ best other, {a}" for a in EXPLAIN_AXES], rows), ""]
     for name, d in data.items():
-        what = FCS4_READINGS.get(name, (None, ""))[1]
         ahead = [a for a in EXPLAIN_AXES if d["ise"].get(a, math.inf) < best[a][0]]
-        out.append(f"- `{name}`: {what} " + (
+        out.append(f"- `{name}`: {d['what']} " + (
             "With it FCS4 is the smallest on x and y: as flown, what it gives up decides the "
             "comparison." if len(ahead) == len(EXPLAIN_AXES) else
             f"With it FCS4 is the smallest on {ahead[0]} only." if ahead else
