@@ -250,11 +250,7 @@ def test_update_allocates_no_new_state():
 
 @pytest.mark.parametrize("controller,pset,bound", [
     ("fcs1", None, 0.2), ("fcs2", None, 0.2), ("fcs3", None, 0.2), ("fcs4", None, 0.2),
-    ("fcs3", "matched", 0.2), ("fcs4", "matched", 0.2),
-    # FCS2 at FCS4's effort flies less tightly: x, y ISE 0.51, 0.49 in nominal scenario 2 (its
-    # disturbed flight: 0.12, 0.09): a 1.2 Hz coning limit cycle on the nominal plant
-    # (docs/fcs2_fcs3.md).
-    ("fcs2", "matched", 1.0)])
+    ("fcs2", "matched", 0.2), ("fcs3", "matched", 0.2), ("fcs4", "matched", 0.2)])
 def test_every_default_set_flies_both_nominal_scenarios(tmp_path, controller, pset, bound):
     """A set tuned only on the disturbed flights can be lost without them (FCS2 with the source's
     sign() in its attitude loop was, in nominal scenario 2): each default set, and the matched

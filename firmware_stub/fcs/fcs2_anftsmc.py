@@ -108,13 +108,13 @@ _DEF_RP = dict(b1=42.4, b2=0.647, c=14.2, alpha=1.2, beta=1.0885, h=0.503,
                mu0=2.0, mu1=0.5, mu2=0.5, a_max=25.0, sigma_dz=0.1, bl=0.928)
 _DEF_YAW = dict(b1=38.0, b2=0.665, c=1.96, alpha=1.2, beta=1.0885, h=0.514,
                 mu0=2.0, mu1=0.5, mu2=0.5, a_max=25.0, sigma_dz=0.1, bl=0.3)
-# At FCS4's control effort: tools/tune.py with --match-iadu fcs4 --with-nominal --axes x,y,z
-# (IADU no higher than FCS4's 25hz set in the same flight, per input; seeds 21, 22; the x/y and
-# attitude boundary layers widen, z's narrows, roll/pitch b1 and h drop; docs/fcs2_fcs3.md).
-_MAT_XY = dict(_DEF_XY, b2=1.12, c=9.16, h=0.562, bl=0.111)
+# At FCS4's control effort (IADU below its 25hz set's on every input, in every flight of both
+# scenarios, six seeds; docs/fcs2_fcs3.md): the default's x, y and attitude gains; the altitude
+# gains that tools/tune.py --match-iadu fcs4 --with-nominal --axes x,y,z found for the first
+# `matched` (seeds 21, 22; its x, y and attitude gains limit-cycled on the nominal plant); and
+# the yaw boundary layer widened by hand from 0.3 to 0.6, which brings yaw under FCS4's.
 _MAT_Z = dict(_DEF_Z, b2=0.494, c=7.17, h=2.18, bl=0.0153)
-_MAT_RP = dict(_DEF_RP, b1=21.6, b2=0.536, c=25.4, h=0.390, bl=0.263)
-_MAT_YAW = dict(_DEF_YAW, b2=0.593, c=2.10, h=1.84, bl=0.886)
+_MAT_YAW = dict(_DEF_YAW, bl=0.6)
 
 
 class ANFTSMC(FlightControlSystem):
@@ -123,7 +123,7 @@ class ANFTSMC(FlightControlSystem):
         "default": _params(_DEF_XY, _DEF_Z, _DEF_RP, _DEF_YAW, _COMMON),
         "50hz": _params(_DEF_XY, _DEF_Z, _DEF_RP, _DEF_YAW, _COMMON),
         "source": _params(_SRC_POS, _SRC_POS, _SRC_ATT, _SRC_ATT, _COMMON),
-        "matched": _params(_MAT_XY, _MAT_Z, _MAT_RP, _MAT_YAW, _COMMON),
+        "matched": _params(_DEF_XY, _MAT_Z, _DEF_RP, _MAT_YAW, _COMMON),
     }
     internals = (
         "sigma_x", "sigma_y", "sigma_z", "sigma_phi", "sigma_theta", "sigma_psi",
