@@ -247,7 +247,11 @@ def report_main(argv: list[str] | None = None) -> int:
     single = len(a.runs) == 1
     out = a.out or (a.runs[0] / "report" if single and runs == a.runs else
                     a.runs[0] if single else Path("report"))
-    report = build_report(runs, out)
+    try:
+        report = build_report(runs, out)
+    except BenchError as err:
+        _error(console, f"pil-report: {err}")
+        return 2
     console.print(f"report: {report}", markup=False, highlight=False)
     return 0
 
@@ -270,7 +274,8 @@ def compare_main(argv: list[str] | None = None) -> int:
         prog="pil-compare",
         description="Fly every flight control system of Table 2 on the scenarios with one seed "
                     "and link, at each rate, and write one comparison report (ISE as Tables 3/5, "
-                    "IADU as Table 4, the paper's claims held or not at each rate, figures). "
+                    "IADU as Table 4, the paper's claims held or not at each rate, figures); "
+                    "with --seeds, also at more seeds, each claim counted over them. "
                     "E.g. pil-compare scenario1 scenario2 --rates 25,50 --param-set fcs4@50=paper")
     p.add_argument("scenarios", nargs="+")
     p.add_argument("--controllers", default=",".join(names()),
@@ -278,7 +283,12 @@ def compare_main(argv: list[str] | None = None) -> int:
     p.add_argument("--link", default="inproc", help="inproc, udp or serial (default inproc)")
     p.add_argument("--rates", default=None,
                    help="comma-separated control rates, Hz (default: each scenario's)")
-    p.add_argument("--seed", type=int, default=None)
+    seed = p.add_mutually_exclusive_group()
+    seed.add_argument("--seed", type=int, default=None)
+    seed.add_argument("--seeds", default=None,
+                      help="comma-separated run seeds, 'scenario' for each scenario's own: the "
+                           "first seed's flights make the tables, figures and 'why'; the claims "
+                           "are also counted over every seed (e.g. scenario,11,12,13,14,15)")
     p.add_argument("--duration", type=float, default=None)
     p.add_argument("--param-set", action="append", default=[], metavar="FCS[@RATE]=SET",
                    help="parameter set for one controller, at every rate or at one "
@@ -308,18 +318,27 @@ def compare_main(argv: list[str] | None = None) -> int:
                               f"{', '.join(names())}")
         scenarios = [load_scenario(s, parse_overrides(a.set)) for s in a.scenarios]
         scenarios = [s.nominal() for s in scenarios] if a.nominal else scenarios
+        seeds = ([None if t == "scenario" else _seed(t) for t in a.seeds.split(",")]
+                 if a.seeds else [a.seed])
+        for sc in scenarios:
+            resolved = [sc.data["seed"] if s is None else s for s in seeds]
+            twice = sorted({s for s in resolved if resolved.count(s) > 1})
+            if twice:
+                raise ConfigError("--seeds", f"seed {twice[0]} given twice for {sc.name} "
+                                  f"('scenario' is its own seed, {sc.data['seed']})")
         folder = a.out / f"compare-{datetime.now():%Y%m%d-%H%M%S}"
         dirs = []
         for sc in scenarios:
             for rate in rates or [sc.rate]:
-                def fly(scenario, c: str, out: Path, params=None) -> Path:
+                def fly(scenario, c: str, out: Path, params=None, seed=seeds[0]) -> Path:
                     pset = sets.get((c, rate), sets.get((c, None)))
                     console.print(f"{sc.name} at {rate:g} Hz: flying {c} ({pset or 'default'})"
                                   + (f" {scenario.variant}" if scenario.variant else "")
-                                  + "".join(f" {k}={v:g}" for k, v in (params or {}).items()),
+                                  + "".join(f" {k}={v:g}" for k, v in (params or {}).items())
+                                  + (f" seed {seed}" if seed is not None else ""),
                                   markup=False, highlight=False)
                     r = run(scenario, RunOptions(link=a.link, controller=c, param_set=pset,
-                                                 params=params or {}, rate=rate, seed=a.seed,
+                                                 params=params or {}, rate=rate, seed=seed,
                                                  duration=a.duration, out=out))
                     console.print(f"  {r.status}: {r.reason}", markup=False, highlight=False)
                     return r.run_dir
@@ -333,11 +352,13 @@ def compare_main(argv: list[str] | None = None) -> int:
                     dirs += [fly(variant, c, folder / "explain") for c in plan]
                 dirs += [fly(sc, "fcs4", folder / "explain", params)
                          for params in (explain_readings(flown) if flown else [])]
+                dirs += [fly(sc, c, folder / "seeds", seed=s) for s in seeds[1:]
+                         for c in controllers]
+        report = build_report(dirs, folder, "pil-bench comparison: " + ", ".join(
+            s.name for s in scenarios))
     except BenchError as err:
         _error(console, f"pil-compare: {err}")
         return 2
-    report = build_report(dirs, folder, "pil-bench comparison: " + ", ".join(
-        s.name for s in scenarios))
     console.print(f"report: {report}", markup=False, highlight=False)
     return 0
 

@@ -1,7 +1,9 @@
 """The paper's comparison, from run folders: ISE in the layout of Tables 3 and 5, IADU in the
 layout of Table 4, with the printed values beside ours; figures; and the paper's claims, each
 marked held or not held with the numbers. Runs are grouped by (scenario, rate): each group is one
-comparison (e.g. scenario 1 at 25 Hz, scenario 1 at 50 Hz)."""
+comparison (e.g. scenario 1 at 25 Hz, scenario 1 at 50 Hz). Within a group, runs at more than one
+seed: the first seed met makes the tables, figures and 'why', and each claim is also counted over
+every seed."""
 
 from __future__ import annotations
 
@@ -14,6 +16,7 @@ import numpy as np
 from scipy.signal import butter, filtfilt
 
 from . import figures, plant
+from .errors import BenchError
 from .metrics import WRENCH, band_gain, iadu, ise, wrench
 from .recorder import read_steps, write_json
 from .scenario import SOURCES, load_scenario
@@ -57,6 +60,10 @@ class RunData:
     @property
     def scenario(self) -> str:
         return self.info["scenario"]["name"]
+
+    @property
+    def seed(self) -> int | None:
+        return self.info.get("seed")
 
     @property
     def variant(self) -> str | None:
@@ -130,9 +137,10 @@ def markdown_table(header: list, rows: list) -> str:
 
 
 def _group_report(runs: list[RunData], paper: dict, fig_dir: Path,
-                  variants: list[RunData] = ()) -> tuple[str, dict]:
+                  variants: list[RunData] = (), seeds: dict | None = None) -> tuple[str, dict]:
     """Markdown for one (scenario, rate) group, and its figures as data; ``variants`` are the
-    group's flights with sources switched off (explain_plan)."""
+    group's flights with sources switched off (explain_plan); ``seeds`` the same four flown at
+    other seeds too ({seed: runs}, this group's seed first), whose claims are counted."""
     by = {r.controller: r for r in runs}
     order = [c for c in ("fcs1", "fcs2", "fcs3", "fcs4") if c in by]
     sc, rate = runs[0].scenario, runs[0].rate
@@ -191,8 +199,13 @@ def _group_report(runs: list[RunData], paper: dict, fig_dir: Path,
             f"removes, in per cent of the input's authority (eqs. 12-13 at the rotor limits).",
             ""]
     claims, data = _claims(order, by, flown, iadu_ours, chatter, amplitude)
-    out += ["### The paper's claims on this bench", "", markdown_table(["claim", "verdict", "numbers"],
-                                                              claims), ""]
+    at = f" (seed {runs[0].seed})" if seeds and len(seeds) > 1 else ""
+    out += [f"### The paper's claims on this bench{at}", "",
+            markdown_table(["claim", "verdict", "numbers"], claims), ""]
+    over_seeds = {}
+    if seeds and len(seeds) > 1:
+        text, over_seeds = _over_seeds(seeds)
+        out += text
     explained = {}
     if variants and "fcs4" in by:
         text, explained = _explain(runs, list(variants))
@@ -203,7 +216,7 @@ def _group_report(runs: list[RunData], paper: dict, fig_dir: Path,
     return "\n".join(out), {"claims": data, "iadu": iadu_ours, "chatter": chatter,
                             "chatter_amplitude_pct": amplitude,
                             "ise": {c: _ise(by[c]) for c in order},
-                            "with_sources_off": explained}
+                            "with_sources_off": explained, "over_seeds": over_seeds}
 
 
 def _claims(order, by, flown, iadu_ours, chatter, amplitude):
@@ -211,10 +224,12 @@ def _claims(order, by, flown, iadu_ours, chatter, amplitude):
     if "fcs4" in order:
         for a in AXES:
             vals = {c: _ise(by[c]).get(a, math.inf) for c in order}
-            held = flown["fcs4"] and all(vals["fcs4"] < v for c, v in vals.items() if c != "fcs4")
+            # a lost run's ISE stops where it stopped: it beats no one
+            held = flown["fcs4"] and all(vals["fcs4"] < v for c, v in vals.items()
+                                         if c != "fcs4" and flown[c])
             nums = ", ".join(f"{c} {_fmt(v)}" for c, v in vals.items())
             why = "" if flown["fcs4"] else f" (fcs4 {by['fcs4'].info['status']})"
-            best = min(vals, key=vals.get)
+            best = min((c for c in vals if flown[c]), key=vals.get, default="fcs4")
             if not held and best != "fcs4" and flown["fcs4"]:
                 # what the better one pays for it: its control activity against FCS4's
                 ratio = {u: iadu_ours[best][u] / iadu_ours["fcs4"][u]
@@ -249,6 +264,87 @@ def _claims(order, by, flown, iadu_ours, chatter, amplitude):
                                for u, x in ch.items())])
         data["fcs3_chatters"] = held
     return rows, data
+
+
+def _split_seeds(runs: list[RunData]) -> dict:
+    """{seed: runs} of one (scenario, rate) group, in the order first met (pil-compare flies the
+    seed of the report's tables first). Two runs of one controller at one seed is an error: the
+    report could only keep one of them."""
+    out: dict = {}
+    for r in runs:
+        cell = out.setdefault(r.seed, {})
+        if r.controller in cell:
+            raise BenchError(f"{r.scenario} at {r.rate:g} Hz, seed {r.seed}: two runs of "
+                             f"{r.controller} ({cell[r.controller].dir}, {r.dir}); give the "
+                             f"report one of them")
+        cell[r.controller] = r
+    return {seed: list(cell.values()) for seed, cell in out.items()}
+
+
+def _over_seeds(seeds: dict) -> tuple[list[str], dict]:
+    """The claims judged at every seed flown with the same controllers as the first, counted;
+    and each controller's ISE over those seeds."""
+    first = next(iter(seeds))
+    want = sorted(r.controller for r in seeds[first])
+    full = {s: runs for s, runs in seeds.items() if sorted(r.controller for r in runs) == want}
+    partial = [s for s in seeds if s not in full]
+    judged, ise_of, lost = {}, {}, {}
+    for s, runs in full.items():
+        by = {r.controller: r for r in runs}
+        order = [c for c in ("fcs1", "fcs2", "fcs3", "fcs4") if c in by]
+        flown = {c: by[c].info["status"] == "completed" for c in order}
+        act = {c: activity(by[c]) for c in order}
+        rows, data = _claims(order, by, flown, *({c: act[c][i] for c in order} for i in range(3)))
+        judged[s] = dict(zip(data, (row[0] for row in rows))), data
+        for c in order:
+            ise_of.setdefault(c, {a: [] for a in AXES})
+            for a in AXES:
+                ise_of[c][a].append(_ise(by[c]).get(a, math.nan))
+            lost.setdefault(c, []).extend([] if flown[c] else [s])
+    n = len(full)
+    names = ", ".join(str(s) for s in full)
+    out = [f"### The claims over {n} seeds ({names})", "",
+           f"The same controllers, sets, link and rate flown at each seed; the tables above are "
+           f"seed {first}'s. A claim counts as held at a seed when it holds there as in the table "
+           f"above.", ""]
+    claim_text, _ = judged[first]
+    rows = []
+    held_at = {}
+    for key, text in claim_text.items():
+        held_at[key] = [s for s in full if judged[s][1][key]]
+        missed = [str(s) for s in full if s not in held_at[key]]
+        rows.append([text, f"{len(held_at[key])} of {n}", ", ".join(missed) or "—"])
+    out += [markdown_table(["claim", "held at", "not held at seeds"], rows), ""]
+    order = [c for c in ("fcs1", "fcs2", "fcs3", "fcs4") if c in ise_of]
+    means = {c: {a: float(np.mean(ise_of[c][a])) for a in AXES} for c in order}
+    # a mean over a lost flight is not a mean over flights: it ranks no one
+    whole = [c for c in order if not lost[c]]
+    best = {a: min(whole, key=lambda c: means[c][a], default=None) for a in AXES}
+    rows = []
+    for c in order:
+        cells = []
+        for a in AXES:
+            v = ise_of[c][a]
+            cell = f"{_fmt(means[c][a])} ({_fmt(min(v))}–{_fmt(max(v))})"
+            cells.append(f"**{cell}**" if best[a] == c else cell)
+        rows.append([LABELS.get(c, c)] + cells + [", ".join(map(str, lost[c])) or "—"])
+    out += [f"ISE over the {n} seeds, m² s: mean (least–most); in bold the lowest mean of "
+            f"those that completed every flight.", "",
+            markdown_table(["control strategy", "x", "y", "z", "not completed at seeds"], rows),
+            ""]
+    if "fcs4" in whole:
+        won = [a for a in AXES if best[a] == "fcs4"]
+        text = ("- On the means FCS4 has the smallest ISE on " + (", ".join(won) or "no axis"))
+        others = [f"{a} ({best[a]} {_fmt(means[best[a]][a])} against FCS4's "
+                  f"{_fmt(means['fcs4'][a])})" for a in AXES if best[a] != "fcs4"]
+        out += [text + (f"; not on {', '.join(others)}." if others else "."), ""]
+    if partial:
+        out += [f"- Seeds without every controller of seed {first}'s comparison, left out: "
+                f"{', '.join(map(str, partial))}.", ""]
+    return out, {"seeds": list(full), "held_at": held_at,
+                 "ise": {c: {a: dict(zip(map(str, full), ise_of[c][a])) for a in AXES}
+                         for c in order},
+                 "not_completed": lost, "left_out": partial}
 
 
 def activity(r: RunData) -> tuple[dict, dict, dict]:
@@ -653,7 +749,15 @@ def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench compar
             paper = {}
         tag = f"{sc}-{rate:g}hz"
         fig_dir = out / f"figures-{tag}"
-        text, data = _group_report(group, paper, fig_dir, variants.get((sc, rate), []))
+        seeds = _split_seeds(group)
+        first = next(iter(seeds))
+        group = seeds[first]
+        beside = [v for v in variants.get((sc, rate), []) if v.seed == first]
+        text, data = _group_report(group, paper, fig_dir, beside, seeds)
+        aside = len(variants.get((sc, rate), [])) - len(beside)
+        if aside:
+            text += (f"\n{aside} flight(s) beside the comparison at seeds other than {first} "
+                     f"are not shown: the 'why' is told at the seed of the tables.\n")
         made = figures.render_all([(r.label, r.cols) for r in group], fig_dir)
         parts.append(text)
         parts.append("### Figures\n")

@@ -10,6 +10,7 @@ import pytest
 
 from pil_bench.bench import RunOptions, run
 from pil_bench.compare import build_report, chatter_amplitude, chatter_index
+from pil_bench.errors import BenchError
 from pil_bench.metrics import band_gain, iadu, ise
 from pil_bench.scenario import load_scenario
 
@@ -210,7 +211,7 @@ def test_pil_report_cli(small_runs, tmp_path):
 
 
 def _fake_run(controller, status="completed", variant=None, effort=1.0, chatter=0.0,
-              overrides=None, **ise):
+              overrides=None, seed=2, **ise):
     """A stored run as the report sees it: ISE as given, a smooth wrench of total variation
     proportional to ``effort`` on every input, plus a period-2 alternation of ``chatter``."""
     import tomllib
@@ -226,8 +227,41 @@ def _fake_run(controller, status="completed", variant=None, effort=1.0, chatter=
                                               "overrides": overrides or {}},
                                "status": status, "metrics": {"ise": ise},
                                "scenario": {"name": "scenario2", "variant": variant},
-                               "vehicle": {"resolved": vehicle}, "rate_hz": 25.0},
+                               "vehicle": {"resolved": vehicle}, "rate_hz": 25.0, "seed": seed},
                    {"t": t, **{n: u for n in ("u_z", "u_phi", "u_theta", "u_psi")}})
+
+
+def test_claims_over_seeds_are_counted_seed_by_seed():
+    """Each seed's claims are judged as the single-seed table judges them; the ISE means and
+    ranges are those of the runs; a seed missing a controller is left out, by name."""
+    from pil_bench.compare import _over_seeds, _split_seeds
+
+    runs = [_fake_run("fcs4", x=1.0, y=1.0, z=5.0, seed=2), _fake_run("fcs2", x=2.0, y=0.5, z=4.0),
+            _fake_run("fcs4", x=1.0, y=3.0, z=5.0, seed=11),
+            _fake_run("fcs2", "diverged", x=0.1, y=0.1, z=0.1, seed=11),
+            _fake_run("fcs4", x=3.0, y=3.0, z=3.0, seed=12),
+            _fake_run("fcs2", x=2.0, y=2.0, z=2.0, seed=12),
+            _fake_run("fcs4", x=0.1, y=0.1, z=0.1, seed=13)]  # no FCS2 at seed 13
+    seeds = _split_seeds(runs)
+    assert list(seeds) == [2, 11, 12, 13]
+    text, data = _over_seeds(seeds)
+    text = "\n".join(text)
+    assert "### The claims over 3 seeds (2, 11, 12)" in text
+    # x: FCS4 below FCS2 at 2; FCS2 lost at 11 (a lost run wins nothing); FCS4 above at 12
+    assert data["held_at"]["smallest_ise_x"] == [2, 11]
+    assert data["held_at"]["smallest_ise_y"] == [11]
+    assert data["held_at"]["smallest_ise_z"] == [11]
+    rows = _table_rows(text.split("| claim |")[1].split("ISE over")[0])
+    assert rows["FCS4 has the smallest ISE on x (Tables 3, 5)"] == ["2 of 3", "12"]
+    rows = _table_rows(text.split("ISE over the 3 seeds")[1])
+    # FCS2 lost a flight: its mean is shown and ranks no one
+    assert rows["FCS 4 (proposed)"][:2] == ["**1.67 (1–3)**", "**2.33 (1–3)**"]
+    assert rows["FCS 2 [53] ANFTSMC"][:2] == ["1.37 (0.1–2)", "0.867 (0.1–2)"]
+    assert rows["FCS 2 [53] ANFTSMC"][3] == "11"  # not completed there
+    assert "- On the means FCS4 has the smallest ISE on x, y, z." in text
+    assert data["left_out"] == [13] and "left out: 13" in text
+    with pytest.raises(BenchError, match="seed 2: two runs of fcs4"):
+        _split_seeds(runs + [_fake_run("fcs4", x=1.0, y=1.0, z=1.0, seed=2)])
 
 
 def test_explain_plan_flies_fcs4_and_whoever_beat_it():
@@ -376,6 +410,24 @@ def test_pil_compare_flies_each_rate_and_reports_claims(tmp_path):
     bad = subprocess.run([sys.executable, "-c", code, "scenario2", "--param-set", "fcs4@x=paper"],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--param-set: expected FCS=SET or FCS@RATE=SET" in bad.stderr
+    # more seeds: the tables are the first seed's, the claims are also counted over all
+    out = subprocess.run([sys.executable, "-c", code, "scenario2", "--controllers", "fcs1,fcs4",
+                          "--seeds", "scenario,11", "--duration", "4", "--no-explain",
+                          "--out", str(tmp_path / "seeds")], capture_output=True, text=True,
+                         timeout=600)
+    assert out.returncode == 0, out.stderr
+    folder = next((tmp_path / "seeds").glob("compare-*"))
+    report = (folder / "report.md").read_text()
+    assert "### The paper's claims on this bench (seed 2)" in report
+    assert "### The claims over 2 seeds (2, 11)" in report
+    ise_x = [json.loads((d / "run.json").read_text())["metrics"]["ise"]["x"]
+             for d in sorted(folder.glob("**/*-fcs4-inproc"))]
+    assert len(ise_x) == 2 and len(list((folder / "seeds").iterdir())) == 2
+    rows = _table_rows(report.split("ISE over the 2 seeds")[1].split("\n- ")[0])
+    assert rows["FCS 4 (proposed)"][0].strip("*").startswith(f"{sum(ise_x) / 2:.3g} (")
+    bad = subprocess.run([sys.executable, "-c", code, "scenario2", "--seeds", "scenario,2"],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "--seeds: seed 2 given twice for scenario2" in bad.stderr
 
 
 def test_iadu_uses_the_commanded_wrench_only_when_the_autopilot_reports_it():
