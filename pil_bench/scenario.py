@@ -62,9 +62,14 @@ SCENARIO_SCHEMA = {
             "bias": Field(**VEC3, default=[0.0, 0.0, 0.0]),
             "sigma": Field("float", default=0.0, minimum=0.0),
         },
+        # eq. (85), P = P_true + rand(.) P_e: "normal" reads rand(.) as (84)'s text reads it,
+        # zero mean and unit std (sigma per axis); "uniform" as printed, MATLAB's rand on (0, 1)
+        # (p_e per axis: an error between 0 and P_e, mean P_e/2).
         "position": {
             "enabled": Field("bool", default=False),
+            "distribution": Field("str", default="normal", choices=("normal", "uniform")),
             "sigma": Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0),
+            "p_e": Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0),
         },
         # Not in the paper (its eq. 85 errs the position only): the GPS velocity's error, for
         # the controllers that read it (FCS1-3; FCS4 is velocity-free).
@@ -323,6 +328,7 @@ def load_scenario(name_or_path: str, overrides: dict[str, object] | None = None)
             for cname, values in data["paper"][table].items():
                 check_field(f"paper.{table}.{cname}", values, Field("vec", size=size))
         _check_wind(data)
+        _check_position_error(data["sensors"]["position"])
     except ConfigError as err:
         raise err.in_file(where) from None
     vpath = _find_vehicle(data["vehicle"], path)
@@ -339,6 +345,16 @@ def _check_wind(data: dict) -> None:
     import numpy as np
 
     DrydenWind.from_config(data["wind"], 1.0 / data["rate"], np.random.default_rng(0))
+
+
+def _check_position_error(pos: dict) -> None:
+    """Each distribution reads its own magnitude: the other's must not be set and be ignored."""
+    unused = "p_e" if pos["distribution"] == "normal" else "sigma"
+    if any(pos[unused]):
+        used = "sigma" if unused == "p_e" else "p_e"
+        raise ConfigError(f"sensors.position.{unused}",
+                          f"is not read with distribution = {pos['distribution']!r} (which "
+                          f"reads {used}); set it to [0, 0, 0] or change the distribution")
 
 
 def check_rate(rate: float, key: str = "--rate") -> float:

@@ -18,6 +18,7 @@ MAG_NED = (0.2144, 0.0094, 0.4294)
 # Home of the local NED frame (PX4 SITL default), WGS-84 degrees and metres above mean sea level.
 HOME = (47.397742, 8.545594, 488.0)
 EARTH_RADIUS = 6378137.0  # m, WGS-84 equatorial: the flat-earth map is only used within km
+_SQRT_HALF = math.sqrt(0.5)
 
 
 def rotation(phi: float, theta: float, psi: float):
@@ -57,9 +58,9 @@ def isa_pressure_hpa(altitude_amsl: float) -> float:
     return 1013.25 * (1.0 - 2.25577e-5 * altitude_amsl) ** 5.25588
 
 
-def _noise(n, sigma) -> tuple[float, float, float]:
-    """A standard-normal triple scaled to the per-axis std ``sigma``."""
-    return sigma[0] * n[0], sigma[1] * n[1], sigma[2] * n[2]
+def _noise(n, scale) -> tuple[float, float, float]:
+    """A random triple scaled per axis (a std for a standard-normal triple)."""
+    return scale[0] * n[0], scale[1] * n[1], scale[2] * n[2]
 
 
 @dataclass
@@ -85,7 +86,8 @@ class Sensors:
         self.gyro_bias = tuple(g["bias"])
         self.gyro_sigma = (g["sigma"],) * 3
         self.pos_on = pos["enabled"]
-        self.pos_sigma = tuple(pos["sigma"])
+        self.pos_uniform = pos["distribution"] == "uniform"
+        self.pos_scale = tuple(pos["p_e"] if self.pos_uniform else pos["sigma"])
         self.gyro_noise = NormalTriples(stream(seed, "sensors.gyro"))
         self.pos_noise = NormalTriples(stream(seed, "sensors.position"))
         self.vel_on = vel["enabled"]
@@ -104,8 +106,13 @@ class Sensors:
             gyro = (rates[0] + b[0] + n[0], rates[1] + b[1] + n[1], rates[2] + b[2] + n[2])
         else:
             gyro = rates
-        # eq. (85): P = P_true + P_e, zero-mean (docs/disturbances.md)
-        err = _noise(e, self.pos_sigma) if self.pos_on else (0.0, 0.0, 0.0)
+        # eq. (85): P = P_true + rand(.) P_e (docs/disturbances.md)
+        if self.pos_on:
+            if self.pos_uniform:  # rand(.) as printed, U(0, 1): the stream's normal by its CDF
+                e = tuple(0.5 * math.erfc(-v * _SQRT_HALF) for v in e)
+            err = _noise(e, self.pos_scale)
+        else:
+            err = (0.0, 0.0, 0.0)
         pos = (s[plant.X] + err[0], s[plant.Y] + err[1], s[plant.Z] + err[2])
         vel = (s[plant.VX], s[plant.VY], s[plant.VZ])
         if self.vel_on:  # GPS velocity, N(0, sigma^2) per axis (not in the paper)

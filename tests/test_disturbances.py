@@ -170,7 +170,7 @@ def test_sensor_errors_have_the_stated_bias_and_standard_deviation():
     from pil_bench.sensors import Sensors
 
     cfg = {"gyro": {"enabled": True, "bias": [0.002, -0.002, 0.001], "sigma": 0.005},
-           "position": {"enabled": True, "sigma": [0.02, 0.03, 0.01]},
+           "position": {"enabled": True, "distribution": "normal", "sigma": [0.02, 0.03, 0.01]},
            "velocity": {"enabled": True, "sigma": [0.05, 0.05, 0.1]}}
     sensors = Sensors(cfg, seed=4)
     state = [1.0, -2.0, -3.0] + [0.0] * 13
@@ -186,3 +186,47 @@ def test_sensor_errors_have_the_stated_bias_and_standard_deviation():
         assert np.all(np.abs(err.mean(axis=0) - bias) < 4 * sigma / math.sqrt(n)), err.mean(0)
         # the std of a sample std is sigma / sqrt(2 n)
         assert np.all(np.abs(err.std(axis=0) - sigma) < 4 * sigma / math.sqrt(2 * n)), err.std(0)
+
+
+def _position_errors(position: dict, n=20000, seed=5):
+    from pil_bench.sensors import Sensors
+
+    cfg = {"gyro": {"enabled": False, "bias": [0.0] * 3, "sigma": 0.0},
+           "position": {"enabled": True, **position},
+           "velocity": {"enabled": False, "sigma": [0.0] * 3}}
+    sensors = Sensors(cfg, seed)
+    s = plant.initial_state([1.0, 2.0, 3.0], [0.0, 0.0, 0.0])
+    return np.array([sensors.measure(s, (0.0, 0.0, 0.0), 9.81).position_error for _ in range(n)])
+
+
+def test_eq85_as_printed_is_uniform_between_zero_and_p_e():
+    """rand(.) as MATLAB's, on (0, 1): the error lies in [0, P_e) with mean P_e/2 and std
+    P_e/sqrt(12) (within 4 standard errors), passes Kolmogorov-Smirnov, and is the normal
+    reading's draw of the same stream through the normal CDF."""
+    from scipy import stats
+
+    p_e = np.array([0.02, 0.05, 0.01])
+    uniform = _position_errors({"distribution": "uniform", "sigma": [0.0] * 3, "p_e": list(p_e)})
+    n = uniform.shape[0]
+    std = p_e / math.sqrt(12.0)
+    assert np.all(uniform >= 0.0) and np.all(uniform < p_e)
+    assert np.all(np.abs(uniform.mean(axis=0) - p_e / 2) < 4 * std / math.sqrt(n))
+    # a uniform sample's variance has std sqrt(4/5) sigma^2 / sqrt(n): its std, half that / sigma
+    assert np.all(np.abs(uniform.std(axis=0) - std) < 4 * std * math.sqrt(0.2 / n))
+    for i in range(3):
+        assert stats.kstest(uniform[:, i] / p_e[i], "uniform").pvalue > 1e-3
+    sigma = [0.02, 0.01, 0.03]
+    normal = _position_errors({"distribution": "normal", "sigma": sigma, "p_e": [0.0] * 3})
+    assert np.allclose(uniform / p_e, stats.norm.cdf(normal / sigma), rtol=0, atol=1e-12)
+
+
+def test_eq85_refuses_the_magnitude_its_distribution_does_not_read():
+    with pytest.raises(ConfigError, match="sensors.position.sigma: is not read with "
+                                          "distribution = 'uniform'"):
+        load_scenario("scenario2", {"sensors.position.distribution": "uniform",
+                                    "sensors.position.p_e": [0.02, 0.02, 0.02]})
+    with pytest.raises(ConfigError, match="sensors.position.p_e: is not read with "
+                                          "distribution = 'normal'"):
+        load_scenario("scenario2", {"sensors.position.p_e": [0.02, 0.02, 0.02]})
+    with pytest.raises(ConfigError, match="sensors.position.distribution: must be one of"):
+        load_scenario("scenario2", {"sensors.position.distribution": "gauss"})

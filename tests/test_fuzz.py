@@ -60,7 +60,7 @@ def _answer(t=T) -> bytes:
 
 
 SENSORS = Sensors({"gyro": {"enabled": False, "bias": [0, 0, 0], "sigma": 0.0},
-                   "position": {"enabled": False, "sigma": [0, 0, 0]},
+                   "position": {"enabled": False, "distribution": "normal", "sigma": [0, 0, 0]},
                    "velocity": {"enabled": False, "sigma": [0, 0, 0]}}, 0)
 
 
