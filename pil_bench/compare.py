@@ -332,19 +332,48 @@ def _over_seeds(seeds: dict) -> tuple[list[str], dict]:
             f"those that completed every flight.", "",
             markdown_table(["control strategy", "x", "y", "z", "not completed at seeds"], rows),
             ""]
+    paired = {}
     if "fcs4" in whole:
         won = [a for a in AXES if best[a] == "fcs4"]
         text = ("- On the means FCS4 has the smallest ISE on " + (", ".join(won) or "no axis"))
         others = [f"{a} ({best[a]} {_fmt(means[best[a]][a])} against FCS4's "
                   f"{_fmt(means['fcs4'][a])})" for a in AXES if best[a] != "fcs4"]
         out += [text + (f"; not on {', '.join(others)}." if others else "."), ""]
+        for a in EXPLAIN_AXES:
+            rival = min((c for c in whole if c != "fcs4"), key=lambda c: means[c][a], default=None)
+            if rival is not None and n >= 2:
+                paired[a] = _paired(ise_of["fcs4"][a], ise_of[rival][a], rival)
+                out += [f"- {a}, seed by seed against {rival}, the lowest mean of the others: "
+                        + paired[a]["text"], ""]
     if partial:
         out += [f"- Seeds without every controller of seed {first}'s comparison, left out: "
                 f"{', '.join(map(str, partial))}.", ""]
     return out, {"seeds": list(full), "held_at": held_at,
                  "ise": {c: {a: dict(zip(map(str, full), ise_of[c][a])) for a in AXES}
                          for c in order},
+                 "paired": {a: {k: v for k, v in d.items() if k != "text"}
+                            for a, d in paired.items()},
                  "not_completed": lost, "left_out": partial}
+
+
+def _paired(fcs4: list, other: list, name: str) -> dict:
+    """FCS4's ISE against another's at the same seeds: the spread of their ratio, at how many
+    seeds FCS4 is lower, and the one-sided Wilcoxon signed-rank p-value of the side the seeds
+    lean to (exact for these few seeds): how sure the seeds make the verdict."""
+    from scipy.stats import wilcoxon
+
+    a, b = np.asarray(fcs4, float), np.asarray(other, float)
+    ratio = a / b
+    lower = int(np.sum(a < b))
+    side = "less" if lower * 2 >= a.size else "greater"
+    p = float(wilcoxon(a, b, alternative=side).pvalue) if np.any(a != b) else 1.0
+    who = "FCS4" if side == "less" else name
+    return {"rival": name, "ratio_median": float(np.median(ratio)),
+            "ratio_min": float(ratio.min()), "ratio_max": float(ratio.max()),
+            "fcs4_lower_at": lower, "seeds": int(a.size), "lower": who, "p_value": p,
+            "text": (f"FCS4 / {name} {_fmt(ratio.min(), 2)}–{_fmt(ratio.max(), 2)} (median "
+                     f"{_fmt(float(np.median(ratio)), 2)}), FCS4 lower at {lower} of {a.size}; "
+                     f"one-sided Wilcoxon signed-rank p = {_fmt(p, 2)} that {who} is lower.")}
 
 
 def activity(r: RunData) -> tuple[dict, dict, dict]:

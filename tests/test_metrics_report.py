@@ -260,6 +260,17 @@ def test_claims_over_seeds_are_counted_seed_by_seed():
     assert rows["FCS 2 [53] ANFTSMC"][3] == "11"  # not completed there
     assert "- On the means FCS4 has the smallest ISE on x, y, z." in text
     assert data["left_out"] == [13] and "left out: 13" in text
+    assert data["paired"] == {}  # FCS2 lost a flight: no paired comparison with it
+    # paired over seeds: lower at every one of six seeds is the exact one-sided p of 1/2^6
+    from pil_bench.compare import _paired
+    got = _paired([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], [2.0, 3.0, 4.0, 5.0, 6.0, 7.5], "fcs2")
+    assert (got["fcs4_lower_at"], got["lower"]) == (6, "FCS4")
+    assert got["p_value"] == pytest.approx(1 / 64)
+    assert (got["ratio_min"], got["ratio_max"]) == pytest.approx((0.5, 5 / 6))
+    assert "FCS4 lower at 6 of 6; one-sided Wilcoxon signed-rank p = 0.016 that FCS4" in got["text"]
+    # differences +1, +2, -3: W+ = 1 + 2 = 3, reached or passed by 5 of the 8 sign patterns
+    got = _paired([2.0, 3.0, 1.0], [1.0, 1.0, 4.0], "fcs2")
+    assert (got["lower"], got["p_value"]) == ("fcs2", pytest.approx(5 / 8))
     with pytest.raises(BenchError, match="seed 2: two runs of fcs4"):
         _split_seeds(runs + [_fake_run("fcs4", x=1.0, y=1.0, z=1.0, seed=2)])
 
