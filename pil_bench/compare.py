@@ -769,7 +769,8 @@ def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench compar
         groups[key] = variants.pop(key)  # only flights beside the scenario as written (pil-run
         #                                  --nominal, --param): they are the comparison
     parts = [f"# {title}", "",
-             "Runs: " + ", ".join(f"`{r.dir.name}`" for r in runs), ""]
+             f"<details><summary>{len(runs)} run folders</summary>", "",
+             ", ".join(f"`{r.dir.name}`" for r in runs), "", "</details>", ""]
     tables = {}
     for (sc, rate), group in sorted(groups.items()):
         try:
