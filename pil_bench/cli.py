@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+from concurrent.futures import Future
 from pathlib import Path
 
 from .errors import BenchError, ConfigError
@@ -265,7 +266,9 @@ def compare_main(argv: list[str] | None = None) -> int:
 
     from firmware_stub.fcs import names
 
-    from .bench import RunOptions, run
+    from concurrent.futures import ProcessPoolExecutor
+
+    from .bench import RunOptions
     from .compare import build_report, explain_plan, explain_readings, load_run
     from .scenario import load_scenario, parse_overrides
 
@@ -300,9 +303,14 @@ def compare_main(argv: list[str] | None = None) -> int:
                    help="where a claim about FCS4 is not held, do not fly it (and those the "
                         "claim compares it with) again with each source of error off in turn "
                         "(the report's 'why'; by default they are, into explain/)")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="flights at once, each in a process of its own (default 1); the flights "
+                        "and the report do not depend on it")
     p.add_argument("--out", type=Path, default=Path("runs"))
     a = p.parse_args(argv)
     try:
+        if a.jobs < 1:
+            raise ConfigError("--jobs", f"must be at least 1, got {a.jobs}")
         rates = _rates(a.rates) if a.rates else None
         sets: dict[tuple, str] = {}
         for text in a.param_set:
@@ -327,40 +335,97 @@ def compare_main(argv: list[str] | None = None) -> int:
                 raise ConfigError("--seeds", f"seed {twice[0]} given twice for {sc.name} "
                                   f"('scenario' is its own seed, {sc.data['seed']})")
         folder = a.out / f"compare-{datetime.now():%Y%m%d-%H%M%S}"
-        dirs = []
-        for sc in scenarios:
-            for rate in rates or [sc.rate]:
-                def fly(scenario, c: str, out: Path, params=None, seed=seeds[0]) -> Path:
-                    pset = sets.get((c, rate), sets.get((c, None)))
-                    console.print(f"{sc.name} at {rate:g} Hz: flying {c} ({pset or 'default'})"
-                                  + (f" {scenario.variant}" if scenario.variant else "")
-                                  + "".join(f" {k}={v:g}" for k, v in (params or {}).items())
-                                  + (f" seed {seed}" if seed is not None else ""),
-                                  markup=False, highlight=False)
-                    r = run(scenario, RunOptions(link=a.link, controller=c, param_set=pset,
-                                                 params=params or {}, rate=rate, seed=seed,
-                                                 duration=a.duration, out=out))
-                    console.print(f"  {r.status}: {r.reason}", markup=False, highlight=False)
-                    return r.run_dir
+        pool = ProcessPoolExecutor(a.jobs) if a.jobs > 1 else _Here()
+        started: list = []
 
-                group = [fly(sc, c, folder) for c in controllers]
-                dirs += group
-                flown = [] if a.no_explain else [load_run(d) for d in group]
+        def fly(sc, rate, scenario, c: str, out: Path, params=None, seed=seeds[0]):
+            """Start one flight; its future gives (run folder, status, reason)."""
+            pset = sets.get((c, rate), sets.get((c, None)))
+            label = (f"{sc.name} at {rate:g} Hz: flying {c} ({pset or 'default'})"
+                     + (f" {scenario.variant}" if scenario.variant else "")
+                     + "".join(f" {k}={v:g}" for k, v in (params or {}).items())
+                     + (f" seed {seed}" if seed is not None else ""))
+            started.append(pool.submit(_fly, label, scenario, RunOptions(
+                link=a.link, controller=c, param_set=pset, params=params or {}, rate=rate,
+                seed=seed, duration=a.duration, out=out)))
+            return started[-1]
+
+        try:
+            # first every flight that waits for no other, so that all --jobs have work; a
+            # group's sources-off flights once its four are flown; folders in this order
+            groups = [(sc, rate, [fly(sc, rate, sc, c, folder) for c in controllers],
+                       [fly(sc, rate, sc, c, folder / "seeds", seed=s)
+                        for s in seeds[1:] for c in controllers])
+                      for sc in scenarios for rate in rates or [sc.rate]]
+            later = []
+            for sc, rate, main, _ in groups:
+                flown = [] if a.no_explain else [load_run(_result(f)) for f in main]
                 plan = explain_plan(flown) if flown else []
-                for variant in ([sc.without(k) for k in sc.sources_on()] + [sc.nominal()]
-                                if plan and not a.nominal else []):
-                    dirs += [fly(variant, c, folder / "explain") for c in plan]
-                dirs += [fly(sc, "fcs4", folder / "explain", params)
-                         for params in (explain_readings(flown) if flown else [])]
-                dirs += [fly(sc, c, folder / "seeds", seed=s) for s in seeds[1:]
-                         for c in controllers]
-        report = build_report(dirs, folder, "pil-bench comparison: " + ", ".join(
-            s.name for s in scenarios))
+                later.append([fly(sc, rate, variant, c, folder / "explain") for variant in (
+                    [sc.without(k) for k in sc.sources_on()] + [sc.nominal()]
+                    if plan and not a.nominal else []) for c in plan]
+                    + [fly(sc, rate, sc, "fcs4", folder / "explain", params)
+                       for params in (explain_readings(flown) if flown else [])])
+            dirs = [_result(f) for (_, _, main, more), extra in zip(groups, later)
+                    for f in main + extra + more]
+            report = build_report(dirs, folder, "pil-bench comparison: " + ", ".join(
+                s.name for s in scenarios), pool)
+        except KeyboardInterrupt:
+            pool.shutdown(wait=True, cancel_futures=True)
+            dirs = [f.result()[0] for f in started if f.done() and not f.cancelled()
+                    and f.exception() is None and f.result()[0] is not None]
+            if dirs:
+                report = build_report(dirs, folder, "pil-bench comparison (interrupted)")
+                console.print(f"interrupted: report of the {len(dirs)} flights flown: {report}",
+                              markup=False, highlight=False)
+            return 130
+        finally:  # a refused flight stops the rest: what has not started never will
+            pool.shutdown(wait=True, cancel_futures=True)
     except BenchError as err:
         _error(console, f"pil-compare: {err}")
         return 2
     console.print(f"report: {report}", markup=False, highlight=False)
     return 0
+
+
+class _Here:
+    """--jobs 1: each flight flown at once, in this process, as submitted."""
+
+    def submit(self, fn, *args) -> Future:
+        f = Future()
+        try:
+            f.set_result(fn(*args))
+        except Exception as err:  # as a worker's would, raised again by result()
+            f.set_exception(err)
+        return f
+
+    map = staticmethod(map)
+
+    def shutdown(self, wait: bool = True, cancel_futures: bool = False) -> None:
+        pass
+
+
+def _fly(label: str, scenario, options) -> tuple:
+    """One flight of pil-compare, in a worker or here: (run folder, status, reason), or (None,
+    the error's text) for a BenchError, whose subclasses do not all survive pickling."""
+    from .bench import run
+
+    print(label, file=sys.stderr, flush=True)
+    try:
+        r = run(scenario, options)
+    except BenchError as err:
+        return None, str(err)
+    print(f"  {label.split(': flying ', 1)[-1]}: {r.status}: {r.reason}", file=sys.stderr,
+          flush=True)
+    return r.run_dir, r.status, r.reason
+
+
+def _result(future) -> Path:
+    """The run folder of a finished flight; a refused flight stops the comparison."""
+    done = future.result()
+    if done[0] is None:
+        raise BenchError(done[1])
+    return done[0]
 
 
 def _rates(text: str) -> list[float]:

@@ -136,9 +136,9 @@ def markdown_table(header: list, rows: list) -> str:
     return "\n".join(lines)
 
 
-def _group_report(runs: list[RunData], paper: dict, fig_dir: Path,
-                  variants: list[RunData] = (), seeds: dict | None = None) -> tuple[str, dict]:
-    """Markdown for one (scenario, rate) group, and its figures as data; ``variants`` are the
+def _group_report(runs: list[RunData], paper: dict, variants: list[RunData] = (),
+                  seeds: dict | None = None) -> tuple[str, dict]:
+    """Markdown for one (scenario, rate) group, and its tables as data; ``variants`` are the
     group's flights with sources switched off (explain_plan); ``seeds`` the same four flown at
     other seeds too ({seed: runs}, this group's seed first), whose claims are counted."""
     by = {r.controller: r for r in runs}
@@ -756,11 +756,15 @@ def _factor_notes(order, by, p_ise, p_iadu, iadu_ours, sc) -> list[str]:
     return notes
 
 
-def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench comparison") -> Path:
-    """Write ``out/report.md``, ``out/tables.json`` and ``out/figures-*/``; return the report."""
+def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench comparison",
+                 pool=None) -> Path:
+    """Write ``out/report.md``, ``out/tables.json`` and ``out/figures-*/``; return the report.
+    ``pool``, an executor, reads the runs and draws each group's figures in its workers (the
+    two slow parts: parsing steps.csv, matplotlib)."""
+    each = map if pool is None else pool.map
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    runs = [load_run(d) for d in run_dirs]
+    runs = list(each(load_run, run_dirs))
     groups: dict[tuple, list[RunData]] = {}
     variants: dict[tuple, list[RunData]] = {}
     for r in runs:
@@ -771,7 +775,7 @@ def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench compar
     parts = [f"# {title}", "",
              f"<details><summary>{len(runs)} run folders</summary>", "",
              ", ".join(f"`{r.dir.name}`" for r in runs), "", "</details>", ""]
-    tables = {}
+    tables, drawn = {}, []
     for (sc, rate), group in sorted(groups.items()):
         try:
             paper = load_scenario(sc).data["paper"]
@@ -783,16 +787,19 @@ def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench compar
         first = next(iter(seeds))
         group = seeds[first]
         beside = [v for v in variants.get((sc, rate), []) if v.seed == first]
-        text, data = _group_report(group, paper, fig_dir, beside, seeds)
+        text, data = _group_report(group, paper, beside, seeds)
         aside = len(variants.get((sc, rate), [])) - len(beside)
         if aside:
             text += (f"\n{aside} flight(s) beside the comparison at seeds other than {first} "
                      f"are not shown: the 'why' is told at the seed of the tables.\n")
-        made = figures.render_all([(r.label, r.cols) for r in group], fig_dir)
-        parts.append(text)
-        parts.append("### Figures\n")
-        parts += [f"![{p.stem}]({fig_dir.name}/{p.name})\n" for p in made]
+        drawn.append((text, fig_dir, [(r.label, r.cols) for r in group]))
         tables[tag] = data
+    jobs = [figures.figure_jobs(runs_, fig_dir) for _, fig_dir, runs_ in drawn]
+    made = iter(list(each(figures.draw, [job for group in jobs for job in group])))
+    for (text, fig_dir, _), group in zip(drawn, jobs):
+        pngs = [p for p in (next(made) for _ in group) if p is not None]
+        parts += [text, "### Figures\n"] + [f"![{p.stem}]({fig_dir.name}/{p.name})\n"
+                                             for p in pngs]
     report = out / "report.md"
     report.write_text("\n".join(parts) + "\n")
     write_json(out / "tables.json", tables)

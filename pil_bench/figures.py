@@ -153,8 +153,15 @@ INTERNALS = [
 ]
 
 
-def render_all(runs: Runs, out: Path) -> list[Path]:
+def figure_jobs(runs: Runs, out: Path) -> list[tuple]:
+    """Every figure of these runs as (function, arguments), in the report's order: drawn one by
+    one by ``draw``, here or in worker processes."""
     out.mkdir(parents=True, exist_ok=True)
-    made = [fn(runs, out / name) for name, fn in SINGLE_AND_COMPARE]
-    made += [internals(runs, out / name, prefix, title) for name, prefix, title in INTERNALS]
-    return [p for p in made if p is not None]
+    return ([(fn, (runs, out / name)) for name, fn in SINGLE_AND_COMPARE]
+            + [(internals, (runs, out / name, prefix, title))
+               for name, prefix, title in INTERNALS])
+
+
+def draw(job: tuple) -> Path | None:
+    fn, args = job
+    return fn(*args)

@@ -439,6 +439,19 @@ def test_pil_compare_flies_each_rate_and_reports_claims(tmp_path):
     bad = subprocess.run([sys.executable, "-c", code, "scenario2", "--seeds", "scenario,2"],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--seeds: seed 2 given twice for scenario2" in bad.stderr
+    # the same flights two at a time, each in a process of its own: the same tables
+    out = subprocess.run([sys.executable, "-c", code, "scenario2", "--controllers", "fcs1,fcs4",
+                          "--seeds", "scenario,11", "--duration", "4", "--no-explain",
+                          "--jobs", "2", "--out", str(tmp_path / "jobs")], capture_output=True,
+                         text=True, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert "scenario2 at 25 Hz: flying fcs4 (default) seed 11" in out.stderr
+    two = next((tmp_path / "jobs").glob("compare-*"))
+    assert (json.loads((two / "tables.json").read_text())
+            == json.loads((folder / "tables.json").read_text()))
+    bad = subprocess.run([sys.executable, "-c", code, "scenario2", "--jobs", "0"],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "--jobs: must be at least 1, got 0" in bad.stderr
 
 
 def test_iadu_uses_the_commanded_wrench_only_when_the_autopilot_reports_it():
