@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from concurrent.futures import Future
@@ -235,7 +236,12 @@ def report_main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=None,
                    help="folder for report.md and figures (default: the single run's "
                         "report/, the single pil-compare folder itself, or ./report)")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="processes that read the runs and draw the figures (default 1)")
     a = p.parse_args(argv)
+    if a.jobs < 1:
+        _error(console, f"pil-report: --jobs: must be at least 1, got {a.jobs}")
+        return 2
     runs = []
     for d in a.runs:
         found = [d] if (d / "run.json").is_file() else sorted(
@@ -248,8 +254,14 @@ def report_main(argv: list[str] | None = None) -> int:
     single = len(a.runs) == 1
     out = a.out or (a.runs[0] / "report" if single and runs == a.runs else
                     a.runs[0] if single else Path("report"))
+    from concurrent.futures import ProcessPoolExecutor
+
     try:
-        report = build_report(runs, out)
+        if a.jobs > 1:
+            with ProcessPoolExecutor(a.jobs) as pool:
+                report = build_report(runs, out, pool=pool)
+        else:
+            report = build_report(runs, out)
     except BenchError as err:
         _error(console, f"pil-report: {err}")
         return 2
@@ -459,7 +471,9 @@ def sweep_main(argv: list[str] | None = None) -> int:
 
     from firmware_stub.fcs import names
 
-    from .bench import RunOptions, run
+    from concurrent.futures import ProcessPoolExecutor
+
+    from .bench import RunOptions
     from .compare import markdown_table
     from .metrics import WRENCH
     from .recorder import write_json
@@ -490,9 +504,13 @@ def sweep_main(argv: list[str] | None = None) -> int:
     p.add_argument("--without", default="", metavar="SOURCE[,SOURCE...]",
                    help="switch these sources of error off (e.g. uncertainty, wind, "
                         "sensors.position)")
+    p.add_argument("--jobs", type=int, default=1,
+                   help="flights at once, each in a process of its own (default 1)")
     p.add_argument("--out", type=Path, default=Path("runs"))
     a = p.parse_args(argv)
     try:
+        if a.jobs < 1:
+            raise ConfigError("--jobs", f"must be at least 1, got {a.jobs}")
         rates = _rates(a.rates)
         params = _params(a.param)
         seeds = [None if t == "scenario" else _seed(t) for t in a.seeds.split(",")]
@@ -511,34 +529,47 @@ def sweep_main(argv: list[str] | None = None) -> int:
         return ([f"{ise_.get(k, math.nan):.3g}" for k in "xyz"]
                 + [f"{iadu_.get(u, math.nan):.3g}" for u in WRENCH])
 
+    pool = ProcessPoolExecutor(a.jobs) if a.jobs > 1 else _Here()
+
+    def start(sc, rate: float, seed: int | None):
+        label = (f"{sc.name} at {rate:g} Hz: flying {a.controller} seed "
+                 f"{sc.data['seed'] if seed is None else seed}")
+        return pool.submit(_fly, label, sc, RunOptions(
+            link=a.link, controller=a.controller, param_set=a.param_set, params=params,
+            rate=rate, seed=seed, duration=a.duration, out=folder))
+
+    try:
+        flights = [(sc, rate, [start(sc, rate, s) for s in seeds])
+                   for sc in scenarios for rate in rates]
+        done = [(sc, rate, [_result(f) for f in futures]) for sc, rate, futures in flights]
+    except BenchError as err:
+        _error(console, f"pil-sweep: {err}")
+        return 2
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
     rows, lines = [], []
-    for sc in scenarios:
+    for sc, rate, dirs in done:
         label = sc.name + (f" {sc.variant}" if sc.variant else "")
-        for rate in rates:
-            flown = []
-            for seed in seeds:
-                try:
-                    r = run(sc, RunOptions(link=a.link, controller=a.controller,
-                                           param_set=a.param_set, params=params, rate=rate,
-                                           seed=seed, duration=a.duration, out=folder))
-                except BenchError as err:
-                    _error(console, f"pil-sweep: {err}")
-                    return 2
-                used = sc.data["seed"] if seed is None else seed
-                flown.append({"scenario": sc.name, "variant": sc.variant, "rate": rate,
-                              "seed": used, "status": r.status, "reason": r.reason,
-                              "ise": r.metrics.get("ise", {}), "iadu": r.metrics.get("iadu", {}),
-                              "run": str(r.run_dir)})
-                outcome = "stable" if r.ok else r.reason if r.status == "diverged" else r.status
-                lines.append([label, f"{rate:g}", str(used), outcome]
-                             + cells(flown[-1]["ise"], flown[-1]["iadu"]))
-            rows += flown
-            if len(flown) > 1:
-                lost = sum(f["status"] != "completed" for f in flown)
-                means = ({k: mean(f["ise"].get(k, math.nan) for f in flown) for k in "xyz"},
-                         {u: mean(f["iadu"].get(u, math.nan) for f in flown) for u in WRENCH})
-                lines.append([label, f"{rate:g}", f"mean of {len(flown)}",
-                              f"{lost} not completed" if lost else "all stable"] + cells(*means))
+        flown = []
+        for d in dirs:
+            info = json.loads((d / "run.json").read_text())
+            m = info.get("metrics", {})
+            flown.append({"scenario": sc.name, "variant": sc.variant, "rate": rate,
+                          "seed": info["seed"], "status": info["status"],
+                          "reason": info["reason"], "ise": m.get("ise", {}),
+                          "iadu": m.get("iadu", {}), "run": str(d)})
+            status = info["status"]
+            outcome = ("stable" if status == "completed" else info["reason"]
+                       if status == "diverged" else status)
+            lines.append([label, f"{rate:g}", str(info["seed"]), outcome]
+                         + cells(flown[-1]["ise"], flown[-1]["iadu"]))
+        rows += flown
+        if len(flown) > 1:
+            lost = sum(f["status"] != "completed" for f in flown)
+            means = ({k: mean(f["ise"].get(k, math.nan) for f in flown) for k in "xyz"},
+                     {u: mean(f["iadu"].get(u, math.nan) for f in flown) for u in WRENCH})
+            lines.append([label, f"{rate:g}", f"mean of {len(flown)}",
+                          f"{lost} not completed" if lost else "all stable"] + cells(*means))
     write_json(folder / "sweep.json", {"controller": a.controller, "param_set": a.param_set,
                                        "params": params, "rows": rows})
     (folder / "sweep.md").write_text(f"# {title}\n\n" + markdown_table(header, lines) + "\n")

@@ -484,6 +484,16 @@ def test_pil_sweep_flies_each_rate_and_seed_and_means_them(tmp_path):
     md = (folder / "sweep.md").read_text()
     mean_x = (rows[0]["ise"]["x"] + rows[1]["ise"]["x"]) / 2
     assert f"| scenario2 -uncertainty | 25 | mean of 2 | all stable | {mean_x:.3g} |" in md
+    # two at a time, in processes of their own: the same flights, in the same order
+    out = subprocess.run([sys.executable, "-c", code, "scenario2", "--controller", "fcs1",
+                          "--rates", "25,50", "--seeds", "scenario,11", "--duration", "6",
+                          "--without", "uncertainty", "--param", "MPC_XY_P=0.9", "--jobs", "2",
+                          "--out", str(tmp_path / "jobs")], capture_output=True, text=True,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    two = json.loads(next((tmp_path / "jobs").glob("sweep-*/sweep.json")).read_text())["rows"]
+    assert [(r["rate"], r["seed"], r["ise"]) for r in two] == [(r["rate"], r["seed"], r["ise"])
+                                                               for r in rows]
     bad = subprocess.run([sys.executable, "-c", code, "scenario2", "--seeds", "1,x"],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--seeds: expected integers or 'scenario', got 'x'" in bad.stderr
