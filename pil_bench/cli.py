@@ -270,7 +270,7 @@ def report_main(argv: list[str] | None = None) -> int:
 
 
 def compare_main(argv: list[str] | None = None) -> int:
-    """pil-compare: fly FCS1-FCS4 on scenarios at one or more rates (one seed, one link); then
+    """pil-compare: fly FCS1-FCS4 on scenarios at one or more rates and seeds, one link; then
     one report over all of them."""
     from datetime import datetime
 
@@ -357,10 +357,9 @@ def compare_main(argv: list[str] | None = None) -> int:
                      + (f" {scenario.variant}" if scenario.variant else "")
                      + "".join(f" {k}={v:g}" for k, v in (params or {}).items())
                      + (f" seed {seed}" if seed is not None else ""))
-            started.append(pool.submit(_fly, label, scenario, RunOptions(
+            return _start(pool, started, label, scenario, RunOptions(
                 link=a.link, controller=c, param_set=pset, params=params or {}, rate=rate,
-                seed=seed, duration=a.duration, out=out)))
-            return started[-1]
+                seed=seed, duration=a.duration, out=out))
 
         try:
             # first every flight that waits for no other, so that all --jobs have work; a
@@ -418,8 +417,9 @@ class _Here:
 
 
 def _fly(label: str, scenario, options) -> tuple:
-    """One flight of pil-compare, in a worker or here: (run folder, status, reason), or (None,
-    the error's text) for a BenchError, whose subclasses do not all survive pickling."""
+    """One flight of pil-compare or pil-sweep, in a worker or here: (run folder, status,
+    reason), or (None, the error's text) for a BenchError, whose subclasses do not all survive
+    pickling."""
     from .bench import run
 
     print(label, file=sys.stderr, flush=True)
@@ -432,11 +432,24 @@ def _fly(label: str, scenario, options) -> tuple:
     return r.run_dir, r.status, r.reason
 
 
+def _start(pool, started: list, label: str, scenario, options) -> Future:
+    """Submit one flight to ``pool`` and keep its future in ``started``. A flight stopped by
+    Ctrl-C while it is flown here (``_Here``) stops what would follow, as in a worker pool."""
+    future = pool.submit(_fly, label, scenario, options)
+    started.append(future)
+    if future.done() and future.exception() is None and future.result()[1] == "interrupted":
+        raise KeyboardInterrupt
+    return future
+
+
 def _result(future) -> Path:
-    """The run folder of a finished flight; a refused flight stops the comparison."""
+    """The run folder of a finished flight; a refused flight stops the comparison, a flight
+    stopped by Ctrl-C stops it too."""
     done = future.result()
     if done[0] is None:
         raise BenchError(done[1])
+    if done[1] == "interrupted":
+        raise KeyboardInterrupt
     return done[0]
 
 
@@ -530,11 +543,12 @@ def sweep_main(argv: list[str] | None = None) -> int:
                 + [f"{iadu_.get(u, math.nan):.3g}" for u in WRENCH])
 
     pool = ProcessPoolExecutor(a.jobs) if a.jobs > 1 else _Here()
+    started: list = []
 
     def start(sc, rate: float, seed: int | None):
         label = (f"{sc.name} at {rate:g} Hz: flying {a.controller} seed "
                  f"{sc.data['seed'] if seed is None else seed}")
-        return pool.submit(_fly, label, sc, RunOptions(
+        return _start(pool, started, label, sc, RunOptions(
             link=a.link, controller=a.controller, param_set=a.param_set, params=params,
             rate=rate, seed=seed, duration=a.duration, out=folder))
 
@@ -545,6 +559,11 @@ def sweep_main(argv: list[str] | None = None) -> int:
     except BenchError as err:
         _error(console, f"pil-sweep: {err}")
         return 2
+    except KeyboardInterrupt:  # the flights in the air end as interrupted, their data kept
+        pool.shutdown(wait=True, cancel_futures=True)
+        console.print(f"pil-sweep: interrupted; the flights flown are in {folder}",
+                      markup=False, highlight=False)
+        return 130
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
     rows, lines = [], []
