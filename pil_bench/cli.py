@@ -389,6 +389,9 @@ def compare_main(argv: list[str] | None = None) -> int:
                 report = build_report(dirs, folder, "pil-bench comparison (interrupted)")
                 console.print(f"interrupted: report of the {len(dirs)} flights flown: {report}",
                               markup=False, highlight=False)
+            else:
+                console.print("interrupted before any flight was flown", markup=False,
+                              highlight=False)
             return 130
         finally:  # a refused flight stops the rest: what has not started never will
             pool.shutdown(wait=True, cancel_futures=True)

@@ -497,3 +497,25 @@ def test_pil_sweep_flies_each_rate_and_seed_and_means_them(tmp_path):
     bad = subprocess.run([sys.executable, "-c", code, "scenario2", "--seeds", "1,x"],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--seeds: expected integers or 'scenario', got 'x'" in bad.stderr
+
+
+def test_pil_compare_stopped_by_ctrl_c_reports_what_was_flown(tmp_path):
+    """SIGINT after the first flight: nothing after the flight it meets is flown, the report
+    covers what was (the first flight at least; the one in the air, if any, as interrupted), and
+    the exit status is 130."""
+    import signal
+
+    proc = subprocess.Popen([sys.executable, "-c", "import sys; from pil_bench.cli import "
+                             "compare_main; sys.exit(compare_main(sys.argv[1:]))", "scenario2",
+                             "--seeds", "scenario,11,12", "--out", str(tmp_path)],
+                            stderr=subprocess.PIPE, text=True)
+    lines = [proc.stderr.readline() for _ in range(2)]
+    assert "flying fcs1" in lines[0] and "fcs1 (default): completed" in lines[1], lines
+    proc.send_signal(signal.SIGINT)
+    rest = proc.stderr.read()
+    assert proc.wait(timeout=120) == 130, rest
+    assert "interrupted: report of the" in rest
+    flown = list(tmp_path.glob("compare-*/**/run.json"))
+    assert 1 <= len(flown) < 12  # twelve flights at least were asked for
+    report = next(tmp_path.glob("compare-*/report.md")).read_text()
+    assert report.startswith("# pil-bench comparison (interrupted)")
