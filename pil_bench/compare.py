@@ -33,6 +33,10 @@ CHATTER_LIMIT = 2.0
 SOURCE_SIGNALS = {"sensors.position": ("m per m", {"x": "pos_err_x", "y": "pos_err_y"}),
                   "wind": ("m per m/s", {"x": "wind_n", "y": "wind_e"})}
 PATH_BANDS = ((0.05, 0.2), (0.2, 0.5), (0.5, 1.0), (1.0, 2.0))  # Hz
+# The sources whose size the paper leaves open (section 4.2), and what it does not state: where
+# one of them decides a claim, the claim turns on a constant the paper does not give.
+UNSTATED = {"sensors.position": "P_e of (85)", "sensors.gyro": "σ_p and β_ζ of (84)",
+            "wind": "the Dryden intensity and the mean wind", "aero_disturbance": "k_d,P of (82)"}
 # Readings the paper does not make, flown as flown wherever FCS4 is not the smallest on x or y:
 # parameters over FCS4's set, and what the flight measures.
 FCS4_READINGS = (
@@ -583,9 +587,12 @@ def _explain_ise(main, rows_by, order, who, lost) -> tuple[list[str], dict]:
                      + (" (FCS4 then smallest)." if singles[k] < 1.0 else "."))
         if "nominal" in ratio:
             rn = ratio["nominal"][a]
+            open_ = UNSTATED.get(k.removeprefix("-")) if k is not None else None
             text += f" With every source off: {_fmt(rn, 2)}×" + (
                 f": the other tracks closer when nothing disturbs either, but as flown what "
-                f"decides it is {_variant_label(k)}."
+                f"decides it is {_variant_label(k)}"
+                + (f", whose size the paper does not state ({open_}; ours: the scenario "
+                   f"file's)." if open_ else ".")
                 if rn >= 1.1 and k is not None and singles[k] < 1.0 else
                 ": the gap stays, so it is in the controllers' gains and the step, not in the "
                 "disturbances or sensor errors." if rn >= 1.1 else

@@ -323,6 +323,12 @@ def test_explain_with_only_the_nominal_flight_says_whether_the_gap_stays():
         "stays" in text
     assert "- y:" not in text  # FCS4 is ahead on y
     assert data["ise"]["nominal"]["fcs4"]["x"] == 3.0
+    # decided by a source whose size the paper leaves open: the sentence says so
+    text, _ = _explain(main, [_fake_run(c, variant=v, x=x, y=1.0) for c, v, x in (
+        ("fcs4", "-sensors.position", 0.5), ("fcs2", "-sensors.position", 1.0),
+        ("fcs4", "nominal", 3.0), ("fcs2", "nominal", 1.0))])
+    assert ("what decides it is position error (85) (`sensors.position`), whose size the paper "
+            "does not state (P_e of (85)" in "\n".join(text))
 
 
 def _table_rows(section: str) -> dict:
