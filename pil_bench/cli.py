@@ -281,7 +281,8 @@ def compare_main(argv: list[str] | None = None) -> int:
     from concurrent.futures import ProcessPoolExecutor
 
     from .bench import RunOptions
-    from .compare import build_report, explain_plan, explain_readings, load_run
+    from .compare import (build_report, explain_plan, explain_readings, explain_scalings,
+                          load_run)
     from .scenario import load_scenario, parse_overrides
 
     console = Console(stderr=True)
@@ -376,7 +377,10 @@ def compare_main(argv: list[str] | None = None) -> int:
                     [sc.without(k) for k in sc.sources_on()] + [sc.nominal()]
                     if plan and not a.nominal else []) for c in plan]
                     + [fly(sc, rate, sc, "fcs4", folder / "explain", params)
-                       for params in (explain_readings(flown) if flown else [])])
+                       for params in (explain_readings(flown) if flown else [])]
+                    + [fly(sc, rate, sc.scaled(source, key, f), c, folder / "explain")
+                       for source, key, f, who in (explain_scalings(flown, sc.sources_on())
+                                                   if flown else []) for c in who])
             dirs = [_result(f) for (_, _, main, more), extra in zip(groups, later)
                     for f in main + extra + more]
             report = build_report(dirs, folder, "pil-bench comparison: " + ", ".join(

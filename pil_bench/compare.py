@@ -37,6 +37,10 @@ PATH_BANDS = ((0.05, 0.2), (0.2, 0.5), (0.5, 1.0), (1.0, 2.0))  # Hz
 # one of them decides a claim, the claim turns on a constant the paper does not give.
 UNSTATED = {"sensors.position": "P_e of (85)", "sensors.gyro": "σ_p and β_ζ of (84)",
             "wind": "the Dryden intensity and the mean wind", "aero_disturbance": "k_d,P of (82)"}
+# Where a source decides FCS4's x or y claim, pil-compare also flies FCS4 and its rival with the
+# size of that source scaled (source -> the scenario key scaled, the factors): whether the claim
+# turns on a constant the paper does not state is then measured, not said.
+SCALINGS = {"sensors.position": ("sigma", (0.5, 0.25))}
 # Readings the paper does not make, flown as flown wherever FCS4 is not the smallest on x or y:
 # parameters over FCS4's set, and what the flight measures.
 FCS4_READINGS = (
@@ -432,8 +436,10 @@ def explain_readings(runs: list[RunData]) -> list[dict]:
 
 
 def _extra_label(r: RunData) -> str:
-    """What sets a flight beside the scenario as written apart: sources off, parameters."""
-    parts = [f"{_variant_label(r.variant)} off"] if r.variant else []
+    """What sets a flight beside the scenario as written apart: sources off or scaled,
+    parameters."""
+    parts = ([_variant_label(r.variant) + ("" if _scaling(r.variant) else " off")]
+             if r.variant else [])
     if r.overrides:
         parts.append(f"{r.controller} with {_overrides_text(r.overrides)}")
     return ", ".join(parts)
@@ -443,11 +449,20 @@ def _overrides_text(overrides: dict) -> str:
     return ", ".join(f"{k} = {v:g}" for k, v in overrides.items())
 
 
+def _scaling(variant: str | None) -> tuple[str, float] | None:
+    """(source, factor) of a Scenario.scaled variant, else None."""
+    source, star, factor = (variant or "").partition("*")
+    return (source, float(factor)) if star else None
+
+
 def _variant_label(variant: str | None) -> str:
     if variant is None:
         return "nothing (as flown)"
     if variant == "nominal":
         return "everything (`--nominal`)"
+    if _scaling(variant):
+        source, factor = _scaling(variant)
+        return f"{SOURCES.get(source, source)} ×{factor:g} (`{source}`)"
     return ", ".join(f"{SOURCES.get(k, k)} (`{k}`)" for k in
                      (v.removeprefix("-") for v in variant.split()))
 
@@ -459,7 +474,8 @@ def _explain(runs: list[RunData], variants: list[RunData]) -> tuple[list[str], d
     main = {r.controller: r for r in runs}
     rows_by: dict = {None: main}
     readings = [v for v in variants if v.overrides]
-    variants = [v for v in variants if not v.overrides]
+    scaled = [v for v in variants if not v.overrides and _scaling(v.variant)]
+    variants = [v for v in variants if not v.overrides and not _scaling(v.variant)]
     for v in variants:
         rows_by.setdefault(v.variant, {})[v.controller] = v
     order = [None] + [k for k in rows_by if k not in (None, "nominal")] \
@@ -482,6 +498,9 @@ def _explain(runs: list[RunData], variants: list[RunData]) -> tuple[list[str], d
         text, data["ise"] = _explain_ise(main, rows_by, order, ["fcs4"] + rivals, lost)
         out += text
         text, data["paths"] = _explain_paths(main, rows_by, ["fcs4"] + rivals)
+        out += text
+    if rivals and scaled:
+        text, data["scaled"] = _explain_scaled(main, rows_by, scaled, rivals)
         out += text
     if rivals and readings:
         text, data["readings"] = _explain_readings(main, readings, rivals)
@@ -612,6 +631,66 @@ def _explain_ise(main, rows_by, order, who, lost) -> tuple[list[str], dict]:
                          "the gap.")
     out.append("")
     return out, {str(k): {c: _ise(rows_by[k][c]) for c in who if c in rows_by[k]} for k in order}
+
+
+def explain_scalings(runs: list[RunData], on: list[str]) -> list[tuple]:
+    """(source, key, factor, controllers) to fly beside the sources-off flights where FCS4 is
+    not the smallest on x or y: each SCALINGS source the scenario has on, at each factor, for
+    FCS4 and whoever beat it; [] otherwise."""
+    by = {r.controller: r for r in runs if not r.extra}
+    rivals = _ise_gap(by) if "fcs4" in by else []
+    return [(source, key, f, ["fcs4"] + rivals) for source, (key, factors) in SCALINGS.items()
+            if source in on and rivals for f in factors]
+
+
+def _explain_scaled(main, rows_by, scaled, rivals) -> tuple[list[str], dict]:
+    """FCS4 against the best of ``rivals`` with the size of a source scaled (SCALINGS): as
+    flown (×1), at each factor flown, and off (×0) if that flight is there."""
+    out, data = [], {}
+    for source in dict.fromkeys(_scaling(v.variant)[0] for v in scaled):
+        cells = {1.0: main}
+        for v in scaled:
+            if _scaling(v.variant)[0] == source:
+                cells.setdefault(_scaling(v.variant)[1], {})[v.controller] = v
+        if f"-{source}" in rows_by:
+            cells[0.0] = rows_by[f"-{source}"]
+        rows, ratio = [], {}
+        for f in sorted(cells, reverse=True):
+            cell = cells[f]
+            if "fcs4" not in cell:
+                continue
+            ise_of = {c: _ise(cell[c]) if cell[c].info["status"] == "completed" else {}
+                      for c in ["fcs4"] + rivals if c in cell}
+            ratio[f] = {}
+            for a in EXPLAIN_AXES:
+                best = min((ise_of[c].get(a, math.inf) for c in rivals if c in ise_of),
+                           default=math.inf)
+                ratio[f][a] = ise_of["fcs4"].get(a, math.inf) / best if best > 0 else math.nan
+            rows.append([f"×{f:g}"] + [_fmt(ise_of.get(c, {}).get(a)) for c in ["fcs4"] + rivals
+                                        for a in EXPLAIN_AXES]
+                        + [_fmt(ratio[f][a], 2) for a in EXPLAIN_AXES])
+        key = SCALINGS.get(source, ("size", ()))[0]
+        out += [f"#### {SOURCES.get(source, source)} at other sizes", "",
+                f"FCS4 and {', '.join(rivals)} flown again with `{source}.{key}` scaled (×1 is as "
+                f"flown, ×0 the source off); " + (
+                    f"the paper does not state it ({UNSTATED[source]})." if source in UNSTATED
+                    else "the paper states it."), "",
+                markdown_table(["size"] + [f"{c} {a}" for c in ["fcs4"] + rivals
+                                           for a in EXPLAIN_AXES]
+                               + [f"FCS4 / best other, {a}" for a in EXPLAIN_AXES], rows), ""]
+        for a in EXPLAIN_AXES:
+            wins = [f for f in sorted(ratio) if ratio[f][a] < 1.0]
+            if not wins:
+                out.append(f"- {a}: FCS4 is not the smallest at any size flown.")
+            elif all(f in wins for f in sorted(ratio) if f <= max(wins)):
+                out.append(f"- {a}: FCS4 is the smallest at ×{max(wins):g} and below, not above"
+                           f": the claim turns on the size of {SOURCES.get(source, source)}.")
+            else:
+                out.append(f"- {a}: FCS4 is the smallest at " + ", ".join(
+                    f"×{f:g}" for f in wins) + " only.")
+        out.append("")
+        data[source] = {f"{f:g}": r for f, r in ratio.items()}
+    return out, data
 
 
 def _explain_readings(main, readings, rivals) -> tuple[list[str], dict]:

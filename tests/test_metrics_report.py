@@ -331,6 +331,33 @@ def test_explain_with_only_the_nominal_flight_says_whether_the_gap_stays():
             "does not state (P_e of (85)" in "\n".join(text))
 
 
+def test_explain_scaled_measures_whether_the_claim_turns_on_a_size_the_paper_leaves_open():
+    from pil_bench.compare import _explain, explain_scalings
+
+    f4, f2 = _fake_run("fcs4", x=2.0, y=1.0), _fake_run("fcs2", x=1.0, y=2.0)
+    on = ["wind", "sensors.position"]
+    assert explain_scalings([f4, f2], on) == [("sensors.position", "sigma", 0.5, ["fcs4", "fcs2"]),
+                                              ("sensors.position", "sigma", 0.25,
+                                               ["fcs4", "fcs2"])]
+    assert explain_scalings([f4, f2], ["wind"]) == []  # the source is not on
+    assert explain_scalings([f4, _fake_run("fcs2", x=3.0, y=3.0)], on) == []  # FCS4 wins
+    flights = [_fake_run(c, variant=v, x=x, y=1.0) for c, v, x in (
+        ("fcs4", "sensors.position*0.5", 0.9), ("fcs2", "sensors.position*0.5", 1.0),
+        ("fcs4", "sensors.position*0.25", 0.8), ("fcs2", "sensors.position*0.25", 1.0),
+        ("fcs4", "-sensors.position", 0.7), ("fcs2", "-sensors.position", 1.0))]
+    text, data = _explain([f4, f2], flights)
+    text = "\n".join(text)
+    section = text.split("#### position error (85) at other sizes")[1].split("#### ")[0]
+    rows = _table_rows(section)
+    assert [r for r in rows if r.startswith("×")] == ["×1", "×0.5", "×0.25", "×0"]
+    assert rows["×0.5"][-2] == "0.9" and rows["×1"][-2] == "2"
+    assert "- x: FCS4 is the smallest at ×0.5 and below, not above" in section
+    assert "the paper does not state it (P_e of (85))" in section
+    assert data["scaled"]["sensors.position"]["0.25"]["x"] == pytest.approx(0.8)
+    # the scaled flights are not rows of the sources-off table
+    assert "×0.5" not in text.split("#### ISE, m² s")[1].split("#### ")[0]
+
+
 def _table_rows(section: str) -> dict:
     return {line.split(" | ")[0].strip("| "): [c.strip(" |") for c in line.split(" | ")[1:]]
             for line in section.splitlines() if line.startswith("| ") and "---" not in line}

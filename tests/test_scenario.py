@@ -109,3 +109,14 @@ def test_set_overrides_a_scenario_value_and_bad_ones_are_refused_by_name():
                          (["duration.x=1"], "with --set: duration.x: duration is not a table")):
         with pytest.raises(ConfigError, match=words):
             load_scenario("scenario2", parse_overrides(items))
+
+
+def test_scaled_multiplies_one_size_of_a_source_and_names_the_variant():
+    sc = load_scenario("scenario2")
+    half = sc.scaled("sensors.position", "sigma", 0.5)
+    assert half.data["sensors"]["position"]["sigma"] == [0.5 * v for v in
+                                                         sc.data["sensors"]["position"]["sigma"]]
+    assert half.variant == "sensors.position*0.5"
+    assert sc.data["sensors"]["position"]["sigma"] == [0.02, 0.02, 0.02]  # the original kept
+    with pytest.raises(ConfigError, match="source: unknown gps"):
+        sc.scaled("gps", "sigma", 0.5)
