@@ -378,9 +378,9 @@ def compare_main(argv: list[str] | None = None) -> int:
                     if plan and not a.nominal else []) for c in plan]
                     + [fly(sc, rate, sc, "fcs4", folder / "explain", params)
                        for params in (explain_readings(flown) if flown else [])]
-                    + [fly(sc, rate, sc.scaled(source, key, f), c, folder / "explain")
-                       for source, key, f, who in (explain_scalings(flown, sc.sources_on())
-                                                   if flown else []) for c in who])
+                    + [fly(sc, rate, sc.scaled(source, keys, f), c, folder / "explain")
+                       for source, keys, f, who in (explain_scalings(flown, sc.sources_on())
+                                                    if flown else []) for c in who])
             dirs = [_result(f) for (_, _, main, more), extra in zip(groups, later)
                     for f in main + extra + more]
             report = build_report(dirs, folder, "pil-bench comparison: " + ", ".join(

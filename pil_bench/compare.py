@@ -37,10 +37,10 @@ PATH_BANDS = ((0.05, 0.2), (0.2, 0.5), (0.5, 1.0), (1.0, 2.0))  # Hz
 # one of them decides a claim, the claim turns on a constant the paper does not give.
 UNSTATED = {"sensors.position": "P_e of (85)", "sensors.gyro": "σ_p and β_ζ of (84)",
             "wind": "the Dryden intensity and the mean wind", "aero_disturbance": "k_d,P of (82)"}
-# Where a source decides FCS4's x or y claim, pil-compare also flies FCS4 and its rival with the
-# size of that source scaled (source -> the scenario key scaled, the factors): whether the claim
-# turns on a constant the paper does not state is then measured, not said.
-SCALINGS = {"sensors.position": ("sigma", (0.5, 0.25))}
+# Where FCS4 loses on x or y, pil-compare also flies it and its rival with the size of these
+# sources scaled (source -> the scenario keys scaled, whichever its distribution reads; the
+# factors): whether the claim turns on a constant the paper does not state is measured, not said.
+SCALINGS = {"sensors.position": (("sigma", "p_e"), (0.5, 0.25))}
 # Readings the paper does not make, flown as flown wherever FCS4 is not the smallest on x or y:
 # parameters over FCS4's set, and what the flight measures.
 FCS4_READINGS = (
@@ -634,12 +634,12 @@ def _explain_ise(main, rows_by, order, who, lost) -> tuple[list[str], dict]:
 
 
 def explain_scalings(runs: list[RunData], on: list[str]) -> list[tuple]:
-    """(source, key, factor, controllers) to fly beside the sources-off flights where FCS4 is
+    """(source, keys, factor, controllers) to fly beside the sources-off flights where FCS4 is
     not the smallest on x or y: each SCALINGS source the scenario has on, at each factor, for
     FCS4 and whoever beat it; [] otherwise."""
     by = {r.controller: r for r in runs if not r.extra}
     rivals = _ise_gap(by) if "fcs4" in by else []
-    return [(source, key, f, ["fcs4"] + rivals) for source, (key, factors) in SCALINGS.items()
+    return [(source, keys, f, ["fcs4"] + rivals) for source, (keys, factors) in SCALINGS.items()
             if source in on and rivals for f in factors]
 
 
@@ -669,10 +669,11 @@ def _explain_scaled(main, rows_by, scaled, rivals) -> tuple[list[str], dict]:
             rows.append([f"×{f:g}"] + [_fmt(ise_of.get(c, {}).get(a)) for c in ["fcs4"] + rivals
                                         for a in EXPLAIN_AXES]
                         + [_fmt(ratio[f][a], 2) for a in EXPLAIN_AXES])
-        key = SCALINGS.get(source, ("size", ()))[0]
+        keys = SCALINGS.get(source, (("size",), ()))[0]
         out += [f"#### {SOURCES.get(source, source)} at other sizes", "",
-                f"FCS4 and {', '.join(rivals)} flown again with `{source}.{key}` scaled (×1 is as "
-                f"flown, ×0 the source off); " + (
+                f"FCS4 and {', '.join(rivals)} flown again with "
+                + " and ".join(f"`{source}.{k}`" for k in keys)
+                + " scaled (×1 is as flown, ×0 the source off); " + (
                     f"the paper does not state it ({UNSTATED[source]})." if source in UNSTATED
                     else "the paper states it."), "",
                 markdown_table(["size"] + [f"{c} {a}" for c in ["fcs4"] + rivals

@@ -218,17 +218,19 @@ class Scenario:
             variant = " ".join(([self.variant] if self.variant else []) + off) or None
         return dataclasses.replace(self, data=data, variant=variant)
 
-    def scaled(self, source: str, key: str, factor: float) -> "Scenario":
-        """The same flight with one size of a source (e.g. sensors.position's sigma) times
-        ``factor``; run.json records it as the variant ``SOURCE*FACTOR``."""
+    def scaled(self, source: str, keys: tuple[str, ...], factor: float) -> "Scenario":
+        """The same flight with the sizes ``keys`` of a source (e.g. sensors.position's sigma and
+        p_e) times ``factor``; run.json records it as the variant ``SOURCE*FACTOR``."""
         import copy
 
         if source not in SOURCES:
             raise ConfigError("source", f"unknown {source}; known: {', '.join(SOURCES)}")
         data = copy.deepcopy(self.data)
         table = self._table(data, source)
-        value = table[key]
-        table[key] = [factor * v for v in value] if isinstance(value, list) else factor * value
+        for key in keys:
+            value = table[key]
+            table[key] = ([factor * v for v in value] if isinstance(value, list)
+                          else factor * value)
         return dataclasses.replace(self, data=data, variant=f"{source}*{factor:g}")
 
     def nominal(self) -> "Scenario":

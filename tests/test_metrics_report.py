@@ -336,9 +336,9 @@ def test_explain_scaled_measures_whether_the_claim_turns_on_a_size_the_paper_lea
 
     f4, f2 = _fake_run("fcs4", x=2.0, y=1.0), _fake_run("fcs2", x=1.0, y=2.0)
     on = ["wind", "sensors.position"]
-    assert explain_scalings([f4, f2], on) == [("sensors.position", "sigma", 0.5, ["fcs4", "fcs2"]),
-                                              ("sensors.position", "sigma", 0.25,
-                                               ["fcs4", "fcs2"])]
+    keys = ("sigma", "p_e")  # whichever the distribution reads; the other is 0
+    assert explain_scalings([f4, f2], on) == [("sensors.position", keys, 0.5, ["fcs4", "fcs2"]),
+                                              ("sensors.position", keys, 0.25, ["fcs4", "fcs2"])]
     assert explain_scalings([f4, f2], ["wind"]) == []  # the source is not on
     assert explain_scalings([f4, _fake_run("fcs2", x=3.0, y=3.0)], on) == []  # FCS4 wins
     flights = [_fake_run(c, variant=v, x=x, y=1.0) for c, v, x in (

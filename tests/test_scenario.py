@@ -113,10 +113,15 @@ def test_set_overrides_a_scenario_value_and_bad_ones_are_refused_by_name():
 
 def test_scaled_multiplies_one_size_of_a_source_and_names_the_variant():
     sc = load_scenario("scenario2")
-    half = sc.scaled("sensors.position", "sigma", 0.5)
+    half = sc.scaled("sensors.position", ("sigma", "p_e"), 0.5)
     assert half.data["sensors"]["position"]["sigma"] == [0.5 * v for v in
                                                          sc.data["sensors"]["position"]["sigma"]]
     assert half.variant == "sensors.position*0.5"
     assert sc.data["sensors"]["position"]["sigma"] == [0.02, 0.02, 0.02]  # the original kept
+    uniform = load_scenario("scenario2", {"sensors.position.distribution": "uniform",
+                                          "sensors.position.sigma": [0.0] * 3,
+                                          "sensors.position.p_e": [0.02] * 3})
+    assert uniform.scaled("sensors.position", ("sigma", "p_e"), 0.25).data["sensors"][
+        "position"]["p_e"] == [0.005] * 3
     with pytest.raises(ConfigError, match="source: unknown gps"):
-        sc.scaled("gps", "sigma", 0.5)
+        sc.scaled("gps", ("sigma",), 0.5)
