@@ -204,6 +204,15 @@ def test_pil_report_cli(small_runs, tmp_path):
     assert out.returncode == 0, out.stderr
     text = (tmp_path / "all" / "report.md").read_text()
     assert all(f"`{d.name}`" in text for d in small_runs)
+    # the runs read and the figures drawn in two processes: the same report
+    out = subprocess.run([sys.executable, "-c", "import sys; from pil_bench.cli import report_main;"
+                          " sys.exit(report_main(sys.argv[1:]))", str(small_runs[0].parent),
+                          "--jobs", "2", "--out", str(tmp_path / "two")], capture_output=True,
+                         text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "two" / "report.md").read_text() == text
+    assert (sorted(p.name for p in (tmp_path / "two").glob("figures-*/*.png"))
+            == sorted(p.name for p in (tmp_path / "all").glob("figures-*/*.png")))
     bad = subprocess.run([sys.executable, "-c", "import sys; from pil_bench.cli import report_main;"
                           " sys.exit(report_main(sys.argv[1:]))", str(tmp_path)],
                          capture_output=True, text=True, timeout=60)
