@@ -683,6 +683,8 @@ def _explain_scaled(main, rows_by, scaled, rivals) -> tuple[list[str], dict]:
             wins = [f for f in sorted(ratio) if ratio[f][a] < 1.0]
             if not wins:
                 out.append(f"- {a}: FCS4 is not the smallest at any size flown.")
+            elif len(wins) == len(ratio):
+                out.append(f"- {a}: FCS4 is the smallest at every size flown.")
             elif all(f in wins for f in sorted(ratio) if f <= max(wins)):
                 out.append(f"- {a}: FCS4 is the smallest at ×{max(wins):g} and below, not above"
                            f": the claim turns on the size of {SOURCES.get(source, source)}.")

@@ -350,7 +350,7 @@ def test_explain_scaled_measures_whether_the_claim_turns_on_a_size_the_paper_lea
                                               ("sensors.position", keys, 0.25, ["fcs4", "fcs2"])]
     assert explain_scalings([f4, f2], ["wind"]) == []  # the source is not on
     assert explain_scalings([f4, _fake_run("fcs2", x=3.0, y=3.0)], on) == []  # FCS4 wins
-    flights = [_fake_run(c, variant=v, x=x, y=1.0) for c, v, x in (
+    flights = [_fake_run(c, variant=v, x=x, y=0.5 if c == "fcs4" else 1.0) for c, v, x in (
         ("fcs4", "sensors.position*0.5", 0.9), ("fcs2", "sensors.position*0.5", 1.0),
         ("fcs4", "sensors.position*0.25", 0.8), ("fcs2", "sensors.position*0.25", 1.0),
         ("fcs4", "-sensors.position", 0.7), ("fcs2", "-sensors.position", 1.0))]
@@ -361,6 +361,7 @@ def test_explain_scaled_measures_whether_the_claim_turns_on_a_size_the_paper_lea
     assert [r for r in rows if r.startswith("×")] == ["×1", "×0.5", "×0.25", "×0"]
     assert rows["×0.5"][-2] == "0.9" and rows["×1"][-2] == "2"
     assert "- x: FCS4 is the smallest at ×0.5 and below, not above" in section
+    assert "- y: FCS4 is the smallest at every size flown." in section  # ahead on y as flown
     assert "the paper does not state it (P_e of (85))" in section
     assert data["scaled"]["sensors.position"]["0.25"]["x"] == pytest.approx(0.8)
     # the scaled flights are not rows of the sources-off table
