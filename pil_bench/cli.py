@@ -281,8 +281,8 @@ def compare_main(argv: list[str] | None = None) -> int:
     from concurrent.futures import ProcessPoolExecutor
 
     from .bench import RunOptions
-    from .compare import (build_report, explain_plan, explain_readings, explain_scalings,
-                          load_run)
+    from .compare import (FINER_STEP, build_report, explain_finer, explain_plan,
+                          explain_readings, explain_scalings, load_run)
     from .scenario import load_scenario, parse_overrides
 
     console = Console(stderr=True)
@@ -351,16 +351,17 @@ def compare_main(argv: list[str] | None = None) -> int:
         pool = ProcessPoolExecutor(a.jobs) if a.jobs > 1 else _Here()
         started: list = []
 
-        def fly(sc, rate, scenario, c: str, out: Path, params=None, seed=seeds[0]):
-            """Start one flight; its future gives (run folder, status, reason)."""
+        def fly(sc, rate, scenario, c: str, out: Path, params=None, seed=seeds[0], step=1):
+            """Start one flight of the comparison at ``rate`` (flown at ``step`` times it); its
+            future gives (run folder, status, reason)."""
             pset = sets.get((c, rate), sets.get((c, None)))
-            label = (f"{sc.name} at {rate:g} Hz: flying {c} ({pset or 'default'})"
+            label = (f"{sc.name} at {rate * step:g} Hz: flying {c} ({pset or 'default'})"
                      + (f" {scenario.variant}" if scenario.variant else "")
                      + "".join(f" {k}={v:g}" for k, v in (params or {}).items())
                      + (f" seed {seed}" if seed is not None else ""))
             return _start(pool, started, label, scenario, RunOptions(
-                link=a.link, controller=c, param_set=pset, params=params or {}, rate=rate,
-                seed=seed, duration=a.duration, out=out))
+                link=a.link, controller=c, param_set=pset, params=params or {},
+                rate=rate * step, seed=seed, duration=a.duration, out=out))
 
         try:
             # first every flight that waits for no other, so that all --jobs have work; a
@@ -380,7 +381,11 @@ def compare_main(argv: list[str] | None = None) -> int:
                        for params in (explain_readings(flown) if flown else [])]
                     + [fly(sc, rate, sc.scaled(source, keys, f), c, folder / "explain")
                        for source, keys, f, who in (explain_scalings(flown, sc.sources_on())
-                                                    if flown else []) for c in who])
+                                                    if flown else []) for c in who]
+                    + [fly(sc, rate, sc.finer_step(FINER_STEP), c, folder / "explain",
+                           step=FINER_STEP)
+                       for c in (explain_finer(flown) if flown and _rate_ok(rate * FINER_STEP)
+                                 else [])])
             dirs = [_result(f) for (_, _, main, more), extra in zip(groups, later)
                     for f in main + extra + more]
             report = build_report(dirs, folder, "pil-bench comparison: " + ", ".join(
@@ -458,6 +463,16 @@ def _result(future) -> Path:
     if done[1] == "interrupted":
         raise KeyboardInterrupt
     return done[0]
+
+
+def _rate_ok(rate: float) -> bool:
+    from .scenario import check_rate
+
+    try:
+        check_rate(rate)
+    except ConfigError:
+        return False
+    return True
 
 
 def _rates(text: str) -> list[float]:

@@ -41,6 +41,9 @@ UNSTATED = {"sensors.position": "P_e of (85)", "sensors.gyro": "σ_p and β_ζ o
 # sources scaled (source -> the scenario keys scaled, whichever its distribution reads; the
 # factors): whether the claim turns on a constant the paper does not state is measured, not said.
 SCALINGS = {"sensors.position": (("sigma", "p_e"), (0.5, 0.25))}
+# ... and flies FCS4 and its rival as flown at this many times the rate: whether the gap is the
+# step (ERRATA's question) or the gains.
+FINER_STEP = 4
 # Readings the paper does not make, flown as flown wherever FCS4 is not the smallest on x or y:
 # parameters over FCS4's set, and what the flight measures.
 FCS4_READINGS = (
@@ -438,7 +441,8 @@ def explain_readings(runs: list[RunData]) -> list[dict]:
 def _extra_label(r: RunData) -> str:
     """What sets a flight beside the scenario as written apart: sources off or scaled,
     parameters."""
-    parts = ([_variant_label(r.variant) + ("" if _scaling(r.variant) else " off")]
+    parts = ([_variant_label(r.variant) + ("" if _scaling(r.variant) or _finer(r.variant)
+                                           else " off")]
              if r.variant else [])
     if r.overrides:
         parts.append(f"{r.controller} with {_overrides_text(r.overrides)}")
@@ -455,6 +459,18 @@ def _scaling(variant: str | None) -> tuple[str, float] | None:
     return (source, float(factor)) if star else None
 
 
+def _finer(variant: str | None) -> int | None:
+    """K of a Scenario.finer_step variant ("step/K"), else None."""
+    head, slash, k = (variant or "").partition("/")
+    return int(k) if head == "step" and slash else None
+
+
+def _group_key(r: RunData) -> tuple[str, float]:
+    """(scenario, rate) of the comparison a run belongs to: a finer-step flight belongs to the
+    rate it refines."""
+    return r.scenario, round(r.rate / (_finer(r.variant) or 1), 6)
+
+
 def _variant_label(variant: str | None) -> str:
     if variant is None:
         return "nothing (as flown)"
@@ -463,6 +479,8 @@ def _variant_label(variant: str | None) -> str:
     if _scaling(variant):
         source, factor = _scaling(variant)
         return f"{SOURCES.get(source, source)} ×{factor:g} (`{source}`)"
+    if _finer(variant):
+        return f"a {_finer(variant)}× finer step"
     return ", ".join(f"{SOURCES.get(k, k)} (`{k}`)" for k in
                      (v.removeprefix("-") for v in variant.split()))
 
@@ -475,7 +493,9 @@ def _explain(runs: list[RunData], variants: list[RunData]) -> tuple[list[str], d
     rows_by: dict = {None: main}
     readings = [v for v in variants if v.overrides]
     scaled = [v for v in variants if not v.overrides and _scaling(v.variant)]
-    variants = [v for v in variants if not v.overrides and not _scaling(v.variant)]
+    finer = [v for v in variants if not v.overrides and _finer(v.variant)]
+    variants = [v for v in variants if not v.overrides and not _scaling(v.variant)
+                and not _finer(v.variant)]
     for v in variants:
         rows_by.setdefault(v.variant, {})[v.controller] = v
     order = [None] + [k for k in rows_by if k not in (None, "nominal")] \
@@ -491,7 +511,9 @@ def _explain(runs: list[RunData], variants: list[RunData]) -> tuple[list[str], d
 
     out = ["### Why a claim is not held: each source of error switched off in turn", "",
            f"{', '.join(flown)} flown again (same seed, parameter sets and rate) with one source "
-           "of error off, then with all of them off.", ""]
+           "of error off, then with all of them off." if flown else
+           "No flight with a source of error off (a --nominal comparison has none on); the "
+           "flights below are FCS4's and its rivals' at other settings.", ""]
     data: dict = {}
     rivals = [c for c in _ise_gap(main) if c in flown]
     if rivals and "fcs4" in flown:
@@ -499,8 +521,17 @@ def _explain(runs: list[RunData], variants: list[RunData]) -> tuple[list[str], d
         out += text
         text, data["paths"] = _explain_paths(main, rows_by, ["fcs4"] + rivals)
         out += text
-    if rivals and scaled:
-        text, data["scaled"] = _explain_scaled(main, rows_by, scaled, rivals)
+
+    def beaten_by(flights):  # who beat FCS4 on x or y and was flown again in ``flights``
+        if not any(v.controller == "fcs4" for v in flights):
+            return []
+        return [c for c in _ise_gap(main) if any(v.controller == c for v in flights)]
+
+    if beaten_by(scaled):
+        text, data["scaled"] = _explain_scaled(main, rows_by, scaled, beaten_by(scaled))
+        out += text
+    if beaten_by(finer):
+        text, data["finer_step"] = _explain_finer(main, finer, beaten_by(finer))
         out += text
     if rivals and readings:
         text, data["readings"] = _explain_readings(main, readings, rivals)
@@ -696,6 +727,51 @@ def _explain_scaled(main, rows_by, scaled, rivals) -> tuple[list[str], dict]:
     return out, data
 
 
+def explain_finer(runs: list[RunData]) -> list[str]:
+    """Who to fly again as flown at FINER_STEP times the rate: FCS4 and whoever beat it on x or
+    y; [] if no one did."""
+    by = {r.controller: r for r in runs if not r.extra}
+    rivals = _ise_gap(by) if "fcs4" in by else []
+    return ["fcs4"] + rivals if rivals else []
+
+
+def _explain_finer(main, finer, rivals) -> tuple[list[str], dict]:
+    """FCS4 against the best of ``rivals`` as flown and at a finer step (explain_finer)."""
+    k = _finer(finer[0].variant)
+    cells = {1: main, k: {v.controller: v for v in finer}}
+    rows, ratio = [], {}
+    for step, cell in cells.items():
+        ise_of = {c: _ise(cell[c]) if cell[c].info["status"] == "completed" else {}
+                  for c in ["fcs4"] + rivals if c in cell}
+        ratio[step] = {}
+        for a in EXPLAIN_AXES:
+            best = min((ise_of[c].get(a, math.inf) for c in rivals if c in ise_of),
+                       default=math.inf)
+            ratio[step][a] = (ise_of.get("fcs4", {}).get(a, math.inf) / best
+                              if best > 0 else math.nan)
+        rate = next(iter(cell.values())).rate
+        rows.append(["as flown" if step == 1 else f"÷{step}", f"{rate:g}"]
+                    + [_fmt(ise_of.get(c, {}).get(a)) for c in ["fcs4"] + rivals
+                       for a in EXPLAIN_AXES] + [_fmt(ratio[step][a], 2) for a in EXPLAIN_AXES])
+    out = [f"#### The same flights at a {k}× finer step", "",
+           f"FCS4 and {', '.join(rivals)} flown again as flown at {k}× the rate, same gains. The "
+           f"sensor errors are drawn per sample, so a finer step also thins their density.", "",
+           markdown_table(["step", "rate Hz"] + [f"{c} {a}" for c in ["fcs4"] + rivals
+                                                 for a in EXPLAIN_AXES]
+                          + [f"FCS4 / best other, {a}" for a in EXPLAIN_AXES], rows), ""]
+    for a in EXPLAIN_AXES:
+        r1, rk = ratio[1][a], ratio[k][a]
+        if not r1 >= 1.0:
+            continue
+        out.append(f"- {a}: FCS4 / best other {_fmt(r1, 2)}× as flown, {_fmt(rk, 2)}× at the finer "
+                   "step: " + (
+                       "FCS4 is then the smallest, so the step decides it." if rk < 1.0 else
+                       "narrower but not closed: the step is part of it." if rk <= r1 / 1.5 else
+                       "the step does not explain the gap."))
+    out.append("")
+    return out, {str(step): r for step, r in ratio.items()}
+
+
 def _explain_readings(main, readings, rivals) -> tuple[list[str], dict]:
     """FCS4 flown as flown with parameters over its set (FCS4_READINGS), against the best of
     ``rivals`` on x and y."""
@@ -857,7 +933,7 @@ def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench compar
     groups: dict[tuple, list[RunData]] = {}
     variants: dict[tuple, list[RunData]] = {}
     for r in runs:
-        (variants if r.extra else groups).setdefault((r.scenario, r.rate), []).append(r)
+        (variants if r.extra else groups).setdefault(_group_key(r), []).append(r)
     for key in [k for k in variants if k not in groups]:
         groups[key] = variants.pop(key)  # only flights beside the scenario as written (pil-run
         #                                  --nominal, --param): they are the comparison

@@ -233,6 +233,11 @@ class Scenario:
                           else factor * value)
         return dataclasses.replace(self, data=data, variant=f"{source}*{factor:g}")
 
+    def finer_step(self, k: int) -> "Scenario":
+        """The same flight, to be flown at k times the rate it is compared at: run.json records
+        the variant ``step/K``, so that a report sets it beside the flights it refines."""
+        return dataclasses.replace(self, variant=f"step/{k}")
+
     def nominal(self) -> "Scenario":
         """The same flight with every disturbance, uncertainty and sensor error switched off."""
         return self.without(*SOURCES)

@@ -220,7 +220,7 @@ def test_pil_report_cli(small_runs, tmp_path):
 
 
 def _fake_run(controller, status="completed", variant=None, effort=1.0, chatter=0.0,
-              overrides=None, seed=2, **ise):
+              overrides=None, seed=2, rate=25.0, **ise):
     """A stored run as the report sees it: ISE as given, a smooth wrench of total variation
     proportional to ``effort`` on every input, plus a period-2 alternation of ``chatter``."""
     import tomllib
@@ -236,7 +236,7 @@ def _fake_run(controller, status="completed", variant=None, effort=1.0, chatter=
                                               "overrides": overrides or {}},
                                "status": status, "metrics": {"ise": ise},
                                "scenario": {"name": "scenario2", "variant": variant},
-                               "vehicle": {"resolved": vehicle}, "rate_hz": 25.0, "seed": seed},
+                               "vehicle": {"resolved": vehicle}, "rate_hz": rate, "seed": seed},
                    {"t": t, **{n: u for n in ("u_z", "u_phi", "u_theta", "u_psi")}})
 
 
@@ -366,6 +366,27 @@ def test_explain_scaled_measures_whether_the_claim_turns_on_a_size_the_paper_lea
     assert data["scaled"]["sensors.position"]["0.25"]["x"] == pytest.approx(0.8)
     # the scaled flights are not rows of the sources-off table
     assert "×0.5" not in text.split("#### ISE, m² s")[1].split("#### ")[0]
+
+
+def test_explain_finer_step_says_whether_the_step_or_the_gains_make_the_gap():
+    from pil_bench.compare import _explain, _group_key, explain_finer
+
+    f4, f2 = _fake_run("fcs4", x=2.0, y=1.0), _fake_run("fcs2", x=1.0, y=2.0)
+    assert explain_finer([f4, f2]) == ["fcs4", "fcs2"]
+    assert explain_finer([f4, _fake_run("fcs2", x=3.0, y=3.0)]) == []  # FCS4 ahead: no flight
+    fine = [_fake_run("fcs4", variant="step/4", rate=100.0, x=0.9, y=1.0),
+            _fake_run("fcs2", variant="step/4", rate=100.0, x=1.0, y=2.0)]
+    # the finer flights belong to the comparison at the rate they refine
+    assert {_group_key(r) for r in [f4, f2] + fine} == {("scenario2", 25.0)}
+    text, data = _explain([f4, f2], fine)
+    section = "\n".join(text).split("#### The same flights at a 4× finer step")[1]
+    rows = _table_rows(section.split("\n- ")[0])
+    assert rows["as flown"][:1] == ["25"] and rows["÷4"][:1] == ["100"]
+    assert rows["÷4"][-2:] == ["0.9", "0.5"]
+    assert "- x: FCS4 / best other 2× as flown, 0.9× at the finer step: FCS4 is then the " \
+        "smallest, so the step decides it." in section
+    assert "- y:" not in section.split("####")[0]  # FCS4 is ahead on y as flown
+    assert data["finer_step"]["4"]["x"] == pytest.approx(0.9)
 
 
 def _table_rows(section: str) -> dict:
