@@ -348,8 +348,8 @@ def compare_main(argv: list[str] | None = None) -> int:
                 raise ConfigError("--seeds", f"seed {twice[0]} given twice for {sc.name} "
                                   f"('scenario' is its own seed, {sc.data['seed']})")
         folder = a.out / f"compare-{datetime.now():%Y%m%d-%H%M%S}"
-        pool = ProcessPoolExecutor(a.jobs) if a.jobs > 1 else _Here()
         started: list = []
+        pool = ProcessPoolExecutor(a.jobs) if a.jobs > 1 else _Here(started)
 
         def fly(sc, rate, scenario, c: str, out: Path, params=None, seed=seeds[0], step=1):
             """Start one flight of the comparison at ``rate`` (flown at ``step`` times it); its
@@ -412,10 +412,15 @@ def compare_main(argv: list[str] | None = None) -> int:
 
 
 class _Here:
-    """--jobs 1: each flight flown at once, in this process, as submitted."""
+    """--jobs 1: each flight flown at once, in this process, as submitted. Its future goes into
+    ``started`` before the flight, so a Ctrl-C at any point after it leaves its record there."""
+
+    def __init__(self, started: list) -> None:
+        self.started = started
 
     def submit(self, fn, *args) -> Future:
         f = Future()
+        self.started.append(f)
         try:
             f.set_result(fn(*args))
         except Exception as err:  # as a worker's would, raised again by result()
@@ -434,21 +439,40 @@ def _fly(label: str, scenario, options) -> tuple:
     pickling."""
     from .bench import run
 
-    print(label, file=sys.stderr, flush=True)
+    _line(label)
     try:
         r = run(scenario, options)
     except BenchError as err:
         return None, str(err)
-    print(f"  {label.split(': flying ', 1)[-1]}: {r.status}: {r.reason}", file=sys.stderr,
-          flush=True)
     return r.run_dir, r.status, r.reason
+
+
+def _flown(what: str, future: Future) -> None:
+    """How a flight ended, once its future holds it (so that what is printed is recorded)."""
+    if future.cancelled():
+        return
+    if future.exception() is not None:
+        text = f"failed: {future.exception()!r}"
+    else:
+        done = future.result()
+        text = f"refused: {done[1]}" if done[0] is None else f"{done[1]}: {done[2]}"
+    _line(f"  {what}: {text}")
+
+
+def _line(text: str) -> None:
+    """One line to stderr in one write: workers and the parent share it."""
+    sys.stderr.write(text + "\n")
+    sys.stderr.flush()
 
 
 def _start(pool, started: list, label: str, scenario, options) -> Future:
     """Submit one flight to ``pool`` and keep its future in ``started``. A flight stopped by
     Ctrl-C while it is flown here (``_Here``) stops what would follow, as in a worker pool."""
     future = pool.submit(_fly, label, scenario, options)
-    started.append(future)
+    if future not in started:  # a worker pool's (``_Here`` records its own first)
+        started.append(future)
+    what = label.split(": flying ", 1)[-1]
+    future.add_done_callback(lambda f: _flown(what, f))
     if future.done() and future.exception() is None and future.result()[1] == "interrupted":
         raise KeyboardInterrupt
     return future
@@ -564,8 +588,8 @@ def sweep_main(argv: list[str] | None = None) -> int:
         return ([f"{ise_.get(k, math.nan):.3g}" for k in "xyz"]
                 + [f"{iadu_.get(u, math.nan):.3g}" for u in WRENCH])
 
-    pool = ProcessPoolExecutor(a.jobs) if a.jobs > 1 else _Here()
     started: list = []
+    pool = ProcessPoolExecutor(a.jobs) if a.jobs > 1 else _Here(started)
 
     def start(sc, rate: float, seed: int | None):
         label = (f"{sc.name} at {rate:g} Hz: flying {a.controller} seed "

@@ -664,6 +664,18 @@ def _explain_ise(main, rows_by, order, who, lost) -> tuple[list[str], dict]:
     return out, {str(k): {c: _ise(rows_by[k][c]) for c in who if c in rows_by[k]} for k in order}
 
 
+def _against_best(cell: dict, rivals: list[str]) -> tuple[dict, dict]:
+    """ISE of FCS4 and ``rivals`` in one row of flights ({controller: run}; a run that did not
+    complete has none), and per axis FCS4's over the best rival's."""
+    ise_of = {c: _ise(cell[c]) if cell[c].info["status"] == "completed" else {}
+              for c in ["fcs4"] + rivals if c in cell}
+    ratio = {}
+    for a in EXPLAIN_AXES:
+        best = min((ise_of[c].get(a, math.inf) for c in rivals if c in ise_of), default=math.inf)
+        ratio[a] = ise_of.get("fcs4", {}).get(a, math.inf) / best if best > 0 else math.nan
+    return ise_of, ratio
+
+
 def explain_scalings(runs: list[RunData], on: list[str]) -> list[tuple]:
     """(source, keys, factor, controllers) to fly beside the sources-off flights where FCS4 is
     not the smallest on x or y: each SCALINGS source the scenario has on, at each factor, for
@@ -690,13 +702,7 @@ def _explain_scaled(main, rows_by, scaled, rivals) -> tuple[list[str], dict]:
             cell = cells[f]
             if "fcs4" not in cell:
                 continue
-            ise_of = {c: _ise(cell[c]) if cell[c].info["status"] == "completed" else {}
-                      for c in ["fcs4"] + rivals if c in cell}
-            ratio[f] = {}
-            for a in EXPLAIN_AXES:
-                best = min((ise_of[c].get(a, math.inf) for c in rivals if c in ise_of),
-                           default=math.inf)
-                ratio[f][a] = ise_of["fcs4"].get(a, math.inf) / best if best > 0 else math.nan
+            ise_of, ratio[f] = _against_best(cell, rivals)
             rows.append([f"×{f:g}"] + [_fmt(ise_of.get(c, {}).get(a)) for c in ["fcs4"] + rivals
                                         for a in EXPLAIN_AXES]
                         + [_fmt(ratio[f][a], 2) for a in EXPLAIN_AXES])
@@ -741,14 +747,7 @@ def _explain_finer(main, finer, rivals) -> tuple[list[str], dict]:
     cells = {1: main, k: {v.controller: v for v in finer}}
     rows, ratio = [], {}
     for step, cell in cells.items():
-        ise_of = {c: _ise(cell[c]) if cell[c].info["status"] == "completed" else {}
-                  for c in ["fcs4"] + rivals if c in cell}
-        ratio[step] = {}
-        for a in EXPLAIN_AXES:
-            best = min((ise_of[c].get(a, math.inf) for c in rivals if c in ise_of),
-                       default=math.inf)
-            ratio[step][a] = (ise_of.get("fcs4", {}).get(a, math.inf) / best
-                              if best > 0 else math.nan)
+        ise_of, ratio[step] = _against_best(cell, rivals)
         rate = next(iter(cell.values())).rate
         rows.append(["as flown" if step == 1 else f"÷{step}", f"{rate:g}"]
                     + [_fmt(ise_of.get(c, {}).get(a)) for c in ["fcs4"] + rivals
