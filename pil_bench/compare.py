@@ -753,8 +753,10 @@ def _explain_finer(main, finer, rivals) -> tuple[list[str], dict]:
                     + [_fmt(ise_of.get(c, {}).get(a)) for c in ["fcs4"] + rivals
                        for a in EXPLAIN_AXES] + [_fmt(ratio[step][a], 2) for a in EXPLAIN_AXES])
     out = [f"#### The same flights at a {k}× finer step", "",
-           f"FCS4 and {', '.join(rivals)} flown again as flown at {k}× the rate, same gains. The "
-           f"sensor errors are drawn per sample, so a finer step also thins their density.", "",
+           f"FCS4 and {', '.join(rivals)} flown again as flown at {k}× the rate, same gains, "
+           f"the sensors' white noise ×√{k} per sample so that its density is as flown: only "
+           f"the step changes. A threshold set on the noise per sample (FCS4's fal zones of "
+           f"2 cm) then meets √{k} times more of it.", "",
            markdown_table(["step", "rate Hz"] + [f"{c} {a}" for c in ["fcs4"] + rivals
                                                  for a in EXPLAIN_AXES]
                           + [f"FCS4 / best other, {a}" for a in EXPLAIN_AXES], rows), ""]

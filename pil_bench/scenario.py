@@ -235,8 +235,20 @@ class Scenario:
 
     def finer_step(self, k: int) -> "Scenario":
         """The same flight, to be flown at k times the rate it is compared at: run.json records
-        the variant ``step/K``, so that a report sets it beside the flights it refines."""
-        return dataclasses.replace(self, variant=f"step/{k}")
+        the variant ``step/K``, so that a report sets it beside the flights it refines. The
+        white sensor noise is drawn per sample, so its std (the gyro's, the position's and the
+        GPS velocity's sigma) is scaled by sqrt(k): its density, and so what it does to a
+        continuous-time loop, stays as flown and only the step changes. Biases stay, and so
+        does (85)'s p_e as printed, whose mean is a bias."""
+        import copy
+
+        data = copy.deepcopy(self.data)
+        for source in ("sensors.gyro", "sensors.position", "sensors.velocity"):
+            table = self._table(data, source)
+            sigma = table["sigma"]
+            table["sigma"] = ([math.sqrt(k) * v for v in sigma] if isinstance(sigma, list)
+                              else math.sqrt(k) * sigma)
+        return dataclasses.replace(self, data=data, variant=f"step/{k}")
 
     def nominal(self) -> "Scenario":
         """The same flight with every disturbance, uncertainty and sensor error switched off."""

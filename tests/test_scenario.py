@@ -125,3 +125,16 @@ def test_scaled_multiplies_one_size_of_a_source_and_names_the_variant():
         "position"]["p_e"] == [0.005] * 3
     with pytest.raises(ConfigError, match="source: unknown gps"):
         sc.scaled("gps", ("sigma",), 0.5)
+
+
+def test_finer_step_keeps_the_sensor_noise_density():
+    """At k times the rate the per-sample std of white noise goes up by sqrt(k): the same
+    density, so only the step changes; biases stay."""
+    sc = load_scenario("scenario2")
+    fine = sc.finer_step(4)
+    assert fine.variant == "step/4"
+    s0, s1 = sc.data["sensors"], fine.data["sensors"]
+    assert s1["position"]["sigma"] == pytest.approx([2.0 * v for v in s0["position"]["sigma"]])
+    assert s1["gyro"]["sigma"] == pytest.approx(2.0 * s0["gyro"]["sigma"])
+    assert s1["gyro"]["bias"] == s0["gyro"]["bias"]
+    assert s0["position"]["sigma"] == [0.02, 0.02, 0.02]  # the original kept
