@@ -236,12 +236,8 @@ def report_main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=None,
                    help="folder for report.md and figures (default: the single run's "
                         "report/, the single pil-compare folder itself, or ./report)")
-    p.add_argument("--jobs", type=int, default=1,
-                   help="processes that read the runs and draw the figures (default 1)")
+    _add_jobs_option(p, "processes that read the runs and draw the figures (default 1)")
     a = p.parse_args(argv)
-    if a.jobs < 1:
-        _error(console, f"pil-report: --jobs: must be at least 1, got {a.jobs}")
-        return 2
     runs = []
     for d in a.runs:
         found = [d] if (d / "run.json").is_file() else sorted(
@@ -254,17 +250,14 @@ def report_main(argv: list[str] | None = None) -> int:
     single = len(a.runs) == 1
     out = a.out or (a.runs[0] / "report" if single and runs == a.runs else
                     a.runs[0] if single else Path("report"))
-    from concurrent.futures import ProcessPoolExecutor
-
+    pool = _pool(a.jobs, [])
     try:
-        if a.jobs > 1:
-            with ProcessPoolExecutor(a.jobs) as pool:
-                report = build_report(runs, out, pool=pool)
-        else:
-            report = build_report(runs, out)
+        report = build_report(runs, out, pool=pool)
     except BenchError as err:
         _error(console, f"pil-report: {err}")
         return 2
+    finally:
+        pool.shutdown(wait=True)
     console.print(f"report: {report}", markup=False, highlight=False)
     return 0
 
@@ -278,11 +271,9 @@ def compare_main(argv: list[str] | None = None) -> int:
 
     from firmware_stub.fcs import names
 
-    from concurrent.futures import ProcessPoolExecutor
-
     from .bench import RunOptions
-    from .compare import (FINER_STEP, build_report, explain_finer, explain_plan,
-                          explain_readings, explain_scalings, load_run)
+    from .compare import (FINER_STEP, build_report, explain_plan, explain_readings,
+                          explain_rivals, explain_scalings, load_run)
     from .scenario import load_scenario, parse_overrides
 
     console = Console(stderr=True)
@@ -316,14 +307,11 @@ def compare_main(argv: list[str] | None = None) -> int:
                    help="where a claim about FCS4 is not held, do not fly it (and those the "
                         "claim compares it with) again with each source of error off in turn "
                         "(the report's 'why'; by default they are, into explain/)")
-    p.add_argument("--jobs", type=int, default=1,
-                   help="flights at once, each in a process of its own (default 1); the flights "
-                        "and the report do not depend on it")
+    _add_jobs_option(p, "flights at once, each in a process of its own (default 1); the "
+                        "flights and the report do not depend on it")
     p.add_argument("--out", type=Path, default=Path("runs"))
     a = p.parse_args(argv)
     try:
-        if a.jobs < 1:
-            raise ConfigError("--jobs", f"must be at least 1, got {a.jobs}")
         rates = _rates(a.rates) if a.rates else None
         sets: dict[tuple, str] = {}
         for text in a.param_set:
@@ -339,8 +327,7 @@ def compare_main(argv: list[str] | None = None) -> int:
                               f"{', '.join(names())}")
         scenarios = [load_scenario(s, parse_overrides(a.set)) for s in a.scenarios]
         scenarios = [s.nominal() for s in scenarios] if a.nominal else scenarios
-        seeds = ([None if t == "scenario" else _seed(t) for t in a.seeds.split(",")]
-                 if a.seeds else [a.seed])
+        seeds = _seeds(a.seeds) if a.seeds else [a.seed]
         for sc in scenarios:
             resolved = [sc.data["seed"] if s is None else s for s in seeds]
             twice = sorted({s for s in resolved if resolved.count(s) > 1})
@@ -349,7 +336,7 @@ def compare_main(argv: list[str] | None = None) -> int:
                                   f"('scenario' is its own seed, {sc.data['seed']})")
         folder = a.out / f"compare-{datetime.now():%Y%m%d-%H%M%S}"
         started: list = []
-        pool = ProcessPoolExecutor(a.jobs) if a.jobs > 1 else _Here(started)
+        pool = _pool(a.jobs, started)
 
         def fly(sc, rate, scenario, c: str, out: Path, params=None, seed=seeds[0], step=1):
             """Start one flight of the comparison at ``rate`` (flown at ``step`` times it); its
@@ -384,7 +371,7 @@ def compare_main(argv: list[str] | None = None) -> int:
                                                     if flown else []) for c in who]
                     + [fly(sc, rate, sc.finer_step(FINER_STEP), c, folder / "explain",
                            step=FINER_STEP)
-                       for c in (explain_finer(flown) if flown and _rate_ok(rate * FINER_STEP)
+                       for c in (explain_rivals(flown) if flown and _rate_ok(rate * FINER_STEP)
                                  else [])])
             dirs = [_result(f) for (_, _, main, more), extra in zip(groups, later)
                     for f in main + extra + more]
@@ -409,6 +396,27 @@ def compare_main(argv: list[str] | None = None) -> int:
         return 2
     console.print(f"report: {report}", markup=False, highlight=False)
     return 0
+
+
+def _add_jobs_option(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--jobs", type=_jobs, default=1, help=what)
+
+
+def _jobs(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
+    return n
+
+
+def _pool(jobs: int, started: list):
+    """--jobs N > 1: N worker processes; 1: every task here, in order (``_Here``)."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    return ProcessPoolExecutor(jobs) if jobs > 1 else _Here(started)
 
 
 class _Here:
@@ -530,8 +538,6 @@ def sweep_main(argv: list[str] | None = None) -> int:
 
     from firmware_stub.fcs import names
 
-    from concurrent.futures import ProcessPoolExecutor
-
     from .bench import RunOptions
     from .compare import markdown_table
     from .metrics import WRENCH
@@ -563,16 +569,13 @@ def sweep_main(argv: list[str] | None = None) -> int:
     p.add_argument("--without", default="", metavar="SOURCE[,SOURCE...]",
                    help="switch these sources of error off (e.g. uncertainty, wind, "
                         "sensors.position)")
-    p.add_argument("--jobs", type=int, default=1,
-                   help="flights at once, each in a process of its own (default 1)")
+    _add_jobs_option(p, "flights at once, each in a process of its own (default 1)")
     p.add_argument("--out", type=Path, default=Path("runs"))
     a = p.parse_args(argv)
     try:
-        if a.jobs < 1:
-            raise ConfigError("--jobs", f"must be at least 1, got {a.jobs}")
         rates = _rates(a.rates)
         params = _params(a.param)
-        seeds = [None if t == "scenario" else _seed(t) for t in a.seeds.split(",")]
+        seeds = _seeds(a.seeds)
         off = [k for k in a.without.split(",") if k]
         scenarios = [load_scenario(s, parse_overrides(a.set)).without(*off) for s in a.scenarios]
         scenarios = [s.nominal() for s in scenarios] if a.nominal else scenarios
@@ -589,7 +592,7 @@ def sweep_main(argv: list[str] | None = None) -> int:
                 + [f"{iadu_.get(u, math.nan):.3g}" for u in WRENCH])
 
     started: list = []
-    pool = ProcessPoolExecutor(a.jobs) if a.jobs > 1 else _Here(started)
+    pool = _pool(a.jobs, started)
 
     def start(sc, rate: float, seed: int | None):
         label = (f"{sc.name} at {rate:g} Hz: flying {a.controller} seed "
@@ -646,6 +649,11 @@ def sweep_main(argv: list[str] | None = None) -> int:
     Console(width=None if sys.stdout.isatty() else 200).print(table)  # not cut to 80 in logs
     console.print(f"sweep folder: {folder}", markup=False, highlight=False)
     return 0
+
+
+def _seeds(text: str) -> list[int | None]:
+    """--seeds: comma-separated run seeds, None for 'scenario' (each scenario's own)."""
+    return [None if t == "scenario" else _seed(t) for t in text.split(",")]
 
 
 def _seed(text: str) -> int:
