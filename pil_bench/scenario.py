@@ -221,17 +221,9 @@ class Scenario:
     def scaled(self, source: str, keys: tuple[str, ...], factor: float) -> "Scenario":
         """The same flight with the sizes ``keys`` of a source (e.g. sensors.position's sigma and
         p_e) times ``factor``; run.json records it as the variant ``SOURCE*FACTOR``."""
-        import copy
-
         if source not in SOURCES:
             raise ConfigError("source", f"unknown {source}; known: {', '.join(SOURCES)}")
-        data = copy.deepcopy(self.data)
-        table = self._table(data, source)
-        for key in keys:
-            value = table[key]
-            table[key] = ([factor * v for v in value] if isinstance(value, list)
-                          else factor * value)
-        return dataclasses.replace(self, data=data, variant=f"{source}*{factor:g}")
+        return self._times([(source, k) for k in keys], factor, f"{source}*{factor:g}")
 
     def finer_step(self, k: int) -> "Scenario":
         """The same flight, to be flown at k times the rate it is compared at: run.json records
@@ -240,15 +232,21 @@ class Scenario:
         GPS velocity's sigma) is scaled by sqrt(k): its density, and so what it does to a
         continuous-time loop, stays as flown and only the step changes. Biases stay, and so
         does (85)'s p_e as printed, whose mean is a bias."""
+        noise = [(source, "sigma") for source in ("sensors.gyro", "sensors.position",
+                                                   "sensors.velocity")]
+        return self._times(noise, math.sqrt(k), f"step/{k}")
+
+    def _times(self, sizes: list[tuple[str, str]], factor: float, variant: str) -> "Scenario":
+        """A copy with each (source, key) value, a number or a vector, times ``factor``."""
         import copy
 
         data = copy.deepcopy(self.data)
-        for source in ("sensors.gyro", "sensors.position", "sensors.velocity"):
+        for source, key in sizes:
             table = self._table(data, source)
-            sigma = table["sigma"]
-            table["sigma"] = ([math.sqrt(k) * v for v in sigma] if isinstance(sigma, list)
-                              else math.sqrt(k) * sigma)
-        return dataclasses.replace(self, data=data, variant=f"step/{k}")
+            value = table[key]
+            table[key] = ([factor * v for v in value] if isinstance(value, list)
+                          else factor * value)
+        return dataclasses.replace(self, data=data, variant=variant)
 
     def nominal(self) -> "Scenario":
         """The same flight with every disturbance, uncertainty and sensor error switched off."""
