@@ -431,11 +431,18 @@ def explain_plan(runs: list[RunData]) -> list[str]:
     return ["fcs4"] + sorted(plan) if plan or chatters else []
 
 
+def explain_rivals(runs: list[RunData]) -> list[str]:
+    """FCS4 and whoever beat it on x or y, [] if no one did: who flies the readings, the scaled
+    sizes and the finer step beside the sources-off flights."""
+    by = {r.controller: r for r in runs if not r.extra}
+    rivals = _ise_gap(by) if "fcs4" in by else []
+    return ["fcs4"] + rivals if rivals else []
+
+
 def explain_readings(runs: list[RunData]) -> list[dict]:
     """The FCS4 parameters to fly once more, as flown, beside the sources-off flights:
     FCS4_READINGS if FCS4 is not the smallest on x or y, else none."""
-    by = {r.controller: r for r in runs if not r.extra}
-    return [params for params, _ in FCS4_READINGS] if "fcs4" in by and _ise_gap(by) else []
+    return [params for params, _ in FCS4_READINGS] if explain_rivals(runs) else []
 
 
 def _extra_label(r: RunData) -> str:
@@ -664,26 +671,33 @@ def _explain_ise(main, rows_by, order, who, lost) -> tuple[list[str], dict]:
     return out, {str(k): {c: _ise(rows_by[k][c]) for c in who if c in rows_by[k]} for k in order}
 
 
-def _against_best(cell: dict, rivals: list[str]) -> tuple[dict, dict]:
-    """ISE of FCS4 and ``rivals`` in one row of flights ({controller: run}; a run that did not
-    complete has none), and per axis FCS4's over the best rival's."""
+def _against_best(cell: dict, rivals: list[str]) -> tuple[list[str], dict]:
+    """One row of flights ({controller: run}; a run that did not complete has no ISE): the
+    table cells of FCS4's and the ``rivals``' ISE and of the ratios (``_against_header``), and
+    per axis FCS4's ISE over the best rival's."""
     ise_of = {c: _ise(cell[c]) if cell[c].info["status"] == "completed" else {}
               for c in ["fcs4"] + rivals if c in cell}
     ratio = {}
     for a in EXPLAIN_AXES:
         best = min((ise_of[c].get(a, math.inf) for c in rivals if c in ise_of), default=math.inf)
         ratio[a] = ise_of.get("fcs4", {}).get(a, math.inf) / best if best > 0 else math.nan
-    return ise_of, ratio
+    cells = ([_fmt(ise_of.get(c, {}).get(a)) for c in ["fcs4"] + rivals for a in EXPLAIN_AXES]
+             + [_fmt(ratio[a], 2) for a in EXPLAIN_AXES])
+    return cells, ratio
+
+
+def _against_header(rivals: list[str]) -> list[str]:
+    return ([f"{c} {a}" for c in ["fcs4"] + rivals for a in EXPLAIN_AXES]
+            + [f"FCS4 / best other, {a}" for a in EXPLAIN_AXES])
 
 
 def explain_scalings(runs: list[RunData], on: list[str]) -> list[tuple]:
     """(source, keys, factor, controllers) to fly beside the sources-off flights where FCS4 is
     not the smallest on x or y: each SCALINGS source the scenario has on, at each factor, for
     FCS4 and whoever beat it; [] otherwise."""
-    by = {r.controller: r for r in runs if not r.extra}
-    rivals = _ise_gap(by) if "fcs4" in by else []
-    return [(source, keys, f, ["fcs4"] + rivals) for source, (keys, factors) in SCALINGS.items()
-            if source in on and rivals for f in factors]
+    who = explain_rivals(runs)
+    return [(source, keys, f, who) for source, (keys, factors) in SCALINGS.items()
+            if source in on and who for f in factors]
 
 
 def _explain_scaled(main, rows_by, scaled, rivals) -> tuple[list[str], dict]:
@@ -702,10 +716,8 @@ def _explain_scaled(main, rows_by, scaled, rivals) -> tuple[list[str], dict]:
             cell = cells[f]
             if "fcs4" not in cell:
                 continue
-            ise_of, ratio[f] = _against_best(cell, rivals)
-            rows.append([f"×{f:g}"] + [_fmt(ise_of.get(c, {}).get(a)) for c in ["fcs4"] + rivals
-                                        for a in EXPLAIN_AXES]
-                        + [_fmt(ratio[f][a], 2) for a in EXPLAIN_AXES])
+            cells_f, ratio[f] = _against_best(cell, rivals)
+            rows.append([f"×{f:g}"] + cells_f)
         keys = SCALINGS.get(source, (("size",), ()))[0]
         out += [f"#### {SOURCES.get(source, source)} at other sizes", "",
                 f"FCS4 and {', '.join(rivals)} flown again with "
@@ -713,9 +725,7 @@ def _explain_scaled(main, rows_by, scaled, rivals) -> tuple[list[str], dict]:
                 + " scaled (×1 is as flown, ×0 the source off); " + (
                     f"the paper does not state it ({UNSTATED[source]})." if source in UNSTATED
                     else "the paper states it."), "",
-                markdown_table(["size"] + [f"{c} {a}" for c in ["fcs4"] + rivals
-                                           for a in EXPLAIN_AXES]
-                               + [f"FCS4 / best other, {a}" for a in EXPLAIN_AXES], rows), ""]
+                markdown_table(["size"] + _against_header(rivals), rows), ""]
         for a in EXPLAIN_AXES:
             wins = [f for f in sorted(ratio) if ratio[f][a] < 1.0]
             if not wins:
@@ -733,33 +743,22 @@ def _explain_scaled(main, rows_by, scaled, rivals) -> tuple[list[str], dict]:
     return out, data
 
 
-def explain_finer(runs: list[RunData]) -> list[str]:
-    """Who to fly again as flown at FINER_STEP times the rate: FCS4 and whoever beat it on x or
-    y; [] if no one did."""
-    by = {r.controller: r for r in runs if not r.extra}
-    rivals = _ise_gap(by) if "fcs4" in by else []
-    return ["fcs4"] + rivals if rivals else []
-
-
 def _explain_finer(main, finer, rivals) -> tuple[list[str], dict]:
-    """FCS4 against the best of ``rivals`` as flown and at a finer step (explain_finer)."""
+    """FCS4 against the best of ``rivals`` as flown and at a finer step (Scenario.finer_step,
+    flown for explain_rivals)."""
     k = _finer(finer[0].variant)
     cells = {1: main, k: {v.controller: v for v in finer}}
     rows, ratio = [], {}
     for step, cell in cells.items():
-        ise_of, ratio[step] = _against_best(cell, rivals)
+        cells_k, ratio[step] = _against_best(cell, rivals)
         rate = next(iter(cell.values())).rate
-        rows.append(["as flown" if step == 1 else f"÷{step}", f"{rate:g}"]
-                    + [_fmt(ise_of.get(c, {}).get(a)) for c in ["fcs4"] + rivals
-                       for a in EXPLAIN_AXES] + [_fmt(ratio[step][a], 2) for a in EXPLAIN_AXES])
+        rows.append(["as flown" if step == 1 else f"÷{step}", f"{rate:g}"] + cells_k)
     out = [f"#### The same flights at a {k}× finer step", "",
            f"FCS4 and {', '.join(rivals)} flown again as flown at {k}× the rate, same gains, "
            f"the sensors' white noise ×√{k} per sample so that its density is as flown: only "
            f"the step changes. A threshold set on the noise per sample (FCS4's fal zones of "
            f"2 cm) then meets √{k} times more of it.", "",
-           markdown_table(["step", "rate Hz"] + [f"{c} {a}" for c in ["fcs4"] + rivals
-                                                 for a in EXPLAIN_AXES]
-                          + [f"FCS4 / best other, {a}" for a in EXPLAIN_AXES], rows), ""]
+           markdown_table(["step", "rate Hz"] + _against_header(rivals), rows), ""]
     for a in EXPLAIN_AXES:
         r1, rk = ratio[1][a], ratio[k][a]
         if not r1 >= 1.0:

@@ -369,11 +369,11 @@ def test_explain_scaled_measures_whether_the_claim_turns_on_a_size_the_paper_lea
 
 
 def test_explain_finer_step_says_whether_the_step_or_the_gains_make_the_gap():
-    from pil_bench.compare import _explain, _group_key, explain_finer
+    from pil_bench.compare import _explain, _group_key, explain_rivals
 
     f4, f2 = _fake_run("fcs4", x=2.0, y=1.0), _fake_run("fcs2", x=1.0, y=2.0)
-    assert explain_finer([f4, f2]) == ["fcs4", "fcs2"]
-    assert explain_finer([f4, _fake_run("fcs2", x=3.0, y=3.0)]) == []  # FCS4 ahead: no flight
+    assert explain_rivals([f4, f2]) == ["fcs4", "fcs2"]
+    assert explain_rivals([f4, _fake_run("fcs2", x=3.0, y=3.0)]) == []  # FCS4 ahead: no flight
     fine = [_fake_run("fcs4", variant="step/4", rate=100.0, x=0.9, y=1.0),
             _fake_run("fcs2", variant="step/4", rate=100.0, x=1.0, y=2.0)]
     # the finer flights belong to the comparison at the rate they refine
