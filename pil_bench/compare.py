@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import string
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,6 +45,11 @@ SCALINGS = {"sensors.position": (("sigma", "p_e"), (0.5, 0.25))}
 # ... and flies FCS4 and its rival as flown at this many times the rate: whether the gap is the
 # step (ERRATA's question) or the gains.
 FINER_STEP = 4
+# The paper's claims that the report judges (key in tables.json -> the claim as the paper makes it).
+CLAIMS = {**{f"smallest_ise_{a}": f"FCS4 has the smallest ISE on {a} (Tables 3, 5)" for a in AXES},
+          **{f"iadu_order_{u}": f"IADU of {u}: FCS4 < FCS2 < FCS3 (Table 4)" for u in WRENCH},
+          "chattering_free": "FCS4's control is free of chattering (Figures 11, 23)",
+          "fcs3_chatters": "FCS3 (IBSMC) chatters (section 4.2.1)"}
 # Readings the paper does not make, flown as flown wherever FCS4 is not the smallest on x or y:
 # parameters over FCS4's set, and what the flight measures.
 FCS4_READINGS = (
@@ -221,10 +227,11 @@ def _group_report(runs: list[RunData], paper: dict, variants: list[RunData] = ()
     if variants and "fcs4" in by:
         text, explained = _explain(runs, list(variants))
         out += text
-    notes = _factor_notes(order, by, p_ise, p_iadu, iadu_ours, sc)
-    if notes:
-        out += ["### Where our figures differ from the paper's by more than ×3", ""] + notes + [""]
-    return "\n".join(out), {"claims": data, "iadu": iadu_ours, "chatter": chatter,
+    out += _factor_notes(order, by, p_ise, p_iadu, iadu_ours, sc)
+    return "\n".join(out), {"scenario": sc, "rate_hz": rate, "claims": data,
+                            "param_sets": {c: by[c].info["controller"]["param_set"]
+                                           for c in order},
+                            "iadu": iadu_ours, "chatter": chatter,
                             "chatter_amplitude_pct": amplitude,
                             "ise": {c: _ise(by[c]) for c in order},
                             "with_sources_off": explained, "over_seeds": over_seeds}
@@ -247,30 +254,27 @@ def _claims(order, by, flown, iadu_ours, chatter, amplitude):
                          for u in WRENCH if iadu_ours["fcs4"][u] > 0}
                 nums += f"; {best}'s IADU is " + ", ".join(
                     f"{_fmt(r, 2)}× on {u}" for u, r in ratio.items()) + " FCS4's"
-            rows.append([f"FCS4 has the smallest ISE on {a} (Tables 3, 5)",
-                         "held" if held else "not held" + why, nums])
-            data[f"smallest_ise_{a}"] = held
+            data[key := f"smallest_ise_{a}"] = held
+            rows.append([CLAIMS[key], "held" if held else "not held" + why, nums])
     if all(c in order for c in ("fcs2", "fcs3", "fcs4")):
         for u in WRENCH:
             v = {c: iadu_ours[c][u] for c in ("fcs4", "fcs2", "fcs3")}
             held = all(flown[c] for c in v) and v["fcs4"] < v["fcs2"] < v["fcs3"]
-            rows.append([f"IADU of {u}: FCS4 < FCS2 < FCS3 (Table 4)",
-                         "held" if held else "not held",
+            data[key := f"iadu_order_{u}"] = held
+            rows.append([CLAIMS[key], "held" if held else "not held",
                          ", ".join(f"{c} {_fmt(x)}" for c, x in v.items())])
-            data[f"iadu_order_{u}"] = held
     if "fcs4" in order:
         ch = chatter["fcs4"]
         held = flown["fcs4"] and all(x < CHATTER_LIMIT for x in ch.values())
         worst = max(ch, key=lambda u: ch[u])
-        rows.append(["FCS4's control is free of chattering (Figures 11, 23)",
-                     "held" if held else f"not held (worst: {worst})",
+        rows.append([CLAIMS["chattering_free"], "held" if held else f"not held (worst: {worst})",
                      ", ".join(f"{u} {_fmt(x)} ({_fmt(amplitude['fcs4'][u], 2)} %)"
                                for u, x in ch.items())])
         data["chattering_free"] = held
     if "fcs3" in order:
         ch = chatter["fcs3"]
         held = max(ch.values()) >= CHATTER_LIMIT
-        rows.append(["FCS3 (IBSMC) chatters (section 4.2.1)", "held" if held else "not held",
+        rows.append([CLAIMS["fcs3_chatters"], "held" if held else "not held",
                      ", ".join(f"{u} {_fmt(x)} ({_fmt(amplitude['fcs3'][u], 2)} %)"
                                for u, x in ch.items())])
         data["fcs3_chatters"] = held
@@ -305,8 +309,8 @@ def _over_seeds(seeds: dict) -> tuple[list[str], dict]:
         order = [c for c in ("fcs1", "fcs2", "fcs3", "fcs4") if c in by]
         flown = {c: by[c].info["status"] == "completed" for c in order}
         act = {c: activity(by[c]) for c in order}
-        rows, data = _claims(order, by, flown, *({c: act[c][i] for c in order} for i in range(3)))
-        judged[s] = dict(zip(data, (row[0] for row in rows))), data
+        judged[s] = _claims(order, by, flown, *({c: act[c][i] for c in order}
+                                                for i in range(3)))[1]
         for c in order:
             ise_of.setdefault(c, {a: [] for a in AXES})
             for a in AXES:
@@ -318,13 +322,12 @@ def _over_seeds(seeds: dict) -> tuple[list[str], dict]:
            f"The same controllers, sets, link and rate flown at each seed; the tables above are "
            f"seed {first}'s. A claim counts as held at a seed when it holds there as in the table "
            f"above.", ""]
-    claim_text, _ = judged[first]
     rows = []
     held_at = {}
-    for key, text in claim_text.items():
-        held_at[key] = [s for s in full if judged[s][1][key]]
+    for key in judged[first]:
+        held_at[key] = [s for s in full if judged[s][key]]
         missed = [str(s) for s in full if s not in held_at[key]]
-        rows.append([text, f"{len(held_at[key])} of {n}", ", ".join(missed) or "—"])
+        rows.append([CLAIMS[key], f"{len(held_at[key])} of {n}", ", ".join(missed) or "—"])
     out += [markdown_table(["claim", "held at", "not held at seeds"], rows), ""]
     order = [c for c in ("fcs1", "fcs2", "fcs3", "fcs4") if c in ise_of]
     means = {c: {a: float(np.mean(ise_of[c][a])) for a in AXES} for c in order}
@@ -867,7 +870,15 @@ def _explain_paths(main, rows_by, who) -> tuple[list[str], dict]:
 
 
 def _factor_notes(order, by, p_ise, p_iadu, iadu_ours, sc) -> list[str]:
-    notes = []
+    """The figures more than ×3 from the paper's, one table row each, and why: each reason told
+    once, below the table, and named in its rows by a letter."""
+    rows, reasons = [], {}
+
+    def row(c, figure, ov, pv, why):
+        letter = reasons.setdefault(why, string.ascii_lowercase[len(reasons)])
+        rows.append([LABELS.get(c, c), figure, _fmt(ov), _fmt(pv), _fmt(ov / pv, 2),
+                     f"({letter})"])
+
     for c in order:
         ours = _ise(by[c])
         for a, pv in zip(AXES, p_ise.get(c, [])):
@@ -906,8 +917,7 @@ def _factor_notes(order, by, p_ise, p_iadu, iadu_ours, sc) -> list[str]:
                 why = ("wind intensity, k_dP and the B-spline time law are not stated by the "
                        "paper; and its PID gains for FCS1 and the comparison controllers' gains "
                        "are not printed (ours: docs/).")
-            notes.append(f"- {LABELS.get(c, c)}, ISE {a}: ours {_fmt(ov)}, paper {_fmt(pv)} "
-                         f"(×{_fmt(ratio, 2)}): {why}")
+            row(c, f"ISE {a}", ov, pv, why)
         for u, pv in zip(WRENCH, p_iadu.get(c, [])):
             ov = iadu_ours.get(c, {}).get(u)
             if ov is None or not pv:
@@ -915,10 +925,52 @@ def _factor_notes(order, by, p_ise, p_iadu, iadu_ours, sc) -> list[str]:
             ratio = ov / pv
             if 1 / 3 <= ratio <= 3:
                 continue
-            notes.append(f"- {LABELS.get(c, c)}, IADU {u}: ours {_fmt(ov)}, paper {_fmt(pv)} "
-                         f"(×{_fmt(ratio, 2)}): IADU normalisation — the paper's values cannot be "
-                         f"the raw integral of eq. (87) in N or N m; ours is.")
-    return notes
+            row(c, f"IADU {u}", ov, pv, "IADU normalisation: the paper's values cannot be the "
+                "raw integral of eq. (87) in N or N m; ours is.")
+    if not rows:
+        return []
+    return (["### Where our figures differ from the paper's by more than ×3", "",
+             markdown_table(["control strategy", "figure", "ours", "paper", "ours / paper",
+                             "why"], rows), ""]
+            + [f"- ({letter}) {why}" for why, letter in reasons.items()] + [""])
+
+
+def glance(tables: dict) -> list[str]:
+    """Every group's verdict on each claim in one table, the report's opening: the claim, and per
+    group held or not at the seed of its tables (with the count over seeds where there are
+    more); then in how many groups FCS4 has the smallest ISE on both x and y."""
+    tags = [t for t in tables if tables[t]["claims"]]
+    if not tags:
+        return []
+
+    def head(tag):
+        pset = tables[tag]["param_sets"].get("fcs4")
+        return (f"{tables[tag]['scenario']}, {tables[tag]['rate_hz']:g} Hz"
+                + (f" (FCS4 `{pset}`)" if pset else ""))
+
+    rows = []
+    for key, text in CLAIMS.items():
+        cells = []
+        for tag in tags:
+            held = tables[tag]["claims"].get(key)
+            if held is None:
+                cells.append("—")
+                continue
+            seeds = tables[tag]["over_seeds"]
+            count = (f", {len(seeds['held_at'][key])} of {len(seeds['seeds'])} seeds"
+                     if seeds else "")
+            cells.append(("held" if held else "not held") + count)
+        if any(c != "—" for c in cells):
+            rows.append([text] + cells)
+    both = [t for t in tags if all(tables[t]["claims"].get(f"smallest_ise_{a}")
+                                   for a in EXPLAIN_AXES)]
+    return ["## The paper's claims at a glance", "",
+            "Each comparison's verdict at the seed of its tables (and, where it was flown at "
+            "more seeds, at how many of them the claim holds); the numbers, and why a claim is "
+            "not held, are in its section.", "",
+            markdown_table(["claim"] + [head(t) for t in tags], rows), "",
+            f"FCS4 has the smallest ISE on both x and y in {len(both)} of {len(tags)} "
+            f"comparisons" + (f": {', '.join(head(t) for t in both)}." if both else "."), ""]
 
 
 def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench comparison",
@@ -937,9 +989,6 @@ def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench compar
     for key in [k for k in variants if k not in groups]:
         groups[key] = variants.pop(key)  # only flights beside the scenario as written (pil-run
         #                                  --nominal, --param): they are the comparison
-    parts = [f"# {title}", "",
-             f"<details><summary>{len(runs)} run folders</summary>", "",
-             ", ".join(f"`{r.dir.name}`" for r in runs), "", "</details>", ""]
     tables, drawn = {}, []
     for (sc, rate), group in sorted(groups.items()):
         try:
@@ -959,6 +1008,9 @@ def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench compar
                      f"are not shown: the 'why' is told at the seed of the tables.\n")
         drawn.append((text, fig_dir, [(r.label, r.cols) for r in group]))
         tables[tag] = data
+    parts = ([f"# {title}", ""] + glance(tables)
+             + [f"<details><summary>{len(runs)} run folders</summary>", "",
+                ", ".join(f"`{r.dir.name}`" for r in runs), "", "</details>", ""])
     jobs = [figures.figure_jobs(runs_, fig_dir) for _, fig_dir, runs_ in drawn]
     made = iter(list(each(figures.draw, [job for group in jobs for job in group])))
     for (text, fig_dir, _), group in zip(drawn, jobs):

@@ -175,10 +175,14 @@ def test_report_renders_from_stored_runs(small_runs, tmp_path):
     assert "## scenario2 at 25 Hz" in text
     assert "layout of Table 5" in text and "layout of Table 4" in text
     assert "50.4" in text  # the paper's FCS1 x ISE of Table 5, beside ours
-    # far below the paper's 8.12: the note names the velocity FCS2 reads exactly
-    note = next(line for line in text.splitlines()
-                if line.startswith("- FCS 2 [53] ANFTSMC, ISE x"))
-    assert "reads the GPS velocity, which the scenarios leave exact" in note
+    # far below the paper's 8.12: the row's reason names the velocity FCS2 reads exactly
+    lines = text.splitlines()
+    row = next(line for line in lines if line.startswith("| FCS 2 [53] ANFTSMC | ISE x |"))
+    letter = row.rstrip(" |").rpartition("| ")[2]
+    reasons = [line for line in lines if line.startswith(f"- {letter} ")]
+    assert len(reasons) == 1  # each reason is told once, however many rows it explains
+    assert "reads the GPS velocity, which the scenarios leave exact" in reasons[0]
+    assert sum(line.endswith(f"| {letter} |") for line in lines) >= 2  # FCS1's x too
     figs = sorted(p.name for p in (tmp_path / "report" / "figures-scenario2-25hz").iterdir())
     for name in ("trajectory_3d.png", "xy_plane.png", "tracking_errors.png", "positions.png",
                  "attitudes.png", "controls.png", "wind.png"):
@@ -282,6 +286,33 @@ def test_claims_over_seeds_are_counted_seed_by_seed():
     assert (got["lower"], got["p_value"]) == ("fcs2", pytest.approx(5 / 8))
     with pytest.raises(BenchError, match="seed 2: two runs of fcs4"):
         _split_seeds(runs + [_fake_run("fcs4", x=1.0, y=1.0, z=1.0, seed=2)])
+
+
+def test_report_opens_with_every_comparisons_verdict_on_each_claim():
+    """The opening table holds, per (scenario, rate), each claim's verdict at the seed of the
+    tables and its count over seeds; a claim no comparison can judge is left out; the closing
+    line counts the comparisons in which FCS4 is the smallest on both x and y."""
+    from pil_bench.compare import _group_report, _split_seeds, glance
+
+    at25 = [_fake_run("fcs4", x=1.0, y=1.0, z=5.0), _fake_run("fcs2", x=2.0, y=2.0, z=4.0),
+            _fake_run("fcs4", x=1.0, y=3.0, z=5.0, seed=11),
+            _fake_run("fcs2", x=2.0, y=2.0, z=4.0, seed=11)]
+    at50 = [_fake_run("fcs4", x=3.0, y=1.0, z=1.0, rate=50.0),
+            _fake_run("fcs2", x=1.0, y=2.0, z=2.0, rate=50.0)]
+    tables = {}
+    for tag, runs in (("scenario2-25hz", at25), ("scenario2-50hz", at50)):
+        seeds = _split_seeds(runs)
+        tables[tag] = _group_report(seeds[2], {}, (), seeds)[1]
+    text = "\n".join(glance(tables))
+    rows = _table_rows(text)
+    assert rows["claim"] == ["scenario2, 25 Hz (FCS4 `default`)", "scenario2, 50 Hz (FCS4 `default`)"]
+    assert rows["FCS4 has the smallest ISE on x (Tables 3, 5)"] == ["held, 2 of 2 seeds", "not held"]
+    assert rows["FCS4 has the smallest ISE on y (Tables 3, 5)"] == ["held, 1 of 2 seeds", "held"]
+    assert rows["FCS4 has the smallest ISE on z (Tables 3, 5)"] == ["not held, 0 of 2 seeds",
+                                                                    "held"]
+    assert not any(k.startswith("IADU of") for k in rows)  # no FCS3: Table 4 not judged
+    assert ("FCS4 has the smallest ISE on both x and y in 1 of 2 comparisons: scenario2, 25 Hz "
+            "(FCS4 `default`).") in text
 
 
 def test_explain_plan_flies_fcs4_and_whoever_beat_it():
@@ -481,7 +512,9 @@ def test_pil_compare_flies_each_rate_and_reports_claims(tmp_path):
     assert "at 25 Hz: flying fcs4 (default)" in out.stderr
     report = next(tmp_path.glob("compare-*/report.md")).read_text()
     assert "## scenario2 at 25 Hz" in report and "## scenario2 at 50 Hz" in report
-    assert report.count("FCS4 has the smallest ISE on x") == 2
+    opening, _, groups = report.partition("## scenario2 at 25 Hz")
+    assert groups.count("FCS4 has the smallest ISE on x") == 2  # one claims table per rate
+    assert "| claim | scenario2, 25 Hz (FCS4 `25hz`) | scenario2, 50 Hz (FCS4 `paper`) |" in opening
     bad = subprocess.run([sys.executable, "-c", code, "scenario2", "--param-set", "fcs4@x=paper"],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--param-set: expected FCS=SET or FCS@RATE=SET" in bad.stderr
