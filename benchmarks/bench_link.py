@@ -48,7 +48,8 @@ def main() -> None:
     p.add_argument("--scenario", default="scenario2")
     p.add_argument("--controller", default="fcs1")
     p.add_argument("--repeat", type=int, default=5, help="runs per lockstep case (median taken)")
-    p.add_argument("--realtime", type=float, default=60.0, help="seconds of the realtime run (0: skip)")
+    p.add_argument("--realtime", type=float, default=60.0,
+                   help="seconds of the realtime run (0: skip)")
     p.add_argument("--links", default="inproc,udp", help="lockstep transports, comma-separated")
     a = p.parse_args()
     sc = load_scenario(a.scenario)

@@ -23,7 +23,7 @@ class Airframe:
     omega_max: float  # rad/s: rotor speed at command 1
 
     @classmethod
-    def from_mapping(cls, values: dict) -> "Airframe":
+    def from_mapping(cls, values: dict) -> Airframe:
         names = [f.name for f in fields(cls)]
         missing = [n for n in names if n not in values]
         if missing:
@@ -32,7 +32,8 @@ class Airframe:
         for n in names:
             v = float(values[n])
             if not math.isfinite(v) or v <= 0.0:
-                raise ValueError(f"airframe.{n} must be a positive finite number, got {values[n]!r}")
+                raise ValueError(f"airframe.{n} must be a positive finite number, "
+                                 f"got {values[n]!r}")
             out[n] = v
         return cls(**out)
 

@@ -10,8 +10,9 @@
 
 Both take one step per control period (``update(signal)``): explicit Euler, or implicit Euler
 with the set-valued sign (``implicit=True``, solved exactly by ``solve_levant2``; no period-2
-chatter at any dt); scalar ``math`` arithmetic, no allocation, fixed state. Each state is initialised from the first
-sample (z0 = signal, derivatives 0), which is what a firmware does at arming.
+chatter at any dt); scalar ``math`` arithmetic, no allocation, fixed state. Each state is
+initialised from the first sample (z0 = signal, derivatives 0), which is what a firmware does at
+arming.
 """
 
 from __future__ import annotations

@@ -15,7 +15,6 @@ from .airframe import Airframe
 from .endpoint import Endpoint
 from .fcs import names
 
-
 QUIET_S = 0.01  # a frame still half-read after this long without a byte is dropped
 
 

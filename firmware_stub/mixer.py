@@ -3,9 +3,9 @@
 The rotor speeds squared solve eq. (14); the inverse is closed-form for the quad-X matrix. Motor
 order and spin are PX4 quad-X (0 front-right CCW, 1 back-left CCW, 2 front-left CW, 3 back-right
 CW). Roll and pitch rows are those of eqs. (13)-(14); the yaw row has the opposite sign to the
-print, because a CCW rotor's reaction torque yaws an FRD body positively (docs/frames.md): this is
-the spin PX4's own mixer assumes, so a real Pixhawk flies the same plant. The rotor model of the plant maps a command
-c to a speed Omega = c * omega_max, so c = sqrt(Omega^2) / omega_max.
+print, because a CCW rotor's reaction torque yaws an FRD body positively (docs/plant.md, item 3):
+this is the spin PX4's own mixer assumes, so a real Pixhawk flies the same plant. The rotor model
+of the plant maps a command c to a speed Omega = c * omega_max, so c = sqrt(Omega^2) / omega_max.
 
 Saturation follows PX4's priorities: thrust, roll and pitch are allocated first, then as much of
 the yaw torque as still fits; whatever remains outside [0, omega_max^2] is clipped.
@@ -16,7 +16,6 @@ from __future__ import annotations
 import math
 
 from .airframe import Airframe
-
 
 # Sign of each rotor's reaction torque about body z (FRD): CCW rotors 0, 1 positive.
 YAW_SIGN = (1.0, 1.0, -1.0, -1.0)

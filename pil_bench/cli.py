@@ -49,7 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = argparse.ArgumentParser(prog="pil-run", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("scenario", help="scenario name (scenario1, scenario2, ...) or path to a TOML file")
+    p.add_argument("scenario",
+                   help="scenario name (scenario1, scenario2, ...) or path to a TOML file")
     p.add_argument("--link", choices=list(REGISTRY), default="inproc",
                    help="transport to the controller: inproc (same process, model-in-the-loop), "
                         "udp (loopback) or serial (pty pair, or --device); default inproc")
@@ -64,12 +65,17 @@ def build_parser() -> argparse.ArgumentParser:
                         "realtime: wall-clock period, late answers are misses (default lockstep)")
     p.add_argument("--rate", type=float, default=None,
                    help="control and logging rate in Hz (default: the scenario's, 25 Hz)")
-    p.add_argument("--duration", type=float, default=None, help="seconds to fly (default: the scenario's)")
-    p.add_argument("--seed", type=int, default=None, help="random seed of the run (default: the scenario's)")
-    p.add_argument("--out", type=Path, default=Path("runs"), help="folder for run folders (default ./runs)")
+    p.add_argument("--duration", type=float, default=None,
+                   help="seconds to fly (default: the scenario's)")
+    p.add_argument("--seed", type=int, default=None,
+                   help="random seed of the run (default: the scenario's)")
+    p.add_argument("--out", type=Path, default=Path("runs"),
+                   help="folder for run folders (default ./runs)")
     p.add_argument("--external", action="store_true",
-                   help="do not start pil-fw: wait for an autopilot already on the link (a Pixhawk)")
-    p.add_argument("--device", default=None, help="serial device for --external (e.g. /dev/ttyACM0)")
+                   help="do not start pil-fw: wait for an autopilot already on the link "
+                        "(a Pixhawk)")
+    p.add_argument("--device", default=None,
+                   help="serial device for --external (e.g. /dev/ttyACM0)")
     p.add_argument("--baud", type=int, default=921600, help="serial baud rate (default 921600)")
     p.add_argument("--peer", default=None, help="HOST:PORT of an external UDP autopilot")
     p.add_argument("--bind", default="127.0.0.1", help="local UDP address (default loopback)")
@@ -86,7 +92,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-internals", action="store_true",
                    help="do not log the controller's internal signals")
     p.add_argument("--nominal", action="store_true",
-                   help="switch off every disturbance, uncertainty and sensor error of the scenario")
+                   help="switch off every disturbance, uncertainty and sensor error of the "
+                        "scenario")
     _add_set_option(p)
     p.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
                    help="MAVLink 2 signing with the key in FILE (64 hex digits), given to pil-fw "
@@ -272,8 +279,15 @@ def compare_main(argv: list[str] | None = None) -> int:
     from firmware_stub.fcs import names
 
     from .bench import RunOptions
-    from .compare import (FINER_STEP, build_report, explain_plan, explain_readings,
-                          explain_rivals, explain_scalings, load_run)
+    from .compare import (
+        FINER_STEP,
+        build_report,
+        explain_plan,
+        explain_readings,
+        explain_rivals,
+        explain_scalings,
+        load_run,
+    )
     from .scenario import load_scenario, parse_overrides
 
     console = Console(stderr=True)

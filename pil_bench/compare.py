@@ -179,7 +179,8 @@ def _group_report(runs: list[RunData], paper: dict, variants: list[RunData] = ()
         pv = p_ise.get(c, [None] * 3)
         rows.append([LABELS.get(c, c)] + cells + [_fmt(v) for v in pv])
     out += [f"### ISE, m² s (eq. 86; layout of Table {'3' if sc == 'scenario1' else '5'})", "",
-            markdown_table(["control strategy", "x", "y", "z", "paper x", "paper y", "paper z"], rows),
+            markdown_table(["control strategy", "x", "y", "z", "paper x", "paper y", "paper z"],
+                           rows),
             "", "Best of ours in bold. A run that did not complete is integrated up to where it "
             "stopped.", ""]
     # IADU, layout of Table 4
@@ -195,8 +196,8 @@ def _group_report(runs: list[RunData], paper: dict, variants: list[RunData] = ()
                     + [_fmt(iadu_ours[c][u] / duration[c]) for u in WRENCH]
                     + [_fmt(v) for v in pv])
     out += ["### IADU (eq. 87; layout of Table 4)", "",
-            markdown_table(["control strategy"] + [f"{u}" for u in WRENCH] + [f"{u} /s" for u in WRENCH]
-                   + [f"paper {u}" for u in WRENCH], rows),
+            markdown_table(["control strategy"] + list(WRENCH) + [f"{u} /s" for u in WRENCH]
+                           + [f"paper {u}" for u in WRENCH], rows),
             "", "Ours is eq. (87) taken literally on the commanded wrench (N and N m): the total "
             "variation Σ|Δu| over the flight; '/s' divides it by the flight's duration. The "
             "paper's values are far smaller than any raw total variation of a thrust of ~20 N "

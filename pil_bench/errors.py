@@ -20,7 +20,7 @@ class ConfigError(BenchError):
         where = f"{self.file}: " if self.file else ""
         return f"{where}{self.key}: {self.reason}"
 
-    def in_file(self, file: str) -> "ConfigError":
+    def in_file(self, file: str) -> ConfigError:
         return ConfigError(self.key, self.reason, file)
 
 

@@ -148,7 +148,8 @@ SINGLE_AND_COMPARE = [
 INTERNALS = [
     ("redbtd.png", "td_", "REDBTD outputs (Figure 9)"),
     ("smbf.png", "smbf_", "SMBF outputs (Figure 12)"),
-    ("disturbance_estimates.png", "dhat_", "Observer estimates of the disturbances (Figures 13, 16)"),
+    ("disturbance_estimates.png", "dhat_",
+     "Observer estimates of the disturbances (Figures 13, 16)"),
     ("velocity_estimates.png", "vhat_", "FXESO velocity estimates (Figures 14, 22)"),
 ]
 

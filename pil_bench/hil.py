@@ -18,7 +18,8 @@ from firmware_stub.signing import frame  # noqa: E402
 
 HOST_SYSID, HOST_COMPID = 250, 1  # the simulator
 FW_SYSID, FW_COMPID = 1, mavlink.MAV_COMP_ID_AUTOPILOT1  # the autopilot
-# PX4's HIL_SENSOR groups: accel 0x7, gyro 0x38, mag 0x1C0, baro (abs, alt, temp) 0x1A00, diff 0x400.
+# PX4's HIL_SENSOR groups: accel 0x7, gyro 0x38, mag 0x1C0, baro (abs, alt, temp) 0x1A00,
+# diff 0x400.
 FIELDS_ALL = 0x7 | 0x38 | 0x1C0 | 0x1A00 | 0x400
 # Position, velocity, acceleration and yaw are set; yaw rate ignored (POSITION_TARGET_TYPEMASK).
 TARGET_TYPEMASK = mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
@@ -53,7 +54,8 @@ class HostEncoder:
         """The four messages of one control step, in sending order."""
         mav = self.mav
         lat, lon, alt = m.geodetic
-        lat_e7, lon_e7, alt_mm = int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000))
+        lat_e7, lon_e7 = int(round(lat * 1e7)), int(round(lon * 1e7))
+        alt_mm = int(round(alt * 1000))
         v = m.velocity
         vn, ve, vd = _cm(v[0]), _cm(v[1]), _cm(v[2])
         gps = self.gps

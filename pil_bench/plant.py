@@ -50,14 +50,15 @@ class PlantParams:
 
     @classmethod
     def from_vehicle(cls, vehicle: dict, *, mass_scale: float = 1.0, inertia_scale: float = 1.0,
-                     unmodelled: bool = True) -> "PlantParams":
+                     unmodelled: bool = True) -> PlantParams:
         """The plant's true parameters: Table 1 scaled by the uncertainty (section 4.2 iii), with
         the unmodelled dynamics of Assumption 8 (15)-(16) present or removed."""
         t1, rot, fr, dr = vehicle["table1"], vehicle["rotor"], vehicle["friction"], vehicle["drag"]
         keep = 1.0 if unmodelled else 0.0
         return cls(
             mass=t1["mass"] * mass_scale,
-            jxx=t1["jxx"] * inertia_scale, jyy=t1["jyy"] * inertia_scale, jzz=t1["jzz"] * inertia_scale,
+            jxx=t1["jxx"] * inertia_scale, jyy=t1["jyy"] * inertia_scale,
+            jzz=t1["jzz"] * inertia_scale,
             g=t1["g"], arm=t1["arm"], ct=rot["ct"], cd=rot["cd"],
             rotor_inertia=rot["inertia"] * keep, omega_max=rot["omega_max"],
             motor_tau=rot["time_constant"],
@@ -67,7 +68,8 @@ class PlantParams:
 
 
 def rotor_wrench(omega, p: PlantParams) -> tuple[float, float, float, float, float]:
-    """Thrust u_z (12), torques u_phi, u_theta, u_psi (13), and omega_bar for the gyroscopic term."""
+    """Thrust u_z (12), torques u_phi, u_theta, u_psi (13), and omega_bar for the gyroscopic
+    term."""
     w0, w1, w2, w3 = omega
     s0, s1, s2, s3 = w0 * w0, w1 * w1, w2 * w2, w3 * w3
     u_z = p.ct * (s0 + s1 + s2 + s3)  # eq. (12)

@@ -10,14 +10,14 @@ killed outright leaves ``steps.bin`` and a run.json whose status is still "runni
 
 from __future__ import annotations
 
-from array import array
 import csv
 import json
 import math
 import os
 import struct
 import time
-from datetime import datetime, timezone
+from array import array
+from datetime import UTC, datetime
 from pathlib import Path
 
 
@@ -58,7 +58,7 @@ class Recorder:
         self.columns = columns
         self.info = dict(info)
         self.info["status"] = "running"
-        self.info["started"] = datetime.now(timezone.utc).isoformat()
+        self.info["started"] = datetime.now(UTC).isoformat()
         write_json(self.dir / "run.json", self.info)
         (self.dir / "columns.json").write_text(json.dumps(columns) + "\n")
         self._bin = open(self.dir / "steps.bin", "wb")
@@ -92,7 +92,7 @@ class Recorder:
         self.info.update(extra)
         self.info["status"] = status
         self.info["reason"] = reason
-        self.info["finished"] = datetime.now(timezone.utc).isoformat()
+        self.info["finished"] = datetime.now(UTC).isoformat()
         self.info["rows"] = self.rows
         write_json(self.dir / "run.json", self.info)
 

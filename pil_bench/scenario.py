@@ -198,7 +198,7 @@ class Scenario:
         """The disturbance, uncertainty and sensor-error sources (SOURCES) this scenario has on."""
         return [k for k in SOURCES if self._table(self.data, k)["enabled"]]
 
-    def without(self, *sources: str) -> "Scenario":
+    def without(self, *sources: str) -> Scenario:
         """The same flight with the named SOURCES switched off; run.json records which as the
         scenario's ``variant`` ("nominal" when none is left)."""
         import copy
@@ -218,14 +218,14 @@ class Scenario:
             variant = " ".join(([self.variant] if self.variant else []) + off) or None
         return dataclasses.replace(self, data=data, variant=variant)
 
-    def scaled(self, source: str, keys: tuple[str, ...], factor: float) -> "Scenario":
+    def scaled(self, source: str, keys: tuple[str, ...], factor: float) -> Scenario:
         """The same flight with the sizes ``keys`` of a source (e.g. sensors.position's sigma and
         p_e) times ``factor``; run.json records it as the variant ``SOURCE*FACTOR``."""
         if source not in SOURCES:
             raise ConfigError("source", f"unknown {source}; known: {', '.join(SOURCES)}")
         return self._times([(source, k) for k in keys], factor, f"{source}*{factor:g}")
 
-    def finer_step(self, k: int) -> "Scenario":
+    def finer_step(self, k: int) -> Scenario:
         """The same flight, to be flown at k times the rate it is compared at: run.json records
         the variant ``step/K``, so that a report sets it beside the flights it refines. The
         white sensor noise is drawn per sample, so its std (the gyro's, the position's and the
@@ -236,7 +236,7 @@ class Scenario:
                                                    "sensors.velocity")]
         return self._times(noise, math.sqrt(k), f"step/{k}")
 
-    def _times(self, sizes: list[tuple[str, str]], factor: float, variant: str) -> "Scenario":
+    def _times(self, sizes: list[tuple[str, str]], factor: float, variant: str) -> Scenario:
         """A copy with each (source, key) value, a number or a vector, times ``factor``."""
         import copy
 
@@ -248,7 +248,7 @@ class Scenario:
                           else factor * value)
         return dataclasses.replace(self, data=data, variant=variant)
 
-    def nominal(self) -> "Scenario":
+    def nominal(self) -> Scenario:
         """The same flight with every disturbance, uncertainty and sensor error switched off."""
         return self.without(*SOURCES)
 
@@ -285,7 +285,8 @@ def find_scenario(name_or_path: str) -> Path:
     if packaged is not None:
         return packaged
     raise ConfigError("scenario", f"no scenario file {name_or_path!r} (looked for it as a path, "
-                      f"in ./scenarios/ and among the installed scenarios: {', '.join(list_scenarios())})")
+                      f"in ./scenarios/ and among the installed scenarios: "
+                      f"{', '.join(list_scenarios())})")
 
 
 def list_scenarios() -> list[str]:
@@ -370,9 +371,9 @@ def load_scenario(name_or_path: str, overrides: dict[str, object] | None = None)
 
 
 def _check_wind(data: dict) -> None:
-    from .wind import DrydenWind  # the wind model owns its keys
-
     import numpy as np
+
+    from .wind import DrydenWind  # the wind model owns its keys
 
     DrydenWind.from_config(data["wind"], 1.0 / data["rate"], np.random.default_rng(0))
 

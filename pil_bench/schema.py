@@ -8,8 +8,9 @@ when the field has none. Values come back converted (ints to floats where a floa
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 from .errors import ConfigError
 

@@ -168,7 +168,7 @@ class DrydenWind:
             self._xw1, self._xw2 = (float(c) for c in chol_p0 @ x0[3:5])
 
     @classmethod
-    def from_config(cls, cfg: dict, dt: float, rng) -> "DrydenWind | None":
+    def from_config(cls, cfg: dict, dt: float, rng) -> DrydenWind | None:
         """Build from the scenario's [wind] table; None when ``enabled = false``."""
         if not isinstance(cfg, dict):
             raise ConfigError("wind", f"must be a table, got {type(cfg).__name__}")

@@ -46,7 +46,7 @@ class FakeAutopilot:
         if kind == "udp":
             self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             self.sock.bind(("127.0.0.1", 0))
-            self.address = "127.0.0.1:%d" % self.sock.getsockname()[1]
+            self.address = f"127.0.0.1:{self.sock.getsockname()[1]}"
             self.fd = self.sock.fileno()
         else:
             self.fd, slave = os.openpty()
@@ -55,7 +55,7 @@ class FakeAutopilot:
             self.slave = slave
         self.thread = threading.Thread(target=self._run, daemon=True)
 
-    def __enter__(self) -> "FakeAutopilot":
+    def __enter__(self) -> FakeAutopilot:
         self.thread.start()
         return self
 

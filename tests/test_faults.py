@@ -11,8 +11,8 @@ import sys
 
 import numpy as np
 import pytest
-
 from fake_autopilot import FakeAutopilot, mavlink1_heartbeat
+
 from pil_bench.bench import COLUMNS_TIMING, RunOptions, run
 from pil_bench.errors import ConfigError
 from pil_bench.link.faults import Faults, FaultyLink

@@ -11,8 +11,8 @@ import math
 import pytest
 
 from firmware_stub.airframe import Airframe
-from firmware_stub.fcs import lookup
 from firmware_stub.attitude_reference import thrust_and_attitude
+from firmware_stub.fcs import lookup
 from firmware_stub.fcs.fcs2_anftsmc import ANFTSMC
 from firmware_stub.fcs.fcs3_ibsmc import IBSMC
 from firmware_stub.signals import Setpoint, StateEstimate, Wrench
@@ -100,7 +100,7 @@ def test_anftsmc_adaptive_gain_grows_while_sigma_large_and_is_bounded():
     attitude_run(fcs, 4.0, 0.00025, sine_ref, log=log)
     # While |sigma| is outside the dead zone the gains do not decrease and a0 strictly grows.
     grew = False
-    for (t0, s0, a00, _, _), (t1, s1, a01, _, _) in zip(hist, hist[1:]):
+    for (_, s0, a00, _, _), (_, _, a01, _, _) in zip(hist, hist[1:]):
         assert a01 >= a00
         if s0 > fcs.sigma_dz[i] and a01 > a00:
             grew = True
@@ -189,7 +189,7 @@ def fly(cls, rate, T=25.0, param_set=None):
     n_sub = int(round(dt / h))
     errs = []
     t = 0.0
-    for k in range(int(T * rate)):
+    for _ in range(int(T * rate)):
         if t >= 8.0:
             sp.x, sp.y = 2.0, 2.0
         (est.x, est.y, est.z, est.vx, est.vy, est.vz, est.phi, est.theta, est.psi,

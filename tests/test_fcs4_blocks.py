@@ -21,8 +21,15 @@ from hypothesis import strategies as st
 from firmware_stub.airframe import Airframe
 from firmware_stub.differentiators import REDBTD, SMBF
 from firmware_stub.fcs import lookup
-from firmware_stub.fcs.fcs4 import (_25HZ, _PAPER, BSITSMCAxis, CNTSMCAttitude, TSMBAADC, _rho,
-                                     reaching_flow)
+from firmware_stub.fcs.fcs4 import (
+    _25HZ,
+    _PAPER,
+    TSMBAADC,
+    BSITSMCAxis,
+    CNTSMCAttitude,
+    _rho,
+    reaching_flow,
+)
 from firmware_stub.observers import FTO, FXESO
 from firmware_stub.scalar import fal, fal_slope, spow, wrap_pi
 from firmware_stub.signals import Setpoint, StateEstimate, Wrench
@@ -125,7 +132,9 @@ def _simulate_fto(d_fn, t_end=4.0, dt=1e-3, sub=10):
 def test_fto_recovers_known_disturbance_in_acceleration_units():
     """(22) with §4.2's gains: Gamma_1 -> g_eta d_eta (ERRATA 4), for a smooth d with
     |d(g d)/dt| within the bound."""
-    d_fn = lambda t: 0.02 + 0.03 * math.sin(0.7 * t)  # N m: g d = 0.86 + 1.29 sin(0.7 t) rad/s^2
+    def d_fn(t):  # N m: g d = 0.86 + 1.29 sin(0.7 t) rad/s^2
+        return 0.02 + 0.03 * math.sin(0.7 * t)
+
     out = _simulate_fto(d_fn)
     late = [abs(dh - gd) for t, dh, gd in out if t > 1.5]
     assert max(late) < 0.05, max(late)  # 0.05 rad/s^2 of a 2 rad/s^2 signal
@@ -136,7 +145,9 @@ def test_fto_recovers_known_disturbance_in_acceleration_units():
 def test_fto_estimate_is_gamma1_not_gamma2():
     """The print says Gamma_2 estimates d; by (23) Gamma_2 estimates its derivative."""
     j = AIRFRAME.jxx
-    d_fn = lambda t: 0.03  # constant: g d = 1.29, d(g d)/dt = 0
+    def d_fn(t):  # constant: g d = 1.29, d(g d)/dt = 0
+        return 0.03
+
     dt = 1e-3
     obs = FTO(dt, 20.0, 15.0, 2.0, 3.0)
     rate = 0.0
@@ -166,7 +177,9 @@ def test_fxeso_recovers_velocity_and_disturbance_within_T2(axis):
     obs = FXESO(dt, _rho(p, axis), p["rhobar_" + axis], p["a_bar"], p["b_bar"], p["l_p"],
                 p["sigmoid_h"])
     pos, vel = 0.0, 1.5  # unknown initial velocity
-    d_fn = lambda t: 1.0 + 0.5 * math.sin(0.7 * t)
+    def d_fn(t):
+        return 1.0 + 0.5 * math.sin(0.7 * t)
+
     h = dt / sub
     first_ok = None
     worst_after = [0.0, 0.0]
@@ -526,7 +539,7 @@ def test_implicit_fto_has_no_period2_chatter_at_25hz():
     for imp, ok in ((True, True), (False, False)):
         obs = FTO(dt, 20.0, 15.0, 2.0, 3.0, implicit=imp)
         rate, m_prev, hist = 0.1, 0.0, []
-        for k in range(250):
+        for _ in range(250):
             dh = obs.step(rate, m_prev)
             u = -0.5 * rate * j - dh * j  # a damping law with the estimate subtracted
             m_prev = g * u
@@ -570,7 +583,8 @@ def test_fxeso_discretisations_converge_on_the_euler_double_integrator(disc):
 @given(st.floats(-5.0, 5.0), st.floats(0.2, 0.95), st.floats(0.001, 0.5))
 def test_fal_is_the_signed_power_outside_its_linear_zone(x, a, delta):
     """Han's fal: [x]^a for |x| > delta, the chord through 0 and (delta, delta^a) inside, so it
-    is continuous, odd, and its slope at 0 is delta^(a-1) instead of infinite; delta = 0 is [x]^a."""
+    is continuous, odd, and its slope at 0 is delta^(a-1) instead of infinite; delta = 0 is
+    [x]^a."""
     assert fal(x, a, 0.0) == spow(x, a)
     if abs(x) > delta:
         assert fal(x, a, delta) == spow(x, a)

@@ -11,11 +11,11 @@ import copy
 import os
 import struct
 
+from fake_autopilot import endpoint
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
-from fake_autopilot import endpoint
 from pil_bench.hil import HostEncoder, parser
 from pil_bench.link.base import Link
 from pil_bench.sensors import HOME, Sensors

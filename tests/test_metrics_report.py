@@ -1,9 +1,9 @@
 """ISE and IADU against hand-computed signals; the report renders from a small stored run."""
 
 import json
-from pathlib import Path
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -305,8 +305,10 @@ def test_report_opens_with_every_comparisons_verdict_on_each_claim():
         tables[tag] = _group_report(seeds[2], {}, (), seeds)[1]
     text = "\n".join(glance(tables))
     rows = _table_rows(text)
-    assert rows["claim"] == ["scenario2, 25 Hz (FCS4 `default`)", "scenario2, 50 Hz (FCS4 `default`)"]
-    assert rows["FCS4 has the smallest ISE on x (Tables 3, 5)"] == ["held, 2 of 2 seeds", "not held"]
+    assert rows["claim"] == ["scenario2, 25 Hz (FCS4 `default`)",
+                             "scenario2, 50 Hz (FCS4 `default`)"]
+    assert rows["FCS4 has the smallest ISE on x (Tables 3, 5)"] == ["held, 2 of 2 seeds",
+                                                                    "not held"]
     assert rows["FCS4 has the smallest ISE on y (Tables 3, 5)"] == ["held, 1 of 2 seeds", "held"]
     assert rows["FCS4 has the smallest ISE on z (Tables 3, 5)"] == ["not held, 0 of 2 seeds",
                                                                     "held"]

@@ -5,7 +5,8 @@ import math
 from pathlib import Path
 
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from firmware_stub.airframe import Airframe
 from firmware_stub.mixer import Mixer

@@ -9,8 +9,9 @@ import time
 
 import numpy as np
 import pytest
-
 from fake_autopilot import FakeAutopilot, endpoint
+from pymavlink.dialects.v20 import common as mavlink
+
 from firmware_stub.main import build_parser as fw_parser
 from firmware_stub.signing import load_key
 from firmware_stub.transport import UdpPort
@@ -21,7 +22,6 @@ from pil_bench.hil import FW_SYSID, HostEncoder
 from pil_bench.link.udp import UdpLink
 from pil_bench.recorder import read_steps
 from pil_bench.scenario import load_scenario
-from pymavlink.dialects.v20 import common as mavlink
 
 SC = load_scenario("scenario2")
 DURATION = 4.0

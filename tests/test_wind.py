@@ -126,8 +126,10 @@ def dryden_psd_one_sided_hz(f: np.ndarray) -> np.ndarray:
     to_hz = 2.0 * math.pi / V  # Phi(Omega) dOmega = G(f) df
     om = 2.0 * math.pi * f / V
     phi_u = SIGMA_U**2 * (2.0 * L_U / math.pi) / (1.0 + (L_U * om) ** 2)
-    phi_v = SIGMA_U**2 * (L_U / math.pi) * (1.0 + 3.0 * (L_U * om) ** 2) / (1.0 + (L_U * om) ** 2) ** 2
-    phi_w = SIGMA_W**2 * (L_W / math.pi) * (1.0 + 3.0 * (L_W * om) ** 2) / (1.0 + (L_W * om) ** 2) ** 2
+    phi_v = (SIGMA_U**2 * (L_U / math.pi) * (1.0 + 3.0 * (L_U * om) ** 2)
+             / (1.0 + (L_U * om) ** 2) ** 2)
+    phi_w = (SIGMA_W**2 * (L_W / math.pi) * (1.0 + 3.0 * (L_W * om) ** 2)
+             / (1.0 + (L_W * om) ** 2) ** 2)
     return np.array([phi_u, phi_v, phi_w]) * to_hz
 
 

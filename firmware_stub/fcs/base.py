@@ -9,7 +9,8 @@ variables); ``internal_values`` fills them in the same order.
 from __future__ import annotations
 
 import math
-from typing import ClassVar, Mapping
+from collections.abc import Mapping
+from typing import ClassVar
 
 from ..airframe import Airframe
 from ..signals import Setpoint, StateEstimate, Wrench

@@ -27,9 +27,9 @@ source's laws would grow the gains forever), and each a_i^ is held in [0, a_max]
 The switching term is the source's sign(sigma); with `bl` > 0 it is sat(sigma/bl) instead.
 
 Position loop -> desired acceleration -> thrust and desired roll/pitch by the paper's eq. (80)
-(``firmware_stub.attitude_reference``, shared with FCS 3). Desired-angle rates and accelerations come from a second-order
-linear tracking filter (the source differentiates the virtual commands analytically; here, as on a
-real autopilot, they are filtered numerically).
+(``firmware_stub.attitude_reference``, shared with FCS 3). Desired-angle rates and accelerations
+come from a second-order linear tracking filter (the source differentiates the virtual commands
+analytically; here, as on a real autopilot, they are filtered numerically).
 
 Firmware form: fixed state allocated in __init__; update() allocates nothing; explicit Euler at dt.
 """
@@ -42,6 +42,7 @@ from ..attitude_reference import AngleReferenceFilter, cascade_update
 from ..scalar import sign, spow, wrap_pi
 from ..signals import Setpoint, StateEstimate, Wrench
 from .base import FlightControlSystem
+
 
 def switch(x: float, bl: float) -> float:
     """sign(x) if bl <= 0, else the boundary-layer saturation sat(x / bl)."""

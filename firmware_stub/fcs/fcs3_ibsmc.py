@@ -23,9 +23,9 @@ With V = e1^2/2 + lam chi^2/2 + s^2/2, V' = -c1 e1^2 - k2 s^2 - k1 |s| - s d <= 
 (d in acceleration units). Bouabdallah's integral backstepping is the case k1 = 0, k2 = c2.
 
 Position loop -> desired acceleration (NED) -> thrust and desired roll/pitch by the paper's eq. (80)
-(``firmware_stub.attitude_reference``, shared with FCS 2). Desired-angle rates and accelerations come from a
-second-order linear tracking filter. The integral states are held in [-chi_max, chi_max] (an
-anti-windup bound, not in the source).
+(``firmware_stub.attitude_reference``, shared with FCS 2). Desired-angle rates and accelerations
+come from a second-order linear tracking filter. The integral states are held in
+[-chi_max, chi_max] (an anti-windup bound, not in the source).
 
 Firmware form: fixed state allocated in __init__; update() allocates nothing; explicit Euler at dt.
 """
@@ -34,10 +34,10 @@ from __future__ import annotations
 
 import math
 
-from ..signals import Setpoint, StateEstimate, Wrench
-from .base import FlightControlSystem
 from ..attitude_reference import AngleReferenceFilter, cascade_update
 from ..scalar import sign, wrap_pi
+from ..signals import Setpoint, StateEstimate, Wrench
+from .base import FlightControlSystem
 
 
 def _group(prefix: str, c1, lam, k1, k2, chi_max) -> dict:

@@ -19,7 +19,8 @@ of (37) for the reaching law, explicit Euler for the rest; each selectable (docs
 from __future__ import annotations
 
 import math
-from typing import ClassVar, Mapping
+from collections.abc import Mapping
+from typing import ClassVar
 
 from ..airframe import Airframe
 from ..differentiators import REDBTD, SMBF

@@ -66,7 +66,7 @@ class Faults:
         return asdict(self)
 
     @classmethod
-    def from_mapping(cls, values: dict, key_prefix: str = "") -> "Faults":
+    def from_mapping(cls, values: dict, key_prefix: str = "") -> Faults:
         """From a validated ``[faults]`` table or CLI values; refuses what is out of range."""
         out = {}
         for name, value in values.items():
@@ -81,7 +81,7 @@ class Faults:
             out[name] = float(value)
         return cls(**out)
 
-    def merged(self, **overrides) -> "Faults":
+    def merged(self, **overrides) -> Faults:
         """These faults with the given (not None) values replaced, e.g. from the command line."""
         data = self.as_dict()
         data.update({k: v for k, v in overrides.items() if v is not None})
