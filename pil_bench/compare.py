@@ -958,7 +958,7 @@ def glance(tables: dict) -> list[str]:
                 cells.append("—")
                 continue
             seeds = tables[tag]["over_seeds"]
-            count = (f", {len(seeds['held_at'][key])} of {len(seeds['seeds'])} seeds"
+            count = (f" (holds at {len(seeds['held_at'][key])} of {len(seeds['seeds'])} seeds)"
                      if seeds else "")
             cells.append(("held" if held else "not held") + count)
         if any(c != "—" for c in cells):

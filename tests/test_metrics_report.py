@@ -307,11 +307,10 @@ def test_report_opens_with_every_comparisons_verdict_on_each_claim():
     rows = _table_rows(text)
     assert rows["claim"] == ["scenario2, 25 Hz (FCS4 `default`)",
                              "scenario2, 50 Hz (FCS4 `default`)"]
-    assert rows["FCS4 has the smallest ISE on x (Tables 3, 5)"] == ["held, 2 of 2 seeds",
-                                                                    "not held"]
-    assert rows["FCS4 has the smallest ISE on y (Tables 3, 5)"] == ["held, 1 of 2 seeds", "held"]
-    assert rows["FCS4 has the smallest ISE on z (Tables 3, 5)"] == ["not held, 0 of 2 seeds",
-                                                                    "held"]
+    claim = "FCS4 has the smallest ISE on {} (Tables 3, 5)".format
+    assert rows[claim("x")] == ["held (holds at 2 of 2 seeds)", "not held"]
+    assert rows[claim("y")] == ["held (holds at 1 of 2 seeds)", "held"]
+    assert rows[claim("z")] == ["not held (holds at 0 of 2 seeds)", "held"]
     assert not any(k.startswith("IADU of") for k in rows)  # no FCS3: Table 4 not judged
     assert ("FCS4 has the smallest ISE on both x and y in 1 of 2 comparisons: scenario2, 25 Hz "
             "(FCS4 `default`).") in text
