@@ -257,7 +257,7 @@ def report_main(argv: list[str] | None = None) -> int:
     single = len(a.runs) == 1
     out = a.out or (a.runs[0] / "report" if single and runs == a.runs else
                     a.runs[0] if single else Path("report"))
-    pool = _pool(a.jobs, [])
+    pool = _pool(a.jobs)
     try:
         report = build_report(runs, out, pool=pool)
     except BenchError as err:
@@ -349,8 +349,7 @@ def compare_main(argv: list[str] | None = None) -> int:
                 raise ConfigError("--seeds", f"seed {twice[0]} given twice for {sc.name} "
                                   f"('scenario' is its own seed, {sc.data['seed']})")
         folder = a.out / f"compare-{datetime.now():%Y%m%d-%H%M%S}"
-        started: list = []
-        pool = _pool(a.jobs, started)
+        pool = _pool(a.jobs)
 
         def fly(sc, rate, scenario, c: str, out: Path, params=None, seed=seeds[0], step=1):
             """Start one flight of the comparison at ``rate`` (flown at ``step`` times it); its
@@ -360,7 +359,7 @@ def compare_main(argv: list[str] | None = None) -> int:
                      + (f" {scenario.variant}" if scenario.variant else "")
                      + "".join(f" {k}={v:g}" for k, v in (params or {}).items())
                      + (f" seed {seed}" if seed is not None else ""))
-            return _start(pool, started, label, scenario, RunOptions(
+            return _start(pool, label, scenario, RunOptions(
                 link=a.link, controller=c, param_set=pset, params=params or {},
                 rate=rate * step, seed=seed, duration=a.duration, out=out))
 
@@ -393,8 +392,9 @@ def compare_main(argv: list[str] | None = None) -> int:
                 s.name for s in scenarios), pool)
         except KeyboardInterrupt:
             pool.shutdown(wait=True, cancel_futures=True)
-            dirs = [f.result()[0] for f in started if f.done() and not f.cancelled()
-                    and f.exception() is None and f.result()[0] is not None]
+            # what is on disk, not what the futures say: a flight that ended between its run
+            # and its future's result is in its folder, as is the one in the air (interrupted)
+            dirs = sorted(f.parent for f in folder.glob("**/run.json"))
             if dirs:
                 report = build_report(dirs, folder, "pil-bench comparison (interrupted)")
                 console.print(f"interrupted: report of the {len(dirs)} flights flown: {report}",
@@ -426,23 +426,18 @@ def _jobs(text: str) -> int:
     return n
 
 
-def _pool(jobs: int, started: list):
+def _pool(jobs: int):
     """--jobs N > 1: N worker processes; 1: every task here, in order (``_Here``)."""
     from concurrent.futures import ProcessPoolExecutor
 
-    return ProcessPoolExecutor(jobs) if jobs > 1 else _Here(started)
+    return ProcessPoolExecutor(jobs) if jobs > 1 else _Here()
 
 
 class _Here:
-    """--jobs 1: each flight flown at once, in this process, as submitted. Its future goes into
-    ``started`` before the flight, so a Ctrl-C at any point after it leaves its record there."""
-
-    def __init__(self, started: list) -> None:
-        self.started = started
+    """--jobs 1: each flight flown at once, in this process, as submitted."""
 
     def submit(self, fn, *args) -> Future:
         f = Future()
-        self.started.append(f)
         try:
             f.set_result(fn(*args))
         except Exception as err:  # as a worker's would, raised again by result()
@@ -487,12 +482,10 @@ def _line(text: str) -> None:
     sys.stderr.flush()
 
 
-def _start(pool, started: list, label: str, scenario, options) -> Future:
-    """Submit one flight to ``pool`` and keep its future in ``started``. A flight stopped by
-    Ctrl-C while it is flown here (``_Here``) stops what would follow, as in a worker pool."""
+def _start(pool, label: str, scenario, options) -> Future:
+    """Submit one flight to ``pool``. A flight stopped by Ctrl-C while it is flown here
+    (``_Here``) stops what would follow, as in a worker pool."""
     future = pool.submit(_fly, label, scenario, options)
-    if future not in started:  # a worker pool's (``_Here`` records its own first)
-        started.append(future)
     what = label.split(": flying ", 1)[-1]
     future.add_done_callback(lambda f: _flown(what, f))
     if future.done() and future.exception() is None and future.result()[1] == "interrupted":
@@ -605,13 +598,12 @@ def sweep_main(argv: list[str] | None = None) -> int:
         return ([f"{ise_.get(k, math.nan):.3g}" for k in "xyz"]
                 + [f"{iadu_.get(u, math.nan):.3g}" for u in WRENCH])
 
-    started: list = []
-    pool = _pool(a.jobs, started)
+    pool = _pool(a.jobs)
 
     def start(sc, rate: float, seed: int | None):
         label = (f"{sc.name} at {rate:g} Hz: flying {a.controller} seed "
                  f"{sc.data['seed'] if seed is None else seed}")
-        return _start(pool, started, label, sc, RunOptions(
+        return _start(pool, label, sc, RunOptions(
             link=a.link, controller=a.controller, param_set=a.param_set, params=params,
             rate=rate, seed=seed, duration=a.duration, out=folder))
 

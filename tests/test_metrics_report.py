@@ -597,18 +597,22 @@ def test_pil_sweep_flies_each_rate_and_seed_and_means_them(tmp_path):
     assert bad.returncode == 2 and "--seeds: expected integers or 'scenario', got 'x'" in bad.stderr
 
 
-def test_pil_compare_stopped_by_ctrl_c_reports_what_was_flown(tmp_path):
-    """SIGINT after the first flight: nothing after the flight it meets is flown, the report
-    covers what was (the first flight at least; the one in the air, if any, as interrupted), and
-    the exit status is 130."""
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_pil_compare_stopped_by_ctrl_c_reports_what_was_flown(tmp_path, jobs):
+    """SIGINT after the first flight: nothing after the flights it meets is flown, the report
+    covers every flight on disk (the first at least; those in the air as interrupted), and the
+    exit status is 130."""
     import signal
 
     proc = subprocess.Popen([sys.executable, "-c", "import sys; from pil_bench.cli import "
                              "compare_main; sys.exit(compare_main(sys.argv[1:]))", "scenario2",
-                             "--seeds", "scenario,11,12", "--out", str(tmp_path)],
+                             "--seeds", "scenario,11,12", "--jobs", jobs, "--out",
+                             str(tmp_path)],
                             stderr=subprocess.PIPE, text=True)
-    lines = [proc.stderr.readline() for _ in range(2)]
-    assert "flying fcs1" in lines[0] and "fcs1 (default): completed" in lines[1], lines
+    lines = [proc.stderr.readline()]
+    while ": completed" not in lines[-1] and lines[-1]:  # with --jobs 2, two start at once
+        lines.append(proc.stderr.readline())
+    assert "flying fcs1" in lines[0] and "(default): completed" in lines[-1], lines
     proc.send_signal(signal.SIGINT)
     rest = proc.stderr.read()
     assert proc.wait(timeout=120) == 130, rest
@@ -617,3 +621,4 @@ def test_pil_compare_stopped_by_ctrl_c_reports_what_was_flown(tmp_path):
     assert 1 <= len(flown) < 12  # twelve flights at least were asked for
     report = next(tmp_path.glob("compare-*/report.md")).read_text()
     assert report.startswith("# pil-bench comparison (interrupted)")
+    assert all(f"`{f.parent.name}`" in report for f in flown)
