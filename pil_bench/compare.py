@@ -528,7 +528,8 @@ def _explain(runs: list[RunData], variants: list[RunData]) -> tuple[list[str], d
     data: dict = {}
     rivals = [c for c in _ise_gap(main) if c in flown]
     if rivals and "fcs4" in flown:
-        text, data["ise"] = _explain_ise(main, rows_by, order, ["fcs4"] + rivals, lost)
+        text, data["ise"], data["ise_verdict"] = _explain_ise(main, rows_by, order,
+                                                              ["fcs4"] + rivals, lost)
         out += text
         text, data["paths"] = _explain_paths(main, rows_by, ["fcs4"] + rivals)
         out += text
@@ -607,8 +608,11 @@ def _explain(runs: list[RunData], variants: list[RunData]) -> tuple[list[str], d
     return out, data
 
 
-def _explain_ise(main, rows_by, order, who, lost) -> tuple[list[str], dict]:
-    """The ISE part of _explain: FCS4 against the best of ``who`` on x and y, row by row."""
+def _explain_ise(main, rows_by, order, who, lost) -> tuple[list[str], dict, dict]:
+    """The ISE part of _explain: FCS4 against the best of ``who`` on x and y, row by row; and per
+    axis FCS4 loses on, the verdict: the source whose removal puts FCS4 ahead (``closes_with``)
+    and what the gap is (``cause``: that source, the gains, or the sources together; None
+    without a flight with every source off)."""
     ratio: dict = {}
     rows = []
     for k in order:
@@ -634,6 +638,7 @@ def _explain_ise(main, rows_by, order, who, lost) -> tuple[list[str], dict]:
         rows_by[k][c].info["status"] != "completed"
         or any(_ise(rows_by[k][c]).get(a, math.inf) > 3.0 * _ise(main[c]).get(a, math.inf)
                for a in EXPLAIN_AXES))] for k in order if k is not None}
+    verdicts = {}
     for a in EXPLAIN_AXES:
         r0 = ratio[None][a]
         if not r0 >= 1.0:
@@ -646,19 +651,27 @@ def _explain_ise(main, rows_by, order, who, lost) -> tuple[list[str], dict]:
             text += (f" The gap narrows most with {_variant_label(k)} off: "
                      f"{_fmt(singles[k], 2)}×"
                      + (" (FCS4 then smallest)." if singles[k] < 1.0 else "."))
+        closes = k if k is not None and singles[k] < 1.0 else None
+        verdict = verdicts[a] = {"ratio": r0, "closes_with": closes, "cause": None}
         if "nominal" in ratio:
             rn = ratio["nominal"][a]
-            open_ = UNSTATED.get(k.removeprefix("-")) if k is not None else None
-            text += f" With every source off: {_fmt(rn, 2)}×" + (
-                f": the other tracks closer when nothing disturbs either, but as flown what "
-                f"decides it is {_variant_label(k)}"
-                + (f", whose size the paper does not state ({open_}; ours: the scenario "
-                   f"file's)." if open_ else ".")
-                if rn >= 1.1 and k is not None and singles[k] < 1.0 else
-                ": the gap stays, so it is in the controllers' gains and the step, not in the "
-                "disturbances or sensor errors." if rn >= 1.1 else
-                ": the gap comes from the disturbances and sensor errors." if rn <= 0.9 else
-                ": about even, so the gap comes from the disturbances and sensor errors.")
+            open_ = UNSTATED.get(closes.removeprefix("-")) if closes else None
+            text += f" With every source off: {_fmt(rn, 2)}×"
+            if rn >= 1.1 and closes:
+                verdict["cause"] = closes
+                text += (f": the other tracks closer when nothing disturbs either, but as flown "
+                         f"what decides it is {_variant_label(closes)}"
+                         + (f", whose size the paper does not state ({open_}; ours: the "
+                            f"scenario file's)." if open_ else "."))
+            elif rn >= 1.1:
+                verdict["cause"] = "gains"
+                text += (": the gap stays, so it is in the controllers' gains and the step, not "
+                         "in the disturbances or sensor errors.")
+            else:
+                verdict["cause"] = "sources"
+                text += (": the gap comes from the disturbances and sensor errors." if rn <= 0.9
+                         else ": about even, so the gap comes from the disturbances and sensor "
+                              "errors.")
         out.append(text)
     for k, cs in worse.items():
         for c in cs:
@@ -672,7 +685,8 @@ def _explain_ise(main, rows_by, order, who, lost) -> tuple[list[str], dict]:
                          "failure of its own (gains that lean on the source), not the cause of "
                          "the gap.")
     out.append("")
-    return out, {str(k): {c: _ise(rows_by[k][c]) for c in who if c in rows_by[k]} for k in order}
+    return (out, {str(k): {c: _ise(rows_by[k][c]) for c in who if c in rows_by[k]}
+                  for k in order}, verdicts)
 
 
 def _against_best(cell: dict, rivals: list[str]) -> tuple[list[str], dict]:
@@ -965,13 +979,52 @@ def glance(tables: dict) -> list[str]:
             rows.append([text] + cells)
     both = [t for t in tags if all(tables[t]["claims"].get(f"smallest_ise_{a}")
                                    for a in EXPLAIN_AXES)]
-    return ["## The paper's claims at a glance", "",
-            "Each comparison's verdict at the seed of its tables (and, where it was flown at "
-            "more seeds, at how many of them the claim holds); the numbers, and why a claim is "
-            "not held, are in its section.", "",
-            markdown_table(["claim"] + [head(t) for t in tags], rows), "",
-            f"FCS4 has the smallest ISE on both x and y in {len(both)} of {len(tags)} "
-            f"comparisons" + (f": {', '.join(head(t) for t in both)}." if both else "."), ""]
+    out = ["## The paper's claims at a glance", "",
+           "Each comparison's verdict at the seed of its tables (and, where it was flown at "
+           "more seeds, at how many of them the claim holds); the numbers, and why a claim is "
+           "not held, are in its section.", "",
+           markdown_table(["claim"] + [head(t) for t in tags], rows), "",
+           f"FCS4 has the smallest ISE on both x and y in {len(both)} of {len(tags)} "
+           f"comparisons" + (f": {', '.join(head(t) for t in both)}." if both else "."), ""]
+    why = []
+    for tag in tags:
+        off = tables[tag]["with_sources_off"]
+        finer = off.get("finer_step", {}).get(str(FINER_STEP), {})
+        said: dict = {}
+        for a, v in off.get("ise_verdict", {}).items():
+            said.setdefault(_verdict_text(v, finer.get(a)), []).append(a)
+        parts = []
+        for text, axes in said.items():
+            ratios = " / ".join(_fmt(off["ise_verdict"][a]["ratio"], 2) + "×" for a in axes)
+            step = ("; at the finer step " + " / ".join(_fmt(finer[a], 2) + "×" for a in axes)
+                    if all(a in finer for a in axes) else "")
+            parts.append(f"{' and '.join(axes)} (FCS4 {ratios} the best other's ISE{step}): "
+                         f"{text}")
+        if parts:
+            why.append(f"- {head(tag)}: " + "; ".join(parts) + ".")
+    if why:
+        out += ["Where FCS4 is not the smallest on x or y, what its section's flights with "
+                "each source of error off say:", ""] + why + [""]
+    return out
+
+
+def _verdict_text(v: dict, finer: float | None) -> str:
+    """One phrase for _explain_ise's verdict on one axis; ``finer``, FCS4 / the best other at
+    FINER_STEP times the rate, if flown."""
+    cause, closes = v["cause"], v["closes_with"]
+    if cause == "gains" and finer is not None and finer >= 1.0:
+        return (f"the gap stays with every source off and at a {FINER_STEP}× finer step, so it "
+                f"is in the gains")
+    if cause == "gains":
+        return "the gap stays with every source off, so it is in the gains and the step"
+    if cause == "sources":
+        return ("the disturbances and sensor errors together: with every source off FCS4 is "
+                "not behind")
+    if closes is None:
+        return "no single source off puts FCS4 ahead"
+    open_ = UNSTATED.get(closes.removeprefix("-"))
+    return (f"{_variant_label(closes)} decides it (FCS4 is ahead with it off)"
+            + (f", and the paper does not state its size ({open_})" if open_ else ""))
 
 
 def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench comparison",

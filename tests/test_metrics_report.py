@@ -314,6 +314,20 @@ def test_report_opens_with_every_comparisons_verdict_on_each_claim():
     assert not any(k.startswith("IADU of") for k in rows)  # no FCS3: Table 4 not judged
     assert ("FCS4 has the smallest ISE on both x and y in 1 of 2 comparisons: scenario2, 25 Hz "
             "(FCS4 `default`).") in text
+    assert "Where FCS4 is not the smallest" not in text  # no flights with sources off: no why
+    # the why, where there is one: the step clears the gains only if the finer step narrows it
+    from pil_bench.compare import _verdict_text
+    gains = {"ratio": 3.0, "closes_with": None, "cause": "gains"}
+    assert _verdict_text(gains, 2.5).endswith("and at a 4× finer step, so it is in the gains")
+    assert _verdict_text(gains, 0.8).endswith("so it is in the gains and the step")
+    noise = {"ratio": 1.4, "closes_with": "-sensors.position", "cause": "-sensors.position"}
+    assert "does not state its size (P_e of (85))" in _verdict_text(noise, 1.9)
+    assert _verdict_text({"ratio": 1.2, "closes_with": None, "cause": None}, None) == (
+        "no single source off puts FCS4 ahead")
+    tables["scenario2-50hz"]["with_sources_off"] = {"ise_verdict": {"x": gains},
+                                                    "finer_step": {"4": {"x": 2.5}}}
+    assert ("- scenario2, 50 Hz (FCS4 `default`): x (FCS4 3× the best other's ISE; at the finer "
+            "step 2.5×): the gap stays") in "\n".join(glance(tables))
 
 
 def test_explain_plan_flies_fcs4_and_whoever_beat_it():
@@ -486,6 +500,18 @@ def test_report_explains_a_lost_claim_source_by_source(tmp_path):
     off = tables["scenario2-25hz"]["with_sources_off"]
     assert off["ise"]["-wind"]["fcs4"] == ise["-wind", "fcs4"]
     assert off["iadu"]["nominal"]["fcs3"] == act["nominal", "fcs3"][0]
+    # the verdict per axis, derived here from the ratios: the source whose removal puts FCS4
+    # ahead, and whether the gap stays with everything off (the gains) or goes (the sources)
+    from pil_bench.compare import _verdict_text
+    opening = report.split("<details>")[0]
+    for a in "xy":
+        r = {k: ise[k, "fcs4"][a] / ise[k, "fcs2"][a] for k in (None, "-wind", "nominal")}
+        closes = "-wind" if r["-wind"] < 1.0 else None
+        v = off["ise_verdict"][a]
+        assert v == {"ratio": pytest.approx(r[None]), "closes_with": closes,
+                     "cause": (closes or "gains") if r["nominal"] >= 1.1 else "sources"}
+        assert _verdict_text(v, None) in opening  # the report's opening says it, per axis
+    assert "- scenario2, 25 Hz (FCS4 `25hz`): x" in opening
 
 
 def test_report_of_flights_beside_the_scenario_alone_is_their_own_comparison(tmp_path):
