@@ -638,7 +638,9 @@ def test_pil_compare_stopped_by_ctrl_c_reports_what_was_flown(tmp_path, jobs):
     lines = [proc.stderr.readline()]
     while ": completed" not in lines[-1] and lines[-1]:  # with --jobs 2, two start at once
         lines.append(proc.stderr.readline())
-    assert "flying fcs1" in lines[0] and "(default): completed" in lines[-1], lines
+    # with --jobs 2 the workers print in either order
+    assert any("flying fcs1" in line for line in lines), lines
+    assert "(default): completed" in lines[-1], lines
     proc.send_signal(signal.SIGINT)
     rest = proc.stderr.read()
     assert proc.wait(timeout=120) == 130, rest
