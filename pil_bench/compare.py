@@ -222,7 +222,7 @@ def _group_report(runs: list[RunData], paper: dict, variants: list[RunData] = ()
             markdown_table(["claim", "verdict", "numbers"], claims), ""]
     over_seeds = {}
     if seeds and len(seeds) > 1:
-        text, over_seeds = _over_seeds(seeds)
+        text, over_seeds = _over_seeds(seeds, data)
         out += text
     explained = {}
     if variants and "fcs4" in by:
@@ -297,9 +297,10 @@ def _split_seeds(runs: list[RunData]) -> dict:
     return {seed: list(cell.values()) for seed, cell in out.items()}
 
 
-def _over_seeds(seeds: dict) -> tuple[list[str], dict]:
+def _over_seeds(seeds: dict, judged_first: dict | None = None) -> tuple[list[str], dict]:
     """The claims judged at every seed flown with the same controllers as the first, counted;
-    and each controller's ISE over those seeds."""
+    and each controller's ISE over those seeds. ``judged_first``: the first seed's claims, if
+    the caller has judged them already (_claims' data)."""
     first = next(iter(seeds))
     want = sorted(r.controller for r in seeds[first])
     full = {s: runs for s, runs in seeds.items() if sorted(r.controller for r in runs) == want}
@@ -309,9 +310,12 @@ def _over_seeds(seeds: dict) -> tuple[list[str], dict]:
         by = {r.controller: r for r in runs}
         order = [c for c in ("fcs1", "fcs2", "fcs3", "fcs4") if c in by]
         flown = {c: by[c].info["status"] == "completed" for c in order}
-        act = {c: activity(by[c]) for c in order}
-        judged[s] = _claims(order, by, flown, *({c: act[c][i] for c in order}
-                                                for i in range(3)))[1]
+        if s == first and judged_first is not None:
+            judged[s] = judged_first
+        else:
+            act = {c: activity(by[c]) for c in order}
+            judged[s] = _claims(order, by, flown, *({c: act[c][i] for c in order}
+                                                    for i in range(3)))[1]
         for c in order:
             ise_of.setdefault(c, {a: [] for a in AXES})
             for a in AXES:

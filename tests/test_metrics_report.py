@@ -292,7 +292,7 @@ def test_report_opens_with_every_comparisons_verdict_on_each_claim():
     """The opening table holds, per (scenario, rate), each claim's verdict at the seed of the
     tables and its count over seeds; a claim no comparison can judge is left out; the closing
     line counts the comparisons in which FCS4 is the smallest on both x and y."""
-    from pil_bench.compare import _group_report, _split_seeds, glance
+    from pil_bench.compare import _group_report, _over_seeds, _split_seeds, glance
 
     at25 = [_fake_run("fcs4", x=1.0, y=1.0, z=5.0), _fake_run("fcs2", x=2.0, y=2.0, z=4.0),
             _fake_run("fcs4", x=1.0, y=3.0, z=5.0, seed=11),
@@ -303,6 +303,8 @@ def test_report_opens_with_every_comparisons_verdict_on_each_claim():
     for tag, runs in (("scenario2-25hz", at25), ("scenario2-50hz", at50)):
         seeds = _split_seeds(runs)
         tables[tag] = _group_report(seeds[2], {}, (), seeds)[1]
+        if len(seeds) > 1:  # the first seed's claims, judged once in the tables, count the same
+            assert tables[tag]["over_seeds"]["held_at"] == _over_seeds(seeds)[1]["held_at"]
     text = "\n".join(glance(tables))
     rows = _table_rows(text)
     assert rows["claim"] == ["scenario2, 25 Hz (FCS4 `default`)",
