@@ -893,9 +893,9 @@ def _factor_notes(order, by, p_ise, p_iadu, iadu_ours, sc) -> list[str]:
     once, below the table, and named in its rows by a letter."""
     rows, reasons = [], {}
 
-    def row(c, figure, ov, pv, why):
+    def row(c, figure, ov, pv, ratio, why):
         letter = reasons.setdefault(why, string.ascii_lowercase[len(reasons)])
-        rows.append([LABELS.get(c, c), figure, _fmt(ov), _fmt(pv), _fmt(ov / pv, 2),
+        rows.append([LABELS.get(c, c), figure, _fmt(ov), _fmt(pv), _fmt(ratio, 2),
                      f"({letter})"])
 
     for c in order:
@@ -936,7 +936,7 @@ def _factor_notes(order, by, p_ise, p_iadu, iadu_ours, sc) -> list[str]:
                 why = ("wind intensity, k_dP and the B-spline time law are not stated by the "
                        "paper; and its PID gains for FCS1 and the comparison controllers' gains "
                        "are not printed (ours: docs/).")
-            row(c, f"ISE {a}", ov, pv, why)
+            row(c, f"ISE {a}", ov, pv, ratio, why)
         for u, pv in zip(WRENCH, p_iadu.get(c, [])):
             ov = iadu_ours.get(c, {}).get(u)
             if ov is None or not pv:
@@ -944,8 +944,8 @@ def _factor_notes(order, by, p_ise, p_iadu, iadu_ours, sc) -> list[str]:
             ratio = ov / pv
             if 1 / 3 <= ratio <= 3:
                 continue
-            row(c, f"IADU {u}", ov, pv, "IADU normalisation: the paper's values cannot be the "
-                "raw integral of eq. (87) in N or N m; ours is.")
+            row(c, f"IADU {u}", ov, pv, ratio, "IADU normalisation: the paper's values cannot "
+                "be the raw integral of eq. (87) in N or N m; ours is.")
     if not rows:
         return []
     return (["### Where our figures differ from the paper's by more than ×3", "",
