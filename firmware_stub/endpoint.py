@@ -3,7 +3,13 @@
 It parses what the simulator sends (pymavlink, MAVLink 2), feeds the estimator, and on each
 HIL_SENSOR runs the flight control system and the mixer and answers HIL_ACTUATOR_CONTROLS with
 the echoed time_usec (plus DEBUG_FLOAT_ARRAY with the controller's internals). Transport-free:
-the same object serves in-process, UDP and serial.
+the same object serves in-process, UDP and serial. The contract it keeps is mavhil's.
+
+Parameters (mavhil.params): PARAM_REQUEST_LIST is answered with the identity STATUSTEXT and one
+PARAM_VALUE per parameter of the controller flown, then FW_FCS_ID and FW_RATE_HZ;
+PARAM_REQUEST_READ with the one asked for, by index or by name; PARAM_SET, before the first
+HIL_SENSOR only, rebuilds the controller with the new value and answers the value now held (the
+old one when refused: unknown value, read-only, or in flight).
 
 Robust to a faulty link: a HIL_SENSOR for the step already answered (the simulator re-sent it
 because the answer was lost, or the link duplicated it) is answered again from the cached answer,
@@ -15,40 +21,45 @@ Every refusal is counted in ``rejected`` by reason.
 
 from __future__ import annotations
 
-import os
+from mavhil import mavlink
+from mavhil.contract import (
+    ARMED_MODE,
+    DEBUG_ARRAY_LEN,
+    DEBUG_NAME_LEN,
+    FW_COMPID,
+    FW_SYSID,
+    HIL_MODE,
+    LOCKSTEP,
+    NO_SIGNAL,
+)
+from mavhil.framing import drop_partial, frame, refusal, repack
+from mavhil.params import PARAM_TYPE, char_field, identity_text, param_list
+from mavhil.signing import enable
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from .airframe import Airframe
+from .estimator import Estimator
+from .fcs import lookup, names
+from .mixer import Mixer
+from .signals import Wrench
 
-from .airframe import Airframe  # noqa: E402
-from .estimator import Estimator  # noqa: E402
-from .fcs import lookup  # noqa: E402
-from .mixer import Mixer  # noqa: E402
-from .signals import Wrench  # noqa: E402
-from .signing import drop_partial, enable, frame, refusal, repack  # noqa: E402
-
-SYSID, COMPID = 1, mavlink.MAV_COMP_ID_AUTOPILOT1
-ARMED_MODE = mavlink.MAV_MODE_FLAG_SAFETY_ARMED | mavlink.MAV_MODE_FLAG_HIL_ENABLED
-LOCKSTEP_FLAG = mavlink.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
-DEBUG_ARRAY_LEN = 58  # floats in one DEBUG_FLOAT_ARRAY
-# Unused slots of the last array are NaN, "no signal", not 0: pymavlink strips a MAVLink 2
-# payload's trailing zero bytes one at a time in Python, which for a 12-signal array is 184
-# bytes and doubled the cost of packing it (19 -> 9 us per array, timeit on this machine).
-_NO_SIGNAL = float("nan")
+IMPL = "python"  # this autopilot, in the identity STATUSTEXT
 
 
 class Endpoint:
     def __init__(self, airframe: Airframe, controller: str, dt: float,
                  param_set: str | None = None, overrides: dict | None = None,
                  internals: bool = True, signing_key: bytes | None = None) -> None:
-        self.fcs = lookup(controller)(airframe, dt, param_set, overrides)
+        self.airframe, self.dt, self.controller = airframe, dt, controller
+        self.overrides = dict(overrides or {})
+        self.fcs = lookup(controller)(airframe, dt, param_set, self.overrides)
+        self.fcs_id = names().index(controller)
         self.mixer = Mixer(airframe)
         self.estimator = Estimator()
         self.wrench = Wrench()
         self.motors = [0.0, 0.0, 0.0, 0.0]
         self.controls = [0.0] * 16
         self.internals = [0.0] * len(self.fcs.internals) if internals else None
-        self.mav = mavlink.MAVLink(None, srcSystem=SYSID, srcComponent=COMPID)
+        self.mav = mavlink.MAVLink(None, srcSystem=FW_SYSID, srcComponent=FW_COMPID)
         self.mav.robust_parsing = True  # garbage on the line is skipped, never raised
         if signing_key is not None:
             enable(self.mav, signing_key)
@@ -62,12 +73,12 @@ class Endpoint:
         self.last_heartbeat_seen = False
         # The answer's message objects, refilled and packed each step (building new ones costs a
         # third of the packing): the internals in arrays of 58, then HIL_ACTUATOR_CONTROLS.
-        name = self.fcs.name.encode()[:10]
+        name = self.fcs.name.encode()[:DEBUG_NAME_LEN]
         n_arrays = -(-len(self.internals) // DEBUG_ARRAY_LEN) if self.internals else 0
         self.debug_arrays = [mavlink.MAVLink_debug_float_array_message(
-            0, name, k, [_NO_SIGNAL] * DEBUG_ARRAY_LEN) for k in range(n_arrays)]
+            0, name, k, [NO_SIGNAL] * DEBUG_ARRAY_LEN) for k in range(n_arrays)]
         self.answer = mavlink.MAVLink_hil_actuator_controls_message(0, self.controls, 0,
-                                                                    LOCKSTEP_FLAG)
+                                                                    LOCKSTEP)
 
     def heartbeat(self) -> bytes:
         return frame(self.mav.heartbeat_encode(
@@ -143,14 +154,54 @@ class Endpoint:
                 return b""
             est.on_attitude(msg)
         elif mtype == "SET_POSITION_TARGET_LOCAL_NED":
-            if msg.target_system != SYSID:
+            if msg.target_system != FW_SYSID:
                 return self._reject("foreign_target")
             est.on_target(msg)
         elif mtype == "SET_GPS_GLOBAL_ORIGIN":
-            if msg.target_system != SYSID:
+            if msg.target_system != FW_SYSID:
                 return self._reject("foreign_target")
             est.on_origin(msg.latitude, msg.longitude, msg.altitude)
+        elif mtype in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
+            if msg.target_system != FW_SYSID:
+                return self._reject("foreign_target")
+            return self._param(mtype, msg)
         return b""
+
+    # -- parameters (mavhil.params) ---------------------------------------------------------
+    def _param(self, mtype: str, msg) -> bytes:
+        table = param_list(self.fcs.params, self.fcs_id, 1.0 / self.dt)
+        if mtype == "PARAM_REQUEST_LIST":
+            text = identity_text(self.controller, self.fcs.param_set, IMPL).encode()
+            hello = frame(self.mav.statustext_encode(mavlink.MAV_SEVERITY_INFO, text), self.mav)
+            return hello + b"".join(self._param_value(table, i) for i in range(len(table)))
+        index = msg.param_index if mtype == "PARAM_REQUEST_READ" else -1
+        if index < 0:  # by name
+            name = char_field(msg.param_id)
+            for i in range(len(table)):
+                if table[i][0] == name:
+                    index = i
+        if not 0 <= index < len(table):
+            return self._reject("unknown_param")
+        if mtype == "PARAM_SET":
+            name = table[index][0]
+            if name not in self.fcs.params:
+                self._reject("param_read_only")
+            elif self.steps:  # the controller is flying: its gains stay as they are
+                self._reject("param_set_in_flight")
+            else:
+                try:
+                    self.fcs = lookup(self.controller)(self.airframe, self.dt, self.fcs.param_set,
+                                                     self.overrides | {name: msg.param_value})
+                    self.overrides[name] = msg.param_value
+                except ValueError:  # a value the controller refuses: the old one stays
+                    self._reject("param_refused")
+                table = param_list(self.fcs.params, self.fcs_id, 1.0 / self.dt)
+        return self._param_value(table, index)
+
+    def _param_value(self, table: list, index: int) -> bytes:
+        name, value = table[index]
+        return frame(self.mav.param_value_encode(name.encode(), value, PARAM_TYPE, len(table),
+                                                 index), self.mav)
 
     def _control(self, time_usec: int) -> bytes:
         est = self.estimator
@@ -162,7 +213,7 @@ class Endpoint:
             mode = ARMED_MODE
         else:  # not enough to fly on yet: disarmed, motors off
             self.motors[0] = self.motors[1] = self.motors[2] = self.motors[3] = 0.0
-            mode = mavlink.MAV_MODE_FLAG_HIL_ENABLED
+            mode = HIL_MODE
         self.steps += 1
         c = self.controls
         c[0], c[1], c[2], c[3] = self.motors

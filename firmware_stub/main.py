@@ -11,6 +11,8 @@ import sys
 import time
 import tomllib
 
+from mavhil.contract import HEARTBEAT_PERIOD_S
+
 from .airframe import Airframe
 from .endpoint import Endpoint
 from .fcs import names
@@ -61,19 +63,19 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--rate must be between 1 and 2000 Hz, got {args.rate}")
         key = None
         if args.signing_key:
-            from .signing import load_key
+            from mavhil.signing import load_key
 
             key = load_key(args.signing_key)
         endpoint = Endpoint(airframe, args.controller, 1.0 / args.rate, args.param_set,
                             dict(args.param), internals=not args.no_internals, signing_key=key)
         if args.link == "udp":
-            from .transport import UdpPort
+            from mavhil.ports import UdpPort
 
             port = UdpPort(args.bind, args.port)
         else:
             if not args.device:
                 raise ValueError("--link serial needs --device")
-            from .transport import SerialPort
+            from mavhil.ports import SerialPort
 
             port = SerialPort(args.device, args.baud)
     except (OSError, ValueError, tomllib.TOMLDecodeError) as err:
@@ -101,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
                     port.lock()  # from now on only the simulator that shook hands is heard
                 if reply:
                     port.send(reply)
-            if now - last_hb >= 1.0:
+            if now - last_hb >= HEARTBEAT_PERIOD_S:
                 last_hb = now
                 if endpoint.peer is not None:
                     port.send(endpoint.heartbeat())

@@ -19,10 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
+from mavhil.contract import ARMED
+
 from . import __version__, disturbances, plant
 from .errors import BenchError, ConfigError, LinkError
-from .hil import mavlink
-from .link import FirmwareSpec, make_link
+from .link import FirmwareSpec, loopback, make_link
 from .link.faults import Faults, FaultyLink
 from .metrics import percentiles, run_metrics
 from .recorder import Recorder, make_run_dir
@@ -134,12 +135,9 @@ COLUMNS = (
        "gyro_err_p", "gyro_err_q", "gyro_err_r", "pos_err_x", "pos_err_y", "pos_err_z"]
 )
 COLUMNS_TIMING = ["t_send", "t_recv", "rtt_ms", "late_ms", "retries", "missed"]
-ARMED_FLAG = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 
 def run(sc: Scenario, opt: RunOptions) -> RunResult:
-    from firmware_stub.fcs import lookup
-
     if opt.pace not in PACES:
         raise ConfigError("--pace", f"must be one of {', '.join(PACES)}, got {opt.pace!r}")
     rate = opt.rate or sc.rate
@@ -150,21 +148,15 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         raise ConfigError("--duration", f"gives no step at {rate:g} Hz")
     seed = sc.data["seed"] if opt.seed is None else opt.seed
     controller = opt.controller or sc.data["controller"]
-    fcs_cls = lookup(controller)
     sc_set, sc_params = sc.controller_choice(controller)
     param_set = opt.param_set or sc_set
     overrides = dict(sc_params) | dict(opt.params)
+    loopback.check(controller, param_set, overrides)  # a typo is refused before anything starts
     airframe = firmware_airframe(sc.vehicle)
-    from firmware_stub.airframe import Airframe
-
-    try:  # the controller itself refuses unknown parameter sets and parameters
-        probe = fcs_cls(Airframe.from_mapping(airframe), dt, param_set, overrides)
-    except ValueError as err:
-        raise ConfigError("controller", str(err)) from None
     faults = _faults(sc, opt)
     key = _signing_key(opt.signing_key)
     world = World(sc, seed, dt, steps)
-    internals = [f"fcs_{n}" for n in fcs_cls.internals] if opt.internals else []
+    internals = [f"fcs_{n}" for n in loopback.internals(controller)] if opt.internals else []
     columns = COLUMNS + internals + COLUMNS_TIMING
     run_dir = make_run_dir(opt.out, sc.name, controller, opt.link)
     info = {
@@ -172,9 +164,10 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
                      "overrides": sc.overrides, "resolved": sc.data},
         "vehicle": {"file": str(sc.vehicle_path), "resolved": sc.vehicle,
                     "plant": world.params.__dict__, "firmware_airframe": airframe},
-        "controller": {"name": controller, "param_set": probe.param_set,
-                       "overrides": dict(opt.params),  # --param: over the set and the scenario
-                       "params": probe.params, "settling_bounds": probe.settling_bounds()},
+        # the set and parameters flown are what the autopilot reports (``reported``), once shaken
+        # hands; until then, and if it reports none, the set asked for
+        "controller": {"name": controller, "param_set": param_set,
+                       "overrides": dict(opt.params)},  # --param: over the set and the scenario
         "link": {"transport": opt.link, "external": opt.external, "pace": opt.pace,
                  "faults": faults.as_dict() if faults.active else None,
                  "signing": key is not None},
@@ -202,6 +195,10 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         link.open(None if opt.external else spec)
         info["link"]["endpoint"] = link.describe()
         session.handshake(HOME, opt.handshake_timeout)
+        # the loopback autopilot was started with the overrides; an external one is given them
+        reported = session.parameters(overrides if opt.external else None)
+        info["controller"].update(_flown(reported, controller, param_set, rate))
+        rec.note(controller=info["controller"])
         timing["loop_start"] = time.perf_counter()
         status, reason = _loop(world, session, rec, rows, timing, opt, dt, steps, len(internals))
     except KeyboardInterrupt:
@@ -283,7 +280,7 @@ def _loop(world: World, session: HostSession, rec: Recorder, rows: list, timing:
             c = ans.controls
             cmd = [c[0], c[1], c[2], c[3]]
             cmd_wrench = [c[4], c[5], c[6], c[7]]
-            armed = 1.0 if ans.mode & ARMED_FLAG else 0.0
+            armed = 1.0 if ans.mode & ARMED else 0.0
             t_recv = ans.t_recv
             vals = ans.internals[:n_internals]
             internals = vals + nan_internals[len(vals):]
@@ -398,6 +395,30 @@ def _autopilot_counts(link, log_file: Path) -> dict | None:
     return None
 
 
+def _flown(reported: dict | str, controller: str, param_set: str | None, rate: float) -> dict:
+    """run.json's controller fields from what the autopilot reports it flies; a LinkError if
+    that is not the controller, set or rate this run asked for."""
+    if not isinstance(reported, dict):
+        return {"reported": reported}
+    said = reported["identity"] or {}
+    flies = said.get("controller")
+    if flies is None and reported["fcs_id"] is not None:
+        names = loopback.controllers()
+        flies = names[reported["fcs_id"]] if 0 <= reported["fcs_id"] < len(names) else "?"
+    if flies is not None and flies != controller:
+        raise LinkError(f"the autopilot reports it flies {flies}, not {controller} (give "
+                        f"--controller {flies}, or start it with {controller})")
+    flown_set = said.get("param_set")
+    if param_set and flown_set and flown_set != param_set:
+        raise LinkError(f"the autopilot reports it flies {controller}'s set {flown_set!r}, not "
+                        f"{param_set!r} (start it with --param-set {param_set})")
+    if reported["rate_hz"] is not None and not math.isclose(reported["rate_hz"], rate,
+                                                             rel_tol=1e-6):
+        raise LinkError(f"the autopilot reports a control rate of {reported['rate_hz']:g} Hz, "
+                        f"not the run's {rate:g} Hz (start it with --rate {rate:g})")
+    return {"param_set": flown_set or param_set, "reported": reported}
+
+
 def _faults(sc: Scenario, opt: RunOptions) -> Faults:
     """The scenario's [faults], with the command line's values over them."""
     try:
@@ -416,7 +437,7 @@ def _faults(sc: Scenario, opt: RunOptions) -> Faults:
 def _signing_key(path: Path | None) -> bytes | None:
     if path is None:
         return None
-    from firmware_stub.signing import SigningKeyError, load_key
+    from mavhil.signing import SigningKeyError, load_key
 
     try:
         return load_key(str(path))
@@ -428,9 +449,7 @@ def _versions() -> dict:
     import pymavlink
     import scipy
 
-    import firmware_stub
-
-    return {"pil_bench": __version__, "firmware_stub": firmware_stub.__version__,
+    return {"pil_bench": __version__, "firmware_stub": loopback.version(),
             "python": platform.python_version(), "numpy": np.__version__,
             "scipy": scipy.__version__,
             "pymavlink": getattr(pymavlink, "__version__", "unknown"),

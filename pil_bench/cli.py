@@ -42,10 +42,9 @@ def _params(items: list[str]) -> dict:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from firmware_stub.fcs import names
-
     from .bench import PACES
     from .link import REGISTRY
+    from .link.loopback import controllers as names
 
     p = argparse.ArgumentParser(prog="pil-run", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -273,8 +272,6 @@ def compare_main(argv: list[str] | None = None) -> int:
 
     from rich.console import Console
 
-    from firmware_stub.fcs import names
-
     from .bench import RunOptions
     from .compare import (
         FINER_STEP,
@@ -285,6 +282,7 @@ def compare_main(argv: list[str] | None = None) -> int:
         explain_scalings,
         load_run,
     )
+    from .link.loopback import controllers as names
     from .scenario import load_scenario, parse_overrides
 
     console = Console(stderr=True)
@@ -552,10 +550,9 @@ def sweep_main(argv: list[str] | None = None) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from firmware_stub.fcs import names
-
     from .bench import RunOptions
     from .compare import markdown_table
+    from .link.loopback import controllers as names
     from .metrics import WRENCH
     from .recorder import write_json
     from .scenario import load_scenario, parse_overrides
@@ -569,7 +566,7 @@ def sweep_main(argv: list[str] | None = None) -> int:
                     "--param-set paper; pil-sweep scenario2 --controller fcs2 --rates 25 "
                     "--seeds scenario,11,12,13,14,15 --without uncertainty")
     p.add_argument("scenarios", nargs="+")
-    p.add_argument("--controller", default="fcs4", choices=names())
+    p.add_argument("--controller", required=True, choices=names())
     p.add_argument("--param-set", default=None)
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="override one controller parameter (repeatable)")

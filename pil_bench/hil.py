@@ -1,5 +1,5 @@
-"""The host's half of the link contract: measurements and reference to MAVLink bytes, and the
-controller's answers back. Every byte goes through pymavlink (MAVLink 2, common dialect).
+"""The host's half of the link contract (mavhil): measurements and reference to MAVLink bytes.
+Every byte goes through pymavlink (MAVLink 2, common dialect).
 
 Per control step the host sends, in one write: HIL_GPS, HIL_STATE_QUATERNION,
 SET_POSITION_TARGET_LOCAL_NED, then HIL_SENSOR, whose arrival makes the controller run (as
@@ -9,20 +9,16 @@ HIL_ACTUATOR_CONTROLS, echoing HIL_SENSOR's time_usec.
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
-
-from firmware_stub.signing import frame  # noqa: E402
-
-HOST_SYSID, HOST_COMPID = 250, 1  # the simulator
-FW_SYSID, FW_COMPID = 1, mavlink.MAV_COMP_ID_AUTOPILOT1  # the autopilot
-# PX4's HIL_SENSOR groups: accel 0x7, gyro 0x38, mag 0x1C0, baro (abs, alt, temp) 0x1A00,
-# diff 0x400.
-FIELDS_ALL = 0x7 | 0x38 | 0x1C0 | 0x1A00 | 0x400
-# Position, velocity, acceleration and yaw are set; yaw rate ignored (POSITION_TARGET_TYPEMASK).
-TARGET_TYPEMASK = mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+from mavhil import mavlink
+from mavhil.contract import (
+    FIELDS_ALL,
+    FW_COMPID,
+    FW_SYSID,
+    HOST_COMPID,
+    HOST_SYSID,
+    TARGET_TYPEMASK,
+)
+from mavhil.framing import frame
 
 
 class HostEncoder:

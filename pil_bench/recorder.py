@@ -85,6 +85,11 @@ class Recorder:
         self._bin.flush()
         self._tlog.flush()
 
+    def note(self, **fields) -> None:
+        """Add to run.json now, not only at the end: what a killed run must still say."""
+        self.info.update(fields)
+        write_json(self.dir / "run.json", self.info)
+
     def finish(self, status: str, reason: str, **extra) -> None:
         self._bin.close()
         self._tlog.close()

@@ -1,4 +1,11 @@
-"""The host's MAVLink session over a link: handshake, one exchange per control step, heartbeats.
+"""The host's MAVLink session over a link: handshake, the parameters the autopilot reports, one
+exchange per control step, heartbeats. The rules are mavhil's (docs/link.md).
+
+Parameters (``parameters``, right after the handshake): PARAM_SET for each value the host must
+give an external autopilot, each confirmed by the PARAM_VALUE it answers; then
+PARAM_REQUEST_LIST, collecting the identity STATUSTEXT and the PARAM_VALUEs until the line has
+been quiet ``PARAM_QUIET_S``, and PARAM_REQUEST_READ for each index still missing, up to
+``PARAM_TRIES`` rounds. An autopilot that answers none of it is recorded as "not reported".
 
 Pacing:
 - lockstep: the host waits for the HIL_ACTUATOR_CONTROLS whose echoed time_usec matches the step;
@@ -19,11 +26,27 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-from firmware_stub.signing import drop_partial, enable, refusal, repack
+from mavhil import mavlink
+from mavhil.contract import FW_COMPID, FW_SYSID, HANDSHAKE_RESEND_S, HEARTBEAT_PERIOD_S
+from mavhil.framing import drop_partial, frame, refusal, repack
+from mavhil.params import (
+    FCS_ID,
+    PARAM_TYPE,
+    RATE_HZ,
+    char_field,
+    float32_decimal,
+    parse_identity,
+)
+from mavhil.signing import enable
 
 from .errors import LinkError
-from .hil import FW_COMPID, FW_SYSID, HostEncoder, mavlink, parser
+from .hil import HostEncoder, parser
 from .link import Link
+
+PARAM_FIRST_S = 0.5  # s to wait for the first answer to a parameter request
+PARAM_QUIET_S = 0.2  # s without a new PARAM_VALUE: what has not come is asked again
+PARAM_TRIES = 4  # rounds of requests before the parameters are taken as they came
+NOT_REPORTED = "not reported"
 
 REASONS = {"garbage_bytes": "bytes of garbage", "bad_frames": "corrupt frames",
            "mavlink1": "MAVLink 1 frames (the bench speaks MAVLink 2)",
@@ -74,7 +97,7 @@ class HostSession:
             hello = [self.encoder.heartbeat(), self.encoder.origin(*origin)]
             self.link.send(b"".join(hello))
             self.recorder.tlog(hello)
-            end = time.monotonic() + 0.25
+            end = time.monotonic() + HANDSHAKE_RESEND_S
             while time.monotonic() < end:
                 for msg in self._read(end - time.monotonic()):
                     if msg.get_type() == "HEARTBEAT":
@@ -90,6 +113,86 @@ class HostSession:
                                 f"({self.link.peer_exit()})")
         raise LinkError(f"no HEARTBEAT from the autopilot within {timeout:g} s "
                         f"on {self.link.describe()}{self.heard()}")
+
+    # -- parameters --------------------------------------------------------------------------
+    def parameters(self, to_set: dict[str, float] | None = None) -> dict | str:
+        """PARAM_SET each of ``to_set``, then what the autopilot reports it flies: {"identity"
+        (controller, param_set, impl of its STATUSTEXT, or None), "statustext", "params" (each
+        value as the shortest decimal of its float32), "fcs_id", "rate_hz", "param_count",
+        "missing" (names of indices that never came: their numbers), "requests"}; NOT_REPORTED
+        if it answers no parameter request."""
+        for name, value in (to_set or {}).items():
+            self._set_param(name, value)
+        table: dict[int, tuple[str, float]] = {}
+        got = {"count": None, "text": None}
+        requests = 0
+        for _ in range(PARAM_TRIES):
+            missing = ([] if got["count"] is None else
+                       [i for i in range(got["count"]) if i not in table])
+            if got["count"] is not None and not missing and got["text"] is not None:
+                break
+            if got["count"] is None or (got["text"] is None and requests < 2):
+                ask = [mavlink.MAVLink_param_request_list_message(FW_SYSID, FW_COMPID)]
+            elif missing:
+                ask = [mavlink.MAVLink_param_request_read_message(FW_SYSID, FW_COMPID, b"", i)
+                       for i in missing]
+            else:  # every value, and no STATUSTEXT after asking twice: it sends none
+                break
+            requests += 1
+            frames = [frame(m, self.encoder.mav) for m in ask]
+            self.link.send(b"".join(frames))
+            self.recorder.tlog(frames)
+            self._collect_params(table, got)
+        if got["count"] is None:
+            return NOT_REPORTED
+        named = {name: float32_decimal(value) for name, value in table.values()}
+        return {"identity": parse_identity(got["text"]) if got["text"] else None,
+                "statustext": got["text"],
+                "params": {k: v for k, v in named.items() if k not in (FCS_ID, RATE_HZ)},
+                "fcs_id": int(named[FCS_ID]) if FCS_ID in named else None,
+                "rate_hz": named.get(RATE_HZ), "param_count": got["count"],
+                "missing": [i for i in range(got["count"]) if i not in table],
+                "requests": requests}
+
+    def _collect_params(self, table: dict, got: dict) -> None:
+        """Read PARAM_VALUEs (and the STATUSTEXT) into ``table`` until the line is quiet."""
+        end = time.monotonic() + PARAM_FIRST_S
+        while time.monotonic() < end:
+            for msg in self._read(end - time.monotonic()):
+                mtype = msg.get_type()
+                if mtype == "PARAM_VALUE" and 0 <= msg.param_index < msg.param_count:
+                    table[msg.param_index] = (char_field(msg.param_id), msg.param_value)
+                    got["count"] = msg.param_count
+                    end = time.monotonic() + PARAM_QUIET_S
+                elif mtype == "STATUSTEXT" and parse_identity(char_field(msg.text)):
+                    got["text"] = char_field(msg.text)
+                elif mtype == "HEARTBEAT":
+                    self.peer_heartbeats += 1
+            if got["count"] is not None and len(table) == got["count"] and got["text"]:
+                return
+
+    def _set_param(self, name: str, value: float) -> None:
+        """PARAM_SET, confirmed by the PARAM_VALUE of that name holding the value (as float32)."""
+        want = float32_decimal(value)
+        for _ in range(PARAM_TRIES):
+            msg = mavlink.MAVLink_param_set_message(FW_SYSID, FW_COMPID, name.encode(), value,
+                                                    PARAM_TYPE)
+            data = frame(msg, self.encoder.mav)
+            self.link.send(data)
+            self.recorder.tlog([data])
+            end = time.monotonic() + PARAM_FIRST_S
+            while time.monotonic() < end:
+                for answer in self._read(end - time.monotonic()):
+                    if (answer.get_type() == "PARAM_VALUE"
+                            and char_field(answer.param_id) == name):
+                        held = float32_decimal(answer.param_value)
+                        if held != want:
+                            raise LinkError(f"the autopilot refused {name} = {value:g}: it "
+                                            f"holds {held:g}")
+                        return
+        raise LinkError(f"the autopilot did not confirm {name} = {value:g} (PARAM_SET, "
+                        f"{PARAM_TRIES} tries): it has no such parameter, or no parameter "
+                        f"protocol{self.heard()}")
 
     def rejections(self) -> dict:
         out = dict(self.rejected_by)
@@ -139,7 +242,7 @@ class HostSession:
     # -- one control step -------------------------------------------------------------------
     def send_step(self, frames: list[bytes]) -> float:
         now = time.monotonic()
-        if now - self._last_hb >= 1.0:  # HEARTBEAT at 1 Hz of wall-clock time
+        if now - self._last_hb >= HEARTBEAT_PERIOD_S:  # in wall-clock time
             # after the step's frames: packed after them, it must follow them, or with signing
             # its newer timestamp would make the autopilot refuse them as replays
             frames = frames + [self.encoder.heartbeat()]
@@ -190,7 +293,4 @@ class HostSession:
 
     def _repack(self, frames: list[bytes]) -> list[bytes]:
         """The same messages with a fresh sequence number and signature."""
-        return [repack(frame, self.encoder.mav) for frame in frames]
-
-
-__all__ = ["Answer", "HostSession", "mavlink"]
+        return [repack(data, self.encoder.mav) for data in frames]

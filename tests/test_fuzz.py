@@ -180,8 +180,9 @@ def test_refilled_messages_are_the_bytes_of_freshly_encoded_ones(x, t):
     byte, those of pymavlink's *_encode with every field given (a field left stale would not)."""
     from types import SimpleNamespace
 
-    from firmware_stub.signing import frame
-    from pil_bench.hil import FIELDS_ALL, FW_COMPID, FW_SYSID, TARGET_TYPEMASK, _cm, _mg
+    from mavhil.contract import FIELDS_ALL, FW_COMPID, FW_SYSID, TARGET_TYPEMASK
+    from mavhil.framing import frame
+    from pil_bench.hil import _cm, _mg
 
     m = SimpleNamespace(geodetic=(47.3 + x[0] * 1e-3, 8.5 + x[1] * 1e-3, 488.0 + x[2]),
                         velocity=tuple(x[3:6]), quaternion=(0.5, 0.5, -0.5, 0.5),

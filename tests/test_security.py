@@ -13,12 +13,13 @@ from fake_autopilot import FakeAutopilot, endpoint
 from pymavlink.dialects.v20 import common as mavlink
 
 from firmware_stub.main import build_parser as fw_parser
-from firmware_stub.signing import load_key
-from firmware_stub.transport import UdpPort
+from mavhil.contract import FW_SYSID
+from mavhil.ports import UdpPort
+from mavhil.signing import load_key, new_key
 from pil_bench.bench import COLUMNS_TIMING, RunOptions, run
 from pil_bench.cli import build_parser
 from pil_bench.errors import ConfigError
-from pil_bench.hil import FW_SYSID, HostEncoder
+from pil_bench.hil import HostEncoder
 from pil_bench.link.udp import UdpLink
 from pil_bench.recorder import read_steps
 from pil_bench.scenario import load_scenario
@@ -29,7 +30,7 @@ DURATION = 4.0
 
 def _key(tmp_path, name="link.key"):
     path = tmp_path / name
-    path.write_text(secrets.token_hex(32) + "\n")
+    path.write_text(new_key() + "\n")
     return path
 
 
@@ -167,7 +168,7 @@ def test_forged_unsigned_and_wrongly_signed_answers_are_refused_mid_run(clean, t
     key_path = _key(tmp_path)
     plain = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     wrong = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-    from firmware_stub.signing import enable
+    from mavhil.signing import enable
     enable(wrong, secrets.token_bytes(32))
 
     def forge(ep, reply):
@@ -189,7 +190,7 @@ def test_forged_unsigned_and_wrongly_signed_answers_are_refused_mid_run(clean, t
 def test_a_forged_far_future_timestamp_does_not_lock_the_autopilot_out(clean, tmp_path):
     """A frame with a wrong signature must not move the replay clock of the sender it claims."""
     key_path = _key(tmp_path)
-    from firmware_stub.signing import enable
+    from mavhil.signing import enable
     liar = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     enable(liar, secrets.token_bytes(32))
     liar.signing.timestamp = 2 ** 47  # years ahead

@@ -18,7 +18,7 @@ from ..errors import LinkError
 class FirmwareSpec:
     """How to start the loopback autopilot, ``pil-fw``."""
 
-    airframe: dict  # the firmware's nominal airframe (firmware_stub.airframe.Airframe fields)
+    airframe: dict  # the firmware's nominal airframe (the fields of pil-fw's [airframe] table)
     airframe_file: Path  # the same, written as TOML for the pil-fw process
     controller: str
     rate: float

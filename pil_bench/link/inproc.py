@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from mavhil.signing import load_key
+
 from ..errors import LinkError
 from .base import FirmwareSpec, Link
 
@@ -22,12 +24,14 @@ class InprocLink(Link):
 
         key = None
         if firmware.signing_key is not None:
-            from firmware_stub.signing import load_key
-
             key = load_key(str(firmware.signing_key))
-        self.endpoint = Endpoint(Airframe.from_mapping(firmware.airframe), firmware.controller,
-                                 1.0 / firmware.rate, firmware.param_set, firmware.overrides,
-                                 internals=firmware.internals, signing_key=key)
+        try:  # as pil-fw refuses it at start: a value the controller cannot take
+            self.endpoint = Endpoint(Airframe.from_mapping(firmware.airframe),
+                                     firmware.controller, 1.0 / firmware.rate, firmware.param_set,
+                                     firmware.overrides, internals=firmware.internals,
+                                     signing_key=key)
+        except ValueError as err:
+            raise LinkError(f"the loopback firmware refused to start: {err}") from None
 
     def send(self, data: bytes) -> None:
         reply = self.endpoint.receive(data)

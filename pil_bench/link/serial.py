@@ -10,7 +10,7 @@ import select
 import threading
 import tty
 
-from firmware_stub.transport import wait_readable
+from mavhil.ports import wait_readable
 
 from ..errors import LinkError
 from .base import FirmwareProcess, FirmwareSpec, Link

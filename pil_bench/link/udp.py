@@ -5,7 +5,7 @@ from __future__ import annotations
 import errno
 import socket
 
-from firmware_stub.transport import wait_readable
+from mavhil.ports import wait_readable
 
 from ..errors import LinkError
 from .base import FirmwareProcess, FirmwareSpec, Link

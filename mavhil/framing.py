@@ -1,66 +1,10 @@
-"""What both ends of the link refuse, how they pack a frame, and MAVLink 2 message signing, shared
-by the autopilot and the bench: the key file and pymavlink's ``MAVLink.signing`` set up the same
-way on both sides.
-
-A key file holds the 32-byte secret as 64 hexadecimal digits (whitespace ignored), e.g. made with
-``python -c "import secrets; print(secrets.token_hex(32))" > link.key``. Both sides sign every
-message they send and accept only messages signed with the key, with a timestamp newer than the
-last one seen from that sender (pymavlink's replay check); unsigned messages are refused.
-"""
+"""How both ends of the link pack a frame, pack it again, and refuse one: every byte through
+pymavlink (MAVLink 2, common dialect)."""
 
 from __future__ import annotations
 
-import hashlib
-import time
-
-KEY_BYTES = 32
-EPOCH_2015 = 1420070400  # MAVLink signing timestamps count 10 us units from 2015-01-01 UTC
-
-
-class SigningKeyError(ValueError):
-    """A key file that cannot be used; the message says why."""
-
-
-def load_key(path: str) -> bytes:
-    try:
-        with open(path, "rb") as fh:
-            raw = fh.read(4096)
-    except OSError as err:
-        raise SigningKeyError(f"cannot read signing key file {path}: {err.strerror}") from None
-    text = b"".join(raw.split())
-    try:
-        key = bytes.fromhex(text.decode("ascii"))
-    except (UnicodeDecodeError, ValueError):
-        key = b""
-    if len(key) != KEY_BYTES:
-        raise SigningKeyError(f"signing key file {path} must hold {KEY_BYTES} bytes as "
-                        f"{2 * KEY_BYTES} hexadecimal digits")
-    return key
-
-
-def _refuse_unsigned(_mav, _msg_id) -> bool:
-    return False
-
-
-def enable(mav, key: bytes, link_id: int = 0) -> None:
-    """Sign what ``mav`` packs and refuse what it parses unless signed with ``key``."""
-    s = mav.signing
-    s.secret_key = key
-    s.link_id = link_id
-    s.sign_outgoing = True
-    s.allow_unsigned_callback = _refuse_unsigned
-    s.timestamp = int((time.time() - EPOCH_2015) * 100_000)
-    # pymavlink's check_signature records a frame's timestamp as the sender's latest *before*
-    # it checks the signature, so one forged frame with a far-future timestamp would make every
-    # later genuine frame of that sender look like a replay. Check the signature first.
-    check = mav.check_signature
-
-    def check_signature(msgbuf, src_system, src_component):
-        if hashlib.sha256(key + bytes(msgbuf[:-6])).digest()[:6] != bytes(msgbuf[-6:]):
-            return False
-        return check(msgbuf, src_system, src_component)
-
-    mav.check_signature = check_signature
+from . import mavlink
+from .signing import signed_with
 
 
 def classify_bad(msg, key: bytes | None = None) -> str:
@@ -76,8 +20,7 @@ def classify_bad(msg, key: bytes | None = None) -> str:
     if reason == "Invalid signature":
         if not (len(data) > 2 and data[2] & 0x01):
             return "unsigned"
-        if key is not None and len(data) > 13 and \
-                hashlib.sha256(key + bytes(data[:-6])).digest()[:6] == bytes(data[-6:]):
+        if key is not None and len(data) > 13 and signed_with(key, data):
             return "replayed"
         return "bad_signature"
     return "bad_frames"
@@ -111,8 +54,6 @@ def repack(data: bytes, mav) -> bytes:
     """The frames in ``data`` packed again by ``mav``: a fresh sequence number and, when it signs,
     a fresh signature. A signed frame sent twice is refused as a replay, so a re-sent step (host)
     or a re-sent answer (autopilot) must go out this way."""
-    from pymavlink.dialects.v20 import common as mavlink
-
     reader = mavlink.MAVLink(None)  # no key: reads our own frames without checking them
     return b"".join(frame(msg, mav) for msg in reader.parse_buffer(data) or ()
                     if msg.get_type() != "BAD_DATA")

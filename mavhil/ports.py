@@ -1,4 +1,6 @@
-"""The autopilot's side of the wire: a UDP socket or a serial port (pyserial), moving bytes only."""
+"""Waiting for bytes, and the autopilot's side of the wire: a UDP socket or a serial port
+(pyserial), moving bytes only. The bench's transports (pil_bench/link/) wait with the same
+``wait_readable``."""
 
 from __future__ import annotations
 

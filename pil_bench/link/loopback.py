@@ -1,0 +1,58 @@
+"""The loopback autopilot (firmware_stub) as the rest of the bench may know it: the names of its
+controllers, their parameter sets and logged signals, checked before a flight so that a typo is
+refused with a clear message, not after the autopilot has started. What a run flew is what the
+autopilot reports (mavhil.params), never read from here."""
+
+from __future__ import annotations
+
+from ..errors import ConfigError
+
+
+def controllers() -> list[str]:
+    """The loopback autopilot's flight control systems, in its registry's (sorted) order."""
+    from firmware_stub.fcs import names
+
+    return names()
+
+
+def _fcs(controller: str):
+    from firmware_stub.fcs import lookup
+
+    try:
+        return lookup(controller)
+    except ValueError as err:
+        raise ConfigError("controller", str(err)) from None
+
+
+def parameter_sets(controller: str) -> dict[str, dict[str, float]]:
+    """{set name: {parameter: value}} of one controller."""
+    return _fcs(controller).parameter_sets
+
+
+def default_set(controller: str) -> str:
+    return _fcs(controller).default_set
+
+
+def internals(controller: str) -> tuple[str, ...]:
+    """The internal signals the controller sends in DEBUG_FLOAT_ARRAY, in order."""
+    return _fcs(controller).internals
+
+
+def check(controller: str, param_set: str | None, params: dict) -> None:
+    """Refuse an unknown controller, parameter set or parameter by name (ConfigError), as the
+    loopback autopilot itself would at start."""
+    sets = parameter_sets(controller)
+    chosen = param_set or default_set(controller)
+    if chosen not in sets:
+        raise ConfigError("controller", f"{controller}: unknown parameter set {chosen!r}; "
+                          f"known: {', '.join(sorted(sets))}")
+    unknown = sorted(k for k in params if k not in sets[chosen])
+    if unknown:
+        raise ConfigError("controller", f"{controller}: unknown parameter {unknown[0]!r}; "
+                          f"known: {', '.join(sorted(sets[chosen]))}")
+
+
+def version() -> str:
+    import firmware_stub
+
+    return firmware_stub.__version__
