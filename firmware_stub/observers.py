@@ -15,10 +15,8 @@ interval before instead makes every control increment look like a disturbance, w
 closes a fast loop through the observer). Explicit Euler (``advance`` then ``correct``), implicit
 Euler with the set-valued sign (FTO, ``implicit=True``) or linearly implicit / predictor-corrector
 Euler (FXESO, ``current=2/1``); see docs/fcs4.md §2. State is initialised from the first sample
-(Gamma_0 = eta', Gamma_1 = P).
-
-``fxeso_settling_bound`` evaluates (52) with scipy and ``fxeso_linear_poles`` the error
-dynamics inside fal's linear zone with numpy; both run at construction, never in update().
+(Gamma_0 = eta', Gamma_1 = P). The bound (52) and the poles inside fal's linear zone are host-side
+theory, computed from the gains the autopilot reports (docs/fcs4.md, "Settling bounds").
 """
 
 from __future__ import annotations
@@ -271,47 +269,3 @@ class FXESO:
         self.g1 += dt * dg1
         self.g2 = clamp(self.g2 + dt * dg2, -self.v_max, self.v_max)
         self.g3 = clamp(self.g3 + dt * self.c3, -self.d_max, self.d_max)  # (48): Gamma_3'
-
-
-def fxeso_settling_bound(rho: tuple[float, float, float], rhobar: float, a_bar: float,
-                         b_bar: float) -> float:
-    """Eq. (52): T2 <= lmax(P1)^Lambda / (Xi1 Lambda) + 1 / (Xi2 sigma wbar^sigma), with
-    Xi_i = lmin(Q_i)/lmax(P_i), Lambda = 1 - a_bar, sigma = b_bar - 1, wbar = lmin(P2), and
-    P_i A_i + A_i^T P_i = -Q_i (the print's "P1 A1 + A1^T = Q1" lost a P and a sign), Q_i = I.
-    Host-side helper (scipy); never called from update()."""
-    import numpy as np
-    from scipy.linalg import solve_continuous_lyapunov
-
-    def pq(r: tuple[float, float, float]) -> tuple[float, float, float]:
-        a = np.array([[-r[0], 1.0, 0.0], [-r[1], 0.0, 1.0], [-r[2], 0.0, 0.0]])  # (7)
-        q = np.eye(3)
-        p = solve_continuous_lyapunov(a.T, -q)  # A^T P + P A = -Q
-        ev = np.linalg.eigvalsh(0.5 * (p + p.T))
-        return float(ev.min()), float(ev.max()), float(np.linalg.eigvalsh(q).min())
-
-    p1min, p1max, q1min = pq(rho)
-    p2min, p2max, q2min = pq((rhobar, rhobar, rhobar))
-    lam = 1.0 - a_bar
-    sig = b_bar - 1.0
-    xi1 = q1min / p1max
-    xi2 = q2min / p2max
-    wbar = p2min
-    return math.pow(p1max, lam) / (xi1 * lam) + 1.0 / (xi2 * sig * math.pow(wbar, sig))
-
-
-def fxeso_linear_poles(rho: tuple[float, float, float], a_bar: float, fal_delta: float,
-                       l_p: float, h: float) -> list[complex]:
-    """Poles of the FXESO's estimation error inside fal's linear zone (|l1| <= fal_delta and
-    h |l1| small): there (48) is a linear ESO with gains L_i = rho_i fal_delta^(a_i - 1), fal's
-    slope, plus l_p h / 2 on the third, the sigmoid's slope at 0; the b_i > 1 terms have zero
-    slope at 0. The error e = P - Gamma_1 then obeys e^(3) + L1 e^(2) + L2 e' + L3 e = d', d the
-    lumped disturbance.
-    The printed powers (fal_delta = 0) have infinite slope at 0, hence no linear zone."""
-    import numpy as np
-
-    if not fal_delta > 0.0:
-        raise ValueError("the printed powers have infinite slope at 0: give fal_delta > 0")
-    a = (a_bar, 2.0 * a_bar - 1.0, 3.0 * a_bar - 2.0)
-    gains = [r * math.pow(fal_delta, ai - 1.0) for r, ai in zip(rho, a)]
-    gains[2] += 0.5 * l_p * h
-    return [complex(z) for z in np.roots([1.0, *gains])]

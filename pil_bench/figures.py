@@ -1,6 +1,7 @@
-"""Figures from run folders, in the spirit of the paper's Figures 5-23. Each function takes one
-or more runs (label, columns) and writes one PNG; runs are overlaid, so the same code draws one
-flight or the comparison of four controllers."""
+"""Figures from run folders. Each function takes one or more runs (label, columns), the path
+and the title, and writes one PNG; runs are overlaid, so the same code draws one flight or the
+comparison of every controller flown. Which figures a report draws, and their titles, are the
+report's (a study's)."""
 
 from __future__ import annotations
 
@@ -50,7 +51,7 @@ def _panels(runs: Runs, path: Path, title: str, rows: list, ylabel_unit: str = "
     return _save(fig, path)
 
 
-def trajectory_3d(runs: Runs, path: Path) -> Path:
+def trajectory_3d(runs: Runs, path: Path, title: str) -> Path:
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     first = runs[0][1]
@@ -60,12 +61,12 @@ def trajectory_3d(runs: Runs, path: Path) -> Path:
     ax.set_xlabel("x (north), m")
     ax.set_ylabel("y (east), m")
     ax.set_zlabel("z (altitude), m")
-    ax.set_title("3D trajectory (Figures 5, 17)")
+    ax.set_title(title)
     ax.legend(fontsize=7)
     return _save(fig, path)
 
 
-def xy_plane(runs: Runs, path: Path) -> Path:
+def xy_plane(runs: Runs, path: Path, title: str) -> Path:
     fig, ax = plt.subplots(figsize=(6, 6))
     first = runs[0][1]
     ax.plot(first["ref_y"], first["ref_x"], "k--", lw=1.0, label="reference")
@@ -75,54 +76,53 @@ def xy_plane(runs: Runs, path: Path) -> Path:
     ax.set_ylabel("x (north), m")
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(alpha=0.3)
-    ax.set_title("x-y plane (Figures 6, 18)")
+    ax.set_title(title)
     ax.legend(fontsize=7)
     return _save(fig, path)
 
 
-def tracking_errors(runs: Runs, path: Path) -> Path:
+def tracking_errors(runs: Runs, path: Path, title: str) -> Path:
     derived = [(n, {**c, **{f"e_{a}": c[a] - c[f"ref_{a}"] for a in "xyz"}}) for n, c in runs]
-    return _panels(derived, path, "Tracking errors (Figures 7, 19)",
-                   [("e_x", "e_x"), ("e_y", "e_y"), ("e_z", "e_z")], ", m")
+    return _panels(derived, path, title, [("e_x", "e_x"), ("e_y", "e_y"), ("e_z", "e_z")],
+                   ", m")
 
 
-def positions(runs: Runs, path: Path) -> Path:
-    return _panels(runs, path, "Positions (Figures 8, 20)", [("x", "x"), ("y", "y"), ("z", "z")],
-                   ", m", reference={"x": "ref_x", "y": "ref_y", "z": "ref_z"})
+def positions(runs: Runs, path: Path, title: str) -> Path:
+    return _panels(runs, path, title, [("x", "x"), ("y", "y"), ("z", "z")], ", m",
+                   reference={"x": "ref_x", "y": "ref_y", "z": "ref_z"})
 
 
-def attitudes(runs: Runs, path: Path) -> Path:
+def attitudes(runs: Runs, path: Path, title: str) -> Path:
     deg = [(n, {**c, **{f"{a}_deg": np.degrees(c[a]) for a in ("phi", "theta", "psi")}})
            for n, c in runs]
-    return _panels(deg, path, "Attitude (Figures 10, 21)",
+    return _panels(deg, path, title,
                    [("phi_deg", "phi"), ("theta_deg", "theta"), ("psi_deg", "psi")], ", deg")
 
 
-def controls(runs: Runs, path: Path) -> Path:
+def controls(runs: Runs, path: Path, title: str) -> Path:
     def pick(c):
         return {**c, **{f"w_{u}": wrench(c, u) for u in WRENCH}}
-    return _panels([(n, pick(c)) for n, c in runs], path,
-                   "Control signals (Figures 11, 23)",
+    return _panels([(n, pick(c)) for n, c in runs], path, title,
                    [("w_u_z", "u_z, N"), ("w_u_phi", "u_phi, N m"), ("w_u_theta", "u_theta, N m"),
                     ("w_u_psi", "u_psi, N m")])
 
 
-def wind(runs: Runs, path: Path) -> Path:
+def wind(runs: Runs, path: Path, title: str) -> Path:
     speed = [(n, {**c, "wind_speed": np.sqrt(c["wind_n"] ** 2 + c["wind_e"] ** 2
                                              + c["wind_d"] ** 2)}) for n, c in runs[:1]]
-    return _panels(speed, path, "Wind velocity (Figure 15)",
+    return _panels(speed, path, title,
                    [("wind_n", "north"), ("wind_e", "east"), ("wind_d", "down"),
                     ("wind_speed", "|v_w|")], ", m/s")
 
 
-def disturbances(runs: Runs, path: Path) -> Path:
-    return _panels(runs[:1], path, "Disturbances applied to the plant (eqs. 82, 83)",
+def disturbances(runs: Runs, path: Path, title: str) -> Path:
+    return _panels(runs[:1], path, title,
                    [("d_x", "d_x, N"), ("d_y", "d_y, N"), ("d_z", "d_z, N"),
                     ("d_phi", "d_phi, N m"), ("d_theta", "d_theta, N m"),
                     ("d_psi", "d_psi, N m")])
 
 
-def internals(runs: Runs, path: Path, prefix: str, title: str) -> Path | None:
+def internals(runs: Runs, path: Path, title: str, prefix: str) -> Path | None:
     """Controller signals whose logged name starts with ``fcs_<prefix>`` (e.g. dhat_, vhat_,
     td_, smbf_), one panel each."""
     names = []
@@ -133,34 +133,6 @@ def internals(runs: Runs, path: Path, prefix: str, title: str) -> Path | None:
     if not names:
         return None
     return _panels(runs, path, title, [(n, n[4:]) for n in names])
-
-
-SINGLE_AND_COMPARE = [
-    ("trajectory_3d.png", trajectory_3d),
-    ("xy_plane.png", xy_plane),
-    ("tracking_errors.png", tracking_errors),
-    ("positions.png", positions),
-    ("attitudes.png", attitudes),
-    ("controls.png", controls),
-    ("wind.png", wind),
-    ("disturbances.png", disturbances),
-]
-INTERNALS = [
-    ("redbtd.png", "td_", "REDBTD outputs (Figure 9)"),
-    ("smbf.png", "smbf_", "SMBF outputs (Figure 12)"),
-    ("disturbance_estimates.png", "dhat_",
-     "Observer estimates of the disturbances (Figures 13, 16)"),
-    ("velocity_estimates.png", "vhat_", "FXESO velocity estimates (Figures 14, 22)"),
-]
-
-
-def figure_jobs(runs: Runs, out: Path) -> list[tuple]:
-    """Every figure of these runs as (function, arguments), in the report's order: drawn one by
-    one by ``draw``, here or in worker processes."""
-    out.mkdir(parents=True, exist_ok=True)
-    return ([(fn, (runs, out / name)) for name, fn in SINGLE_AND_COMPARE]
-            + [(internals, (runs, out / name, prefix, title))
-               for name, prefix, title in INTERNALS])
 
 
 def draw(job: tuple) -> Path | None:

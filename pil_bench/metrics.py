@@ -1,4 +1,5 @@
-"""Figures of merit computed from a run's step rows: ISE (eq. 86), IADU (eq. 87), timing."""
+"""Figures of merit computed from a run's step rows: ISE (eq. 86), IADU (eq. 87), chattering,
+how a signal reaches a response per frequency band, timing."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import math
 
 import numpy as np
 from scipy.integrate import trapezoid
-from scipy.signal import csd, welch
+from scipy.signal import butter, csd, filtfilt, welch
 
 
 def ise(t: np.ndarray, e: np.ndarray) -> float:
@@ -19,6 +20,31 @@ def iadu(u: np.ndarray) -> float:
     sum |u[k+1] - u[k]|, exact for any interpolation that is monotone between samples."""
     u = np.asarray(u, float)
     return float(np.abs(np.diff(u)).sum()) if u.size > 1 else 0.0
+
+
+def _smooth(u: np.ndarray) -> np.ndarray:
+    b, a = butter(2, 0.1)  # cut-off at a tenth of the sampling rate (0.1 of Nyquist = fs/20)
+    return filtfilt(b, a, u)
+
+
+def chatter_index(u: np.ndarray) -> float:
+    """Total variation of ``u`` over that of the same signal low-passed at a tenth of the
+    sampling rate (2nd-order Butterworth, zero phase): about 1 for a smooth control, large for
+    one that reverses from sample to sample."""
+    u = np.asarray(u, float)
+    if u.size < 30:
+        return float("nan")
+    tv_s = iadu(_smooth(u))
+    return float(iadu(u) / tv_s) if tv_s > 0 else float("inf")
+
+
+def chatter_amplitude(u: np.ndarray) -> float:
+    """RMS of what the low-pass of chatter_index removes: how large the reversals are, in the
+    control's own unit (the index alone says how many, and is huge for a near-constant u)."""
+    u = np.asarray(u, float)
+    if u.size < 30:
+        return float("nan")
+    return float(np.sqrt(np.mean(np.square(u - _smooth(u)))))
 
 
 def percentiles(x: np.ndarray, qs=(50, 99)) -> dict[str, float]:

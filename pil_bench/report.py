@@ -1,4 +1,4 @@
-"""Tables for the terminal: the summary of one run."""
+"""Tables: the summary of one run for the terminal, and Markdown tables for reports."""
 
 from __future__ import annotations
 
@@ -31,3 +31,9 @@ def summary_table(result) -> Table:
     table.add_row("lockstep retries", str(tm.get("retries", 0)))
     table.add_row("steps / s (wall)", _fmt(tm.get("steps_per_s"), 5))
     return table
+
+
+def markdown_table(header: list, rows: list) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)

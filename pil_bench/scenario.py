@@ -12,7 +12,7 @@ from pathlib import Path
 
 from .errors import ConfigError
 from .link.faults import FAULT_FIELDS
-from .schema import Field, check_field, validate
+from .schema import Field, validate
 
 
 def _increasing_waypoint_count(v):
@@ -83,11 +83,6 @@ SCENARIO_SCHEMA = {
     # Link faults (pil_bench.link.faults), all off by default; the CLI's --loss etc. override.
     "faults": {name: Field("float", default=0.0, minimum=lo, maximum=hi)
                for name, (lo, hi, _) in FAULT_FIELDS.items()},
-    # The paper's printed results for this scenario, for the comparison report.
-    "paper": {
-        "ise": Field("table", default={}),
-        "iadu": Field("table", default={}),
-    },
 }
 
 TRAJECTORY_SCHEMAS = {
@@ -355,9 +350,6 @@ def load_scenario(name_or_path: str, overrides: dict[str, object] | None = None)
         data["trajectory"] = validate(traj, TRAJECTORY_SCHEMAS[kind], "trajectory.")
         for cname, ctable in data["controllers"].items():
             validate(ctable, CONTROLLER_SCHEMA, f"controllers.{cname}.")
-        for table, size in (("ise", 3), ("iadu", 4)):
-            for cname, values in data["paper"][table].items():
-                check_field(f"paper.{table}.{cname}", values, Field("vec", size=size))
         _check_wind(data)
         _check_position_error(data["sensors"]["position"])
     except ConfigError as err:

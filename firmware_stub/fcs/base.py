@@ -56,8 +56,3 @@ class FlightControlSystem:
 
     def internal_values(self, out: list[float]) -> None:
         """Write the current values of ``internals`` into ``out`` (same order)."""
-
-    def settling_bounds(self) -> dict[str, float]:
-        """What the method's theory gives for these gains, for run.json: finite-time bounds (s),
-        and linearised figures such as an observer's damping (named so)."""
-        return {}

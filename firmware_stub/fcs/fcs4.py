@@ -24,7 +24,7 @@ from typing import ClassVar
 
 from ..airframe import Airframe
 from ..differentiators import REDBTD, SMBF
-from ..observers import FTO, FXESO, fxeso_linear_poles, fxeso_settling_bound
+from ..observers import FTO, FXESO
 from ..scalar import clamp, fal, fal_slope, sign, spow, wrap_pi
 from ..signals import Setpoint, StateEstimate, Wrench
 from .base import FlightControlSystem
@@ -170,35 +170,6 @@ def _surface_exponents(ab: float) -> tuple[float, float, float, float]:
     if not (0.0 < ab < 1.0):
         raise ValueError("alpha_bar must lie in (0, 1)")
     return (ab / ((1.0 - ab) + 1.0), (2.0 - ab) / ((ab - 1.0) + 1.0), ab, 2.0 - ab)
-
-
-DECAY_FROM, DECAY_TO = 0.02, 0.005  # rad: the settling bound's attitude error, start and end
-
-
-def sliding_decay_time(k1: float, k2: float, alphas: tuple[float, float, float, float],
-                       e0: float = DECAY_FROM, e_end: float = DECAY_TO, h: float = 1e-3,
-                       t_max: float = 20.0) -> float:
-    """Seconds the sliding motion of (28) (s_eta = 0: e'' = -k2 g2(e') - k1 g1(e), g_j(x) =
-    [x]^a_1j + x + [x]^a_2j, ``alphas`` = (a_11, a_21, a_12, a_22)) takes from e = ``e0`` at
-    rest to |e| <= ``e_end``: how fast an attitude error left by the reference's lag or the
-    observer decays once the loop is on its surface (docs/fcs4.md §0b, item 1). RK4 at step
-    ``h``; ``t_max`` if it never gets there."""
-    a11, a21, a12, a22 = alphas
-
-    def acc(e: float, v: float) -> float:
-        return (-k2 * (spow(v, a12) + v + spow(v, a22))
-                - k1 * (spow(e, a11) + e + spow(e, a21)))
-
-    e, v, t = e0, 0.0, 0.0
-    while abs(e) > e_end and t < t_max:
-        k1e, k1v = v, acc(e, v)
-        k2e, k2v = v + 0.5 * h * k1v, acc(e + 0.5 * h * k1e, v + 0.5 * h * k1v)
-        k3e, k3v = v + 0.5 * h * k2v, acc(e + 0.5 * h * k2e, v + 0.5 * h * k2v)
-        k4e, k4v = v + h * k3v, acc(e + h * k3e, v + h * k3v)
-        e += h * (k1e + 2.0 * k2e + 2.0 * k3e + k4e) / 6.0
-        v += h * (k1v + 2.0 * k2v + 2.0 * k3v + k4v) / 6.0
-        t += h
-    return min(t, t_max)
 
 
 class CNTSMCAttitude:
@@ -650,38 +621,3 @@ class TSMBAADC(FlightControlSystem):
         out[23] = att.s[2]
         for i in range(3):
             out[24 + i] = self.pos[i].s1
-
-    # ------------------------------------------------------------------ host-side maths
-    def settling_bounds(self) -> dict[str, float]:
-        """Bounds of the theory for these gains: host-side maths, computed when asked (the
-        bench asks once per run; the firmware never does)."""
-        p = self.params
-        lam, mu, xi, eps = p["lambda_eta"], p["mu_eta"], p["xi"], p["eps"]
-        out: dict[str, float] = {}
-        # (40) + Lemma 4 (5) as the paper applies it: alpha = (xi+1)/2, gamma = (eps+1)/2.
-        out["attitude_reaching_T_star"] = (1.0 / (lam * ((xi + 1.0) / 2.0 - 1.0))
-                                           + 1.0 / (mu * (1.0 - (eps + 1.0) / 2.0)))
-        # Integrating (37) directly (from |s| <= 1 by mu, above 1 by lambda), a tighter bound.
-        out["attitude_reaching_T_direct"] = 1.0 / (lam * (xi - 1.0)) + 1.0 / (mu * (1.0 - eps))
-        for a in POS_NAMES:
-            out["fxeso_T2_" + a] = fxeso_settling_bound(_rho(p, a), p["rhobar_" + a],
-                                                        p["a_bar"], p["b_bar"])
-            if p["eso_fal_delta"] > 0.0:  # the least damped pole of the linear zone
-                z = min(fxeso_linear_poles(_rho(p, a), p["a_bar"], p["eso_fal_delta"], p["l_p"],
-                                           p["sigmoid_h"]), key=lambda z: -z.real / abs(z))
-                out["fxeso_linear_zeta_" + a] = -z.real / abs(z)
-                out["fxeso_linear_wn_" + a] = abs(z)
-        alphas = _surface_exponents(p["alpha_bar"])
-        for a in ATT_NAMES:
-            out["attitude_sliding_decay_" + a] = sliding_decay_time(p["k1_" + a], p["k2_" + a],
-                                                                    alphas)
-        # (60) with the exponent of (58) corrected to theta = (alpha+1)/2 (docs/fcs4.md), for an
-        # initial error of 1 m on the sliding motion (57): T3 = |e0|^(1-alpha)/((k2/k1)(1-alpha)).
-        al = p["alpha"]
-        for a in POS_NAMES:
-            k1, k2 = p["k1_" + a], p["k2_" + a]
-            th = (al + 1.0) / 2.0
-            vs = 2.0 ** th * k2 / k1
-            v0 = 0.5
-            out["position_T3_" + a + "_e0_1m"] = v0 ** (1.0 - th) / (vs * (1.0 - th))
-        return out

@@ -2,8 +2,8 @@
 on the bench itself: the search behind FCS3's `matched` set (docs/fcs2_fcs3.md). The default
 FCS2/FCS3 sets were found the same way on a model of the plant, before this script existed.
 
-    python tools/tune.py fcs3 --gains xy_c1,xy_k2,rp_k2 --match-iadu fcs4 --with-nominal \
-        --seeds 21,22 --budget 100 --out /tmp/tune
+    python -m pil_bench.studies.tsmbaadc.tune fcs3 --gains xy_c1,xy_k2,rp_k2 --match-iadu fcs4 \
+        --with-nominal --seeds 21,22 --budget 100 --out /tmp/tune
 
 Objective: the sum over the scenarios and tuning seeds of ISE x + ISE y (eq. 86; --axes x,y,z
 adds z); a run that does not complete costs 1e3. --with-nominal and --without SOURCE add the same
@@ -27,10 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from firmware_stub.fcs import lookup
-from pil_bench.bench import RunOptions, run
-from pil_bench.errors import BenchError
-from pil_bench.scenario import load_scenario
+from ...bench import RunOptions, run
+from ...errors import BenchError
+from ...link import loopback
+from ...scenario import load_scenario
 
 FAILED = 1.0e3
 
@@ -81,7 +81,8 @@ def iadu_caps(scenarios, reference: str, rate, seeds, out: Path,
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m pil_bench.studies.tsmbaadc.tune",
+                                description=__doc__.split("\n\n")[0])
     p.add_argument("controller")
     p.add_argument("--param-set", default=None)
     p.add_argument("--gains", required=True, help="comma-separated parameter names to tune")
@@ -106,14 +107,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=Path("runs/tune"))
     a = p.parse_args(argv)
     try:
-        cls = lookup(a.controller)
-    except ValueError as err:
+        sets = loopback.parameter_sets(a.controller)
+    except BenchError as err:
         p.error(str(err))
-    pset = a.param_set or cls.default_set
-    if pset not in cls.parameter_sets:
-        p.error(f"{a.controller} has no parameter set {pset!r}; known: "
-                f"{', '.join(cls.parameter_sets)}")
-    start = dict(cls.parameter_sets[pset])
+    pset = a.param_set or loopback.default_set(a.controller)
+    if pset not in sets:
+        p.error(f"{a.controller} has no parameter set {pset!r}; known: {', '.join(sets)}")
+    start = dict(sets[pset])
     given = {}
     for item in a.start:
         n, _, v = item.partition("=")

@@ -1,0 +1,205 @@
+"""pil-compare and pil-report for the paper's study: parse, check, fly the plan (plan.py), report
+(report.py). Ctrl-C stops a comparison; what is on disk is reported."""
+
+from __future__ import annotations
+
+import argparse
+from datetime import datetime
+from pathlib import Path
+
+from ... import flights, options
+from ...errors import BenchError, ConfigError
+
+
+def report_main(argv: list[str] | None = None) -> int:
+    """pil-report: re-render tables, figures and the report from stored run folders."""
+    from rich.console import Console
+
+    from .report import build_report
+
+    console = Console(stderr=True)
+    p = argparse.ArgumentParser(
+        prog="pil-report",
+        description="Re-render the comparison tables (Tables 3-5 layout), the paper's claims and "
+                    "the figures from stored run folders, without flying again.")
+    p.add_argument("runs", nargs="+", type=Path,
+                   help="run folders (each with run.json), or folders holding them (a "
+                        "pil-compare folder: every run under it)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="folder for report.md and figures (default: the single run's "
+                        "report/, the single pil-compare folder itself, or ./report)")
+    options.add_jobs_option(p, "processes that read the runs and draw the figures (default 1)")
+    a = p.parse_args(argv)
+    runs = []
+    for d in a.runs:
+        found = [d] if (d / "run.json").is_file() else sorted(
+            f.parent for f in d.glob("**/run.json"))
+        if not found:
+            options.error(console, f"pil-report: {d}: not a run folder (no run.json) and no "
+                                   f"run folder under it")
+            return 2
+        runs += found
+    single = len(a.runs) == 1
+    out = a.out or (a.runs[0] / "report" if single and runs == a.runs else
+                    a.runs[0] if single else Path("report"))
+    pool = flights.pool(a.jobs)
+    try:
+        report = build_report(runs, out, pool=pool)
+    except BenchError as err:
+        options.error(console, f"pil-report: {err}")
+        return 2
+    finally:
+        pool.shutdown(wait=True)
+    console.print(f"report: {report}", markup=False, highlight=False)
+    return 0
+
+
+def _parser(names: list[str]) -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="pil-compare",
+        description="Fly every flight control system of Table 2 on the scenarios with one seed "
+                    "and link, at each rate, and write one comparison report (ISE as Tables 3/5, "
+                    "IADU as Table 4, the paper's claims held or not at each rate, figures); "
+                    "with --seeds, also at more seeds, each claim counted over them. "
+                    "E.g. pil-compare scenario1 scenario2 --rates 25,50 --param-set fcs4@50=paper")
+    p.add_argument("scenarios", nargs="+")
+    p.add_argument("--controllers", default=",".join(names),
+                   help=f"comma-separated (default: {','.join(names)})")
+    p.add_argument("--link", default="inproc", help="inproc, udp or serial (default inproc)")
+    p.add_argument("--rates", default=None,
+                   help="comma-separated control rates, Hz (default: each scenario's)")
+    seed = p.add_mutually_exclusive_group()
+    seed.add_argument("--seed", type=int, default=None)
+    seed.add_argument("--seeds", default=None,
+                      help="comma-separated run seeds, 'scenario' for each scenario's own: the "
+                           "first seed's flights make the tables, figures and 'why'; the claims "
+                           "are also counted over every seed (e.g. scenario,11,12,13,14,15)")
+    p.add_argument("--duration", type=float, default=None)
+    p.add_argument("--param-set", action="append", default=[], metavar="FCS[@RATE]=SET",
+                   help="parameter set for one controller, at every rate or at one "
+                        "(e.g. fcs4@50=paper); repeatable")
+    p.add_argument("--nominal", action="store_true",
+                   help="switch off every disturbance, uncertainty and sensor error")
+    options.add_set_option(p)
+    p.add_argument("--no-explain", action="store_true",
+                   help="where a claim about FCS4 is not held, do not fly it (and those the "
+                        "claim compares it with) again with each source of error off in turn "
+                        "(the report's 'why'; by default they are, into explain/)")
+    options.add_jobs_option(p, "flights at once, each in a process of its own (default 1); the "
+                               "flights and the report do not depend on it")
+    p.add_argument("--out", type=Path, default=Path("runs"))
+    return p
+
+
+def _param_sets(items: list[str]) -> dict[tuple, str]:
+    """--param-set FCS[@RATE]=SET items: {(controller, rate or None): set}."""
+    sets: dict[tuple, str] = {}
+    for text in items:
+        key, sep, name = text.partition("=")
+        fcs, at, rate_text = key.partition("@")
+        if not sep or not name or (at and not options.is_number(rate_text)):
+            raise ConfigError("--param-set", f"expected FCS=SET or FCS@RATE=SET, got {text!r}")
+        where = (fcs, float(rate_text) if at else None)
+        if where in sets:
+            raise ConfigError("--param-set", f"{key} given twice ({sets[where]}, {name})")
+        sets[where] = name
+    return sets
+
+
+def _check(sets: dict, controllers: list[str], names: list[str], rates, scenarios,
+           seeds) -> None:
+    """What no flight would use, or could not tell apart, is a typo: refused by name."""
+    unknown = [c for c in controllers if c not in names]
+    if unknown:
+        raise ConfigError("--controllers", f"unknown {', '.join(unknown)}; known: "
+                          f"{', '.join(names)}")
+    flown_rates = set(rates) if rates else {sc.rate for sc in scenarios}
+    for fcs, rate in sets:
+        if fcs not in controllers:
+            raise ConfigError("--param-set", f"{fcs} is not flown (--controllers: "
+                              f"{', '.join(controllers)})")
+        if rate is not None and rate not in flown_rates:
+            raise ConfigError("--param-set", f"{fcs}@{rate:g}: no comparison at {rate:g} "
+                              f"Hz (rates flown: "
+                              f"{', '.join(f'{r:g}' for r in sorted(flown_rates))})")
+    for sc in scenarios:
+        resolved = [sc.data["seed"] if s is None else s for s in seeds]
+        twice = sorted({s for s in resolved if resolved.count(s) > 1})
+        if twice:
+            raise ConfigError("--seeds", f"seed {twice[0]} given twice for {sc.name} "
+                              f"('scenario' is its own seed, {sc.data['seed']})")
+
+
+def compare_main(argv: list[str] | None = None) -> int:
+    """pil-compare: fly every controller on scenarios at one or more rates and seeds, one link;
+    then one report over all of them."""
+    from rich.console import Console
+
+    from ...bench import RunOptions
+    from ...link.loopback import controllers as registry
+    from ...runs import load_run
+    from ...scenario import load_scenario, parse_overrides
+    from . import plan
+    from .report import build_report
+
+    console = Console(stderr=True)
+    names = registry()
+    a = _parser(names).parse_args(argv)
+    try:
+        rates = options.rates(a.rates) if a.rates else None
+        sets = _param_sets(a.param_set)
+        controllers = [c for c in a.controllers.split(",") if c]
+        scenarios = [load_scenario(s, parse_overrides(a.set)) for s in a.scenarios]
+        scenarios = [s.nominal() for s in scenarios] if a.nominal else scenarios
+        seeds = options.seeds(a.seeds) if a.seeds else [a.seed]
+        _check(sets, controllers, names, rates, scenarios, seeds)
+        folder = a.out / f"compare-{datetime.now():%Y%m%d-%H%M%S}"
+        pool = flights.pool(a.jobs)
+
+        def fly(f: plan.Flight):
+            """Start one flight of the plan; its future gives (run folder, status, reason)."""
+            pset = sets.get((f.controller, f.rate), sets.get((f.controller, None)))
+            sc = f.scenario
+            label = (f"{sc.name} at {f.rate * f.step:g} Hz: flying {f.controller} "
+                     f"({pset or 'default'})" + (f" {sc.variant}" if sc.variant else "")
+                     + "".join(f" {k}={v:g}" for k, v in f.params.items())
+                     + (f" seed {f.seed}" if f.seed is not None else ""))
+            return flights.start(pool, label, sc, RunOptions(
+                link=a.link, controller=f.controller, param_set=pset, params=f.params,
+                rate=f.rate * f.step, seed=f.seed, duration=a.duration,
+                out=folder / f.folder))
+
+        try:
+            groups = plan.comparison(scenarios, rates, controllers, seeds)
+            # every group's flights at every seed first, so that all --jobs have work; a
+            # group's flights beside it once its first seed is on disk; folders in this order
+            started = [([fly(f) for f in g.main], [fly(f) for f in g.more_seeds])
+                       for g in groups]
+            beside = []
+            for g, (main, _) in zip(groups, started):
+                flown = [] if a.no_explain else [load_run(flights.result(f)) for f in main]
+                beside.append([fly(f) for f in plan.explain(g, flown, a.nominal)])
+            dirs = [flights.result(f) for (main, more), extra in zip(started, beside)
+                    for f in main + extra + more]
+            report = build_report(dirs, folder, "pil-bench comparison: " + ", ".join(
+                s.name for s in scenarios), pool)
+        except KeyboardInterrupt:
+            pool.shutdown(wait=True, cancel_futures=True)
+            # what is on disk, not what the futures say: a flight that ended between its run
+            # and its future's result is in its folder, as is the one in the air (interrupted)
+            dirs = sorted(f.parent for f in folder.glob("**/run.json"))
+            if dirs:
+                report = build_report(dirs, folder, "pil-bench comparison (interrupted)")
+                console.print(f"interrupted: report of the {len(dirs)} flights flown: {report}",
+                              markup=False, highlight=False)
+            else:
+                console.print("interrupted before any flight was flown", markup=False,
+                              highlight=False)
+            return 130
+        finally:  # a refused flight stops the rest: what has not started never will
+            pool.shutdown(wait=True, cancel_futures=True)
+    except BenchError as err:
+        options.error(console, f"pil-compare: {err}")
+        return 2
+    console.print(f"report: {report}", markup=False, highlight=False)
+    return 0

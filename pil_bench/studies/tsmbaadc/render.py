@@ -1,0 +1,600 @@
+"""report.md from tables.json's data (judge.py) and nothing else: every sentence of the report is
+here, every number in it is the data's."""
+
+from __future__ import annotations
+
+from ...metrics import WRENCH
+from ...report import markdown_table
+from ...runs import finer, scaling, sources_off
+from ...scenario import SOURCES
+from . import paper, plan, theory
+from .judge import AXES, CHATTER_LIMIT, EXPLAIN_AXES, PATH_BANDS
+
+# Why our figure is more than judge.BEYOND times the paper's, by judge.beyond_paper's keys.
+BEYOND_REASONS = {
+    "not_completed": "the run did not complete ({status}).",
+    "takeoff": "z is dominated by the take-off from the ground to 3 m at t = 0 (eq. 88 starts at "
+               "3 m); how the paper's vehicle left the ground is not stated.",
+    "time_law": "the altitude profile depends on the B-spline's time law, which the paper does "
+                "not state (ours: the scenario file's).",
+    "velocity_free": "FCS4 is velocity-free: its FXESO differentiates the measured position, so "
+                     "the position error of eq. (85), whose size the paper does not state "
+                     "(ours: the scenario file's), sets its floor; and with section 4.2's gains "
+                     "the attitude surface's slow root and the FXESO's lightly damped poles "
+                     "bound it (their figures: tables.json's settling_bounds; the 25hz set "
+                     "retunes them).",
+    "unstated_floor": "the floor of the ISE is set by the measurement errors and disturbance "
+                      "intensities, which the paper does not state (P_e, gyro noise, wind "
+                      "intensity; ours in the scenario file), and by the B-spline's time law.",
+    "unprinted_gains": "wind intensity, k_dP and the B-spline time law are not stated by the "
+                       "paper; and its PID gains for FCS1 and the comparison controllers' gains "
+                       "are not printed (ours: docs/).",
+    "iadu_normalisation": "IADU normalisation: the paper's values cannot be the raw integral of "
+                          "eq. (87) in N or N m; ours is.",
+}
+BEYOND_REASONS["unstated_floor_gps"] = BEYOND_REASONS["unstated_floor"] + (
+    " And it reads the GPS velocity, which the scenarios leave exact (eqs. 84-85 err only the "
+    "gyro and the position) where the paper's premise is that measured velocities are noisy.")
+# What each of plan.READINGS is, in a sentence.
+READING_TEXTS = {
+    "gps_velocity": "FCS4's law with the GPS velocity that FCS1–3 read, in (61), in place of its "
+                    "velocity-free observer's estimate (the FXESO still estimates the "
+                    "disturbance): what giving up the velocity costs on this bench.",
+}
+
+
+def _fmt(v, digits=3) -> str:
+    if v is None or (isinstance(v, float) and v != v) or v in (float("inf"), float("-inf")):
+        return "—"
+    return f"{v:.{digits}g}"
+
+
+def _key(k: str) -> str | None:
+    """A variant as tables.json keys it ("None" for the flight as flown)."""
+    return None if k == "None" else k
+
+
+def _me() -> str:
+    return paper.proposed()
+
+
+def variant_label(variant: str | None) -> str:
+    if variant is None:
+        return "nothing (as flown)"
+    if variant == "nominal":
+        return "everything (`--nominal`)"
+    if scaling(variant):
+        source, factor = scaling(variant)
+        return f"{SOURCES.get(source, source)} ×{factor:g} (`{source}`)"
+    if finer(variant):
+        return f"a {finer(variant)}× finer step"
+    return ", ".join(f"{SOURCES.get(k, k)} (`{k}`)" for k in sources_off(variant))
+
+
+def _overrides_text(overrides: dict) -> str:
+    return ", ".join(f"{k} = {v:g}" for k, v in overrides.items())
+
+
+def _beside_label(b: dict) -> str:
+    v = b["variant"]
+    parts = ([variant_label(v) + ("" if scaling(v) or finer(v) else " off")] if v else [])
+    if b["overrides"]:
+        parts.append(f"{b['controller']} with {_overrides_text(b['overrides'])}")
+    return ", ".join(parts)
+
+
+def report(tables: dict, title: str, folders: list[str]) -> str:
+    """The whole of report.md: the opening over every group, then each group's section."""
+    parts = ([f"# {title}", ""] + glance(tables)
+             + [f"<details><summary>{len(folders)} run folders</summary>", "",
+                ", ".join(f"`{name}`" for name in folders), "", "</details>", ""])
+    for tag, g in tables.items():
+        parts += [group(g), "### Figures\n"] + [f"![{name.rsplit('.', 1)[0]}](figures-{tag}/"
+                                                 f"{name})\n" for name in g["figures"]]
+    return "\n".join(parts) + "\n"
+
+
+def group(g: dict) -> str:
+    """One (scenario, rate) group's section."""
+    order = list(g["runs"])
+    labels = sorted({_beside_label(b) for b in g["beside"]})
+    out = [f"## {g['scenario']} at {g['rate_hz']:g} Hz" + (f", {'; '.join(labels)}"
+                                                          if labels else ""), ""]
+    out.append(markdown_table(["run", "parameter set", "status", "why it stopped"],
+                              [[paper.label(c), r["param_set"], r["status"], r["reason"]]
+                               for c, r in g["runs"].items()]))
+    out.append("")
+    printed = g["paper"]
+    rows = []
+    for c in order:
+        cells = [(f"**{_fmt(g['ise'][c].get(a))}**" if g["best_ise"][a] == c
+                  else _fmt(g["ise"][c].get(a))) for a in AXES]
+        rows.append([paper.label(c)] + cells
+                    + [_fmt(v) for v in printed["ise"].get(c, [None] * 3)])
+    layout = f"; layout of Table {printed['ise_table']}" if printed["ise_table"] else ""
+    out += [f"### ISE, m² s (eq. 86{layout})", "",
+            markdown_table(["control strategy", "x", "y", "z", "paper x", "paper y", "paper z"],
+                           rows),
+            "", "Best of ours in bold. A run that did not complete is integrated up to where it "
+            "stopped.", ""]
+    table4 = paper.data()["iadu"]
+    rows = []
+    for c in [c for c in table4["rows"] if c in order] + [c for c in order
+                                                          if c not in table4["rows"]]:
+        rows.append([paper.label(c)] + [_fmt(g["iadu"][c][u]) for u in WRENCH]
+                    + [_fmt(g["iadu_per_s"][c][u]) for u in WRENCH]
+                    + [_fmt(v) for v in printed["iadu"].get(c, [None] * 4)])
+    out += [f"### IADU (eq. 87; layout of Table {table4['table']})", "",
+            markdown_table(["control strategy"] + list(WRENCH) + [f"{u} /s" for u in WRENCH]
+                           + [f"paper {u}" for u in WRENCH], rows),
+            "", "Ours is eq. (87) taken literally on the commanded wrench (N and N m): the total "
+            "variation Σ|Δu| over the flight; '/s' divides it by the flight's duration. The "
+            "paper's values are far smaller than any raw total variation of a thrust of ~20 N "
+            "flying these trajectories, so they must be normalised in a way the paper does not "
+            "state; compare orderings, not magnitudes.", ""]
+    rows = [[paper.label(c)] + [_chatter_cell(g, c, u) for u in WRENCH] for c in order]
+    out += ["### Chattering index (amplitude, % of what the rotors can produce)", "",
+            markdown_table(["control strategy"] + list(WRENCH), rows), "",
+            f"Index: total variation of the control over that of the same signal low-passed at a "
+            f"tenth of the sampling rate (2nd-order Butterworth, zero phase): about 1 for a "
+            f"smooth control; above {CHATTER_LIMIT:g} we call it chattering. It counts every "
+            f"sample-to-sample reversal, however small, and whatever its cause: the gyro and "
+            f"position noise of eqs. (84)-(85) passed through a controller's gains raise it as "
+            f"the sign terms of a sliding mode do; fly with `--nominal` to see the sign terms "
+            f"alone. In brackets, how large the reversals are: the RMS of what the low-pass "
+            f"removes, in per cent of the input's authority (eqs. 12-13 at the rotor limits).",
+            ""]
+    at = f" (seed {g['seed']})" if g["seeds_flown"] > 1 else ""
+    out += [f"### The paper's claims on this bench{at}", "",
+            markdown_table(["claim", "verdict", "numbers"], _claim_rows(g)), ""]
+    if g["over_seeds"]:
+        out += over_seeds(g["over_seeds"], g["seed"])
+    if g["with_sources_off"]:
+        out += explain(g["with_sources_off"], g["ise"])
+    out += beyond_paper(g["beyond_paper"])
+    text = "\n".join(out)
+    if g["aside"]:
+        text += (f"\n{g['aside']} flight(s) beside the comparison at seeds other than {g['seed']}"
+                 f" are not shown: the 'why' is told at the seed of the tables.\n")
+    return text
+
+
+def _chatter_cell(g: dict, c: str, u: str) -> str:
+    return f"{_fmt(g['chatter'][c][u])} ({_fmt(g['chatter_amplitude_pct'][c][u], 2)} %)"
+
+
+def _claim_rows(g: dict) -> list:
+    rows = []
+    for key, held in g["claims"].items():
+        claim, ev = paper.claims()[key], g["evidence"][key]
+        verdict = "held" if held else "not held"
+        if claim["kind"] == "smallest":
+            nums = ", ".join(f"{c} {_fmt(v)}" for c, v in ev["values"].items())
+            if "rival_iadu_ratio" in ev:
+                nums += f"; {ev['best']}'s IADU is " + ", ".join(
+                    f"{_fmt(r, 2)}× on {u}" for u, r in ev["rival_iadu_ratio"].items()) \
+                    + f" {claim['who'].upper()}'s"
+            if ev["status"] is not None:
+                verdict += f" ({claim['who']} {ev['status']})"
+        elif claim["kind"] == "order":
+            nums = ", ".join(f"{c} {_fmt(x)}" for c, x in ev["values"].items())
+        else:
+            if not held and claim["kind"] == "free_of_chattering":
+                verdict += f" (worst: {ev['worst']})"
+            nums = ", ".join(f"{u} {_fmt(g['chatter'][claim['who']][u])} "
+                             f"({_fmt(g['chatter_amplitude_pct'][claim['who']][u], 2)} %)"
+                             for u in WRENCH)
+        rows.append([claim["text"], verdict, nums])
+    return rows
+
+
+def over_seeds(d: dict, first) -> list[str]:
+    n, me = len(d["seeds"]), _me()
+    out = [f"### The claims over {n} seeds ({', '.join(str(s) for s in d['seeds'])})", "",
+           f"The same controllers, sets, link and rate flown at each seed; the tables above are "
+           f"seed {first}'s. A claim counts as held at a seed when it holds there as in the table "
+           f"above.", ""]
+    rows = [[paper.claims()[key]["text"], f"{len(seeds)} of {n}",
+             ", ".join(str(s) for s in d["seeds"] if s not in seeds) or "—"]
+            for key, seeds in d["held_at"].items()]
+    out += [markdown_table(["claim", "held at", "not held at seeds"], rows), ""]
+    rows = []
+    for c in d["mean"]:
+        cells = []
+        for a in AXES:
+            lo, hi = d["range"][c][a]
+            cell = f"{_fmt(d['mean'][c][a])} ({_fmt(lo)}–{_fmt(hi)})"
+            cells.append(f"**{cell}**" if d["best_mean"][a] == c else cell)
+        rows.append([paper.label(c)] + cells
+                    + [", ".join(map(str, d["not_completed"][c])) or "—"])
+    out += [f"ISE over the {n} seeds, m² s: mean (least–most); in bold the lowest mean of "
+            f"those that completed every flight.", "",
+            markdown_table(["control strategy", "x", "y", "z", "not completed at seeds"], rows),
+            ""]
+    if me in d["not_completed"] and not d["not_completed"][me]:
+        best = d["best_mean"]
+        won = [a for a in AXES if best[a] == me]
+        text = "- On the means FCS4 has the smallest ISE on " + (", ".join(won) or "no axis")
+        others = [f"{a} ({best[a]} {_fmt(d['mean'][best[a]][a])} against FCS4's "
+                  f"{_fmt(d['mean'][me][a])})" for a in AXES if best[a] != me]
+        out += [text + (f"; not on {', '.join(others)}." if others else "."), ""]
+        for a, p in d["paired"].items():
+            out += [f"- {a}, seed by seed against {p['rival']}, the lowest mean of the others: "
+                    + paired_text(p), ""]
+    if d["left_out"]:
+        out += [f"- Seeds without every controller of seed {first}'s comparison, left out: "
+                f"{', '.join(map(str, d['left_out']))}.", ""]
+    return out
+
+
+def paired_text(p: dict) -> str:
+    return (f"FCS4 / {p['rival']} {_fmt(p['ratio_min'], 2)}–{_fmt(p['ratio_max'], 2)} (median "
+            f"{_fmt(p['ratio_median'], 2)}), FCS4 lower at {p['fcs4_lower_at']} of "
+            f"{p['seeds']}; one-sided Wilcoxon signed-rank p = {_fmt(p['p_value'], 2)} that "
+            f"{p['lower']} is lower.")
+
+
+def beyond_paper(rows: list[dict]) -> list[str]:
+    """The figures more than judge.BEYOND times from the paper's, one table row each, and why:
+    each reason told once, below the table, and named in its rows by a letter."""
+    if not rows:
+        return []
+    table, reasons = [], {}
+    for r in rows:
+        why = BEYOND_REASONS[r["reason"]].format(status=r["status"])
+        letter = reasons.setdefault(why, "abcdefghijklmnopqrstuvwxyz"[len(reasons)])
+        table.append([paper.label(r["controller"]), r["figure"], _fmt(r["ours"]),
+                      _fmt(r["paper"]), _fmt(r["ratio"], 2), f"({letter})"])
+    return (["### Where our figures differ from the paper's by more than ×3", "",
+             markdown_table(["control strategy", "figure", "ours", "paper", "ours / paper",
+                             "why"], table), ""]
+            + [f"- ({letter}) {why}" for why, letter in reasons.items()] + [""])
+
+
+# ---------------------------------------------------------------- the flights beside it
+def explain(d: dict, main_ise: dict) -> list[str]:
+    flown = d["flown_again"]
+
+    def lost(k: str) -> str:
+        return ", ".join(f"{c} {s}" for c, s in d["not_completed"][k].items()) or "—"
+
+    out = ["### Why a claim is not held: each source of error switched off in turn", "",
+           f"{', '.join(flown)} flown again (same seed, parameter sets and rate) with one source "
+           "of error off, then with all of them off." if flown else
+           "No flight with a source of error off (a --nominal comparison has none on); the "
+           "flights below are FCS4's and its rivals' at other settings.", ""]
+    if "ise_verdict" in d:
+        out += _explain_ise(d, lost)
+        out += _explain_paths(d)
+    if "scaled" in d:
+        out += _explain_scaled(d)
+    if "finer_step" in d:
+        out += _explain_finer(d)
+    if "readings" in d:
+        out += _explain_readings(d)
+    if "iadu" in d:
+        out += _explain_iadu(d, lost)
+    if "fcs4_chatter" in d:
+        out += _explain_chatter(d, lost)
+    return out
+
+
+def _explain_ise(d: dict, lost) -> list[str]:
+    who = d["ise_who"]
+    rows = [[variant_label(_key(k))]
+            + [_fmt(d["ise"][k].get(c, {}).get(a)) for c in who for a in EXPLAIN_AXES]
+            + [_fmt(d["ise_ratio"][k][a], 2) for a in EXPLAIN_AXES] + [lost(k)]
+            for k in d["variants"]]
+    header = (["switched off"] + [f"{c} {a}" for c in who for a in EXPLAIN_AXES]
+              + [f"FCS4 / best other, {a}" for a in EXPLAIN_AXES] + ["not completed"])
+    out = ["#### ISE, m² s: FCS4 is not the smallest on x or y", "",
+           "A ratio below 1 is FCS4 ahead.", "", markdown_table(header, rows), ""]
+    for a, v in d["ise_verdict"].items():
+        text = f"- {a}: as flown FCS4 has {_fmt(v['ratio'], 2)}× the best other's ISE."
+        narrow = d["ise_narrowest"].get(a)
+        if narrow:
+            text += (f" The gap narrows most with {variant_label(narrow['variant'])} off: "
+                     f"{_fmt(narrow['ratio'], 2)}×"
+                     + (" (FCS4 then smallest)." if v["closes_with"] else "."))
+        if v["cause"] is not None:
+            closes = v["closes_with"]
+            text += f" With every source off: {_fmt(d['ise_ratio']['nominal'][a], 2)}×"
+            if v["cause"] == "gains":
+                text += (": the gap stays, so it is in the controllers' gains and the step, not "
+                         "in the disturbances or sensor errors.")
+                if "attitude_decay_s" in v:
+                    text += f" {_decay_text(v['attitude_decay_s'])}."
+            elif v["cause"] == "sources":
+                text += (": about even, so the gap comes from the disturbances and sensor "
+                         "errors." if d["ise_even_without_sources"][a] else
+                         ": the gap comes from the disturbances and sensor errors.")
+            else:
+                open_ = paper.unstated(closes.removeprefix("-"))
+                text += (f": the other tracks closer when nothing disturbs either, but as flown "
+                         f"what decides it is {variant_label(closes)}"
+                         + (f", whose size the paper does not state ({open_}; ours: the "
+                            f"scenario file's)." if open_ else "."))
+        out.append(text)
+    for w in d["worse"]:
+        k, c = w["variant"], w["controller"]
+        got, as_flown = d["ise"][k].get(c, {}), d["ise"]["None"].get(c, {})
+        out.append(f"- {c} does worse with {variant_label(k)} off than as flown: "
+                   + ("it " + w["status"] + f" ({w['reason']})" if w["status"] != "completed"
+                      else ", ".join(f"ISE {a} {_fmt(got.get(a))} against "
+                                     f"{_fmt(as_flown.get(a))}" for a in EXPLAIN_AXES))
+                   + ". Taking a source away made this flight harder: the row shows a "
+                     "failure of its own (gains that lean on the source), not the cause of "
+                     "the gap.")
+    out.append("")
+    return out
+
+
+def _explain_paths(d: dict) -> list[str]:
+    out = []
+    for source, paths in d["paths"].items():
+        summary = d["path_summary"][source]
+        rows = [[c, a, _fmt(p["ise"])] + [f"{_fmt(g, 2)} ({_fmt(k, 2)})" for g, k in p["bands"]]
+                for c, by_axis in paths.items() for a, p in by_axis.items() if p is not None]
+        if not rows:
+            continue
+        out += [f"#### How {SOURCES[source]} reaches the position, per frequency band", "",
+                f"The position error it causes is the flight as flown minus the same flight "
+                f"with it off; the gain ({summary['unit']}) is from its logged signal to that "
+                f"error (Welch H1), coherence in brackets.", "",
+                markdown_table(["controller", "axis", "ISE of the error it causes, m² s"]
+                               + [f"{lo:g}–{hi:g} Hz" for lo, hi in PATH_BANDS], rows), ""]
+        if summary["peaks"]:
+            out.append("- Largest gain where the coherence is at least 0.5: " + "; ".join(
+                f"{c} {_fmt(p['gain'], 2)} ({p['axis']}, {p['band'][0]:g}–{p['band'][1]:g} Hz)"
+                for c, p in summary["peaks"].items())
+                + "." + (" Above 1 the loop amplifies the sensor's own error."
+                         if summary["amplifies"] else ""))
+        for c, n in summary["apart"].items():
+            out.append(f"- {c}: the coherence is at least 0.5 in only {n['coherent']} of "
+                       f"{n['cells']} cells, so its flight with this source off parts from the "
+                       f"flight as flown: the error the source causes is not a linear response "
+                       f"to it. Read its ISE, not its gains.")
+        out.append("")
+    return out
+
+
+def _against(ise_of: dict, ratio: dict, rivals: list[str]) -> list[str]:
+    """The cells of one row: the proposed one's and the ``rivals``' ISE, then the ratios."""
+    return ([_fmt(ise_of.get(c, {}).get(a)) for c in [_me()] + rivals for a in EXPLAIN_AXES]
+            + [_fmt(ratio[a], 2) for a in EXPLAIN_AXES])
+
+
+def _against_header(rivals: list[str]) -> list[str]:
+    return ([f"{c} {a}" for c in [_me()] + rivals for a in EXPLAIN_AXES]
+            + [f"FCS4 / best other, {a}" for a in EXPLAIN_AXES])
+
+
+def _explain_scaled(d: dict) -> list[str]:
+    out, rivals = [], d["scaled_who"]
+    for source, ratios in d["scaled"].items():
+        rows = [[f"×{f}"] + _against(d["scaled_ise"][source][f], r, rivals)
+                for f, r in ratios.items()]
+        keys = plan.SCALINGS.get(source, (("size",), ()))[0]
+        open_ = paper.unstated(source)
+        out += [f"#### {SOURCES.get(source, source)} at other sizes", "",
+                f"FCS4 and {', '.join(rivals)} flown again with "
+                + " and ".join(f"`{source}.{k}`" for k in keys)
+                + " scaled (×1 is as flown, ×0 the source off); " + (
+                    f"the paper does not state it ({open_})." if open_
+                    else "the paper states it."), "",
+                markdown_table(["size"] + _against_header(rivals), rows), ""]
+        for a, v in d["scaled_verdict"][source].items():
+            wins = v["smallest_at"]
+            out.append(f"- {a}: " + {
+                "none": "FCS4 is not the smallest at any size flown.",
+                "every": "FCS4 is the smallest at every size flown.",
+                "at_and_below": f"FCS4 is the smallest at ×{wins[-1]:g} and below, not above"
+                                f": the claim turns on the size of "
+                                f"{SOURCES.get(source, source)}.",
+                "only": "FCS4 is the smallest at " + ", ".join(f"×{f:g}" for f in wins)
+                        + " only."}[v["kind"]])
+        out.append("")
+    return out
+
+
+def _explain_finer(d: dict) -> list[str]:
+    rivals = d["finer_who"]
+    k = next(s for s in d["finer_step"] if s != "1")
+    rows = [["as flown" if step == "1" else f"÷{step}", f"{d['finer_rate'][step]:g}"]
+            + _against(d["finer_ise"][step], d["finer_step"][step], rivals)
+            for step in d["finer_step"]]
+    out = [f"#### The same flights at a {k}× finer step", "",
+           f"FCS4 and {', '.join(rivals)} flown again as flown at {k}× the rate, same gains, "
+           f"the sensors' white noise ×√{k} per sample so that its density is as flown: only "
+           f"the step changes. A threshold set on the noise per sample (a fal zone) then meets "
+           f"√{k} times more of it.", "",
+           markdown_table(["step", "rate Hz"] + _against_header(rivals), rows), ""]
+    for a, kind in d["finer_verdict"].items():
+        out.append(f"- {a}: FCS4 / best other {_fmt(d['finer_step']['1'][a], 2)}× as flown, "
+                   f"{_fmt(d['finer_step'][k][a], 2)}× at the finer step: " + {
+                       "step_decides": "FCS4 is then the smallest, so the step decides it.",
+                       "step_part": "narrower but not closed: the step is part of it.",
+                       "not_the_step": "the step does not explain the gap."}[kind])
+    out.append("")
+    return out
+
+
+def _explain_readings(d: dict) -> list[str]:
+    best = d["readings_best"]
+    rows = [[f"{r['controller']}, `{name}`", r["status"]]
+            + [_fmt(r["ise"].get(a)) for a in EXPLAIN_AXES]
+            + [_fmt(r["ratio"][a], 2) for a in EXPLAIN_AXES] for name, r in d["readings"].items()]
+    out = ["#### FCS4 with a reading the paper does not make", "",
+           "Flown as flown, with parameters over FCS4's set; ratios are to the best other as "
+           "flown (" + ", ".join(f"{a}: {best[a]['controller']} {_fmt(best[a]['ise'])}"
+                                 for a in EXPLAIN_AXES) + ").", "",
+           markdown_table(["flight", "status"] + [f"ISE {a}" for a in EXPLAIN_AXES]
+                          + [f"/ best other, {a}" for a in EXPLAIN_AXES], rows), ""]
+    for name, r in d["readings"].items():
+        ahead = r["ahead"]
+        out.append(f"- `{name}`: {READING_TEXTS.get(r['reading'], '')} " + (
+            "With it FCS4 is the smallest on x and y: as flown, what it gives up decides the "
+            "comparison." if len(ahead) == len(EXPLAIN_AXES) else
+            f"With it FCS4 is the smallest on {ahead[0]} only." if ahead else
+            "With it FCS4 is still not the smallest on x or y: the gap is not this."))
+    out.append("")
+    return out
+
+
+def _explain_iadu(d: dict, lost) -> list[str]:
+    ranked = next(c["order"] for c in paper.claims().values() if c["kind"] == "order")
+    held = d["iadu_held_on"]
+    rows = [[variant_label(_key(k))]
+            + [" / ".join(_fmt(d["iadu"][k].get(c, {}).get(u)) for c in ranked) for u in WRENCH]
+            + [", ".join(held[k]) or "none", lost(k)] for k in d["variants"]]
+    names = [c.upper() for c in ranked]
+    out = [f"#### IADU (eq. 87), {' / '.join(names)}", "",
+           markdown_table(["switched off"] + list(WRENCH) + [f"{' < '.join(names)} on",
+                                                             "not completed"], rows), ""]
+    text = f"- As flown the ordering holds on {len(held['None'])} of {len(WRENCH)} inputs."
+    if d["iadu_most"] is not None:
+        text += (f" It holds on the most, {len(held[d['iadu_most']])}, with "
+                 f"{variant_label(d['iadu_most'])} off.")
+    if "nominal" in held:
+        fails = [u for u in WRENCH if u not in held["nominal"]]
+        text += (f" With every source off it holds on {', '.join(held['nominal']) or 'none'}"
+                 + (": as flown it is decided by the disturbances and the sensor noise passed "
+                    "through each controller's gains, whose sizes the paper does not state."
+                    if not fails else
+                    f"; on {', '.join(fails)} it fails with nothing to excite the controllers, "
+                    f"so there the ordering is the control laws' own."))
+    return out + [text, ""]
+
+
+def _explain_chatter(d: dict, lost) -> list[str]:
+    chat, amp, worst = d["fcs4_chatter"], d["fcs4_chatter_amplitude"], d["chatter_worst"]
+    rows = [[variant_label(_key(k))] + [f"{_fmt(chat[k][u])} ({_fmt(amp[k][u], 2)} %)"
+                                        for u in WRENCH] + [lost(k)] for k in chat]
+    out = ["#### FCS4's chattering index (amplitude, % of authority)", "",
+           markdown_table(["switched off"] + list(WRENCH) + ["not completed"], rows), ""]
+
+    def at(k):
+        u = worst[k]
+        return f"{_fmt(chat[k][u])} ({u}, amplitude {_fmt(amp[k][u], 2)} %)"
+
+    text = f"- As flown the worst index is {at('None')}."
+    if d["chatter_falls_most"] is not None:
+        k = d["chatter_falls_most"]
+        text += f" It falls most with {variant_label(k)} off: {at(k)}."
+    if d["chatter_nominal_free"] is not None:
+        text += (f" With every source off: {at('nominal')}, "
+                 + ("free of chattering: the chatter as flown is the disturbances and "
+                    "sensor noise through the gains, not the laws' sign terms."
+                    if d["chatter_nominal_free"] else
+                    "still chattering with nothing to excite it: the laws' own in discrete "
+                    "time (sign terms, the step)."))
+    return out + [text, ""]
+
+
+# ---------------------------------------------------------------- the opening
+def _smallest_key(axis: str) -> str:
+    return next(k for k, c in paper.claims().items()
+                if c["kind"] == "smallest" and c["axis"] == axis)
+
+
+def glance(tables: dict) -> list[str]:
+    """Every group's verdict on each claim in one table, the report's opening: the claim, and per
+    group held or not at the seed of its tables (with the count over seeds where there are
+    more); then in how many groups the proposed one has the smallest ISE on both x and y, and
+    what the flights beside each group say where it has not."""
+    tags = [t for t in tables if tables[t]["claims"]]
+    if not tags:
+        return []
+
+    def head(tag):
+        pset = tables[tag]["param_sets"].get(_me())
+        return (f"{tables[tag]['scenario']}, {tables[tag]['rate_hz']:g} Hz"
+                + (f" (FCS4 `{pset}`)" if pset else ""))
+
+    rows = []
+    for key, claim in paper.claims().items():
+        cells = []
+        for tag in tags:
+            held = tables[tag]["claims"].get(key)
+            if held is None:
+                cells.append("—")
+                continue
+            seeds = tables[tag]["over_seeds"]
+            count = (f" (holds at {len(seeds['held_at'][key])} of {len(seeds['seeds'])} seeds)"
+                     if seeds else "")
+            cells.append(("held" if held else "not held") + count)
+        if any(c != "—" for c in cells):
+            rows.append([claim["text"]] + cells)
+    both = [t for t in tags if all(tables[t]["claims"].get(_smallest_key(a))
+                                   for a in EXPLAIN_AXES)]
+    out = ["## The paper's claims at a glance", "",
+           "Each comparison's verdict at the seed of its tables (and, where it was flown at "
+           "more seeds, at how many of them the claim holds); the numbers, and why a claim is "
+           "not held, are in its section.", "",
+           markdown_table(["claim"] + [head(t) for t in tags], rows), "",
+           f"FCS4 has the smallest ISE on both x and y in {len(both)} of {len(tags)} "
+           f"comparisons" + (f": {', '.join(head(t) for t in both)}." if both else "."), ""]
+    why = []
+    for tag in tags:
+        off = tables[tag]["with_sources_off"]
+        finer_ = off.get("finer_step", {}).get(str(plan.FINER_STEP), {})
+        said: dict = {}
+        for a, v in off.get("ise_verdict", {}).items():
+            said.setdefault(verdict_text(v, off.get("finer_gap_stays", {}).get(a)),
+                            []).append(a)
+        parts = []
+        for text, axes in said.items():
+            ratios = _per_axis({a: off["ise_verdict"][a]["ratio"] for a in axes}, axes)
+            step = ("; at the finer step " + _per_axis(finer_, axes)
+                    if all(a in finer_ for a in axes) else "")
+            closes = (off["ise_verdict"][axes[0]]["closes_with"] or "").removeprefix("-")
+            sizes = {f: r for f, r in off.get("scaled", {}).get(closes, {}).items()
+                     if f not in ("0", "1") and all(a in r for a in axes)}
+            smaller = ("; with it at " + " and ".join(f"×{f}" for f in sizes)
+                       + " of its size, FCS4 has "
+                       + " and ".join(_per_axis(r, axes) for r in sizes.values()) if sizes else "")
+            parts.append(f"{' and '.join(axes)} (FCS4 {ratios} the best other's ISE{step}): "
+                         f"{text}{smaller}")
+        lost = [a for a in EXPLAIN_AXES
+                if tables[tag]["claims"].get(_smallest_key(a)) is False
+                and a not in off.get("ise_verdict", {})]
+        if lost:
+            parts.append(f"{' and '.join(lost)}: not measured, the flights with sources off "
+                         f"were not flown (`--no-explain`)")
+        if parts:
+            why.append(f"- {head(tag)}: " + "; ".join(parts) + ".")
+    if why:
+        out += ["Where FCS4 is not the smallest on x or y, what its section's flights with "
+                "each source of error off say:", ""] + why + [""]
+    return out
+
+
+def _per_axis(ratios: dict, axes: list[str]) -> str:
+    """One ratio per axis, in the order of ``axes``: "1.4× / 1.7×"."""
+    return " / ".join(_fmt(ratios[a], 2) + "×" for a in axes)
+
+
+def _decay_text(decay: float) -> str:
+    return (f"FCS4's roll and pitch, on their surface (28), take {_fmt(decay, 3)} s to bring a "
+            f"{theory.DECAY_FROM:g} rad error to {theory.DECAY_TO:g} rad (settling bound "
+            f"`attitude_sliding_decay_*`)")
+
+
+def verdict_text(v: dict, gap_stays: bool | None) -> str:
+    """One phrase for judge's ISE verdict on one axis; ``gap_stays``, whether the proposed one
+    is still behind at the finer step (None if that was not flown)."""
+    cause, closes = v["cause"], v["closes_with"]
+    decay = f": {_decay_text(v['attitude_decay_s'])}" if "attitude_decay_s" in v else ""
+    if cause == "gains" and gap_stays:
+        return (f"the gap stays with every source off and at a {plan.FINER_STEP}× finer step, "
+                f"so it is in the gains{decay}")
+    if cause == "gains":
+        return f"the gap stays with every source off, so it is in the gains and the step{decay}"
+    if cause == "sources":
+        return ("the disturbances and sensor errors together: with every source off FCS4 is "
+                "not behind")
+    if closes is None:
+        return "no single source off puts FCS4 ahead"
+    open_ = paper.unstated(closes.removeprefix("-"))
+    return (f"{variant_label(closes)} decides it (FCS4 is ahead with it off)"
+            + (f", and the paper does not state its size ({open_})" if open_ else ""))

@@ -1,0 +1,73 @@
+"""The study's report from run folders: read them, group them by (scenario, rate), judge each
+group (judge.py), draw its figures, write tables.json, and render report.md from that data
+alone (render.py)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from ... import figures
+from ...recorder import write_json
+from ...runs import RunData, load_run
+from . import judge, paper, render
+
+# The figures of each group, in the report's order: (file, drawing, logged-signal prefix for a
+# controller's internals); their titles are the paper's figures they stand for (paper.toml).
+FIGURES = [("trajectory_3d.png", figures.trajectory_3d, None),
+           ("xy_plane.png", figures.xy_plane, None),
+           ("tracking_errors.png", figures.tracking_errors, None),
+           ("positions.png", figures.positions, None),
+           ("attitudes.png", figures.attitudes, None),
+           ("controls.png", figures.controls, None),
+           ("wind.png", figures.wind, None),
+           ("disturbances.png", figures.disturbances, None),
+           ("redbtd.png", figures.internals, "td_"),
+           ("smbf.png", figures.internals, "smbf_"),
+           ("disturbance_estimates.png", figures.internals, "dhat_"),
+           ("velocity_estimates.png", figures.internals, "vhat_")]
+
+
+def figure_jobs(runs: list, out: Path) -> list[tuple]:
+    """Every figure of these runs as (function, arguments), drawn by figures.draw here or in
+    worker processes."""
+    out.mkdir(parents=True, exist_ok=True)
+    titles = paper.data()["figures"]
+    return [(fn, (runs, out / name, titles[name]) + ((prefix,) if prefix else ()))
+            for name, fn, prefix in FIGURES]
+
+
+def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench comparison",
+                 pool=None) -> Path:
+    """Write ``out/report.md``, ``out/tables.json`` and ``out/figures-*/``; return the report.
+    ``pool``, an executor, reads the runs and draws each group's figures in its workers (the
+    two slow parts: parsing steps.csv, matplotlib)."""
+    each = map if pool is None else pool.map
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    runs = list(each(load_run, run_dirs))
+    groups: dict[tuple, list[RunData]] = {}
+    variants: dict[tuple, list[RunData]] = {}
+    for r in runs:
+        (variants if r.extra else groups).setdefault(judge.group_key(r), []).append(r)
+    for key in [k for k in variants if k not in groups]:
+        groups[key] = variants.pop(key)  # only flights beside the scenario as written (pil-run
+        #                                  --nominal, --param): they are the comparison
+    tables, drawn = {}, []
+    for (sc, rate), group in sorted(groups.items()):
+        tag = f"{sc}-{rate:g}hz"
+        seeds = judge.split_seeds(group)
+        first = next(iter(seeds))
+        beside = [v for v in variants.get((sc, rate), []) if v.seed == first]
+        aside = len(variants.get((sc, rate), [])) - len(beside)
+        tables[tag] = judge.group(seeds[first], beside, seeds, aside)
+        drawn.append((tag, [(r.label, r.cols) for r in seeds[first]]))
+    jobs = [figure_jobs(runs_, out / f"figures-{tag}") for tag, runs_ in drawn]
+    made = iter(list(each(figures.draw, [job for group in jobs for job in group])))
+    for (tag, _), group in zip(drawn, jobs):
+        tables[tag]["figures"] = [p.name for p in (next(made) for _ in group) if p is not None]
+    write_json(out / "tables.json", tables)
+    tables = json.loads((out / "tables.json").read_text())  # what the report says is this data
+    report = out / "report.md"
+    report.write_text(render.report(tables, title, [r.dir.name for r in runs]))
+    return report
