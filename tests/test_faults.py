@@ -292,8 +292,9 @@ def test_bench_killed_outright_leaves_rows_that_the_report_integrates(tmp_path):
     """SIGKILL of the bench itself: no handler runs. The folder keeps run.json ("running") and
     the rows flushed to steps.bin; load_run gives them the metrics of the same rows of a clean
     run of the same seed, and a reason that says the run never finished."""
-    from pil_bench.compare import build_report, load_run
     from pil_bench.metrics import run_metrics
+    from pil_bench.runs import load_run
+    from pil_bench.studies.tsmbaadc.report import build_report
 
     code = """if True:
         import os, signal, sys
@@ -321,5 +322,9 @@ def test_bench_killed_outright_leaves_rows_that_the_report_integrates(tmp_path):
     want = run_metrics({k: v[:n] for k, v in clean.items()})
     assert r.info["metrics"]["ise"] == pytest.approx(want["ise"], rel=1e-12)
     assert r.info["metrics"]["ise"]["x"] > 0
-    report = build_report([folder], tmp_path / "report").read_text()
-    assert "| FCS 1 (Pixhawk) | 25hz | running | run.json never finished" in report
+    build_report([folder], tmp_path / "report")
+    row = json.loads((tmp_path / "report" / "tables.json").read_text())["scenario2-25hz"][
+        "runs"]["fcs1"]
+    # the set the autopilot reported, written to run.json once shaken hands
+    assert (row["param_set"], row["status"]) == ("25hz", "running")
+    assert row["reason"].startswith("run.json never finished")

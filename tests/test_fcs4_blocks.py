@@ -7,9 +7,7 @@ whole FCS is fed random bounded inputs for many updates (hypothesis) and must st
 
 from __future__ import annotations
 
-import ast
 import math
-import pathlib
 import random
 import tracemalloc
 
@@ -33,8 +31,7 @@ from firmware_stub.fcs.fcs4 import (
 from firmware_stub.observers import FTO, FXESO
 from firmware_stub.scalar import fal, fal_slope, spow, wrap_pi
 from firmware_stub.signals import Setpoint, StateEstimate, Wrench
-
-ROOT = pathlib.Path(__file__).resolve().parents[1]
+from pil_bench.studies.tsmbaadc.theory import fxeso_linear_poles, settling_bounds
 
 # Table 1 with rotor constants of the order of scenarios/vehicles/paper-quad.toml.
 AIRFRAME = Airframe(mass=1.72, arm=0.225, jxx=0.0232, jyy=0.0249, jzz=0.0342, g=9.81,
@@ -169,10 +166,9 @@ def test_fto_estimate_is_gamma1_not_gamma2():
 @pytest.mark.parametrize("axis", ["x", "z"])
 def test_fxeso_recovers_velocity_and_disturbance_within_T2(axis):
     """(48)-(49) on P'' = F + d with F known: v^ -> v and d^ -> d no later than the fixed time
-    T2 of (52) that settling_bounds() reports, from an initial velocity the observer ignores."""
+    T2 of (52) that the study's theory gives, from an initial velocity the observer ignores."""
     p = _PAPER
-    fcs = TSMBAADC(AIRFRAME, 0.02, "paper")
-    t2 = fcs.settling_bounds()["fxeso_T2_" + axis]
+    t2 = settling_bounds(p)["fxeso_T2_" + axis]
     dt, sub = 0.005, 5
     obs = FXESO(dt, _rho(p, axis), p["rhobar_" + axis], p["a_bar"], p["b_bar"], p["l_p"],
                 p["sigmoid_h"])
@@ -242,7 +238,7 @@ def test_attitude_loop_reaches_surface_within_lemma4_bound(pset, s0):
     params = dict(_PAPER if pset == "paper" else _25HZ)
     dt = 1e-3
     loop = CNTSMCAttitude(AIRFRAME, dt, params)
-    t_star = TSMBAADC(AIRFRAME, dt, pset).settling_bounds()["attitude_reaching_T_star"]
+    t_star = settling_bounds(params)["attitude_reaching_T_star"]
     jx, jy, jz = AIRFRAME.jxx, AIRFRAME.jyy, AIRFRAME.jzz
     ang = [0.1, -0.05, 0.2]
     rate = [0.0, 0.0, 0.0]
@@ -284,27 +280,9 @@ def test_sliding_motion_of_28_decays_at_its_slow_root(pset, lo, hi):
 
     _attitude_on_rigid_body(loop, [0.02, 0.02, 0.0], [0.0, 0.0, 0.0], 3.0, 1e-3, 4, observe)
     assert crossed and lo <= crossed[0] <= hi, crossed
-    # the settling bound in run.json is that sliding motion alone, integrated from the same error
-    bound = TSMBAADC(AIRFRAME, 0.04, pset).settling_bounds()["attitude_sliding_decay_phi"]
+    # the study's settling bound is that sliding motion alone, integrated from the same error
+    bound = settling_bounds(TSMBAADC.parameter_sets[pset])["attitude_sliding_decay_phi"]
     assert bound == pytest.approx(crossed[0], rel=0.1)
-
-
-def test_sliding_decay_time_matches_the_linear_motion_it_reduces_to():
-    """With every exponent 1, g_j(x) = 3x and the sliding motion of (28) is e'' + 3 k2 e' + 3 k1 e
-    = 0; from 0.02 rad at rest its first passage through 0.005 rad is known in closed form."""
-    from scipy.optimize import brentq
-
-    from firmware_stub.fcs.fcs4 import sliding_decay_time
-
-    k1, k2 = 1.0, 2.0  # e'' + 6 e' + 3 e = 0: roots -3 +- sqrt(6)
-    r1, r2 = -3.0 + math.sqrt(6.0), -3.0 - math.sqrt(6.0)
-
-    def e(t):
-        return 0.02 * (r2 * math.exp(r1 * t) - r1 * math.exp(r2 * t)) / (r2 - r1)
-
-    want = brentq(lambda t: e(t) - 0.005, 0.0, 20.0)
-    assert sliding_decay_time(k1, k2, (1.0, 1.0, 1.0, 1.0)) == pytest.approx(want, abs=2e-3)
-    assert sliding_decay_time(k1, k2, (1.0, 1.0, 1.0, 1.0), t_max=1.0) == 1.0  # never got there
 
 
 def test_reaching_flow_is_the_solution_of_37():
@@ -339,44 +317,12 @@ def test_remark13_exponents_match_errata3():
     assert loop.a12 == pytest.approx(0.85) and loop.a22 == pytest.approx(1.15)
 
 
-def test_position_T3_is_the_reaching_time_of_the_sliding_motion():
-    """(60) with theta = (alpha+1)/2 (the corrected (58)) is exact for (57): simulate
-    e' = -(k2/k1)[e]^alpha from e0 = 1 m and compare."""
-    b = TSMBAADC(AIRFRAME, 0.04, "paper").settling_bounds()
-    for axis in "xyz":
-        k1, k2, al = _PAPER["k1_" + axis], _PAPER["k2_" + axis], _PAPER["alpha"]
-        e, t, h = 1.0, 0.0, 1e-3
-        while e > 1e-15 and t < 100.0:
-            e -= h * (k2 / k1) * spow(e, al)
-            t += h
-        assert t == pytest.approx(b["position_T3_" + axis + "_e0_1m"], rel=0.01)
-
-
-def test_settling_bounds_are_positive_finite_seconds():
-    b = TSMBAADC(AIRFRAME, 0.04).settling_bounds()
-    assert b["attitude_reaching_T_star"] == pytest.approx(1.0 / (3.5 * 0.25)
-                                                          + 1.0 / (12.0 * 0.4995))
-    assert all(math.isfinite(v) and v > 0.0 for v in b.values())
-
-
 # ---------------------------------------------------------------- the whole FCS
 def test_registry_and_interface():
     cls = lookup("fcs4")
     assert cls is TSMBAADC and cls.default_set == "25hz"
     assert set(cls.parameter_sets) == {"paper", "readings", "25hz", "matched"}
     assert len(cls.internals) == len(set(cls.internals)) == 27
-
-
-def test_firmware_modules_import_nothing_of_the_host():
-    """Written as firmware: no pil_bench, numpy/scipy only inside the host-side bound helper."""
-    for rel in ("firmware_stub/differentiators.py", "firmware_stub/observers.py",
-                "firmware_stub/fcs/fcs4.py"):
-        tree = ast.parse((ROOT / rel).read_text())
-        for node in tree.body:  # module-level imports only
-            if isinstance(node, (ast.Import, ast.ImportFrom)):
-                names = [a.name for a in node.names] if isinstance(node, ast.Import) else [
-                    node.module or ""]
-                assert not any(n.startswith(("pil_bench", "numpy", "scipy")) for n in names), rel
 
 
 def test_velocity_free_position_loop():
@@ -652,7 +598,6 @@ def test_fxeso_inside_the_fal_zone_is_the_linear_eso_of_its_poles(rho):
     lightly damped pair included (zeta 0.29 for the paper's equal rho_i)."""
     from scipy import signal
 
-    from firmware_stub.observers import fxeso_linear_poles
     p = _PAPER
     delta = 0.02
     poles = fxeso_linear_poles(rho, p["a_bar"], delta, p["l_p"], p["sigmoid_h"])

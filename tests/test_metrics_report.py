@@ -1,4 +1,6 @@
-"""ISE and IADU against hand-computed signals; the report renders from a small stored run."""
+"""ISE and IADU against hand-computed signals; the study's report (pil_bench/studies/tsmbaadc)
+judged from stored runs into tables.json, checked as data against the runs' own figures and hand
+computations; report.md is that data rendered, and nothing else."""
 
 import json
 import subprocess
@@ -9,10 +11,12 @@ import numpy as np
 import pytest
 
 from pil_bench.bench import RunOptions, run
-from pil_bench.compare import build_report, chatter_amplitude, chatter_index
 from pil_bench.errors import BenchError
-from pil_bench.metrics import band_gain, iadu, ise
+from pil_bench.metrics import band_gain, chatter_amplitude, chatter_index, iadu, ise
+from pil_bench.runs import RunData, load_run
 from pil_bench.scenario import load_scenario
+from pil_bench.studies.tsmbaadc import judge, plan, render
+from pil_bench.studies.tsmbaadc.report import build_report
 
 
 def test_ise_of_known_signals():
@@ -92,13 +96,11 @@ def test_band_gain_recovers_a_known_filter():
 
 def test_explain_paths_measure_how_a_sensor_error_reaches_the_vehicle():
     """Hand-built pairs of flights, as flown and with the position error off: FCS4's position
-    moves by the error through a resonance (peak ~1.7), FCS2's by a tenth of it. The table's
-    gains are those of the filters, its ISE that of the difference, and the sentence names the
-    peak and the amplification; a flight whose difference is not a response to the error is named
+    moves by the error through a resonance (peak ~1.7), FCS2's by a tenth of it. The data's
+    gains are those of the filters, its ISE that of the difference; the peak and the
+    amplification are named; a flight whose difference is not a response to the error is named
     as such."""
     from scipy import signal
-
-    from pil_bench.compare import RunData, _explain_paths
 
     fs = 25.0
     t = np.arange(0, 100, 1 / fs)
@@ -120,29 +122,26 @@ def test_explain_paths_measure_how_a_sensor_error_reaches_the_vehicle():
             # a flight that parts from its twin: what differs is not the error's response
             "fcs1": flight("fcs1", None, 0.05 * rng.standard_normal(err.shape))}
     off = {c: flight(c, "-sensors.position", zero) for c in main}
-    text, data = _explain_paths(main, {None: main, "-sensors.position": off},
+    data = judge._explain_paths(main, {None: main, "-sensors.position": off},
                                 ["fcs4", "fcs2", "fcs1"])
-    text = "\n".join(text)
-    assert "How position error (85) reaches the position" in text
-    rows = [[c.strip() for c in line.strip("| ").split(" | ")] for line in text.splitlines()
-            if line.startswith("| fcs")]
-    assert [r[:3] for r in rows] == [["fcs4", "x", f"{ise(t, resonant[0]):.3g}"],
-                                     ["fcs4", "y", f"{ise(t, resonant[1]):.3g}"],
-                                     ["fcs2", "x", f"{ise(t, 0.1 * err[0]):.3g}"],
-                                     ["fcs2", "y", f"{ise(t, 0.1 * err[1]):.3g}"],
-                                     ["fcs1", "x", rows[4][2]], ["fcs1", "y", rows[5][2]]]
-    p4 = data["sensors.position"]["fcs4"]["x"]["bands"]
+    paths = data["paths"]["sensors.position"]
+    for c, caused in (("fcs4", resonant), ("fcs2", 0.1 * err)):
+        assert [paths[c][a]["ise"] for a in "xy"] == pytest.approx(
+            [ise(t, caused[0]), ise(t, caused[1])])
+    p4 = paths["fcs4"]["x"]["bands"]
     assert p4[2][0] == pytest.approx(1.5, rel=0.2) and all(k > 0.9 for _, k in p4)
-    assert all(g == pytest.approx(0.1, rel=0.05)
-               for g, _ in data["sensors.position"]["fcs2"]["y"]["bands"])
-    assert "fcs4 1.7 (" in text and "fcs2 0.1 (" in text and "amplifies" in text
-    assert "- fcs1: the coherence is at least 0.5 in only 0 of 8 cells" in text
-    assert "fcs1 0" not in text.split("- Largest gain")[1].split("\n")[0]
-    assert "wind" not in data  # not switched off, not measured
+    assert all(g == pytest.approx(0.1, rel=0.05) for g, _ in paths["fcs2"]["y"]["bands"])
+    summary = data["path_summary"]["sensors.position"]
+    assert summary["peaks"]["fcs4"]["gain"] == pytest.approx(1.7, abs=0.1)
+    assert summary["peaks"]["fcs2"]["gain"] == pytest.approx(0.1, rel=0.1)
+    assert summary["amplifies"]  # a gain above 1 in m per m
+    assert "fcs1" not in summary["peaks"]
+    assert summary["apart"]["fcs1"] == {"coherent": 0, "cells": 8}
+    assert "wind" not in data["paths"]  # not switched off, not measured
     short = {c: RunData(r.dir, r.info, {k: v[:50] for k, v in r.cols.items()})
              for c, r in main.items()}
-    text, data = _explain_paths(short, {None: short, "-sensors.position": off}, ["fcs4"])
-    assert text == [] and data["sensors.position"]["fcs4"] == {"x": None, "y": None}
+    data = judge._explain_paths(short, {None: short, "-sensors.position": off}, ["fcs4"])
+    assert data["paths"]["sensors.position"]["fcs4"] == {"x": None, "y": None}
 
 
 def test_rotor_authority_by_hand():
@@ -169,56 +168,67 @@ def small_runs(tmp_path_factory):
             for c in ("fcs1", "fcs2", "fcs3")]
 
 
-def test_report_renders_from_stored_runs(small_runs, tmp_path):
+def _tables(folder: Path) -> dict:
+    return json.loads((folder / "tables.json").read_text())
+
+
+def test_report_judges_stored_runs_into_data(small_runs, tmp_path):
+    """Each controller's figures are its run's; the paper's are Table 5's (typed here from the
+    paper); each figure far from the paper's has its reason; report.md is tables.json
+    rendered."""
     report = build_report(small_runs, tmp_path / "report")
-    text = report.read_text()
-    assert "## scenario2 at 25 Hz" in text
-    assert "layout of Table 5" in text and "layout of Table 4" in text
-    assert "50.4" in text  # the paper's FCS1 x ISE of Table 5, beside ours
-    # far below the paper's 8.12: the row's reason names the velocity FCS2 reads exactly
-    lines = text.splitlines()
-    row = next(line for line in lines if line.startswith("| FCS 2 [53] ANFTSMC | ISE x |"))
-    letter = row.rstrip(" |").rpartition("| ")[2]
-    reasons = [line for line in lines if line.startswith(f"- {letter} ")]
-    assert len(reasons) == 1  # each reason is told once, however many rows it explains
-    assert "reads the GPS velocity, which the scenarios leave exact" in reasons[0]
-    assert sum(line.endswith(f"| {letter} |") for line in lines) >= 2  # FCS1's x too
-    figs = sorted(p.name for p in (tmp_path / "report" / "figures-scenario2-25hz").iterdir())
-    for name in ("trajectory_3d.png", "xy_plane.png", "tracking_errors.png", "positions.png",
-                 "attitudes.png", "controls.png", "wind.png"):
-        assert name in figs
-        assert f"figures-scenario2-25hz/{name}" in text
-    tables = json.loads((tmp_path / "report" / "tables.json").read_text())
-    ours = json.loads((small_runs[0] / "run.json").read_text())["metrics"]["ise"]
-    assert tables["scenario2-25hz"]["ise"]["fcs1"] == ours
+    tables = _tables(tmp_path / "report")
+    assert list(tables) == ["scenario2-25hz"]
+    g = tables["scenario2-25hz"]
+    info = {c: json.loads((d / "run.json").read_text()) for c, d in
+            zip(("fcs1", "fcs2", "fcs3"), small_runs)}
+    for c in info:
+        assert g["ise"][c] == info[c]["metrics"]["ise"]
+        assert g["iadu"][c] == pytest.approx(info[c]["metrics"]["iadu"], rel=1e-12)
+        assert g["runs"][c]["folder"] == small_runs[list(info).index(c)].name
+        assert g["param_sets"][c] == info[c]["controller"]["reported"]["identity"]["param_set"]
+    assert g["best_ise"]["x"] == min(info, key=lambda c: info[c]["metrics"]["ise"]["x"])
+    assert g["paper"]["ise_table"] == 5
+    assert g["paper"]["ise"]["fcs1"] == [50.41, 15.20, 10.83]  # Table 5
+    # far below the paper's 8.12, FCS2's x ISE: it reads the GPS velocity the scenarios leave
+    # exact; FCS1's x, also far below, for the same reason
+    beyond = {(r["controller"], r["figure"]): r for r in g["beyond_paper"]}
+    ratio = info["fcs2"]["metrics"]["ise"]["x"] / 8.12
+    assert ratio < 1 / 3 and beyond["fcs2", "ISE x"]["ratio"] == pytest.approx(ratio)
+    assert beyond["fcs2", "ISE x"]["reason"] == beyond["fcs1", "ISE x"]["reason"] == (
+        "unstated_floor_gps")
+    assert not g["claims"].get("smallest_ise_x") and "smallest_ise_x" not in g["claims"]  # no FCS4
+    assert g["figures"] == [name for name in g["figures"]
+                            if (tmp_path / "report" / "figures-scenario2-25hz" / name).is_file()]
+    assert {"trajectory_3d.png", "positions.png", "controls.png", "wind.png"} <= set(g["figures"])
+    assert report.read_text() == render.report(tables, "pil-bench comparison",
+                                               [d.name for d in small_runs])
 
 
 def test_pil_report_cli(small_runs, tmp_path):
-    out = subprocess.run([sys.executable, "-c", "import sys; from pil_bench.cli import report_main;"
-                          " sys.exit(report_main(sys.argv[1:]))", str(small_runs[0]),
-                          "--out", str(tmp_path / "r")], capture_output=True, text=True,
-                         timeout=300)
+    code = ("import sys; from pil_bench.cli import report_main; "
+            "sys.exit(report_main(sys.argv[1:]))")
+    out = subprocess.run([sys.executable, "-c", code, str(small_runs[0]), "--out",
+                          str(tmp_path / "r")], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
-    assert (tmp_path / "r" / "report.md").is_file()
+    assert list(_tables(tmp_path / "r")["scenario2-25hz"]["runs"]) == ["fcs1"]
     # a folder holding run folders (as pil-compare leaves them): every run under it
-    out = subprocess.run([sys.executable, "-c", "import sys; from pil_bench.cli import report_main;"
-                          " sys.exit(report_main(sys.argv[1:]))", str(small_runs[0].parent),
+    out = subprocess.run([sys.executable, "-c", code, str(small_runs[0].parent),
                           "--out", str(tmp_path / "all")], capture_output=True, text=True,
                          timeout=300)
     assert out.returncode == 0, out.stderr
-    text = (tmp_path / "all" / "report.md").read_text()
-    assert all(f"`{d.name}`" in text for d in small_runs)
+    assert sorted(_tables(tmp_path / "all")["scenario2-25hz"]["folders"]) == sorted(
+        d.name for d in small_runs)
     # the runs read and the figures drawn in two processes: the same report
-    out = subprocess.run([sys.executable, "-c", "import sys; from pil_bench.cli import report_main;"
-                          " sys.exit(report_main(sys.argv[1:]))", str(small_runs[0].parent),
+    out = subprocess.run([sys.executable, "-c", code, str(small_runs[0].parent),
                           "--jobs", "2", "--out", str(tmp_path / "two")], capture_output=True,
                          text=True, timeout=300)
     assert out.returncode == 0, out.stderr
-    assert (tmp_path / "two" / "report.md").read_text() == text
+    assert (tmp_path / "two" / "report.md").read_text() == (
+        tmp_path / "all" / "report.md").read_text()
     assert (sorted(p.name for p in (tmp_path / "two").glob("figures-*/*.png"))
             == sorted(p.name for p in (tmp_path / "all").glob("figures-*/*.png")))
-    bad = subprocess.run([sys.executable, "-c", "import sys; from pil_bench.cli import report_main;"
-                          " sys.exit(report_main(sys.argv[1:]))", str(tmp_path)],
+    bad = subprocess.run([sys.executable, "-c", code, str(tmp_path)],
                          capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "not a run folder" in bad.stderr
 
@@ -229,238 +239,197 @@ def _fake_run(controller, status="completed", variant=None, effort=1.0, chatter=
     proportional to ``effort`` on every input, plus a period-2 alternation of ``chatter``."""
     import tomllib
 
-    from pil_bench.compare import RunData
     from pil_bench.scenario import find_scenario
 
     vehicle = tomllib.loads((find_scenario("scenario2").parent / "vehicles" / "paper-quad.toml")
                             .read_text())
     t = np.arange(0, 20, 0.04)
     u = effort * np.sin(0.5 * t) + chatter * np.where(np.arange(t.size) % 2 == 0, 1.0, -1.0)
-    return RunData(Path("."), {"controller": {"name": controller, "param_set": "default",
-                                              "overrides": overrides or {}},
-                               "status": status, "metrics": {"ise": ise},
-                               "scenario": {"name": "scenario2", "variant": variant},
-                               "vehicle": {"resolved": vehicle}, "rate_hz": rate, "seed": seed},
-                   {"t": t, **{n: u for n in ("u_z", "u_phi", "u_theta", "u_psi")}})
+    return RunData(Path(f"{controller}-{seed}-{variant}"), {
+        "controller": {"name": controller, "param_set": "default", "overrides": overrides or {}},
+        "status": status, "metrics": {"ise": ise},
+        "scenario": {"name": "scenario2", "variant": variant},
+        "vehicle": {"resolved": vehicle}, "rate_hz": rate, "seed": seed},
+        {"t": t, **{n: u for n in ("u_z", "u_phi", "u_theta", "u_psi")}})
 
 
 def test_claims_over_seeds_are_counted_seed_by_seed():
     """Each seed's claims are judged as the single-seed table judges them; the ISE means and
     ranges are those of the runs; a seed missing a controller is left out, by name."""
-    from pil_bench.compare import _over_seeds, _split_seeds
-
     runs = [_fake_run("fcs4", x=1.0, y=1.0, z=5.0, seed=2), _fake_run("fcs2", x=2.0, y=0.5, z=4.0),
             _fake_run("fcs4", x=1.0, y=3.0, z=5.0, seed=11),
             _fake_run("fcs2", "diverged", x=0.1, y=0.1, z=0.1, seed=11),
             _fake_run("fcs4", x=3.0, y=3.0, z=3.0, seed=12),
             _fake_run("fcs2", x=2.0, y=2.0, z=2.0, seed=12),
             _fake_run("fcs4", x=0.1, y=0.1, z=0.1, seed=13)]  # no FCS2 at seed 13
-    seeds = _split_seeds(runs)
+    seeds = judge.split_seeds(runs)
     assert list(seeds) == [2, 11, 12, 13]
-    text, data = _over_seeds(seeds)
-    text = "\n".join(text)
-    assert "### The claims over 3 seeds (2, 11, 12)" in text
+    data = judge.over_seeds(seeds)
+    assert data["seeds"] == [2, 11, 12]
     # x: FCS4 below FCS2 at 2; FCS2 lost at 11 (a lost run wins nothing); FCS4 above at 12
     assert data["held_at"]["smallest_ise_x"] == [2, 11]
     assert data["held_at"]["smallest_ise_y"] == [11]
     assert data["held_at"]["smallest_ise_z"] == [11]
-    rows = _table_rows(text.split("| claim |")[1].split("ISE over")[0])
-    assert rows["FCS4 has the smallest ISE on x (Tables 3, 5)"] == ["2 of 3", "12"]
-    rows = _table_rows(text.split("ISE over the 3 seeds")[1])
-    # FCS2 lost a flight: its mean is shown and ranks no one
-    assert rows["FCS 4 (proposed)"][:2] == ["**1.67 (1–3)**", "**2.33 (1–3)**"]
-    assert rows["FCS 2 [53] ANFTSMC"][:2] == ["1.37 (0.1–2)", "0.867 (0.1–2)"]
-    assert rows["FCS 2 [53] ANFTSMC"][3] == "11"  # not completed there
-    assert "- On the means FCS4 has the smallest ISE on x, y, z." in text
-    assert data["left_out"] == [13] and "left out: 13" in text
+    assert data["mean"]["fcs4"]["x"] == pytest.approx(5 / 3)
+    assert data["mean"]["fcs2"]["y"] == pytest.approx(2.6 / 3)
+    assert data["range"]["fcs2"]["x"] == [0.1, 2.0]
+    # FCS2 lost a flight: its mean is there and ranks no one
+    assert data["not_completed"] == {"fcs2": [11], "fcs4": []}
+    assert data["best_mean"] == {"x": "fcs4", "y": "fcs4", "z": "fcs4"}
+    assert data["left_out"] == [13]
     assert data["paired"] == {}  # FCS2 lost a flight: no paired comparison with it
     # paired over seeds: lower at every one of six seeds is the exact one-sided p of 1/2^6
-    from pil_bench.compare import _paired
-    got = _paired([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], [2.0, 3.0, 4.0, 5.0, 6.0, 7.5], "fcs2")
-    assert (got["fcs4_lower_at"], got["lower"]) == (6, "FCS4")
+    got = judge._paired([1.0, 2.0, 3.0, 4.0, 5.0, 6.0], [2.0, 3.0, 4.0, 5.0, 6.0, 7.5], "fcs2")
+    assert (got["fcs4_lower_at"], got["seeds"], got["lower"]) == (6, 6, "FCS4")
     assert got["p_value"] == pytest.approx(1 / 64)
     assert (got["ratio_min"], got["ratio_max"]) == pytest.approx((0.5, 5 / 6))
-    assert "FCS4 lower at 6 of 6; one-sided Wilcoxon signed-rank p = 0.016 that FCS4" in got["text"]
     # differences +1, +2, -3: W+ = 1 + 2 = 3, reached or passed by 5 of the 8 sign patterns
-    got = _paired([2.0, 3.0, 1.0], [1.0, 1.0, 4.0], "fcs2")
+    got = judge._paired([2.0, 3.0, 1.0], [1.0, 1.0, 4.0], "fcs2")
     assert (got["lower"], got["p_value"]) == ("fcs2", pytest.approx(5 / 8))
     with pytest.raises(BenchError, match="seed 2: two runs of fcs4"):
-        _split_seeds(runs + [_fake_run("fcs4", x=1.0, y=1.0, z=1.0, seed=2)])
+        judge.split_seeds(runs + [_fake_run("fcs4", x=1.0, y=1.0, z=1.0, seed=2)])
 
 
-def test_report_opens_with_every_comparisons_verdict_on_each_claim():
-    """The opening table holds, per (scenario, rate), each claim's verdict at the seed of the
-    tables and its count over seeds; a claim no comparison can judge is left out; the closing
-    line counts the comparisons in which FCS4 is the smallest on both x and y."""
-    from pil_bench.compare import _group_report, _over_seeds, _split_seeds, glance
-
+def test_each_group_judges_the_claims_it_can_and_counts_them_over_seeds():
+    """Per (scenario, rate) group each claim's verdict at the seed of its tables and its count
+    over seeds; a claim no run of the group can judge is not there (no FCS3: no IADU ordering,
+    no FCS3 chatter); the first seed's claims, judged once, count the same over seeds."""
     at25 = [_fake_run("fcs4", x=1.0, y=1.0, z=5.0), _fake_run("fcs2", x=2.0, y=2.0, z=4.0),
             _fake_run("fcs4", x=1.0, y=3.0, z=5.0, seed=11),
             _fake_run("fcs2", x=2.0, y=2.0, z=4.0, seed=11)]
     at50 = [_fake_run("fcs4", x=3.0, y=1.0, z=1.0, rate=50.0),
             _fake_run("fcs2", x=1.0, y=2.0, z=2.0, rate=50.0)]
-    tables = {}
-    for tag, runs in (("scenario2-25hz", at25), ("scenario2-50hz", at50)):
-        seeds = _split_seeds(runs)
-        tables[tag] = _group_report(seeds[2], {}, (), seeds)[1]
-        if len(seeds) > 1:  # the first seed's claims, judged once in the tables, count the same
-            assert tables[tag]["over_seeds"]["held_at"] == _over_seeds(seeds)[1]["held_at"]
-    text = "\n".join(glance(tables))
-    rows = _table_rows(text)
-    assert rows["claim"] == ["scenario2, 25 Hz (FCS4 `default`)",
-                             "scenario2, 50 Hz (FCS4 `default`)"]
-    claim = "FCS4 has the smallest ISE on {} (Tables 3, 5)".format
-    assert rows[claim("x")] == ["held (holds at 2 of 2 seeds)", "not held"]
-    assert rows[claim("y")] == ["held (holds at 1 of 2 seeds)", "held"]
-    assert rows[claim("z")] == ["not held (holds at 0 of 2 seeds)", "held"]
-    assert not any(k.startswith("IADU of") for k in rows)  # no FCS3: Table 4 not judged
-    assert ("FCS4 has the smallest ISE on both x and y in 1 of 2 comparisons: scenario2, 25 Hz "
-            "(FCS4 `default`).") in text
-    # no flights with sources off: the lost axis is named, unexplained
-    assert ("- scenario2, 50 Hz (FCS4 `default`): x: not measured, the flights with sources off "
-            "were not flown (`--no-explain`).") in text
-    assert "- scenario2, 25 Hz" not in text
-    # the why, where there is one: the step clears the gains only if the finer step narrows it
-    from pil_bench.compare import _verdict_text
-    gains = {"ratio": 3.0, "closes_with": None, "cause": "gains"}
-    assert _verdict_text(gains, 2.5).endswith("and at a 4× finer step, so it is in the gains")
-    assert _verdict_text(gains, 0.8).endswith("so it is in the gains and the step")
-    assert _verdict_text(gains | {"attitude_decay_s": 1.048}, 2.5).endswith(
-        "so it is in the gains: FCS4's roll and pitch, on their surface (28), take 1.05 s to bring "
-        "a 0.02 rad error to 0.005 rad (settling bound `attitude_sliding_decay_*`, docs/fcs4.md "
-        "§0b)")
-    noise = {"ratio": 1.4, "closes_with": "-sensors.position", "cause": "-sensors.position"}
-    assert "does not state its size (P_e of (85))" in _verdict_text(noise, 1.9)
-    assert _verdict_text({"ratio": 1.2, "closes_with": None, "cause": None}, None) == (
-        "no single source off puts FCS4 ahead")
-    tables["scenario2-50hz"]["with_sources_off"] = {"ise_verdict": {"x": gains},
-                                                    "finer_step": {"4": {"x": 2.5}}}
-    assert ("- scenario2, 50 Hz (FCS4 `default`): x (FCS4 3× the best other's ISE; at the finer "
-            "step 2.5×): the gap stays") in "\n".join(glance(tables))
-    # a source whose size the paper does not state: the flights with it scaled down are quoted
-    tables["scenario2-50hz"]["with_sources_off"] = {
-        "ise_verdict": {"x": noise},
-        "scaled": {"sensors.position": {"1": {"x": 1.4}, "0.5": {"x": 0.87}, "0.25": {"x": 0.8},
-                                        "0": {"x": 0.7}}}}
-    assert ("does not state its size (P_e of (85)); with it at ×0.5 and ×0.25 of its size, FCS4 "
-            "has 0.87× and 0.8×.") in "\n".join(glance(tables))
+    seeds = judge.split_seeds(at25)
+    g25 = judge.group(seeds[2], (), seeds)
+    assert g25["claims"] == {"smallest_ise_x": True, "smallest_ise_y": True,
+                             "smallest_ise_z": False, "chattering_free": True}
+    assert g25["over_seeds"]["held_at"] == judge.over_seeds(seeds)["held_at"] == {
+        "smallest_ise_x": [2, 11], "smallest_ise_y": [2], "smallest_ise_z": [],
+        "chattering_free": [2, 11]}
+    assert g25["evidence"]["smallest_ise_z"]["values"] == {"fcs2": 4.0, "fcs4": 5.0}
+    assert g25["evidence"]["smallest_ise_z"]["rival_iadu_ratio"] == pytest.approx(
+        {u: 1.0 for u in ("u_z", "u_phi", "u_theta", "u_psi")})  # the same effort
+    g50 = judge.group(at50, (), judge.split_seeds(at50))
+    assert (g50["claims"]["smallest_ise_x"], g50["claims"]["smallest_ise_y"]) == (False, True)
+    assert g50["over_seeds"] == {} and g50["with_sources_off"] == {}
+    assert g50["param_sets"] == {"fcs2": "default", "fcs4": "default"}
+    lost = judge.group([_fake_run("fcs4", "diverged", x=0.1, y=0.1, z=0.1),
+                        _fake_run("fcs2", x=1.0, y=1.0, z=1.0)])
+    assert not lost["claims"]["smallest_ise_x"]  # a lost run beats no one
+    assert lost["evidence"]["smallest_ise_x"]["status"] == "diverged"
+    assert lost["best_ise"] == {"x": "fcs2", "y": "fcs2", "z": "fcs2"}
 
 
-def test_explain_plan_flies_fcs4_and_whoever_beat_it():
+def test_sources_off_plan_flies_fcs4_and_whoever_beat_it():
     """On x or y (z is not asked of FCS4), on the IADU ordering FCS4 < FCS2 < FCS3 (then FCS2
     and FCS3), or on FCS4's chatter (then FCS4 alone); [] when every claim about FCS4 holds."""
-    from pil_bench.compare import explain_plan
-
-    def plan(*runs):
-        return explain_plan(list(runs))
+    def fly(*runs):
+        return plan.sources_off_plan(list(runs))
 
     f4 = _fake_run("fcs4", x=1.0, y=1.0, z=9.0)
     f2, f3 = _fake_run("fcs2", effort=2.0, x=2.0, y=2.0), _fake_run("fcs3", effort=3.0, x=2, y=2)
-    assert plan(f4, f2, f3, _fake_run("fcs1", x=2.0, y=2.0, z=1.0)) == []
-    assert plan(f4, _fake_run("fcs1", x=2.0, y=0.8), _fake_run("fcs2", x=0.9, y=0.7)) \
+    assert fly(f4, f2, f3, _fake_run("fcs1", x=2.0, y=2.0, z=1.0)) == []
+    assert fly(f4, _fake_run("fcs1", x=2.0, y=0.8), _fake_run("fcs2", x=0.9, y=0.7)) \
         == ["fcs4", "fcs2"]
-    assert plan(f4, _fake_run("fcs1", x=2.0, y=0.5), _fake_run("fcs2", x=0.9, y=3.0)) \
+    assert fly(f4, _fake_run("fcs1", x=2.0, y=0.5), _fake_run("fcs2", x=0.9, y=3.0)) \
         == ["fcs4", "fcs1", "fcs2"]
-    assert plan(f4, _fake_run("fcs2", "diverged", x=0.1, y=0.1)) == []  # a lost run wins nothing
-    assert plan(_fake_run("fcs4", "diverged", x=0.1, y=0.1), _fake_run("fcs3", x=5.0, y=5.0)) \
+    assert fly(f4, _fake_run("fcs2", "diverged", x=0.1, y=0.1)) == []  # a lost run wins nothing
+    assert fly(_fake_run("fcs4", "diverged", x=0.1, y=0.1), _fake_run("fcs3", x=5.0, y=5.0)) \
         == ["fcs4", "fcs3"]
-    assert plan(_fake_run("fcs1", x=1.0, y=1.0)) == []  # no FCS4, no claim to explain
-    assert plan(f4, _fake_run("fcs2", x=0.1, y=0.1, variant="-wind")) == []  # variants aside
-    assert plan(f4, _fake_run("fcs2", effort=0.5, x=2, y=2), f3) == ["fcs4", "fcs2", "fcs3"]
+    assert fly(_fake_run("fcs1", x=1.0, y=1.0)) == []  # no FCS4, no claim to explain
+    assert fly(f4, _fake_run("fcs2", x=0.1, y=0.1, variant="-wind")) == []  # variants aside
+    assert fly(f4, _fake_run("fcs2", effort=0.5, x=2, y=2), f3) == ["fcs4", "fcs2", "fcs3"]
     f2, f3 = _fake_run("fcs2", effort=4.0, x=2, y=2), _fake_run("fcs3", effort=6.0, x=2, y=2)
-    assert plan(_fake_run("fcs4", chatter=0.015, x=1.0, y=1.0), f2, f3) == ["fcs4"]
+    assert fly(_fake_run("fcs4", chatter=0.015, x=1.0, y=1.0), f2, f3) == ["fcs4"]
     # a flight with parameters over the set is beside the comparison, as a variant is
-    assert plan(f4, _fake_run("fcs2", x=0.1, y=0.1, overrides={"k": 1.0})) == []
+    assert fly(f4, _fake_run("fcs2", x=0.1, y=0.1, overrides={"k": 1.0})) == []
 
 
-def test_explain_readings_fly_fcs4_with_the_velocity_only_where_it_loses_on_x_or_y():
-    from pil_bench.compare import explain_readings
-
+def test_the_flights_beside_a_group_are_planned_where_fcs4_loses_on_x_or_y():
+    """Where FCS4 loses on x or y: every source off in turn and all of them for the sources-off
+    plan, FCS4 with each reading, FCS4 and its rival with the position error scaled and at the
+    finer step; nothing where it wins, nothing without its flights on disk."""
+    sc = load_scenario("scenario2")
+    group = plan.comparison([sc], None, ["fcs2", "fcs4"], [None])[0]
+    assert [(f.controller, f.seed, f.folder) for f in group.main] == [("fcs2", None, ""),
+                                                                      ("fcs4", None, "")]
     f4 = _fake_run("fcs4", x=1.0, y=1.0, z=9.0)
-    assert explain_readings([f4, _fake_run("fcs2", x=2.0, y=2.0, z=1.0)]) == []
-    assert explain_readings([f4, _fake_run("fcs2", x=2.0, y=0.5)]) == [{"velocity_source": 1.0}]
-    assert explain_readings([_fake_run("fcs2", x=0.1, y=0.1)]) == []  # no FCS4
-    assert explain_readings([f4, _fake_run("fcs2", x=0.1, y=0.1, variant="-wind")]) == []
+    assert plan.explain(group, [f4, _fake_run("fcs2", x=2.0, y=2.0, z=1.0)], False) == []
+    assert plan.explain(group, [], False) == []
+    flights = plan.explain(group, [f4, _fake_run("fcs2", x=2.0, y=0.5)], False)
+    on = sc.sources_on()
+    off = [(f.scenario.variant, f.controller) for f in flights if f.scenario.variant and
+           not f.params and f.step == 1 and "*" not in f.scenario.variant]
+    assert off == [(v, c) for v in [f"-{k}" for k in on] + ["nominal"] for c in ("fcs4", "fcs2")]
+    assert [(f.controller, f.params) for f in flights if f.params] == [
+        ("fcs4", {"velocity_source": 1.0})]
+    assert [(f.scenario.variant, f.controller) for f in flights if "*" in (f.scenario.variant
+                                                                           or "")] == [
+        ("sensors.position*0.5", "fcs4"), ("sensors.position*0.5", "fcs2"),
+        ("sensors.position*0.25", "fcs4"), ("sensors.position*0.25", "fcs2")]
+    assert [(f.controller, f.step, f.rate) for f in flights if f.step > 1] == [
+        ("fcs4", 4, 25.0), ("fcs2", 4, 25.0)]
+    assert all(f.folder == "explain" for f in flights)
+    # a --nominal comparison has no source to switch off
+    assert not any(f.scenario.variant and f.scenario.variant.startswith("-") for f in
+                   plan.explain(group, [f4, _fake_run("fcs2", x=2.0, y=0.5)], True))
 
 
 def test_explain_with_only_the_nominal_flight_says_whether_the_gap_stays():
-    from pil_bench.compare import _explain
-
     main = [_fake_run("fcs4", x=2.0, y=1.0), _fake_run("fcs2", x=1.0, y=2.0)]
-    text, data = _explain(main, [_fake_run("fcs4", variant="nominal", x=3.0, y=1.0),
-                                 _fake_run("fcs2", variant="nominal", x=1.0, y=2.0)])
-    text = "\n".join(text)
-    assert "- x: as flown FCS4 has 2× the best other's ISE. With every source off: 3×: the gap " \
-        "stays" in text
-    assert "- y:" not in text  # FCS4 is ahead on y
+    data = judge.explain(main, [_fake_run("fcs4", variant="nominal", x=3.0, y=1.0),
+                                _fake_run("fcs2", variant="nominal", x=1.0, y=2.0)])
+    # x: 2x behind as flown, 3x with every source off: the gap is in the gains
+    assert data["ise_verdict"] == {"x": {"ratio": 2.0, "closes_with": None, "cause": "gains"}}
     assert data["ise"]["nominal"]["fcs4"]["x"] == 3.0
-    # decided by a source whose size the paper leaves open: the sentence says so
-    text, _ = _explain(main, [_fake_run(c, variant=v, x=x, y=1.0) for c, v, x in (
+    assert data["ise_ratio"]["nominal"]["x"] == 3.0
+    # decided by a source whose size the paper leaves open: the verdict names it
+    data = judge.explain(main, [_fake_run(c, variant=v, x=x, y=1.0) for c, v, x in (
         ("fcs4", "-sensors.position", 0.5), ("fcs2", "-sensors.position", 1.0),
         ("fcs4", "nominal", 3.0), ("fcs2", "nominal", 1.0))])
-    assert ("what decides it is position error (85) (`sensors.position`), whose size the paper "
-            "does not state (P_e of (85)" in "\n".join(text))
+    assert data["ise_verdict"]["x"] == {"ratio": 2.0, "closes_with": "-sensors.position",
+                                        "cause": "-sensors.position"}
+    assert data["ise_narrowest"]["x"] == {"variant": "-sensors.position", "ratio": 0.5}
 
 
 def test_explain_scaled_measures_whether_the_claim_turns_on_a_size_the_paper_leaves_open():
-    from pil_bench.compare import _explain, explain_scalings
-
     f4, f2 = _fake_run("fcs4", x=2.0, y=1.0), _fake_run("fcs2", x=1.0, y=2.0)
-    on = ["wind", "sensors.position"]
-    keys = ("sigma", "p_e")  # whichever the distribution reads; the other is 0
-    assert explain_scalings([f4, f2], on) == [("sensors.position", keys, 0.5, ["fcs4", "fcs2"]),
-                                              ("sensors.position", keys, 0.25, ["fcs4", "fcs2"])]
-    assert explain_scalings([f4, f2], ["wind"]) == []  # the source is not on
-    assert explain_scalings([f4, _fake_run("fcs2", x=3.0, y=3.0)], on) == []  # FCS4 wins
     flights = [_fake_run(c, variant=v, x=x, y=0.5 if c == "fcs4" else 1.0) for c, v, x in (
         ("fcs4", "sensors.position*0.5", 0.9), ("fcs2", "sensors.position*0.5", 1.0),
         ("fcs4", "sensors.position*0.25", 0.8), ("fcs2", "sensors.position*0.25", 1.0),
         ("fcs4", "-sensors.position", 0.7), ("fcs2", "-sensors.position", 1.0))]
-    text, data = _explain([f4, f2], flights)
-    text = "\n".join(text)
-    section = text.split("#### position error (85) at other sizes")[1].split("#### ")[0]
-    rows = _table_rows(section)
-    assert [r for r in rows if r.startswith("×")] == ["×1", "×0.5", "×0.25", "×0"]
-    assert rows["×0.5"][-2] == "0.9" and rows["×1"][-2] == "2"
-    assert "- x: FCS4 is the smallest at ×0.5 and below, not above" in section
-    assert "- y: FCS4 is the smallest at every size flown." in section  # ahead on y as flown
-    assert "the paper does not state it (P_e of (85))" in section
-    assert data["scaled"]["sensors.position"]["0.25"]["x"] == pytest.approx(0.8)
+    data = judge.explain([f4, f2], flights)
+    ratios = data["scaled"]["sensors.position"]
+    assert list(ratios) == ["1", "0.5", "0.25", "0"]
+    assert [ratios[f]["x"] for f in ratios] == pytest.approx([2.0, 0.9, 0.8, 0.7])
+    assert data["scaled_ise"]["sensors.position"]["0.5"]["fcs4"]["x"] == 0.9
+    assert data["scaled_verdict"]["sensors.position"] == {
+        "x": {"kind": "at_and_below", "smallest_at": [0.0, 0.25, 0.5]},
+        "y": {"kind": "every", "smallest_at": [0.0, 0.25, 0.5, 1.0]}}
     # the scaled flights are not rows of the sources-off table
-    assert "×0.5" not in text.split("#### ISE, m² s")[1].split("#### ")[0]
+    assert data["variants"] == ["None", "-sensors.position"]
 
 
 def test_explain_finer_step_says_whether_the_step_or_the_gains_make_the_gap():
-    from pil_bench.compare import _explain, _group_key, explain_rivals
-
     f4, f2 = _fake_run("fcs4", x=2.0, y=1.0), _fake_run("fcs2", x=1.0, y=2.0)
-    assert explain_rivals([f4, f2]) == ["fcs4", "fcs2"]
-    assert explain_rivals([f4, _fake_run("fcs2", x=3.0, y=3.0)]) == []  # FCS4 ahead: no flight
+    assert plan.rivals_of([f4, f2]) == ["fcs4", "fcs2"]
+    assert plan.rivals_of([f4, _fake_run("fcs2", x=3.0, y=3.0)]) == []  # FCS4 ahead: no flight
     fine = [_fake_run("fcs4", variant="step/4", rate=100.0, x=0.9, y=1.0),
             _fake_run("fcs2", variant="step/4", rate=100.0, x=1.0, y=2.0)]
     # the finer flights belong to the comparison at the rate they refine
-    assert {_group_key(r) for r in [f4, f2] + fine} == {("scenario2", 25.0)}
-    text, data = _explain([f4, f2], fine)
-    section = "\n".join(text).split("#### The same flights at a 4× finer step")[1]
-    rows = _table_rows(section.split("\n- ")[0])
-    assert rows["as flown"][:1] == ["25"] and rows["÷4"][:1] == ["100"]
-    assert rows["÷4"][-2:] == ["0.9", "0.5"]
-    assert "- x: FCS4 / best other 2× as flown, 0.9× at the finer step: FCS4 is then the " \
-        "smallest, so the step decides it." in section
-    assert "- y:" not in section.split("####")[0]  # FCS4 is ahead on y as flown
-    assert data["finer_step"]["4"]["x"] == pytest.approx(0.9)
-
-
-def _table_rows(section: str) -> dict:
-    return {line.split(" | ")[0].strip("| "): [c.strip(" |") for c in line.split(" | ")[1:]]
-            for line in section.splitlines() if line.startswith("| ") and "---" not in line}
+    assert {judge.group_key(r) for r in [f4, f2] + fine} == {("scenario2", 25.0)}
+    data = judge.explain([f4, f2], fine)
+    assert data["finer_rate"] == {"1": 25.0, "4": 100.0}
+    assert data["finer_step"]["4"] == pytest.approx({"x": 0.9, "y": 0.5})
+    assert data["finer_verdict"] == {"x": "step_decides"}  # FCS4 is ahead on y as flown
+    assert data["finer_gap_stays"] == {"x": False, "y": False}
 
 
 def test_report_explains_a_lost_claim_source_by_source(tmp_path):
-    """Stored flights with sources off render as the 'why' tables: each row's ISE, IADU and
-    chatter are its run's, the ratio is FCS4 over the best other, tables.json keeps them."""
-    from pil_bench.compare import activity, load_run
-    from pil_bench.metrics import ise as ise_of
+    """Stored flights with sources off judged into the 'why': each row's ISE, IADU and chatter
+    are its run's, the ratio is FCS4 over the best other, the error a source causes is the
+    difference of two flights, sample by sample."""
+    from pil_bench.studies.tsmbaadc.theory import attitude_decay, settling_bounds
 
     sc = load_scenario("scenario2")
     out = tmp_path / "runs"
@@ -471,80 +440,73 @@ def test_report_explains_a_lost_claim_source_by_source(tmp_path):
                                                                out=out)).run_dir
     reading = run(sc, RunOptions(controller="fcs4", duration=16.0, out=out,
                                  params={"velocity_source": 1.0})).run_dir
-    report = build_report(list(dirs.values()) + [reading], tmp_path / "report").read_text()
-    why = report.split("### Why a claim is not held")[1].split("\n### ")[0]
-    ise = {k: json.loads((d / "run.json").read_text())["metrics"]["ise"] for k, d in dirs.items()}
-    act = {k: activity(load_run(d)) for k, d in dirs.items()}
-    labels = (("nothing (as flown)", None), ("Dryden wind (82) (`wind`)", "-wind"),
-              ("everything (`--nominal`)", "nominal"))
-    # this short flight: FCS2 ahead of FCS4 on x and y, FCS3 below FCS4 in thrust IADU
-    rows = _table_rows(why.split("#### ISE")[1].split("#### ")[0])
-    for label, variant in labels:
-        cells = rows[label]
-        assert cells[:4] == [f"{ise[variant, c][a]:.3g}" for c in ("fcs4", "fcs2") for a in "xy"]
-        assert cells[4] == f"{ise[variant, 'fcs4']['x'] / ise[variant, 'fcs2']['x']:.2g}"
-    rows = _table_rows(why.split("#### IADU")[1].split("#### ")[0])
-    for label, variant in labels:
-        iadu_of = {c: act[variant, c][0] for c in ("fcs4", "fcs2", "fcs3")}
-        assert rows[label][0] == " / ".join(f"{iadu_of[c]['u_z']:.3g}"
-                                            for c in ("fcs4", "fcs2", "fcs3"))
-        held = [u for u in ("u_z", "u_phi", "u_theta", "u_psi")
-                if iadu_of["fcs4"][u] < iadu_of["fcs2"][u] < iadu_of["fcs3"][u]]
-        assert rows[label][4] == (", ".join(held) or "none")
-    rows = _table_rows(why.split("#### FCS4's chattering index")[1])
-    for label, variant in labels:
-        index, amplitude = act[variant, "fcs4"][1]["u_phi"], act[variant, "fcs4"][2]["u_phi"]
-        assert rows[label][1] == f"{index:.3g} ({amplitude:.2g} %)"
-    # how the wind reaches x: the error it causes is as flown minus wind off, sample by sample
-    paths = [[c.strip() for c in line.strip("| ").split(" | ")] for line in
-             why.split("#### How Dryden wind (82) reaches the position")[1].split("#### ")[0]
-             .splitlines() if line.startswith("| fcs")]
-    on, off = load_run(dirs[None, "fcs4"]).cols, load_run(dirs["-wind", "fcs4"]).cols
-    assert paths[0][:3] == ["fcs4", "x", f"{ise_of(on['t'], on['x'] - off['x']):.3g}"]
-    assert [p[0] for p in paths] == ["fcs4", "fcs4", "fcs2", "fcs2"]
-    # FCS4 with parameters over its set: beside the comparison, not one of its four runs
-    assert report.count("## scenario2 at 25 Hz") == 1  # the variants are not a group of their own
-    ise_table = _table_rows(report.split("### ISE, m² s")[1].split("### ")[0])
-    assert ise_table["FCS 4 (proposed)"][0].strip("*") == f"{ise[None, 'fcs4']['x']:.3g}"
-    got = json.loads((reading / "run.json").read_text())["metrics"]["ise"]
-    row = _table_rows(why.split("#### FCS4 with a reading")[1].split("#### ")[0])[
-        "fcs4, `velocity_source = 1`"]
-    assert row[:3] == ["completed", f"{got['x']:.3g}", f"{got['y']:.3g}"]
-    assert row[3] == f"{got['x'] / ise[None, 'fcs2']['x']:.2g}"
-    assert "- `velocity_source = 1`: FCS4's law with the GPS velocity" in why
-    tables = json.loads((tmp_path / "report" / "tables.json").read_text())
+    build_report(list(dirs.values()) + [reading], tmp_path / "report")
+    tables = _tables(tmp_path / "report")
+    assert list(tables) == ["scenario2-25hz"]  # the variants are not a group of their own
     off = tables["scenario2-25hz"]["with_sources_off"]
-    assert off["ise"]["-wind"]["fcs4"] == ise["-wind", "fcs4"]
-    assert off["iadu"]["nominal"]["fcs3"] == act["nominal", "fcs3"][0]
+    ise = {k: json.loads((d / "run.json").read_text())["metrics"]["ise"] for k, d in dirs.items()}
+    act = {k: judge.activity(load_run(d)) for k, d in dirs.items()}
+    keys = {None: "None", "-wind": "-wind", "nominal": "nominal"}
+    assert off["variants"] == list(keys.values())
+    # this short flight: FCS2 ahead of FCS4 on x and y, FCS3 below FCS4 in thrust IADU
+    for variant, key in keys.items():
+        for c in ("fcs4", "fcs2"):
+            assert off["ise"][key][c] == ise[variant, c]
+        assert off["ise_ratio"][key]["x"] == pytest.approx(
+            ise[variant, "fcs4"]["x"] / ise[variant, "fcs2"]["x"])
+        iadu_of = {c: act[variant, c][0] for c in ("fcs4", "fcs2", "fcs3")}
+        assert off["iadu"][key] == iadu_of  # JSON keeps every bit of a float
+        assert off["iadu_held_on"][key] == [
+            u for u in ("u_z", "u_phi", "u_theta", "u_psi")
+            if iadu_of["fcs4"][u] < iadu_of["fcs2"][u] < iadu_of["fcs3"][u]]
+        assert off["fcs4_chatter"][key] == act[variant, "fcs4"][1]
+        assert off["fcs4_chatter_amplitude"][key] == act[variant, "fcs4"][2]
+    # how the wind reaches x: the error it causes is as flown minus wind off, sample by sample
+    on, no_wind = load_run(dirs[None, "fcs4"]).cols, load_run(dirs["-wind", "fcs4"]).cols
+    assert off["paths"]["wind"]["fcs4"]["x"]["ise"] == pytest.approx(
+        ise_of_difference(on, no_wind, "x"))
+    assert list(off["paths"]["wind"]) == ["fcs4", "fcs2"]
+    # FCS4 with parameters over its set: beside the comparison, not one of its runs
+    got = json.loads((reading / "run.json").read_text())["metrics"]["ise"]
+    row = off["readings"]["velocity_source = 1"]
+    assert (row["status"], row["ise"], row["reading"]) == ("completed", got, "gps_velocity")
+    assert row["ratio"]["x"] == pytest.approx(got["x"] / ise[None, "fcs2"]["x"])
+    assert tables["scenario2-25hz"]["ise"]["fcs4"] == ise[None, "fcs4"]
     # the verdict per axis, derived here from the ratios: the source whose removal puts FCS4
     # ahead, and whether the gap stays with everything off (the gains) or goes (the sources)
-    from pil_bench.compare import _verdict_text
-    opening = report.split("<details>")[0]
+    params = json.loads((dirs[None, "fcs4"] / "run.json").read_text())["controller"][
+        "reported"]["params"]
     for a in "xy":
         r = {k: ise[k, "fcs4"][a] / ise[k, "fcs2"][a] for k in (None, "-wind", "nominal")}
         closes = "-wind" if r["-wind"] < 1.0 else None
-        v = off["ise_verdict"][a]
         cause = (closes or "gains") if r["nominal"] >= 1.1 else "sources"
-        bounds = json.loads((dirs[None, "fcs4"] / "run.json").read_text())["controller"][
-            "settling_bounds"]
-        decay = max(bounds[f"attitude_sliding_decay_{q}"] for q in ("phi", "theta"))
-        assert v == {"ratio": pytest.approx(r[None]), "closes_with": closes, "cause": cause} | (
+        decay = attitude_decay(settling_bounds(params))  # of the gains the autopilot reported
+        assert off["ise_verdict"][a] == {"ratio": pytest.approx(r[None]), "closes_with": closes,
+                                         "cause": cause} | (
             {"attitude_decay_s": decay} if cause == "gains" else {})
-        assert _verdict_text(v, None) in opening  # the report's opening says it, per axis
-    assert "- scenario2, 25 Hz (FCS4 `25hz`): x" in opening
+
+
+def ise_of_difference(on: dict, off: dict, axis: str) -> float:
+    n = min(on["t"].size, off["t"].size)
+    return ise(on["t"][:n], on[axis][:n] - off[axis][:n])
 
 
 def test_report_of_flights_beside_the_scenario_alone_is_their_own_comparison(tmp_path):
     """pil-report on a `pil-run --nominal` or `--param` flight alone: nothing to set it beside,
-    so it is the comparison, under a heading that says what it is."""
+    so it is the comparison, and the data says what sets it apart."""
     sc = load_scenario("scenario2")
     dirs = [run(sc.nominal(), RunOptions(controller="fcs1", duration=2.0, out=tmp_path)).run_dir,
             run(sc, RunOptions(controller="fcs4", duration=2.0, rate=50.0, out=tmp_path,
                                params={"velocity_source": 1.0})).run_dir]
-    report = build_report(dirs, tmp_path / "report").read_text()
-    assert "## scenario2 at 25 Hz, everything (`--nominal`) off\n" in report
-    assert "## scenario2 at 50 Hz, fcs4 with velocity_source = 1\n" in report
-    assert "| FCS 1 (Pixhawk) |" in report and "| FCS 4 (proposed) |" in report
+    build_report(dirs, tmp_path / "report")
+    tables = _tables(tmp_path / "report")
+    assert list(tables) == ["scenario2-25hz", "scenario2-50hz"]
+    assert tables["scenario2-25hz"]["beside"] == [
+        {"controller": None, "overrides": {}, "variant": "nominal"}]
+    assert tables["scenario2-50hz"]["beside"] == [
+        {"controller": "fcs4", "overrides": {"velocity_source": 1.0}, "variant": None}]
+    assert list(tables["scenario2-25hz"]["runs"]) == ["fcs1"]
+    assert list(tables["scenario2-50hz"]["runs"]) == ["fcs4"]
 
 
 def test_pil_compare_flies_each_rate_and_reports_claims(tmp_path):
@@ -557,11 +519,11 @@ def test_pil_compare_flies_each_rate_and_reports_claims(tmp_path):
     assert out.returncode == 0, out.stderr
     assert "at 50 Hz: flying fcs4 (paper)" in out.stderr
     assert "at 25 Hz: flying fcs4 (default)" in out.stderr
-    report = next(tmp_path.glob("compare-*/report.md")).read_text()
-    assert "## scenario2 at 25 Hz" in report and "## scenario2 at 50 Hz" in report
-    opening, _, groups = report.partition("## scenario2 at 25 Hz")
-    assert groups.count("FCS4 has the smallest ISE on x") == 2  # one claims table per rate
-    assert "| claim | scenario2, 25 Hz (FCS4 `25hz`) | scenario2, 50 Hz (FCS4 `paper`) |" in opening
+    tables = _tables(next(tmp_path.glob("compare-*")))
+    assert list(tables) == ["scenario2-25hz", "scenario2-50hz"]
+    assert [tables[t]["param_sets"] for t in tables] == [{"fcs1": "25hz", "fcs4": "25hz"},
+                                                         {"fcs1": "25hz", "fcs4": "paper"}]
+    assert all("smallest_ise_x" in tables[t]["claims"] for t in tables)  # one verdict per rate
     bad = subprocess.run([sys.executable, "-c", code, "scenario2", "--param-set", "fcs4@x=paper"],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--param-set: expected FCS=SET or FCS@RATE=SET" in bad.stderr
@@ -581,14 +543,14 @@ def test_pil_compare_flies_each_rate_and_reports_claims(tmp_path):
                          timeout=600)
     assert out.returncode == 0, out.stderr
     folder = next((tmp_path / "seeds").glob("compare-*"))
-    report = (folder / "report.md").read_text()
-    assert "### The paper's claims on this bench (seed 2)" in report
-    assert "### The claims over 2 seeds (2, 11)" in report
-    ise_x = [json.loads((d / "run.json").read_text())["metrics"]["ise"]["x"]
-             for d in sorted(folder.glob("**/*-fcs4-inproc"))]
+    g = _tables(folder)["scenario2-25hz"]
+    assert (g["seed"], g["seeds_flown"], g["over_seeds"]["seeds"]) == (2, 2, [2, 11])
+    ise_x = {json.loads((d / "run.json").read_text())["seed"]:
+             json.loads((d / "run.json").read_text())["metrics"]["ise"]["x"]
+             for d in folder.glob("**/*-fcs4-inproc")}
     assert len(ise_x) == 2 and len(list((folder / "seeds").iterdir())) == 2
-    rows = _table_rows(report.split("ISE over the 2 seeds")[1].split("\n- ")[0])
-    assert rows["FCS 4 (proposed)"][0].strip("*").startswith(f"{sum(ise_x) / 2:.3g} (")
+    assert g["ise"]["fcs4"]["x"] == ise_x[2]
+    assert g["over_seeds"]["mean"]["fcs4"]["x"] == pytest.approx((ise_x[2] + ise_x[11]) / 2)
     bad = subprocess.run([sys.executable, "-c", code, "scenario2", "--seeds", "scenario,2"],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--seeds: seed 2 given twice for scenario2" in bad.stderr
@@ -599,9 +561,14 @@ def test_pil_compare_flies_each_rate_and_reports_claims(tmp_path):
                          text=True, timeout=600)
     assert out.returncode == 0, out.stderr
     assert "scenario2 at 25 Hz: flying fcs4 (default) seed 11" in out.stderr
-    two = next((tmp_path / "jobs").glob("compare-*"))
-    assert (json.loads((two / "tables.json").read_text())
-            == json.loads((folder / "tables.json").read_text()))
+    two = _tables(next((tmp_path / "jobs").glob("compare-*")))
+    mine = _tables(folder)
+    for t in (two, mine):  # run folders are named by the second they started in
+        for g in t.values():
+            g.pop("folders")
+            for r in g["runs"].values():
+                r.pop("folder")
+    assert two == mine
     bad = subprocess.run([sys.executable, "-c", code, "scenario2", "--jobs", "0"],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--jobs: must be at least 1, got 0" in bad.stderr
@@ -632,7 +599,7 @@ def test_pil_sweep_flies_each_rate_and_seed_and_means_them(tmp_path):
     assert [(r["rate"], r["seed"]) for r in rows] == [(25.0, 2), (25.0, 11), (50.0, 2), (50.0, 11)]
     assert all(r["variant"] == "-uncertainty" for r in rows)
     run_json = json.loads((Path(rows[0]["run"]) / "run.json").read_text())
-    assert run_json["controller"]["params"]["MPC_XY_P"] == 0.9
+    assert run_json["controller"]["reported"]["params"]["MPC_XY_P"] == 0.9
     assert not run_json["scenario"]["resolved"]["uncertainty"]["enabled"]
     md = (folder / "sweep.md").read_text()
     mean_x = (rows[0]["ise"]["x"] + rows[1]["ise"]["x"]) / 2
@@ -647,7 +614,8 @@ def test_pil_sweep_flies_each_rate_and_seed_and_means_them(tmp_path):
     two = json.loads(next((tmp_path / "jobs").glob("sweep-*/sweep.json")).read_text())["rows"]
     assert [(r["rate"], r["seed"], r["ise"]) for r in two] == [(r["rate"], r["seed"], r["ise"])
                                                                for r in rows]
-    bad = subprocess.run([sys.executable, "-c", code, "scenario2", "--seeds", "1,x"],
+    bad = subprocess.run([sys.executable, "-c", code, "scenario2", "--controller", "fcs1",
+                          "--seeds", "1,x"],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--seeds: expected integers or 'scenario', got 'x'" in bad.stderr
 
@@ -676,6 +644,6 @@ def test_pil_compare_stopped_by_ctrl_c_reports_what_was_flown(tmp_path, jobs):
     assert "interrupted: report of the" in rest
     flown = list(tmp_path.glob("compare-*/**/run.json"))
     assert 1 <= len(flown) < 12  # twelve flights at least were asked for
-    report = next(tmp_path.glob("compare-*/report.md")).read_text()
-    assert report.startswith("# pil-bench comparison (interrupted)")
-    assert all(f"`{f.parent.name}`" in report for f in flown)
+    tables = json.loads(next(tmp_path.glob("compare-*/tables.json")).read_text())
+    assert sorted(n for g in tables.values() for n in g["folders"]) == sorted(
+        f.parent.name for f in flown)

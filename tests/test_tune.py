@@ -1,22 +1,19 @@
-"""tools/tune.py, the random search that found the FCS2/FCS3 `matched` sets: one short search runs,
-logs every evaluation, never reports a best worse than its start, and keeps no run folders."""
+"""The study's tuning tool (python -m pil_bench.studies.tsmbaadc.tune), the random search that
+found the FCS2/FCS3 `matched` sets: one short search runs, logs every evaluation, never reports a
+best worse than its start, and keeps no run folders."""
 
 from __future__ import annotations
 
-import importlib.util
+import importlib
 import json
-import pathlib
+import subprocess
+import sys
 
 import pytest
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-
 
 def _tune():
-    spec = importlib.util.spec_from_file_location("tune", ROOT / "tools" / "tune.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return importlib.reload(importlib.import_module("pil_bench.studies.tsmbaadc.tune"))
 
 
 def test_a_short_matched_search_logs_and_improves(tmp_path, capsys):
@@ -80,3 +77,12 @@ def test_without_adds_the_flights_with_that_source_off(tmp_path, monkeypatch, ca
     with pytest.raises(SystemExit) as err:
         tune.main(["fcs3", "--gains", "xy_c1", "--without", "rain", "--out", str(tmp_path)])
     assert err.value.code == 2 and "--without" in capsys.readouterr().err
+
+
+def test_the_command_runs_as_a_module(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "pil_bench.studies.tsmbaadc.tune", "fcs1",
+                          "--gains", "MPC_XY_P", "--scenarios", "scenario2", "--seeds", "3",
+                          "--duration", "2", "--budget", "0", "--out", str(tmp_path)],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip().splitlines()[-1].startswith("best: --param MPC_XY_P=")

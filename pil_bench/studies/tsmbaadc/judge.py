@@ -108,14 +108,14 @@ def beside(r: RunData) -> dict:
 
 
 def group(runs: list[RunData], variants: list[RunData] = (), seeds: dict | None = None,
-          aside: int = 0) -> dict:
+          aside: list[RunData] = ()) -> dict:
     """One (scenario, rate) group judged: ``variants`` are its flights beside the comparison
     at the seed of its tables (plan.explain), ``seeds`` the same controllers flown at other
-    seeds too ({seed: runs}, this group's seed first), ``aside`` how many flights beside it at
-    other seeds are left out."""
+    seeds too ({seed: runs}, this group's seed first), ``aside`` its flights beside it at
+    other seeds, left out."""
     by = {r.controller: r for r in runs}
     order = _order(by)
-    sc, rate = runs[0].scenario, runs[0].rate
+    sc, rate, first = runs[0].scenario, runs[0].rate, runs[0].seed
     printed = paper.printed(sc)
     flown = {c: by[c].completed for c in order}
     best = {a: min((c for c in order if flown[c]), key=lambda c: by[c].ise.get(a, math.inf),
@@ -149,7 +149,9 @@ def group(runs: list[RunData], variants: list[RunData] = (), seeds: dict | None 
                       "iadu": printed.get("iadu", {})},
             "beyond_paper": beyond_paper(order, by, printed, iadu_of),
             "settling_bounds": {c: b for c, b in bounds.items() if b},
-            "aside": aside}
+            "aside": len(aside),
+            "folders": [r.dir.name for s in (seeds or {first: runs}).values() for r in s]
+                       + [r.dir.name for r in list(variants) + list(aside)]}
 
 
 def claims(order, by, flown, iadu_of, chatter) -> tuple[dict, dict]:

@@ -384,17 +384,21 @@ def _explain_scaled(d: dict) -> list[str]:
                     else "the paper states it."), "",
                 markdown_table(["size"] + _against_header(rivals), rows), ""]
         for a, v in d["scaled_verdict"][source].items():
-            wins = v["smallest_at"]
-            out.append(f"- {a}: " + {
-                "none": "FCS4 is not the smallest at any size flown.",
-                "every": "FCS4 is the smallest at every size flown.",
-                "at_and_below": f"FCS4 is the smallest at ×{wins[-1]:g} and below, not above"
-                                f": the claim turns on the size of "
-                                f"{SOURCES.get(source, source)}.",
-                "only": "FCS4 is the smallest at " + ", ".join(f"×{f:g}" for f in wins)
-                        + " only."}[v["kind"]])
+            out.append(f"- {a}: " + _scaled_text(v, source))
         out.append("")
     return out
+
+
+def _scaled_text(v: dict, source: str) -> str:
+    wins = v["smallest_at"]
+    if v["kind"] == "none":
+        return "FCS4 is not the smallest at any size flown."
+    if v["kind"] == "every":
+        return "FCS4 is the smallest at every size flown."
+    if v["kind"] == "at_and_below":
+        return (f"FCS4 is the smallest at ×{wins[-1]:g} and below, not above: the claim turns "
+                f"on the size of {SOURCES.get(source, source)}.")
+    return "FCS4 is the smallest at " + ", ".join(f"×{f:g}" for f in wins) + " only."
 
 
 def _explain_finer(d: dict) -> list[str]:

@@ -59,7 +59,7 @@ def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench compar
         seeds = judge.split_seeds(group)
         first = next(iter(seeds))
         beside = [v for v in variants.get((sc, rate), []) if v.seed == first]
-        aside = len(variants.get((sc, rate), [])) - len(beside)
+        aside = [v for v in variants.get((sc, rate), []) if v.seed != first]
         tables[tag] = judge.group(seeds[first], beside, seeds, aside)
         drawn.append((tag, [(r.label, r.cols) for r in seeds[first]]))
     jobs = [figure_jobs(runs_, out / f"figures-{tag}") for tag, runs_ in drawn]
