@@ -57,8 +57,9 @@ def float32_decimal(value: float) -> float:
     if value != value or value in (float("inf"), float("-inf")):
         return value
     want = struct.pack("<f", value)
-    for digits in range(1, 10):
-        text = f"{value:.{digits}g}"
+    held = struct.unpack("<f", want)[0]
+    for digits in range(1, 10):  # 9 significant digits always identify a float32
+        text = f"{held:.{digits}g}"
         if struct.pack("<f", float(text)) == want:
             return float(text)
-    return struct.unpack("<f", want)[0]
+    return held

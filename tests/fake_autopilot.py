@@ -24,19 +24,24 @@ def _airframe() -> dict:
     return firmware_airframe(load_scenario("scenario2").vehicle)
 
 
-def endpoint(key: bytes | None = None, controller: str = "fcs1") -> Endpoint:
+def endpoint(key: bytes | None = None, controller: str = "fcs1", param_set: str | None = None,
+             overrides: dict | None = None) -> Endpoint:
     """The loopback autopilot of scenario 2 (25 Hz)."""
-    return Endpoint(Airframe.from_mapping(_airframe()), controller, 1.0 / 25.0, signing_key=key)
+    return Endpoint(Airframe.from_mapping(_airframe()), controller, 1.0 / 25.0, param_set,
+                    overrides, signing_key=key)
 
 
 class FakeAutopilot:
     """``hook(ep, data) -> bytes | None``: called with what arrived; returns the bytes to send
     instead of the endpoint's answer (None: the endpoint's answer). ``silent_after``: stop
-    answering after this many steps. ``cut_after``: close the line after this many steps."""
+    answering after this many steps. ``cut_after``: close the line after this many steps.
+    ``controller``, ``param_set``, ``overrides``: what it flies, as pil-fw's options."""
 
     def __init__(self, kind: str = "udp", key: bytes | None = None, hook=None,
-                 silent_after: int | None = None, cut_after: int | None = None) -> None:
-        self.ep = endpoint(key)
+                 silent_after: int | None = None, cut_after: int | None = None,
+                 controller: str = "fcs1", param_set: str | None = None,
+                 overrides: dict | None = None) -> None:
+        self.ep = endpoint(key, controller, param_set, overrides)
         self.hook = hook
         self.silent_after = silent_after
         self.cut_after = cut_after
