@@ -1,6 +1,7 @@
-"""The figures of docs/reliability.md: how much loss, delay and corruption scenario 2 with FCS1
-survives, in lockstep (with re-sends) and realtime (misses hold the last command), and how many
-fuzzed inputs the receive paths took. Prints markdown tables; asserts nothing.
+"""The figures of docs/notebooks/2026-12-13-link-reliability.md: how much loss, delay and
+corruption scenario 2 with FCS1 survives, in lockstep (with re-sends) and realtime (misses hold
+the last command), and how many fuzzed inputs the receive paths took. Prints markdown tables;
+asserts nothing.
 
     python benchmarks/reliability.py                  # about 12 minutes on 2 cores
     python benchmarks/reliability.py --quick          # shorter runs, fewer points (~4 minutes)

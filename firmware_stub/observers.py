@@ -14,9 +14,10 @@ over it (the flight control system passes the mixer's achieved wrench; feeding t
 interval before instead makes every control increment look like a disturbance, which at 25 Hz
 closes a fast loop through the observer). Explicit Euler (``advance`` then ``correct``), implicit
 Euler with the set-valued sign (FTO, ``implicit=True``) or linearly implicit / predictor-corrector
-Euler (FXESO, ``current=2/1``); see docs/fcs4.md §2. State is initialised from the first sample
-(Gamma_0 = eta', Gamma_1 = P). The bound (52) and the poles inside fal's linear zone are host-side
-theory, computed from the gains the autopilot reports (docs/fcs4.md, "Settling bounds").
+Euler (FXESO, ``current=2/1``); see docs/fcs4.md, "Discretisation of each block". State is
+initialised from the first sample (Gamma_0 = eta', Gamma_1 = P). The bound (52) and the poles
+inside fal's linear zone are host-side theory, computed from the gains the autopilot reports
+(docs/fcs4.md, "Settling bounds").
 """
 
 from __future__ import annotations
@@ -184,7 +185,7 @@ class FXESO:
 
     def _corrections(self, l1: float) -> None:
         """The correction terms of (48) for the innovation l1; the powers a_i < 1 through fal
-        (linear inside |l1| <= fal_delta, docs/fcs4.md §4), the b_i > 1 as printed."""
+        (linear inside |l1| <= fal_delta, docs/fcs4.md, FXESO), the b_i > 1 as printed."""
         d = self.fal_delta
         self.c1 = self.r1 * fal(l1, self.a1, d) + self.rb1 * spow(l1, self.b1)  # (48), line 1
         self.c2 = self.r2 * fal(l1, self.a2, d) + self.rb2 * spow(l1, self.b2)  # (48), line 2

@@ -270,7 +270,8 @@ def test_sliding_motion_of_28_decays_at_its_slow_root(pset, lo, hi):
     """On s_eta = 0, (28) is e'' + k2 g2(e') + k1 g1(e) = 0; at a 1-2 cm-rad error the slopes of
     g1, g2 are about 3.7 and 3.1, so §4.2's k1 = k2 = 10 leave a root near -1.3 rad/s: the
     error takes ln 4 / 1.3 = 1.07 s to fall from 0.02 to 0.005 rad. The 25hz set's k1 = 53,
-    k2 = 6.7 (about s^2 + 21 s + 198) takes ~0.15 s (docs/fcs4.md §0b, item 1)."""
+    k2 = 6.7 (about s^2 + 21 s + 198) takes ~0.15 s (docs/notebooks/2026-12-13-fcs4-issue5.md,
+    "The attitude surface's slow root")."""
     loop = CNTSMCAttitude(AIRFRAME, 1e-3, TSMBAADC.parameter_sets[pset])
     crossed = []
 

@@ -29,8 +29,9 @@ def test_scenario2_with_the_papers_disturbances_completes(tmp_path):
 
 def test_fcs4_nominal_flights(tmp_path):
     """Without noise or disturbance the errors reach the region where the printed fractional
-    powers of (48) and (77) have unbounded gain (docs/fcs4.md §9.2): the 25hz set flies nominal
-    scenario 2 at 25 and 50 Hz within centimetres; the paper set at 50 Hz loses the vehicle."""
+    powers of (48) and (77) have unbounded gain (docs/notebooks/2026-12-13-fcs4-measured.md,
+    "Seeds 11-15 and the ablation"): the 25hz set flies nominal scenario 2 at 25 and 50 Hz
+    within centimetres; the paper set at 50 Hz loses the vehicle."""
     sc = load_scenario("scenario2").nominal()
     for rate in (25.0, 50.0):
         r = run(sc, RunOptions(controller="fcs4", param_set="25hz", rate=rate, out=tmp_path,
@@ -64,10 +65,11 @@ def test_takeoff_height_keeps_the_fto_from_winding_up_on_the_ground(tmp_path):
 
 
 def test_25hz_set_tracks_scenario2_within_centimetres(tmp_path):
-    """The retuned 25hz set (docs/fcs4.md §0b) with the paper's disturbances: x and y ISE 0.15 and
-    0.13 m^2 s at the scenario seed, about a tenth of the readings set's (1.46, 0.94), within
-    the effort it was searched under (the IADU of FCS2's first default in this flight, per
-    input). A slow attitude surface or a ringing FXESO would put it back near 1."""
+    """The retuned 25hz set (docs/notebooks/2026-12-13-fcs4-issue5.md) with the paper's
+    disturbances: x and y ISE 0.15 and 0.13 m^2 s at the scenario seed, about a tenth of the
+    readings set's (1.46, 0.94), within the effort it was searched under (the IADU of FCS2's
+    first default in this flight, per input). A slow attitude surface or a ringing FXESO would
+    put it back near 1."""
     sc = load_scenario("scenario2")
     r = run(sc, RunOptions(controller="fcs4", out=tmp_path, internals=False))
     assert r.status == "completed", r.reason

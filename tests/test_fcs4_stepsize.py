@@ -1,4 +1,5 @@
-"""ERRATA, "The step size", checked on the bench (docs/fcs4.md §5).
+"""ERRATA, "The step size", checked on the bench (docs/fcs4.md, "ERRATA 12 and 13, and the
+step-size section").
 
 The ERRATA: with §4.2's gains and explicit Euler everywhere at 0.04 s, all four flights
 (scenarios 1 and 2, nominal and disturbed) diverged; at <= 0.025 s all flew. On the bench the

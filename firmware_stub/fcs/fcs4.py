@@ -13,7 +13,8 @@ Frames: NED world, FRD body, Euler ZYX. The model is the paper's (10)-(11) in NE
 Written as firmware: all state is allocated in __init__, update() allocates no containers, scalar
 float arithmetic with ``math``, one step of each block per control period dt: implicit Euler
 (set-valued sign) for FTO, REDBTD, SMBF, linearly implicit Euler for the FXESO, the sampled flow
-of (37) for the reaching law, explicit Euler for the rest; each selectable (docs/fcs4.md §2).
+of (37) for the reaching law, explicit Euler for the rest; each selectable (docs/fcs4.md,
+"Discretisation of each block").
 """
 
 from __future__ import annotations
@@ -68,7 +69,8 @@ _PAPER: dict[str, float] = {
     "torque_limit": 0.0,  # 1 = clamp torques to a conservative rotor headroom, 0 = mixer only
     "takeoff_height": 0.0,  # m: until the vehicle first climbs this far above its first sample,
     #                         the FTO is told the torques move nothing (the ground holds it);
-    #                         0 = the FTO integrates them from t = 0 (docs/fcs4.md §2)
+    #                         0 = the FTO integrates them from t = 0 (docs/fcs4.md, "One
+    #                         control period")
     "fto_disc": 1.0,  # FTO (22): 0 = explicit Euler, 1 = implicit Euler (set-valued sign)
     "td_disc": 1.0,  # REDBTD (19): 0 = explicit Euler, 1 = implicit Euler
     "smbf_disc": 1.0,  # SMBF (68): 0 = explicit Euler, 1 = implicit Euler
@@ -80,14 +82,15 @@ _PAPER: dict[str, float] = {
     # velocity FCS1-3 read (not the paper: measures what the observer's estimate costs)
     "velocity_source": 0.0,
     "s2dot_exact": 0.0,  # s2' in (77): 0 = (62) on the sliding motion (57) as printed,
-    #                      1 = the exact derivative, [e]^alpha regularised by fal (docs/fcs4.md §4)
+    #                      1 = the exact derivative, [e]^alpha regularised by fal (docs/fcs4.md,
+    #                      "BSITSMC")
     "tsm_fal_delta": 0.0,  # m: fal's linear zone for [e]^alpha in (54), (61) (0 = as printed)
     "eso_fal_delta": 0.0,  # m: FXESO powers a_i < 1 through Han's fal, linear within this
-    #                        (0 = the printed [l]^a_i, infinite slope at 0; docs/fcs4.md §4)
+    #                        (0 = the printed [l]^a_i, infinite slope at 0; docs/fcs4.md, FXESO)
 }
 
 # §4.2's gains with three readings of the discrete-time law that differ from the paper set, each
-# measured alone in docs/fcs4.md §9.2 (the default set of issue 4).
+# measured alone in docs/notebooks/2026-12-13-fcs4-measured.md (the default set of issue 4).
 _READINGS: dict[str, float] = dict(_PAPER)
 _READINGS.update({
     "dphi1_source": 1.0,  # (b): phi_1' = d/dt of (67) = -xi1 s2 - lam1 s1, exact; SMBF logged
@@ -96,9 +99,9 @@ _READINGS.update({
     "eso_fal_delta": 0.02,  # m: FXESO powers capped at the position noise's std (eq. 85)
 })
 
-# 25 Hz (docs/fcs4.md §8, §0b): the readings above, and the gains §4.2 leaves too slow on this
-# bench, found by a random search at no more control activity (IADU, every input) than FCS2's
-# first default (docs/fcs2_fcs3.md).
+# 25 Hz (docs/fcs4.md, "The four parameter sets"; docs/notebooks/2026-12-13-fcs4-issue5.md): the
+# readings above, and the gains §4.2 leaves too slow on this bench, found by a random search at no
+# more control activity (IADU, every input) than FCS2's first default (docs/fcs2_fcs3.md).
 _25HZ: dict[str, float] = dict(_READINGS)
 _25HZ.update({
     # (28): k1 on e sets the slow root of the sliding motion ~ s^2 + k2' s + k1' (primes: with
@@ -116,9 +119,11 @@ _25HZ.update({
     #                          error (2 cm on a sample and on the first one): no false lift-off
 })
 
-# At FCS2's control effort: tools/tune.py from 25hz over the gains it changed, with
+# At FCS2's control effort: the study's tune (python -m pil_bench.studies.tsmbaadc.tune) from 25hz
+# over the gains it changed, with
 # --match-iadu fcs2 --with-nominal --without uncertainty (IADU no higher than FCS2's default in the
-# same flight, per input; seeds 21, 22; docs/fcs4.md §0b). Roll and pitch come out apart.
+# same flight, per input; seeds 21, 22; docs/notebooks/2026-12-13-fcs4-issue5.md). Roll and pitch
+# come out apart.
 _MATCHED: dict[str, float] = dict(_25HZ)
 _MATCHED.update({
     "k1_phi": 33.4, "k2_phi": 4.56, "k1_theta": 45.6, "k2_theta": 5.49,
@@ -344,7 +349,7 @@ class BSITSMCAxis:
             dphi1 = -self.xi1 * s2 - self.lam1 * s1
         e1 = s2 - phi1  # (69)
         if self.s2dot_exact:
-            # s2' = k1 e'' + k2 (d/de fal) e' exactly (docs/fcs4.md §4, "The printed s2' and its
+            # s2' = k1 e'' + k2 (d/de fal) e' exactly (docs/fcs4.md, "The printed s2' and its
             # residual"): the (62) term is -k2 fal'(e) v~ instead of its value on (57).
             tsm = -k2 * fal_slope(e, al, dz) * ev
         else:
