@@ -10,14 +10,13 @@ import pytest
 
 from firmware_stub.airframe import Airframe
 from firmware_stub.fcs.fcs4 import _PAPER, TSMBAADC, CNTSMCAttitude
+from pil_bench.bench import firmware_airframe
+from pil_bench.scenario import load_scenario
 from pil_bench.studies.tsmbaadc.theory import (
     remark13_exponents,
     settling_bounds,
     sliding_decay_time,
 )
-
-AIRFRAME = Airframe(mass=1.72, arm=0.225, jxx=0.0232, jyy=0.0249, jzz=0.0342, g=9.81,
-                    ct=1.1525e-5, cd=5.7625e-7, omega_max=1100.0)
 
 
 def test_sliding_decay_time_matches_the_linear_motion_it_reduces_to():
@@ -66,7 +65,8 @@ def test_bounds_need_the_gains_they_are_of():
 @pytest.mark.parametrize("alpha_bar", [0.6, 0.85, 0.95])
 def test_remark13_exponents_are_the_ones_the_controller_flies(alpha_bar):
     """Two implementations of Remark 13 (ERRATA 3): the theory's and the controller's own."""
-    loop = CNTSMCAttitude(AIRFRAME, 0.04, dict(_PAPER, alpha_bar=alpha_bar))
+    airframe = Airframe.from_mapping(firmware_airframe(load_scenario("scenario1").vehicle))
+    loop = CNTSMCAttitude(airframe, 0.04, dict(_PAPER, alpha_bar=alpha_bar))
     assert remark13_exponents(alpha_bar) == pytest.approx((loop.a11, loop.a21, loop.a12,
                                                            loop.a22), rel=1e-15)
     with pytest.raises(ValueError, match="alpha_bar"):
