@@ -119,7 +119,7 @@ class HostSession:
         """PARAM_SET each of ``to_set``, then what the autopilot reports it flies: {"identity"
         (controller, param_set, impl of its STATUSTEXT, or None), "statustext", "params" (each
         value as the shortest decimal of its float32), "fcs_id", "rate_hz", "param_count",
-        "missing" (names of indices that never came: their numbers), "requests"}; NOT_REPORTED
+        "missing" (the indices that never came), "requests" (how many were sent)}; NOT_REPORTED
         if it answers no parameter request."""
         for name, value in (to_set or {}).items():
             self._set_param(name, value)
