@@ -12,141 +12,199 @@ from pathlib import Path
 
 from .errors import ConfigError
 from .link.faults import FAULT_FIELDS
-from .schema import Field, check_field, validate
+from .schema import Field, Table, check_field, validate
 
 
-def _increasing_waypoint_count(v):
-    return None if len(v) >= 2 else "needs at least two waypoints"
+def _file_name(v):
+    ok = all(ch.isalnum() or ch in "-_." for ch in v)
+    return None if ok else "must be letters, digits, '-', '_' or '.' (it names the run folder)"
 
 
 VEC3 = dict(kind="vec", size=3)
+OFF = "Switches the source on; off, its other keys are still checked but not used."
 
 SCENARIO_SCHEMA = {
-    "name": Field("str"),
-    "description": Field("str", default="(no description)"),
-    "duration": Field("float", positive=True, maximum=86400.0),
-    "rate": Field("float", minimum=1.0, maximum=2000.0),
-    "seed": Field("int", minimum=0, maximum=2**63 - 1),
-    "vehicle": Field("str"),
-    "controller": Field("str", default="fcs1"),
-    "initial": {
-        "position": Field(**VEC3, default=[0.0, 0.0, 0.0]),
-        "attitude_deg": Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=-180.0, maximum=180.0),
-    },
-    "trajectory": Field("table"),
-    "plant": {
-        "integrator": Field("str", default="euler", choices=("euler", "rk4")),
-        "substeps": Field("int", default=1, minimum=1, maximum=1000),
-    },
-    "uncertainty": {
-        "enabled": Field("bool", default=False),
-        "mass_scale": Field("float", default=1.0, positive=True, maximum=10.0),
-        "inertia_scale": Field("float", default=1.0, positive=True, maximum=10.0),
-    },
-    "unmodelled": {"enabled": Field("bool", default=False)},
-    "wind": Field("table", default={"enabled": False}),
-    "aero_disturbance": {
-        "enabled": Field("bool", default=False),
-        "k_d": Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0),
-    },
-    "attitude_disturbance": {
-        "enabled": Field("bool", default=False),
-        "t_on": Field("float", default=0.0, minimum=0.0),
-        "amplitude": Field(**VEC3, default=[0.0, 0.0, 0.0]),
-        "omega": Field(**VEC3, default=[0.0, 0.0, 0.0]),
-        "phase": Field(**VEC3, default=[0.0, 0.0, 0.0]),
-    },
+    "name": Field("str", check=_file_name, doc=(
+        "Names the flight: the run folder `runs/<time>-<name>-<controller>-<link>/`, run.json's "
+        "`scenario.name`, and the scenario's rows and titles in pil-compare's report.")),
+    "description": Field("str", default="(no description)",
+                         doc="One line of prose about the flight, kept in run.json."),
+    "duration": Field("float", positive=True, maximum=86400.0, unit="s", doc=(
+        "Flight time: the run has round(duration × rate) steps. `--duration` overrides it.")),
+    "rate": Field("float", minimum=1.0, maximum=2000.0, unit="Hz", doc=(
+        "Control rate: one exchange with the autopilot and one plant step per 1/rate. The "
+        "sensor noise sigmas are per sample, so they mean a different noise density at "
+        "another rate. `--rate` overrides it.")),
+    "seed": Field("int", minimum=0, maximum=2**63 - 1, doc=(
+        "Seed of every random source (wind gusts, each sensor's error, link faults), each drawn "
+        "from its own stream keyed by the source's name: the same seed flies the same flight on "
+        "every link. `--seed` overrides it; `pil-compare --seeds scenario,11,12` names it "
+        "`scenario`.")),
+    "vehicle": Field("str", doc=(
+        "The vehicle file: a path, or NAME for `vehicles/NAME.toml` beside the scenario, or a "
+        "vehicle installed with the bench (`paper-quad`).")),
+    "controller": Field("str", default="fcs1", doc=(
+        "The flight control system flown unless `--controller` says another: fcs1 (PX4 "
+        "cascade), fcs2 (ANFTSMC), fcs3 (IBSMC) or fcs4 (the paper's TSMBAADC).")),
+    "initial": Table(
+        "Where the vehicle is at t = 0, at rest. On the ground (z = 0) it must be level enough "
+        "for its vehicle's `limits.crash_tilt_deg`.",
+        position=Field(**VEC3, default=[0.0, 0.0, 0.0], unit="m",
+                       doc="[x, y, z up]; z = 0 is on the ground."),
+        attitude_deg=Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=-180.0, maximum=180.0,
+                           unit="deg", doc="[roll, pitch, yaw], ZYX Euler angles."),
+    ),
+    "trajectory": Field("table", doc="The reference flown; its keys depend on `kind`."),
+    "plant": Table(
+        "How the host integrates the vehicle's model (eqs. 10-14) over a control period.",
+        integrator=Field("str", default="euler", choices=("euler", "rk4"), doc=(
+            "`euler`: explicit Euler, the paper's fixed step; `rk4`: classical Runge-Kutta.")),
+        substeps=Field("int", default=1, minimum=1, maximum=1000,
+                       doc="Integration steps per control period; the controls are held."),
+    ),
+    "uncertainty": Table(
+        "Parameter uncertainty (section 4.2 iii): the plant's mass and inertia differ from the "
+        "vehicle file's, which the autopilot is configured with.",
+        enabled=Field("bool", default=False, doc=OFF),
+        mass_scale=Field("float", default=1.0, positive=True, maximum=10.0,
+                         doc="True mass = the vehicle's mass × this."),
+        inertia_scale=Field("float", default=1.0, positive=True, maximum=10.0,
+                            doc="True J_xx, J_yy, J_zz = the vehicle's × this."),
+    ),
+    "unmodelled": Table(
+        "The unmodelled dynamics of Assumption 8.",
+        enabled=Field("bool", default=False, doc=(
+            "Puts the vehicle file's friction and gyroscopic moments (15), drag (16) and "
+            "rotor inertia into the plant; off, they are zero.")),
+    ),
+    "wind": Field("table", default={"enabled": False},
+                  doc="Dryden wind; its keys are listed under [wind]. Off when absent."),
+    "aero_disturbance": Table(
+        "The aerodynamic force of eq. (82) from the wind relative to the vehicle.",
+        enabled=Field("bool", default=False, doc=OFF),
+        k_d=Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0, unit="N s²/m²",
+                  doc="k_d per NED axis: d = -k_d (v - v_w)|v - v_w|."),
+    ),
+    "attitude_disturbance": Table(
+        "The torques of eq. (83): A_i sin(ω_i t + φ_i) about each body axis from t_on on.",
+        enabled=Field("bool", default=False, doc=OFF),
+        t_on=Field("float", default=0.0, minimum=0.0, unit="s", doc="Switch-on time."),
+        amplitude=Field(**VEC3, default=[0.0, 0.0, 0.0], unit="N m",
+                        doc="A about roll, pitch, yaw."),
+        omega=Field(**VEC3, default=[0.0, 0.0, 0.0], unit="rad/s", doc="ω per axis."),
+        phase=Field(**VEC3, default=[0.0, 0.0, 0.0], unit="rad",
+                    doc="φ per axis (π/2 makes a sine a cosine)."),
+    ),
     "sensors": {
-        "gyro": {
-            "enabled": Field("bool", default=False),
-            "bias": Field(**VEC3, default=[0.0, 0.0, 0.0]),
-            "sigma": Field("float", default=0.0, minimum=0.0),
-        },
+        "gyro": Table(
+            "The gyro's error, eq. (84): measured = true + bias + N(0, sigma²) per sample.",
+            enabled=Field("bool", default=False, doc=OFF),
+            bias=Field(**VEC3, default=[0.0, 0.0, 0.0], unit="rad/s", doc="Bias per body axis."),
+            sigma=Field("float", default=0.0, minimum=0.0, unit="rad/s",
+                        doc="Standard deviation of the white noise, per sample."),
+        ),
         # eq. (85), P = P_true + rand(.) P_e: "normal" reads rand(.) as (84)'s text reads it,
         # zero mean and unit std (sigma per axis); "uniform" as printed, MATLAB's rand on (0, 1)
         # (p_e per axis: an error between 0 and P_e, mean P_e/2).
-        "position": {
-            "enabled": Field("bool", default=False),
-            "distribution": Field("str", default="normal", choices=("normal", "uniform")),
-            "sigma": Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0),
-            "p_e": Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0),
-        },
+        "position": Table(
+            "The GPS/barometer position error, eq. (85): measured = true + error per sample.",
+            enabled=Field("bool", default=False, doc=OFF),
+            distribution=Field("str", default="normal", choices=("normal", "uniform"), doc=(
+                "`normal`: error ~ N(0, sigma²); `uniform`: (85) as printed, an error between "
+                "0 and p_e (mean p_e/2). Each reads only its own size; the other must be 0.")),
+            sigma=Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0, unit="m",
+                        doc="Standard deviation per axis [x, y, z], with `normal`."),
+            p_e=Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0, unit="m",
+                      doc="P_e per axis [x, y, z], with `uniform`."),
+        ),
         # Not in the paper (its eq. 85 errs the position only): the GPS velocity's error, for
         # the controllers that read it (FCS1-3; FCS4 is velocity-free).
-        "velocity": {
-            "enabled": Field("bool", default=False),
-            "sigma": Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0),
-        },
+        "velocity": Table(
+            "The GPS velocity's error (not in the paper): measured = true + N(0, sigma²); read "
+            "by FCS1-3, not by FCS4, which is velocity-free.",
+            enabled=Field("bool", default=False, doc=OFF),
+            sigma=Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0, unit="m/s",
+                        doc="Standard deviation per NED axis, per sample."),
+        ),
     },
     # Per-controller choices: [controllers.fcs4] param_set = "25hz", [controllers.fcs4.params] ...
-    "controllers": Field("table", default={}),
+    "controllers": Field("table", default={}, doc=(
+        "Per controller, `[controllers.NAME]` with the keys under [controllers.NAME].")),
     # Link faults (pil_bench.link.faults), all off by default; the CLI's --loss etc. override.
-    "faults": {name: Field("float", default=0.0, minimum=lo, maximum=hi)
-               for name, (lo, hi, _) in FAULT_FIELDS.items()},
+    "faults": Table(
+        "Link faults, each direction on its own; the command line's `--loss` etc. override.",
+        **{name: Field("float", default=0.0, minimum=lo, maximum=hi,
+                       unit="ms" if name.endswith("_ms") else "", doc=what[:1].upper() + what[1:]
+                       + ".") for name, (lo, hi, what) in FAULT_FIELDS.items()}),
     # The paper's printed results for this scenario, for the comparison report.
-    "paper": {
-        "ise": Field("table", default={}),
-        "iadu": Field("table", default={}),
-    },
+    "paper": Table(
+        "The paper's printed results for this scenario, set beside the bench's by pil-compare "
+        "and pil-report; one key per controller (`fcs2 = [...]`).",
+        ise=Field("table", default={}, unit="m² s",
+                  doc="Per controller, ISE [x, y, z] (eq. 86)."),
+        iadu=Field("table", default={},
+                   doc="Per controller, IADU [u_z, u_phi, u_theta, u_psi] (eq. 87)."),
+    ),
 }
 
-TRAJECTORY_SCHEMAS = {
-    "bspline": {
-        "kind": Field("str"),
-        "waypoints": Field("vec_list", size=3, check=_increasing_waypoint_count),
-        "cruise_speed": Field("float", positive=True, maximum=50.0),
-        "min_leg": Field("float", positive=True),
-        "hold": Field("float", minimum=0.0),
-        "degree": Field("int", default=5, minimum=3, maximum=7,
-                        check=lambda v: None if v % 2 == 1 else "must be odd (3, 5 or 7)"),
-        "yaw_deg": Field("float", default=0.0, minimum=-180.0, maximum=180.0),
-    },
-    "figure_eight": {
-        "kind": Field("str"),
-        "a": Field("float", minimum=0.0),
-        "b": Field("float", minimum=0.0),
-        "omega": Field("float", minimum=0.0, maximum=100.0),
-        "altitude": Field("float", minimum=0.0),
-        "yaw_deg": Field("float", default=0.0, minimum=-180.0, maximum=180.0),
-    },
-}
-
-CONTROLLER_SCHEMA = {
-    "param_set": Field("str", default=""),
-    "params": Field("table", default={}),
-}
+CONTROLLER_SCHEMA = Table(
+    "The choices for one controller NAME (fcs1 ... fcs4), used when it is the one flown.",
+    param_set=Field("str", default="", doc=(
+        "One of the controller's parameter sets (docs/fcs1.md, docs/fcs2_fcs3.md, "
+        "docs/fcs4.md); empty: its default set. `--param-set` overrides it.")),
+    params=Field("table", default={}, doc=(
+        "Parameters over the set, `NAME = value`, named as the controller names them; an "
+        "unknown one is refused. `--param NAME=VALUE` overrides them.")),
+)
 
 VEHICLE_SCHEMA = {
-    "table1": {
-        "mass": Field("float", positive=True, maximum=1000.0),
-        "arm": Field("float", positive=True, maximum=10.0),
-        "jxx": Field("float", positive=True),
-        "jyy": Field("float", positive=True),
-        "jzz": Field("float", positive=True),
-        "g": Field("float", positive=True, maximum=30.0),
-    },
-    "rotor": {
-        "omega_max": Field("float", positive=True),
-        "ct": Field("float", positive=True),
-        "cd": Field("float", positive=True),
-        "inertia": Field("float", minimum=0.0),
-        "time_constant": Field("float", default=0.0, minimum=0.0, maximum=10.0),
-    },
-    "friction": {
-        "c_phi": Field("float", minimum=0.0),
-        "c_theta": Field("float", minimum=0.0),
-        "c_psi": Field("float", minimum=0.0),
-    },
-    "drag": {
-        "k_x": Field("float", minimum=0.0),
-        "k_y": Field("float", minimum=0.0),
-        "k_z": Field("float", minimum=0.0),
-    },
-    "limits": {
-        "crash_speed": Field("float", default=3.0, positive=True),
-        "crash_tilt_deg": Field("float", default=30.0, positive=True, maximum=90.0),
-        "lost_distance": Field("float", default=50.0, positive=True),
-    },
+    "table1": Table(
+        "The quadrotor's Table 1 of the paper: the nominal values the autopilot is also "
+        "configured with.",
+        mass=Field("float", positive=True, maximum=1000.0, unit="kg", doc="Mass m."),
+        arm=Field("float", positive=True, maximum=10.0, unit="m",
+                  doc="Moment arm l of eq. (13): centre to each rotor."),
+        jxx=Field("float", positive=True, unit="kg m²", doc="Inertia J_xx."),
+        jyy=Field("float", positive=True, unit="kg m²", doc="Inertia J_yy."),
+        jzz=Field("float", positive=True, unit="kg m²", doc="Inertia J_zz."),
+        g=Field("float", positive=True, maximum=30.0, unit="m/s²", doc="Gravity."),
+    ),
+    "rotor": Table(
+        "The four rotors (PX4 quad-X): thrust c_t ω² and drag torque c_d ω² each (eqs. 12-13).",
+        omega_max=Field("float", positive=True, unit="rad/s",
+                        doc="Rotor speed at full command (1); a command c asks c × omega_max."),
+        ct=Field("float", positive=True, unit="N s²/rad²", doc="Thrust coefficient c_t."),
+        cd=Field("float", positive=True, unit="N m s²/rad²", doc="Drag-torque coefficient c_d."),
+        inertia=Field("float", minimum=0.0, unit="kg m²", doc=(
+            "Rotor inertia J_r of the gyroscopic term of eq. (10); in the plant only with "
+            "`[unmodelled] enabled`.")),
+        time_constant=Field("float", default=0.0, minimum=0.0, maximum=10.0, unit="s", doc=(
+            "First-order lag of each rotor's speed; 0: the speed follows the command at once "
+            "(the paper's model).")),
+    ),
+    "friction": Table(
+        "Aerodynamic friction moments of eq. (10), -c ω|ω| about each axis; in the plant only "
+        "with `[unmodelled] enabled`.",
+        c_phi=Field("float", minimum=0.0, unit="N m s²/rad²", doc="About roll."),
+        c_theta=Field("float", minimum=0.0, unit="N m s²/rad²", doc="About pitch."),
+        c_psi=Field("float", minimum=0.0, unit="N m s²/rad²", doc="About yaw."),
+    ),
+    "drag": Table(
+        "Translational drag K_a of eqs. (11) and (16), -k v per NED axis; in the plant only with "
+        "`[unmodelled] enabled`.",
+        k_x=Field("float", minimum=0.0, unit="N s/m", doc="Along north."),
+        k_y=Field("float", minimum=0.0, unit="N s/m", doc="Along east."),
+        k_z=Field("float", minimum=0.0, unit="N s/m", doc="Along down."),
+    ),
+    "limits": Table(
+        "When a flight ends \"diverged\" instead of flying on.",
+        crash_speed=Field("float", default=3.0, positive=True, unit="m/s",
+                          doc="A touchdown faster than this breaks the vehicle."),
+        crash_tilt_deg=Field("float", default=30.0, positive=True, maximum=90.0, unit="deg",
+                             doc="Resting on the ground tilted past this, a propeller strikes."),
+        lost_distance=Field("float", default=50.0, positive=True, unit="m",
+                            doc="Farther than this from its reference the vehicle is lost."),
+    ),
 }
 
 
@@ -347,12 +405,9 @@ def load_scenario(name_or_path: str, overrides: dict[str, object] | None = None)
         table[last] = value
     try:
         data = validate(raw, SCENARIO_SCHEMA)
-        traj = data["trajectory"]
-        kind = traj.get("kind")
-        if kind not in TRAJECTORY_SCHEMAS:
-            raise ConfigError("trajectory.kind",
-                              f"must be one of {', '.join(TRAJECTORY_SCHEMAS)}; got {kind!r}")
-        data["trajectory"] = validate(traj, TRAJECTORY_SCHEMAS[kind], "trajectory.")
+        from . import trajectory  # numpy and scipy: only when a scenario is read
+
+        data["trajectory"] = trajectory.check(data["trajectory"], path.parent)
         for cname, ctable in data["controllers"].items():
             validate(ctable, CONTROLLER_SCHEMA, f"controllers.{cname}.")
         for table, size in (("ise", 3), ("iadu", 4)):

@@ -1,8 +1,10 @@
 """Validation of TOML data against a declared schema: every refusal names the key and the reason.
 
-A schema is a dict from key to either a nested schema (a TOML table) or a ``Field``. Unknown keys
-are refused (they are almost always typos), missing keys take the field's default or are refused
-when the field has none. Values come back converted (ints to floats where a float is asked).
+A schema is a dict from key to either a nested schema (a TOML table, a ``Table`` when it carries
+its description) or a ``Field``. Unknown keys are refused (they are almost always typos), missing
+keys take the field's default or are refused when the field has none. Values come back converted
+(ints to floats where a float is asked). Each field's unit and meaning are declared with it, so
+docs/scenarios.md is generated from the schema (``python -m pil_bench.schema_doc``).
 """
 
 from __future__ import annotations
@@ -27,6 +29,20 @@ class Field:
     size: int | None = None  # vector length
     choices: tuple[str, ...] | None = None
     check: Callable[[Any], str | None] | None = None  # returns a reason to refuse, or None
+    unit: str = ""  # SI unit of the value (of each element of a vector), "" if it has none
+    doc: str = ""  # what the value means and what reads it, one or two sentences of the page
+
+    @property
+    def required(self) -> bool:
+        return self.default is _MISSING
+
+
+class Table(dict):
+    """A nested schema (a TOML table) with the sentence that says what the table is for."""
+
+    def __init__(self, doc: str, **fields: Any) -> None:
+        super().__init__(fields)
+        self.doc = doc
 
 
 def _number(key: str, value: Any, f: Field) -> float:
@@ -104,7 +120,7 @@ def validate(data: Any, schema: dict, prefix: str = "") -> dict:
             continue
         if key in data:
             out[key] = check_field(full, data[key], spec)
-        elif spec.default is _MISSING:
+        elif spec.required:
             raise ConfigError(full, "is required but missing")
         else:
             out[key] = spec.default

@@ -18,6 +18,7 @@ import numpy as np
 import scipy.linalg
 
 from .errors import ConfigError
+from .schema import Field, check_field
 
 FT = 0.3048  # m per ft; the standard's scale lengths and altitudes are in feet.
 
@@ -57,41 +58,32 @@ B0_U = np.array([[math.sqrt(2.0)]])
 A0_VW = np.array([[0.0, 1.0], [-1.0, -2.0]])
 B0_VW = np.array([[0.0], [1.0]])
 
-REQUIRED = ("w20", "mean_speed", "mean_from_deg", "t_on")
-
-
-def _number(key: str, value, *, positive: bool = False, maximum: float | None = None) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"wind.{key}", f"must be a number, got {type(value).__name__} {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ConfigError(f"wind.{key}", f"must be finite, got {value}")
-    if positive and value <= 0.0:
-        raise ConfigError(f"wind.{key}", f"must be > 0, got {value}")
-    if value < 0.0:
-        raise ConfigError(f"wind.{key}", f"must be >= 0, got {value}")
-    if maximum is not None and value > maximum:
-        raise ConfigError(f"wind.{key}", f"must be <= {maximum}, got {value}")
-    return value
-
-
-def _flag(key: str, value) -> bool:
-    if not isinstance(value, bool):
-        raise ConfigError(f"wind.{key}", f"must be true or false, got {value!r}")
-    return value
-
-
-# What each key of the [wind] table accepts.
-CHECKS = {
-    "enabled": lambda v: _flag("enabled", v),
-    "w20": lambda v: _number("w20", v),
-    "mean_speed": lambda v: _number("mean_speed", v),
-    "mean_from_deg": lambda v: _number("mean_from_deg", v, maximum=360.0),
-    "t_on": lambda v: _number("t_on", v),
-    "v_min": lambda v: _number("v_min", v, positive=True),
-    "ramp": lambda v: _number("ramp", v),
-    "gusts": lambda v: _flag("gusts", v),
+# The keys of the scenario's [wind] table (docs/scenarios.md is generated from them). The required
+# ones are required only when the wind is on; every value given is checked, on or off.
+FIELDS = {
+    "enabled": Field("bool", default=True, doc=(
+        "false: no wind (the other keys are still checked). A scenario without a [wind] table "
+        "has none.")),
+    "w20": Field("float", minimum=0.0, unit="m/s", doc=(
+        "W20, the wind speed at 20 ft (6.1 m) that sets the turbulence intensities: "
+        "sigma_w = 0.1 W20.")),
+    "mean_speed": Field("float", minimum=0.0, unit="m/s",
+                        doc="Mean wind at 20 ft (6.1 m), with the standard's logarithmic profile."),
+    "mean_from_deg": Field("float", minimum=0.0, maximum=360.0, unit="deg", doc=(
+        "Direction the mean wind blows from, clockwise from north (270: a west wind).")),
+    "t_on": Field("float", minimum=0.0, unit="s",
+                  doc="Switch-on time; before it the wind is exactly zero."),
+    "ramp": Field("float", default=0.0, minimum=0.0, unit="s",
+                  doc="0: a step at t_on; else a linear ramp over this time."),
+    "v_min": Field("float", default=1.0, positive=True, unit="m/s",
+                   doc="Floor on the speed that carries the frozen turbulence past the vehicle."),
+    "gusts": Field("bool", default=True, doc="false: the mean wind only."),
 }
+REQUIRED = tuple(key for key, f in FIELDS.items() if f.required)
+
+
+def _checked(key: str, value):
+    return check_field(f"wind.{key}", value, FIELDS[key])
 
 
 def _turbulence_h_ft(altitude_m: float) -> float:
@@ -131,19 +123,20 @@ class DrydenWind:
     """Wind velocity in NED at each control step; owns its random stream."""
 
     def __init__(self, *, w20: float, mean_speed: float, mean_from_deg: float, t_on: float,
-                 dt: float, rng: np.random.Generator, v_min: float = 1.0, ramp: float = 0.0,
-                 gusts: bool = True) -> None:
+                 dt: float, rng: np.random.Generator, v_min: float = FIELDS["v_min"].default,
+                 ramp: float = FIELDS["ramp"].default,
+                 gusts: bool = FIELDS["gusts"].default) -> None:
         if isinstance(dt, bool) or not isinstance(dt, (int, float)) or not 0.0 < dt < math.inf:
             raise ValueError(f"dt must be a positive finite step in s, got {dt!r}")
         if not isinstance(rng, np.random.Generator):
             raise TypeError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
-        self.w20 = CHECKS["w20"](w20)
-        self.mean_speed = CHECKS["mean_speed"](mean_speed)
-        self.mean_from_deg = CHECKS["mean_from_deg"](mean_from_deg)
-        self.t_on = CHECKS["t_on"](t_on)
-        self.v_min = CHECKS["v_min"](v_min)
-        self.ramp = CHECKS["ramp"](ramp)
-        self.gusts = CHECKS["gusts"](gusts)
+        self.w20 = _checked("w20", w20)
+        self.mean_speed = _checked("mean_speed", mean_speed)
+        self.mean_from_deg = _checked("mean_from_deg", mean_from_deg)
+        self.t_on = _checked("t_on", t_on)
+        self.v_min = _checked("v_min", v_min)
+        self.ramp = _checked("ramp", ramp)
+        self.gusts = _checked("gusts", gusts)
         self.dt = float(dt)
         self._rng = rng
         self._sigma_w = 0.1 * self.w20  # sigma_w = 0.1 W20, low altitude (MIL-F-8785C)
@@ -173,10 +166,10 @@ class DrydenWind:
         if not isinstance(cfg, dict):
             raise ConfigError("wind", f"must be a table, got {type(cfg).__name__}")
         for key, value in cfg.items():
-            if key not in CHECKS:
-                raise ConfigError(f"wind.{key}", f"unknown key; known keys: {', '.join(CHECKS)}")
+            if key not in FIELDS:
+                raise ConfigError(f"wind.{key}", f"unknown key; known keys: {', '.join(FIELDS)}")
             # Checked even in a disabled table, so a bad value does not wait to bite.
-            CHECKS[key](value)
+            _checked(key, value)
         if not cfg.get("enabled", True):
             return None
         for key in REQUIRED:
