@@ -26,7 +26,8 @@ OFF = "Switches the source on; off, its other keys are still checked but not use
 SCENARIO_SCHEMA = {
     "name": Field("str", check=_file_name, doc=(
         "Names the flight: the run folder `runs/<time>-<name>-<controller>-<link>/`, run.json's "
-        "`scenario.name`, and the scenario's rows and titles in pil-compare's report.")),
+        "`scenario.name`, and the scenario's rows and titles in pil-compare's report. Letters, "
+        "digits, `-`, `_` and `.` only.")),
     "description": Field("str", default="(no description)",
                          doc="One line of prose about the flight, kept in run.json."),
     "duration": Field("float", positive=True, maximum=86400.0, unit="s", doc=(

@@ -50,9 +50,9 @@ YAW_DEG = Field("float", default=0.0, minimum=-180.0, maximum=180.0, unit="deg",
 ENDS = Field("str", default="rest", choices=("rest", "not-a-knot"), doc=(
     "End conditions of the quintic spline. `rest`: velocity and acceleration zero at the first "
     "and last point (clamped), so the vehicle starts from and stops at a hover; with them the "
-    "spline is the minimum-jerk path through the points at their times. `not-a-knot`: scipy's "
-    "default, no condition on the ends (for a motion already under way); needs 6 points or "
-    "more."))
+    "spline is the minimum-jerk path through the points at their times; on points of a motion "
+    "already under way they bend the first and last interval. `not-a-knot`: scipy's default, "
+    "no condition on the ends, for such points (dense recorded rows); needs 6 points or more."))
 
 QUINTIC = 5
 
@@ -73,7 +73,9 @@ class SplineReference:
         self.knot_times = np.asarray(times, dtype=float)
         self.spline = _interpolate(self.knot_times, np.asarray(pos_ned, dtype=float), degree, ends)
         # yaw: one angle (rad) for the whole flight, or one per point (unwrapped), splined alike
-        self.yaw = yaw if np.ndim(yaw) == 0 else _interpolate(self.knot_times, yaw, degree, ends)
+        scalar = np.ndim(yaw) == 0
+        self.yaw = yaw if scalar else None
+        self.yaw_spline = None if scalar else _interpolate(self.knot_times, yaw, degree, ends)
 
     @property
     def start_time(self) -> float:
@@ -89,10 +91,10 @@ class SplineReference:
         pos = self.spline(tc)
         vel = self.spline(tc, 1) * moving
         acc = self.spline(tc, 2) * moving
-        if np.ndim(self.yaw) == 0:
+        if self.yaw_spline is None:
             yaw = np.full(t.shape, self.yaw)
         else:
-            yaw = wrap_pi(self.yaw(tc))
+            yaw = wrap_pi(self.yaw_spline(tc))
         return Reference(t, pos, vel, acc, yaw)
 
 

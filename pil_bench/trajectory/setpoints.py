@@ -12,8 +12,18 @@ from ..errors import ConfigError
 from ..schema import Field
 from .base import ENDS, QUINTIC, SplineReference, min_points, up_to_ned
 
-COLUMNS = ("t", "x", "y", "z")  # s, then m with z altitude up, as everywhere in scenario files
-YAW_COLUMN = "yaw_deg"  # optional: degrees clockwise from north, any range (unwrapped here)
+# The CSV's columns: (unit, meaning); all but YAW_COLUMN are required. The header names them, in
+# any order.
+CSV_COLUMNS = {
+    "t": ("s", "Time the row is passed: from 0 on, increasing row by row."),
+    "x": ("m", "North."),
+    "y": ("m", "East."),
+    "z": ("m", "Altitude, up (as everywhere in scenario files)."),
+    "yaw_deg": ("deg", "Heading, clockwise from north, any range (a turn through ±180 is "
+                       "unwrapped before the spline); without the column the yaw is 0."),
+}
+YAW_COLUMN = "yaw_deg"
+COLUMNS = tuple(c for c in CSV_COLUMNS if c != YAW_COLUMN)
 
 
 class SetpointsTrajectory(SplineReference):
@@ -58,7 +68,7 @@ def read_setpoints(path: Path, need: int, ends: str):
         raise refuse("", "is empty; it needs a header t,x,y,z (and optionally yaw_deg)")
     n_head, header = lines[0]
     for name in header:
-        if name not in COLUMNS + (YAW_COLUMN,):
+        if name not in CSV_COLUMNS:
             raise refuse(f", line {n_head}", f"unknown column {name!r} (the columns are "
                                              f"t, x, y, z and optionally {YAW_COLUMN})")
         if header.count(name) > 1:
