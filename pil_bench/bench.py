@@ -105,6 +105,7 @@ class World:
         ref = trajectory_from_config(d["trajectory"]).sample(self.t)
         self.ref_pos, self.ref_vel = ref.pos.tolist(), ref.vel.tolist()
         self.ref_acc, self.ref_yaw = ref.acc.tolist(), ref.yaw.tolist()
+        self.ref_yaw_rate = ref.yaw_rate.tolist()
         self.wind = DrydenWind.from_config(d["wind"], dt, stream(seed, "wind"))
         aero = d["aero_disturbance"]
         self.k_d = tuple(aero["k_d"]) if aero["enabled"] else None
@@ -127,7 +128,7 @@ COLUMNS = (
     + ["meas_x", "meas_y", "meas_z", "meas_vx", "meas_vy", "meas_vz",
        "meas_phi", "meas_theta", "meas_psi", "gyro_p", "gyro_q", "gyro_r"]
     + ["ref_x", "ref_y", "ref_z", "ref_vx", "ref_vy", "ref_vz", "ref_ax", "ref_ay", "ref_az",
-       "ref_yaw"]
+       "ref_yaw", "ref_yaw_rate"]
     + ["m0", "m1", "m2", "m3", "u_z", "u_phi", "u_theta", "u_psi",
        "cmd_u_z", "cmd_u_phi", "cmd_u_theta", "cmd_u_psi", "armed"]
     + ["wind_n", "wind_e", "wind_d", "d_x", "d_y", "d_z", "d_phi", "d_theta", "d_psi",
@@ -256,7 +257,8 @@ def _loop(world: World, session: HostSession, rec: Recorder, rows: list, timing:
         accel = plant.derivatives(_with_rotors(state, cmd, p), cmd, p, dist)[3:6]
         m = world.sensors.measure(state, accel, p.g)
         rp, rv, ra, ryaw = world.ref_pos[k], world.ref_vel[k], world.ref_acc[k], world.ref_yaw[k]
-        frames = encoder.step(time_usec, m, rp, rv, ra, ryaw)
+        ryaw_rate = world.ref_yaw_rate[k]
+        frames = encoder.step(time_usec, m, rp, rv, ra, ryaw, ryaw_rate)
         late = 0.0
         missed = 0
         retries_before = session.retries_used
@@ -297,7 +299,7 @@ def _loop(world: World, session: HostSession, rec: Recorder, rows: list, timing:
         mp, mv, pe, g = m.position, m.velocity, m.position_error, m.gyro
         row = [t, k, state[0], state[1], -state[2], state[3], state[4], -state[5],
                *state[6:9], *rates, mp[0], mp[1], -mp[2], mv[0], mv[1], -mv[2], *state[6:9], *g,
-               rp[0], rp[1], -rp[2], rv[0], rv[1], -rv[2], ra[0], ra[1], -ra[2], ryaw,
+               rp[0], rp[1], -rp[2], rv[0], rv[1], -rv[2], ra[0], ra[1], -ra[2], ryaw, ryaw_rate,
                *cmd, *u, *cmd_wrench, armed, *wind, dist[0], dist[1], -dist[2], *dist[3:6],
                g[0] - m.gyro_true[0], g[1] - m.gyro_true[1], g[2] - m.gyro_true[2],
                pe[0], pe[1], -pe[2]] + internals \

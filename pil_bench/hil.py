@@ -21,8 +21,9 @@ FW_SYSID, FW_COMPID = 1, mavlink.MAV_COMP_ID_AUTOPILOT1  # the autopilot
 # PX4's HIL_SENSOR groups: accel 0x7, gyro 0x38, mag 0x1C0, baro (abs, alt, temp) 0x1A00,
 # diff 0x400.
 FIELDS_ALL = 0x7 | 0x38 | 0x1C0 | 0x1A00 | 0x400
-# Position, velocity, acceleration and yaw are set; yaw rate ignored (POSITION_TARGET_TYPEMASK).
-TARGET_TYPEMASK = mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+# Position, velocity, acceleration, yaw and yaw rate are all set: no POSITION_TARGET_TYPEMASK
+# bit ignores any of them.
+TARGET_TYPEMASK = 0
 
 
 class HostEncoder:
@@ -50,7 +51,8 @@ class HostEncoder:
             FW_SYSID, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
             time_usec), self.mav)
 
-    def step(self, time_usec: int, m, ref_pos, ref_vel, ref_acc, ref_yaw: float) -> list[bytes]:
+    def step(self, time_usec: int, m, ref_pos, ref_vel, ref_acc, ref_yaw: float,
+             ref_yaw_rate: float) -> list[bytes]:
         """The four messages of one control step, in sending order."""
         mav = self.mav
         lat, lon, alt = m.geodetic
@@ -74,7 +76,7 @@ class HostEncoder:
         tg.x, tg.y, tg.z = ref_pos[0], ref_pos[1], ref_pos[2]
         tg.vx, tg.vy, tg.vz = ref_vel[0], ref_vel[1], ref_vel[2]
         tg.afx, tg.afy, tg.afz = ref_acc[0], ref_acc[1], ref_acc[2]
-        tg.yaw = ref_yaw
+        tg.yaw, tg.yaw_rate = ref_yaw, ref_yaw_rate
         se = self.sensor
         a, g, b = m.accel, m.gyro, m.mag
         se.time_usec = time_usec

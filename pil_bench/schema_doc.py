@@ -14,7 +14,7 @@ from importlib import resources
 
 from .scenario import CONTROLLER_SCHEMA, SCENARIO_SCHEMA, VEHICLE_SCHEMA
 from .schema import Field, Table
-from .trajectory import KINDS, KIND
+from .trajectory import KIND, KINDS
 from .trajectory.setpoints import CSV_COLUMNS, YAW_COLUMN
 from .wind import FIELDS as WIND_FIELDS
 

@@ -68,7 +68,7 @@ def _host_step(enc, t=T, z=-1.0) -> list[bytes]:
     """The four frames of one step of a vehicle at rest at height -z, through ``enc``."""
     state = [0.0, 0.0, z] + [0.0] * 13
     m = SENSORS.measure(state, (0.0, 0.0, -9.81), 9.81)
-    return enc.step(t, m, [0.0, 0.0, -1.0], [0.0] * 3, [0.0] * 3, 0.0)
+    return enc.step(t, m, [0.0, 0.0, -1.0], [0.0] * 3, [0.0] * 3, 0.0, 0.0)
 
 
 def _frames():
@@ -191,7 +191,7 @@ def test_refilled_messages_are_the_bytes_of_freshly_encoded_ones(x, t):
     ref = (x[21], x[22], -abs(x[23])), (x[22], x[23], x[21]), (x[23], x[21], x[22])
     enc = HostEncoder()
     for _ in range(2):  # the second step refills objects the first one filled
-        got = enc.step(t, m, *ref, x[0] * 0.01)
+        got = enc.step(t, m, *ref, x[0] * 0.01, x[1] * 0.01)
     mav = mavlink.MAVLink(None, srcSystem=enc.mav.srcSystem, srcComponent=enc.mav.srcComponent)
     mav.seq = 4  # the second step's frames carry sequence numbers 4..7
     lat, lon, alt = (int(round(m.geodetic[0] * 1e7)), int(round(m.geodetic[1] * 1e7)),
@@ -206,7 +206,7 @@ def test_refilled_messages_are_the_bytes_of_freshly_encoded_ones(x, t):
                                         _mg(a[1]), _mg(a[2])),
         mav.set_position_target_local_ned_encode(
             (t // 1000) & 0xFFFFFFFF, FW_SYSID, FW_COMPID, mavlink.MAV_FRAME_LOCAL_NED,
-            TARGET_TYPEMASK, *ref[0], *ref[1], *ref[2], x[0] * 0.01, 0.0),
+            TARGET_TYPEMASK, *ref[0], *ref[1], *ref[2], x[0] * 0.01, x[1] * 0.01),
         mav.hil_sensor_encode(t, a[0], a[1], a[2], g[0], g[1], g[2], b[0], b[1], b[2],
                               m.pressure_hpa, 0.0, m.pressure_alt, m.temperature, FIELDS_ALL,
                               0),

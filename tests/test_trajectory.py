@@ -35,7 +35,7 @@ def angle_error(a, b):
 def test_hover_holds_its_point_at_rest_in_ned():
     ref = build({"kind": "hover", "position": [1.5, -2.0, 3.0], "yaw_deg": -45.0}).sample(T)
     assert np.array_equal(ref.pos, np.tile([1.5, -2.0, -3.0], (T.size, 1)))  # altitude -> down
-    assert not ref.vel.any() and not ref.acc.any()
+    assert not ref.vel.any() and not ref.acc.any() and not ref.yaw_rate.any()
     assert np.allclose(ref.yaw, -math.pi / 4)
 
 
@@ -80,6 +80,10 @@ def test_circle_derivatives_are_those_of_its_position(direction, law):
     target = heading if law == "tangent" else to_centre
     assert np.abs(angle_error(ref.yaw, target)).max() < 1e-9
     assert np.all((ref.yaw > -math.pi) & (ref.yaw <= math.pi))  # the message's range
+    sense = 1.0 if direction == "clockwise" else -1.0
+    assert ref.yaw_rate == pytest.approx(np.full(T.size, sense * w))
+    assert ref.yaw_rate == pytest.approx(finite_difference(np.unwrap(ref.yaw), T), abs=1e-6)
+    assert not build(CIRCLE).sample(T).yaw_rate.any()  # a fixed nose
 
 
 def test_helix_is_the_circle_climbing_at_its_rate():
@@ -213,6 +217,7 @@ def test_setpoints_csv_reproduces_its_function_within_the_quintic_error(tmp_path
     assert np.abs(ref.vel - v).max() < 1e-5
     assert np.abs(ref.acc - a).max() < 1e-4
     assert np.abs(angle_error(ref.yaw, np.radians(y))).max() < 1e-6
+    assert np.abs(ref.yaw_rate - np.radians(8.0 * np.cos(0.2 * t))).max() < 1e-5  # d/dt of y
 
 
 def test_setpoints_at_rest_and_without_yaw(tmp_path):
@@ -221,7 +226,7 @@ def test_setpoints_at_rest_and_without_yaw(tmp_path):
     ref = build({"kind": "setpoints", "file": str(tmp_path / "p.csv")}).sample(
         np.array([0.0, 3.0, 6.0]))
     assert ref.pos == pytest.approx(np.array([[0, 0, 0], [1, 1, -2], [2, 3, -2]]), abs=1e-12)
-    assert not ref.yaw.any()
+    assert not ref.yaw.any() and not ref.yaw_rate.any()
     for end in (0, -1):
         assert ref.vel[end] == pytest.approx(np.zeros(3), abs=1e-12)
         assert ref.acc[end] == pytest.approx(np.zeros(3), abs=1e-12)

@@ -18,8 +18,7 @@ from pil_bench.scenario import load_scenario
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = ROOT / "examples"
 # Stated tracking of a nominal flight (no disturbance, no sensor error) once the take-off step
-# is behind it (t > 6 s): RMS below 0.15 m on each axis. The yaw of a turning law is not held
-# to it: the link sends no yaw rate (docs/link.md).
+# is behind it (t > 6 s): RMS below 0.15 m on each axis.
 RMS, T_SETTLED = 0.15, 6.0
 
 
@@ -52,7 +51,7 @@ def assert_tracks(c) -> None:
 
 def test_hover_flown_by_fcs1(tmp_path):
     c = fly(scenario_file(tmp_path, 'kind = "hover"\nposition = [1.0, -1.0, 2.0]\n'
-                                     'yaw_deg = 30.0'), "fcs1", tmp_path)
+                                    'yaw_deg = 30.0'), "fcs1", tmp_path)
     pos, vel, acc, yaw = sent(c)
     assert np.array_equal(pos, np.tile([1.0, -1.0, 2.0], (len(c["t"]), 1)))
     assert not vel.any() and not acc.any() and np.allclose(yaw, math.radians(30.0))
@@ -61,16 +60,21 @@ def test_hover_flown_by_fcs1(tmp_path):
 
 
 def test_circle_flown_by_fcs4(tmp_path):
+    # on the ground under the start point, facing along the track (south)
+    start = '[initial]\nposition = [0.0, 2.0, 0.0]\nattitude_deg = [0.0, 0.0, 180.0]'
     c = fly(scenario_file(tmp_path, 'kind = "circle"\nradius = 2.0\nperiod = 16.0\n'
-                                     'altitude = 2.0\nstart_deg = 90.0\nyaw_law = "tangent"'),
-            "fcs4", tmp_path)
+                                    'altitude = 2.0\nstart_deg = 90.0\nyaw_law = "tangent"',
+                          extra=start), "fcs4", tmp_path)
     pos, vel, acc, yaw = sent(c)
     theta = math.pi / 2 + 2 * math.pi / 16.0 * c["t"]  # from east of the centre, clockwise
     assert pos[:, 0] == pytest.approx(2.0 * np.cos(theta)) and pos[:, 1] == pytest.approx(
         2.0 * np.sin(theta))
     assert np.all(pos[:, 2] == 2.0)
     assert np.abs(np.angle(np.exp(1j * (yaw - theta - math.pi / 2)))).max() < 1e-9
+    assert np.array_equal(c["ref_yaw_rate"], np.full(len(c["t"]), 2 * math.pi / 16.0))
     assert_tracks(c)
+    settled = c["t"] > T_SETTLED  # the nose follows the turning yaw, now that its rate is sent
+    assert np.abs(np.angle(np.exp(1j * (c["psi"] - yaw)))[settled]).max() < 0.05
 
 
 def test_helix_flown_by_fcs2(tmp_path):

@@ -24,13 +24,15 @@ from ..schema import Field
 
 @dataclass(frozen=True)
 class Reference:
-    """Reference at each sample time: position, velocity, acceleration (N, 3) NED; yaw (N,) rad."""
+    """Reference at each sample time: position, velocity, acceleration (N, 3) NED; yaw (N,) rad
+    and its rate (N,) rad/s, the fields of SET_POSITION_TARGET_LOCAL_NED."""
 
     t: np.ndarray
     pos: np.ndarray
     vel: np.ndarray
     acc: np.ndarray
     yaw: np.ndarray
+    yaw_rate: np.ndarray
 
 
 def up_to_ned(a) -> np.ndarray:
@@ -92,10 +94,10 @@ class SplineReference:
         vel = self.spline(tc, 1) * moving
         acc = self.spline(tc, 2) * moving
         if self.yaw_spline is None:
-            yaw = np.full(t.shape, self.yaw)
+            yaw, yaw_rate = np.full(t.shape, self.yaw), np.zeros(t.shape)
         else:
-            yaw = wrap_pi(self.yaw_spline(tc))
-        return Reference(t, pos, vel, acc, yaw)
+            yaw, yaw_rate = wrap_pi(self.yaw_spline(tc)), self.yaw_spline(tc, 1) * moving[:, 0]
+        return Reference(t, pos, vel, acc, yaw, yaw_rate)
 
 
 def _interpolate(times: np.ndarray, values, degree: int, ends: str):

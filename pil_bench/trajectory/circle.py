@@ -21,8 +21,8 @@ class CircleTrajectory:
     Derivatives in closed form: v = r s w (-sin theta, cos theta), a = -w^2 (P - c), at every t
     from t = 0, where the reference already moves at full speed (the vehicle starts with a
     step, as in scenario 2). Yaw laws: `fixed` (yaw_deg), `tangent` (nose along the direction
-    of travel, plus yaw_deg) or `centre` (nose to the centre, plus yaw_deg); the link carries the
-    yaw, not its rate (docs/link.md), so a turning nose is followed with each controller's yaw lag.
+    of travel, plus yaw_deg) or `centre` (nose to the centre, plus yaw_deg); with the last two
+    the yaw turns at the rate s w, which the reference carries.
     """
 
     schema = {
@@ -77,9 +77,9 @@ class CircleTrajectory:
         vel = np.stack([-r * s * w * si, r * s * w * c, vz], axis=1)
         acc = np.stack([-r * w * w * c, -r * w * w * si, zeros], axis=1)
         if self.yaw_law == "fixed":
-            yaw = np.full(t.shape, self.yaw_offset)
+            yaw, yaw_rate = np.full(t.shape, self.yaw_offset), zeros.copy()
         else:
             # the direction of travel is the bearing turned a quarter in the sense of turning
             base = theta + s * math.pi / 2.0 if self.yaw_law == "tangent" else theta + math.pi
-            yaw = wrap_pi(base + self.yaw_offset)
-        return Reference(t, pos, vel, acc, yaw)
+            yaw, yaw_rate = wrap_pi(base + self.yaw_offset), np.full(t.shape, s * w)
+        return Reference(t, pos, vel, acc, yaw, yaw_rate)

@@ -38,4 +38,4 @@ class FigureEightTrajectory:
         pos = np.stack([a * s, 0.5 * b * s2, np.full_like(t, -self.h)], axis=1)  # eq. (88), NED
         vel = np.stack([a * w * c, b * w * c2, zeros], axis=1)
         acc = np.stack([-a * w * w * s, -2.0 * b * w * w * s2, zeros], axis=1)
-        return Reference(t, pos, vel, acc, np.full(t.shape, self.yaw))
+        return Reference(t, pos, vel, acc, np.full(t.shape, self.yaw), zeros.copy())

@@ -29,4 +29,4 @@ class HoverTrajectory:
     def sample(self, t: np.ndarray) -> Reference:
         zeros = np.zeros((t.size, 3))
         return Reference(t, np.tile(self.position, (t.size, 1)), zeros, zeros.copy(),
-                         np.full(t.shape, self.yaw))
+                         np.full(t.shape, self.yaw), np.zeros(t.shape))

@@ -31,8 +31,8 @@ class SetpointsTrajectory(SplineReference):
     spline of `waypoints` (scipy make_interp_spline, k = 5, with `ends`): a piecewise-linear
     reading would have no acceleration to send and a cubic one an acceleration FCS4's
     differentiators see kinks in. The yaw column, when there is one, is unwrapped and splined
-    alike; without it the yaw is 0 (north). Before the first time and after the last the
-    reference holds the end row."""
+    alike, and the yaw rate is the spline's derivative; without it the yaw is 0 (north). Before
+    the first time and after the last the reference holds the end row."""
 
     schema = {
         "file": Field("str", unit="path", doc=(
