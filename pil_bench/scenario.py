@@ -67,9 +67,9 @@ SCENARIO_SCHEMA = {
         "Parameter uncertainty (section 4.2 iii): the plant's mass and inertia differ from the "
         "vehicle file's, which the autopilot is configured with.",
         enabled=Field("bool", default=False, doc=OFF),
-        mass_scale=Field("float", default=1.0, positive=True, maximum=10.0,
+        mass_scale=Field("float", default=1.0, positive=True, maximum=10.0, unit="1",
                          doc="True mass = the vehicle's mass × this."),
-        inertia_scale=Field("float", default=1.0, positive=True, maximum=10.0,
+        inertia_scale=Field("float", default=1.0, positive=True, maximum=10.0, unit="1",
                             doc="True J_xx, J_yy, J_zz = the vehicle's × this."),
     ),
     "unmodelled": Table(
@@ -135,7 +135,7 @@ SCENARIO_SCHEMA = {
     "faults": Table(
         "Link faults, each direction on its own; the command line's `--loss` etc. override.",
         **{name: Field("float", default=0.0, minimum=lo, maximum=hi,
-                       unit="ms" if name.endswith("_ms") else "", doc=what[:1].upper() + what[1:]
+                       unit="ms" if name.endswith("_ms") else "1", doc=what[:1].upper() + what[1:]
                        + ".") for name, (lo, hi, what) in FAULT_FIELDS.items()}),
     # The paper's printed results for this scenario, for the comparison report.
     "paper": Table(

@@ -29,7 +29,7 @@ class Field:
     size: int | None = None  # vector length
     choices: tuple[str, ...] | None = None
     check: Callable[[Any], str | None] | None = None  # returns a reason to refuse, or None
-    unit: str = ""  # SI unit of the value (of each element of a vector), "" if it has none
+    unit: str = ""  # SI unit of the value (of each element of a vector); "1" if dimensionless
     doc: str = ""  # what the value means and what reads it, one or two sentences of the page
 
     @property
