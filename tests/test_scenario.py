@@ -27,6 +27,8 @@ def test_unknown_scenario_is_refused():
     ("seed = 2", "seed = 2.5", "seed", "integer"),
     ("seed = 2\n", "seed = 2\nsede = 3\n", "sede", "unknown key"),
     ('name = "scenario2"\n', "", "name", "required but missing"),
+    ('name = "scenario2"', 'name = "my/flight"', "name", "must be letters, digits, '-', '_' or "
+                                                        "'.' (it names the run folder)"),
     ('kind = "figure_eight"', 'kind = "spiral"', "trajectory.kind", "must be one of"),
     ("omega = 0.2 ", "omgea = 0.2 ", "trajectory.omgea", "unknown key"),
     ("mass_scale = 1.3", "mass_scale = -1.3", "uncertainty.mass_scale", "positive"),
