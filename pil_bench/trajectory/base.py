@@ -5,11 +5,12 @@ returns NED (z down), the frame of SET_POSITION_TARGET_LOCAL_NED, converting onc
 the file's numbers.
 
 Why the interpolating kinds are quintic: the message carries position, velocity, acceleration and
-yaw, and FCS4 turns the acceleration into its desired roll and pitch by (80), then differentiates
-those twice with the REDBTD (19), whose gains assume a bounded third derivative (its ``td_L``).
-That is a bounded fifth derivative of the position. A quintic spline has one (piecewise
-constant; position to snap continuous); a cubic spline's acceleration has kinks at every point,
-which (19) sees as impulses, and a piecewise-linear one has no acceleration at all.
+yaw, and FCS4 turns the acceleration into its desired roll and pitch by (77) and (80), then
+differentiates those twice with the REDBTD (19), whose gains assume a bounded third derivative
+(its ``td_L``). That is a bounded fifth derivative of the position. A quintic spline has one
+(piecewise constant; position to snap continuous); a cubic spline's jerk jumps at every point,
+which (19) meets as impulses in the second derivative it estimates, and a piecewise-linear one
+has no acceleration at all.
 """
 
 from __future__ import annotations
