@@ -11,8 +11,9 @@ FW_SYSID, FW_COMPID = 1, mavlink.MAV_COMP_ID_AUTOPILOT1  # the autopilot
 # PX4's HIL_SENSOR groups: accel 0x7, gyro 0x38, mag 0x1C0, baro (abs, alt, temp) 0x1A00,
 # diff 0x400. The host sets them all in every step.
 FIELDS_ALL = 0x7 | 0x38 | 0x1C0 | 0x1A00 | 0x400
-# SET_POSITION_TARGET_LOCAL_NED: position, velocity, acceleration and yaw set; yaw rate ignored.
-TARGET_TYPEMASK = mavlink.POSITION_TARGET_TYPEMASK_YAW_RATE_IGNORE
+# SET_POSITION_TARGET_LOCAL_NED: position, velocity, acceleration, yaw and yaw rate are all set:
+# no POSITION_TARGET_TYPEMASK bit ignores any of them.
+TARGET_TYPEMASK = 0
 
 # HIL_ACTUATOR_CONTROLS.mode: HIL always, armed once the estimator has everything it needs.
 ARMED = mavlink.MAV_MODE_FLAG_SAFETY_ARMED

@@ -46,7 +46,8 @@ class HostEncoder:
             FW_SYSID, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
             time_usec), self.mav)
 
-    def step(self, time_usec: int, m, ref_pos, ref_vel, ref_acc, ref_yaw: float) -> list[bytes]:
+    def step(self, time_usec: int, m, ref_pos, ref_vel, ref_acc, ref_yaw: float,
+             ref_yaw_rate: float) -> list[bytes]:
         """The four messages of one control step, in sending order."""
         mav = self.mav
         lat, lon, alt = m.geodetic
@@ -70,7 +71,7 @@ class HostEncoder:
         tg.x, tg.y, tg.z = ref_pos[0], ref_pos[1], ref_pos[2]
         tg.vx, tg.vy, tg.vz = ref_vel[0], ref_vel[1], ref_vel[2]
         tg.afx, tg.afy, tg.afz = ref_acc[0], ref_acc[1], ref_acc[2]
-        tg.yaw = ref_yaw
+        tg.yaw, tg.yaw_rate = ref_yaw, ref_yaw_rate
         se = self.sensor
         a, g, b = m.accel, m.gyro, m.mag
         se.time_usec = time_usec
