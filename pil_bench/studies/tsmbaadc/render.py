@@ -150,7 +150,7 @@ def group(g: dict) -> str:
     if g["over_seeds"]:
         out += over_seeds(g["over_seeds"], g["seed"])
     if g["with_sources_off"]:
-        out += explain(g["with_sources_off"], g["ise"])
+        out += explain(g["with_sources_off"])
     out += beyond_paper(g["beyond_paper"])
     text = "\n".join(out)
     if g["aside"]:
@@ -252,7 +252,7 @@ def beyond_paper(rows: list[dict]) -> list[str]:
 
 
 # ---------------------------------------------------------------- the flights beside it
-def explain(d: dict, main_ise: dict) -> list[str]:
+def explain(d: dict) -> list[str]:
     flown = d["flown_again"]
 
     def lost(k: str) -> str:
