@@ -60,6 +60,9 @@ def float32_decimal(value: float) -> float:
     held = struct.unpack("<f", want)[0]
     for digits in range(1, 10):  # 9 significant digits always identify a float32
         text = f"{held:.{digits}g}"
-        if struct.pack("<f", float(text)) == want:
-            return float(text)
+        try:
+            if struct.pack("<f", float(text)) == want:
+                return float(text)
+        except OverflowError:  # rounded past float32's largest value: not this one
+            continue
     return held

@@ -11,7 +11,7 @@ import struct
 import numpy as np
 import pytest
 from fake_autopilot import FakeAutopilot, endpoint
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -99,6 +99,7 @@ def test_param_set_before_the_first_step_only():
 
 
 @given(st.floats(width=32, allow_nan=False, allow_infinity=False))
+@example(3.4028234663852886e+38)  # float32's largest: a shorter decimal rounds past it
 def test_values_are_written_as_the_float32_they_travel_as(x):
     """The shortest decimal of a float32, as numpy writes it."""
     assert float32_decimal(x) == float(str(np.float32(x)))
