@@ -24,8 +24,9 @@ from .errors import BenchError, ConfigError, LinkError
 from .hil import mavlink
 from .link import FirmwareSpec, make_link
 from .link.faults import Faults, FaultyLink
-from .metrics import percentiles, run_metrics
-from .recorder import Recorder, make_run_dir
+from .metrics import COLUMNS as METRIC_COLUMNS
+from .metrics import percentiles, run_metrics_chunks
+from .recorder import Recorder, iter_steps, make_run_dir, read_steps
 from .rng import stream
 from .scenario import Scenario
 from .sensors import HOME, Sensors
@@ -101,10 +102,7 @@ class World:
         self.method = d["plant"]["integrator"]
         self.substeps = d["plant"]["substeps"]
         self.state = plant.initial_state(d["initial"]["position"], d["initial"]["attitude_deg"])
-        self.t = np.arange(steps) * dt
-        ref = trajectory_from_config(d["trajectory"]).sample(self.t)
-        self.ref_pos, self.ref_vel = ref.pos.tolist(), ref.vel.tolist()
-        self.ref_acc, self.ref_yaw = ref.acc.tolist(), ref.yaw.tolist()
+        self.reference = ReferenceChunks(trajectory_from_config(d["trajectory"]), dt, steps)
         self.wind = DrydenWind.from_config(d["wind"], dt, stream(seed, "wind"))
         aero = d["aero_disturbance"]
         self.k_d = tuple(aero["k_d"]) if aero["enabled"] else None
@@ -119,6 +117,27 @@ class World:
                 f"past its vehicle's crash_tilt_deg ({math.degrees(self.crash_tilt):g}): start it "
                 f"level or in the air"), str(sc.path))
         self.lost_distance = sc.vehicle["limits"]["lost_distance"]
+
+
+class ReferenceChunks:
+    """The reference at step k, sampled ``chunk`` steps at a time (the samples of the whole run
+    would grow with the flight): t_k = k dt as one arange over the run would give it."""
+
+    def __init__(self, trajectory, dt: float, steps: int, chunk: int = 4096) -> None:
+        self.trajectory, self.dt, self.steps, self.chunk = trajectory, dt, steps, chunk
+        self._from, self._to = 0, 0
+        self._pos = self._vel = self._acc = self._yaw = []
+
+    def __call__(self, k: int) -> tuple[list, list, list, float]:
+        """Position, velocity, acceleration (NED) and yaw at step k."""
+        if not self._from <= k < self._to:
+            self._from = k - k % self.chunk
+            self._to = min(self._from + self.chunk, self.steps)
+            ref = self.trajectory.sample(np.arange(self._from, self._to) * self.dt)
+            self._pos, self._vel = ref.pos.tolist(), ref.vel.tolist()
+            self._acc, self._yaw = ref.acc.tolist(), ref.yaw.tolist()
+        i = k - self._from
+        return self._pos[i], self._vel[i], self._acc[i], self._yaw[i]
 
 
 COLUMNS_STATE = ["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r"]
@@ -194,7 +213,6 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
     if faults.active:
         link = FaultyLink(link, faults, seed)
     session = HostSession(link, rec, opt.answer_timeout, opt.retries, signing_key=key)
-    rows: list[list] = []
     timing = {"misses": 0, "retries": 0}
     status, reason = "crashed", "unknown"
     t_wall0 = time.perf_counter()
@@ -203,13 +221,13 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         info["link"]["endpoint"] = link.describe()
         session.handshake(HOME, opt.handshake_timeout)
         timing["loop_start"] = time.perf_counter()
-        status, reason = _loop(world, session, rec, rows, timing, opt, dt, steps, len(internals))
+        status, reason = _loop(world, session, rec, timing, opt, dt, steps, len(internals))
     except KeyboardInterrupt:
-        status, reason = "interrupted", f"stopped by the user (Ctrl-C) after {len(rows)} steps"
+        status, reason = "interrupted", f"stopped by the user (Ctrl-C) after {rec.rows} steps"
     except BenchError as err:
-        status, reason = "failed", f"{err} (after {len(rows)} steps)"
+        status, reason = "failed", f"{err} (after {rec.rows} steps)"
     except Exception as err:  # a bug: still leave the folder, say what happened
-        status, reason = "crashed", f"{type(err).__name__}: {err} (after {len(rows)} steps)"
+        status, reason = "crashed", f"{type(err).__name__}: {err} (after {rec.rows} steps)"
     finally:
         now = time.perf_counter()
         wall = now - t_wall0
@@ -218,16 +236,16 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
             link.close()
         except Exception:
             pass
-        cols = {name: col for name, col in zip(columns, np.asarray(rows, dtype=float).T)}
-        metrics = run_metrics(cols) if rows else {}
-        timing.update(_timing(cols, len(rows), wall, loop, session))
+        rec.end_steps()
+        metrics, summary = _summary(run_dir, rec.rows)
+        timing.update(_timing(summary, rec.rows, wall, loop, session))
         timing["autopilot"] = _autopilot_counts(link, spec.log_file)
         rec.finish(status, reason, metrics=metrics, timing=timing)
     return RunResult(run_dir, status, reason, metrics, timing)
 
 
-def _loop(world: World, session: HostSession, rec: Recorder, rows: list, timing: dict,
-          opt: RunOptions, dt: float, steps: int, n_internals: int) -> tuple[str, str]:
+def _loop(world: World, session: HostSession, rec: Recorder, timing: dict, opt: RunOptions,
+          dt: float, steps: int, n_internals: int) -> tuple[str, str]:
     p = world.params
     state = world.state
     cmd = [0.0, 0.0, 0.0, 0.0]
@@ -255,7 +273,7 @@ def _loop(world: World, session: HostSession, rec: Recorder, rows: list, timing:
         dist = force + torque
         accel = plant.derivatives(_with_rotors(state, cmd, p), cmd, p, dist)[3:6]
         m = world.sensors.measure(state, accel, p.g)
-        rp, rv, ra, ryaw = world.ref_pos[k], world.ref_vel[k], world.ref_acc[k], world.ref_yaw[k]
+        rp, rv, ra, ryaw = world.reference(k)
         frames = encoder.step(time_usec, m, rp, rv, ra, ryaw)
         late = 0.0
         missed = 0
@@ -304,7 +322,6 @@ def _loop(world: World, session: HostSession, rec: Recorder, rows: list, timing:
             + [t_send - t_start, t_recv - t_start, (t_recv - t_send) * 1e3, late * 1e3,
                session.retries_used - retries_before, missed]
         rec.row(row)
-        rows.append(row)
         if failsafe:
             return "failed", failsafe
         if progress is not None and (k % 50 == 0 or k == steps - 1):
@@ -357,6 +374,15 @@ def _sleep_until(when: float) -> None:
             return
         # sleep most of the way, then yield in short slices for a sub-millisecond edge
         time.sleep(remaining - 0.001 if remaining > 0.002 else 0)
+
+
+def _summary(run_dir: Path, rows: int) -> tuple[dict, dict]:
+    """The figures of merit from the rows on disk, chunk by chunk, and the timing columns whose
+    percentiles run.json gives (8 bytes a step each)."""
+    if not rows:
+        return {}, {}
+    return (run_metrics_chunks(iter_steps(run_dir, METRIC_COLUMNS)),
+            read_steps(run_dir, ("rtt_ms", "late_ms")))
 
 
 def _timing(cols: dict, steps: int, wall: float, loop: float, session: HostSession) -> dict:

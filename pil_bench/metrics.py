@@ -75,14 +75,56 @@ def wrench(cols: dict[str, np.ndarray], u: str) -> np.ndarray:
     return cols[f"cmd_{u}" if commanded(cols) else u]
 
 
+AXES = ("x", "y", "z")
+# The columns run_metrics reads.
+COLUMNS = (("t",) + AXES + tuple(f"ref_{a}" for a in AXES) + WRENCH
+           + tuple(f"cmd_{u}" for u in WRENCH))
+
+
 def run_metrics(cols: dict[str, np.ndarray]) -> dict:
     """ISE per axis (m^2 s, altitude-up z as in the paper: the sign does not change e^2) and IADU
     per input, on the controller's commanded wrench when it reports one, else the applied one."""
-    t = cols["t"]
-    out = {"ise": {a: ise(t, cols[a] - cols[f"ref_{a}"]) for a in ("x", "y", "z")}}
-    out["iadu_signal"] = "commanded" if commanded(cols) else "applied"
-    duration = float(t[-1] - t[0]) if t.size > 1 else 0.0
-    out["iadu"] = {u: iadu(wrench(cols, u)) for u in WRENCH}
+    return run_metrics_chunks([cols])
+
+
+def run_metrics_chunks(chunks) -> dict:
+    """run_metrics of the rows given as consecutive chunks (dicts of column arrays), never all
+    held. Each chunk's sums start at the previous chunk's last row, so the trapezoids and the
+    differences that cross a chunk edge are counted once; one chunk gives run_metrics' numbers
+    exactly, several its sums in another order."""
+    ise_sum = dict.fromkeys(AXES, 0.0)
+    tv = {f"{kind}{u}": 0.0 for kind in ("", "cmd_") for u in WRENCH}
+    first_t = last = None
+    finite, nonzero, has_cmd = True, False, True
+    for cols in chunks:
+        t = np.asarray(cols["t"], float)
+        if t.size == 0:
+            continue
+        has_cmd = has_cmd and "cmd_u_z" in cols
+        signals = {"t": t} | {f"e_{a}": np.asarray(cols[a], float) - cols[f"ref_{a}"]
+                              for a in AXES}
+        signals |= {name: np.asarray(cols[name], float) for name in tv if name in cols}
+        if has_cmd:
+            c = signals["cmd_u_z"]
+            finite = finite and bool(np.isfinite(c).all())
+            nonzero = nonzero or bool(np.any(c != 0.0))
+        if last is None:
+            first_t = float(t[0])
+        else:  # join the previous chunk
+            signals = {k: np.concatenate(([last[k]], v)) for k, v in signals.items()}
+        for a in AXES:
+            ise_sum[a] += ise(signals["t"], signals[f"e_{a}"])
+        for name in tv:
+            if name in signals:
+                tv[name] += iadu(signals[name])
+        last = {k: v[-1] for k, v in signals.items()}
+    if last is None:
+        return {}
+    chosen = "commanded" if has_cmd and finite and nonzero else "applied"
+    out = {"ise": ise_sum, "iadu_signal": chosen}
+    duration = float(last["t"]) - first_t
+    prefix = "cmd_" if chosen == "commanded" else ""
+    out["iadu"] = {u: tv[prefix + u] for u in WRENCH}
     out["iadu_per_s"] = {u: (v / duration if duration > 0 else float("nan"))
                          for u, v in out["iadu"].items()}
     return out

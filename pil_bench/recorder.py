@@ -1,24 +1,31 @@
-"""The run folder: run.json, steps.csv, the .tlog of both directions, pil-fw's log.
+"""The run folder: run.json, steps.parquet, the .tlog of both directions, pil-fw's log.
 
 Everything is written as the run goes and flushed every second: the step rows as float64 records
-in ``steps.bin`` (formatting a hundred floats as text costs more than a whole control step, so it
-is done once, at the end), the tlog frame by frame. At the end, also after Ctrl-C or an error,
-``steps.csv`` is written from ``steps.bin`` and run.json says why the run stopped. A process
-killed outright leaves ``steps.bin`` and a run.json whose status is still "running";
-``read_steps`` reads either form.
+in ``steps.bin`` (with their names in ``columns.json``), the tlog frame by frame. No row is kept
+in memory. At the end, also after Ctrl-C or an error, ``steps.parquet`` is written from
+``steps.bin`` chunk by chunk and run.json says why the run stopped. A process killed outright
+leaves ``steps.bin`` and a run.json whose status is still "running".
+
+``steps.parquet`` is the successor of the ``steps.csv`` of earlier run folders: formatting a
+hundred floats as text costs ~15 us per row even in Arrow's C writer, Parquet ~2 us, and it reads
+back only the columns asked for. ``pil-export`` writes ``steps.csv`` from it (values that read
+back to the same float64). ``iter_steps``, ``read_steps`` and ``Steps`` read all three forms.
 """
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import os
 import struct
 import time
 from array import array
+from collections.abc import Iterator, Mapping
 from datetime import UTC, datetime
 from pathlib import Path
+
+STEPS = "steps.parquet"
+CHUNK_ROWS = 65536  # rows per Parquet row group, and per chunk read or computed on
 
 
 def _jsonable(obj):
@@ -85,10 +92,15 @@ class Recorder:
         self._bin.flush()
         self._tlog.flush()
 
+    def end_steps(self) -> None:
+        """No more rows: steps.parquet from steps.bin, which is then removed."""
+        if not self._bin.closed:
+            self._bin.close()
+            write_parquet(self.dir, self.columns)
+
     def finish(self, status: str, reason: str, **extra) -> None:
-        self._bin.close()
+        self.end_steps()
         self._tlog.close()
-        write_csv(self.dir, self.columns)
         self.info.update(extra)
         self.info["status"] = status
         self.info["reason"] = reason
@@ -97,42 +109,156 @@ class Recorder:
         write_json(self.dir / "run.json", self.info)
 
 
-def _binary_rows(run_dir: Path, columns: list):
+def _binary(run_dir: Path, columns: list):
+    """steps.bin as an (n, columns) view on the file, never read whole: a record cut short by a
+    kill is dropped."""
     import numpy as np
 
-    raw = np.fromfile(Path(run_dir) / "steps.bin", dtype=np.float64)
-    n = raw.size // len(columns)  # a record cut short by a kill is dropped
-    return raw[: n * len(columns)].reshape(n, len(columns))
+    path = Path(run_dir) / "steps.bin"
+    n = path.stat().st_size // (8 * len(columns))
+    if n == 0:
+        return np.zeros((0, len(columns)))
+    return np.memmap(path, dtype=np.float64, mode="r", shape=(n, len(columns)))
 
 
-def write_csv(run_dir: Path, columns: list) -> None:
-    """steps.csv from steps.bin: every value with 17 significant digits, so it reads back to
-    the same float64, then the binary file is removed."""
-    data = _binary_rows(run_dir, columns)
-    fmt = ",".join(["%.17g"] * len(columns)) + "\n"
-    tmp = Path(run_dir) / "steps.csv.tmp"
-    with open(tmp, "w") as fh:
-        fh.write(",".join(columns) + "\n")
-        for row in data.tolist():
-            fh.write(fmt % tuple(row))
-    os.replace(tmp, Path(run_dir) / "steps.csv")
-    os.remove(Path(run_dir) / "steps.bin")
-
-
-def read_steps(run_dir: Path) -> dict:
-    """A run's step rows as a dict of float numpy arrays, one per column: from steps.csv, or
-    from steps.bin if the run was killed before it could write the CSV."""
+def write_parquet(run_dir: Path, columns: list) -> None:
+    """steps.parquet from steps.bin, one row group per CHUNK_ROWS rows, then steps.bin removed.
+    Float64 columns as they were logged; byte-stream-split + zstd (floats of slow signals share
+    their high bytes, which then compress)."""
     import numpy as np
+    import pyarrow as pa
+    import pyarrow.parquet as pq
 
     run_dir = Path(run_dir)
-    path = run_dir / "steps.csv"
-    if path.is_file():
-        with open(path, newline="") as fh:
-            reader = csv.reader(fh)
-            header = next(reader)
-            rows = [r for r in reader if len(r) == len(header)]
-        data = np.array(rows, dtype=float) if rows else np.zeros((0, len(header)))
+    data = _binary(run_dir, columns)
+    tmp = run_dir / (STEPS + ".tmp")
+    schema = pa.schema([(c, pa.float64()) for c in columns])
+    with pq.ParquetWriter(tmp, schema, compression="zstd", use_dictionary=False,
+                          use_byte_stream_split=True) as writer:
+        for a in range(0, len(data), CHUNK_ROWS):
+            block = np.ascontiguousarray(data[a:a + CHUNK_ROWS].T)
+            writer.write_batch(pa.record_batch(list(block), schema=schema))
+    del data  # the map closed before the file goes
+    os.replace(tmp, run_dir / STEPS)
+    os.remove(run_dir / "steps.bin")
+
+
+def _form(run_dir: Path) -> tuple[str, Path]:
+    run_dir = Path(run_dir)
+    for form, name in (("parquet", STEPS), ("csv", "steps.csv"), ("bin", "steps.bin")):
+        if (run_dir / name).is_file():
+            return form, run_dir / name
+    raise FileNotFoundError(f"{run_dir}: no {STEPS}, steps.csv or steps.bin")
+
+
+def _csv_names(path: Path) -> list[str]:
+    with open(path, newline="") as fh:
+        return fh.readline().rstrip("\r\n").split(",")
+
+
+def step_columns(run_dir: Path) -> list[str]:
+    """The names of a run's step columns, in their logged order, without reading a row."""
+    form, path = _form(run_dir)
+    if form == "parquet":
+        import pyarrow.parquet as pq
+
+        return pq.read_schema(path).names
+    if form == "csv":
+        return _csv_names(path)
+    return json.loads((Path(run_dir) / "columns.json").read_text())
+
+
+def _numpy(batch, names) -> dict:
+    return {n: batch.column(n).to_numpy(zero_copy_only=False) for n in names}
+
+
+def iter_steps(run_dir: Path, columns=None, rows: int = CHUNK_ROWS) -> Iterator[dict]:
+    """A run's step rows in consecutive chunks of at most ``rows`` rows, each a dict of float
+    numpy arrays: the ``columns`` asked for (default all), and only those are read."""
+    import numpy as np
+
+    form, path = _form(run_dir)
+    names = step_columns(run_dir) if columns is None else list(columns)
+    if form == "parquet":
+        import pyarrow.parquet as pq
+
+        with pq.ParquetFile(path) as pf:
+            for batch in pf.iter_batches(batch_size=rows, columns=names, use_threads=False):
+                yield _numpy(batch, names)
+    elif form == "csv":  # a run folder from before steps.parquet
+        import pyarrow as pa
+        import pyarrow.csv as pc
+
+        header = _csv_names(path)
+        convert = pc.ConvertOptions(include_columns=names, null_values=[],
+                                    column_types={n: pa.float64() for n in header})
+        with pc.open_csv(path, parse_options=pc.ParseOptions(
+                invalid_row_handler=lambda row: "skip"), convert_options=convert) as reader:
+            for batch in reader:
+                for a in range(0, batch.num_rows, rows):
+                    yield _numpy(batch.slice(a, rows), names)
     else:
-        header = json.loads((run_dir / "columns.json").read_text())
-        data = _binary_rows(run_dir, header)
-    return {name: data[:, i] for i, name in enumerate(header)}
+        header = step_columns(run_dir)
+        index = [header.index(n) for n in names]
+        data = _binary(run_dir, header)
+        for a in range(0, len(data), rows):
+            block = np.asarray(data[a:a + rows])
+            yield {n: block[:, i].copy() for n, i in zip(names, index)}
+
+
+def read_steps(run_dir: Path, columns=None) -> dict:
+    """A run's step rows as a dict of float numpy arrays, one per column (default: all):
+    from steps.parquet, the steps.csv of an earlier run folder, or steps.bin if the run was
+    killed before it could end."""
+    import numpy as np
+
+    names = step_columns(run_dir) if columns is None else list(columns)
+    chunks = list(iter_steps(run_dir, names, rows=1 << 62))
+    if not chunks:
+        return {n: np.zeros(0) for n in names}
+    return {n: np.concatenate([c[n] for c in chunks]) if len(chunks) > 1 else chunks[0][n]
+            for n in names}
+
+
+class Steps(Mapping):
+    """A run's step columns, each read from disk when first asked for. Pickled, it carries only
+    the folder: a worker process that draws a figure reads the columns that figure needs."""
+
+    def __init__(self, run_dir: Path) -> None:
+        self.dir = Path(run_dir)
+        self._names = step_columns(self.dir)
+        self._read: dict = {}
+
+    def __getitem__(self, name: str):
+        if name not in self._read:
+            if name not in self._names:
+                raise KeyError(name)
+            self._read[name] = read_steps(self.dir, [name])[name]
+        return self._read[name]
+
+    def __iter__(self):
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+    def __reduce__(self):
+        return (Steps, (self.dir,))
+
+
+def export_csv(run_dir: Path, out: Path | None = None, columns=None) -> Path:
+    """steps.csv of a run (default: in its folder): a header line, then one line per step; every
+    value in the shortest text that reads back to the same float64 (nan, inf for the
+    non-finite), written chunk by chunk by Arrow's CSV writer."""
+    import pyarrow as pa
+    import pyarrow.csv as pc
+
+    names = step_columns(run_dir) if columns is None else list(columns)
+    out = Path(run_dir) / "steps.csv" if out is None else Path(out)
+    tmp = out.with_name(out.name + ".tmp")
+    schema = pa.schema([(n, pa.float64()) for n in names])
+    with pc.CSVWriter(tmp, schema, write_options=pc.WriteOptions(quoting_style="none")) as w:
+        for chunk in iter_steps(run_dir, names):
+            w.write_batch(pa.record_batch([chunk[n] for n in names], schema=schema))
+    os.replace(tmp, out)
+    return out
