@@ -18,8 +18,9 @@ from scipy.signal import butter, filtfilt
 
 from . import figures, plant
 from .errors import BenchError
-from .metrics import WRENCH, band_gain, iadu, ise, run_metrics, wrench
-from .recorder import read_steps, write_json
+from .metrics import COLUMNS as METRIC_COLUMNS
+from .metrics import WRENCH, band_gain, iadu, ise, run_metrics_chunks, wrench
+from .recorder import Steps, iter_steps, write_json
 from .scenario import SOURCES, load_scenario
 
 LABELS = {"fcs1": "FCS 1 (Pixhawk)", "fcs2": "FCS 2 [53] ANFTSMC", "fcs3": "FCS 3 [29] IBSMC",
@@ -64,7 +65,7 @@ FCS4_READINGS = (
 class RunData:
     dir: Path
     info: dict
-    cols: dict
+    cols: dict  # column name -> array; from a folder, a Steps that reads each when first used
 
     @property
     def controller(self) -> str:
@@ -109,10 +110,11 @@ def load_run(run_dir: Path) -> RunData:
     them, and a reason that says so; run.json itself is left as it is."""
     run_dir = Path(run_dir)
     info = json.loads((run_dir / "run.json").read_text())
-    steps = read_steps(run_dir)
+    steps = Steps(run_dir)
     if info.get("status") == "running" and "metrics" not in info:
         rows = len(steps["t"]) if "t" in steps else 0
-        info = info | {"metrics": run_metrics(steps) if rows else {},
+        info = info | {"metrics": run_metrics_chunks(iter_steps(run_dir, METRIC_COLUMNS))
+                       if rows else {},
                        "reason": f"run.json never finished (its process was killed, or it is "
                                  f"still flying): {rows} of {info.get('steps', '?')} steps on "
                                  f"disk"}
@@ -1082,8 +1084,8 @@ def _verdict_text(v: dict, finer: float | None) -> str:
 def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench comparison",
                  pool=None) -> Path:
     """Write ``out/report.md``, ``out/tables.json`` and ``out/figures-*/``; return the report.
-    ``pool``, an executor, reads the runs and draws each group's figures in its workers (the
-    two slow parts: parsing steps.csv, matplotlib)."""
+    ``pool``, an executor, reads the runs and draws each group's figures in its workers. A run's
+    columns are read where they are used: a figure's worker reads the columns it draws."""
     each = map if pool is None else pool.map
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

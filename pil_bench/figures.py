@@ -1,9 +1,12 @@
 """Figures from run folders, in the spirit of the paper's Figures 5-23. Each function takes one
 or more runs (label, columns) and writes one PNG; runs are overlaid, so the same code draws one
-flight or the comparison of four controllers."""
+flight or the comparison of four controllers. Columns are only ever looked up by name, and derived
+ones laid over a run's (``_with``): given a run's recorder.Steps, a figure reads the columns it
+draws and no other."""
 
 from __future__ import annotations
 
+from collections import ChainMap
 from pathlib import Path
 
 import matplotlib
@@ -14,7 +17,12 @@ import numpy as np  # noqa: E402
 
 from .metrics import WRENCH, wrench  # noqa: E402
 
-Runs = list  # of (label, dict of column arrays)
+Runs = list  # of (label, mapping of column name to array)
+
+
+def _with(cols, derived: dict) -> ChainMap:
+    """A run's columns with ``derived`` ones over them, without reading the others."""
+    return ChainMap(derived, cols)
 
 
 def _save(fig, path: Path) -> Path:
@@ -81,7 +89,7 @@ def xy_plane(runs: Runs, path: Path) -> Path:
 
 
 def tracking_errors(runs: Runs, path: Path) -> Path:
-    derived = [(n, {**c, **{f"e_{a}": c[a] - c[f"ref_{a}"] for a in "xyz"}}) for n, c in runs]
+    derived = [(n, _with(c, {f"e_{a}": c[a] - c[f"ref_{a}"] for a in "xyz"})) for n, c in runs]
     return _panels(derived, path, "Tracking errors (Figures 7, 19)",
                    [("e_x", "e_x"), ("e_y", "e_y"), ("e_z", "e_z")], ", m")
 
@@ -92,7 +100,7 @@ def positions(runs: Runs, path: Path) -> Path:
 
 
 def attitudes(runs: Runs, path: Path) -> Path:
-    deg = [(n, {**c, **{f"{a}_deg": np.degrees(c[a]) for a in ("phi", "theta", "psi")}})
+    deg = [(n, _with(c, {f"{a}_deg": np.degrees(c[a]) for a in ("phi", "theta", "psi")}))
            for n, c in runs]
     return _panels(deg, path, "Attitude (Figures 10, 21)",
                    [("phi_deg", "phi"), ("theta_deg", "theta"), ("psi_deg", "psi")], ", deg")
@@ -100,7 +108,7 @@ def attitudes(runs: Runs, path: Path) -> Path:
 
 def controls(runs: Runs, path: Path) -> Path:
     def pick(c):
-        return {**c, **{f"w_{u}": wrench(c, u) for u in WRENCH}}
+        return _with(c, {f"w_{u}": wrench(c, u) for u in WRENCH})
     return _panels([(n, pick(c)) for n, c in runs], path,
                    "Control signals (Figures 11, 23)",
                    [("w_u_z", "u_z, N"), ("w_u_phi", "u_phi, N m"), ("w_u_theta", "u_theta, N m"),
@@ -108,8 +116,8 @@ def controls(runs: Runs, path: Path) -> Path:
 
 
 def wind(runs: Runs, path: Path) -> Path:
-    speed = [(n, {**c, "wind_speed": np.sqrt(c["wind_n"] ** 2 + c["wind_e"] ** 2
-                                             + c["wind_d"] ** 2)}) for n, c in runs[:1]]
+    speed = [(n, _with(c, {"wind_speed": np.sqrt(c["wind_n"] ** 2 + c["wind_e"] ** 2
+                                                 + c["wind_d"] ** 2)})) for n, c in runs[:1]]
     return _panels(speed, path, "Wind velocity (Figure 15)",
                    [("wind_n", "north"), ("wind_e", "east"), ("wind_d", "down"),
                     ("wind_speed", "|v_w|")], ", m/s")

@@ -236,6 +236,9 @@ class Steps(Mapping):
             self._read[name] = read_steps(self.dir, [name])[name]
         return self._read[name]
 
+    def __contains__(self, name) -> bool:  # without reading the column
+        return name in self._names
+
     def __iter__(self):
         return iter(self._names)
 
@@ -257,8 +260,11 @@ def export_csv(run_dir: Path, out: Path | None = None, columns=None) -> Path:
     out = Path(run_dir) / "steps.csv" if out is None else Path(out)
     tmp = out.with_name(out.name + ".tmp")
     schema = pa.schema([(n, pa.float64()) for n in names])
-    with pc.CSVWriter(tmp, schema, write_options=pc.WriteOptions(quoting_style="none")) as w:
-        for chunk in iter_steps(run_dir, names):
-            w.write_batch(pa.record_batch([chunk[n] for n in names], schema=schema))
+    options = pc.WriteOptions(include_header=False, quoting_style="none", batch_size=CHUNK_ROWS)
+    with open(tmp, "wb") as fh:
+        fh.write((",".join(names) + "\n").encode())  # unquoted, as steps.csv always was
+        with pc.CSVWriter(fh, schema, write_options=options) as w:
+            for chunk in iter_steps(run_dir, names):
+                w.write_batch(pa.record_batch([chunk[n] for n in names], schema=schema))
     os.replace(tmp, out)
     return out

@@ -35,7 +35,8 @@ def _same_rows(a, b):
 def _folder_says(result, status, words):
     info = json.loads((result.run_dir / "run.json").read_text())
     assert info["status"] == status and words in info["reason"], info["reason"]
-    assert (result.run_dir / "steps.csv").is_file() and not (result.run_dir / "steps.bin").exists()
+    folder = result.run_dir
+    assert (folder / "steps.parquet").is_file() and not (folder / "steps.bin").exists()
     return info
 
 
@@ -310,7 +311,7 @@ def test_bench_killed_outright_leaves_rows_that_the_report_integrates(tmp_path):
     done = subprocess.run([sys.executable, "-c", code, str(tmp_path / "killed")], timeout=120)
     assert done.returncode == -signal.SIGKILL
     folder = next((tmp_path / "killed").iterdir())
-    assert (folder / "steps.bin").is_file() and not (folder / "steps.csv").exists()
+    assert (folder / "steps.bin").is_file() and not (folder / "steps.parquet").exists()
     r = load_run(folder)
     n = len(r.cols["t"])
     assert 0 < n < 2500 and r.info["status"] == "running"
