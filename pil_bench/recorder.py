@@ -25,7 +25,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 STEPS = "steps.parquet"
-CHUNK_ROWS = 65536  # rows per Parquet row group, and per chunk read or computed on
+CHUNK_ROWS = 16384  # rows per Parquet row group, and per chunk read or computed on
 
 
 def _jsonable(obj):
