@@ -88,6 +88,34 @@ def flight(out: Path, scenario: str, controller: str, rate: float, duration: flo
     return r.run_dir
 
 
+SHIPPED = """if True:
+    import pickle, sys
+    from pathlib import Path
+    from pil_bench import figures
+    from pil_bench.compare import load_run
+    r = load_run(Path(sys.argv[1]))
+    jobs = figures.figure_jobs([(f"run {i}", r.cols) for i in range(4)], Path(sys.argv[2]))
+    sizes = [len(pickle.dumps(job)) for job in jobs]
+    print(sum(sizes), len(sizes))
+"""
+
+
+def shipped(tree: Path, source: Path, scratch: Path) -> tuple[int, int]:
+    """Bytes pickled to the workers for one comparison's figures (four runs, here the same
+    run four times): pil-report --jobs N sends each figure task this."""
+    d = scratch / "shipped"
+    shutil.rmtree(d, ignore_errors=True)
+    shutil.copytree(source, d)
+    (d / ("steps.parquet" if tree != HERE else "steps.csv")).unlink()
+    done = subprocess.run([sys.executable, "-c", SHIPPED, str(d), str(scratch / "figures")],
+                          env=dict(os.environ, PYTHONPATH=str(tree)), capture_output=True,
+                          text=True, cwd=tree)
+    if done.returncode != 0:
+        raise SystemExit(f"{tree}: {done.stderr[-2000:]}")
+    total, tasks = done.stdout.split()
+    return int(total), int(tasks)
+
+
 def one(case: str, trees: dict, source: Path, scratch: Path) -> dict:
     tree, statement, reads, shown = CASES[case]
     d = scratch / "run"
@@ -126,6 +154,7 @@ def main() -> None:
         for _ in range(a.repeat):
             for case in CASES:  # alternated: drift of the machine hits every case alike
                 results[case].append(one(case, trees, source, tmp))
+        ships = {name: shipped(tree, source, tmp) for name, tree in trees.items()}
     print(f"{a.scenario} / {a.controller}, {rows} rows of {ncols} columns; medians of {a.repeat}"
           f" (min..max), CPU time of the call; main = {trees['main']}")
     width = max(map(len, CASES))
@@ -136,6 +165,9 @@ def main() -> None:
         size = statistics.median(r["size"] for r in rs) / rows
         print(f"{case:{width}}  {statistics.median(cpu):6.2f} ({min(cpu):.2f}..{max(cpu):.2f})"
               f"  {wall:8.2f}  {statistics.median(r['imports'] for r in rs):9.3f}  {size:8.0f}")
+    for name, (total, tasks) in ships.items():
+        print(f"figures of four such runs, {name}: {total / 1e6:.2f} MB pickled to the workers "
+              f"for {tasks} figure tasks ({total / tasks / 1e3:.1f} kB a task)")
 
 
 if __name__ == "__main__":

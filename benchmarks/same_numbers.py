@@ -1,0 +1,94 @@
+"""The same flight flown by this tree and by a checkout of main beside it, with `pil-run`: their
+run.json metrics and their step rows compared value by value (float64 bit patterns, NaN equal
+to NaN), the wall-clock timing columns left out. Main's steps.csv is read with Python's csv
+module and float(); this tree's steps.parquet with pyarrow. Prints what differs; asserts nothing.
+
+    python benchmarks/same_numbers.py                          # pil-run scenario2 --controller fcs4
+    python benchmarks/same_numbers.py --main /work/main -- scenario1 --controller fcs2 --rate 50
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parents[1]
+TIMING = ("t_send", "t_recv", "rtt_ms", "late_ms")  # wall-clock; retries and missed are not
+
+
+def fly(tree: Path, args: list[str], out: Path) -> Path:
+    env = dict(os.environ, PYTHONPATH=str(tree))
+    done = subprocess.run([sys.executable, "-m", "pil_bench.cli", *args, "--out", str(out)],
+                          env=env, capture_output=True, text=True, cwd=tree)
+    if done.returncode != 0:
+        raise SystemExit(f"{tree}: pil-run {' '.join(args)} failed:\n{done.stderr[-2000:]}")
+    return next(out.iterdir())
+
+
+def rows(folder: Path) -> dict:
+    if (folder / "steps.csv").is_file():
+        with open(folder / "steps.csv", newline="") as fh:
+            lines = list(csv.reader(fh))
+        data = np.array([[float(v) for v in line] for line in lines[1:]])
+        return {name: data[:, i] for i, name in enumerate(lines[0])}
+    sys.path.insert(0, str(HERE))
+    from pil_bench.recorder import read_steps
+
+    return read_steps(folder)
+
+
+def same(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.shape == b.shape and bool(np.all((a.view(np.int64) == b.view(np.int64))
+                                              | (np.isnan(a) & np.isnan(b))))
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--main", default="/work/main", help="a checkout of main")
+    p.add_argument("args", nargs="*", default=["scenario2", "--controller", "fcs4"],
+                   help="pil-run's arguments (after --)")
+    a = p.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        before = fly(Path(a.main).resolve(), a.args, Path(tmp) / "main")
+        after = fly(HERE, a.args, Path(tmp) / "here")
+        info = [json.loads((d / "run.json").read_text()) for d in (before, after)]
+        cols = [rows(d) for d in (before, after)]
+        files = [sorted(f.name for f in d.iterdir()) for d in (before, after)]
+    print(f"pil-run {' '.join(a.args)}: main {a.main} against {HERE}")
+    print(f"  run folder: main {files[0]}, here {files[1]}")
+    for k in ("status", "reason", "steps", "seed", "rate_hz"):
+        verdict = "identical" if info[0].get(k) == info[1].get(k) else (
+            f"DIFFERENT: {info[0].get(k)!r} / {info[1].get(k)!r}")
+        print(f"  run.json {k}: {verdict}")
+    m0, m1 = info[0].get("metrics", {}), info[1].get("metrics", {})
+    leaves = [(g, k) for g, v in m0.items() if isinstance(v, dict) for k in v]
+    off = [f"{g}.{k} {m0[g][k]!r} / {m1.get(g, {}).get(k)!r} (relative "
+           f"{abs(m1[g][k] - m0[g][k]) / abs(m0[g][k]):.1e})" for g, k in leaves
+           if m0[g][k] != m1.get(g, {}).get(k)]
+    same_keys = m0.keys() == m1.keys() and m0.get("iadu_signal") == m1.get("iadu_signal")
+    print(f"  run.json metrics ({len(leaves)} figures): "
+          + ("identical" if not off and same_keys else "DIFFERENT: " + "; ".join(off)))
+    t0, t1 = info[0].get("timing", {}), info[1].get("timing", {})
+    counts = [k for k in ("misses", "retries", "steps_flown", "rejected_frames", "stale_answers")
+              if t0.get(k) != t1.get(k)]
+    print(f"  run.json timing counts: {'identical' if not counts else 'DIFFERENT ' + str(counts)}")
+    names = [n for n in cols[0] if n not in TIMING]
+    missing = sorted(set(cols[0]) ^ set(cols[1]))
+    differ = [n for n in names if n in cols[1] and not same(cols[0][n], cols[1][n])]
+    n_rows = len(cols[0]["t"])
+    print(f"  rows: {n_rows} / {len(cols[1]['t'])}; columns compared {len(names)} "
+          f"(left out: {', '.join(TIMING)}); in one only: {missing or 'none'}; "
+          f"differing: {differ or 'none'}")
+
+
+if __name__ == "__main__":
+    main()
