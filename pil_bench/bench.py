@@ -25,8 +25,8 @@ from .hil import mavlink
 from .link import FirmwareSpec, make_link
 from .link.faults import Faults, FaultyLink
 from .metrics import COLUMNS as METRIC_COLUMNS
-from .metrics import percentiles, run_metrics_chunks
-from .recorder import Recorder, iter_steps, make_run_dir, read_steps
+from .metrics import percentiles_chunks, run_metrics_chunks
+from .recorder import Recorder, iter_steps, make_run_dir
 from .rng import stream
 from .scenario import Scenario
 from .sensors import HOME, Sensors
@@ -377,15 +377,19 @@ def _sleep_until(when: float) -> None:
 
 
 def _summary(run_dir: Path, rows: int) -> tuple[dict, dict]:
-    """The figures of merit from the rows on disk, chunk by chunk, and the timing columns whose
-    percentiles run.json gives (8 bytes a step each)."""
+    """The figures of merit and the round-trip and lateness percentiles, from the rows on disk
+    read chunk by chunk."""
     if not rows:
         return {}, {}
+
+    def column(name):
+        return lambda: (chunk[name] for chunk in iter_steps(run_dir, [name]))
+
     return (run_metrics_chunks(iter_steps(run_dir, METRIC_COLUMNS)),
-            read_steps(run_dir, ("rtt_ms", "late_ms")))
+            {name: percentiles_chunks(column(name), (50, 99)) for name in ("rtt_ms", "late_ms")})
 
 
-def _timing(cols: dict, steps: int, wall: float, loop: float, session: HostSession) -> dict:
+def _timing(percent: dict, steps: int, wall: float, loop: float, session: HostSession) -> dict:
     out = {"wall_s": wall, "loop_s": loop, "steps_flown": steps,
            "steps_per_s": steps / loop if loop > 0 else float("nan"),
            "retries": session.retries_used, "rejected_frames": session.rejected,
@@ -393,9 +397,7 @@ def _timing(cols: dict, steps: int, wall: float, loop: float, session: HostSessi
            "rejected": session.rejections()}
     if isinstance(session.link, FaultyLink):
         out["faults"] = session.link.counts()
-    if steps:
-        out["rtt_ms"] = percentiles(cols["rtt_ms"], (50, 99))
-        out["late_ms"] = percentiles(cols["late_ms"], (50, 99))
+    out |= percent
     return out
 
 

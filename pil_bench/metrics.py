@@ -22,13 +22,56 @@ def iadu(u: np.ndarray) -> float:
 
 
 def percentiles(x: np.ndarray, qs=(50, 99)) -> dict[str, float]:
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    if x.size == 0:
+    """np.percentile (its default, linear method) of the finite values, and their maximum."""
+    return percentiles_chunks(lambda: [x], qs)
+
+
+def percentiles_chunks(chunks, qs=(50, 99)) -> dict[str, float]:
+    """percentiles() of a signal that ``chunks()`` gives afresh in consecutive chunks at each
+    call, never held whole: the two order statistics each percentile interpolates are selected
+    exactly (_order_statistic), then numpy interpolates them at the linear method's index
+    (n - 1) q / 100, so the result is np.percentile's of the whole array."""
+    n, top = 0, -math.inf
+    for c in chunks():
+        c = np.asarray(c, float)
+        c = c[np.isfinite(c)]
+        n += c.size
+        top = max(top, float(c.max())) if c.size else top
+    if n == 0:
         return {f"p{q}": float("nan") for q in qs} | {"max": float("nan")}
-    out = {f"p{q}": float(np.percentile(x, q)) for q in qs}
-    out["max"] = float(x.max())
+    out = {}
+    for q in qs:
+        index = (n - 1) * (q / 100)
+        lo = math.floor(index)
+        a, b = _order_statistic(chunks, lo), _order_statistic(chunks, min(lo + 1, n - 1))
+        out[f"p{q}"] = float(np.quantile([a, b], index - lo))  # at 1 * gamma: numpy's lerp
+    out["max"] = top
     return out
+
+
+_SIGN = np.uint64(1 << 63)
+
+
+def _order_statistic(chunks, k: int) -> float:
+    """The k-th smallest (from 0) finite value of the chunks: a radix selection on the float64
+    bit patterns mapped to unsigned keys in the order of the values, 16 bits per pass."""
+    prefix, rank = 0, k
+    for shift in (48, 32, 16, 0):
+        counts = np.zeros(1 << 16, np.int64)
+        for c in chunks():
+            c = np.asarray(c, float)
+            bits = c[np.isfinite(c)].view(np.uint64)
+            keys = np.where(bits & _SIGN, ~bits, bits | _SIGN)
+            if shift < 48:
+                keys = keys[(keys >> np.uint64(shift + 16)) == np.uint64(prefix)]
+            digits = ((keys >> np.uint64(shift)) & np.uint64(0xFFFF)).astype(np.intp)
+            counts += np.bincount(digits, minlength=1 << 16)
+        below = np.cumsum(counts)
+        digit = int(np.searchsorted(below, rank, side="right"))
+        rank -= int(below[digit - 1]) if digit else 0
+        prefix = (prefix << 16) | digit
+    key = np.array([prefix], np.uint64)
+    return float(np.where(key & _SIGN, key & ~_SIGN, ~key).view(np.float64)[0])
 
 
 def band_gain(u: np.ndarray, y: np.ndarray, fs: float, bands, nperseg: int = 256) -> list:

@@ -16,7 +16,7 @@ from scipy.integrate import trapezoid
 
 from pil_bench import figures
 from pil_bench.bench import ReferenceChunks
-from pil_bench.metrics import COLUMNS, run_metrics_chunks
+from pil_bench.metrics import COLUMNS, percentiles_chunks, run_metrics_chunks
 from pil_bench.recorder import Recorder, Steps, export_csv, iter_steps, read_steps
 from pil_bench.trajectory import from_config
 
@@ -215,3 +215,30 @@ def test_pil_export_writes_the_columns_asked_for_and_refuses_unknown_ones(tmp_pa
     empty = subprocess.run([sys.executable, "-m", "pil_bench.export", str(tmp_path / "none")],
                            capture_output=True, text=True)
     assert empty.returncode == 2 and len(empty.stderr.strip().splitlines()) == 1
+
+
+@settings(max_examples=80, deadline=None)
+@given(x=st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), max_size=60),
+       cuts=st.lists(st.integers(0, 60), max_size=5),
+       qs=st.lists(st.floats(0, 100), min_size=1, max_size=3))
+def test_percentiles_in_chunks_are_numpys_of_the_whole_array(x, cuts, qs):
+    """np.percentile of the finite values (its default, linear method) and their maximum, from
+    chunks read again at each pass; NaN when no value is finite."""
+    x = np.array(x, dtype=float)
+    edges = [0] + sorted(min(c, x.size) for c in cuts) + [x.size]
+    got = percentiles_chunks(lambda: [x[a:b] for a, b in zip(edges[:-1], edges[1:])], qs)
+    finite = x[np.isfinite(x)]
+    for q in qs:
+        want = np.percentile(finite, q) if finite.size else np.nan
+        assert got[f"p{q}"] == want or (np.isnan(want) and np.isnan(got[f"p{q}"]))
+    assert got["max"] == finite.max() if finite.size else np.isnan(got["max"])
+
+
+def test_percentiles_of_a_long_signal_with_ties_and_both_signs():
+    rng = np.random.default_rng(7)
+    x = np.round(rng.standard_normal(100_000), 2) * 1e-3  # many equal values
+    x[::97] = np.nan
+    got = percentiles_chunks(lambda: np.array_split(x, 13), (0, 1, 50, 99, 99.9, 100))
+    finite = x[np.isfinite(x)]
+    assert [got[f"p{q}"] for q in (0, 1, 50, 99, 99.9, 100)] == [
+        np.percentile(finite, q) for q in (0, 1, 50, 99, 99.9, 100)]
