@@ -236,7 +236,8 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
             link.close()
         except Exception:
             pass
-        rec.end_steps()
+        unwritten = rec.end_steps()
+        reason += f"; {unwritten}" if unwritten else ""
         metrics, summary = _summary(run_dir, rec.rows)
         timing.update(_timing(summary, rec.rows, wall, loop, session))
         timing["autopilot"] = _autopilot_counts(link, spec.log_file)

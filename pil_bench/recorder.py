@@ -92,11 +92,20 @@ class Recorder:
         self._bin.flush()
         self._tlog.flush()
 
-    def end_steps(self) -> None:
-        """No more rows: steps.parquet from steps.bin, which is then removed."""
-        if not self._bin.closed:
-            self._bin.close()
+    def end_steps(self) -> str:
+        """No more rows: steps.parquet from steps.bin, which is then removed. Returns "" or,
+        when the disk refuses steps.parquet, why; the rows then stay in steps.bin."""
+        if self._bin.closed:
+            return ""
+        self._bin.close()
+        try:
             write_parquet(self.dir, self.columns)
+        except OSError as err:
+            tmp = self.dir / (STEPS + ".tmp")
+            if tmp.is_file():
+                tmp.unlink()
+            return f"{STEPS} not written ({err}): the rows stay in steps.bin"
+        return ""
 
     def finish(self, status: str, reason: str, **extra) -> None:
         self.end_steps()

@@ -242,3 +242,21 @@ def test_percentiles_of_a_long_signal_with_ties_and_both_signs():
     finite = x[np.isfinite(x)]
     assert [got[f"p{q}"] for q in (0, 1, 50, 99, 99.9, 100)] == [
         np.percentile(finite, q) for q in (0, 1, 50, 99, 99.9, 100)]
+
+
+def test_a_step_file_the_disk_refuses_leaves_the_rows_in_steps_bin_and_says_so(tmp_path):
+    """steps.parquet cannot be written (its temporary name is taken by a folder): the run still
+    ends with its status and metrics, its reason says where the rows are, and they read back."""
+    from pil_bench.bench import RunOptions, run
+    from pil_bench.scenario import load_scenario
+
+    def block(done, total):
+        for folder in tmp_path.iterdir():
+            (folder / "steps.parquet.tmp").mkdir(exist_ok=True)
+
+    r = run(load_scenario("scenario2"), RunOptions(duration=2.0, out=tmp_path, progress=block))
+    assert r.status == "completed"
+    assert r.reason.startswith("all 50 steps flown; steps.parquet not written (")
+    assert r.reason.endswith("): the rows stay in steps.bin")
+    assert not (r.run_dir / "steps.parquet").exists()
+    assert len(read_steps(r.run_dir)["t"]) == 50 and r.metrics["ise"]["x"] > 0
