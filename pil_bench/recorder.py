@@ -118,16 +118,18 @@ class Recorder:
         write_json(self.dir / "run.json", self.info)
 
 
-def _binary(run_dir: Path, columns: list):
-    """steps.bin as an (n, columns) view on the file, never read whole: a record cut short by a
-    kill is dropped."""
+def _binary_chunks(run_dir: Path, columns: list, rows: int) -> Iterator:
+    """steps.bin as consecutive (<= rows, columns) arrays, read in turn (a map of the file would
+    make every page read resident in this process); a record cut short by a kill is dropped."""
     import numpy as np
 
     path = Path(run_dir) / "steps.bin"
-    n = path.stat().st_size // (8 * len(columns))
-    if n == 0:
-        return np.zeros((0, len(columns)))
-    return np.memmap(path, dtype=np.float64, mode="r", shape=(n, len(columns)))
+    left = path.stat().st_size // (8 * len(columns))
+    with open(path, "rb") as fh:
+        while left > 0:
+            n = min(rows, left)
+            yield np.fromfile(fh, dtype=np.float64, count=n * len(columns)).reshape(n, -1)
+            left -= n
 
 
 def write_parquet(run_dir: Path, columns: list) -> None:
@@ -139,15 +141,13 @@ def write_parquet(run_dir: Path, columns: list) -> None:
     import pyarrow.parquet as pq
 
     run_dir = Path(run_dir)
-    data = _binary(run_dir, columns)
     tmp = run_dir / (STEPS + ".tmp")
     schema = pa.schema([(c, pa.float64()) for c in columns])
     with pq.ParquetWriter(tmp, schema, compression="zstd", use_dictionary=False,
                           use_byte_stream_split=True) as writer:
-        for a in range(0, len(data), CHUNK_ROWS):
-            block = np.ascontiguousarray(data[a:a + CHUNK_ROWS].T)
+        for rows in _binary_chunks(run_dir, columns, CHUNK_ROWS):
+            block = np.ascontiguousarray(rows.T)
             writer.write_batch(pa.record_batch(list(block), schema=schema))
-    del data  # the map closed before the file goes
     os.replace(tmp, run_dir / STEPS)
     os.remove(run_dir / "steps.bin")
 
@@ -184,16 +184,17 @@ def _numpy(batch, names) -> dict:
 def iter_steps(run_dir: Path, columns=None, rows: int = CHUNK_ROWS) -> Iterator[dict]:
     """A run's step rows in consecutive chunks of at most ``rows`` rows, each a dict of float
     numpy arrays: the ``columns`` asked for (default all), and only those are read."""
-    import numpy as np
 
     form, path = _form(run_dir)
     names = step_columns(run_dir) if columns is None else list(columns)
     if form == "parquet":
         import pyarrow.parquet as pq
 
-        with pq.ParquetFile(path) as pf:
-            for batch in pf.iter_batches(batch_size=rows, columns=names, use_threads=False):
-                yield _numpy(batch, names)
+        with pq.ParquetFile(path) as pf:  # a row group at a time: iter_batches reads ahead
+            for group in range(pf.num_row_groups):  # of the caller, as far as the file's end
+                table = pf.read_row_group(group, columns=names, use_threads=False)
+                for a in range(0, table.num_rows, rows):
+                    yield _numpy(table.slice(a, rows), names)
     elif form == "csv":  # a run folder from before steps.parquet
         import pyarrow as pa
         import pyarrow.csv as pc
@@ -209,9 +210,7 @@ def iter_steps(run_dir: Path, columns=None, rows: int = CHUNK_ROWS) -> Iterator[
     else:
         header = step_columns(run_dir)
         index = [header.index(n) for n in names]
-        data = _binary(run_dir, header)
-        for a in range(0, len(data), rows):
-            block = np.asarray(data[a:a + rows])
+        for block in _binary_chunks(run_dir, header, min(rows, CHUNK_ROWS)):
             yield {n: block[:, i].copy() for n, i in zip(names, index)}
 
 
