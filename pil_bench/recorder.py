@@ -134,8 +134,9 @@ def _binary_chunks(run_dir: Path, columns: list, rows: int) -> Iterator:
 
 def write_parquet(run_dir: Path, columns: list) -> None:
     """steps.parquet from steps.bin, one row group per CHUNK_ROWS rows, then steps.bin removed.
-    Float64 columns as they were logged; byte-stream-split + zstd (floats of slow signals share
-    their high bytes, which then compress)."""
+    Float64 columns as they were logged; byte-stream-split (the floats of a slow signal share
+    their high bytes, which then compress) + LZ4: 460 B a row of 97 columns where the values are
+    776, in ~1.9 us a row (zstd: 446 B in ~2.3 us)."""
     import numpy as np
     import pyarrow as pa
     import pyarrow.parquet as pq
@@ -143,7 +144,7 @@ def write_parquet(run_dir: Path, columns: list) -> None:
     run_dir = Path(run_dir)
     tmp = run_dir / (STEPS + ".tmp")
     schema = pa.schema([(c, pa.float64()) for c in columns])
-    with pq.ParquetWriter(tmp, schema, compression="zstd", use_dictionary=False,
+    with pq.ParquetWriter(tmp, schema, compression="lz4", use_dictionary=False,
                           use_byte_stream_split=True) as writer:
         for rows in _binary_chunks(run_dir, columns, CHUNK_ROWS):
             block = np.ascontiguousarray(rows.T)
@@ -221,6 +222,12 @@ def read_steps(run_dir: Path, columns=None) -> dict:
     import numpy as np
 
     names = step_columns(run_dir) if columns is None else list(columns)
+    form, path = _form(run_dir)
+    if form == "parquet":
+        import pyarrow.parquet as pq
+
+        with pq.ParquetFile(path) as pf:  # (pq.read_table would import pyarrow.dataset)
+            return _numpy(pf.read(columns=names, use_threads=False), names)
     chunks = list(iter_steps(run_dir, names, rows=1 << 62))
     if not chunks:
         return {n: np.zeros(0) for n in names}
