@@ -126,18 +126,19 @@ class ReferenceChunks:
     def __init__(self, trajectory, dt: float, steps: int, chunk: int = 4096) -> None:
         self.trajectory, self.dt, self.steps, self.chunk = trajectory, dt, steps, chunk
         self._from, self._to = 0, 0
-        self._pos = self._vel = self._acc = self._yaw = []
+        self._pos = self._vel = self._acc = self._yaw = self._yaw_rate = []
 
-    def __call__(self, k: int) -> tuple[list, list, list, float]:
-        """Position, velocity, acceleration (NED) and yaw at step k."""
+    def __call__(self, k: int) -> tuple[list, list, list, float, float]:
+        """Position, velocity, acceleration (NED), yaw and yaw rate at step k."""
         if not self._from <= k < self._to:
             self._from = k - k % self.chunk
             self._to = min(self._from + self.chunk, self.steps)
             ref = self.trajectory.sample(np.arange(self._from, self._to) * self.dt)
             self._pos, self._vel = ref.pos.tolist(), ref.vel.tolist()
             self._acc, self._yaw = ref.acc.tolist(), ref.yaw.tolist()
+            self._yaw_rate = ref.yaw_rate.tolist()
         i = k - self._from
-        return self._pos[i], self._vel[i], self._acc[i], self._yaw[i]
+        return self._pos[i], self._vel[i], self._acc[i], self._yaw[i], self._yaw_rate[i]
 
 
 COLUMNS_STATE = ["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r"]
@@ -146,7 +147,7 @@ COLUMNS = (
     + ["meas_x", "meas_y", "meas_z", "meas_vx", "meas_vy", "meas_vz",
        "meas_phi", "meas_theta", "meas_psi", "gyro_p", "gyro_q", "gyro_r"]
     + ["ref_x", "ref_y", "ref_z", "ref_vx", "ref_vy", "ref_vz", "ref_ax", "ref_ay", "ref_az",
-       "ref_yaw"]
+       "ref_yaw", "ref_yaw_rate"]
     + ["m0", "m1", "m2", "m3", "u_z", "u_phi", "u_theta", "u_psi",
        "cmd_u_z", "cmd_u_phi", "cmd_u_theta", "cmd_u_psi", "armed"]
     + ["wind_n", "wind_e", "wind_d", "d_x", "d_y", "d_z", "d_phi", "d_theta", "d_psi",
@@ -274,8 +275,8 @@ def _loop(world: World, session: HostSession, rec: Recorder, timing: dict, opt: 
         dist = force + torque
         accel = plant.derivatives(_with_rotors(state, cmd, p), cmd, p, dist)[3:6]
         m = world.sensors.measure(state, accel, p.g)
-        rp, rv, ra, ryaw = world.reference(k)
-        frames = encoder.step(time_usec, m, rp, rv, ra, ryaw)
+        rp, rv, ra, ryaw, ryaw_rate = world.reference(k)
+        frames = encoder.step(time_usec, m, rp, rv, ra, ryaw, ryaw_rate)
         late = 0.0
         missed = 0
         retries_before = session.retries_used
@@ -316,7 +317,7 @@ def _loop(world: World, session: HostSession, rec: Recorder, timing: dict, opt: 
         mp, mv, pe, g = m.position, m.velocity, m.position_error, m.gyro
         row = [t, k, state[0], state[1], -state[2], state[3], state[4], -state[5],
                *state[6:9], *rates, mp[0], mp[1], -mp[2], mv[0], mv[1], -mv[2], *state[6:9], *g,
-               rp[0], rp[1], -rp[2], rv[0], rv[1], -rv[2], ra[0], ra[1], -ra[2], ryaw,
+               rp[0], rp[1], -rp[2], rv[0], rv[1], -rv[2], ra[0], ra[1], -ra[2], ryaw, ryaw_rate,
                *cmd, *u, *cmd_wrench, armed, *wind, dist[0], dist[1], -dist[2], *dist[3:6],
                g[0] - m.gyro_true[0], g[1] - m.gyro_true[1], g[2] - m.gyro_true[2],
                pe[0], pe[1], -pe[2]] + internals \

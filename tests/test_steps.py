@@ -7,6 +7,7 @@ import csv
 import pickle
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,7 +19,7 @@ from pil_bench import figures
 from pil_bench.bench import ReferenceChunks
 from pil_bench.metrics import COLUMNS, percentiles_chunks, run_metrics_chunks
 from pil_bench.recorder import Recorder, Steps, export_csv, iter_steps, read_steps
-from pil_bench.trajectory import from_config
+from pil_bench.trajectory import check, from_config
 
 NAMES = ["t", "a", "b"]
 ANY_FLOAT = st.floats(allow_nan=True, allow_infinity=True, width=64)
@@ -161,9 +162,13 @@ def test_a_commanded_wrench_is_judged_on_the_whole_run_not_a_chunk():
 @pytest.mark.parametrize("trajectory", [
     {"kind": "figure_eight", "a": 2.0, "b": 1.5, "omega": 0.3, "altitude": 1.0},
     {"kind": "bspline", "waypoints": [[0, 0, 0], [1, 2, 1], [1, 2, 1], [3, 0, 2]],
-     "cruise_speed": 0.5, "min_leg": 2.0, "hold": 1.0}])
+     "cruise_speed": 0.5, "min_leg": 2.0, "hold": 1.0},
+    {"kind": "circle", "centre": [1.0, 2.0], "radius": 3.0, "period": 12.0, "altitude": 2.5,
+     "yaw_law": "tangent"},
+    {"kind": "waypoints", "points": [[0, 0, 0], [0, 0, 2], [3, 1, 2.5], [0, 3, 1]],
+     "times": [1.0, 4.0, 8.0, 20.0]}])
 def test_the_reference_sampled_in_chunks_is_the_whole_runs_sampling(trajectory):
-    traj = from_config(trajectory)
+    traj = from_config(check(trajectory, Path(".")))
     steps, dt = 1000, 1 / 37
     whole = traj.sample(np.arange(steps) * dt)
     ref = ReferenceChunks(traj, dt, steps, chunk=61)
@@ -172,6 +177,7 @@ def test_the_reference_sampled_in_chunks_is_the_whole_runs_sampling(trajectory):
     assert [g[1] for g in got] == whole.vel.tolist()
     assert [g[2] for g in got] == whole.acc.tolist()
     assert [g[3] for g in got] == whole.yaw.tolist()
+    assert [g[4] for g in got] == whole.yaw_rate.tolist()
 
 
 def _flight_folder(tmp_path, n=2000):
