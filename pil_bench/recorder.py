@@ -7,9 +7,10 @@ in memory. At the end, also after Ctrl-C or an error, ``steps.parquet`` is writt
 leaves ``steps.bin`` and a run.json whose status is still "running".
 
 ``steps.parquet`` is the successor of the ``steps.csv`` of earlier run folders: formatting a
-hundred floats as text costs ~15 us per row even in Arrow's C writer, Parquet ~2 us, and it reads
-back only the columns asked for. ``pil-export`` writes ``steps.csv`` from it (values that read
-back to the same float64). ``iter_steps``, ``read_steps`` and ``Steps`` read all three forms.
+hundred floats as text costs several times more than writing them as Parquet, even in Arrow's C
+CSV writer (benchmarks/step_file.py), and Parquet reads back only the columns asked for.
+``pil-export`` writes ``steps.csv`` from it (values that read back to the same float64).
+``iter_steps``, ``read_steps`` and ``Steps`` read all three forms.
 """
 
 from __future__ import annotations
@@ -135,8 +136,8 @@ def _binary_chunks(run_dir: Path, columns: list, rows: int) -> Iterator:
 def write_parquet(run_dir: Path, columns: list) -> None:
     """steps.parquet from steps.bin, one row group per CHUNK_ROWS rows, then steps.bin removed.
     Float64 columns as they were logged; byte-stream-split (the floats of a slow signal share
-    their high bytes, which then compress) + LZ4: 460 B a row of 97 columns where the values are
-    776, in ~1.9 us a row (zstd: 446 B in ~2.3 us)."""
+    their high bytes, which then compress) + LZ4, the cheapest to write of the codecs that
+    compress these columns (zstd saves a few per cent more and costs a fifth more time)."""
     import numpy as np
     import pyarrow as pa
     import pyarrow.parquet as pq
