@@ -48,13 +48,56 @@ def chatter_amplitude(u: np.ndarray) -> float:
 
 
 def percentiles(x: np.ndarray, qs=(50, 99)) -> dict[str, float]:
-    x = np.asarray(x, float)
-    x = x[np.isfinite(x)]
-    if x.size == 0:
+    """np.percentile (its default, linear method) of the finite values, and their maximum."""
+    return percentiles_chunks(lambda: [x], qs)
+
+
+def percentiles_chunks(chunks, qs=(50, 99)) -> dict[str, float]:
+    """percentiles() of a signal that ``chunks()`` gives afresh in consecutive chunks at each
+    call, never held whole: the two order statistics each percentile interpolates are selected
+    exactly (_order_statistic), then numpy interpolates them at the linear method's index
+    (n - 1) q / 100, so the result is np.percentile's of the whole array."""
+    n, top = 0, -math.inf
+    for c in chunks():
+        c = np.asarray(c, float)
+        c = c[np.isfinite(c)]
+        n += c.size
+        top = max(top, float(c.max())) if c.size else top
+    if n == 0:
         return {f"p{q}": float("nan") for q in qs} | {"max": float("nan")}
-    out = {f"p{q}": float(np.percentile(x, q)) for q in qs}
-    out["max"] = float(x.max())
+    out = {}
+    for q in qs:
+        index = (n - 1) * (q / 100)
+        lo = math.floor(index)
+        a, b = _order_statistic(chunks, lo), _order_statistic(chunks, min(lo + 1, n - 1))
+        out[f"p{q}"] = float(np.quantile([a, b], index - lo))  # at 1 * gamma: numpy's lerp
+    out["max"] = top
     return out
+
+
+_SIGN = np.uint64(1 << 63)
+
+
+def _order_statistic(chunks, k: int) -> float:
+    """The k-th smallest (from 0) finite value of the chunks: a radix selection on the float64
+    bit patterns mapped to unsigned keys in the order of the values, 16 bits per pass."""
+    prefix, rank = 0, k
+    for shift in (48, 32, 16, 0):
+        counts = np.zeros(1 << 16, np.int64)
+        for c in chunks():
+            c = np.asarray(c, float)
+            bits = c[np.isfinite(c)].view(np.uint64)
+            keys = np.where(bits & _SIGN, ~bits, bits | _SIGN)
+            if shift < 48:
+                keys = keys[(keys >> np.uint64(shift + 16)) == np.uint64(prefix)]
+            digits = ((keys >> np.uint64(shift)) & np.uint64(0xFFFF)).astype(np.intp)
+            counts += np.bincount(digits, minlength=1 << 16)
+        below = np.cumsum(counts)
+        digit = int(np.searchsorted(below, rank, side="right"))
+        rank -= int(below[digit - 1]) if digit else 0
+        prefix = (prefix << 16) | digit
+    key = np.array([prefix], np.uint64)
+    return float(np.where(key & _SIGN, key & ~_SIGN, ~key).view(np.float64)[0])
 
 
 def band_gain(u: np.ndarray, y: np.ndarray, fs: float, bands, nperseg: int = 256) -> list:
@@ -101,14 +144,56 @@ def wrench(cols: dict[str, np.ndarray], u: str) -> np.ndarray:
     return cols[f"cmd_{u}" if commanded(cols) else u]
 
 
+AXES = ("x", "y", "z")
+# The columns run_metrics reads.
+COLUMNS = (("t",) + AXES + tuple(f"ref_{a}" for a in AXES) + WRENCH
+           + tuple(f"cmd_{u}" for u in WRENCH))
+
+
 def run_metrics(cols: dict[str, np.ndarray]) -> dict:
     """ISE per axis (m^2 s, altitude-up z as in the paper: the sign does not change e^2) and IADU
     per input, on the controller's commanded wrench when it reports one, else the applied one."""
-    t = cols["t"]
-    out = {"ise": {a: ise(t, cols[a] - cols[f"ref_{a}"]) for a in ("x", "y", "z")}}
-    out["iadu_signal"] = "commanded" if commanded(cols) else "applied"
-    duration = float(t[-1] - t[0]) if t.size > 1 else 0.0
-    out["iadu"] = {u: iadu(wrench(cols, u)) for u in WRENCH}
+    return run_metrics_chunks([cols])
+
+
+def run_metrics_chunks(chunks) -> dict:
+    """run_metrics of the rows given as consecutive chunks (dicts of column arrays), never all
+    held. Each chunk's sums start at the previous chunk's last row, so the trapezoids and the
+    differences that cross a chunk edge are counted once; one chunk gives run_metrics' numbers
+    exactly, several its sums in another order."""
+    ise_sum = dict.fromkeys(AXES, 0.0)
+    tv = {f"{kind}{u}": 0.0 for kind in ("", "cmd_") for u in WRENCH}
+    first_t = last = None
+    finite, nonzero, has_cmd = True, False, True
+    for cols in chunks:
+        t = np.asarray(cols["t"], float)
+        if t.size == 0:
+            continue
+        has_cmd = has_cmd and "cmd_u_z" in cols
+        signals = {"t": t} | {f"e_{a}": np.asarray(cols[a], float) - cols[f"ref_{a}"]
+                              for a in AXES}
+        signals |= {name: np.asarray(cols[name], float) for name in tv if name in cols}
+        if has_cmd:
+            c = signals["cmd_u_z"]
+            finite = finite and bool(np.isfinite(c).all())
+            nonzero = nonzero or bool(np.any(c != 0.0))
+        if last is None:
+            first_t = float(t[0])
+        else:  # join the previous chunk
+            signals = {k: np.concatenate(([last[k]], v)) for k, v in signals.items()}
+        for a in AXES:
+            ise_sum[a] += ise(signals["t"], signals[f"e_{a}"])
+        for name in tv:
+            if name in signals:
+                tv[name] += iadu(signals[name])
+        last = {k: v[-1] for k, v in signals.items()}
+    if last is None:
+        return {}
+    chosen = "commanded" if has_cmd and finite and nonzero else "applied"
+    out = {"ise": ise_sum, "iadu_signal": chosen}
+    duration = float(last["t"]) - first_t
+    prefix = "cmd_" if chosen == "commanded" else ""
+    out["iadu"] = {u: tv[prefix + u] for u in WRENCH}
     out["iadu_per_s"] = {u: (v / duration if duration > 0 else float("nan"))
                          for u, v in out["iadu"].items()}
     return out

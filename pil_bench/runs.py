@@ -1,5 +1,6 @@
-"""Stored run folders as the bench left them: run.json read, steps.csv (or steps.bin) read, and
-the names of the variants Scenario.without, .scaled and .finer_step give a flight."""
+"""Stored run folders as the bench left them: run.json read, the step file read (steps.parquet,
+an older folder's steps.csv, or a killed run's steps.bin), and the names of the variants
+Scenario.without, .scaled and .finer_step give a flight."""
 
 from __future__ import annotations
 
@@ -7,8 +8,9 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from .metrics import run_metrics
-from .recorder import read_steps
+from .metrics import COLUMNS as METRIC_COLUMNS
+from .metrics import run_metrics_chunks
+from .recorder import Steps, iter_steps
 
 
 @dataclass
@@ -82,10 +84,11 @@ def load_run(run_dir: Path) -> RunData:
     them, and a reason that says so; run.json itself is left as it is."""
     run_dir = Path(run_dir)
     info = json.loads((run_dir / "run.json").read_text())
-    steps = read_steps(run_dir)
+    steps = Steps(run_dir)
     if info.get("status") == "running" and "metrics" not in info:
         rows = len(steps["t"]) if "t" in steps else 0
-        info = info | {"metrics": run_metrics(steps) if rows else {},
+        info = info | {"metrics": run_metrics_chunks(iter_steps(run_dir, METRIC_COLUMNS))
+                       if rows else {},
                        "reason": f"run.json never finished (its process was killed, or it is "
                                  f"still flying): {rows} of {info.get('steps', '?')} steps on "
                                  f"disk"}

@@ -40,8 +40,8 @@ def figure_jobs(runs: list, out: Path) -> list[tuple]:
 def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench comparison",
                  pool=None) -> Path:
     """Write ``out/report.md``, ``out/tables.json`` and ``out/figures-*/``; return the report.
-    ``pool``, an executor, reads the runs and draws each group's figures in its workers (the
-    two slow parts: parsing steps.csv, matplotlib)."""
+    ``pool``, an executor, reads the runs and draws each group's figures in its workers. A run's
+    columns are read where they are used: a figure's worker reads the columns it draws."""
     each = map if pool is None else pool.map
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
