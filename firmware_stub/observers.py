@@ -130,6 +130,13 @@ def sgmf(x: float, h: float, delta: float | None = None) -> float:
     return 2.0 / (1.0 + math.exp(-h * x)) - 1.0
 
 
+# The linearly implicit FXESO's solve of its innovation (FXESO.implicit_innovation): at most this
+# many Newton steps in ln l, stopped once a step moves ln l (a relative change of l) by less than
+# the tolerance.
+IMPLICIT_ITERATIONS = 40
+IMPLICIT_TOLERANCE = 1e-9
+
+
 class FXESO:
     """Eqs. (48)-(49), one position axis (ERRATA 6):
 
@@ -229,38 +236,64 @@ class FXESO:
         Gamma_3 += dt C3(l), Gamma_2 += dt (Gamma_3 + F + C2(l)), Gamma_1 += dt (Gamma_2 + C1(l))
         (new Gamma_3, Gamma_2), so the innovation l = P_k - Gamma_1(t_k) solves
         l + dt C1(l) + dt^2 C2(l) + dt^3 C3(l) = r, r = P_k - (Gamma_1 + dt Gamma_2
-        + dt^2 (Gamma_3 + F)). One Newton step from l = r (kept between 0 and r) solves it to a
-        few per cent (a full solve changes the estimates by < 1 %); as dt -> 0 it is (48).
+        + dt^2 (Gamma_3 + F)), solved by ``implicit_innovation``; as dt -> 0 it is (48).
         On an explicit-Euler plant (the bench's) Gamma_2 then tracks (x_k - x_k-1)/dt = v_k-1,
         the mean velocity over the last interval, as backward Euler does (docs/fcs4.md)."""
         dt = self.dt
-        dt2 = dt * dt
-        dt3 = dt2 * dt
         r = clamp(pos - (self.g1 + dt * (self.g2 + dt * (self.g3 + model_accel))),
                   -self.innov_max, self.innov_max)
-        a = abs(r)
-        if a > 0.0:
-            d = self.fal_delta
-            p1 = self.r1 * fal(a, self.a1, d)
-            q1 = self.rb1 * math.pow(a, self.b1)
-            p2 = self.r2 * fal(a, self.a2, d)
-            q2 = self.rb2 * math.pow(a, self.b2)
-            p3 = self.r3 * fal(a, self.a3, d)
-            q3 = self.rb3 * math.pow(a, self.b3)
-            dl = dt * (p1 + q1) + dt2 * (p2 + q2) + dt3 * (p3 + q3 + self.lp * sgmf(a, self.h,
-                                                                                      self.delta))
-            # d(a^e)/da = e a^e / a; inside fal's linear zone the a_i terms are linear (e = 1)
-            e1, e2, e3 = (self.a1, self.a2, self.a3) if a > d else (1.0, 1.0, 1.0)
-            gp = 1.0 + (dt * (e1 * p1 + self.b1 * q1) + dt2 * (e2 * p2 + self.b2 * q2)
-                        + dt3 * (e3 * p3 + self.b3 * q3)) / a
-            a -= dl / gp  # Newton step on l + D(l) = |r| from l = |r| (D(|r|) = dl)
-            if a < 0.0:
-                a = 0.0
+        a = self.implicit_innovation(abs(r)) if r != 0.0 else 0.0
         l1 = a if r > 0.0 else -a
         self._corrections(l1)
         self.g3 = clamp(self.g3 + dt * self.c3, -self.d_max, self.d_max)  # (48), line 3
         self.g2 = clamp(self.g2 + dt * (self.g3 + model_accel + self.c2), -self.v_max, self.v_max)
         self.g1 += dt * (self.g2 + self.c1)  # (48), line 1
+
+    def implicit_innovation(self, a: float) -> float:
+        """The l in (0, a] with l + D(l) = a, D(l) = dt C1(l) + dt^2 C2(l) + dt^3 C3(l) for l > 0
+        (D increasing, D(0) = 0; a > 0): Newton in u = ln l from u = ln a, bracketed, bisecting
+        when a step leaves the bracket ((49)'s jump at delta, fal's kink). In l the powers a_i < 1
+        have an infinite slope at 0, and a Newton step from l = a lands below 0 once D(a) exceeds
+        a / (1 - a_i): clipped to 0 it leaves the innovation uncorrected (with the printed powers,
+        any below about 0.1 mm at 25 Hz), where the solution puts nearly all of it into
+        Gamma_3. In ln l each power is an exponential: from u = ln a, where l + D(l) >= a, the
+        steps fall monotonically onto the root, at most 1/a_3 (4.5 at a_bar = 0.74) per step."""
+        dt = self.dt
+        dt2 = dt * dt
+        dt3 = dt2 * dt
+        d = self.fal_delta
+        u = math.log(a)
+        lo = -math.inf
+        hi = u
+        for _ in range(IMPLICIT_ITERATIONS):
+            x = math.exp(u)
+            p1 = self.r1 * fal(x, self.a1, d)
+            q1 = self.rb1 * math.pow(x, self.b1)
+            p2 = self.r2 * fal(x, self.a2, d)
+            q2 = self.rb2 * math.pow(x, self.b2)
+            p3 = self.r3 * fal(x, self.a3, d)
+            q3 = self.rb3 * math.pow(x, self.b3)
+            sg = sgmf(x, self.h, self.delta)
+            f = x + dt * (p1 + q1) + dt2 * (p2 + q2) + dt3 * (p3 + q3 + self.lp * sg) - a
+            # d/du of each term: its exponent times the term (1 inside fal's linear zone); of
+            # (49)'s logistic part x (h/2)(1 - sgmf^2), of its sign part 0
+            e1, e2, e3 = (self.a1, self.a2, self.a3) if x > d else (1.0, 1.0, 1.0)
+            ds = 0.5 * self.h * (1.0 - sg * sg) * x if x <= self.delta else 0.0
+            fp = (x + dt * (e1 * p1 + self.b1 * q1) + dt2 * (e2 * p2 + self.b2 * q2)
+                  + dt3 * (e3 * p3 + self.b3 * q3 + self.lp * ds))
+            if f > 0.0:
+                hi = u
+            elif f < 0.0:
+                lo = u
+            else:
+                return x
+            un = u - f / fp
+            if abs(un - u) <= IMPLICIT_TOLERANCE:
+                return math.exp(un)
+            if not lo < un < hi:
+                un = 0.5 * (lo + hi) if lo > -math.inf else hi - 1.0
+            u = un
+        return math.exp(u)
 
     def advance(self, model_accel: float) -> None:
         """Explicit Euler step t_k -> t_k+1 with ``model_accel`` = F_p (47) over the coming
