@@ -295,26 +295,34 @@ def figure_eight(t: float):
 
 
 def fly(controller, rate: float, duration: float, quantise: bool = False, ground: bool = True,
-        saturate: bool = True, reference=figure_eight):
+        saturate: bool = True, reference=figure_eight, position_sigma: float = 0.0,
+        seed: int = 0):
     """Nominal flight from rest on the ground at the origin; ``controller(pos, eta, rate, ref_pos,
-    ref_vel, ref_acc, psi_d)`` -> wrench. Returns (t, true position (N, 3), reference (N, 3),
-    status)."""
+    ref_vel, ref_acc, psi_d)`` -> wrench, fed the true state (positions rounded as HIL_GPS rounds
+    them with ``quantise``, plus white noise of ``position_sigma`` m per axis). Ends as the
+    bench's vehicle limits end a run (farther than 50 m from the reference, a touchdown faster
+    than 3 m/s). Returns (t, true position (N, 3), reference (N, 3), status)."""
     dt = 1.0 / rate
     n = int(round(duration * rate))
     s = [0.0] * 12
     t = np.arange(n) * dt
     pos, refs = np.full((n, 3), np.nan), np.full((n, 3), np.nan)
+    noise = np.random.default_rng(seed).normal(0.0, position_sigma, (n, 3))
     status = "completed"
     for k in range(n):
         rp, rv, ra = reference(t[k])
         pos[k], refs[k] = s[0:3], rp
-        meas = s[0:3]
+        meas = [s[i] + float(noise[k, i]) for i in range(3)]
         if quantise:
-            meas = [round(s[0] / QN) * QN, round(s[1] / QE) * QE, round(s[2] * 1e3) * 1e-3]
+            meas = [round(meas[0] / QN) * QN, round(meas[1] / QE) * QE, round(meas[2] * 1e3) * 1e-3]
         u = controller(meas, s[6:9], s[9:12], rp, rv, ra, 0.0)
+        airborne, sink = s[2] < 0.0, s[5]
         s = plant_step(s, clipped(u) if saturate else u, dt, ground)
         if not all(math.isfinite(v) for v in s) or math.dist(s[0:3], rp) > 50.0:
             status = f"lost at t = {t[k]:.2f} s"
+            break
+        if ground and s[2] == 0.0 and airborne and sink > 3.0:
+            status = f"touchdown at {sink:.1f} m/s at t = {t[k] + dt:.2f} s"
             break
     return t, pos, refs, status
 
@@ -323,3 +331,83 @@ def ise(t, pos, refs):
     """(86) per axis, trapezoid over the samples flown."""
     ok = np.isfinite(pos[:, 0])
     return [float(np.trapezoid((pos[ok, i] - refs[ok, i]) ** 2, t[ok])) for i in range(3)]
+
+
+# ---------------------------------------------------------------- glue for the bench's FCS4
+def firmware_controller(dt: float, param_set: str = "paper", params=None):
+    """firmware_stub's TSMBAADC as a ``fly`` controller (not part of the second implementation:
+    what it is compared with). Told the wrench the plant makes (``clipped``) as achieved."""
+    from firmware_stub.airframe import Airframe
+    from firmware_stub.fcs.fcs4 import TSMBAADC
+    from firmware_stub.signals import Setpoint, StateEstimate, Wrench
+
+    af = Airframe(mass=MASS, arm=ARM, jxx=JXX, jyy=JYY, jzz=JZZ, g=G, ct=CT, cd=CD,
+                  omega_max=OMEGA_MAX)
+    fcs = TSMBAADC(af, dt, param_set, params or {})
+    est, sp, w = StateEstimate(), Setpoint(), Wrench()
+
+    def update(pos, eta, rate, ref_pos, ref_vel, ref_acc, psi_d):
+        est.x, est.y, est.z = pos
+        est.phi, est.theta, est.psi = eta
+        est.phi_dot, est.theta_dot, est.psi_dot = rate
+        sp.x, sp.y, sp.z = ref_pos
+        sp.vx, sp.vy, sp.vz = ref_vel
+        sp.ax, sp.ay, sp.az = ref_acc
+        sp.yaw = psi_d
+        fcs.update(est, sp, w)
+        u = (w.u_z, w.u_phi, w.u_theta, w.u_psi)
+        fcs.allocated(list(clipped(u)))
+        return u
+
+    update.fcs = fcs
+    return update
+
+
+def bench_reference(scenario: str):
+    """A scenario's reference as the bench samples it (pil_bench.trajectory), for ``fly``."""
+    from pil_bench.scenario import load_scenario
+    from pil_bench.trajectory import from_config
+
+    traj = from_config(load_scenario(scenario).data["trajectory"])
+
+    def reference(t: float):
+        r = traj.sample(np.array([t]))
+        return tuple(r.pos[0]), tuple(r.vel[0]), tuple(r.acc[0])
+
+    return reference
+
+
+def main(argv=None) -> None:
+    """python tests/fcs4_paper_oracle.py [--scenario S] [--rate HZ] [--duration S] [--exact]
+    [--position-sigma M] [--seed N] [--fcs4 SET [--param NAME=VALUE ...]] [--lead] [--ur-after]:
+    a nominal flight on this file's plant, by default of this second implementation, with
+    --fcs4 of firmware_stub's FCS4; prints its end and ISE x / y / z."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=main.__doc__)
+    ap.add_argument("--scenario", default="scenario2")
+    ap.add_argument("--rate", type=float, default=50.0)
+    ap.add_argument("--duration", type=float, default=100.0)
+    ap.add_argument("--exact", action="store_true", help="positions not rounded as HIL_GPS")
+    ap.add_argument("--position-sigma", type=float, default=0.0)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--fcs4", metavar="SET", help="fly firmware_stub's FCS4 with this set")
+    ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
+    ap.add_argument("--lead", action="store_true", help="REDBTD, SMBF stepped with the newest "
+                    "sample (the bench's explicit form)")
+    ap.add_argument("--ur-after", action="store_true", help="(33) with u_r after (32)'s step")
+    a = ap.parse_args(argv)
+    dt = 1.0 / a.rate
+    if a.fcs4:
+        params = {k: float(v) for k, v in (p.split("=", 1) for p in a.param)}
+        ctrl = firmware_controller(dt, a.fcs4, params)
+    else:
+        ctrl = PaperFCS4(dt, ur_in_u="after" if a.ur_after else "before", lead=a.lead).update
+    ref = figure_eight if a.scenario == "scenario2" else bench_reference(a.scenario)
+    t, pos, refs, status = fly(ctrl, a.rate, a.duration, quantise=not a.exact, reference=ref,
+                               position_sigma=a.position_sigma, seed=a.seed)
+    print(status, "ISE x / y / z: " + " / ".join(f"{v:.4g}" for v in ise(t, pos, refs)))
+
+
+if __name__ == "__main__":
+    main()
