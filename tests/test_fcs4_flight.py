@@ -27,19 +27,16 @@ def test_scenario2_with_the_papers_disturbances_completes(tmp_path):
         assert r.metrics["ise"]["x"] < 10.0 and r.metrics["ise"]["y"] < 10.0, (pset, r.metrics)
 
 
-def test_fcs4_nominal_flights(tmp_path):
-    """Without noise or disturbance the errors reach the region where the printed fractional
-    powers of (48) and (77) have unbounded gain (docs/fcs4.md §9.2): the 25hz set flies nominal
-    scenario 2 at 25 and 50 Hz within centimetres; the paper set at 50 Hz loses the vehicle."""
+def test_25hz_set_tracks_nominal_scenario2_within_centimetres(tmp_path):
+    """Without noise or disturbance (the GPS still rounds positions to 1.1 and 0.75 cm) the
+    25hz set tracks the figure of eight within centimetres at 25 and 50 Hz. What §4.2's gains do
+    there is tests/test_fcs4_paper_gains.py's."""
     sc = load_scenario("scenario2").nominal()
     for rate in (25.0, 50.0):
         r = run(sc, RunOptions(controller="fcs4", param_set="25hz", rate=rate, out=tmp_path,
                                internals=False))
         assert r.status == "completed", (rate, r.reason)
         assert r.metrics["ise"]["x"] < 0.2 and r.metrics["ise"]["y"] < 0.2, (rate, r.metrics)
-    r = run(sc, RunOptions(controller="fcs4", param_set="paper", rate=50.0, out=tmp_path,
-                           internals=False))
-    assert r.status == "diverged" or r.metrics["ise"]["y"] > 100.0, r.metrics
 
 
 def test_takeoff_height_keeps_the_fto_from_winding_up_on_the_ground(tmp_path):
