@@ -131,10 +131,9 @@ def sgmf(x: float, h: float, delta: float | None = None) -> float:
 
 
 # The linearly implicit FXESO's solve of its innovation (FXESO.implicit_innovation): at most this
-# many Newton steps in ln l, stopped once a step moves ln l (a relative change of l) by less than
-# the tolerance.
+# many steps, stopped once a step moves ln l (a relative change of l) by less than the tolerance.
 IMPLICIT_ITERATIONS = 40
-IMPLICIT_TOLERANCE = 1e-9
+IMPLICIT_TOLERANCE = 1e-7
 
 
 class FXESO:
@@ -251,13 +250,14 @@ class FXESO:
 
     def implicit_innovation(self, a: float) -> float:
         """The l in (0, a] with l + D(l) = a, D(l) = dt C1(l) + dt^2 C2(l) + dt^3 C3(l) for l > 0
-        (D increasing, D(0) = 0; a > 0): Newton in u = ln l from u = ln a, bracketed, bisecting
-        when a step leaves the bracket ((49)'s jump at delta, fal's kink). In l the powers a_i < 1
-        have an infinite slope at 0, and a Newton step from l = a lands below 0 once D(a) exceeds
-        a / (1 - a_i): clipped to 0 it leaves the innovation uncorrected (with the printed powers,
-        any below about 0.1 mm at 25 Hz), where the solution puts nearly all of it into
-        Gamma_3. In ln l each power is an exponential: from u = ln a, where l + D(l) >= a, the
-        steps fall monotonically onto the root, at most 1/a_3 (4.5 at a_bar = 0.74) per step."""
+        (D increasing, D(0) = 0; a > 0), bracketed from u = ln l = ln a, where l + D(l) >= a:
+        Newton in l while it stays in the bracket, else Newton in ln l, else bisection ((49)'s
+        jump at delta, fal's kink). In l the powers a_i < 1 have an infinite slope at 0, and a
+        Newton step from l = a lands below 0 once D(a) exceeds a / (1 - a_i): one step, clipped
+        to 0, left the innovation uncorrected (with the printed powers, any below about 0.1 mm
+        at 25 Hz), where the solution puts nearly all of it into Gamma_3. In ln l each power is
+        an exponential, and a step from above moves down by at most 1/a_3 (4.5 at a_bar = 0.74)
+        without passing the root."""
         dt = self.dt
         dt2 = dt * dt
         dt3 = dt2 * dt
@@ -281,17 +281,23 @@ class FXESO:
             ds = 0.5 * self.h * (1.0 - sg * sg) * x if x <= self.delta else 0.0
             fp = (x + dt * (e1 * p1 + self.b1 * q1) + dt2 * (e2 * p2 + self.b2 * q2)
                   + dt3 * (e3 * p3 + self.b3 * q3 + self.lp * ds))
+            if f == 0.0 or fp == 0.0:  # the root, or l below the smallest float (a ~ 1e-300)
+                return x
             if f > 0.0:
                 hi = u
-            elif f < 0.0:
-                lo = u
             else:
-                return x
-            un = u - f / fp
+                lo = u
+            # Newton in l where it stays positive (quadratic where l + D(l) is nearly linear,
+            # as inside fal's zone), else in ln l (always inside while lo is -inf), else
+            # bisection of the bracket
+            q = f / fp
+            un = u + math.log(1.0 - q) if q < 1.0 else -math.inf
+            if not lo < un < hi:
+                un = u - q
             if abs(un - u) <= IMPLICIT_TOLERANCE:
                 return math.exp(un)
             if not lo < un < hi:
-                un = 0.5 * (lo + hi) if lo > -math.inf else hi - 1.0
+                un = 0.5 * (lo + hi)
             u = un
         return math.exp(u)
 
