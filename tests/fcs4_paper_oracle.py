@@ -334,6 +334,17 @@ def ise(t, pos, refs):
 
 
 # ---------------------------------------------------------------- glue for the bench's FCS4
+def load(est, sp, pos, eta, rate, ref_pos, ref_vel, ref_acc, psi_d) -> None:
+    """One sample of the oracle's inputs into firmware_stub's StateEstimate and Setpoint."""
+    est.x, est.y, est.z = pos
+    est.phi, est.theta, est.psi = eta
+    est.phi_dot, est.theta_dot, est.psi_dot = rate
+    sp.x, sp.y, sp.z = ref_pos
+    sp.vx, sp.vy, sp.vz = ref_vel
+    sp.ax, sp.ay, sp.az = ref_acc
+    sp.yaw = psi_d
+
+
 def firmware_controller(dt: float, param_set: str = "paper", params=None):
     """firmware_stub's TSMBAADC as a ``fly`` controller (not part of the second implementation:
     what it is compared with). Told the wrench the plant makes (``clipped``) as achieved."""
@@ -347,13 +358,7 @@ def firmware_controller(dt: float, param_set: str = "paper", params=None):
     est, sp, w = StateEstimate(), Setpoint(), Wrench()
 
     def update(pos, eta, rate, ref_pos, ref_vel, ref_acc, psi_d):
-        est.x, est.y, est.z = pos
-        est.phi, est.theta, est.psi = eta
-        est.phi_dot, est.theta_dot, est.psi_dot = rate
-        sp.x, sp.y, sp.z = ref_pos
-        sp.vx, sp.vy, sp.vz = ref_vel
-        sp.ax, sp.ay, sp.az = ref_acc
-        sp.yaw = psi_d
+        load(est, sp, pos, eta, rate, ref_pos, ref_vel, ref_acc, psi_d)
         fcs.update(est, sp, w)
         u = (w.u_z, w.u_phi, w.u_theta, w.u_psi)
         fcs.allocated(list(clipped(u)))

@@ -66,13 +66,7 @@ def test_explicit_readings_compute_what_the_second_implementation_computes():
     worst = {}
     for pos, eta, rate, rp, rv, ra, psi_d in inputs:
         u = ref.update(pos, eta, rate, rp, rv, ra, psi_d)
-        est.x, est.y, est.z = pos
-        est.phi, est.theta, est.psi = eta
-        est.phi_dot, est.theta_dot, est.psi_dot = rate
-        sp.x, sp.y, sp.z = rp
-        sp.vx, sp.vy, sp.vz = rv
-        sp.ax, sp.ay, sp.az = ra
-        sp.yaw = psi_d
+        oracle.load(est, sp, pos, eta, rate, rp, rv, ra, psi_d)
         fcs.update(est, sp, w)
         fcs.allocated([w.u_z, w.u_phi, w.u_theta, w.u_psi])
         fcs.internal_values(iv)
