@@ -29,12 +29,14 @@ from mavhil.contract import (
     FW_COMPID,
     FW_SYSID,
     HIL_MODE,
+    LOCKED_TEXT,
     LOCKSTEP,
     NO_SIGNAL,
 )
 from mavhil.framing import drop_partial, frame, refusal, repack
 from mavhil.params import PARAM_TYPE, char_field, identity_text, param_list
 from mavhil.signing import enable
+from mavhil.sources import RefusedSources
 
 from .airframe import Airframe
 from .estimator import Estimator
@@ -48,7 +50,8 @@ IMPL = "python"  # this autopilot, in the identity STATUSTEXT
 class Endpoint:
     def __init__(self, airframe: Airframe, controller: str, dt: float,
                  param_set: str | None = None, overrides: dict | None = None,
-                 internals: bool = True, signing_key: bytes | None = None) -> None:
+                 internals: bool = True, signing_key: bytes | None = None,
+                 signing_stamps=None) -> None:
         self.airframe, self.dt, self.controller = airframe, dt, controller
         self.overrides = dict(overrides or {})
         self.fcs = lookup(controller)(airframe, dt, param_set, self.overrides)
@@ -63,9 +66,16 @@ class Endpoint:
         self.mav.robust_parsing = True  # garbage on the line is skipped, never raised
         if signing_key is not None:
             enable(self.mav, signing_key)
+        # mavhil.signing.SigningStamps: what this autopilot signed and accepted in earlier
+        # sessions, so that a recording of one is refused (persisted by save_stamps)
+        self.stamps = signing_stamps
+        if signing_stamps is not None:
+            signing_stamps.apply(self.mav, self.mav)
         self.peer: tuple[int, int] | None = None  # (sysid, compid) of the simulator
         self.steps = 0
         self.rejected: dict[str, int] = {}  # reason -> count
+        self.refused = RefusedSources()  # the same, by source and claimed ids
+        self.source = "link"  # where the bytes being read came from (receive's caller says)
         self.replayed = 0  # HIL_SENSOR of the step already answered: answered from the cache
         self.stale = 0  # messages older than the step already answered: dropped
         self.last_usec = -1  # time_usec of the last HIL_SENSOR answered
@@ -86,8 +96,21 @@ class Endpoint:
             ARMED_MODE | mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0,
             mavlink.MAV_STATE_ACTIVE), self.mav)
 
-    def receive(self, data: bytes) -> bytes:
-        """Consume bytes from the link; return the bytes to send back (possibly empty)."""
+    def save_stamps(self) -> None:
+        """Persist the signing timestamps (at least once a minute and when stopping)."""
+        if self.stamps is not None:
+            self.stamps.save(self.mav, self.mav)
+
+    def locked_notice(self) -> bytes:
+        """The STATUSTEXT that tells a simulator this autopilot does not hear that it is locked
+        to another one."""
+        return frame(self.mav.statustext_encode(mavlink.MAV_SEVERITY_WARNING,
+                                                LOCKED_TEXT.encode()), self.mav)
+
+    def receive(self, data: bytes, source: str = "link") -> bytes:
+        """Consume bytes from the link (``source``: where they came from, for the record of
+        refusals); return the bytes to send back (possibly empty)."""
+        self.source = source
         try:
             msgs = self.mav.parse_buffer(data)
         except Exception:  # a corrupt frame that slipped past robust parsing: drop the buffer
@@ -108,26 +131,28 @@ class Endpoint:
         if n:
             self._reject("garbage_bytes", n)
 
-    def _reject(self, reason: str, n: int = 1) -> bytes:
+    def _reject(self, reason: str, n: int = 1, ids: tuple | None = None) -> bytes:
         self.rejected[reason] = self.rejected.get(reason, 0) + n
+        self.refused.add(reason, self.source, ids, n)
         return b""
 
     def _handle(self, msg) -> bytes:
+        mtype = msg.get_type()
         refused = refusal(msg, self.mav.signing.secret_key)
         if refused:
-            return self._reject(*refused)
-        mtype = msg.get_type()
+            ids = None if mtype == "BAD_DATA" else (msg.get_srcSystem(), msg.get_srcComponent())
+            return self._reject(*refused, ids)
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         if mtype == "HEARTBEAT":
             if self.peer is None:
                 self.peer = src
                 return self.heartbeat()
             if src != self.peer:
-                return self._reject("foreign_id")
+                return self._reject("foreign_id", ids=src)
             self.last_heartbeat_seen = True
             return b""
         if src != self.peer:  # only the simulator we shook hands with steers this autopilot
-            return self._reject("foreign_id")
+            return self._reject("foreign_id", ids=src)
         est = self.estimator
         if mtype == "HIL_SENSOR":
             t = msg.time_usec
@@ -155,15 +180,15 @@ class Endpoint:
             est.on_attitude(msg)
         elif mtype == "SET_POSITION_TARGET_LOCAL_NED":
             if msg.target_system != FW_SYSID:
-                return self._reject("foreign_target")
+                return self._reject("foreign_target", ids=src)
             est.on_target(msg)
         elif mtype == "SET_GPS_GLOBAL_ORIGIN":
             if msg.target_system != FW_SYSID:
-                return self._reject("foreign_target")
+                return self._reject("foreign_target", ids=src)
             est.on_origin(msg.latitude, msg.longitude, msg.altitude)
         elif mtype in ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET"):
             if msg.target_system != FW_SYSID:
-                return self._reject("foreign_target")
+                return self._reject("foreign_target", ids=src)
             return self._param(mtype, msg)
         return b""
 

@@ -6,12 +6,13 @@
 from __future__ import annotations
 
 import argparse
+import json
 import signal
 import sys
 import time
 import tomllib
 
-from mavhil.contract import HEARTBEAT_PERIOD_S
+from mavhil.contract import HEARTBEAT_PERIOD_S, LOCKED_NOTICE_S
 
 from .airframe import Airframe
 from .endpoint import Endpoint
@@ -36,6 +37,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--link", choices=("udp", "serial"), default="udp", help="transport")
     p.add_argument("--bind", default="127.0.0.1", help="UDP address to bind (default loopback)")
     p.add_argument("--port", type=int, default=14560, help="UDP port to bind (0: any free port)")
+    p.add_argument("--peer", default=None, metavar="HOST:PORT",
+                   help="UDP: hear only the simulator at this address, from the start (without "
+                        "it, the first to say HEARTBEAT is the one heard)")
     p.add_argument("--device", help="serial device, e.g. /dev/ttyACM0 or a pty")
     p.add_argument("--baud", type=int, default=921600, help="serial baud rate")
     p.add_argument("--controller", default="fcs1", choices=names(), help="flight control system")
@@ -61,17 +65,26 @@ def main(argv: list[str] | None = None) -> int:
             airframe = Airframe.from_mapping(tomllib.load(fh).get("airframe", {}))
         if not (1.0 <= args.rate <= 2000.0):
             raise ValueError(f"--rate must be between 1 and 2000 Hz, got {args.rate}")
-        key = None
+        key = stamps = None
         if args.signing_key:
-            from mavhil.signing import load_key
+            from mavhil.contract import FW_SYSID
+            from mavhil.signing import SigningStamps, load_key
 
             key = load_key(args.signing_key)
+            stamps = SigningStamps(args.signing_key, key, FW_SYSID)
         endpoint = Endpoint(airframe, args.controller, 1.0 / args.rate, args.param_set,
-                            dict(args.param), internals=not args.no_internals, signing_key=key)
+                            dict(args.param), internals=not args.no_internals, signing_key=key,
+                            signing_stamps=stamps)
         if args.link == "udp":
-            from mavhil.ports import UdpPort
+            from mavhil.ports import UdpPort, resolve
 
-            port = UdpPort(args.bind, args.port)
+            peer = None
+            if args.peer is not None:
+                try:
+                    peer = resolve(args.peer)
+                except ValueError as err:
+                    raise ValueError(f"--peer {err}") from None
+            port = UdpPort(args.bind, args.port, peer)
         else:
             if not args.device:
                 raise ValueError("--link serial needs --device")
@@ -86,19 +99,26 @@ def main(argv: list[str] | None = None) -> int:
         print(f"pil-fw: internal error at start: {type(err).__name__}: {err}", file=sys.stderr)
         return 5
     stop = []
-    signal.signal(signal.SIGTERM, lambda *_: stop.append(True))
+    for signum in (signal.SIGTERM, signal.SIGHUP):  # as Ctrl-C: stop, and say what was refused
+        signal.signal(signum, lambda *_: stop.append(True))
     print(f"pil-fw: listening on {port.describe()}", flush=True)
     last_rx = last_hb = time.monotonic()
+    told = -LOCKED_NOTICE_S
     try:
         while not stop:
             partial = endpoint.mav.buf_len() > 0
             data = port.recv(QUIET_S if partial else 0.2)
             now = time.monotonic()
+            if port.refused_sender is not None:  # one it does not hear: say it is locked
+                if now - told >= LOCKED_NOTICE_S:
+                    port.send_to(port.refused_sender, endpoint.locked_notice())
+                    told = now
+                port.refused_sender = None
             if partial and not data:
                 endpoint.line_quiet()
             if data:
                 last_rx = now
-                reply = endpoint.receive(data)
+                reply = endpoint.receive(data, _source(port))
                 if endpoint.peer is not None:
                     port.lock()  # from now on only the simulator that shook hands is heard
                 if reply:
@@ -107,6 +127,8 @@ def main(argv: list[str] | None = None) -> int:
                 last_hb = now
                 if endpoint.peer is not None:
                     port.send(endpoint.heartbeat())
+                if stamps is not None and stamps.due():
+                    endpoint.save_stamps()
             if args.idle_timeout > 0 and endpoint.peer is not None \
                     and now - last_rx > args.idle_timeout:
                 print(f"pil-fw: simulator silent for {args.idle_timeout:g} s, exiting",
@@ -121,6 +143,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"pil-fw: internal error: {type(err).__name__}: {err}", file=sys.stderr)
         return 5
     finally:
+        endpoint.save_stamps()
         _summary(endpoint, port)
         try:
             port.close()
@@ -129,12 +152,27 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _source(port) -> str:
+    """Where the bytes just read came from: the address of their datagram, or the device."""
+    sender = getattr(port, "peer", None) or getattr(port, "sender", None)
+    return f"{sender[0]}:{sender[1]}" if sender else port.describe()
+
+
+SOURCES = "pil-fw: refused sources "  # then JSON: the list of mavhil.sources.RefusedSources
+
+
 def _summary(endpoint: Endpoint, port) -> None:
-    """What the autopilot saw, for firmware.log: steps, re-sent steps, refusals by reason."""
+    """What the autopilot saw, for firmware.log: steps, re-sent steps, refusals by reason, and
+    the refused sources (address, ids, reason, count, first time) as one JSON line."""
     rejected = dict(endpoint.rejected)
     if port.foreign:
         rejected["foreign_address"] = port.foreign
     text = ", ".join(f"{k} {v}" for k, v in sorted(rejected.items())) or "none"
+    sources = sorted(port.refused.as_list() + endpoint.refused.as_list(),
+                     key=lambda r: -r["count"])
+    if endpoint.stamps is not None and endpoint.stamps.error:
+        print(f"pil-fw: {endpoint.stamps.error}", file=sys.stderr)
+    print(f"{SOURCES}{json.dumps(sources)}", file=sys.stderr)
     print(f"pil-fw: {endpoint.steps} steps answered, {endpoint.replayed} answered again, "
           f"{endpoint.stale} stale dropped; rejected: {text}", file=sys.stderr, flush=True)
 

@@ -3,6 +3,8 @@ how the controller's internals travel, how often the handshake and the heartbeat
 
 from __future__ import annotations
 
+import secrets
+
 from . import mavlink
 
 HOST_SYSID, HOST_COMPID = 250, 1  # the simulator
@@ -33,3 +35,32 @@ DEBUG_NAME_LEN = 10  # DEBUG_FLOAT_ARRAY.name is char[10]
 
 HANDSHAKE_RESEND_S = 0.25  # HEARTBEAT and the origin, again, until the autopilot answers
 HEARTBEAT_PERIOD_S = 1.0  # both ways, in wall-clock time, once shaken hands
+
+# STATUSTEXT (severity WARNING) an autopilot sends, at most once a second, to a simulator it does
+# not hear because it is locked to another one (docs/link.md, "One session per autopilot start").
+LOCKED_TEXT = "autopilot locked to another simulator"
+LOCKED_NOTICE_S = 1.0
+
+# The session's time base (docs/link.md, "One control step"): the host draws T0 per run,
+# uniform over whole microseconds in [2^40, 2^52) (13 days to 143 years: never 0, never near
+# uint64's end, exact in a float64), and step k carries time_usec = T0 + round(k 1e6 / rate).
+# The autopilot echoes it; an answer whose time_usec is not one of this session's steps is
+# refused, so the answers recorded from another session cannot stand in for this one's.
+TIME_BASE_MIN, TIME_BASE_MAX = 2**40, 2**52
+
+
+def new_time_base() -> int:
+    return TIME_BASE_MIN + secrets.randbelow(TIME_BASE_MAX - TIME_BASE_MIN)
+
+
+def step_usec(time_base: int, k: int, rate: float) -> int:
+    """time_usec of step k."""
+    return time_base + round(k * 1e6 / rate)
+
+
+def step_of(time_base: int, time_usec: int, rate: float) -> int | None:
+    """The step k whose time_usec this is, or None if it is none of the session's."""
+    if time_usec < time_base:
+        return None
+    k = round((time_usec - time_base) * rate / 1e6)
+    return k if step_usec(time_base, k, rate) == time_usec else None

@@ -10,6 +10,8 @@ import select
 import socket
 import time
 
+from .sources import RefusedSources
+
 # How long a reader polls before it sleeps in select(). On this class of VM a reader asleep on
 # another CPU costs each datagram a wake-up of ~0.1-0.3 ms; in a lockstep exchange the answer or
 # the next step comes within a fraction of a millisecond, so a short poll catches it awake. The
@@ -30,13 +32,33 @@ def wait_readable(fd, timeout: float) -> bool:
     return rest > 0 and bool(select.select([fd], [], [], rest)[0])
 
 
+def resolve(text: str) -> tuple[str, int]:
+    """``HOST:PORT`` as the (IPv4 address, port) a datagram's sender is compared with: a name
+    (``localhost``) is resolved once, here, for a datagram never comes from a name. A
+    ValueError says what is wrong."""
+    host, sep, port = text.rpartition(":")
+    if not sep or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(f"must be HOST:PORT, got {text!r}")
+    try:
+        info = socket.getaddrinfo(host or "127.0.0.1", int(port), socket.AF_INET,
+                                  socket.SOCK_DGRAM)
+    except (OSError, UnicodeError) as err:
+        why = getattr(err, "strerror", None) or str(err)
+        raise ValueError(f"cannot resolve {host!r} to an IPv4 address ({why})") from None
+    return info[0][4][0], info[0][4][1]
+
+
 class UdpPort:
     """Bound to ``host:port`` (loopback by default). Until the handshake it reads one datagram at
     a time and answers its sender; ``lock()`` (called once the endpoint has shaken hands) fixes
     the peer to the sender of the handshake, and after that datagrams from any other address are
-    dropped and counted in ``foreign``."""
+    dropped and counted in ``foreign`` and, by source, in ``refused``. Given ``peer`` (pil-fw
+    --peer), it is locked to that address from the start: nobody else can shake hands.
+    ``refused_sender`` is the last address refused since the caller last cleared it (whom to
+    tell that this autopilot is locked)."""
 
-    def __init__(self, host: str = "127.0.0.1", port: int = 0) -> None:
+    def __init__(self, host: str = "127.0.0.1", port: int = 0,
+                 peer: tuple[str, int] | None = None) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.bind((host, port))
@@ -47,9 +69,11 @@ class UdpPort:
                 from None
         self.sock.setblocking(False)
         self.address = self.sock.getsockname()
-        self.peer: tuple | None = None
-        self.sender: tuple | None = None  # before the lock: the sender of the last datagram
+        self.peer: tuple | None = peer
+        self.sender: tuple | None = peer  # before the lock: the sender of the last datagram
         self.foreign = 0  # datagrams from other addresses, dropped
+        self.refused = RefusedSources()
+        self.refused_sender: tuple | None = None
 
     def lock(self) -> None:
         if self.peer is None and self.sender is not None:
@@ -72,12 +96,16 @@ class UdpPort:
                 return data
             if addr != self.peer:
                 self.foreign += 1
+                self.refused.add_datagram("foreign_address", addr, data)
+                self.refused_sender = addr
                 continue
             chunks.append(data)
         return b"".join(chunks)
 
     def send(self, data: bytes) -> None:
-        to = self.peer or self.sender
+        self.send_to(self.peer or self.sender, data)
+
+    def send_to(self, to: tuple | None, data: bytes) -> None:
         if to is not None and data:
             try:
                 self.sock.sendto(data, to)
@@ -103,11 +131,13 @@ class SerialPort:
                               f"(it cannot be locked for exclusive use)") from None
             raise OSError(err.errno, f"cannot open serial port {device}: {err}") from None
         self.device = device
+        self.refused = RefusedSources()  # nothing is refused for where it came from
 
     def describe(self) -> str:
         return f"serial {self.device} at {self.serial.baudrate} baud"
 
     foreign = 0  # a serial line has one peer
+    refused_sender = None
 
     def lock(self) -> None:
         pass

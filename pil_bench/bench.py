@@ -206,7 +206,9 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
     link = make_link(opt.link, device=opt.device, baud=opt.baud, peer=opt.peer, bind=opt.bind)
     if faults.active:
         link = FaultyLink(link, faults, seed)
-    session = HostSession(link, rec, opt.answer_timeout, opt.retries, signing_key=key)
+    session = HostSession(link, rec, opt.answer_timeout, opt.retries, signing_key=key, rate=rate,
+                          signing_stamps=_signing_stamps(opt.signing_key, key))
+    info["link"]["time_base_usec"] = session.time_base
     timing = {"misses": 0, "retries": 0}
     status, reason = "crashed", "unknown"
     t_wall0 = time.perf_counter()
@@ -238,6 +240,9 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         reason += f"; {unwritten}" if unwritten else ""
         metrics, summary = _summary(run_dir, rec.rows)
         timing.update(_timing(summary, rec.rows, wall, loop, session))
+        unsaved = session.save_stamps()
+        if unsaved:
+            info["link"]["signing_stamps"] = unsaved
         timing["autopilot"] = _autopilot_counts(link, spec.log_file)
         rec.finish(status, reason, metrics=metrics, timing=timing)
     return RunResult(run_dir, status, reason, metrics, timing)
@@ -260,7 +265,7 @@ def _loop(world: World, session: HostSession, rec: Recorder, timing: dict, opt: 
     progress = opt.progress
     for k in range(steps):
         t = k * dt
-        time_usec = int(round(t * 1e6))
+        time_usec = session.stamp(k)
         # Disturbances at t_k, held over the step.
         if world.wind is not None:
             wind = world.wind.sample(t, -state[plant.Z])
@@ -393,7 +398,7 @@ def _timing(percent: dict, steps: int, wall: float, loop: float, session: HostSe
            "steps_per_s": steps / loop if loop > 0 else float("nan"),
            "retries": session.retries_used, "rejected_frames": session.rejected,
            "stale_answers": session.stale, "peer_heartbeats": session.peer_heartbeats,
-           "rejected": session.rejections()}
+           "rejected": session.rejections(), "refused_sources": session.refused_sources()}
     if isinstance(session.link, FaultyLink):
         out["faults"] = session.link.counts()
     out |= percent
@@ -462,6 +467,16 @@ def _faults(sc: Scenario, opt: RunOptions) -> Faults:
             except ConfigError as err:
                 raise ConfigError("--" + name.replace("_", "-"), err.reason) from None
     return base.merged(**opt.faults)
+
+
+def _signing_stamps(path: Path | None, key: bytes | None):
+    """The host's signing timestamps kept beside the key (mavhil.signing.SigningStamps)."""
+    if key is None:
+        return None
+    from mavhil.contract import HOST_SYSID
+    from mavhil.signing import SigningStamps
+
+    return SigningStamps(str(path), key, HOST_SYSID)
 
 
 def _signing_key(path: Path | None) -> bytes | None:

@@ -16,9 +16,12 @@ Pacing:
 
 Who is heard: only frames that pymavlink parses as MAVLink 2 of the common dialect, from the
 autopilot's system and component id (and, on UDP, from its address: the link drops the rest);
-with a signing key, only frames signed with it. Everything else is counted in ``rejected`` by
-reason (garbage_bytes, bad_frames, mavlink1, unknown_message, foreign_id, unsigned,
-bad_signature), and when the autopilot falls silent the error says what was heard instead.
+with a signing key, only frames signed with it, newer than any seen in an earlier session
+(mavhil.signing.SigningStamps); and only answers to this session's steps, whose time_usec
+counts from a time base drawn for this run (mavhil.contract.new_time_base). Everything else is
+counted in ``rejected`` by reason (garbage_bytes, bad_frames, mavlink1, unknown_message,
+foreign_id, unsigned, bad_signature, replayed, replayed_session) and in ``refused`` by source,
+and when the autopilot falls silent the error says what was heard instead.
 """
 
 from __future__ import annotations
@@ -27,7 +30,16 @@ import time
 from dataclasses import dataclass
 
 from mavhil import mavlink
-from mavhil.contract import FW_COMPID, FW_SYSID, HANDSHAKE_RESEND_S, HEARTBEAT_PERIOD_S
+from mavhil.contract import (
+    FW_COMPID,
+    FW_SYSID,
+    HANDSHAKE_RESEND_S,
+    HEARTBEAT_PERIOD_S,
+    LOCKED_TEXT,
+    new_time_base,
+    step_of,
+    step_usec,
+)
 from mavhil.framing import drop_partial, frame, refusal, repack
 from mavhil.params import (
     FCS_ID,
@@ -37,7 +49,8 @@ from mavhil.params import (
     float32_decimal,
     parse_identity,
 )
-from mavhil.signing import enable
+from mavhil.signing import SigningStamps, enable
+from mavhil.sources import RefusedSources
 
 from .errors import LinkError
 from .hil import HostEncoder, parser
@@ -53,7 +66,10 @@ REASONS = {"garbage_bytes": "bytes of garbage", "bad_frames": "corrupt frames",
            "unknown_message": "frames of an unknown message (another dialect?)",
            "foreign_id": "frames from another system/component id",
            "unsigned": "unsigned frames", "bad_signature": "frames with a wrong signature",
-           "replayed": "signed frames replayed (timestamp not newer)",
+           "replayed": "signed frames replayed (timestamp not newer than one already seen, "
+                       "in this session or an earlier one)",
+           "replayed_session": "answers to steps this session never sent (replayed from "
+                               "another session)",
            "foreign_address": "datagrams from another address"}
 
 
@@ -68,7 +84,8 @@ class Answer:
 
 class HostSession:
     def __init__(self, link: Link, recorder, answer_timeout: float = 0.2, retries: int = 10,
-                 signing_key: bytes | None = None):
+                 signing_key: bytes | None = None, rate: float = 25.0,
+                 signing_stamps: SigningStamps | None = None):
         self.link = link
         self.recorder = recorder
         self.encoder = HostEncoder()
@@ -77,6 +94,12 @@ class HostSession:
         if signing_key is not None:
             enable(self.encoder.mav, signing_key)
             enable(self.mav, signing_key)
+        self.stamps = signing_stamps
+        if signing_stamps is not None:
+            signing_stamps.apply(self.encoder.mav, self.mav)
+        self.rate = rate
+        self.time_base = new_time_base()
+        self.refused = RefusedSources()
         self.answer_timeout = answer_timeout
         self.retries = retries
         self.retries_used = 0
@@ -100,6 +123,12 @@ class HostSession:
             end = time.monotonic() + HANDSHAKE_RESEND_S
             while time.monotonic() < end:
                 for msg in self._read(end - time.monotonic()):
+                    if (msg.get_type() == "STATUSTEXT"
+                            and char_field(msg.text) == LOCKED_TEXT):
+                        raise LinkError(f"the autopilot on {self.link.describe()} is locked to "
+                                        f"another simulator: it hears only the one it shook "
+                                        f"hands with (or the one pil-fw --peer names); start it "
+                                        f"again for this bench")
                     if msg.get_type() == "HEARTBEAT":
                         self.peer_heartbeats += 1
                         # the origin once more, now that the autopilot listens to us
@@ -200,6 +229,23 @@ class HostSession:
             out["foreign_address"] = self.link.foreign
         return out
 
+    def refused_sources(self) -> list[dict]:
+        """Every refused source (mavhil.sources), the link's and the session's, most first."""
+        rows = self.refused.as_list() + (self.link.refused.as_list() if self.link.refused
+                                         else [])
+        return sorted(rows, key=lambda r: -r["count"])
+
+    def stamp(self, k: int) -> int:
+        """time_usec of step k in this session."""
+        return step_usec(self.time_base, k, self.rate)
+
+    def save_stamps(self) -> str | None:
+        """Persist the signing timestamps; why they could not be, or None."""
+        if self.stamps is None:
+            return None
+        self.stamps.save(self.encoder.mav, self.mav)
+        return self.stamps.error
+
     def heard(self) -> str:
         """What arrived that was not the autopilot's, for an error message ("" if nothing)."""
         rej = self.rejections()
@@ -208,8 +254,9 @@ class HostSession:
         return "; received instead: " + ", ".join(
             f"{n} {REASONS.get(k, k)}" for k, n in sorted(rej.items(), key=lambda kv: -kv[1]))
 
-    def _reject(self, reason: str, n: int = 1) -> None:
+    def _reject(self, reason: str, n: int = 1, ids: tuple | None = None) -> None:
         self.rejected_by[reason] = self.rejected_by.get(reason, 0) + n
+        self.refused.add(reason, self.link.source(), ids, n)
         if reason != "garbage_bytes":
             self.rejected += 1
 
@@ -228,10 +275,10 @@ class HostSession:
         for msg in msgs or ():
             refused = refusal(msg, self.mav.signing.secret_key)
             if refused:
-                self._reject(*refused)
+                self._reject(*refused, None if msg.get_type() == "BAD_DATA" else _ids(msg))
                 continue
             if msg.get_srcSystem() != FW_SYSID or msg.get_srcComponent() != FW_COMPID:
-                self._reject("foreign_id")
+                self._reject("foreign_id", ids=_ids(msg))
                 continue
             good.append(msg)
             frames.append(bytes(msg.get_msgbuf()))
@@ -247,6 +294,8 @@ class HostSession:
             # its newer timestamp would make the autopilot refuse them as replays
             frames = frames + [self.encoder.heartbeat()]
             self._last_hb = now
+            if self.stamps is not None and self.stamps.due():
+                self.save_stamps()
         self.link.send(b"".join(frames))
         self.recorder.tlog(frames)
         return time.perf_counter()
@@ -263,7 +312,11 @@ class HostSession:
                     if msg.time_usec == time_usec:
                         return Answer(tuple(msg.controls), msg.mode, msg.flags,
                                       self._internals.pop(time_usec, []), time.perf_counter())
-                    self.stale += 1
+                    if msg.time_usec < time_usec and step_of(self.time_base, msg.time_usec,
+                                                             self.rate) is not None:
+                        self.stale += 1  # an earlier step's, late
+                    else:
+                        self._reject("replayed_session", ids=_ids(msg))
                 elif mtype == "DEBUG_FLOAT_ARRAY":
                     if msg.time_usec == time_usec:
                         self._internals.setdefault(time_usec, []).extend(msg.data)
@@ -287,10 +340,15 @@ class HostSession:
             ans = self.wait_answer(time_usec, time.perf_counter() + self.answer_timeout)
             if ans is not None:
                 return ans, t_send
-        raise LinkError(f"the autopilot did not answer step t={time_usec / 1e6:.3f} s within "
+        t = (time_usec - self.time_base) / 1e6  # the step's time in the flight
+        raise LinkError(f"the autopilot did not answer step t={t:.3f} s within "
                         f"{self.answer_timeout:g} s, {self.retries} retries "
                         f"({self.link.describe()}){self.heard()}")
 
     def _repack(self, frames: list[bytes]) -> list[bytes]:
         """The same messages with a fresh sequence number and signature."""
         return [repack(data, self.encoder.mav) for data in frames]
+
+
+def _ids(msg) -> tuple[int, int]:
+    return msg.get_srcSystem(), msg.get_srcComponent()

@@ -47,6 +47,7 @@ class Link:
     name: ClassVar[str] = ""
     stream: ClassVar[bool] = False  # a byte stream (serial), not datagrams: faults keep order
     foreign: int = 0  # units from anyone but the peer (another address), dropped by the link
+    refused = None  # mavhil.sources.RefusedSources of those units, on a link that has them
 
     def open(self, firmware: FirmwareSpec | None) -> None:
         """Connect; start the loopback firmware from ``firmware`` unless it is None (external)."""
@@ -64,6 +65,10 @@ class Link:
 
     def describe(self) -> str:
         return self.name
+
+    def source(self) -> str:
+        """Where what this link hands over came from (the peer), for the record of refusals."""
+        return self.describe()
 
     def peer_alive(self) -> bool:
         """False once a firmware process this link started has exited."""

@@ -186,6 +186,13 @@ class FaultyLink(Link):
     def foreign(self) -> int:
         return self.inner.foreign
 
+    @property
+    def refused(self):
+        return self.inner.refused
+
+    def source(self) -> str:
+        return self.inner.source()
+
     def counts(self) -> dict:
         return {"up": dict(self.up.counts), "down": dict(self.down.counts)}
 

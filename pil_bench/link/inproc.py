@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from mavhil.signing import load_key
+from mavhil.contract import FW_SYSID
+from mavhil.signing import SigningKeyError, SigningStamps, load_key
 
 from ..errors import LinkError
 from .base import FirmwareSpec, Link
@@ -22,15 +23,16 @@ class InprocLink(Link):
         from firmware_stub.airframe import Airframe
         from firmware_stub.endpoint import Endpoint
 
-        key = None
-        if firmware.signing_key is not None:
-            key = load_key(str(firmware.signing_key))
+        key = stamps = None
         try:  # as pil-fw refuses it at start: a value the controller cannot take
+            if firmware.signing_key is not None:
+                key = load_key(str(firmware.signing_key))
+                stamps = SigningStamps(str(firmware.signing_key), key, FW_SYSID)
             self.endpoint = Endpoint(Airframe.from_mapping(firmware.airframe),
                                      firmware.controller, 1.0 / firmware.rate, firmware.param_set,
                                      firmware.overrides, internals=firmware.internals,
-                                     signing_key=key)
-        except ValueError as err:
+                                     signing_key=key, signing_stamps=stamps)
+        except (ValueError, SigningKeyError) as err:
             raise LinkError(f"the loopback firmware refused to start: {err}") from None
 
     def send(self, data: bytes) -> None:
@@ -46,4 +48,6 @@ class InprocLink(Link):
         return out
 
     def close(self) -> None:
+        if self.endpoint is not None:
+            self.endpoint.save_stamps()
         self.endpoint = None

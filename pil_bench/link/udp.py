@@ -5,17 +5,19 @@ from __future__ import annotations
 import errno
 import socket
 
-from mavhil.ports import wait_readable
+from mavhil.ports import resolve, wait_readable
+from mavhil.sources import RefusedSources
 
 from ..errors import LinkError
 from .base import FirmwareProcess, FirmwareSpec, Link
 
 
 def _address(text: str) -> tuple[str, int]:
-    host, sep, port = text.rpartition(":")
-    if not sep or not port.isdigit() or not 0 < int(port) < 65536:
-        raise LinkError(f"--peer must be HOST:PORT, got {text!r}")
-    return host or "127.0.0.1", int(port)
+    """--peer's HOST:PORT as the address its datagrams come from: a name resolved once."""
+    try:
+        return resolve(text)
+    except ValueError as err:
+        raise LinkError(f"--peer {err}") from None
 
 
 def bind_address(text: str) -> tuple[str, int]:
@@ -37,6 +39,7 @@ class UdpLink(Link):
         self.sock: socket.socket | None = None
         self.firmware: FirmwareProcess | None = None
         self.foreign = 0  # datagrams from any address but the peer's, dropped
+        self.refused = RefusedSources()  # the same, by address and claimed ids
 
     def open(self, firmware: FirmwareSpec | None) -> None:
         if firmware is not None:
@@ -79,6 +82,7 @@ class UdpLink(Link):
                     break
                 if addr != self.peer:
                     self.foreign += 1
+                    self.refused.add_datagram("foreign_address", addr, data)
                     continue
                 chunks.append(data)
             return b"".join(chunks)
