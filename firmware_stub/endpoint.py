@@ -36,7 +36,7 @@ from mavhil.contract import (
 from mavhil.framing import drop_partial, frame, refusal, repack
 from mavhil.params import PARAM_TYPE, char_field, identity_text, param_list
 from mavhil.signing import enable
-from mavhil.sources import RefusedSources
+from mavhil.sources import RefusedSources, frame_ids
 
 from .airframe import Airframe
 from .estimator import Estimator
@@ -140,8 +140,7 @@ class Endpoint:
         mtype = msg.get_type()
         refused = refusal(msg, self.mav.signing.secret_key)
         if refused:
-            ids = None if mtype == "BAD_DATA" else (msg.get_srcSystem(), msg.get_srcComponent())
-            return self._reject(*refused, ids)
+            return self._reject(*refused, frame_ids(msg))
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         if mtype == "HEARTBEAT":
             if self.peer is None:

@@ -33,6 +33,16 @@ def claimed_ids(data: bytes) -> tuple[int, int] | None:
     return None
 
 
+def frame_ids(msg) -> tuple[int, int] | None:
+    """The ids a parsed message claims; for a frame pymavlink refused whole (a signature it
+    does not accept), the ids of its bytes; None for garbage."""
+    if msg.get_type() != "BAD_DATA":
+        return msg.get_srcSystem(), msg.get_srcComponent()
+    if getattr(msg, "reason", "") == "Invalid signature":
+        return claimed_ids(msg.data)
+    return None
+
+
 class RefusedSources:
     """Counts of refused units by (source, ids, reason), with the time of the first of each."""
 

@@ -50,7 +50,7 @@ from mavhil.params import (
     parse_identity,
 )
 from mavhil.signing import SigningStamps, enable
-from mavhil.sources import RefusedSources
+from mavhil.sources import RefusedSources, frame_ids
 
 from .errors import LinkError
 from .hil import HostEncoder, parser
@@ -275,7 +275,7 @@ class HostSession:
         for msg in msgs or ():
             refused = refusal(msg, self.mav.signing.secret_key)
             if refused:
-                self._reject(*refused, None if msg.get_type() == "BAD_DATA" else _ids(msg))
+                self._reject(*refused, frame_ids(msg))
                 continue
             if msg.get_srcSystem() != FW_SYSID or msg.get_srcComponent() != FW_COMPID:
                 self._reject("foreign_id", ids=_ids(msg))

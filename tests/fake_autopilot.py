@@ -24,6 +24,13 @@ def _airframe() -> dict:
     return firmware_airframe(load_scenario("scenario2").vehicle)
 
 
+def airframe_file(folder) -> str:
+    """pil-fw's --airframe file for scenario 2's vehicle, written in ``folder``."""
+    path = folder / "airframe.toml"
+    path.write_text("[airframe]\n" + "".join(f"{k} = {v!r}\n" for k, v in _airframe().items()))
+    return str(path)
+
+
 def endpoint(key: bytes | None = None, controller: str = "fcs1", param_set: str | None = None,
              overrides: dict | None = None) -> Endpoint:
     """The loopback autopilot of scenario 2 (25 Hz)."""

@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 import pytest
-from fake_autopilot import FakeAutopilot, mavlink1_heartbeat
+from fake_autopilot import FakeAutopilot, airframe_file, mavlink1_heartbeat
 
 from pil_bench.bench import COLUMNS_TIMING, RunOptions, run
 from pil_bench.errors import ConfigError
@@ -184,17 +184,8 @@ def test_another_dialect_is_refused_with_a_clear_reason(tmp_path):
     _folder_says(r, "failed", "frames of an unknown message (another dialect?)")
 
 
-def _airframe(tmp_path):
-    from pil_bench.bench import firmware_airframe
-
-    path = tmp_path / "airframe.toml"
-    path.write_text("[airframe]\n" + "".join(f"{k} = {v!r}\n" for k, v in
-                                             firmware_airframe(SC.vehicle).items()))
-    return str(path)
-
-
 def test_udp_port_already_taken(tmp_path):
-    airframe = _airframe(tmp_path)
+    airframe = airframe_file(tmp_path)
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))
     port = s.getsockname()[1]
@@ -220,7 +211,7 @@ def test_udp_port_already_taken(tmp_path):
 def test_serial_port_held_by_another_program(tmp_path):
     import serial
 
-    airframe = _airframe(tmp_path)
+    airframe = airframe_file(tmp_path)
     master, slave = os.openpty()
     device = os.ttyname(slave)
     holder = serial.Serial(device, exclusive=True)

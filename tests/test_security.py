@@ -6,6 +6,7 @@ import json
 import secrets
 import socket
 import time
+from datetime import datetime
 
 import numpy as np
 import pytest
@@ -85,8 +86,12 @@ def test_autopilot_refuses_other_system_ids_after_the_handshake():
 
 
 def test_host_drops_datagrams_from_another_address(clean, tmp_path):
-    """A forged answer (motors full) from another socket to the bench's port changes nothing."""
+    """A forged answer (motors full) from another socket to the bench's port changes nothing;
+    run.json names that socket, the ids it claimed, how many and when the first came (the
+    address filter is not authentication: this record is what shows the attempt)."""
     forger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    forger.bind(("127.0.0.1", 0))
+    where = f"127.0.0.1:{forger.getsockname()[1]}"
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     forged = []
 
@@ -105,6 +110,12 @@ def test_host_drops_datagrams_from_another_address(clean, tmp_path):
     assert r.status == "completed", r.reason
     assert r.timing["rejected"]["foreign_address"] > 0 and forged
     assert _same(clean, r) == []
+    info = json.loads((r.run_dir / "run.json").read_text())
+    (row,) = info["timing"]["refused_sources"]
+    assert (row["source"], row["sysid"], row["compid"], row["reason"]) == (
+        where, 1, 1, "foreign_address")
+    assert 0 < row["count"] <= len(forged)
+    assert datetime.fromisoformat(row["first"]) <= datetime.fromisoformat(info["finished"])
 
 
 @pytest.mark.parametrize("link", ["inproc", "udp", "serial"])

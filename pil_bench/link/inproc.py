@@ -48,6 +48,5 @@ class InprocLink(Link):
         return out
 
     def close(self) -> None:
-        if self.endpoint is not None:
+        if self.endpoint is not None:  # kept: run.json reads what it counted
             self.endpoint.save_stamps()
-        self.endpoint = None

@@ -92,6 +92,9 @@ class SerialLink(Link):
     def describe(self) -> str:
         return f"serial {self.device} at {self.baud} baud"
 
+    def source(self) -> str:
+        return str(self.device)
+
     def send(self, data: bytes) -> None:
         import serial
 

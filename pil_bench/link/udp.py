@@ -60,7 +60,10 @@ class UdpLink(Link):
         self.sock.setblocking(False)
 
     def describe(self) -> str:
-        return f"udp {self.peer[0]}:{self.peer[1]}" if self.peer else "udp"
+        return f"udp {self.source()}" if self.peer else "udp"
+
+    def source(self) -> str:
+        return f"{self.peer[0]}:{self.peer[1]}" if self.peer else "udp"
 
     def send(self, data: bytes) -> None:
         try:

@@ -1,0 +1,205 @@
+"""A recorded session cannot drive a new one (issue 24.1): a relay that only plays back the
+autopilot's frames of an earlier run, with no autopilot behind it, is refused and counted as a
+replay, whatever the new run's seed and trajectory; a genuine second run with the same key flies.
+
+Two locks, each tested alone: the signing timestamps both sides keep beside the key (a frame
+not newer than one accepted in an earlier session is refused as ``replayed``), and the time base
+the bench draws per run (an answer to a step this session never sent is refused as
+``replayed_session``, with or without signing)."""
+
+import json
+import select
+import shutil
+import socket
+import threading
+
+import pytest
+from pymavlink import mavutil
+
+from mavhil import mavlink
+from mavhil.contract import FW_SYSID, HOST_SYSID, TIME_BASE_MAX, TIME_BASE_MIN
+from mavhil.signing import SigningStamps, load_key, new_key
+from pil_bench.bench import RunOptions, run
+from pil_bench.recorder import read_steps
+from pil_bench.scenario import load_scenario
+
+SC2 = load_scenario("scenario2")
+SC1 = load_scenario("scenario1")  # another trajectory (the waypoint spline, not the eight)
+
+
+def _autopilot_frames(run_dir):
+    """The autopilot's frames as a run's tlog holds them, byte for byte, in order: what a
+    relay on the wire would have captured (read without the key, so nothing is checked)."""
+    log = mavutil.mavlink_connection(str(run_dir / "mavlink.tlog"), dialect="common")
+    out = []
+    while (msg := log.recv_match()) is not None:
+        if msg.get_srcSystem() == FW_SYSID and msg.get_type() != "BAD_DATA":
+            out.append((msg.get_type(), bytes(msg.get_msgbuf())))
+    return out
+
+
+class Relay:
+    """Plays back recorded autopilot frames to whoever talks to it, as well as a replay can:
+    its HEARTBEATs to a HEARTBEAT, its identity and PARAM_VALUEs to PARAM_REQUEST_LIST, and to
+    the n-th step of the new run the n-th recorded answer (its DEBUG_FLOAT_ARRAYs and
+    HIL_ACTUATOR_CONTROLS)."""
+
+    def __init__(self, frames) -> None:
+        self.heartbeats = [f for t, f in frames if t == "HEARTBEAT"]
+        self.params = b"".join(f for t, f in frames if t in ("STATUSTEXT", "PARAM_VALUE"))
+        self.answers, pending = [], b""
+        for t, f in frames:
+            if t == "DEBUG_FLOAT_ARRAY":
+                pending += f
+            elif t == "HIL_ACTUATOR_CONTROLS":
+                self.answers.append(pending + f)
+                pending = b""
+        self.sent = 0
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.address = f"127.0.0.1:{self.sock.getsockname()[1]}"
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def __enter__(self):
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.stop.set()
+        self.thread.join(timeout=5)
+        self.sock.close()
+
+    def _run(self) -> None:
+        reader = mavlink.MAVLink(None)  # no key: reads the bench's signed frames unchecked
+        reader.robust_parsing = True
+        steps: list[int] = []
+        while not self.stop.is_set():
+            if not select.select([self.sock], [], [], 0.05)[0]:
+                continue
+            data, bench = self.sock.recvfrom(65535)
+            out = b""
+            for msg in reader.parse_buffer(data) or ():
+                kind = msg.get_type()
+                if kind == "HEARTBEAT" and self.heartbeats:
+                    out += self.heartbeats[len(steps) % len(self.heartbeats)]
+                elif kind == "PARAM_REQUEST_LIST":
+                    out += self.params
+                elif kind == "HIL_SENSOR":
+                    if msg.time_usec not in steps:
+                        steps.append(msg.time_usec)
+                    n = steps.index(msg.time_usec)
+                    if n < len(self.answers):
+                        out += self.answers[n]
+            if out:
+                self.sock.sendto(out, bench)
+                self.sent += 1
+
+
+def _key(folder):
+    folder.mkdir(exist_ok=True)
+    path = folder / "link.key"
+    path.write_text(new_key() + "\n")
+    return path
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """A genuine signed run (the loopback autopilot over UDP) and the key it flew with."""
+    root = tmp_path_factory.mktemp("recorded")
+    key = _key(root / "keys")
+    r = run(SC2, RunOptions(link="udp", duration=2.0, out=root / "runs", signing_key=key))
+    assert r.status == "completed", r.reason
+    return r, key
+
+
+def test_both_sides_keep_their_signing_timestamps_beside_the_key(recorded):
+    r, key = recorded
+    raw = load_key(str(key))
+    for own, peer in ((HOST_SYSID, FW_SYSID), (FW_SYSID, HOST_SYSID)):
+        stamps = SigningStamps(str(key), raw, own)
+        assert stamps.path.parent == key.parent and stamps.path.is_file()
+        mine, streams = stamps.load()
+        # each side holds the last timestamp it accepted from the other: the tlog's last frame
+        # of the other's (a signature's timestamp is its bytes -12..-6, little-endian)
+        sent = [f for t, f in _autopilot_frames(r.run_dir)] if peer == FW_SYSID else None
+        if sent:
+            assert streams[(0, FW_SYSID, 1)] == int.from_bytes(sent[-1][-12:-6], "little")
+        assert (0, peer, 1) in streams and mine > 0
+    assert raw.hex() not in (key.parent / f"{key.name}.{HOST_SYSID}.stamps").read_text()
+
+
+def test_a_recorded_signed_session_replayed_to_a_new_bench_is_refused_as_replayed(recorded,
+                                                                                 tmp_path):
+    """Another seed and another trajectory; the relay answers every step it is asked with the
+    recording. The bench's stamps (kept from the recorded run) refuse every frame of it."""
+    r, key = recorded
+    with Relay(_autopilot_frames(r.run_dir)) as relay:
+        new = run(SC1, RunOptions(link="udp", external=True, peer=relay.address, seed=99,
+                                  duration=2.0, out=tmp_path, signing_key=key,
+                                  handshake_timeout=1.0, answer_timeout=0.05, retries=2))
+    assert relay.sent > 0
+    assert new.status == "failed" and "signed frames replayed" in new.reason, new.reason
+    assert new.timing["rejected"]["replayed"] > 0 and new.timing["steps_flown"] == 0
+    info = json.loads((new.run_dir / "run.json").read_text())
+    assert info["status"] == "failed" and info["rows"] == 0 == len(read_steps(new.run_dir)["t"])
+    refused = [s for s in info["timing"]["refused_sources"] if s["reason"] == "replayed"]
+    assert refused and refused[0]["sysid"] == FW_SYSID and refused[0]["count"] > 0
+
+
+@pytest.mark.parametrize("signed", [True, False])
+def test_answers_to_another_sessions_steps_are_refused_by_the_time_base(tmp_path, signed):
+    """Without the stamps (a bench on another machine, or no signing at all) the recording's
+    heartbeats and parameters are taken, but its answers are to steps of another time base:
+    refused and counted, and the run ends without flying a step on them."""
+    key = _key(tmp_path / "a") if signed else None
+    first = run(SC2, RunOptions(link="udp", duration=2.0, out=tmp_path / "a", signing_key=key))
+    assert first.status == "completed", first.reason
+    fresh = None
+    if signed:  # the same key, copied to a folder without stamps
+        fresh = tmp_path / "b" / "link.key"
+        fresh.parent.mkdir()
+        shutil.copy(key, fresh)
+    with Relay(_autopilot_frames(first.run_dir)) as relay:
+        new = run(SC1, RunOptions(link="udp", external=True, peer=relay.address, seed=99,
+                                  duration=2.0, out=tmp_path / "runs", signing_key=fresh,
+                                  handshake_timeout=1.0, answer_timeout=0.05, retries=2))
+    assert new.status == "failed", new.reason
+    assert "did not answer step t=0.000 s" in new.reason
+    assert "answers to steps this session never sent" in new.reason
+    assert new.timing["rejected"]["replayed_session"] > 0 and new.timing["steps_flown"] == 0
+    info = json.loads((new.run_dir / "run.json").read_text())
+    assert info["controller"]["reported"]["identity"]["controller"] == "fcs1"  # taken: replayed
+    assert info["rows"] == 0
+
+
+def test_a_genuine_second_run_with_the_same_key_flies(recorded, tmp_path):
+    _, key = recorded
+    for link in ("udp", "inproc"):
+        again = run(SC2, RunOptions(link=link, duration=2.0, out=tmp_path, signing_key=key))
+        assert again.status == "completed", again.reason
+        assert again.timing["rejected"] == {} and again.timing["autopilot"]["rejected"] == {}
+
+
+def test_each_run_draws_its_own_time_base_and_the_rows_stay_the_same(tmp_path):
+    """The time base changes what travels (time_usec), not what is flown: two runs of one seed
+    give the same rows under different time bases, each in the contract's range."""
+    a = run(SC2, RunOptions(link="inproc", duration=1.0, out=tmp_path))
+    b = run(SC2, RunOptions(link="inproc", duration=1.0, out=tmp_path))
+    ta, tb = (json.loads((r.run_dir / "run.json").read_text())["link"]["time_base_usec"]
+              for r in (a, b))
+    assert ta != tb and all(TIME_BASE_MIN <= t < TIME_BASE_MAX for t in (ta, tb))
+    ra, rb = read_steps(a.run_dir), read_steps(b.run_dir)
+    assert all((ra[c] == rb[c]).all() for c in ("x", "y", "z", "m0", "m1", "m2", "m3"))
+    sensors = [m for m in _host_frames(a.run_dir) if m.get_type() == "HIL_SENSOR"]
+    # step k carries T0 + round(k 1e6 / rate): 40 000 us apart at 25 Hz, from T0
+    assert [m.time_usec - ta for m in sensors[:3]] == [0, 40_000, 80_000]
+
+
+def _host_frames(run_dir):
+    log = mavutil.mavlink_connection(str(run_dir / "mavlink.tlog"), dialect="common")
+    out = []
+    while (msg := log.recv_match()) is not None:
+        if msg.get_srcSystem() == HOST_SYSID:
+            out.append(msg)
+    return out
