@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 import platform
 import re
+import shutil
+import signal
 import sys
 import time
 from collections.abc import Callable
@@ -22,7 +24,7 @@ import numpy as np
 from mavhil.contract import ARMED
 
 from . import __version__, disturbances, plant
-from .errors import BenchError, ConfigError, LinkError
+from .errors import BenchError, ConfigError, LinkError, StorageError
 from .link import FirmwareSpec, loopback, make_link
 from .link.faults import Faults, FaultyLink
 from .metrics import COLUMNS as METRIC_COLUMNS
@@ -32,6 +34,7 @@ from .rng import stream
 from .scenario import Scenario
 from .sensors import HOME, Sensors
 from .session import HostSession
+from .stop import EX_IOERR, Terminated, signal_status, signals_stop_the_run
 from .trajectory import from_config as trajectory_from_config
 from .wind import DrydenWind
 
@@ -75,6 +78,8 @@ class RunResult:
     reason: str
     metrics: dict
     timing: dict
+    exit_status: int = 1  # what pil-run exits with (pil_bench.stop)
+    unrecorded: str | None = None  # what run.json could not hold (a full disk), or None
 
     @property
     def ok(self) -> bool:
@@ -178,6 +183,7 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
     world = World(sc, seed, dt, steps)
     internals = [f"fcs_{n}" for n in loopback.internals(controller)] if opt.internals else []
     columns = COLUMNS + internals + COLUMNS_TIMING
+    link = make_link(opt.link, device=opt.device, baud=opt.baud, peer=opt.peer, bind=opt.bind)
     run_dir = make_run_dir(opt.out, sc.name, controller, opt.link)
     info = {
         "scenario": {"name": sc.name, "file": str(sc.path), "variant": sc.variant,
@@ -195,57 +201,96 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         "versions": _versions(),
         "command": sys.argv,
     }
-    rec = Recorder(run_dir, columns, info)
+    try:
+        rec = Recorder(run_dir, columns, info)
+    except StorageError:
+        shutil.rmtree(run_dir, ignore_errors=True)  # nothing flown: no folder without run.json
+        raise
     spec = FirmwareSpec(airframe=airframe, airframe_file=run_dir / "firmware.toml",
                         controller=controller, rate=rate, param_set=param_set,
                         overrides=overrides, internals=opt.internals,
                         log_file=run_dir / "firmware.log",
                         signing_key=Path(opt.signing_key).resolve() if key else None)
-    spec.airframe_file.write_text("[airframe]\n" + "".join(
-        f"{k} = {v!r}\n" for k, v in airframe.items()))
-    link = make_link(opt.link, device=opt.device, baud=opt.baud, peer=opt.peer, bind=opt.bind)
     if faults.active:
         link = FaultyLink(link, faults, seed)
     session = HostSession(link, rec, opt.answer_timeout, opt.retries, signing_key=key, rate=rate,
                           signing_stamps=_signing_stamps(opt.signing_key, key))
     info["link"]["time_base_usec"] = session.time_base
+    done: list[RunResult] = []
+    with signals_stop_the_run() as stopping:
+        try:
+            _fly(world, session, rec, spec, opt, info, dt, steps, len(internals), stopping, done)
+        except KeyboardInterrupt as sig:  # in the instant between the flight and its end
+            if not done:
+                raise
+            done[0].exit_status = signal_status(getattr(sig, "signum", signal.SIGINT))
+    return done[0]
+
+
+def _fly(world: World, session: HostSession, rec: Recorder, spec: FirmwareSpec,
+         opt: RunOptions, info: dict, dt: float, steps: int, n_internals: int,
+         stopping, done: list) -> None:
+    """The handshake, the parameters, the steps; then, however it ended, the folder finished
+    (the autopilot stopped, run.json saying how and why) and its RunResult put in ``done``."""
+    link = session.link
     timing = {"misses": 0, "retries": 0}
-    status, reason = "crashed", "unknown"
+    status, reason, exit_status = "crashed", "unknown", 1
     t_wall0 = time.perf_counter()
     try:
+        rec.write_file(spec.airframe_file.name, "[airframe]\n" + "".join(
+            f"{k} = {v!r}\n" for k, v in spec.airframe.items()))
         link.open(None if opt.external else spec)
         info["link"]["endpoint"] = link.describe()
         session.handshake(HOME, opt.handshake_timeout)
         # the loopback autopilot was started with the overrides; an external one is given them
-        reported = session.parameters(overrides if opt.external else None)
-        info["controller"].update(_flown(reported, controller, param_set, rate))
+        reported = session.parameters(spec.overrides if opt.external else None)
+        info["controller"].update(_flown(reported, spec.controller, spec.param_set, spec.rate))
         rec.note(controller=info["controller"])
         timing["loop_start"] = time.perf_counter()
-        status, reason = _loop(world, session, rec, timing, opt, dt, steps, len(internals))
+        status, reason = _loop(world, session, rec, timing, opt, dt, steps, n_internals)
+        exit_status = 0 if status == "completed" else 1
+    except Terminated as sig:
+        status, exit_status = "interrupted", signal_status(sig.signum)
+        reason = (f"terminated by signal {sig.signum} ({signal.Signals(sig.signum).name}) "
+                  f"after {rec.rows} steps")
     except KeyboardInterrupt:
-        status, reason = "interrupted", f"stopped by the user (Ctrl-C) after {rec.rows} steps"
+        status, exit_status = "interrupted", signal_status(signal.SIGINT)
+        reason = f"stopped by the user (Ctrl-C) after {rec.rows} steps"
+    except StorageError as err:
+        status, reason, exit_status = "failed", f"{err} (after {rec.rows} steps)", EX_IOERR
     except BenchError as err:
         status, reason = "failed", f"{err} (after {rec.rows} steps)"
     except Exception as err:  # a bug: still leave the folder, say what happened
         status, reason = "crashed", f"{type(err).__name__}: {err} (after {rec.rows} steps)"
     finally:
+        stopping.finishing = True
         now = time.perf_counter()
         wall = now - t_wall0
         loop = now - timing.pop("loop_start", now)
         try:
-            link.close()
+            link.close()  # the autopilot the bench started stops here, whatever happened
         except Exception:
             pass
         unwritten = rec.end_steps()
         reason += f"; {unwritten}" if unwritten else ""
-        metrics, summary = _summary(run_dir, rec.rows)
+        try:
+            metrics, summary = _summary(rec.dir, rec.rows)
+        except Exception as err:  # the rows are on disk; a report can compute these again
+            metrics, summary = {}, {}
+            reason += f"; metrics not computed ({type(err).__name__}: {err})"
         timing.update(_timing(summary, rec.rows, wall, loop, session))
         unsaved = session.save_stamps()
         if unsaved:
             info["link"]["signing_stamps"] = unsaved
         timing["autopilot"] = _autopilot_counts(link, spec.log_file)
-        rec.finish(status, reason, metrics=metrics, timing=timing)
-    return RunResult(run_dir, status, reason, metrics, timing)
+        if stopping.late:
+            exit_status = signal_status(stopping.late)
+            reason += f"; signal {stopping.late} came while the run folder was finished"
+        rec.finish(status, reason, metrics=metrics, timing=timing, exit_status=exit_status)
+        if rec.unrecorded and exit_status == 0:
+            exit_status = EX_IOERR
+        done.append(RunResult(rec.dir, status, reason, metrics, timing, exit_status,
+                              rec.unrecorded))
 
 
 def _loop(world: World, session: HostSession, rec: Recorder, timing: dict, opt: RunOptions,

@@ -10,11 +10,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
 from pathlib import Path
 
 from . import flights, options
-from .errors import BenchError, ConfigError
+from .errors import BenchError, ConfigError, StorageError
+from .stop import EX_IOERR, signal_status
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -161,20 +163,28 @@ def main(argv: list[str] | None = None) -> int:
                          max_misses=args.max_misses, internals=not args.no_internals,
                          signing_key=args.signing_key, faults=_fault_args(args))
         result = _run_with_progress(sc, opt, console, quiet=args.quiet)
+    except StorageError as err:  # the run folder could not even be started
+        options.error(console, f"pil-run: {err}")
+        return EX_IOERR
     except BenchError as err:
         options.error(console, f"pil-run: {err}")
         return 2
-    except KeyboardInterrupt:  # before the run folder exists (a run in flight handles its own)
+    except KeyboardInterrupt as sig:  # before the run folder exists (a run handles its own)
         options.error(console, "pil-run: interrupted before the run started")
-        return 130
+        return signal_status(getattr(sig, "signum", signal.SIGINT))
     from .report import summary_table
 
-    console.print(summary_table(result))
-    style = "green" if result.ok else "bold red"
-    console.print(f"{result.status}: {result.reason}", style=style, markup=False, highlight=False,
-                  soft_wrap=True)
-    console.print(f"run folder: {result.run_dir}", markup=False, highlight=False)
-    return 0 if result.ok else 1
+    try:
+        console.print(summary_table(result))
+        style = "green" if result.ok else "bold red"
+        console.print(f"{result.status}: {result.reason}", style=style, markup=False,
+                      highlight=False, soft_wrap=True)
+        if result.unrecorded:
+            options.error(console, f"pil-run: {result.unrecorded}")
+        console.print(f"run folder: {result.run_dir}", markup=False, highlight=False)
+    except OSError:  # the terminal is gone (SIGHUP): run.json says it all
+        pass
+    return result.exit_status
 
 
 def _run_with_progress(sc, opt, console, quiet: bool):

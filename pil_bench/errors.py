@@ -26,3 +26,8 @@ class ConfigError(BenchError):
 
 class LinkError(BenchError):
     """The controller side failed: no answer in time, the cable went away, the port is taken."""
+
+
+class StorageError(BenchError):
+    """The run folder cannot be written (a full disk, a file-size limit, a folder gone): the
+    flight stops at the first write that fails; the rows already written stay readable."""

@@ -1,10 +1,16 @@
 """The run folder: run.json, steps.parquet, the .tlog of both directions, pil-fw's log.
 
-Everything is written as the run goes and flushed every second: the step rows as float64 records
-in ``steps.bin`` (with their names in ``columns.json``), the tlog frame by frame. No row is kept
-in memory. At the end, also after Ctrl-C or an error, ``steps.parquet`` is written from
-``steps.bin`` chunk by chunk and run.json says why the run stopped. A process killed outright
-leaves ``steps.bin`` and a run.json whose status is still "running".
+Everything is written as the run goes: each step row, as float64 records, to ``steps.bin``
+(with their names in ``columns.json``) when it is flown, the tlog frame by frame, flushed every
+second. No row is kept in memory. At the end, also after Ctrl-C or an error, ``steps.parquet``
+is written from ``steps.bin`` chunk by chunk and run.json says why the run stopped. A process
+killed outright leaves ``steps.bin`` and a run.json whose status is still "running".
+
+A write the disk refuses (full, or a file-size limit) raises StorageError at once: the flight
+stops there, ``steps.bin`` keeps exactly the rows written before (a row cut short is cut off),
+and the folder is still finished: a reserve (``RESERVE``, written when the run starts) is given
+back for run.json; if even that does not fit, a run.json of status and reason only, written
+over the first; and the caller learns what could not be recorded (``unrecorded``).
 
 ``steps.parquet`` is the successor of the ``steps.csv`` of earlier run folders: formatting a
 hundred floats as text costs several times more than writing them as Parquet, even in Arrow's C
@@ -25,8 +31,13 @@ from collections.abc import Iterator, Mapping
 from datetime import UTC, datetime
 from pathlib import Path
 
+from .errors import ConfigError, StorageError
+
 STEPS = "steps.parquet"
 CHUNK_ROWS = 16384  # rows per Parquet row group, and per chunk read or computed on
+RESERVE = ".reserve"  # space held for the end of the run: run.json with its reason
+RESERVE_BYTES = 256 * 1024  # several times a run.json, its refused sources included
+NAME_MAX_BYTES = 100  # of a scenario's name: the run folder's name stays far below 255
 
 
 def _jsonable(obj):
@@ -47,7 +58,26 @@ def write_json(path: Path, data: dict) -> None:
     os.replace(tmp, path)  # never a half-written run.json
 
 
+def name_problem(name: str) -> str | None:
+    """Why ``name`` cannot be part of a run folder's name, or None: one path component, never
+    "..", "/" or NUL, short enough for any filesystem."""
+    if not name:
+        return "must not be empty (it names the run folder)"
+    if not all(ch.isalnum() or ch in "-_." for ch in name):
+        return "must be letters, digits, '-', '_' or '.' (it names the run folder)"
+    size = len(name.encode("utf-8"))
+    if size > NAME_MAX_BYTES:
+        return (f"is {size} bytes long, at most {NAME_MAX_BYTES} (it names the run folder)")
+    return None
+
+
 def make_run_dir(root: Path, scenario: str, fcs: str, link: str) -> Path:
+    """A new folder ``<time>-<scenario>-<fcs>-<link>`` directly under ``root``, whatever the
+    names hold (one refused is a ConfigError)."""
+    for key, name in (("name", scenario), ("controller", fcs), ("--link", link)):
+        problem = name_problem(name)
+        if problem:
+            raise ConfigError(key, f"{name[:40]!r}{'...' if len(name) > 40 else ''} {problem}")
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     base = Path(root) / f"{stamp}-{scenario}-{fcs}-{link}"
     path, n = base, 1
@@ -58,6 +88,8 @@ def make_run_dir(root: Path, scenario: str, fcs: str, link: str) -> Path:
         except FileExistsError:
             n += 1
             path = base.with_name(f"{base.name}-{n}")
+        except OSError as err:
+            raise StorageError(f"cannot make the run folder {path}: {err.strerror}") from None
 
 
 class Recorder:
@@ -67,15 +99,39 @@ class Recorder:
         self.info = dict(info)
         self.info["status"] = "running"
         self.info["started"] = datetime.now(UTC).isoformat()
-        write_json(self.dir / "run.json", self.info)
-        (self.dir / "columns.json").write_text(json.dumps(columns) + "\n")
-        self._bin = open(self.dir / "steps.bin", "wb")
-        self._tlog = open(self.dir / "mavlink.tlog", "wb")
-        self._last_flush = time.monotonic()
         self.rows = 0
+        self.unrecorded: str | None = None  # what the disk kept from run.json, if not all
+        self._row_bytes = 8 * len(columns)
+        self._fd = -1
+        self._tlog = None
+        try:
+            write_json(self.dir / "run.json", self.info)
+            (self.dir / "columns.json").write_text(json.dumps(columns) + "\n")
+            self._fd = os.open(self.dir / "steps.bin", os.O_WRONLY | os.O_CREAT | os.O_TRUNC,
+                               0o644)
+            self._tlog = open(self.dir / "mavlink.tlog", "wb")
+            with open(self.dir / RESERVE, "wb") as fh:  # incompressible, so really held
+                fh.write(os.urandom(RESERVE_BYTES))
+        except OSError as err:
+            self._close()
+            raise StorageError(f"cannot start the run folder {self.dir}: {err.strerror} "
+                               f"(nothing was flown)") from None
+        self._last_flush = time.monotonic()
+
+    def _refused(self, what: str, err: OSError) -> StorageError:
+        return StorageError(f"the disk refused to write {what} ({err.strerror or err}): the "
+                            f"flight stopped there, every row flown before is on disk")
 
     def row(self, values: list) -> None:
-        self._bin.write(array("d", values).tobytes())
+        """One step's row, written now: a flown step is a step on disk."""
+        data = array("d", values).tobytes()
+        try:
+            done = os.write(self._fd, data)
+            while done < len(data):  # a write the disk cut short: the rest, or its error
+                done += os.write(self._fd, data[done:])
+        except OSError as err:
+            os.ftruncate(self._fd, self.rows * self._row_bytes)  # no row cut short on disk
+            raise self._refused("steps.bin", err) from None
         self.rows += 1
         now = time.monotonic()
         if now - self._last_flush > 1.0:
@@ -87,42 +143,92 @@ class Recorder:
         frame preceded by its 64-bit big-endian wall-clock time in microseconds."""
         us = int(time.time() * 1e6) if stamp_us is None else stamp_us
         head = struct.pack(">Q", us)
-        self._tlog.write(b"".join(head + f for f in frames))
+        try:
+            self._tlog.write(b"".join(head + f for f in frames))
+        except OSError as err:
+            raise self._refused("mavlink.tlog", err) from None
 
     def flush(self) -> None:
-        self._bin.flush()
-        self._tlog.flush()
+        try:
+            self._tlog.flush()
+        except OSError as err:
+            raise self._refused("mavlink.tlog", err) from None
+
+    def write_file(self, name: str, text: str) -> Path:
+        """A small file of the run folder (e.g. the autopilot's airframe), or StorageError."""
+        path = self.dir / name
+        try:
+            path.write_text(text)
+        except OSError as err:
+            raise self._refused(name, err) from None
+        return path
 
     def note(self, **fields) -> None:
         """Add to run.json now, not only at the end: what a killed run must still say."""
         self.info.update(fields)
-        write_json(self.dir / "run.json", self.info)
+        try:
+            write_json(self.dir / "run.json", self.info)
+        except OSError as err:
+            raise self._refused("run.json", err) from None
 
+    def _close(self) -> str:
+        """Close the step file and the tlog; "" or what the tlog lost."""
+        lost = ""
+        if self._fd >= 0:
+            os.close(self._fd)
+            self._fd = -1
+        if self._tlog is not None and not self._tlog.closed:
+            try:
+                self._tlog.close()
+            except OSError as err:
+                lost = f"the last frames of mavlink.tlog were not written ({err.strerror})"
+        return lost
 
     def end_steps(self) -> str:
-        """No more rows: steps.parquet from steps.bin, which is then removed. Returns "" or,
-        when the disk refuses steps.parquet, why; the rows then stay in steps.bin."""
-        if self._bin.closed:
+        """No more rows: the files closed, the reserve given back, steps.parquet from
+        steps.bin, which is then removed. Returns "" or what the disk would not keep (the rows
+        then stay in steps.bin)."""
+        if self._fd < 0 and (self._tlog is None or self._tlog.closed):
             return ""
-        self._bin.close()
+        lost = [self._close()]
+        try:
+            os.remove(self.dir / RESERVE)
+        except OSError:
+            pass
         try:
             write_parquet(self.dir, self.columns)
         except OSError as err:
             tmp = self.dir / (STEPS + ".tmp")
             if tmp.is_file():
                 tmp.unlink()
-            return f"{STEPS} not written ({err}): the rows stay in steps.bin"
-        return ""
+            lost.append(f"{STEPS} not written ({err.strerror or err}): the rows stay in "
+                        f"steps.bin")
+        return "; ".join(x for x in lost if x)
 
     def finish(self, status: str, reason: str, **extra) -> None:
+        """run.json says how and why the run ended: whole if it fits, else its status, reason
+        and rows over the first run.json; ``unrecorded`` says what the disk kept of it."""
         self.end_steps()
-        self._tlog.close()
         self.info.update(extra)
         self.info["status"] = status
         self.info["reason"] = reason
         self.info["finished"] = datetime.now(UTC).isoformat()
         self.info["rows"] = self.rows
-        write_json(self.dir / "run.json", self.info)
+        path = self.dir / "run.json"
+        try:
+            write_json(path, self.info)
+            return
+        except OSError as err:
+            why = err.strerror or str(err)
+        brief = {k: self.info[k] for k in ("status", "reason", "rows", "started", "finished")}
+        brief["note"] = f"the full run.json did not fit ({why}): this is its end only"
+        try:
+            with open(path, "r+b") as fh:  # over blocks the disk already holds
+                fh.write(json.dumps(_jsonable(brief)).encode() + b"\n")
+                fh.truncate()
+            self.unrecorded = f"run.json holds only status, reason and rows ({why})"
+        except OSError as err2:
+            self.unrecorded = f"run.json could not be written ({err2.strerror or err2})"
 
 
 def _binary_chunks(run_dir: Path, columns: list, rows: int) -> Iterator:

@@ -68,7 +68,9 @@ def test_tlog_holds_every_step_both_ways(flights, link):
         assert counts.get(mtype) == steps, mtype
     assert counts["HEARTBEAT"] >= 2  # both ways, at the handshake at least
     assert counts.get("BAD_DATA", 0) == 0
-    assert echoed == [int(round(k * 0.04 * 1e6)) for k in range(steps)]
+    # the session's time base T0 (docs/link.md): step k is T0 + k * 40 000 us at 25 Hz
+    t0 = json.loads((result.run_dir / "run.json").read_text())["link"]["time_base_usec"]
+    assert echoed == [t0 + 40_000 * k for k in range(steps)]
     assert all(b >= a for a, b in zip(stamps, stamps[1:]))
 
 

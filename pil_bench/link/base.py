@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
 
-from ..errors import LinkError
+from ..errors import LinkError, StorageError
 
 
 @dataclass
@@ -87,7 +87,10 @@ class FirmwareProcess:
     START_TIMEOUT = 20.0
 
     def __init__(self, argv: list[str], log_file: Path | None) -> None:
-        self.log = open(log_file, "wb") if log_file else subprocess.DEVNULL
+        try:
+            self.log = open(log_file, "wb") if log_file else subprocess.DEVNULL
+        except OSError as err:
+            raise StorageError(f"cannot write {log_file}: {err.strerror}") from None
         self.log_file = log_file
         try:
             self.proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
