@@ -36,7 +36,7 @@ from .errors import ConfigError, StorageError
 STEPS = "steps.parquet"
 CHUNK_ROWS = 16384  # rows per Parquet row group, and per chunk read or computed on
 RESERVE = ".reserve"  # space held for the end of the run: run.json with its reason
-RESERVE_BYTES = 256 * 1024  # several times a run.json, its refused sources included
+RESERVE_BYTES = 64 * 1024  # twice a run.json (its tmp and itself), refused sources and all
 NAME_MAX_BYTES = 100  # of a scenario's name: the run folder's name stays far below 255
 
 

@@ -1,0 +1,176 @@
+"""A run stopped from outside, or by its disk, still finishes its folder (issue 24.2, 24.3):
+run.json says how and why it ended, the rows on disk are the steps flown, the autopilot the bench
+started is stopped, and the exit status says it.
+
+The full disk is a real one where the machine allows it: a 1 MiB tmpfs mounted in a user and
+mount namespace of its own (``unshare -rm``), filled by another writer during the flight. Where it
+does not, that test is skipped; the file-size limit (RLIMIT_FSIZE, through the same write path)
+runs everywhere."""
+
+import json
+import os
+import resource
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from pil_bench.recorder import read_steps
+from pil_bench.stop import EX_IOERR
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _folder(out: Path) -> Path:
+    (folder,) = [p for p in out.iterdir() if p.is_dir()]
+    return folder
+
+
+def _autopilots_of(pid: int) -> list[int]:
+    """The pil-fw processes whose parent is ``pid``."""
+    found = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                stat = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()
+                cmd = open(f"/proc/{d}/cmdline").read()
+            except OSError:
+                continue
+            if int(stat[1]) == pid and "firmware_stub.main" in cmd:
+                found.append(int(d))
+    return found
+
+
+def _gone(pid: int) -> bool:
+    try:
+        state = open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return True
+    return state == "Z"
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP])
+def test_sigterm_and_sighup_finish_the_folder_and_stop_the_autopilot(tmp_path, signum):
+    proc = subprocess.Popen([sys.executable, "-m", "pil_bench.cli", "scenario2", "--link", "udp",
+                             "--quiet", "--out", str(tmp_path)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    children = []
+    while time.monotonic() < deadline:  # until rows are on disk and the autopilot is known
+        binary = list(tmp_path.glob("*/steps.bin"))
+        children = children or _autopilots_of(proc.pid)
+        if binary and binary[0].stat().st_size > 0 and children:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signum)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signum, err
+    assert "Traceback" not in err
+    info = json.loads((_folder(tmp_path) / "run.json").read_text())
+    assert info["status"] == "interrupted"
+    assert info["reason"].startswith(f"terminated by signal {signum} (")
+    assert info["exit_status"] == 128 + signum
+    assert 0 < info["rows"] == len(read_steps(_folder(tmp_path))["t"]) < info["steps"]
+    assert (_folder(tmp_path) / "steps.parquet").is_file()
+    assert children and all(_gone(pid) for pid in children)
+    log = (_folder(tmp_path) / "firmware.log").read_text().strip().splitlines()
+    assert "steps answered" in log[-1]  # pil-fw stopped as asked, and said what it saw
+
+
+def _limited(limit: int):
+    def apply():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    return apply
+
+
+def test_a_file_size_limit_stops_the_flight_at_the_first_refused_write(tmp_path):
+    """RLIMIT_FSIZE makes the kernel refuse a write past 200 kB (EFBIG), as a full disk would:
+    steps.bin reaches it first. One line says so; the rows written before stay readable and are
+    the steps flown; exit status 74."""
+    out = subprocess.run([sys.executable, "-m", "pil_bench.cli", "scenario2", "--link", "udp",
+                          "--quiet", "--out", str(tmp_path)], capture_output=True, text=True,
+                         timeout=120, preexec_fn=_limited(200_000))
+    assert out.returncode == EX_IOERR, out.stderr
+    assert "Traceback" not in out.stderr
+    (line,) = [x for x in out.stderr.splitlines() if x.startswith("failed: ")]
+    assert "the disk refused to write steps.bin (File too large): the flight stopped there" in line
+    folder = _folder(tmp_path)
+    info = json.loads((folder / "run.json").read_text())
+    assert info["status"] == "failed" and info["reason"] in line
+    assert info["exit_status"] == EX_IOERR
+    rows = len(read_steps(folder)["t"])
+    assert 0 < info["rows"] == rows < info["steps"]
+    assert rows * 8 * len(json.loads((folder / "columns.json").read_text())) <= 200_000
+
+
+FLY_ON_A_SMALL_DISK = """if True:
+    import json, os, shutil, sys
+    from pathlib import Path
+    from pil_bench.bench import RunOptions, run
+    from pil_bench.recorder import RESERVE, read_steps
+    from pil_bench.scenario import load_scenario
+    disk, copy, also_reserve = Path(sys.argv[1]), Path(sys.argv[2]), sys.argv[3] == "1"
+
+    def fill(done, total):  # another writer takes the disk during the flight
+        if done > 50 and not (disk / "filler").exists():
+            with open(disk / "filler", "wb", buffering=0) as fh:
+                for size in (1 << 16, 1 << 12, 1 << 8, 1):
+                    try:
+                        while True:
+                            fh.write(os.urandom(size))
+                    except OSError:
+                        pass
+            if also_reserve:  # the reserve taken too: run.json cannot grow at all
+                folder = next(p for p in disk.iterdir() if p.is_dir())
+                os.truncate(folder / RESERVE, 0)
+                with open(disk / "filler", "ab", buffering=0) as fh:
+                    try:
+                        while True:
+                            fh.write(os.urandom(256))
+                    except OSError:
+                        pass
+    r = run(load_scenario("scenario2"), RunOptions(link="udp", out=disk, progress=fill))
+    shutil.copytree(r.run_dir, copy)
+    print(json.dumps({"status": r.status, "reason": r.reason, "exit_status": r.exit_status,
+                      "unrecorded": r.unrecorded, "rows": len(read_steps(r.run_dir)["t"])}))
+"""
+
+
+def _can_mount_tmpfs(where: Path) -> bool:
+    where.mkdir()
+    try:
+        done = subprocess.run(["unshare", "-rm", "sh", "-c",
+                               f"mount -t tmpfs -o size=64k tmpfs {where}"],
+                              capture_output=True, timeout=20)
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return done.returncode == 0
+
+
+@pytest.mark.parametrize("reserve_taken", [False, True])
+def test_a_disk_that_fills_during_the_flight(tmp_path, reserve_taken):
+    disk = tmp_path / "disk"
+    if not _can_mount_tmpfs(disk):
+        pytest.skip("no tmpfs can be mounted here (unshare -rm); the RLIMIT_FSIZE test stands")
+    copy = tmp_path / "copy"
+    done = subprocess.run(
+        ["unshare", "-rm", "sh", "-c", 'mount -t tmpfs -o size=1m tmpfs "$0" && exec "$1" -c '
+         '"$2" "$0" "$3" "$4"', str(disk), sys.executable, FLY_ON_A_SMALL_DISK, str(copy),
+         "1" if reserve_taken else "0"],
+        capture_output=True, text=True, timeout=180, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    r = json.loads(done.stdout.strip().splitlines()[-1])
+    assert r["status"] == "failed" and r["exit_status"] == EX_IOERR
+    assert "(No space left on device): the flight stopped there" in r["reason"]
+    info = json.loads((copy / "run.json").read_text())
+    assert (info["status"], info["reason"]) == ("failed", r["reason"])
+    assert 51 <= info["rows"] == r["rows"] == len(read_steps(copy)["t"]) < 2500
+    if reserve_taken:  # only the end fits: status, reason and rows over the first run.json
+        assert r["unrecorded"].startswith("run.json holds only status, reason and rows")
+        assert "did not fit" in info["note"] and "metrics" not in info
+    else:
+        assert r["unrecorded"] is None and info["exit_status"] == EX_IOERR
+        assert info["metrics"]["ise"]["x"] > 0  # the whole run.json, from the rows on disk
