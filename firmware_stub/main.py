@@ -63,8 +63,12 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with open(args.airframe, "rb") as fh:
             airframe = Airframe.from_mapping(tomllib.load(fh).get("airframe", {}))
-        if not (1.0 <= args.rate <= 2000.0):
-            raise ValueError(f"--rate must be between 1 and 2000 Hz, got {args.rate}")
+        for flag, value, lo, hi in (("--rate", args.rate, 1.0, 2000.0),
+                                    ("--port", args.port, 0, 65535),
+                                    ("--baud", args.baud, 1, 20_000_000),
+                                    ("--idle-timeout", args.idle_timeout, 0.0, 86400.0)):
+            if not lo <= value <= hi:  # NaN too
+                raise ValueError(f"{flag} must be from {lo:g} to {hi:g}, got {value!r}")
         key = stamps = None
         if args.signing_key:
             from mavhil.contract import FW_SYSID
@@ -94,6 +98,9 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, ValueError, tomllib.TOMLDecodeError) as err:
         text = err.strerror if isinstance(err, OSError) and err.strerror else err
         print(f"pil-fw: {text}", file=sys.stderr)
+        return 2
+    except RecursionError:
+        print(f"pil-fw: {args.airframe} is nested too deeply to be read", file=sys.stderr)
         return 2
     except Exception as err:  # a bug: one line, never a traceback
         print(f"pil-fw: internal error at start: {type(err).__name__}: {err}", file=sys.stderr)

@@ -29,9 +29,10 @@ from .link import FirmwareSpec, loopback, make_link
 from .link.faults import Faults, FaultyLink
 from .metrics import COLUMNS as METRIC_COLUMNS
 from .metrics import percentiles_chunks, run_metrics_chunks
-from .recorder import Recorder, iter_steps, make_run_dir
+from .recorder import RESERVE_BYTES, Recorder, iter_steps, make_run_dir
 from .rng import stream
-from .scenario import Scenario
+from .scenario import SCENARIO_SCHEMA, Scenario
+from .schema import Field, check_field
 from .sensors import HOME, Sensors
 from .session import HostSession
 from .stop import EX_IOERR, Terminated, signal_status, signals_stop_the_run
@@ -69,6 +70,30 @@ class RunOptions:
     faults: dict = field(default_factory=dict)  # fault name -> value, over the scenario's [faults]
     signing_key: Path | None = None  # MAVLink 2 signing key file, given to pil-fw too
     progress: Callable[[int, int], None] | None = None
+
+
+# The range of every number a run is given besides its scenario (RunOptions' fields, pil-run's
+# options of the same names); --rate, --duration and --seed take the scenario's own ranges.
+OPTION_FIELDS = {
+    "rate": SCENARIO_SCHEMA["rate"],
+    "duration": SCENARIO_SCHEMA["duration"],
+    "seed": SCENARIO_SCHEMA["seed"],
+    "answer_timeout": Field("float", positive=True, maximum=60.0, unit="s"),
+    "retries": Field("int", minimum=0, maximum=10_000),
+    "deadline": Field("float", positive=True, maximum=1.0, unit="1"),
+    "max_misses": Field("int", minimum=1, maximum=1_000_000),
+    "baud": Field("int", minimum=1, maximum=20_000_000, unit="baud"),
+    "handshake_timeout": Field("float", positive=True, maximum=3600.0, unit="s"),
+}
+
+
+def check_options(opt) -> None:
+    """Refuse a number of ``opt`` (RunOptions, or pil-run's parsed arguments) out of its range,
+    as its command-line option (ConfigError "--answer-timeout: ...")."""
+    for name, f in OPTION_FIELDS.items():
+        value = getattr(opt, name, None)
+        if value is not None:
+            check_field("--" + name.replace("_", "-"), value, f)
 
 
 @dataclass
@@ -165,6 +190,7 @@ COLUMNS_TIMING = ["t_send", "t_recv", "rtt_ms", "late_ms", "retries", "missed"]
 def run(sc: Scenario, opt: RunOptions) -> RunResult:
     if opt.pace not in PACES:
         raise ConfigError("--pace", f"must be one of {', '.join(PACES)}, got {opt.pace!r}")
+    check_options(opt)
     rate = opt.rate or sc.rate
     dt = 1.0 / rate
     duration = opt.duration or sc.data["duration"]
@@ -176,7 +202,10 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
     sc_set, sc_params = sc.controller_choice(controller)
     param_set = opt.param_set or sc_set
     overrides = dict(sc_params) | dict(opt.params)
-    loopback.check(controller, param_set, overrides)  # a typo is refused before anything starts
+    # a typo or a value out of range is refused before anything starts, naming where it is
+    loopback.check(controller, param_set, sc_params, f"controllers.{controller}.params.",
+                   str(sc.path))
+    loopback.check(controller, param_set, dict(opt.params))
     airframe = firmware_airframe(sc.vehicle)
     faults = _faults(sc, opt)
     key = _signing_key(opt.signing_key)
@@ -184,6 +213,8 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
     internals = [f"fcs_{n}" for n in loopback.internals(controller)] if opt.internals else []
     columns = COLUMNS + internals + COLUMNS_TIMING
     link = make_link(opt.link, device=opt.device, baud=opt.baud, peer=opt.peer, bind=opt.bind)
+    _check_room(opt.out, steps, len(columns), ("--duration", None) if opt.duration else
+                ("duration", str(sc.path)), f"{duration:g} s at {rate:g} Hz")
     run_dir = make_run_dir(opt.out, sc.name, controller, opt.link)
     info = {
         "scenario": {"name": sc.name, "file": str(sc.path), "variant": sc.variant,
@@ -512,6 +543,28 @@ def _faults(sc: Scenario, opt: RunOptions) -> Faults:
             except ConfigError as err:
                 raise ConfigError("--" + name.replace("_", "-"), err.reason) from None
     return base.merged(**opt.faults)
+
+
+def _check_room(out: Path, steps: int, n_columns: int, key: tuple[str, str | None],
+                flight: str) -> None:
+    """Refuse a run whose rows alone (steps.bin, float64 each) would not fit in the free space
+    of the disk its folder goes to: it would stop there."""
+    need = steps * 8 * n_columns + RESERVE_BYTES
+    where = Path(out).absolute()
+    while not where.exists():
+        where = where.parent
+    free = shutil.disk_usage(where).free
+    if need > free:
+        raise ConfigError(key[0], f"{flight} is {steps} steps, whose rows alone take "
+                                  f"{_size(need)}; {where} has {_size(free)} free", key[1])
+
+
+def _size(n: int) -> str:
+    for unit in ("B", "kB", "MB", "GB"):
+        if n < 1000:
+            return f"{n:.0f} {unit}"
+        n /= 1000
+    return f"{n:.1f} TB"
 
 
 def _signing_stamps(path: Path | None, key: bytes | None):

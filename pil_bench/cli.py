@@ -88,24 +88,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _check_args(a) -> None:
-    from .scenario import check_rate
+    from .bench import check_options
 
-    if a.rate is not None:
-        check_rate(a.rate)
-    if a.duration is not None and not (math.isfinite(a.duration) and a.duration > 0):
-        raise ConfigError("--duration", f"must be a positive number of seconds, got {a.duration!r}")
-    if a.seed is not None and a.seed < 0:
-        raise ConfigError("--seed", f"must be a non-negative integer, got {a.seed}")
-    if not (math.isfinite(a.answer_timeout) and a.answer_timeout > 0):
-        raise ConfigError("--answer-timeout", f"must be positive, got {a.answer_timeout!r}")
-    if a.retries < 0:
-        raise ConfigError("--retries", f"must be 0 or more, got {a.retries}")
-    if not (0.0 < a.deadline <= 1.0):
-        raise ConfigError("--deadline", f"must be in (0, 1], got {a.deadline!r}")
-    if a.max_misses < 1:
-        raise ConfigError("--max-misses", f"must be at least 1, got {a.max_misses}")
-    if not 0 < a.baud <= 20_000_000:
-        raise ConfigError("--baud", f"must be a positive rate up to 20000000, got {a.baud}")
+    check_options(a)  # every number within its range (bench.OPTION_FIELDS)
     if a.external and a.link == "serial" and not a.device:
         raise ConfigError("--device", "--external --link serial needs the autopilot's serial "
                           "device, e.g. --device /dev/ttyACM0")

@@ -11,23 +11,19 @@ from importlib import resources
 from pathlib import Path
 
 from .errors import ConfigError
+from .link import loopback
 from .link.faults import FAULT_FIELDS
-from .schema import Field, Table, validate
-
-
-def _file_name(v):
-    ok = all(ch.isalnum() or ch in "-_." for ch in v)
-    return None if ok else "must be letters, digits, '-', '_' or '.' (it names the run folder)"
-
+from .recorder import NAME_MAX_BYTES, name_problem
+from .schema import HORIZONTAL_M, POSITION_UP, TIME_S, Field, Table, check_field, validate
 
 VEC3 = dict(kind="vec", size=3)
 OFF = "Switches the source on; off, its other keys are still checked but not used."
 
 SCENARIO_SCHEMA = {
-    "name": Field("str", check=_file_name, doc=(
+    "name": Field("str", check=name_problem, doc=(
         "Names the flight: the run folder `runs/<time>-<name>-<controller>-<link>/`, run.json's "
         "`scenario.name`, and the scenario's rows and titles in pil-compare's report. Letters, "
-        "digits, `-`, `_` and `.` only.")),
+        f"digits, `-`, `_` and `.` only, at most {NAME_MAX_BYTES} bytes.")),
     "description": Field("str", default="(no description)",
                          doc="One line of prose about the flight, kept in run.json."),
     "duration": Field("float", positive=True, maximum=86400.0, unit="s", doc=(
@@ -50,7 +46,7 @@ SCENARIO_SCHEMA = {
     "initial": Table(
         "Where the vehicle is at t = 0, at rest. On the ground (z = 0) it must be level enough "
         "for its vehicle's `limits.crash_tilt_deg`.",
-        position=Field(**VEC3, default=[0.0, 0.0, 0.0], unit="m",
+        position=Field(**VEC3, default=[0.0, 0.0, 0.0], **POSITION_UP, unit="m",
                        doc="[x, y, z up]; z = 0 is on the ground."),
         attitude_deg=Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=-180.0, maximum=180.0,
                            unit="deg", doc="[roll, pitch, yaw], ZYX Euler angles."),
@@ -83,25 +79,28 @@ SCENARIO_SCHEMA = {
     "aero_disturbance": Table(
         "The aerodynamic force of eq. (82) from the wind relative to the vehicle.",
         enabled=Field("bool", default=False, doc=OFF),
-        k_d=Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0, unit="N s²/m²",
+        k_d=Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0, maximum=100.0, unit="N s²/m²",
                   doc="k_d per NED axis: d = -k_d (v - v_w)|v - v_w|."),
     ),
     "attitude_disturbance": Table(
         "The torques of eq. (83): A_i sin(ω_i t + φ_i) about each body axis from t_on on.",
         enabled=Field("bool", default=False, doc=OFF),
-        t_on=Field("float", default=0.0, minimum=0.0, unit="s", doc="Switch-on time."),
-        amplitude=Field(**VEC3, default=[0.0, 0.0, 0.0], unit="N m",
+        t_on=Field("float", default=0.0, minimum=0.0, maximum=TIME_S, unit="s",
+                   doc="Switch-on time."),
+        amplitude=Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=-1e3, maximum=1e3, unit="N m",
                         doc="A about roll, pitch, yaw."),
-        omega=Field(**VEC3, default=[0.0, 0.0, 0.0], unit="rad/s", doc="ω per axis."),
-        phase=Field(**VEC3, default=[0.0, 0.0, 0.0], unit="rad",
-                    doc="φ per axis (π/2 makes a sine a cosine)."),
+        omega=Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0, maximum=1e4, unit="rad/s",
+                    doc="ω per axis."),
+        phase=Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=-math.tau, maximum=math.tau,
+                    unit="rad", doc="φ per axis (π/2 makes a sine a cosine)."),
     ),
     "sensors": {
         "gyro": Table(
             "The gyro's error, eq. (84): measured = true + bias + N(0, sigma²) per sample.",
             enabled=Field("bool", default=False, doc=OFF),
-            bias=Field(**VEC3, default=[0.0, 0.0, 0.0], unit="rad/s", doc="Bias per body axis."),
-            sigma=Field("float", default=0.0, minimum=0.0, unit="rad/s",
+            bias=Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=-10.0, maximum=10.0,
+                       unit="rad/s", doc="Bias per body axis."),
+            sigma=Field("float", default=0.0, minimum=0.0, maximum=10.0, unit="rad/s",
                         doc="Standard deviation of the white noise, per sample."),
         ),
         # eq. (85), P = P_true + rand(.) P_e: "normal" reads rand(.) as (84)'s text reads it,
@@ -113,9 +112,9 @@ SCENARIO_SCHEMA = {
             distribution=Field("str", default="normal", choices=("normal", "uniform"), doc=(
                 "`normal`: error ~ N(0, sigma²); `uniform`: (85) as printed, an error between "
                 "0 and p_e (mean p_e/2). Each reads only its own size; the other must be 0.")),
-            sigma=Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0, unit="m",
+            sigma=Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0, maximum=100.0, unit="m",
                         doc="Standard deviation per axis [x, y, z], with `normal`."),
-            p_e=Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0, unit="m",
+            p_e=Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0, maximum=100.0, unit="m",
                       doc="P_e per axis [x, y, z], with `uniform`."),
         ),
         # Not in the paper (its eq. 85 errs the position only): the GPS velocity's error, for
@@ -124,7 +123,7 @@ SCENARIO_SCHEMA = {
             "The GPS velocity's error (not in the paper): measured = true + N(0, sigma²); read "
             "by FCS1-3, not by FCS4, which is velocity-free.",
             enabled=Field("bool", default=False, doc=OFF),
-            sigma=Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0, unit="m/s",
+            sigma=Field(**VEC3, default=[0.0, 0.0, 0.0], minimum=0.0, maximum=50.0, unit="m/s",
                         doc="Standard deviation per NED axis, per sample."),
         ),
     },
@@ -156,18 +155,20 @@ VEHICLE_SCHEMA = {
         mass=Field("float", positive=True, maximum=1000.0, unit="kg", doc="Mass m."),
         arm=Field("float", positive=True, maximum=10.0, unit="m",
                   doc="Moment arm l of eq. (13): centre to each rotor."),
-        jxx=Field("float", positive=True, unit="kg m²", doc="Inertia J_xx."),
-        jyy=Field("float", positive=True, unit="kg m²", doc="Inertia J_yy."),
-        jzz=Field("float", positive=True, unit="kg m²", doc="Inertia J_zz."),
+        jxx=Field("float", positive=True, maximum=1e4, unit="kg m²", doc="Inertia J_xx."),
+        jyy=Field("float", positive=True, maximum=1e4, unit="kg m²", doc="Inertia J_yy."),
+        jzz=Field("float", positive=True, maximum=1e4, unit="kg m²", doc="Inertia J_zz."),
         g=Field("float", positive=True, maximum=30.0, unit="m/s²", doc="Gravity."),
     ),
     "rotor": Table(
         "The four rotors (PX4 quad-X): thrust c_t ω² and drag torque c_d ω² each (eqs. 12-13).",
-        omega_max=Field("float", positive=True, unit="rad/s",
+        omega_max=Field("float", positive=True, maximum=1e5, unit="rad/s",
                         doc="Rotor speed at full command (1); a command c asks c × omega_max."),
-        ct=Field("float", positive=True, unit="N s²/rad²", doc="Thrust coefficient c_t."),
-        cd=Field("float", positive=True, unit="N m s²/rad²", doc="Drag-torque coefficient c_d."),
-        inertia=Field("float", minimum=0.0, unit="kg m²", doc=(
+        ct=Field("float", positive=True, maximum=1.0, unit="N s²/rad²",
+                 doc="Thrust coefficient c_t."),
+        cd=Field("float", positive=True, maximum=1.0, unit="N m s²/rad²",
+                 doc="Drag-torque coefficient c_d."),
+        inertia=Field("float", minimum=0.0, maximum=1.0, unit="kg m²", doc=(
             "Rotor inertia J_r of the gyroscopic term of eq. (10); in the plant only with "
             "`[unmodelled] enabled`.")),
         time_constant=Field("float", default=0.0, minimum=0.0, maximum=10.0, unit="s", doc=(
@@ -177,24 +178,26 @@ VEHICLE_SCHEMA = {
     "friction": Table(
         "Aerodynamic friction moments of eq. (10), -c ω|ω| about each axis; in the plant only "
         "with `[unmodelled] enabled`.",
-        c_phi=Field("float", minimum=0.0, unit="N m s²/rad²", doc="About roll."),
-        c_theta=Field("float", minimum=0.0, unit="N m s²/rad²", doc="About pitch."),
-        c_psi=Field("float", minimum=0.0, unit="N m s²/rad²", doc="About yaw."),
+        c_phi=Field("float", minimum=0.0, maximum=100.0, unit="N m s²/rad²", doc="About roll."),
+        c_theta=Field("float", minimum=0.0, maximum=100.0, unit="N m s²/rad²",
+                      doc="About pitch."),
+        c_psi=Field("float", minimum=0.0, maximum=100.0, unit="N m s²/rad²", doc="About yaw."),
     ),
     "drag": Table(
         "Translational drag K_a of eqs. (11) and (16), -k v per NED axis; in the plant only with "
         "`[unmodelled] enabled`.",
-        k_x=Field("float", minimum=0.0, unit="N s/m", doc="Along north."),
-        k_y=Field("float", minimum=0.0, unit="N s/m", doc="Along east."),
-        k_z=Field("float", minimum=0.0, unit="N s/m", doc="Along down."),
+        k_x=Field("float", minimum=0.0, maximum=1e3, unit="N s/m", doc="Along north."),
+        k_y=Field("float", minimum=0.0, maximum=1e3, unit="N s/m", doc="Along east."),
+        k_z=Field("float", minimum=0.0, maximum=1e3, unit="N s/m", doc="Along down."),
     ),
     "limits": Table(
         "When a flight ends \"diverged\" instead of flying on.",
-        crash_speed=Field("float", default=3.0, positive=True, unit="m/s",
+        crash_speed=Field("float", default=3.0, positive=True, maximum=100.0, unit="m/s",
                           doc="A touchdown faster than this breaks the vehicle."),
         crash_tilt_deg=Field("float", default=30.0, positive=True, maximum=90.0, unit="deg",
                              doc="Resting on the ground tilted past this, a propeller strikes."),
-        lost_distance=Field("float", default=50.0, positive=True, unit="m",
+        lost_distance=Field("float", default=50.0, positive=True, maximum=2 * HORIZONTAL_M,
+                            unit="m",
                             doc="Farther than this from its reference the vehicle is lost."),
     ),
 }
@@ -346,11 +349,25 @@ def list_scenarios() -> list[str]:
 def _read_toml(path: Path) -> dict:
     try:
         with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except tomllib.TOMLDecodeError as err:
-        raise ConfigError("file", f"is not valid TOML: {err}", str(path)) from None
+            return _toml(fh.read())
+    except ConfigError as err:
+        raise err.in_file(str(path)) from None
     except OSError as err:
         raise ConfigError("file", f"cannot be read: {err.strerror}", str(path)) from None
+
+
+def _toml(raw: bytes, key: str = "file") -> dict:
+    """TOML text parsed by tomllib; what it cannot read is a ConfigError, never a traceback."""
+    try:
+        return tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as err:
+        raise ConfigError(key, f"is not UTF-8 text (byte {raw[err.start]:#04x} at offset "
+                               f"{err.start})") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(key, f"is not valid TOML: {err}") from None
+    except RecursionError:
+        raise ConfigError(key, "is nested too deeply to be read (arrays or tables within "
+                               "each other thousands deep)") from None
 
 
 def _find_vehicle(name: str, scenario_path: Path) -> Path:
@@ -377,8 +394,11 @@ def parse_overrides(items: list[str]) -> dict[str, object]:
         try:
             out[key] = tomllib.loads(f"v = {text.strip()}")["v"]
         except tomllib.TOMLDecodeError:
-            raise ConfigError("--set", f"{key}: {text!r} is not a TOML value (strings need "
-                                       f"quotes)") from None
+            raise ConfigError("--set", f"{key}: {text[:60]!r} is not a TOML value (strings "
+                                       f"need quotes)") from None
+        except RecursionError:
+            raise ConfigError("--set", f"{key}: the value is nested too deeply to be "
+                                       f"read") from None
     return out
 
 
@@ -401,7 +421,9 @@ def load_scenario(name_or_path: str, overrides: dict[str, object] | None = None)
 
         data["trajectory"] = trajectory.check(data["trajectory"], path.parent)
         for cname, ctable in data["controllers"].items():
-            validate(ctable, CONTROLLER_SCHEMA, f"controllers.{cname}.")
+            choice = validate(ctable, CONTROLLER_SCHEMA, f"controllers.{cname}.")
+            loopback.check(cname, choice["param_set"] or None, choice["params"],
+                           f"controllers.{cname}.params.")
         _check_wind(data)
         _check_position_error(data["sensors"]["position"])
     except ConfigError as err:
@@ -433,6 +455,5 @@ def _check_position_error(pos: dict) -> None:
 
 
 def check_rate(rate: float, key: str = "--rate") -> float:
-    if not (math.isfinite(rate) and 1.0 <= rate <= 2000.0):
-        raise ConfigError(key, f"must be between 1 and 2000 Hz, got {rate!r}")
-    return rate
+    """A control rate within the scenario's ``rate`` range, or ConfigError under ``key``."""
+    return check_field(key, rate, SCENARIO_SCHEMA["rate"])

@@ -13,7 +13,7 @@ import sys
 from importlib import resources
 
 from .scenario import CONTROLLER_SCHEMA, SCENARIO_SCHEMA, VEHICLE_SCHEMA
-from .schema import Field, Table
+from .schema import Field, Table, range_text
 from .trajectory import KIND, KINDS
 from .trajectory.setpoints import CSV_COLUMNS, YAW_COLUMN
 from .wind import FIELDS as WIND_FIELDS
@@ -38,10 +38,6 @@ def _toml(v) -> str:
     return str(v)
 
 
-def _number(f: Field, v) -> str:
-    return str(int(v)) if f.kind == "int" else f"{v:g}"
-
-
 def _type(f: Field) -> str:
     if f.choices:
         return "one of " + ", ".join(f"`{json.dumps(c)}`" for c in f.choices)
@@ -53,15 +49,9 @@ def _type(f: Field) -> str:
 
 
 def _range(f: Field) -> str:
-    parts = ["> 0"] if f.positive else []
-    if f.minimum is not None and f.maximum is not None:
-        parts.append(f"{_number(f, f.minimum)} to {_number(f, f.maximum)}")
-    elif f.minimum is not None:
-        parts.append(f"≥ {_number(f, f.minimum)}")
-    elif f.maximum is not None:
-        parts.append(f"≤ {_number(f, f.maximum)}")
-    text = ", ".join(parts)
-    return f"each {text}" if text and f.kind in ("vec", "vec_list") else text
+    text = range_text(f)
+    per_element = isinstance(f.minimum, tuple) or isinstance(f.maximum, tuple)
+    return f"each {text}" if text and f.kind in ("vec", "vec_list") and not per_element else text
 
 
 def _default(f: Field) -> str:
@@ -121,9 +111,10 @@ def controller_keys() -> str:
 
 
 def csv_columns() -> str:
-    rows = [f"| `{name}` | {unit} | {'optional' if name == YAW_COLUMN else 'required'} | "
-            f"{_cell(what)} |" for name, (unit, what) in CSV_COLUMNS.items()]
-    return "\n".join(["| column | unit | | meaning |", "|---|---|---|---|", *rows])
+    rows = [f"| `{name}` | {f.unit} | {_range(f)} | "
+            f"{'optional' if name == YAW_COLUMN else 'required'} | {_cell(f.doc)} |"
+            for name, f in CSV_COLUMNS.items()]
+    return "\n".join(["| column | unit | range | | meaning |", "|---|---|---|---|---|", *rows])
 
 
 def vehicle_keys() -> str:

@@ -18,7 +18,7 @@ import numpy as np
 import scipy.linalg
 
 from .errors import ConfigError
-from .schema import Field, check_field
+from .schema import TIME_S, Field, check_field
 
 FT = 0.3048  # m per ft; the standard's scale lengths and altitudes are in feet.
 
@@ -64,18 +64,18 @@ FIELDS = {
     "enabled": Field("bool", default=True, doc=(
         "false: no wind (the other keys are still checked). A scenario without a [wind] table "
         "has none.")),
-    "w20": Field("float", minimum=0.0, unit="m/s", doc=(
+    "w20": Field("float", minimum=0.0, maximum=100.0, unit="m/s", doc=(
         "W20, the wind speed at 20 ft (6.1 m) that sets the turbulence intensities: "
         "sigma_w = 0.1 W20.")),
-    "mean_speed": Field("float", minimum=0.0, unit="m/s",
+    "mean_speed": Field("float", minimum=0.0, maximum=100.0, unit="m/s",
                         doc="Mean wind at 20 ft (6.1 m), with the standard's logarithmic profile."),
     "mean_from_deg": Field("float", minimum=0.0, maximum=360.0, unit="deg", doc=(
         "Direction the mean wind blows from, clockwise from north (270: a west wind).")),
-    "t_on": Field("float", minimum=0.0, unit="s",
+    "t_on": Field("float", minimum=0.0, maximum=TIME_S, unit="s",
                   doc="Switch-on time; before it the wind is exactly zero."),
-    "ramp": Field("float", default=0.0, minimum=0.0, unit="s",
+    "ramp": Field("float", default=0.0, minimum=0.0, maximum=TIME_S, unit="s",
                   doc="0: a step at t_on; else a linear ramp over this time."),
-    "v_min": Field("float", default=1.0, positive=True, unit="m/s",
+    "v_min": Field("float", default=1.0, positive=True, maximum=100.0, unit="m/s",
                    doc="Floor on the speed that carries the frozen turbulence past the vehicle."),
     "gusts": Field("bool", default=True, doc="false: the mean wind only."),
 }

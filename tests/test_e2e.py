@@ -136,8 +136,9 @@ def test_cli_runs_and_exits_zero(tmp_path):
 
 @pytest.mark.parametrize("args,message", [
     (["nosuch"], "no scenario file 'nosuch'"),
-    (["scenario2", "--rate", "0"], "--rate: must be between 1 and 2000 Hz"),
-    (["scenario2", "--duration", "-1"], "--duration: must be a positive number"),
+    (["scenario2", "--rate", "0"], "--rate: must be at least 1, got 0 (range 1 to 2000 Hz)"),
+    (["scenario2", "--duration", "-1"], "--duration: must be positive, got -1 (range > 0 and "
+                                        "≤ 86400 s)"),
     (["scenario2", "--param", "oops"], "--param: expected NAME=NUMBER"),
     (["scenario2", "--param-set", "nope"], "unknown parameter set 'nope'"),
 ])

@@ -263,7 +263,7 @@ def test_bad_faults_table_is_refused(write_scenario, table, key, reason):
     (["--loss", "1.5"], "--loss: must be a number from 0 to 1, got 1.5"),
     (["--delay-ms", "-1"], "--delay-ms: must be a number from 0 to 60000"),
     (["--corrupt", "nan"], "--corrupt: must be a number from 0 to 1"),
-    (["--baud", "0"], "--baud: must be a positive rate"),
+    (["--baud", "0"], "--baud: must be at least 1, got 0 (range 1 to 20000000 baud)"),
     (["--link", "serial", "--external"], "--device: --external --link serial needs"),
     (["--link", "udp", "--external"], "--peer: --external --link udp needs"),
     (["--link", "udp", "--external", "--peer", "localhost"], "--peer: must be HOST:PORT"),

@@ -143,13 +143,14 @@ def test_an_external_autopilot_flying_something_else_is_refused_by_name(tmp_path
     with FakeAutopilot(controller="fcs2") as fake:
         wrong_fcs = run(SC, RunOptions(link="udp", external=True, peer=fake.address,
                                        controller="fcs4", duration=1.0, out=tmp_path))
-    with FakeAutopilot(controller="fcs4") as fake:
+    with FakeAutopilot(controller="fcs4") as fake:  # within its range, but the 25hz set's
+        # s2dot_exact = 1 needs tsm_fal_delta > 0: only the controller can say so
         refused = run(SC, RunOptions(link="udp", external=True, peer=fake.address,
-                                     controller="fcs4", params={"observer_input": 7.0},
+                                     controller="fcs4", params={"tsm_fal_delta": 0.0},
                                      duration=1.0, out=tmp_path))
     assert wrong_set.status == "failed" and "set 'paper', not '25hz'" in wrong_set.reason
     assert wrong_fcs.status == "failed" and "flies fcs2, not fcs4" in wrong_fcs.reason
-    assert refused.status == "failed" and "refused observer_input = 7" in refused.reason
+    assert refused.status == "failed" and "refused tsm_fal_delta = 0" in refused.reason
 
 
 def _without(reply: bytes, drop) -> bytes:

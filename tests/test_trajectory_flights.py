@@ -144,7 +144,8 @@ CIRCLE = 'kind = "circle"\nradius = 2.0\nperiod = 16.0\naltitude = 2.0'
 @pytest.mark.parametrize("trajectory, line", [
     ('kind = "spiral"', "trajectory.kind: must be one of bspline, figure_eight, hover, circle, "
                         "helix, waypoints, setpoints; got 'spiral'"),
-    (CIRCLE.replace("radius = 2.0", "radius = 0"), "trajectory.radius: must be positive, got 0"),
+    (CIRCLE.replace("radius = 2.0", "radius = 0"),
+     "trajectory.radius: must be positive, got 0 (range > 0 and ≤ 1000 m)"),
     (CIRCLE + "\nspeed = 1.0", "trajectory.speed: cannot be given with period: give one of them"),
     (CIRCLE.replace("period = 16.0", ""), "trajectory.period: is required but missing (or give "
                                           "speed)"),
@@ -156,16 +157,16 @@ CIRCLE = 'kind = "circle"\nradius = 2.0\nperiod = 16.0\naltitude = 2.0'
                                     "centre, radius, period, speed, altitude, direction, "
                                     "start_deg, yaw_law, yaw_deg)"),
     (CIRCLE.replace('"circle"', '"helix"') + "\nclimb_rate = 20",
-     "trajectory.climb_rate: must be at most 10, got 20"),
+     "trajectory.climb_rate: must be at most 10, got 20 (range -10 to 10 m/s)"),
     ('kind = "hover"\nposition = [1, 2]', "trajectory.position: must have 3 elements, got 2"),
     ('kind = "hover"\nposition = [0, 0, 1]\nyaw_deg = 270',
-     "trajectory.yaw_deg: must be at most 180, got 270"),
+     "trajectory.yaw_deg: must be at most 180, got 270 (range -180 to 180 deg)"),
     ('kind = "waypoints"\npoints = [[0, 0, 0], [0, 0, 1], [1, 0, 1]]\ntimes = [0, 2]',
      "trajectory.times: has 2 times for 3 points: give one time per point"),
     ('kind = "waypoints"\npoints = [[0, 0, 0], [0, 0, 1], [1, 0, 1]]\ntimes = [0, 2, 2]',
      "trajectory.times: must increase: times[2] = 2 is not after times[1] = 2"),
     ('kind = "waypoints"\npoints = [[0, 0, 0], [0, 0, 1], [1, 0, 1]]\ntimes = [0, -2, 4]',
-     "trajectory.times[1]: must be at least 0, got -2"),
+     "trajectory.times[1]: must be at least 0, got -2 (range 0 to 86400 s)"),
     ('kind = "waypoints"\npoints = [[0, 0, 0], [0, 0, 1], [1, 0, 1]]\ntimes = [0, 2, 4]\n'
      'ends = "not-a-knot"', "trajectory.points: has 3 points; ends = 'not-a-knot' needs at "
                             "least 6"),
@@ -200,4 +201,5 @@ def test_pil_run_refuses_a_bad_radius_in_one_line(tmp_path):
                            "--out", str(tmp_path / "runs")], capture_output=True, text=True,
                           timeout=120)
     assert done.returncode == 2
-    assert done.stderr == f"pil-run: {path}: trajectory.radius: must be positive, got 0\n"
+    assert done.stderr == (f"pil-run: {path}: trajectory.radius: must be positive, got 0 "
+                           f"(range > 0 and ≤ 1000 m)\n")

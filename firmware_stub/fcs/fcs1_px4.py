@@ -19,7 +19,7 @@ import math
 
 from ..scalar import clamp
 from ..signals import Setpoint, StateEstimate, Wrench
-from .base import FlightControlSystem
+from .base import FlightControlSystem, span
 
 PX4_DEFAULTS = {
     "MPC_XY_P": 0.95,  # 1/s
@@ -57,6 +57,33 @@ PX4_DEFAULTS = {
 }
 
 
+# PX4's own @min/@max of each parameter (src/modules/mc_pos_control/
+# multicopter_position_control_{gain,limits}_params.c, mc_att_control/mc_att_control_params.c,
+# mc_rate_control/mc_rate_control_params.c). Where PX4 states no maximum (the I gains, the
+# integrator limits, MC_PITCHRATE_D and MC_YAWRATE_D), the bench's: 10 and 1 normalised torque,
+# and MC_ROLLRATE_D's 0.01.
+PX4_RANGES = {
+    "MPC_XY_P": span(0.0, 2.0), "MPC_XY_VEL_P_ACC": span(1.2, 5.0),
+    "MPC_XY_VEL_I_ACC": span(0.0, 60.0), "MPC_XY_VEL_D_ACC": span(0.1, 2.0),
+    "MPC_Z_P": span(0.1, 1.5), "MPC_Z_VEL_P_ACC": span(2.0, 15.0),
+    "MPC_Z_VEL_I_ACC": span(0.2, 3.0), "MPC_Z_VEL_D_ACC": span(0.0, 2.0),
+    "MPC_XY_VEL_MAX": span(0.0, 20.0), "MPC_Z_VEL_MAX_UP": span(0.5, 8.0),
+    "MPC_Z_VEL_MAX_DN": span(0.5, 4.0), "MPC_TILTMAX_AIR": span(20.0, 89.0),
+    "MPC_THR_MIN": span(0.05, 0.5), "MPC_THR_MAX": span(0.0, 1.0),
+    "MC_ROLL_P": span(0.0, 12.0), "MC_PITCH_P": span(0.0, 12.0), "MC_YAW_P": span(0.0, 5.0),
+    "MC_ROLLRATE_MAX": span(0.0, 1800.0), "MC_PITCHRATE_MAX": span(0.0, 1800.0),
+    "MC_YAWRATE_MAX": span(0.0, 1800.0),
+    "MC_ROLLRATE_P": span(0.01, 0.5), "MC_ROLLRATE_I": span(0.0, 10.0),
+    "MC_ROLLRATE_D": span(0.0, 0.01),
+    "MC_PITCHRATE_P": span(0.01, 0.6), "MC_PITCHRATE_I": span(0.0, 10.0),
+    "MC_PITCHRATE_D": span(0.0, 0.01),
+    "MC_YAWRATE_P": span(0.0, 0.6), "MC_YAWRATE_I": span(0.0, 10.0),
+    "MC_YAWRATE_D": span(0.0, 0.01),
+    "MC_RR_INT_LIM": span(0.0, 1.0), "MC_PR_INT_LIM": span(0.0, 1.0),
+    "MC_YR_INT_LIM": span(0.0, 1.0),
+}
+
+
 class PX4Cascade(FlightControlSystem):
     name = "fcs1"
     parameter_sets = {
@@ -64,6 +91,7 @@ class PX4Cascade(FlightControlSystem):
         "25hz": dict(PX4_DEFAULTS, MC_ROLLRATE_D=0.0, MC_PITCHRATE_D=0.0),
     }
     default_set = "25hz"
+    ranges = PX4_RANGES
     internals = ("vel_sp_x", "vel_sp_y", "vel_sp_z", "acc_sp_x", "acc_sp_y", "acc_sp_z",
                  "thrust_norm", "att_sp_roll", "att_sp_pitch", "rate_sp_p", "rate_sp_q",
                  "rate_sp_r", "rate_int_p", "rate_int_q", "rate_int_r")

@@ -41,7 +41,7 @@ import math
 from ..attitude_reference import AngleReferenceFilter, cascade_update
 from ..scalar import sign, spow, wrap_pi
 from ..signals import Setpoint, StateEstimate, Wrench
-from .base import FlightControlSystem
+from .base import FlightControlSystem, span
 
 
 def switch(x: float, bl: float) -> float:
@@ -67,6 +67,17 @@ def _group(prefix: str, b1, b2, c, alpha, beta, h, mu0, mu1, mu2, a_max, sigma_d
         f"{prefix}_mu0": mu0, f"{prefix}_mu1": mu1, f"{prefix}_mu2": mu2,
         f"{prefix}_a_max": a_max, f"{prefix}_sigma_dz": sigma_dz, f"{prefix}_bl": bl,
     }
+
+
+# The ranges: the source's exponents, 1 < beta < 2 and alpha > beta (checked strictly where the
+# controller is built); gains and boundary layers non-negative, each bounded far above any set
+# (acceleration units: m/s^2 or rad/s^2).
+_GROUP_RANGES = dict(b1=span(0.0, 1e3), b2=span(1e-6, 1e2), c=span(0.0, 1e3), alpha=span(1.0, 5.0),
+                     beta=span(1.0, 2.0), h=span(0.0, 1e3), mu0=span(0.0, 1e3),
+                     mu1=span(0.0, 1e3), mu2=span(0.0, 1e3), a_max=span(0.0, 1e4),
+                     sigma_dz=span(0.0, 10.0), bl=span(0.0, 1e2))
+_COMMON_RANGES = {"tilt_max_deg": span(0.0, 89.0), "w_min": span(0.0, 30.0),
+                  "td_omega": span(0.1, 1e4)}
 
 
 def _params(xy, z, rp, yaw, common) -> dict:
@@ -126,6 +137,8 @@ class ANFTSMC(FlightControlSystem):
         "source": _params(_SRC_POS, _SRC_POS, _SRC_ATT, _SRC_ATT, _COMMON),
         "matched": _params(_DEF_XY, _MAT_Z, _DEF_RP, _MAT_YAW, _COMMON),
     }
+    ranges = {f"{g}_{k}": r for g in ("xy", "z", "rp", "yaw") for k, r in _GROUP_RANGES.items()}
+    ranges |= _COMMON_RANGES
     internals = (
         "sigma_x", "sigma_y", "sigma_z", "sigma_phi", "sigma_theta", "sigma_psi",
         "K_x", "K_y", "K_z", "K_phi", "K_theta", "K_psi",

@@ -37,12 +37,20 @@ import math
 from ..attitude_reference import AngleReferenceFilter, cascade_update
 from ..scalar import sign, wrap_pi
 from ..signals import Setpoint, StateEstimate, Wrench
-from .base import FlightControlSystem
+from .base import FlightControlSystem, span
 
 
 def _group(prefix: str, c1, lam, k1, k2, chi_max) -> dict:
     return {f"{prefix}_c1": c1, f"{prefix}_lam": lam, f"{prefix}_k1": k1,
             f"{prefix}_k2": k2, f"{prefix}_chi_max": chi_max}
+
+
+# The ranges: c1 > 0 (checked strictly where the controller is built), the other gains and the
+# integral bound non-negative, each far above any set.
+_GROUP_RANGES = dict(c1=span(1e-6, 1e3), lam=span(0.0, 1e3), k1=span(0.0, 1e3),
+                     k2=span(0.0, 1e3), chi_max=span(0.0, 1e3))
+_COMMON_RANGES = {"tilt_max_deg": span(0.0, 89.0), "w_min": span(0.0, 30.0),
+                  "td_omega": span(0.1, 1e4)}
 
 
 def _params(xy, z, rp, yaw, common) -> dict:
@@ -89,6 +97,8 @@ class IBSMC(FlightControlSystem):
         "bound": _params(_DEF_XY, _BND_Z, _BND_RP, _BND_YAW, _COMMON),
         "matched": _params(_MAT_XY, _MAT_Z, _MAT_RP, _MAT_YAW, _COMMON),
     }
+    ranges = {f"{g}_{k}": r for g in ("xy", "z", "rp", "yaw") for k, r in _GROUP_RANGES.items()}
+    ranges |= _COMMON_RANGES
     internals = ("s_x", "s_y", "s_z", "s_phi", "s_theta", "s_psi",
                  "chi_x", "chi_y", "chi_z", "chi_phi", "chi_theta", "chi_psi",
                  "phi_d", "theta_d")

@@ -28,7 +28,7 @@ from ..differentiators import REDBTD, SMBF
 from ..observers import FTO, FXESO
 from ..scalar import clamp, fal, fal_slope, sign, spow, wrap_pi
 from ..signals import Setpoint, StateEstimate, Wrench
-from .base import FlightControlSystem
+from .base import FlightControlSystem, Range, span, switch
 
 # §4.2, exactly as printed (with the errata's readings), plus the constants the paper leaves open.
 _PAPER: dict[str, float] = {
@@ -370,6 +370,37 @@ class BSITSMCAxis:
         return fd
 
 
+# The range of each parameter: the paper's conditions where it states them (Remark 13's
+# 0 < alpha_bar < 1, Lemma 4's xi > 1 and 0 < eps < 1, Remark 17's alpha > 1/2, (48)'s
+# 0 < a_bar < 1 < b_bar < 2; strict ends checked where the blocks are built), gains and
+# observer constants non-negative and far above any set, the discretisation and source choices
+# as whole numbers.
+_RANGES: dict[str, Range] = {
+    **{f"k{i}_{a}": span(0.0, 1e3) for i in (1, 2) for a in ("phi", "theta", "psi")},
+    "lambda_eta": span(0.0, 1e3), "mu_eta": span(0.0, 1e3), "alpha_bar": span(0.0, 1.0),
+    "xi": span(1.0, 10.0), "eps": span(0.0, 1.0),
+    "rho1_eta": span(0.0, 1e4), "rho2_eta": span(0.0, 1e4), "rho3_eta": span(0.0, 1e4),
+    "l_eta": span(0.0, 1e3),
+    "xi1": span(0.0, 1e2), "xi2": span(0.0, 1e2), "lam1": span(0.0, 1e2), "lam2": span(0.0, 1e2),
+    "alpha": span(0.5, 2.0),
+    **{f"k{i}_{a}": span(0.0, 1e2) for i in (1, 2) for a in "xyz"},
+    "smbf_theta0": span(0.0, 1e2), "smbf_theta1": span(0.0, 1e2), "smbf_theta2": span(0.0, 1e2),
+    "smbf_L": span(0.0, 1e3), "a_bar": span(0.0, 1.0), "b_bar": span(1.0, 2.0),
+    **{f"{r}_{a}": span(0.0, 1e4) for r in ("rho1", "rho2", "rho3", "rhobar") for a in "xyz"},
+    "l_p": span(0.0, 1e3), "td_L": span(0.0, 1e4), "sigmoid_h": span(0.0, 1e4),
+    "sigmoid_delta_h": span(0.0, 1e2),
+    "tilt_max_deg": span(0.0, 89.0), "thrust_min_g": span(0.0, 1.0),
+    "thrust_max_g": span(1.0, 10.0), "ur_max": span(0.0, 1e4), "int_max": span(0.0, 1e6),
+    "takeoff_height": span(0.0, 100.0), "tsm_fal_delta": span(0.0, 10.0),
+    "eso_fal_delta": span(0.0, 10.0),
+    **{name: switch(1) for name in ("eta_ddot_source", "reach_disc", "dphi1_source",
+                                    "torque_limit", "fto_disc", "td_disc", "smbf_disc",
+                                    "att_ref_source", "fp_attitude", "velocity_source",
+                                    "s2dot_exact")},
+    "observer_input": switch(2), "eso_disc": switch(2),
+}
+
+
 class TSMBAADC(FlightControlSystem):
     name: ClassVar[str] = "fcs4"
     parameter_sets: ClassVar[dict[str, dict[str, float]]] = {"paper": _PAPER,
@@ -377,6 +408,7 @@ class TSMBAADC(FlightControlSystem):
                                                              "25hz": _25HZ,
                                                              "matched": _MATCHED}
     default_set: ClassVar[str] = "25hz"
+    ranges: ClassVar[dict[str, Range]] = _RANGES
     internals: ClassVar[tuple[str, ...]] = (
         "dhat_phi", "dhat_theta", "dhat_psi",  # FTO Gamma_1 = g_eta d_eta, rad/s^2 (Fig. 16)
         "dhat_x", "dhat_y", "dhat_z",  # FXESO Gamma_3, m/s^2 NED (Fig. 13)

@@ -38,18 +38,25 @@ def internals(controller: str) -> tuple[str, ...]:
     return _fcs(controller).internals
 
 
-def check(controller: str, param_set: str | None, params: dict) -> None:
-    """Refuse an unknown controller, parameter set or parameter by name (ConfigError), as the
-    loopback autopilot itself would at start."""
-    sets = parameter_sets(controller)
-    chosen = param_set or default_set(controller)
+def check(controller: str, param_set: str | None, params: dict, key_prefix: str = "--param ",
+          file: str | None = None) -> None:
+    """Refuse an unknown controller, parameter set or parameter by name, and a value out of its
+    parameter's range (ConfigError, the key ``key_prefix`` + name, in ``file``), as the loopback
+    autopilot itself would at start."""
+    fcs = _fcs(controller)
+    sets = fcs.parameter_sets
+    chosen = param_set or fcs.default_set
     if chosen not in sets:
         raise ConfigError("controller", f"{controller}: unknown parameter set {chosen!r}; "
-                          f"known: {', '.join(sorted(sets))}")
+                          f"known: {', '.join(sorted(sets))}", file)
     unknown = sorted(k for k in params if k not in sets[chosen])
     if unknown:
         raise ConfigError("controller", f"{controller}: unknown parameter {unknown[0]!r}; "
-                          f"known: {', '.join(sorted(sets[chosen]))}")
+                          f"known: {', '.join(sorted(sets[chosen]))}", file)
+    for name, value in params.items():
+        problem = fcs.param_problem(name, value)
+        if problem:
+            raise ConfigError(f"{key_prefix}{name}", f"{controller}'s parameter {problem}", file)
 
 
 def version() -> str:

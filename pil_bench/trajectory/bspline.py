@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..schema import Field
+from ..schema import POSITION_UP, Field
 from .base import YAW_DEG, SplineReference, up_to_ned
 
 
@@ -26,13 +26,14 @@ class BSplineTrajectory(SplineReference):
 
     schema = {
         "waypoints": Field("vec_list", size=3, check=_increasing_waypoint_count, unit="m",
+                           **POSITION_UP,
                            doc="The points [x, y, z up] in flying order; a point repeated is a "
                                "hover there for `hold`."),
         "cruise_speed": Field("float", positive=True, maximum=50.0, unit="m/s",
                               doc="Speed that times each leg: its length over this speed."),
-        "min_leg": Field("float", positive=True, unit="s",
+        "min_leg": Field("float", positive=True, maximum=3600.0, unit="s",
                          doc="Shortest time a leg between distinct waypoints takes."),
-        "hold": Field("float", minimum=0.0, unit="s",
+        "hold": Field("float", minimum=0.0, maximum=3600.0, unit="s",
                       doc="Time spent at a repeated waypoint."),
         "degree": Field("int", default=5, minimum=3, maximum=7,
                         check=lambda v: None if v % 2 == 1 else "must be odd (3, 5 or 7)",

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from ..errors import ConfigError
-from ..schema import Field
+from ..schema import ALTITUDE_M, HORIZONTAL_M, TIME_S, Field
 from .base import Reference, wrap_pi
 
 YAW_LAWS = ("fixed", "tangent", "centre")
@@ -26,14 +26,16 @@ class CircleTrajectory:
     """
 
     schema = {
-        "centre": Field("vec", size=2, default=[0.0, 0.0], unit="m",
+        "centre": Field("vec", size=2, default=[0.0, 0.0], minimum=-HORIZONTAL_M,
+                        maximum=HORIZONTAL_M, unit="m",
                         doc="Centre [x, y] of the circle."),
         "radius": Field("float", positive=True, maximum=1000.0, unit="m", doc="Radius."),
-        "period": Field("float", default=None, positive=True, unit="s",
+        "period": Field("float", default=None, positive=True, maximum=TIME_S, unit="s",
                         doc="Time of one turn; give this or `speed`, not both."),
         "speed": Field("float", default=None, positive=True, maximum=50.0, unit="m/s",
                        doc="Speed along the circle; give this or `period`, not both."),
-        "altitude": Field("float", minimum=0.0, unit="m", doc="Altitude of the circle (up)."),
+        "altitude": Field("float", minimum=0.0, maximum=ALTITUDE_M, unit="m",
+                          doc="Altitude of the circle (up)."),
         "direction": Field("str", default="clockwise", choices=("clockwise", "counterclockwise"),
                            doc="Sense of turning, seen from above."),
         "start_deg": Field("float", default=0.0, minimum=-180.0, maximum=180.0, unit="deg",

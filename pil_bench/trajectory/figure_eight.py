@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..schema import Field
+from ..schema import ALTITUDE_M, HORIZONTAL_M, Field
 from .base import YAW_DEG, Reference
 
 
@@ -17,12 +17,14 @@ class FigureEightTrajectory:
     """
 
     schema = {
-        "a": Field("float", minimum=0.0, unit="m", doc="Amplitude along x (north)."),
-        "b": Field("float", minimum=0.0, unit="m",
+        "a": Field("float", minimum=0.0, maximum=HORIZONTAL_M, unit="m",
+                   doc="Amplitude along x (north)."),
+        "b": Field("float", minimum=0.0, maximum=2 * HORIZONTAL_M, unit="m",
                    doc="Amplitude of y = b sin(w t) cos(w t) (east); y reaches b/2."),
         "omega": Field("float", minimum=0.0, maximum=100.0, unit="rad/s",
                        doc="w: one figure takes 2 pi / w."),
-        "altitude": Field("float", minimum=0.0, unit="m", doc="Altitude of the figure (up)."),
+        "altitude": Field("float", minimum=0.0, maximum=ALTITUDE_M, unit="m",
+                          doc="Altitude of the figure (up)."),
         "yaw_deg": YAW_DEG,
     }
 

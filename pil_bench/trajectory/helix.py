@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..schema import Field
+from ..schema import ALTITUDE_M, Field
 from .circle import CircleTrajectory
 
 
@@ -14,7 +14,8 @@ class HelixTrajectory(CircleTrajectory):
     duration under altitude / -climb_rate."""
 
     schema = CircleTrajectory.schema | {
-        "altitude": Field("float", minimum=0.0, unit="m", doc="Altitude at t = 0 (up)."),
+        "altitude": Field("float", minimum=0.0, maximum=ALTITUDE_M, unit="m",
+                          doc="Altitude at t = 0 (up)."),
         "climb_rate": Field("float", minimum=-10.0, maximum=10.0, unit="m/s",
                             doc="Rate of climb, up positive (negative descends)."),
     }

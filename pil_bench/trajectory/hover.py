@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from ..schema import Field
+from ..schema import POSITION_UP, Field
 from .base import YAW_DEG, Reference, up_to_ned
 
 
@@ -18,7 +18,8 @@ class HoverTrajectory:
     """
 
     schema = {
-        "position": Field("vec", size=3, unit="m", doc="The point held, [x, y, z up]."),
+        "position": Field("vec", size=3, **POSITION_UP, unit="m",
+                          doc="The point held, [x, y, z up]."),
         "yaw_deg": YAW_DEG,
     }
 

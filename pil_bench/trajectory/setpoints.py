@@ -9,18 +9,21 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
-from ..schema import Field
+from ..schema import ALTITUDE_M, HORIZONTAL_M, TIME_S, Field, check_field
 from .base import ENDS, QUINTIC, SplineReference, min_points, up_to_ned
 
-# The CSV's columns: (unit, meaning); all but YAW_COLUMN are required. The header names them, in
-# any order.
+# The CSV's columns, each a number with its unit and range; all but YAW_COLUMN are required.
+# The header names them, in any order.
 CSV_COLUMNS = {
-    "t": ("s", "Time the row is passed: from 0 on, increasing row by row."),
-    "x": ("m", "North."),
-    "y": ("m", "East."),
-    "z": ("m", "Altitude, up (as everywhere in scenario files)."),
-    "yaw_deg": ("deg", "Heading, clockwise from north, any range (a turn through ±180 is "
-                       "unwrapped before the spline); without the column the yaw is 0."),
+    "t": Field("float", minimum=0.0, maximum=TIME_S, unit="s",
+               doc="Time the row is passed: from 0 on, increasing row by row."),
+    "x": Field("float", minimum=-HORIZONTAL_M, maximum=HORIZONTAL_M, unit="m", doc="North."),
+    "y": Field("float", minimum=-HORIZONTAL_M, maximum=HORIZONTAL_M, unit="m", doc="East."),
+    "z": Field("float", minimum=0.0, maximum=ALTITUDE_M, unit="m",
+               doc="Altitude, up (as everywhere in scenario files)."),
+    "yaw_deg": Field("float", minimum=-36000.0, maximum=36000.0, unit="deg", doc=(
+        "Heading, clockwise from north, through as many turns as the range holds (a turn "
+        "through ±180 is unwrapped before the spline); without the column the yaw is 0.")),
 }
 YAW_COLUMN = "yaw_deg"
 COLUMNS = tuple(c for c in CSV_COLUMNS if c != YAW_COLUMN)
@@ -88,14 +91,15 @@ def read_setpoints(path: Path, need: int, ends: str):
                 raise refuse(f", line {n}, column {name}", f"{cell!r} is not a number") from None
             if not math.isfinite(v):
                 raise refuse(f", line {n}, column {name}", f"{cell!r} is not finite")
-            values[row_i, col] = v
+            try:
+                values[row_i, col] = check_field(name, v, CSV_COLUMNS[name])
+            except ConfigError as err:
+                raise refuse(f", line {n}, column {name}", err.reason) from None
     if len(values) < need:
         raise refuse("", f"has {len(values)} setpoints; ends = {ends!r} needs at least {need}")
     t = values[:, header.index("t")]
     for i in range(len(t)):
         n = lines[i + 1][0]
-        if i == 0 and t[0] < 0.0:
-            raise refuse(f", line {n}, column t", f"{t[0]:g} s is before 0")
         if i > 0 and t[i] <= t[i - 1]:
             raise refuse(f", line {n}, column t", f"{t[i]:g} s is not after the row before's "
                                                   f"{t[i - 1]:g} s (times must increase)")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from ..errors import ConfigError
-from ..schema import Field
+from ..schema import POSITION_UP, TIME_S, Field
 from .base import ENDS, QUINTIC, YAW_DEG, SplineReference, min_points, up_to_ned
 
 
@@ -18,9 +18,9 @@ class WaypointsTrajectory(SplineReference):
     times[0] and after the last time the reference holds the end point."""
 
     schema = {
-        "points": Field("vec_list", size=3, unit="m",
+        "points": Field("vec_list", size=3, **POSITION_UP, unit="m",
                         doc="The points [x, y, z up], in flying order (at least two)."),
-        "times": Field("vec", minimum=0.0, unit="s",
+        "times": Field("vec", minimum=0.0, maximum=TIME_S, unit="s",
                        doc="When each point is passed, one per point, increasing."),
         "ends": ENDS,
         "yaw_deg": YAW_DEG,
