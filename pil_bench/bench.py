@@ -65,6 +65,11 @@ class RunOptions:
     retries: int = 10
     deadline: float = 0.5  # realtime: answer budget as a fraction of the control period
     max_misses: int = 25  # realtime: consecutive misses that trip the failsafe
+    # realtime: the failsafe trips too when this fraction of the answers of the last
+    # ``miss_window`` seconds missed their deadline (a late or flooded link that still lets a
+    # few through)
+    max_miss_rate: float = 0.5
+    miss_window: float = 1.0  # s
     internals: bool = True
     handshake_timeout: float = 15.0  # s without a HEARTBEAT from the autopilot
     faults: dict = field(default_factory=dict)  # fault name -> value, over the scenario's [faults]
@@ -82,6 +87,8 @@ OPTION_FIELDS = {
     "retries": Field("int", minimum=0, maximum=10_000),
     "deadline": Field("float", positive=True, maximum=1.0, unit="1"),
     "max_misses": Field("int", minimum=1, maximum=1_000_000),
+    "max_miss_rate": Field("float", positive=True, maximum=1.0, unit="1"),
+    "miss_window": Field("float", positive=True, maximum=3600.0, unit="s"),
     "baud": Field("int", minimum=1, maximum=20_000_000, unit="baud"),
     "handshake_timeout": Field("float", positive=True, maximum=3600.0, unit="s"),
 }
@@ -335,6 +342,9 @@ def _loop(world: World, session: HostSession, rec: Recorder, timing: dict, opt: 
     realtime = opt.pace == "realtime"
     budget = opt.deadline * dt
     consecutive = 0
+    window = max(1, round(opt.miss_window / dt))  # steps
+    recent = [0] * window  # misses of the last ``window`` steps, a ring
+    window_misses = 0  # their sum
     failsafe = ""
     t_start = time.perf_counter() + (0.05 if realtime else 0.0)
     nan_internals = [math.nan] * n_internals
@@ -364,15 +374,24 @@ def _loop(world: World, session: HostSession, rec: Recorder, timing: dict, opt: 
             late = time.perf_counter() - send_at
             t_send = session.send_step(frames)
             ans = session.wait_answer(time_usec, send_at + budget)
-            if ans is None:
-                missed = 1
+            missed = 1 if ans is None else 0
+            window_misses += missed - recent[k % window]
+            recent[k % window] = missed
+            if missed:
                 timing["misses"] += 1
                 consecutive += 1
-                if consecutive >= opt.max_misses:  # failsafe: this row, the last, shows idle
+                if consecutive >= opt.max_misses:
+                    failsafe = f"{consecutive} consecutive deadline misses"
+                elif k + 1 >= window and window_misses >= opt.max_miss_rate * window:
+                    failsafe = (f"{window_misses} of the last {window} answers missed their "
+                                f"deadline (the failsafe's rate: {opt.max_miss_rate:g})")
+                if failsafe:  # this row, the last, shows idle
                     cmd, armed = [0.0, 0.0, 0.0, 0.0], 0.0
-                    failsafe = (f"failsafe: {consecutive} consecutive deadline misses at "
-                                f"t={t:.2f} s, motors to idle{session.heard()}")
-                    timing["failsafe"] = {"t": t, "step": k, "consecutive_misses": consecutive}
+                    failsafe = (f"failsafe: {failsafe} at t={t:.2f} s, motors to idle"
+                                f"{session.flooded_by()}{session.heard()}")
+                    timing["failsafe"] = {"t": t, "step": k, "consecutive_misses": consecutive,
+                                          "window_misses": window_misses,
+                                          "window_steps": window}
             else:
                 consecutive = 0
         else:
@@ -406,24 +425,45 @@ def _loop(world: World, session: HostSession, rec: Recorder, timing: dict, opt: 
             return "failed", failsafe
         if progress is not None and (k % 50 == 0 or k == steps - 1):
             progress(k + 1, steps)
-        off = math.dist((state[plant.X], state[plant.Y], state[plant.Z]), rp)
-        if off > world.lost_distance:
-            return "diverged", (f"the vehicle lost its reference: {off:.0f} m from it at "
-                                f"t={t:.2f} s (lost distance {world.lost_distance:g} m)")
-        airborne, sink = state[plant.Z] < 0.0, state[plant.VZ]
-        state = plant.step(state, cmd, p, dist, dt, world.method, world.substeps)
-        if not _sane(state):
-            return "diverged", f"the vehicle diverged at t={t + dt:.2f} s (state out of bounds)"
-        if state[plant.Z] == 0.0:
-            if airborne and sink > world.crash_speed:
-                return "diverged", (f"the vehicle hit the ground at {sink:.1f} m/s at "
-                                    f"t={t + dt:.2f} s (crash speed {world.crash_speed:g} m/s)")
-            tilt = plant.tilt(state)
-            if tilt > world.crash_tilt:
-                return "diverged", (f"the vehicle is on the ground at {math.degrees(tilt):.0f} deg "
-                                    f"of tilt at t={t + dt:.2f} s: its propellers strike it "
-                                    f"(crash tilt {math.degrees(world.crash_tilt):g} deg)")
+        why = _lost(world, state, rp, t)
+        if not why:
+            airborne, sink = state[plant.Z] < 0.0, state[plant.VZ]
+            state = plant.step(state, cmd, p, dist, dt, world.method, world.substeps)
+            why = _crashed(world, state, airborne, sink, t + dt)
+        if why:
+            # in realtime, a vehicle lost while the link was late was lost by the link
+            n = min(k + 1, window)
+            if realtime and window_misses and window_misses >= 0.5 * opt.max_miss_rate * n:
+                return "failed", (f"the link was late: {window_misses} of the last {n} answers "
+                                  f"missed their deadline{session.flooded_by()}; then {why}")
+            return "diverged", why
     return "completed", f"all {steps} steps flown"
+
+
+def _lost(world: World, state: list, ref_pos, t: float) -> str:
+    """Why the vehicle is lost from its reference at t, or ""."""
+    off = math.dist((state[plant.X], state[plant.Y], state[plant.Z]), ref_pos)
+    if off > world.lost_distance:
+        return (f"the vehicle lost its reference: {off:.0f} m from it at t={t:.2f} s (lost "
+                f"distance {world.lost_distance:g} m)")
+    return ""
+
+
+def _crashed(world: World, state: list, airborne: bool, sink: float, t: float) -> str:
+    """Why the vehicle is broken at t after a plant step, or "": out of bounds, a touchdown
+    faster than its crash speed, resting tilted past its crash tilt."""
+    if not _sane(state):
+        return f"the vehicle diverged at t={t:.2f} s (state out of bounds)"
+    if state[plant.Z] == 0.0:
+        if airborne and sink > world.crash_speed:
+            return (f"the vehicle hit the ground at {sink:.1f} m/s at t={t:.2f} s (crash speed "
+                    f"{world.crash_speed:g} m/s)")
+        tilt = plant.tilt(state)
+        if tilt > world.crash_tilt:
+            return (f"the vehicle is on the ground at {math.degrees(tilt):.0f} deg of tilt at "
+                    f"t={t:.2f} s: its propellers strike it (crash tilt "
+                    f"{math.degrees(world.crash_tilt):g} deg)")
+    return ""
 
 
 def _with_rotors(state: list, cmd, p) -> list:
@@ -474,7 +514,8 @@ def _timing(percent: dict, steps: int, wall: float, loop: float, session: HostSe
            "steps_per_s": steps / loop if loop > 0 else float("nan"),
            "retries": session.retries_used, "rejected_frames": session.rejected,
            "stale_answers": session.stale, "peer_heartbeats": session.peer_heartbeats,
-           "rejected": session.rejections(), "refused_sources": session.refused_sources()}
+           "rejected": session.rejections(), "refused_sources": session.refused_sources(),
+           "flood": session.flood()}
     if isinstance(session.link, FaultyLink):
         out["faults"] = session.link.counts()
     out |= percent

@@ -66,6 +66,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="realtime: answer budget as a fraction of the period (default 0.5)")
     p.add_argument("--max-misses", type=int, default=25,
                    help="realtime: consecutive misses that trip the failsafe (default 25)")
+    p.add_argument("--max-miss-rate", type=float, default=0.5,
+                   help="realtime: the failsafe also trips when this fraction of the answers of "
+                        "the last --miss-window seconds missed their deadline (default 0.5)")
+    p.add_argument("--miss-window", type=float, default=1.0,
+                   help="realtime: seconds over which --max-miss-rate is counted (default 1)")
     p.add_argument("--no-internals", action="store_true",
                    help="do not log the controller's internal signals")
     p.add_argument("--nominal", action="store_true",
@@ -145,7 +150,8 @@ def main(argv: list[str] | None = None) -> int:
                          external=args.external, device=args.device, baud=args.baud,
                          peer=args.peer, bind=args.bind, answer_timeout=args.answer_timeout,
                          retries=args.retries, deadline=args.deadline,
-                         max_misses=args.max_misses, internals=not args.no_internals,
+                         max_misses=args.max_misses, max_miss_rate=args.max_miss_rate,
+                         miss_window=args.miss_window, internals=not args.no_internals,
                          signing_key=args.signing_key, faults=_fault_args(args))
         result = _run_with_progress(sc, opt, console, quiet=args.quiet)
     except StorageError as err:  # the run folder could not even be started

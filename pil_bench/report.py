@@ -28,6 +28,12 @@ def summary_table(result) -> Table:
         if k in rtt:
             table.add_row(f"round trip {k}, ms", _fmt(rtt[k], 3))
     table.add_row("deadline misses", str(tm.get("misses", 0)))
+    flood = tm.get("flood") or {}
+    if flood.get("flooded"):
+        most = flood["by"][0] if flood["by"] else {"source": "?", "count": 0}
+        table.add_row("link flooded: units refused / heard",
+                      f"{flood['refused']} / {flood['heard']}")
+        table.add_row("  most from", f"{most['source']} ({most['count']})")
     table.add_row("lockstep retries", str(tm.get("retries", 0)))
     table.add_row("steps / s (wall)", _fmt(tm.get("steps_per_s"), 5))
     return table

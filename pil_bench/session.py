@@ -60,6 +60,9 @@ PARAM_FIRST_S = 0.5  # s to wait for the first answer to a parameter request
 PARAM_QUIET_S = 0.2  # s without a new PARAM_VALUE: what has not come is asked again
 PARAM_TRIES = 4  # rounds of requests before the parameters are taken as they came
 NOT_REPORTED = "not reported"
+# The link is "flooded" when more units (datagrams from other addresses, frames refused) were
+# refused than the autopilot's frames were heard, and at least this many.
+FLOOD_MIN = 100
 
 REASONS = {"garbage_bytes": "bytes of garbage", "bad_frames": "corrupt frames",
            "mavlink1": "MAVLink 1 frames (the bench speaks MAVLink 2)",
@@ -106,6 +109,7 @@ class HostSession:
         self.rejected = 0  # frames from anyone but the autopilot, or corrupt
         self.rejected_by: dict[str, int] = {}  # the same, by reason (garbage counted in bytes)
         self.bytes_in = 0
+        self.frames_in = 0  # the autopilot's frames heard
         self.stale = 0  # answers for an earlier step that arrived late
         self.peer_heartbeats = 0
         self._internals: dict[int, list] = {}
@@ -235,6 +239,25 @@ class HostSession:
                                          else [])
         return sorted(rows, key=lambda r: -r["count"])
 
+    def flood(self) -> dict:
+        """Whether the link is flooded so far (FLOOD_MIN), and by whom: {"flooded", "refused"
+        (units), "heard" (the autopilot's frames), "by" (the three most refused sources)}."""
+        refused = self.rejected + self.link.foreign
+        return {"flooded": refused >= FLOOD_MIN and refused > self.frames_in,
+                "refused": refused, "heard": self.frames_in,
+                "by": self.refused_sources()[:3]}
+
+    def flooded_by(self) -> str:
+        """" (the link was flooded: N units refused, most from ...)" for a reason, or ""."""
+        f = self.flood()
+        if not f["flooded"]:
+            return ""
+        who = ", ".join(f"{r['source']}" + (f" (ids {r['sysid']}/{r['compid']})"
+                                            if r.get("sysid") is not None else "")
+                        + f": {r['count']} {r.get('reason', 'refused')}" for r in f["by"])
+        return (f" (the link was flooded: {f['refused']} units refused against "
+                f"{f['heard']} frames heard; most from {who})")
+
     def stamp(self, k: int) -> int:
         """time_usec of step k in this session."""
         return step_usec(self.time_base, k, self.rate)
@@ -283,6 +306,7 @@ class HostSession:
             good.append(msg)
             frames.append(bytes(msg.get_msgbuf()))
         if frames:
+            self.frames_in += len(frames)
             self.recorder.tlog(frames)
         return good
 

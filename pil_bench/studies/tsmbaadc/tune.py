@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from ...bench import RunOptions, run
-from ...errors import BenchError
+from ...errors import BenchError, ConfigError
 from ...link import loopback
 from ...scenario import load_scenario
 
@@ -52,7 +52,10 @@ def objective(scenarios, controller, param_set, params, rate, seeds, out: Path,
     total = 0.0
     for sc in scenarios:
         for seed in seeds:
-            r = _fly(sc, controller, param_set, params, rate, seed, duration, out)
+            try:
+                r = _fly(sc, controller, param_set, params, rate, seed, duration, out)
+            except ConfigError:  # a trial past a parameter's range: refused, never flown
+                return FAILED
             if not r.ok:
                 return FAILED
             ise = sum(r.metrics["ise"][a] for a in axes)
