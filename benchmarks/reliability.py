@@ -64,7 +64,8 @@ def _row(label: str, f: dict, extra: str = "") -> str:
             f"{f['retries']} | {f['misses']} | {extra} |")
 
 
-SECTIONS = ("lockstep_loss", "realtime_loss", "realtime_delay", "lockstep_other", "fuzz")
+SECTIONS = ("lockstep_loss", "realtime_loss", "realtime_delay", "lockstep_other", "fuzz",
+            "attacks")
 HEAD = ("| case | outcome | steps | RMS x / y / z, m (t > 10 s) | tracks | retries | misses | "
         "note |\n|---|---|---|---|---|---|---|---|")
 
@@ -163,6 +164,13 @@ def main() -> int:
         for test, n in res["inputs"].items():
             print(f"| {test} | {n} | {'held' if res['ok'] else 'FAILED'} |")
         raw["fuzz"] = {k: v for k, v in res.items() if k != "output"}
+    if "attacks" in only:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from attacks import attacks, load, table
+
+        print(f"\n### Attacks of issue 24 ({load()} at the start)\n")
+        raw["attacks"] = attacks()
+        print(table(raw["attacks"]), flush=True)
     if a.json:
         a.json.write_text(json.dumps(raw, indent=2, default=str) + "\n")
     return 0

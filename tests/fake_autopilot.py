@@ -1,6 +1,8 @@
 """A stand-in for an external autopilot in tests: the real firmware endpoint in a thread, on a UDP
 socket or on the master side of a pseudo-terminal, with hooks to misbehave (fall silent, send
-garbage, another protocol version, forged frames, or pull the cable)."""
+garbage, another protocol version, forged frames, or pull the cable); and a relay that plays back
+a recorded autopilot's frames with no autopilot behind it (``Relay``). benchmarks/attacks.py
+uses them too."""
 
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from firmware_stub.airframe import Airframe
 from firmware_stub.endpoint import Endpoint
+from mavhil.contract import FW_SYSID
 from pil_bench.bench import firmware_airframe
 from pil_bench.scenario import load_scenario
 
@@ -122,3 +125,74 @@ def mavlink1_heartbeat() -> bytes:
     return mavlink.MAVLink_heartbeat_message(
         mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, 0, 3).pack(
         mav, force_mavlink1=True)
+
+
+def autopilot_frames(run_dir):
+    """The autopilot's frames as a run's tlog holds them, byte for byte, in order: what a
+    relay on the wire would have captured (read without the key, so nothing is checked)."""
+    from pymavlink import mavutil
+
+    log = mavutil.mavlink_connection(str(run_dir / "mavlink.tlog"), dialect="common")
+    out = []
+    while (msg := log.recv_match()) is not None:
+        if msg.get_srcSystem() == FW_SYSID and msg.get_type() != "BAD_DATA":
+            out.append((msg.get_type(), bytes(msg.get_msgbuf())))
+    return out
+
+
+class Relay:
+    """Plays back recorded autopilot frames to whoever talks to it, as well as a replay can:
+    its HEARTBEATs to a HEARTBEAT, its identity and PARAM_VALUEs to PARAM_REQUEST_LIST, and to
+    the n-th step of the new run the n-th recorded answer (its DEBUG_FLOAT_ARRAYs and
+    HIL_ACTUATOR_CONTROLS)."""
+
+    def __init__(self, frames) -> None:
+        self.heartbeats = [f for t, f in frames if t == "HEARTBEAT"]
+        self.params = b"".join(f for t, f in frames if t in ("STATUSTEXT", "PARAM_VALUE"))
+        self.answers, pending = [], b""
+        for t, f in frames:
+            if t == "DEBUG_FLOAT_ARRAY":
+                pending += f
+            elif t == "HIL_ACTUATOR_CONTROLS":
+                self.answers.append(pending + f)
+                pending = b""
+        self.sent = 0
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.address = f"127.0.0.1:{self.sock.getsockname()[1]}"
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def __enter__(self):
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.stop.set()
+        self.thread.join(timeout=5)
+        self.sock.close()
+
+    def _run(self) -> None:
+        reader = mavlink.MAVLink(None)  # no key: reads the bench's signed frames unchecked
+        reader.robust_parsing = True
+        steps: list[int] = []
+        while not self.stop.is_set():
+            if not select.select([self.sock], [], [], 0.05)[0]:
+                continue
+            data, bench = self.sock.recvfrom(65535)
+            out = b""
+            for msg in reader.parse_buffer(data) or ():
+                kind = msg.get_type()
+                if kind == "HEARTBEAT" and self.heartbeats:
+                    out += self.heartbeats[len(steps) % len(self.heartbeats)]
+                elif kind == "PARAM_REQUEST_LIST":
+                    out += self.params
+                elif kind == "HIL_SENSOR":
+                    if msg.time_usec not in steps:
+                        steps.append(msg.time_usec)
+                    n = steps.index(msg.time_usec)
+                    if n < len(self.answers):
+                        out += self.answers[n]
+            if out:
+                self.sock.sendto(out, bench)
+                self.sent += 1

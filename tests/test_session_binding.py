@@ -8,15 +8,12 @@ the bench draws per run (an answer to a step this session never sent is refused 
 ``replayed_session``, with or without signing)."""
 
 import json
-import select
 import shutil
-import socket
-import threading
 
 import pytest
+from fake_autopilot import Relay, autopilot_frames
 from pymavlink import mavutil
 
-from mavhil import mavlink
 from mavhil.contract import FW_SYSID, HOST_SYSID, TIME_BASE_MAX, TIME_BASE_MIN
 from mavhil.signing import SigningStamps, load_key, new_key
 from pil_bench.bench import RunOptions, run
@@ -25,75 +22,6 @@ from pil_bench.scenario import load_scenario
 
 SC2 = load_scenario("scenario2")
 SC1 = load_scenario("scenario1")  # another trajectory (the waypoint spline, not the eight)
-
-
-def _autopilot_frames(run_dir):
-    """The autopilot's frames as a run's tlog holds them, byte for byte, in order: what a
-    relay on the wire would have captured (read without the key, so nothing is checked)."""
-    log = mavutil.mavlink_connection(str(run_dir / "mavlink.tlog"), dialect="common")
-    out = []
-    while (msg := log.recv_match()) is not None:
-        if msg.get_srcSystem() == FW_SYSID and msg.get_type() != "BAD_DATA":
-            out.append((msg.get_type(), bytes(msg.get_msgbuf())))
-    return out
-
-
-class Relay:
-    """Plays back recorded autopilot frames to whoever talks to it, as well as a replay can:
-    its HEARTBEATs to a HEARTBEAT, its identity and PARAM_VALUEs to PARAM_REQUEST_LIST, and to
-    the n-th step of the new run the n-th recorded answer (its DEBUG_FLOAT_ARRAYs and
-    HIL_ACTUATOR_CONTROLS)."""
-
-    def __init__(self, frames) -> None:
-        self.heartbeats = [f for t, f in frames if t == "HEARTBEAT"]
-        self.params = b"".join(f for t, f in frames if t in ("STATUSTEXT", "PARAM_VALUE"))
-        self.answers, pending = [], b""
-        for t, f in frames:
-            if t == "DEBUG_FLOAT_ARRAY":
-                pending += f
-            elif t == "HIL_ACTUATOR_CONTROLS":
-                self.answers.append(pending + f)
-                pending = b""
-        self.sent = 0
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(("127.0.0.1", 0))
-        self.address = f"127.0.0.1:{self.sock.getsockname()[1]}"
-        self.stop = threading.Event()
-        self.thread = threading.Thread(target=self._run, daemon=True)
-
-    def __enter__(self):
-        self.thread.start()
-        return self
-
-    def __exit__(self, *exc):
-        self.stop.set()
-        self.thread.join(timeout=5)
-        self.sock.close()
-
-    def _run(self) -> None:
-        reader = mavlink.MAVLink(None)  # no key: reads the bench's signed frames unchecked
-        reader.robust_parsing = True
-        steps: list[int] = []
-        while not self.stop.is_set():
-            if not select.select([self.sock], [], [], 0.05)[0]:
-                continue
-            data, bench = self.sock.recvfrom(65535)
-            out = b""
-            for msg in reader.parse_buffer(data) or ():
-                kind = msg.get_type()
-                if kind == "HEARTBEAT" and self.heartbeats:
-                    out += self.heartbeats[len(steps) % len(self.heartbeats)]
-                elif kind == "PARAM_REQUEST_LIST":
-                    out += self.params
-                elif kind == "HIL_SENSOR":
-                    if msg.time_usec not in steps:
-                        steps.append(msg.time_usec)
-                    n = steps.index(msg.time_usec)
-                    if n < len(self.answers):
-                        out += self.answers[n]
-            if out:
-                self.sock.sendto(out, bench)
-                self.sent += 1
 
 
 def _key(folder):
@@ -122,7 +50,7 @@ def test_both_sides_keep_their_signing_timestamps_beside_the_key(recorded):
         mine, streams = stamps.load()
         # each side holds the last timestamp it accepted from the other: the tlog's last frame
         # of the other's (a signature's timestamp is its bytes -12..-6, little-endian)
-        sent = [f for t, f in _autopilot_frames(r.run_dir)] if peer == FW_SYSID else None
+        sent = [f for t, f in autopilot_frames(r.run_dir)] if peer == FW_SYSID else None
         if sent:
             assert streams[(0, FW_SYSID, 1)] == int.from_bytes(sent[-1][-12:-6], "little")
         assert (0, peer, 1) in streams and mine > 0
@@ -134,7 +62,7 @@ def test_a_recorded_signed_session_replayed_to_a_new_bench_is_refused_as_replaye
     """Another seed and another trajectory; the relay answers every step it is asked with the
     recording. The bench's stamps (kept from the recorded run) refuse every frame of it."""
     r, key = recorded
-    with Relay(_autopilot_frames(r.run_dir)) as relay:
+    with Relay(autopilot_frames(r.run_dir)) as relay:
         new = run(SC1, RunOptions(link="udp", external=True, peer=relay.address, seed=99,
                                   duration=2.0, out=tmp_path, signing_key=key,
                                   handshake_timeout=1.0, answer_timeout=0.05, retries=2))
@@ -160,7 +88,7 @@ def test_answers_to_another_sessions_steps_are_refused_by_the_time_base(tmp_path
         fresh = tmp_path / "b" / "link.key"
         fresh.parent.mkdir()
         shutil.copy(key, fresh)
-    with Relay(_autopilot_frames(first.run_dir)) as relay:
+    with Relay(autopilot_frames(first.run_dir)) as relay:
         new = run(SC1, RunOptions(link="udp", external=True, peer=relay.address, seed=99,
                                   duration=2.0, out=tmp_path / "runs", signing_key=fresh,
                                   handshake_timeout=1.0, answer_timeout=0.05, retries=2))
