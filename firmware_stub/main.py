@@ -1,6 +1,10 @@
 """pil-fw: the loopback autopilot. Listens on a transport, flies the chosen flight control system.
 
-    pil-fw --link udp --port 14560 --controller fcs1 --airframe firmware.toml --rate 25
+    pil-fw --link udp --port 14560 --controller fcs1 --rate 25
+    pil-fw --link serial --device /dev/ttyUSB0 --controller fcs4 --airframe my-quad.toml
+
+`pil-run SCENARIO --link udp --print-firmware-config` prints the pil-fw line the bench would
+start for that flight, and the pil-run line that flies it as an external autopilot.
 """
 
 from __future__ import annotations
@@ -9,8 +13,8 @@ import argparse
 import signal
 import sys
 import time
-import tomllib
 
+from mavhil import airframes
 from mavhil.contract import HEARTBEAT_PERIOD_S
 
 from .airframe import Airframe
@@ -42,7 +46,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--param-set", default=None, help="named parameter set of the controller")
     p.add_argument("--param", action="append", type=_param, default=[], metavar="NAME=VALUE",
                    help="override one controller parameter (repeatable)")
-    p.add_argument("--airframe", required=True, help="TOML file with an [airframe] table")
+    p.add_argument("--airframe", default=airframes.DEFAULT, metavar="NAME|FILE",
+                   help=f"the airframe flown: a vehicle shipped with the bench "
+                        f"({', '.join(airframes.names())}), a vehicle file, or a TOML file with "
+                        f"an [airframe] table (a run folder's firmware.toml); default "
+                        f"{airframes.DEFAULT}")
     p.add_argument("--rate", type=float, default=25.0, help="control rate, Hz")
     p.add_argument("--idle-timeout", type=float, default=10.0,
                    help="exit when the simulator has been silent this long, s (0: never)")
@@ -57,8 +65,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        with open(args.airframe, "rb") as fh:
-            airframe = Airframe.from_mapping(tomllib.load(fh).get("airframe", {}))
+        airframe = Airframe.from_mapping(airframes.load(args.airframe))
         if not (1.0 <= args.rate <= 2000.0):
             raise ValueError(f"--rate must be between 1 and 2000 Hz, got {args.rate}")
         key = None
@@ -78,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
             from mavhil.ports import SerialPort
 
             port = SerialPort(args.device, args.baud)
-    except (OSError, ValueError, tomllib.TOMLDecodeError) as err:
+    except (OSError, ValueError) as err:
         text = err.strerror if isinstance(err, OSError) and err.strerror else err
         print(f"pil-fw: {text}", file=sys.stderr)
         return 2

@@ -357,9 +357,11 @@ def _find_vehicle(name: str, scenario_path: Path) -> Path:
     for candidate in (Path(name), scenario_path.parent / "vehicles" / f"{name}.toml"):
         if candidate.is_file():
             return candidate
-    packaged = _packaged(f"vehicles/{name}.toml")
-    if packaged is not None:
-        return packaged
+    from mavhil.airframes import vehicle_file
+
+    shipped = vehicle_file(name)
+    if shipped is not None:
+        return shipped
     raise ConfigError("vehicle", f"no vehicle file {name!r} beside the scenario or installed",
                       str(scenario_path))
 

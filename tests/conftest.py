@@ -21,7 +21,7 @@ def write_scenario(tmp_path):
         text = (ROOT / "scenarios" / f"{name}.toml").read_text()
         out = tmp_path / filename
         (tmp_path / "vehicles").mkdir(exist_ok=True)
-        vehicle = ROOT / "scenarios" / "vehicles" / "paper-quad.toml"
+        vehicle = ROOT / "mavhil" / "vehicles" / "paper-quad.toml"
         (tmp_path / "vehicles" / "paper-quad.toml").write_text(vehicle.read_text())
         out.write_text(edit(text))
         return out
