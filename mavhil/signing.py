@@ -1,8 +1,8 @@
 """MAVLink 2 message signing, shared by the autopilot and the bench: the key file and pymavlink's
 ``MAVLink.signing`` set up the same way on both sides.
 
-A key file holds the 32-byte secret as 64 hexadecimal digits (whitespace ignored), e.g. made
-with ``python -c "from mavhil.signing import new_key; print(new_key())" > link.key``. Both
+A key file holds the 32-byte secret as 64 hexadecimal digits (whitespace ignored), made with
+``pil-keygen link.key`` (mavhil.keygen: mode 0600, never written over unasked). Both
 sides sign every message they send and accept only messages signed with the key, with a
 timestamp newer than the last one seen from that sender (pymavlink's replay check); unsigned
 messages are refused.

@@ -14,11 +14,12 @@ import re
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import astuple, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from mavhil import airframes
 from mavhil.contract import ARMED
 
 from . import __version__, disturbances, plant
@@ -36,6 +37,7 @@ from .trajectory import from_config as trajectory_from_config
 from .wind import DrydenWind
 
 PACES = ("lockstep", "realtime")
+NOTHING_FLOWN = "nothing flown"  # a run's reason starts so when it ended before its first step
 
 
 @dataclass
@@ -83,10 +85,7 @@ class RunResult:
 
 def firmware_airframe(vehicle: dict) -> dict:
     """The nominal airframe the firmware is configured with: Table 1 and the rotor constants."""
-    t1, rot = vehicle["table1"], vehicle["rotor"]
-    return {"mass": t1["mass"], "arm": t1["arm"], "jxx": t1["jxx"], "jyy": t1["jyy"],
-            "jzz": t1["jzz"], "g": t1["g"], "ct": rot["ct"], "cd": rot["cd"],
-            "omega_max": rot["omega_max"]}
+    return airframes.from_vehicle(vehicle)
 
 
 class World:
@@ -157,28 +156,67 @@ COLUMNS = (
 COLUMNS_TIMING = ["t_send", "t_recv", "rtt_ms", "late_ms", "retries", "missed"]
 
 
-def run(sc: Scenario, opt: RunOptions) -> RunResult:
+@dataclass(frozen=True)
+class Resolved:
+    """What a run flies, from the scenario with the options over it."""
+
+    rate: float
+    duration: float
+    steps: int
+    seed: int
+    controller: str
+    param_set: str | None
+    overrides: dict  # the scenario's parameters for the controller with --param over them
+
+
+def resolve(sc: Scenario, opt: RunOptions) -> Resolved:
+    """The options over the scenario; a typo (controller, set, parameter) refused by name."""
     if opt.pace not in PACES:
         raise ConfigError("--pace", f"must be one of {', '.join(PACES)}, got {opt.pace!r}")
     rate = opt.rate or sc.rate
-    dt = 1.0 / rate
     duration = opt.duration or sc.data["duration"]
     steps = int(round(duration * rate))
     if steps < 1:
         raise ConfigError("--duration", f"gives no step at {rate:g} Hz")
-    seed = sc.data["seed"] if opt.seed is None else opt.seed
     controller = opt.controller or sc.data["controller"]
     sc_set, sc_params = sc.controller_choice(controller)
     param_set = opt.param_set or sc_set
     overrides = dict(sc_params) | dict(opt.params)
-    loopback.check(controller, param_set, overrides)  # a typo is refused before anything starts
+    loopback.check(controller, param_set, overrides)
+    return Resolved(rate, duration, steps, sc.data["seed"] if opt.seed is None else opt.seed,
+                    controller, param_set, overrides)
+
+
+def firmware_spec(sc: Scenario, opt: RunOptions, airframe_file: Path | str,
+                  log_file: Path | None = None) -> FirmwareSpec:
+    """How the bench starts the loopback autopilot for this flight (``airframe_file``: what its
+    --airframe is given)."""
+    r = resolve(sc, opt)
+    return FirmwareSpec(airframe=firmware_airframe(sc.vehicle), airframe_file=airframe_file,
+                        controller=r.controller, rate=r.rate, param_set=r.param_set,
+                        overrides=r.overrides, internals=opt.internals, log_file=log_file,
+                        signing_key=Path(opt.signing_key).resolve() if opt.signing_key else None)
+
+
+def run(sc: Scenario, opt: RunOptions) -> RunResult:
+    rate, duration, steps, seed, controller, param_set, overrides = astuple(resolve(sc, opt))
+    dt = 1.0 / rate
     airframe = firmware_airframe(sc.vehicle)
     faults = _faults(sc, opt)
     key = _signing_key(opt.signing_key)
     world = World(sc, seed, dt, steps)
     internals = [f"fcs_{n}" for n in loopback.internals(controller)] if opt.internals else []
     columns = COLUMNS + internals + COLUMNS_TIMING
-    run_dir = make_run_dir(opt.out, sc.name, controller, opt.link)
+    link = make_link(opt.link, device=opt.device, baud=opt.baud, peer=opt.peer, bind=opt.bind)
+    if faults.active:
+        link = FaultyLink(link, faults, seed)
+    if opt.external:  # a port that cannot be opened is refused: nothing flown, nothing written
+        link.open(None)
+    try:
+        run_dir = make_run_dir(opt.out, sc.name, controller, opt.link)
+    except BenchError:
+        link.close()
+        raise
     info = {
         "scenario": {"name": sc.name, "file": str(sc.path), "variant": sc.variant,
                      "overrides": sc.overrides, "resolved": sc.data},
@@ -191,28 +229,27 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         "link": {"transport": opt.link, "external": opt.external, "pace": opt.pace,
                  "faults": faults.as_dict() if faults.active else None,
                  "signing": key is not None},
+        # who was flown: the loopback autopilot the bench starts (its process), or an external
+        # one (the device or address it was flown on)
+        "autopilot": {"external": opt.external, "pid": None, "where": link.describe()},
         "rate_hz": rate, "dt_s": dt, "duration_s": duration, "steps": steps, "seed": seed,
         "versions": _versions(),
         "command": sys.argv,
     }
     rec = Recorder(run_dir, columns, info)
-    spec = FirmwareSpec(airframe=airframe, airframe_file=run_dir / "firmware.toml",
-                        controller=controller, rate=rate, param_set=param_set,
-                        overrides=overrides, internals=opt.internals,
-                        log_file=run_dir / "firmware.log",
-                        signing_key=Path(opt.signing_key).resolve() if key else None)
+    spec = firmware_spec(sc, opt, run_dir / "firmware.toml", run_dir / "firmware.log")
     spec.airframe_file.write_text("[airframe]\n" + "".join(
         f"{k} = {v!r}\n" for k, v in airframe.items()))
-    link = make_link(opt.link, device=opt.device, baud=opt.baud, peer=opt.peer, bind=opt.bind)
-    if faults.active:
-        link = FaultyLink(link, faults, seed)
     session = HostSession(link, rec, opt.answer_timeout, opt.retries, signing_key=key)
     timing = {"misses": 0, "retries": 0}
     status, reason = "crashed", "unknown"
     t_wall0 = time.perf_counter()
     try:
-        link.open(None if opt.external else spec)
+        if not opt.external:
+            link.open(spec)
         info["link"]["endpoint"] = link.describe()
+        info["autopilot"].update(pid=link.autopilot_pid(), where=link.describe())
+        rec.note(autopilot=info["autopilot"])
         session.handshake(HOME, opt.handshake_timeout)
         # the loopback autopilot was started with the overrides; an external one is given them
         reported = session.parameters(overrides if opt.external else None)
@@ -221,11 +258,11 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         timing["loop_start"] = time.perf_counter()
         status, reason = _loop(world, session, rec, timing, opt, dt, steps, len(internals))
     except KeyboardInterrupt:
-        status, reason = "interrupted", f"stopped by the user (Ctrl-C) after {rec.rows} steps"
+        status, reason = "interrupted", _after(rec.rows, "stopped by the user (Ctrl-C)")
     except BenchError as err:
-        status, reason = "failed", f"{err} (after {rec.rows} steps)"
+        status, reason = "failed", _after(rec.rows, str(err))
     except Exception as err:  # a bug: still leave the folder, say what happened
-        status, reason = "crashed", f"{type(err).__name__}: {err} (after {rec.rows} steps)"
+        status, reason = "crashed", _after(rec.rows, f"{type(err).__name__}: {err}")
     finally:
         now = time.perf_counter()
         wall = now - t_wall0
@@ -241,6 +278,11 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         timing["autopilot"] = _autopilot_counts(link, spec.log_file)
         rec.finish(status, reason, metrics=metrics, timing=timing)
     return RunResult(run_dir, status, reason, metrics, timing)
+
+
+def _after(rows: int, why: str) -> str:
+    """Why a run ended early, and how far it flew."""
+    return f"{why} (after {rows} steps)" if rows else f"{NOTHING_FLOWN}: {why}"
 
 
 def _loop(world: World, session: HostSession, rec: Recorder, timing: dict, opt: RunOptions,

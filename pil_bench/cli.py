@@ -81,7 +81,15 @@ def build_parser() -> argparse.ArgumentParser:
     for name, (_, _, text) in FAULT_FIELDS.items():
         faults.add_argument("--" + name.replace("_", "-"), type=float, default=None,
                             metavar="MS" if name.endswith("_ms") else "P", help=text)
+    p.add_argument("--handshake", type=float, default=15.0, metavar="S",
+                   help="seconds to wait for the autopilot's first HEARTBEAT (default 15)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true",
+                   help="print the summary as JSON on stdout (in place of the table)")
+    p.add_argument("--print-firmware-config", action="store_true",
+                   help="fly nothing: print the pil-fw command the bench would start for this "
+                        "flight (--link udp or serial) and the pil-run line that flies it as "
+                        "--external")
     return p
 
 
@@ -100,10 +108,14 @@ def _check_args(a) -> None:
         raise ConfigError("--retries", f"must be 0 or more, got {a.retries}")
     if not (0.0 < a.deadline <= 1.0):
         raise ConfigError("--deadline", f"must be in (0, 1], got {a.deadline!r}")
+    if not (math.isfinite(a.handshake) and a.handshake > 0):
+        raise ConfigError("--handshake", f"must be a positive number of seconds, got "
+                          f"{a.handshake!r}")
     if a.max_misses < 1:
         raise ConfigError("--max-misses", f"must be at least 1, got {a.max_misses}")
     if not 0 < a.baud <= 20_000_000:
         raise ConfigError("--baud", f"must be a positive rate up to 20000000, got {a.baud}")
+    _check_autopilot_args(a)
     if a.external and a.link == "serial" and not a.device:
         raise ConfigError("--device", "--external --link serial needs the autopilot's serial "
                           "device, e.g. --device /dev/ttyACM0")
@@ -130,6 +142,20 @@ def _check_args(a) -> None:
             Faults.from_mapping({name: value})
         except ConfigError as err:
             raise ConfigError("--" + name.replace("_", "-"), err.reason) from None
+
+
+def _check_autopilot_args(a) -> None:
+    """--device and --peer name an autopilot the bench does not start: without --external they
+    are refused, never ignored (the bench would fly its own loopback autopilot instead)."""
+    for flag, value, link in (("--device", a.device, "serial"), ("--peer", a.peer, "udp")):
+        if value is None:
+            continue
+        if not a.external:
+            raise ConfigError(flag, f"names an external autopilot ({value}); add --external to "
+                              f"fly it (without --external the bench starts its own loopback "
+                              f"autopilot and would ignore {flag})")
+        if a.link != link:
+            raise ConfigError(flag, f"is for --link {link}, not --link {a.link}")
 
 
 def _fault_args(a) -> dict:
@@ -159,7 +185,15 @@ def main(argv: list[str] | None = None) -> int:
                          peer=args.peer, bind=args.bind, answer_timeout=args.answer_timeout,
                          retries=args.retries, deadline=args.deadline,
                          max_misses=args.max_misses, internals=not args.no_internals,
-                         signing_key=args.signing_key, faults=_fault_args(args))
+                         signing_key=args.signing_key, faults=_fault_args(args),
+                         handshake_timeout=args.handshake)
+        if args.print_firmware_config:
+            from .external import firmware_config
+
+            given = list(sys.argv[1:] if argv is None else argv)
+            sys.stdout.write(firmware_config(sc, opt, [a for a in given
+                                                       if a != "--print-firmware-config"]))
+            return 0
         result = _run_with_progress(sc, opt, console, quiet=args.quiet)
     except BenchError as err:
         options.error(console, f"pil-run: {err}")
@@ -167,14 +201,28 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:  # before the run folder exists (a run in flight handles its own)
         options.error(console, "pil-run: interrupted before the run started")
         return 130
-    from .report import summary_table
-
-    console.print(summary_table(result))
-    style = "green" if result.ok else "bold red"
-    console.print(f"{result.status}: {result.reason}", style=style, markup=False, highlight=False,
-                  soft_wrap=True)
-    console.print(f"run folder: {result.run_dir}", markup=False, highlight=False)
+    _print_summary(result, args.json)
     return 0 if result.ok else 1
+
+
+def _print_summary(result, as_json: bool) -> None:
+    """The run's summary on stdout (progress and refusals go to stderr): from its run.json."""
+    from rich.console import Console
+
+    from .report import autopilot_line, summary, summary_table
+
+    s = summary(json.loads((result.run_dir / "run.json").read_text()), result.run_dir)
+    if as_json:
+        sys.stdout.write(json.dumps(s, indent=2) + "\n")
+        return
+    out = Console(width=None if sys.stdout.isatty() else 200)  # not cut to 80 in logs
+    table = summary_table(s)
+    if table is not None:
+        out.print(table)
+    for text, style in ((autopilot_line(s), None),
+                        (f"{s['status']}: {s['reason']}", "green" if result.ok else "bold red"),
+                        (f"run folder: {s['run_dir']}", None)):
+        out.print(text, style=style, markup=False, highlight=False, soft_wrap=True)
 
 
 def _run_with_progress(sc, opt, console, quiet: bool):
@@ -184,18 +232,23 @@ def _run_with_progress(sc, opt, console, quiet: bool):
 
     if quiet:
         return run(sc, opt)
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
-                  TextColumn("{task.completed}/{task.total} steps"), TimeElapsedColumn(),
-                  console=console, transient=False) as bar:
-        task = bar.add_task(f"{sc.name} {opt.controller or sc.data['controller']} {opt.link}",
-                            total=None, visible=False)  # shown from the first step: a run
-        # refused before it (a bad parameter set) prints its error alone
+    bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+                   TextColumn("{task.completed}/{task.total} steps"), TimeElapsedColumn(),
+                   console=console, transient=False)
+    task = bar.add_task(f"{sc.name} {opt.controller or sc.data['controller']} {opt.link}",
+                        total=None)
 
-        def progress(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total, visible=True)
+    def progress(done: int, total: int) -> None:
+        if not bar.live.is_started:  # from the first step: a run refused before it prints
+            bar.start()  # its error alone
+        bar.update(task, completed=done, total=total)
 
-        opt.progress = progress
+    opt.progress = progress
+    try:
         return run(sc, opt)
+    finally:
+        if bar.live.is_started:
+            bar.stop()
 
 
 def sweep_main(argv: list[str] | None = None) -> int:

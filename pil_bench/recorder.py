@@ -50,14 +50,38 @@ def write_json(path: Path, data: dict) -> None:
 def make_run_dir(root: Path, scenario: str, fcs: str, link: str) -> Path:
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     base = Path(root) / f"{stamp}-{scenario}-{fcs}-{link}"
+    make_folder(base.parent)
     path, n = base, 1
     while True:
         try:
-            path.mkdir(parents=True)
+            _mkdir(path, exist_ok=False)
             return path
         except FileExistsError:
             n += 1
             path = base.with_name(f"{base.name}-{n}")
+
+
+def make_folder(path: Path, flag: str = "--out") -> Path:
+    """``path`` and its parents made (or there already), else a ConfigError of ``flag`` that
+    says why not in one line: a file in the way, a folder that cannot be written."""
+    return _mkdir(Path(path), flag=flag)
+
+
+def _mkdir(path: Path, exist_ok: bool = True, flag: str = "--out") -> Path:
+    from .errors import ConfigError
+
+    try:
+        path.mkdir(parents=True, exist_ok=exist_ok)
+    except FileExistsError:
+        if not exist_ok or not path.is_file():
+            raise
+        raise ConfigError(flag, f"{path} is a file, not a folder") from None
+    except OSError as err:
+        there = next((p for p in path.parents if p.exists()), None)
+        why = (f"{there} is a file, not a folder" if there is not None and not there.is_dir()
+               else f"cannot make the folder {path}: {err.strerror}")
+        raise ConfigError(flag, why) from None
+    return path
 
 
 class Recorder:

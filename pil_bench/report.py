@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from rich.table import Table
 
 
@@ -14,22 +16,66 @@ def _fmt(v, digits=4) -> str:
         return str(v)
 
 
-def summary_table(result) -> Table:
-    m, tm = result.metrics, result.timing
-    table = Table(title=f"{result.run_dir.name}  [{result.status}]", show_header=True)
+def summary(info: dict, run_dir: Path) -> dict:
+    """What pil-run says at the end of a run, as data: the run's run.json (``info``) boiled down
+    to how it ended, who was flown and its figures. ``pil-run --json`` prints it as it is; the
+    table and the lines on the terminal are rendered from it (``summary_lines``)."""
+    m, tm = info.get("metrics", {}), info.get("timing", {})
+    reported = info.get("controller", {}).get("reported")
+    ap = info.get("autopilot", {})
+    return {
+        "run_dir": str(run_dir), "status": info["status"], "reason": info["reason"],
+        "steps_flown": info.get("rows", 0), "steps": info.get("steps"),
+        "scenario": info["scenario"]["name"], "controller": info["controller"]["name"],
+        "param_set": info["controller"].get("param_set"), "rate_hz": info.get("rate_hz"),
+        "seed": info.get("seed"),
+        "autopilot": {"external": ap.get("external"), "pid": ap.get("pid"),
+                      "where": ap.get("where"),
+                      # what it says it is: STATUSTEXT "pil-fw <controller> <set> <impl>"
+                      "reports": (reported.get("statustext") or "no identity")
+                      if isinstance(reported, dict) else reported,
+                      "impl": ((reported.get("identity") or {}).get("impl")
+                               if isinstance(reported, dict) else None)},
+        "ise": m.get("ise", {}), "iadu": m.get("iadu", {}),
+        "iadu_signal": m.get("iadu_signal"), "rtt_ms": tm.get("rtt_ms", {}),
+        "misses": tm.get("misses", 0), "retries": tm.get("retries", 0),
+        "steps_per_s": tm.get("steps_per_s"),
+    }
+
+
+def autopilot_line(s: dict) -> str:
+    """Which autopilot a run flew, in one line: the loopback one (its implementation and
+    process) or an external one (where)."""
+    ap = s["autopilot"]
+    if ap["external"]:
+        said = f"; it reports {ap['reports']!r}" if ap["reports"] else ""
+        return f"autopilot: external, on {ap['where']}{said}"
+    who = f"loopback, {ap['impl']}" if ap["impl"] else "loopback"
+    if not ap["pid"]:
+        return f"autopilot: {who}, not started ({ap['where']})"
+    if ap["where"].startswith("inproc"):
+        return f"autopilot: {who}, inside the bench's process {ap['pid']} ({ap['where']})"
+    return f"autopilot: {who}, process {ap['pid']} started by the bench, over {ap['where']}"
+
+
+def summary_table(s: dict) -> Table | None:
+    """The figures of a run (None when nothing was flown: there are none)."""
+    if not s["steps_flown"]:
+        return None
+    table = Table(title=f"{Path(s['run_dir']).name}  [{s['status']}]", show_header=True)
     table.add_column("figure")
     table.add_column("value", justify="right")
-    for axis, v in m.get("ise", {}).items():
+    for axis, v in s["ise"].items():
         table.add_row(f"ISE {axis} (eq. 86), m^2 s", _fmt(v))
-    for u, v in m.get("iadu", {}).items():
-        table.add_row(f"IADU {u} (eq. 87, {m.get('iadu_signal', '')})", _fmt(v))
-    rtt = tm.get("rtt_ms", {})
+    for u, v in s["iadu"].items():
+        table.add_row(f"IADU {u} (eq. 87, {s['iadu_signal'] or ''})", _fmt(v))
+    rtt = s["rtt_ms"]
     for k in ("p50", "p99", "max"):
         if k in rtt:
             table.add_row(f"round trip {k}, ms", _fmt(rtt[k], 3))
-    table.add_row("deadline misses", str(tm.get("misses", 0)))
-    table.add_row("lockstep retries", str(tm.get("retries", 0)))
-    table.add_row("steps / s (wall)", _fmt(tm.get("steps_per_s"), 5))
+    table.add_row("deadline misses", str(s["misses"]))
+    table.add_row("lockstep retries", str(s["retries"]))
+    table.add_row("steps / s (wall)", _fmt(s["steps_per_s"], 5))
     return table
 
 

@@ -129,7 +129,8 @@ def test_cli_runs_and_exits_zero(tmp_path):
                           "--duration", "2", "--quiet", "--out", str(tmp_path)],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert "ISE x" in out.stderr and "completed" in out.stderr
+    assert "ISE x" in out.stdout and "completed" in out.stdout  # the summary on stdout,
+    assert out.stderr == ""  # progress (off with --quiet) and errors on stderr
 
 
 @pytest.mark.parametrize("args,message", [

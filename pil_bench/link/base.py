@@ -19,7 +19,7 @@ class FirmwareSpec:
     """How to start the loopback autopilot, ``pil-fw``."""
 
     airframe: dict  # the firmware's nominal airframe (the fields of pil-fw's [airframe] table)
-    airframe_file: Path  # the same, written as TOML for the pil-fw process
+    airframe_file: Path | str  # pil-fw's --airframe: the same written as TOML, or a vehicle
     controller: str
     rate: float
     param_set: str | None = None
@@ -27,9 +27,11 @@ class FirmwareSpec:
     internals: bool = True
     log_file: Path | None = None  # pil-fw's stderr goes here
     signing_key: Path | None = None  # MAVLink 2 signing key file, the same on both sides
+    program: tuple[str, ...] = ()  # the command before the flags; empty: firmware_stub here
 
     def argv(self, *transport_args: str) -> list[str]:
-        cmd = [sys.executable, "-m", "firmware_stub.main", *transport_args,
+        program = self.program or (sys.executable, "-m", "firmware_stub.main")
+        cmd = [*program, *transport_args,
                "--controller", self.controller, "--airframe", str(self.airframe_file),
                "--rate", repr(self.rate)]
         if self.param_set:
@@ -73,6 +75,11 @@ class Link:
         """How the firmware process this link started ended, in a few words ("" if it runs)."""
         fw = getattr(self, "firmware", None)
         return fw.exit_text() if fw is not None else ""
+
+    def autopilot_pid(self) -> int | None:
+        """The process id of the autopilot this link started (None: an external one)."""
+        fw = getattr(self, "firmware", None)
+        return fw.proc.pid if fw is not None else None
 
 
 class FirmwareProcess:

@@ -182,6 +182,9 @@ class FaultyLink(Link):
     def peer_exit(self) -> str:
         return self.inner.peer_exit()
 
+    def autopilot_pid(self) -> int | None:
+        return self.inner.autopilot_pid()
+
     @property
     def foreign(self) -> int:
         return self.inner.foreign

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 from mavhil.signing import load_key
 
 from ..errors import LinkError
@@ -32,6 +34,9 @@ class InprocLink(Link):
                                      signing_key=key)
         except ValueError as err:
             raise LinkError(f"the loopback firmware refused to start: {err}") from None
+
+    def autopilot_pid(self) -> int:
+        return os.getpid()  # the endpoint is an object of this process
 
     def send(self, data: bytes) -> None:
         reply = self.endpoint.receive(data)

@@ -5,6 +5,7 @@ so both sides open a real tty with pyserial, as over USB."""
 
 from __future__ import annotations
 
+import errno
 import os
 import select
 import threading
@@ -57,6 +58,26 @@ class PtyCable:
                 pass
 
 
+# What to check when a serial port cannot be opened, whatever the cause named first.
+CHECK = ("check the device list (ls /dev/ttyACM* /dev/ttyUSB* /dev/serial/by-id/), that you may "
+         "read and write it (ls -l {device}; the group dialout on Debian/Ubuntu, uucp on Arch), "
+         "and that no other program holds it (QGroundControl, MAVProxy, ModemManager; fuser "
+         "{device})")
+
+
+def open_failure(device: str, err: Exception) -> str:
+    """One line: why ``device`` could not be opened (pyserial's or the system's reason, said
+    once) and what to check."""
+    code = getattr(err, "errno", None)
+    if "exclusively lock" in str(err) or code == errno.EBUSY:
+        why = "it is held by another program"
+    elif code is not None:
+        why = os.strerror(code).lower()
+    else:
+        why = str(err)
+    return f"cannot open serial port {device}: {why}; " + CHECK.format(device=device)
+
+
 class SerialLink(Link):
     name = "serial"
     stream = True
@@ -84,10 +105,7 @@ class SerialLink(Link):
             self.serial = serial.Serial(self.device, self.baud, timeout=0, write_timeout=1.0,
                                         exclusive=True)
         except (serial.SerialException, OSError) as err:
-            if "exclusively lock" in str(err):
-                raise LinkError(f"serial port {self.device} is held by another program "
-                                f"(it cannot be locked for exclusive use)") from None
-            raise LinkError(f"cannot open serial port {self.device}: {err}") from None
+            raise LinkError(open_failure(self.device, err)) from None
 
     def describe(self) -> str:
         return f"serial {self.device} at {self.baud} baud"

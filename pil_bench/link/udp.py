@@ -39,22 +39,25 @@ class UdpLink(Link):
         self.foreign = 0  # datagrams from any address but the peer's, dropped
 
     def open(self, firmware: FirmwareSpec | None) -> None:
+        if firmware is None and self.peer is None:
+            raise LinkError("--external --link udp needs --peer HOST:PORT of the autopilot")
+        # bound before an autopilot is started: an address that cannot be had starts nothing
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        host, port = bind_address(self.bind)
+        try:
+            sock.bind((host, port))
+        except OSError as err:
+            sock.close()
+            taken = " (another program holds that port)" if err.errno == errno.EADDRINUSE else ""
+            raise LinkError(f"cannot bind UDP on {host}:{port}: {err.strerror}{taken}") from None
+        sock.setblocking(False)
+        self.sock = sock
         if firmware is not None:
             self.firmware = FirmwareProcess(
                 firmware.argv("--link", "udp", "--bind", "127.0.0.1", "--port", "0"),
                 firmware.log_file)
             # "pil-fw: listening on udp HOST:PORT"
             self.peer = _address(self.firmware.banner.rsplit(" ", 1)[-1])
-        elif self.peer is None:
-            raise LinkError("--external --link udp needs --peer HOST:PORT of the autopilot")
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        host, port = bind_address(self.bind)
-        try:
-            self.sock.bind((host, port))
-        except OSError as err:
-            taken = " (another program holds that port)" if err.errno == errno.EADDRINUSE else ""
-            raise LinkError(f"cannot bind UDP on {host}:{port}: {err.strerror}{taken}") from None
-        self.sock.setblocking(False)
 
     def describe(self) -> str:
         return f"udp {self.peer[0]}:{self.peer[1]}" if self.peer else "udp"
