@@ -64,6 +64,7 @@ class RunOptions:
     deadline: float = 0.5  # realtime: answer budget as a fraction of the control period
     max_misses: int = 25  # realtime: consecutive misses that trip the failsafe
     internals: bool = True
+    tlog: bool = True  # keep mavlink.tlog, both directions, in the run folder
     handshake_timeout: float = 15.0  # s without a HEARTBEAT from the autopilot
     faults: dict = field(default_factory=dict)  # fault name -> value, over the scenario's [faults]
     signing_key: Path | None = None  # MAVLink 2 signing key file, given to pil-fw too
@@ -228,7 +229,7 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
                        "overrides": dict(opt.params)},  # --param: over the set and the scenario
         "link": {"transport": opt.link, "external": opt.external, "pace": opt.pace,
                  "faults": faults.as_dict() if faults.active else None,
-                 "signing": key is not None},
+                 "signing": key is not None, "tlog": opt.tlog},
         # who was flown: the loopback autopilot the bench starts (its process), or an external
         # one (the device or address it was flown on)
         "autopilot": {"external": opt.external, "pid": None, "where": link.describe()},
@@ -236,7 +237,7 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         "versions": _versions(),
         "command": sys.argv,
     }
-    rec = Recorder(run_dir, columns, info)
+    rec = Recorder(run_dir, columns, info, tlog=opt.tlog)
     spec = firmware_spec(sc, opt, run_dir / "firmware.toml", run_dir / "firmware.log")
     spec.airframe_file.write_text("[airframe]\n" + "".join(
         f"{k} = {v!r}\n" for k, v in airframe.items()))

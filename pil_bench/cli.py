@@ -94,6 +94,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _check_args(a) -> None:
+    from .recorder import check_folder
     from .scenario import check_rate
 
     if a.rate is not None:
@@ -116,6 +117,7 @@ def _check_args(a) -> None:
     if not 0 < a.baud <= 20_000_000:
         raise ConfigError("--baud", f"must be a positive rate up to 20000000, got {a.baud}")
     _check_autopilot_args(a)
+    check_folder(a.out)
     if a.external and a.link == "serial" and not a.device:
         raise ConfigError("--device", "--external --link serial needs the autopilot's serial "
                           "device, e.g. --device /dev/ttyACM0")
@@ -295,6 +297,9 @@ def sweep_main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=Path("runs"))
     a = p.parse_args(argv)
     try:
+        from .recorder import check_folder
+
+        check_folder(a.out)
         rates = options.rates(a.rates)
         params = options.params(a.param)
         seeds = options.seeds(a.seeds)

@@ -114,6 +114,25 @@ def controls(runs: Runs, path: Path, title: str) -> Path:
                     ("w_u_psi", "u_psi, N m")])
 
 
+def motors(runs: Runs, path: Path, title: str) -> Path:
+    """The four motor commands (PX4 quad-X order), 0..1."""
+    return _panels(runs, path, title, [("m0", "m0 front right"), ("m1", "m1 back left"),
+                                       ("m2", "m2 front left"), ("m3", "m3 back right")],
+                   ", 0..1")
+
+
+def link_timing(runs: Runs, path: Path, title: str) -> Path:
+    """The link step by step: round-trip time, how late each step was sent (realtime), and the
+    deadline misses and lockstep re-sends counted up to each step."""
+    def counted(c):
+        return _with(c, {"misses_so_far": np.cumsum(c["missed"]),
+                         "retries_so_far": np.cumsum(c["retries"])})
+    return _panels([(n, counted(c)) for n, c in runs], path, title,
+                   [("rtt_ms", "round trip, ms"), ("late_ms", "sent late, ms"),
+                    ("misses_so_far", "misses so far, count"),
+                    ("retries_so_far", "re-sent so far, count")])
+
+
 def wind(runs: Runs, path: Path, title: str) -> Path:
     speed = [(n, _with(c, {"wind_speed": np.sqrt(c["wind_n"] ** 2 + c["wind_e"] ** 2
                                                   + c["wind_d"] ** 2)})) for n, c in runs[:1]]

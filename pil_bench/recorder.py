@@ -67,6 +67,25 @@ def make_folder(path: Path, flag: str = "--out") -> Path:
     return _mkdir(Path(path), flag=flag)
 
 
+def check_folder(path: Path, flag: str = "--out") -> None:
+    """Refuse (ConfigError of ``flag``) a folder that could not be made or written, before
+    anything is: a file in the way, a place where no folder can be made. Writes nothing that
+    stays: where ``path`` does not exist yet, a folder is made in its nearest existing parent
+    and removed."""
+    import tempfile
+
+    from .errors import ConfigError
+
+    path = Path(path)
+    there = next(p for p in (path, *path.parents) if p.exists() or p == Path(p.anchor))
+    if not there.is_dir():
+        raise ConfigError(flag, f"{there} is a file, not a folder")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".pil-probe-", dir=there))
+    except OSError as err:
+        raise ConfigError(flag, f"cannot make a folder in {there}: {err.strerror}") from None
+
+
 def _mkdir(path: Path, exist_ok: bool = True, flag: str = "--out") -> Path:
     from .errors import ConfigError
 
@@ -85,7 +104,8 @@ def _mkdir(path: Path, exist_ok: bool = True, flag: str = "--out") -> Path:
 
 
 class Recorder:
-    def __init__(self, run_dir: Path, columns: list[str], info: dict) -> None:
+    def __init__(self, run_dir: Path, columns: list[str], info: dict, tlog: bool = True) -> None:
+        """``tlog``: keep mavlink.tlog (without it, the frames go nowhere)."""
         self.dir = run_dir
         self.columns = columns
         self.info = dict(info)
@@ -94,7 +114,7 @@ class Recorder:
         write_json(self.dir / "run.json", self.info)
         (self.dir / "columns.json").write_text(json.dumps(columns) + "\n")
         self._bin = open(self.dir / "steps.bin", "wb")
-        self._tlog = open(self.dir / "mavlink.tlog", "wb")
+        self._tlog = open(self.dir / "mavlink.tlog", "wb") if tlog else None
         self._last_flush = time.monotonic()
         self.rows = 0
 
@@ -109,13 +129,16 @@ class Recorder:
     def tlog(self, frames, stamp_us: int | None = None) -> None:
         """Append MAVLink frames (bytes as pymavlink packed or received them) in tlog form: each
         frame preceded by its 64-bit big-endian wall-clock time in microseconds."""
+        if self._tlog is None:
+            return
         us = int(time.time() * 1e6) if stamp_us is None else stamp_us
         head = struct.pack(">Q", us)
         self._tlog.write(b"".join(head + f for f in frames))
 
     def flush(self) -> None:
         self._bin.flush()
-        self._tlog.flush()
+        if self._tlog is not None:
+            self._tlog.flush()
 
     def note(self, **fields) -> None:
         """Add to run.json now, not only at the end: what a killed run must still say."""
@@ -140,7 +163,8 @@ class Recorder:
 
     def finish(self, status: str, reason: str, **extra) -> None:
         self.end_steps()
-        self._tlog.close()
+        if self._tlog is not None:
+            self._tlog.close()
         self.info.update(extra)
         self.info["status"] = status
         self.info["reason"] = reason

@@ -247,7 +247,7 @@ class PaperFCS4:
 
 
 # ---------------------------------------------------------------- plant and loop
-CT, OMEGA_MAX, ARM, CD = 1.1525e-5, 1100.0, 0.225, 5.7625e-7  # scenarios/vehicles/paper-quad
+CT, OMEGA_MAX, ARM, CD = 1.1525e-5, 1100.0, 0.225, 5.7625e-7  # mavhil/vehicles/paper-quad
 
 
 def clipped(u):

@@ -33,7 +33,7 @@ from firmware_stub.scalar import fal, fal_slope, spow, wrap_pi
 from firmware_stub.signals import Setpoint, StateEstimate, Wrench
 from pil_bench.studies.tsmbaadc.theory import fxeso_linear_poles, settling_bounds
 
-# Table 1 with rotor constants of the order of scenarios/vehicles/paper-quad.toml.
+# Table 1 with rotor constants of the order of mavhil/vehicles/paper-quad.toml.
 AIRFRAME = Airframe(mass=1.72, arm=0.225, jxx=0.0232, jyy=0.0249, jzz=0.0342, g=9.81,
                     ct=1.1525e-5, cd=5.7625e-7, omega_max=1100.0)
 

@@ -150,10 +150,8 @@ def test_rotor_authority_by_hand():
     import tomllib
 
     from pil_bench.plant import PlantParams, authority
-    from pil_bench.scenario import find_scenario
 
-    vehicle = tomllib.loads((find_scenario("scenario1").parent / "vehicles" / "paper-quad.toml")
-                            .read_text())
+    vehicle = tomllib.loads(load_scenario("scenario1").vehicle_path.read_text())
     p = PlantParams.from_vehicle(vehicle)
     w2 = p.omega_max ** 2
     assert authority(p) == pytest.approx((4 * p.ct * w2, 2 * p.arm * p.ct * w2,
@@ -201,7 +199,7 @@ def test_report_judges_stored_runs_into_data(small_runs, tmp_path):
     assert g["figures"] == [name for name in g["figures"]
                             if (tmp_path / "report" / "figures-scenario2-25hz" / name).is_file()]
     assert {"trajectory_3d.png", "positions.png", "controls.png", "wind.png"} <= set(g["figures"])
-    assert report.read_text() == render.report(tables, "pil-bench comparison",
+    assert report.read_text() == render.report(tables, "pil-bench comparison: scenario2",
                                                [d.name for d in small_runs])
 
 
@@ -239,10 +237,7 @@ def _fake_run(controller, status="completed", variant=None, effort=1.0, chatter=
     proportional to ``effort`` on every input, plus a period-2 alternation of ``chatter``."""
     import tomllib
 
-    from pil_bench.scenario import find_scenario
-
-    vehicle = tomllib.loads((find_scenario("scenario2").parent / "vehicles" / "paper-quad.toml")
-                            .read_text())
+    vehicle = tomllib.loads(load_scenario("scenario2").vehicle_path.read_text())
     t = np.arange(0, 20, 0.04)
     u = effort * np.sin(0.5 * t) + chatter * np.where(np.arange(t.size) % 2 == 0, 1.0, -1.0)
     return RunData(Path(f"{controller}-{seed}-{variant}"), {
@@ -519,8 +514,22 @@ def test_pil_compare_flies_each_rate_and_reports_claims(tmp_path):
     assert out.returncode == 0, out.stderr
     assert "at 50 Hz: flying fcs4 (paper)" in out.stderr
     assert "at 25 Hz: flying fcs4 (default)" in out.stderr
-    tables = _tables(next(tmp_path.glob("compare-*")))
+    folder = next(tmp_path.glob("compare-*"))
+    tables = _tables(folder)
     assert list(tables) == ["scenario2-25hz", "scenario2-50hz"]
+    # the explanation flights keep no tlog unless asked (--explain-tlogs); the comparison's do
+    explained = list((folder / "explain").iterdir())
+    assert explained and not any((d / "mavlink.tlog").exists() for d in explained)
+    assert all(json.loads((d / "run.json").read_text())["link"]["tlog"] is False
+               for d in explained)
+    assert all((d / "mavlink.tlog").stat().st_size > 0 for d in folder.glob("*-inproc"))
+    # pil-report of the comparison renders the same report, title and all
+    first = (folder / "report.md").read_text()
+    assert first.startswith("# pil-bench comparison: scenario2\n")
+    again = subprocess.run([sys.executable, "-c", code.replace("compare_main", "report_main"),
+                            str(folder)], capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert (folder / "report.md").read_text() == first
     assert [tables[t]["param_sets"] for t in tables] == [{"fcs1": "25hz", "fcs4": "25hz"},
                                                          {"fcs1": "25hz", "fcs4": "paper"}]
     assert all("smallest_ise_x" in tables[t]["claims"] for t in tables)  # one verdict per rate

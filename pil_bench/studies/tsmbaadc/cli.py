@@ -15,6 +15,7 @@ def report_main(argv: list[str] | None = None) -> int:
     """pil-report: re-render tables, figures and the report from stored run folders."""
     from rich.console import Console
 
+    from ...recorder import check_folder
     from .report import build_report
 
     console = Console(stderr=True)
@@ -42,6 +43,11 @@ def report_main(argv: list[str] | None = None) -> int:
     single = len(a.runs) == 1
     out = a.out or (a.runs[0] / "report" if single and runs == a.runs else
                     a.runs[0] if single else Path("report"))
+    try:
+        check_folder(out)
+    except BenchError as err:
+        options.error(console, f"pil-report: {err}")
+        return 2
     pool = flights.pool(a.jobs)
     try:
         report = build_report(runs, out, pool=pool)
@@ -85,6 +91,9 @@ def _parser(names: list[str]) -> argparse.ArgumentParser:
                    help="where a claim about FCS4 is not held, do not fly it (and those the "
                         "claim compares it with) again with each source of error off in turn "
                         "(the report's 'why'; by default they are, into explain/)")
+    p.add_argument("--explain-tlogs", action="store_true",
+                   help="keep the MAVLink tlog of the flights in explain/ too (by default only "
+                        "the comparison's own flights keep theirs: half a comparison's size)")
     options.add_jobs_option(p, "flights at once, each in a process of its own (default 1); the "
                                "flights and the report do not depend on it")
     p.add_argument("--out", type=Path, default=Path("runs"))
@@ -137,6 +146,7 @@ def compare_main(argv: list[str] | None = None) -> int:
 
     from ...bench import RunOptions
     from ...link.loopback import controllers as registry
+    from ...recorder import check_folder
     from ...runs import load_run
     from ...scenario import load_scenario, parse_overrides
     from . import plan
@@ -153,6 +163,7 @@ def compare_main(argv: list[str] | None = None) -> int:
         scenarios = [s.nominal() for s in scenarios] if a.nominal else scenarios
         seeds = options.seeds(a.seeds) if a.seeds else [a.seed]
         _check(sets, controllers, names, rates, scenarios, seeds)
+        check_folder(a.out)
         folder = a.out / f"compare-{datetime.now():%Y%m%d-%H%M%S}"
         pool = flights.pool(a.jobs)
 
@@ -167,7 +178,7 @@ def compare_main(argv: list[str] | None = None) -> int:
             return flights.start(pool, label, sc, RunOptions(
                 link=a.link, controller=f.controller, param_set=pset, params=f.params,
                 rate=f.rate * f.step, seed=f.seed, duration=a.duration,
-                out=folder / f.folder))
+                out=folder / f.folder, tlog=a.explain_tlogs or f.folder != "explain"))
 
         try:
             groups = plan.comparison(scenarios, rates, controllers, seeds)
@@ -181,15 +192,15 @@ def compare_main(argv: list[str] | None = None) -> int:
                 beside.append([fly(f) for f in plan.explain(g, flown, a.nominal)])
             dirs = [flights.result(f) for (main, more), extra in zip(started, beside)
                     for f in main + extra + more]
-            report = build_report(dirs, folder, "pil-bench comparison: " + ", ".join(
-                s.name for s in scenarios), pool)
+            report = build_report(dirs, folder, pool=pool)
         except KeyboardInterrupt:
             pool.shutdown(wait=True, cancel_futures=True)
             # what is on disk, not what the futures say: a flight that ended between its run
             # and its future's result is in its folder, as is the one in the air (interrupted)
             dirs = sorted(f.parent for f in folder.glob("**/run.json"))
             if dirs:
-                report = build_report(dirs, folder, "pil-bench comparison (interrupted)")
+                report = build_report(dirs, folder, "pil-bench comparison (interrupted): "
+                                      + ", ".join(s.name for s in scenarios))
                 console.print(f"interrupted: report of the {len(dirs)} flights flown: {report}",
                               markup=False, highlight=False)
             else:

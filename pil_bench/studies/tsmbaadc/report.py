@@ -37,9 +37,10 @@ def figure_jobs(runs: list, out: Path) -> list[tuple]:
             for name, fn, prefix in FIGURES]
 
 
-def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench comparison",
+def build_report(run_dirs: list[Path], out: Path, title: str | None = None,
                  pool=None) -> Path:
     """Write ``out/report.md``, ``out/tables.json`` and ``out/figures-*/``; return the report.
+    Its title, unless given, names the scenarios of the runs in the order they were flown.
     ``pool``, an executor, reads the runs and draws each group's figures in its workers. A run's
     columns are read where they are used: a figure's worker reads the columns it draws."""
     each = map if pool is None else pool.map
@@ -69,5 +70,6 @@ def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench compar
     write_json(out / "tables.json", tables)
     tables = json.loads((out / "tables.json").read_text())  # what the report says is this data
     report = out / "report.md"
+    title = title or "pil-bench comparison: " + ", ".join(dict.fromkeys(r.scenario for r in runs))
     report.write_text(render.report(tables, title, [r.dir.name for r in runs]))
     return report
