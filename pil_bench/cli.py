@@ -51,9 +51,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "(a Pixhawk)")
     p.add_argument("--device", default=None,
                    help="serial device for --external (e.g. /dev/ttyACM0)")
-    p.add_argument("--baud", type=int, default=921600, help="serial baud rate (default 921600)")
+    p.add_argument("--baud", type=int, default=None,
+                   help="--link serial: baud rate (default 921600)")
     p.add_argument("--peer", default=None, help="HOST:PORT of an external UDP autopilot")
-    p.add_argument("--bind", default="127.0.0.1", help="local UDP address (default loopback)")
+    p.add_argument("--bind", default=None,
+                   help="--link udp: local address, HOST or HOST:PORT (default 127.0.0.1)")
     p.add_argument("--answer-timeout", type=float, default=0.2,
                    help="lockstep: seconds without an answer before a step is re-sent "
                         "(default 0.2)")
@@ -114,10 +116,8 @@ def _check_args(a) -> None:
                           f"{a.handshake!r}")
     if a.max_misses < 1:
         raise ConfigError("--max-misses", f"must be at least 1, got {a.max_misses}")
-    if not 0 < a.baud <= 20_000_000:
+    if a.baud is not None and not 0 < a.baud <= 20_000_000:
         raise ConfigError("--baud", f"must be a positive rate up to 20000000, got {a.baud}")
-    _check_autopilot_args(a)
-    check_folder(a.out)
     if a.external and a.link == "serial" and not a.device:
         raise ConfigError("--device", "--external --link serial needs the autopilot's serial "
                           "device, e.g. --device /dev/ttyACM0")
@@ -135,6 +135,8 @@ def _check_args(a) -> None:
                 parse(value)
             except LinkError as err:
                 raise ConfigError(flag, str(err).split(" ", 1)[1]) from None
+    _check_autopilot_args(a)
+    check_folder(a.out)
     if a.signing_key is not None and not a.signing_key.is_file():
         raise ConfigError("--signing-key", f"no such file {str(a.signing_key)!r}")
     from .link.faults import Faults
@@ -147,8 +149,12 @@ def _check_args(a) -> None:
 
 
 def _check_autopilot_args(a) -> None:
-    """--device and --peer name an autopilot the bench does not start: without --external they
-    are refused, never ignored (the bench would fly its own loopback autopilot instead)."""
+    """Options of another link, or of an autopilot the bench does not start, are refused, never
+    ignored: --device and --peer without --external (the bench would fly its own loopback
+    autopilot instead), --baud off serial, --bind off udp."""
+    for flag, value, link in (("--baud", a.baud, "serial"), ("--bind", a.bind, "udp")):
+        if value is not None and a.link != link:
+            raise ConfigError(flag, f"is for --link {link}, not --link {a.link}")
     for flag, value, link in (("--device", a.device, "serial"), ("--peer", a.peer, "udp")):
         if value is None:
             continue
@@ -183,8 +189,10 @@ def main(argv: list[str] | None = None) -> int:
         opt = RunOptions(link=args.link, controller=args.controller, param_set=args.param_set,
                          params=options.params(args.param), pace=args.pace, rate=args.rate,
                          duration=args.duration, seed=args.seed, out=args.out,
-                         external=args.external, device=args.device, baud=args.baud,
-                         peer=args.peer, bind=args.bind, answer_timeout=args.answer_timeout,
+                         external=args.external, device=args.device, peer=args.peer,
+                         **{k: v for k, v in (("baud", args.baud), ("bind", args.bind))
+                            if v is not None},  # else RunOptions' defaults
+                         answer_timeout=args.answer_timeout,
                          retries=args.retries, deadline=args.deadline,
                          max_misses=args.max_misses, internals=not args.no_internals,
                          signing_key=args.signing_key, faults=_fault_args(args),
@@ -216,15 +224,28 @@ def _print_summary(result, as_json: bool) -> None:
     s = summary(json.loads((result.run_dir / "run.json").read_text()), result.run_dir)
     if as_json:
         sys.stdout.write(json.dumps(s, indent=2) + "\n")
+        if not result.ok:
+            _status(s, False)
         return
     out = Console(width=None if sys.stdout.isatty() else 200)  # not cut to 80 in logs
     table = summary_table(s)
     if table is not None:
         out.print(table)
-    for text, style in ((autopilot_line(s), None),
-                        (f"{s['status']}: {s['reason']}", "green" if result.ok else "bold red"),
-                        (f"run folder: {s['run_dir']}", None)):
-        out.print(text, style=style, markup=False, highlight=False, soft_wrap=True)
+    out.print(autopilot_line(s), markup=False, highlight=False, soft_wrap=True)
+    _status(s, result.ok, out)
+    out.print(f"run folder: {s['run_dir']}", markup=False, highlight=False, soft_wrap=True)
+
+
+def _status(s: dict, ok: bool, out=None) -> None:
+    """How the run ended: with the summary on stdout when it completed, else on stderr (an
+    error, seen when stdout goes to a file), once."""
+    from rich.console import Console
+
+    text = f"{s['status']}: {s['reason']}"
+    if ok:
+        out.print(text, style="green", markup=False, highlight=False, soft_wrap=True)
+    else:
+        options.error(Console(stderr=True), text)
 
 
 def _run_with_progress(sc, opt, console, quiet: bool):

@@ -55,11 +55,14 @@ def tree(folder: Path) -> list:
      "pil-run: --peer: names an external autopilot (10.0.0.2:14560); add --external to fly it "
      "(without --external the bench starts its own loopback autopilot and would ignore "
      "--peer)"),
-    (["--link", "udp", "--external", "--device", "/dev/ttyACM0"],
+    (["--link", "udp", "--external", "--peer", "127.0.0.1:14560", "--device", "/dev/ttyACM0"],
      "pil-run: --device: is for --link serial, not --link udp"),
     (["--link", "serial", "--external", "--device", "/dev/ttyACM0", "--peer", "h:1"],
      "pil-run: --peer: is for --link udp, not --link serial"),
     (["--handshake", "0"], "pil-run: --handshake: must be a positive number of seconds, got 0.0"),
+    (["--link", "udp", "--baud", "57600"], "pil-run: --baud: is for --link serial, not --link udp"),
+    (["--link", "serial", "--bind", "0.0.0.0"],
+     "pil-run: --bind: is for --link udp, not --link serial"),
 ])
 def test_an_autopilot_the_bench_would_not_fly_is_refused_in_one_line(pil_run, tmp_path, args,
                                                                     line):
@@ -133,7 +136,8 @@ def test_a_serial_port_another_program_holds_is_refused_before_a_run_folder(tmp_
 def test_an_autopilot_that_never_answers_leaves_a_folder_that_says_nothing_flew(pil_run,
                                                                                tmp_path):
     """Once the port is open the run has a folder (the handshake's tlog is the evidence); its
-    run.json and the summary say plainly that nothing flew, with no table of figures."""
+    run.json and the summary say plainly that nothing flew, with no table of figures, and the
+    failure goes to stderr once."""
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))
     port = s.getsockname()[1]
@@ -143,14 +147,14 @@ def test_an_autopilot_that_never_answers_leaves_a_folder_that_says_nothing_flew(
                                        "--out", str(tmp_path))
     finally:
         s.close()
-    assert code == 1 and stderr == ""
+    assert code == 1
     folder = next(tmp_path.iterdir())
     info = json.loads((folder / "run.json").read_text())
     assert info["status"] == "failed" and info["rows"] == 0
     assert info["reason"].startswith("nothing flown: no HEARTBEAT from the autopilot within 1 s")
-    assert stdout.splitlines() == [
-        f"autopilot: external, on udp 127.0.0.1:{port}",
-        f"failed: {info['reason']}", f"run folder: {folder}"]  # no table of nan
+    assert stderr == f"failed: {info['reason']}\n"
+    assert stdout.splitlines() == [f"autopilot: external, on udp 127.0.0.1:{port}",
+                                   f"run folder: {folder}"]  # no table of nan
 
 
 # -- the summary: on stdout, which autopilot, --json -----------------------------------------
