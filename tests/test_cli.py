@@ -362,3 +362,25 @@ def test_link_figure_counts_misses_and_resends_up_to_each_step(tmp_path, monkeyp
     figures.link_timing([("run", cols)], tmp_path / "link.png", "link")
     ys = [ax.lines[0].get_ydata().tolist() for ax in seen[0].axes]
     assert ys[2] == [0, 1, 1, 2, 3] and ys[3] == [2, 2, 2, 3, 3]  # by hand
+
+
+# -- what a comparison keeps ------------------------------------------------------------------
+
+@pytest.mark.parametrize("keep", [False, True])
+def test_explanation_flights_keep_a_tlog_only_when_asked(capsys, tmp_path, monkeypatch, keep):
+    from pil_bench import cli
+    from pil_bench.studies.tsmbaadc import plan
+
+    def one_beside(group, flown, nominal):  # whatever the flights say: one flight beside them
+        return [plan.Flight(group.scenario.nominal(), "fcs1", group.rate, "explain")]
+
+    monkeypatch.setattr(plan, "explain", one_beside)
+    args = ["scenario2", "--controllers", "fcs1", "--duration", "1", "--out", str(tmp_path)]
+    code, _, stderr = command(capsys, cli.compare_main, *args, *(["--explain-tlogs"] * keep))
+    assert code == 0, stderr
+    folder = next(tmp_path.glob("compare-*"))
+    (beside,) = (folder / "explain").iterdir()
+    (flown,) = folder.glob("*-fcs1-inproc")
+    assert (beside / "mavlink.tlog").is_file() == keep
+    assert json.loads((beside / "run.json").read_text())["link"]["tlog"] == keep
+    assert (flown / "mavlink.tlog").stat().st_size > 0  # the comparison's own flight keeps it
