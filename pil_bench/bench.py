@@ -16,11 +16,12 @@ import signal
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import astuple, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from mavhil import airframes
 from mavhil.contract import ARMED
 
 from . import __version__, disturbances, plant
@@ -40,6 +41,7 @@ from .trajectory import from_config as trajectory_from_config
 from .wind import DrydenWind
 
 PACES = ("lockstep", "realtime")
+NOTHING_FLOWN = "nothing flown"  # a run's reason starts so when it ended before its first step
 
 
 @dataclass
@@ -71,6 +73,7 @@ class RunOptions:
     max_miss_rate: float = 0.5
     miss_window: float = 1.0  # s
     internals: bool = True
+    tlog: bool = True  # keep mavlink.tlog, both directions, in the run folder
     handshake_timeout: float = 15.0  # s without a HEARTBEAT from the autopilot
     faults: dict = field(default_factory=dict)  # fault name -> value, over the scenario's [faults]
     signing_key: Path | None = None  # MAVLink 2 signing key file, given to pil-fw too
@@ -120,10 +123,7 @@ class RunResult:
 
 def firmware_airframe(vehicle: dict) -> dict:
     """The nominal airframe the firmware is configured with: Table 1 and the rotor constants."""
-    t1, rot = vehicle["table1"], vehicle["rotor"]
-    return {"mass": t1["mass"], "arm": t1["arm"], "jxx": t1["jxx"], "jyy": t1["jyy"],
-            "jzz": t1["jzz"], "g": t1["g"], "ct": rot["ct"], "cd": rot["cd"],
-            "omega_max": rot["omega_max"]}
+    return airframes.from_vehicle(vehicle)
 
 
 class World:
@@ -194,17 +194,29 @@ COLUMNS = (
 COLUMNS_TIMING = ["t_send", "t_recv", "rtt_ms", "late_ms", "retries", "missed"]
 
 
-def run(sc: Scenario, opt: RunOptions) -> RunResult:
+@dataclass(frozen=True)
+class Resolved:
+    """What a run flies, from the scenario with the options over it."""
+
+    rate: float
+    duration: float
+    steps: int
+    seed: int
+    controller: str
+    param_set: str | None
+    overrides: dict  # the scenario's parameters for the controller with --param over them
+
+
+def resolve(sc: Scenario, opt: RunOptions) -> Resolved:
+    """The options over the scenario; a typo (controller, set, parameter) refused by name."""
     if opt.pace not in PACES:
         raise ConfigError("--pace", f"must be one of {', '.join(PACES)}, got {opt.pace!r}")
     check_options(opt)
     rate = opt.rate or sc.rate
-    dt = 1.0 / rate
     duration = opt.duration or sc.data["duration"]
     steps = int(round(duration * rate))
     if steps < 1:
         raise ConfigError("--duration", f"gives no step at {rate:g} Hz")
-    seed = sc.data["seed"] if opt.seed is None else opt.seed
     controller = opt.controller or sc.data["controller"]
     sc_set, sc_params = sc.controller_choice(controller)
     param_set = opt.param_set or sc_set
@@ -213,6 +225,24 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
     loopback.check(controller, param_set, sc_params, f"controllers.{controller}.params.",
                    str(sc.path))
     loopback.check(controller, param_set, dict(opt.params))
+    return Resolved(rate, duration, steps, sc.data["seed"] if opt.seed is None else opt.seed,
+                    controller, param_set, overrides)
+
+
+def firmware_spec(sc: Scenario, opt: RunOptions, airframe_file: Path | str,
+                  log_file: Path | None = None) -> FirmwareSpec:
+    """How the bench starts the loopback autopilot for this flight (``airframe_file``: what its
+    --airframe is given)."""
+    r = resolve(sc, opt)
+    return FirmwareSpec(airframe=firmware_airframe(sc.vehicle), airframe_file=airframe_file,
+                        controller=r.controller, rate=r.rate, param_set=r.param_set,
+                        overrides=r.overrides, internals=opt.internals, log_file=log_file,
+                        signing_key=Path(opt.signing_key).resolve() if opt.signing_key else None)
+
+
+def run(sc: Scenario, opt: RunOptions) -> RunResult:
+    rate, duration, steps, seed, controller, param_set, overrides = astuple(resolve(sc, opt))
+    dt = 1.0 / rate
     airframe = firmware_airframe(sc.vehicle)
     faults = _faults(sc, opt)
     key = _signing_key(opt.signing_key)
@@ -222,7 +252,15 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
     link = make_link(opt.link, device=opt.device, baud=opt.baud, peer=opt.peer, bind=opt.bind)
     _check_room(opt.out, steps, len(columns), ("--duration", None) if opt.duration else
                 ("duration", str(sc.path)), f"{duration:g} s at {rate:g} Hz")
-    run_dir = make_run_dir(opt.out, sc.name, controller, opt.link)
+    if faults.active:
+        link = FaultyLink(link, faults, seed)
+    if opt.external:  # a port that cannot be opened is refused: nothing flown, nothing written
+        link.open(None)
+    try:
+        run_dir = make_run_dir(opt.out, sc.name, controller, opt.link)
+    except BenchError:
+        link.close()
+        raise
     info = {
         "scenario": {"name": sc.name, "file": str(sc.path), "variant": sc.variant,
                      "overrides": sc.overrides, "resolved": sc.data},
@@ -234,23 +272,21 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
                        "overrides": dict(opt.params)},  # --param: over the set and the scenario
         "link": {"transport": opt.link, "external": opt.external, "pace": opt.pace,
                  "faults": faults.as_dict() if faults.active else None,
-                 "signing": key is not None},
+                 "signing": key is not None, "tlog": opt.tlog},
+        # who was flown: the loopback autopilot the bench starts (its process), or an external
+        # one (the device or address it was flown on)
+        "autopilot": {"external": opt.external, "pid": None, "where": link.describe()},
         "rate_hz": rate, "dt_s": dt, "duration_s": duration, "steps": steps, "seed": seed,
         "versions": _versions(),
         "command": sys.argv,
     }
     try:
-        rec = Recorder(run_dir, columns, info)
+        rec = Recorder(run_dir, columns, info, tlog=opt.tlog)
     except StorageError:
+        link.close()
         shutil.rmtree(run_dir, ignore_errors=True)  # nothing flown: no folder without run.json
         raise
-    spec = FirmwareSpec(airframe=airframe, airframe_file=run_dir / "firmware.toml",
-                        controller=controller, rate=rate, param_set=param_set,
-                        overrides=overrides, internals=opt.internals,
-                        log_file=run_dir / "firmware.log",
-                        signing_key=Path(opt.signing_key).resolve() if key else None)
-    if faults.active:
-        link = FaultyLink(link, faults, seed)
+    spec = firmware_spec(sc, opt, run_dir / "firmware.toml", run_dir / "firmware.log")
     session = HostSession(link, rec, opt.answer_timeout, opt.retries, signing_key=key, rate=rate,
                           signing_stamps=_signing_stamps(opt.signing_key, key))
     info["link"]["time_base_usec"] = session.time_base
@@ -277,8 +313,11 @@ def _fly(world: World, session: HostSession, rec: Recorder, spec: FirmwareSpec,
     try:
         rec.write_file(spec.airframe_file.name, "[airframe]\n" + "".join(
             f"{k} = {v!r}\n" for k, v in spec.airframe.items()))
-        link.open(None if opt.external else spec)
+        if not opt.external:  # an external port was opened before the run folder
+            link.open(spec)
         info["link"]["endpoint"] = link.describe()
+        info["autopilot"].update(pid=link.autopilot_pid(), where=link.describe())
+        rec.note(autopilot=info["autopilot"])
         session.handshake(HOME, opt.handshake_timeout)
         # the loopback autopilot was started with the overrides; an external one is given them
         reported = session.parameters(spec.overrides if opt.external else None)
@@ -289,17 +328,17 @@ def _fly(world: World, session: HostSession, rec: Recorder, spec: FirmwareSpec,
         exit_status = 0 if status == "completed" else 1
     except Terminated as sig:
         status, exit_status = "interrupted", signal_status(sig.signum)
-        reason = (f"terminated by signal {sig.signum} ({signal.Signals(sig.signum).name}) "
-                  f"after {rec.rows} steps")
+        reason = _after(rec.rows, f"terminated by signal {sig.signum} "
+                                  f"({signal.Signals(sig.signum).name})")
     except KeyboardInterrupt:
         status, exit_status = "interrupted", signal_status(signal.SIGINT)
-        reason = f"stopped by the user (Ctrl-C) after {rec.rows} steps"
+        reason = _after(rec.rows, "stopped by the user (Ctrl-C)")
     except StorageError as err:
-        status, reason, exit_status = "failed", f"{err} (after {rec.rows} steps)", EX_IOERR
+        status, reason, exit_status = "failed", _after(rec.rows, str(err)), EX_IOERR
     except BenchError as err:
-        status, reason = "failed", f"{err} (after {rec.rows} steps)"
+        status, reason = "failed", _after(rec.rows, str(err))
     except Exception as err:  # a bug: still leave the folder, say what happened
-        status, reason = "crashed", f"{type(err).__name__}: {err} (after {rec.rows} steps)"
+        status, reason = "crashed", _after(rec.rows, f"{type(err).__name__}: {err}")
     finally:
         stopping.finishing = True
         now = time.perf_counter()
@@ -329,6 +368,11 @@ def _fly(world: World, session: HostSession, rec: Recorder, spec: FirmwareSpec,
             exit_status = EX_IOERR
         done.append(RunResult(rec.dir, status, reason, metrics, timing, exit_status,
                               rec.unrecorded))
+
+
+def _after(rows: int, why: str) -> str:
+    """Why a run ended early, and how far it flew."""
+    return f"{why} (after {rows} steps)" if rows else f"{NOTHING_FLOWN}: {why}"
 
 
 def _loop(world: World, session: HostSession, rec: Recorder, timing: dict, opt: RunOptions,

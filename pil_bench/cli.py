@@ -53,9 +53,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "(a Pixhawk)")
     p.add_argument("--device", default=None,
                    help="serial device for --external (e.g. /dev/ttyACM0)")
-    p.add_argument("--baud", type=int, default=921600, help="serial baud rate (default 921600)")
+    p.add_argument("--baud", type=int, default=None,
+                   help="--link serial: baud rate (default 921600)")
     p.add_argument("--peer", default=None, help="HOST:PORT of an external UDP autopilot")
-    p.add_argument("--bind", default="127.0.0.1", help="local UDP address (default loopback)")
+    p.add_argument("--bind", default=None,
+                   help="--link udp: local address, HOST or HOST:PORT (default 127.0.0.1)")
     p.add_argument("--answer-timeout", type=float, default=0.2,
                    help="lockstep: seconds without an answer before a step is re-sent "
                         "(default 0.2)")
@@ -88,14 +90,25 @@ def build_parser() -> argparse.ArgumentParser:
     for name, (_, _, text) in FAULT_FIELDS.items():
         faults.add_argument("--" + name.replace("_", "-"), type=float, default=None,
                             metavar="MS" if name.endswith("_ms") else "P", help=text)
+    p.add_argument("--handshake", type=float, default=15.0, metavar="S",
+                   help="seconds to wait for the autopilot's first HEARTBEAT (default 15)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--json", action="store_true",
+                   help="print the summary as JSON on stdout (in place of the table)")
+    p.add_argument("--print-firmware-config", action="store_true",
+                   help="fly nothing: print the pil-fw command the bench would start for this "
+                        "flight (--link udp or serial) and the pil-run line that flies it as "
+                        "--external")
     return p
 
 
 def _check_args(a) -> None:
-    from .bench import check_options
+    from .bench import OPTION_FIELDS, check_options
+    from .recorder import check_folder
+    from .schema import check_field
 
     check_options(a)  # every number within its range (bench.OPTION_FIELDS)
+    check_field("--handshake", a.handshake, OPTION_FIELDS["handshake_timeout"])
     if a.external and a.link == "serial" and not a.device:
         raise ConfigError("--device", "--external --link serial needs the autopilot's serial "
                           "device, e.g. --device /dev/ttyACM0")
@@ -104,6 +117,7 @@ def _check_args(a) -> None:
     if a.external and a.link == "inproc":
         raise ConfigError("--external", "needs --link udp or serial (inproc runs the loopback "
                           "firmware in this process)")
+    _check_autopilot_args(a)  # a flag of another link refused before its value is read
     from .errors import LinkError
     from .link.udp import _address, bind_address
 
@@ -113,6 +127,7 @@ def _check_args(a) -> None:
                 parse(value)
             except LinkError as err:
                 raise ConfigError(flag, str(err).split(" ", 1)[1]) from None
+    check_folder(a.out)
     if a.signing_key is not None and not a.signing_key.is_file():
         raise ConfigError("--signing-key", f"no such file {str(a.signing_key)!r}")
     from .link.faults import Faults
@@ -122,6 +137,24 @@ def _check_args(a) -> None:
             Faults.from_mapping({name: value})
         except ConfigError as err:
             raise ConfigError("--" + name.replace("_", "-"), err.reason) from None
+
+
+def _check_autopilot_args(a) -> None:
+    """Options of another link, or of an autopilot the bench does not start, are refused, never
+    ignored: --device and --peer without --external (the bench would fly its own loopback
+    autopilot instead), --baud off serial, --bind off udp."""
+    for flag, value, link in (("--baud", a.baud, "serial"), ("--bind", a.bind, "udp")):
+        if value is not None and a.link != link:
+            raise ConfigError(flag, f"is for --link {link}, not --link {a.link}")
+    for flag, value, link in (("--device", a.device, "serial"), ("--peer", a.peer, "udp")):
+        if value is None:
+            continue
+        if not a.external:
+            raise ConfigError(flag, f"names an external autopilot ({value}); add --external to "
+                              f"fly it (without --external the bench starts its own loopback "
+                              f"autopilot and would ignore {flag})")
+        if a.link != link:
+            raise ConfigError(flag, f"is for --link {link}, not --link {a.link}")
 
 
 def _fault_args(a) -> dict:
@@ -147,12 +180,22 @@ def main(argv: list[str] | None = None) -> int:
         opt = RunOptions(link=args.link, controller=args.controller, param_set=args.param_set,
                          params=options.params(args.param), pace=args.pace, rate=args.rate,
                          duration=args.duration, seed=args.seed, out=args.out,
-                         external=args.external, device=args.device, baud=args.baud,
-                         peer=args.peer, bind=args.bind, answer_timeout=args.answer_timeout,
+                         external=args.external, device=args.device, peer=args.peer,
+                         **{k: v for k, v in (("baud", args.baud), ("bind", args.bind))
+                            if v is not None},  # else RunOptions' defaults
+                         answer_timeout=args.answer_timeout,
                          retries=args.retries, deadline=args.deadline,
                          max_misses=args.max_misses, max_miss_rate=args.max_miss_rate,
                          miss_window=args.miss_window, internals=not args.no_internals,
-                         signing_key=args.signing_key, faults=_fault_args(args))
+                         signing_key=args.signing_key, faults=_fault_args(args),
+                         handshake_timeout=args.handshake)
+        if args.print_firmware_config:
+            from .external import firmware_config
+
+            given = list(sys.argv[1:] if argv is None else argv)
+            sys.stdout.write(firmware_config(sc, opt, [a for a in given
+                                                       if a != "--print-firmware-config"]))
+            return 0
         result = _run_with_progress(sc, opt, console, quiet=args.quiet)
     except StorageError as err:  # the run folder could not even be started
         options.error(console, f"pil-run: {err}")
@@ -163,19 +206,49 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt as sig:  # before the run folder exists (a run handles its own)
         options.error(console, "pil-run: interrupted before the run started")
         return signal_status(getattr(sig, "signum", signal.SIGINT))
-    from .report import summary_table
-
     try:
-        console.print(summary_table(result))
-        style = "green" if result.ok else "bold red"
-        console.print(f"{result.status}: {result.reason}", style=style, markup=False,
-                      highlight=False, soft_wrap=True)
-        if result.unrecorded:
-            options.error(console, f"pil-run: {result.unrecorded}")
-        console.print(f"run folder: {result.run_dir}", markup=False, highlight=False)
+        _print_summary(result, args.json)
     except OSError:  # the terminal is gone (SIGHUP): run.json says it all
         pass
     return result.exit_status
+
+
+def _print_summary(result, as_json: bool) -> None:
+    """The run's summary on stdout (progress and refusals go to stderr): from its run.json."""
+    from rich.console import Console
+
+    from .report import autopilot_line, summary, summary_table
+
+    if result.unrecorded:  # a full disk: run.json holds only its end, or nothing
+        options.error(Console(stderr=True), f"{result.status}: {result.reason}")
+        options.error(Console(stderr=True), f"pil-run: {result.unrecorded}")
+        print(f"run folder: {result.run_dir}")
+        return
+    s = summary(json.loads((result.run_dir / "run.json").read_text()), result.run_dir)
+    if as_json:
+        sys.stdout.write(json.dumps(s, indent=2) + "\n")
+        if not result.ok:
+            _status(s, False)
+        return
+    out = Console(width=None if sys.stdout.isatty() else 200)  # not cut to 80 in logs
+    table = summary_table(s)
+    if table is not None:
+        out.print(table)
+    out.print(autopilot_line(s), markup=False, highlight=False, soft_wrap=True)
+    _status(s, result.ok, out)
+    out.print(f"run folder: {s['run_dir']}", markup=False, highlight=False, soft_wrap=True)
+
+
+def _status(s: dict, ok: bool, out=None) -> None:
+    """How the run ended: with the summary on stdout when it completed, else on stderr (an
+    error, seen when stdout goes to a file), once."""
+    from rich.console import Console
+
+    text = f"{s['status']}: {s['reason']}"
+    if ok:
+        out.print(text, style="green", markup=False, highlight=False, soft_wrap=True)
+    else:
+        options.error(Console(stderr=True), text)
 
 
 def _run_with_progress(sc, opt, console, quiet: bool):
@@ -185,18 +258,23 @@ def _run_with_progress(sc, opt, console, quiet: bool):
 
     if quiet:
         return run(sc, opt)
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
-                  TextColumn("{task.completed}/{task.total} steps"), TimeElapsedColumn(),
-                  console=console, transient=False) as bar:
-        task = bar.add_task(f"{sc.name} {opt.controller or sc.data['controller']} {opt.link}",
-                            total=None, visible=False)  # shown from the first step: a run
-        # refused before it (a bad parameter set) prints its error alone
+    bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+                   TextColumn("{task.completed}/{task.total} steps"), TimeElapsedColumn(),
+                   console=console, transient=False)
+    task = bar.add_task(f"{sc.name} {opt.controller or sc.data['controller']} {opt.link}",
+                        total=None)
 
-        def progress(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total, visible=True)
+    def progress(done: int, total: int) -> None:
+        if not bar.live.is_started:  # from the first step: a run refused before it prints
+            bar.start()  # its error alone
+        bar.update(task, completed=done, total=total)
 
-        opt.progress = progress
+    opt.progress = progress
+    try:
         return run(sc, opt)
+    finally:
+        if bar.live.is_started:
+            bar.stop()
 
 
 def sweep_main(argv: list[str] | None = None) -> int:
@@ -243,6 +321,9 @@ def sweep_main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=Path("runs"))
     a = p.parse_args(argv)
     try:
+        from .recorder import check_folder
+
+        check_folder(a.out)
         rates = options.rates(a.rates)
         params = options.params(a.param)
         seeds = options.seeds(a.seeds)

@@ -80,10 +80,11 @@ def make_run_dir(root: Path, scenario: str, fcs: str, link: str) -> Path:
             raise ConfigError(key, f"{name[:40]!r}{'...' if len(name) > 40 else ''} {problem}")
     stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
     base = Path(root) / f"{stamp}-{scenario}-{fcs}-{link}"
+    make_folder(base.parent)
     path, n = base, 1
     while True:
         try:
-            path.mkdir(parents=True)
+            path.mkdir()  # its parent made (or refused as --out) by make_folder
             return path
         except FileExistsError:
             n += 1
@@ -92,8 +93,42 @@ def make_run_dir(root: Path, scenario: str, fcs: str, link: str) -> Path:
             raise StorageError(f"cannot make the run folder {path}: {err.strerror}") from None
 
 
+def make_folder(path: Path, flag: str = "--out") -> Path:
+    """``path`` and its parents made (or there already), else a ConfigError of ``flag`` that
+    says why not in one line: a file in the way, a folder that cannot be written."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise ConfigError(flag, f"{path} is a file, not a folder") from None
+    except OSError as err:
+        there = next((p for p in path.parents if p.exists()), None)
+        why = (f"{there} is a file, not a folder" if there is not None and not there.is_dir()
+               else f"cannot make the folder {path}: {err.strerror}")
+        raise ConfigError(flag, why) from None
+    return path
+
+
+def check_folder(path: Path, flag: str = "--out") -> None:
+    """Refuse (ConfigError of ``flag``) a folder that could not be made or written, before
+    anything is: a file in the way, a place where no folder can be made. Writes nothing that
+    stays: where ``path`` does not exist yet, a folder is made in its nearest existing parent
+    and removed."""
+    import tempfile
+
+    path = Path(path)
+    there = next(p for p in (path, *path.parents) if p.exists() or p == Path(p.anchor))
+    if not there.is_dir():
+        raise ConfigError(flag, f"{there} is a file, not a folder")
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".pil-probe-", dir=there))
+    except OSError as err:
+        raise ConfigError(flag, f"cannot make a folder in {there}: {err.strerror}") from None
+
+
 class Recorder:
-    def __init__(self, run_dir: Path, columns: list[str], info: dict) -> None:
+    def __init__(self, run_dir: Path, columns: list[str], info: dict, tlog: bool = True) -> None:
+        """``tlog``: keep mavlink.tlog (without it, the frames go nowhere)."""
         self.dir = run_dir
         self.columns = columns
         self.info = dict(info)
@@ -109,7 +144,7 @@ class Recorder:
             (self.dir / "columns.json").write_text(json.dumps(columns) + "\n")
             self._fd = os.open(self.dir / "steps.bin", os.O_WRONLY | os.O_CREAT | os.O_TRUNC,
                                0o644)
-            self._tlog = open(self.dir / "mavlink.tlog", "wb")
+            self._tlog = open(self.dir / "mavlink.tlog", "wb") if tlog else None
             with open(self.dir / RESERVE, "wb") as fh:  # incompressible, so really held
                 fh.write(os.urandom(RESERVE_BYTES))
         except OSError as err:
@@ -141,6 +176,8 @@ class Recorder:
     def tlog(self, frames, stamp_us: int | None = None) -> None:
         """Append MAVLink frames (bytes as pymavlink packed or received them) in tlog form: each
         frame preceded by its 64-bit big-endian wall-clock time in microseconds."""
+        if self._tlog is None:
+            return
         us = int(time.time() * 1e6) if stamp_us is None else stamp_us
         head = struct.pack(">Q", us)
         try:
@@ -149,6 +186,8 @@ class Recorder:
             raise self._refused("mavlink.tlog", err) from None
 
     def flush(self) -> None:
+        if self._tlog is None:
+            return
         try:
             self._tlog.flush()
         except OSError as err:

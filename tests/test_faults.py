@@ -267,8 +267,8 @@ def test_bad_faults_table_is_refused(write_scenario, table, key, reason):
     (["--link", "serial", "--external"], "--device: --external --link serial needs"),
     (["--link", "udp", "--external"], "--peer: --external --link udp needs"),
     (["--link", "udp", "--external", "--peer", "localhost"], "--peer: must be HOST:PORT"),
-    (["--peer", "127.0.0.1:70000"], "--peer: must be HOST:PORT"),
-    (["--bind", "127.0.0.1:port"], "--bind: must be HOST or HOST:PORT"),
+    (["--link", "udp", "--external", "--peer", "127.0.0.1:70000"], "--peer: must be HOST:PORT"),
+    (["--link", "udp", "--bind", "127.0.0.1:port"], "--bind: must be HOST or HOST:PORT"),
     (["--signing-key", "/no/such/key"], "--signing-key: no such file"),
 ])
 def test_cli_refuses_bad_link_arguments_before_anything_runs(tmp_path, args, message):

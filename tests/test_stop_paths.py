@@ -2,8 +2,9 @@
 run.json says how and why it ended, the rows on disk are the steps flown, the autopilot the bench
 started is stopped, and the exit status says it.
 
-The full disk is a real one where the machine allows it: a 1 MiB tmpfs mounted in a user and
-mount namespace of its own (``unshare -rm``), filled by another writer during the flight. Where it
+The full disk is a real one where the machine allows it: a 4 MiB tmpfs (room for the run's rows,
+so the run is not refused before it flies) mounted in a user and mount namespace of its own
+(``unshare -rm``), filled by another writer during the flight. Where it
 does not, that test is skipped; the file-size limit (RLIMIT_FSIZE, through the same write path)
 runs everywhere."""
 
@@ -157,7 +158,7 @@ def test_a_disk_that_fills_during_the_flight(tmp_path, reserve_taken):
         pytest.skip("no tmpfs can be mounted here (unshare -rm); the RLIMIT_FSIZE test stands")
     copy = tmp_path / "copy"
     done = subprocess.run(
-        ["unshare", "-rm", "sh", "-c", 'mount -t tmpfs -o size=1m tmpfs "$0" && exec "$1" -c '
+        ["unshare", "-rm", "sh", "-c", 'mount -t tmpfs -o size=4m tmpfs "$0" && exec "$1" -c '
          '"$2" "$0" "$3" "$4"', str(disk), sys.executable, FLY_ON_A_SMALL_DISK, str(copy),
          "1" if reserve_taken else "0"],
         capture_output=True, text=True, timeout=180, cwd=ROOT)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 from mavhil.contract import FW_SYSID
 from mavhil.signing import SigningKeyError, SigningStamps, load_key
 
@@ -34,6 +36,9 @@ class InprocLink(Link):
                                      signing_key=key, signing_stamps=stamps)
         except (ValueError, SigningKeyError) as err:
             raise LinkError(f"the loopback firmware refused to start: {err}") from None
+
+    def autopilot_pid(self) -> int:
+        return os.getpid()  # the endpoint is an object of this process
 
     def send(self, data: bytes) -> None:
         reply = self.endpoint.receive(data)
