@@ -30,6 +30,7 @@ from .link import FirmwareSpec, loopback, make_link
 from .link.faults import Faults, FaultyLink
 from .metrics import COLUMNS as METRIC_COLUMNS
 from .metrics import percentiles_chunks, run_metrics_chunks
+from .options import PACES
 from .recorder import RESERVE_BYTES, Recorder, iter_steps, make_run_dir
 from .rng import stream
 from .scenario import SCENARIO_SCHEMA, Scenario
@@ -40,7 +41,6 @@ from .stop import EX_IOERR, Terminated, signal_status, signals_stop_the_run
 from .trajectory import from_config as trajectory_from_config
 from .wind import DrydenWind
 
-PACES = ("lockstep", "realtime")
 NOTHING_FLOWN = "nothing flown"  # a run's reason starts so when it ended before its first step
 
 

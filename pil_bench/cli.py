@@ -20,7 +20,6 @@ from .stop import EX_IOERR, signal_status
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .bench import PACES
     from .link import REGISTRY
     from .link.loopback import controllers as names
 
@@ -37,7 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="named parameter set of the controller (e.g. fcs1: px4, 25hz)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="override one controller parameter (repeatable)")
-    p.add_argument("--pace", choices=PACES, default="lockstep",
+    p.add_argument("--pace", choices=options.PACES, default="lockstep",
                    help="lockstep: wait for every answer (deterministic, as fast as possible); "
                         "realtime: wall-clock period, late answers are misses (default lockstep)")
     p.add_argument("--rate", type=float, default=None,

@@ -7,6 +7,8 @@ import argparse
 
 from .errors import ConfigError
 
+PACES = ("lockstep", "realtime")  # pil-run --pace (here, so that --help imports no numerics)
+
 
 def error(console, text: str) -> None:
     """A refusal or failure for the user: one line, whatever the terminal's width."""

@@ -386,3 +386,12 @@ def test_explanation_flights_keep_a_tlog_only_when_asked(capsys, tmp_path, monke
     assert json.loads((beside / "run.json").read_text())["link"]["tlog"] == keep
     assert (flown / "mavlink.tlog").stat().st_size > 0  # the comparison's own flight keeps it
 
+
+def test_pil_run_help_imports_no_numerics_of_the_flight():
+    """`pil-run --help` prints from the parser alone: the bench, its metrics (scipy) and the
+    figures (matplotlib) are imported only by a command that flies or draws (issue 18.6)."""
+    done = subprocess.run(
+        [sys.executable, "-c", "import sys; from pil_bench.cli import build_parser; "
+         "build_parser().format_help(); print(sorted(m for m in ('pil_bench.bench', 'scipy', "
+         "'matplotlib') if m in sys.modules))"], capture_output=True, text=True, cwd=ROOT)
+    assert (done.returncode, done.stdout) == (0, "[]\n"), done.stderr
