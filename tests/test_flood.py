@@ -14,7 +14,7 @@ from fake_autopilot import FakeAutopilot
 from mavhil.contract import ARMED_MODE, LOCKSTEP
 from pil_bench.bench import COLUMNS_TIMING, RunOptions, run
 from pil_bench.recorder import read_steps
-from pil_bench.report import summary_table
+from pil_bench.report import summary, summary_table
 from pil_bench.scenario import load_scenario
 
 SC = load_scenario("scenario2")
@@ -49,11 +49,12 @@ def test_a_flooded_run_says_it_was_flooded_and_by_whom(tmp_path):
     assert r.status == "completed", r.reason
     a, b = read_steps(clean.run_dir), read_steps(r.run_dir)
     assert all(np.array_equal(a[c], b[c], equal_nan=True) for c in a if c not in COLUMNS_TIMING)
-    flood_info = json.loads((r.run_dir / "run.json").read_text())["timing"]["flood"]
+    info = json.loads((r.run_dir / "run.json").read_text())
+    flood_info = info["timing"]["flood"]
     assert flood_info["flooded"] and flood_info["refused"] > flood_info["heard"]
     assert flood_info["by"][0]["source"] == who
     assert flood_info["by"][0]["reason"] == "foreign_address"
-    rows = {row[0]: row[1] for row in _cells(summary_table(r))}
+    rows = {row[0]: row[1] for row in _cells(summary_table(summary(info, r.run_dir)))}
     assert rows["  most from"].startswith(who)
     assert "link flooded: units refused / heard" in rows
 
