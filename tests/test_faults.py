@@ -85,8 +85,9 @@ def test_faults_are_reproducible_from_the_seed():
 
 
 def test_realtime_loss_is_counted_as_misses_and_the_last_command_holds(tmp_path):
+    # the failsafe kept out of it (the rate of misses a loaded machine adds is not the point)
     r = run(SC, RunOptions(link="inproc", pace="realtime", duration=4.0, out=tmp_path,
-                           faults={"loss": 0.2}))
+                           faults={"loss": 0.2}, max_misses=1_000_000, max_miss_rate=1.0))
     assert r.status == "completed", r.reason
     c = read_steps(r.run_dir)
     missed = np.flatnonzero(c["missed"] == 1)
@@ -226,8 +227,9 @@ def test_serial_port_held_by_another_program(tmp_path):
         holder.close()
         os.close(master)
         os.close(slave)
-    assert out.returncode == 1 and "Traceback" not in out.stderr
-    assert f"serial port {device} is held by another program" in out.stderr
+    assert out.returncode == 2 and "Traceback" not in out.stderr  # refused before it flew
+    assert f"cannot open serial port {device}: it is held by another program" in out.stderr
+    assert not any(tmp_path.glob("*-serial*"))  # and no run folder
     assert fw.returncode == 2
     assert fw.stderr.strip() == f"pil-fw: serial port {device} is held by another program " \
                                 f"(it cannot be locked for exclusive use)"

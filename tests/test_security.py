@@ -53,7 +53,8 @@ def clean(tmp_path_factory):
 
 def test_udp_binds_loopback_unless_told_otherwise():
     assert UdpLink().bind == "127.0.0.1"
-    assert build_parser().parse_args(["scenario1"]).bind == "127.0.0.1"
+    assert build_parser().parse_args(["scenario1"]).bind is None  # RunOptions' default, then
+    assert RunOptions().bind == "127.0.0.1"
     assert fw_parser().parse_args(["--airframe", "x"]).bind == "127.0.0.1"
 
 
