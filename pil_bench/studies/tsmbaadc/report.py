@@ -71,5 +71,7 @@ def build_report(run_dirs: list[Path], out: Path, title: str | None = None,
     tables = json.loads((out / "tables.json").read_text())  # what the report says is this data
     report = out / "report.md"
     title = title or "pil-bench comparison: " + ", ".join(dict.fromkeys(r.scenario for r in runs))
-    report.write_text(render.report(tables, title, [r.dir.name for r in runs]))
+    # the folders by name (their start time first): the same list whether pil-compare gives
+    # them in its plan's order or pil-report finds them on disk
+    report.write_text(render.report(tables, title, sorted(r.dir.name for r in runs)))
     return report
