@@ -1,0 +1,126 @@
+"""The ``pil`` profile: our own contract (docs/link.md), spoken by pil-fw and the C firmware.
+
+Order within step k (time t_k = k dt): the wind and disturbances at t_k; the sensors read the
+state x_k; the step's messages go out; the controller's answer u_k comes back; the row is logged;
+the plant integrates x_k -> x_{k+1} with u_k and the disturbances held over the period (ZOH).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import TYPE_CHECKING
+
+from mavhil.contract import ARMED
+
+from .. import disturbances, plant
+from .base import clip_speeds, sane, sleep_until, with_rotors
+
+if TYPE_CHECKING:
+    from ..bench import RunOptions, World
+    from ..recorder import Recorder
+    from ..session import HostSession
+
+
+def fly(world: World, session: HostSession, rec: Recorder, timing: dict, opt: RunOptions,
+        dt: float, steps: int, n_internals: int) -> tuple[str, str]:
+    """The step loop of our own contract, for pil-fw and the C firmware: one exchange per step,
+    lockstep (the echoed time_usec) or realtime; the row; the plant to the next step."""
+    p = world.params
+    state = world.state
+    cmd = [0.0, 0.0, 0.0, 0.0]
+    cmd_wrench = [math.nan] * 4
+    armed = 0.0
+    encoder = session.encoder
+    realtime = opt.pace == "realtime"
+    budget = opt.deadline * dt
+    consecutive = 0
+    failsafe = ""
+    t_start = time.perf_counter() + (0.05 if realtime else 0.0)
+    nan_internals = [math.nan] * n_internals
+    progress = opt.progress
+    for k in range(steps):
+        t = k * dt
+        time_usec = int(round(t * 1e6))
+        # Disturbances at t_k, held over the step.
+        if world.wind is not None:
+            wind = world.wind.sample(t, -state[plant.Z])
+        else:
+            wind = (0.0, 0.0, 0.0)
+        v = (state[plant.VX], state[plant.VY], state[plant.VZ])
+        force = disturbances.aero_force(v, wind, world.k_d) if world.k_d else (0.0, 0.0, 0.0)
+        torque = world.torque.at(t)
+        dist = force + torque
+        accel = plant.derivatives(with_rotors(state, cmd, p), cmd, p, dist)[3:6]
+        m = world.sensors.measure(state, accel, p.g)
+        rp, rv, ra, ryaw, ryaw_rate = world.reference(k)
+        frames = encoder.step(time_usec, m, rp, rv, ra, ryaw, ryaw_rate)
+        late = 0.0
+        missed = 0
+        retries_before = session.retries_used
+        if realtime:
+            send_at = t_start + k * dt
+            sleep_until(send_at)
+            late = time.perf_counter() - send_at
+            t_send = session.send_step(frames)
+            ans = session.wait_answer(time_usec, send_at + budget)
+            if ans is None:
+                missed = 1
+                timing["misses"] += 1
+                consecutive += 1
+                if consecutive >= opt.max_misses:  # failsafe: this row, the last, shows idle
+                    cmd, armed = [0.0, 0.0, 0.0, 0.0], 0.0
+                    failsafe = (f"failsafe: {consecutive} consecutive deadline misses at "
+                                f"t={t:.2f} s, motors to idle{session.heard()}")
+                    timing["failsafe"] = {"t": t, "step": k, "consecutive_misses": consecutive}
+            else:
+                consecutive = 0
+        else:
+            ans, t_send = session.exchange_lockstep(time_usec, frames)
+        if ans is not None:
+            c = ans.controls
+            cmd = [c[0], c[1], c[2], c[3]]
+            cmd_wrench = [c[4], c[5], c[6], c[7]]
+            armed = 1.0 if ans.mode & ARMED else 0.0
+            t_recv = ans.t_recv
+            vals = ans.internals[:n_internals]
+            internals = vals + nan_internals[len(vals):]
+        else:
+            t_recv = math.nan
+            internals = nan_internals
+        u = plant.rotor_wrench(clip_speeds(cmd, p), p)[:4]
+        rates = plant.body_rates(state)
+        # Positions, velocities, accelerations, forces and position errors are logged with z
+        # altitude up (the paper's convention); the wind keeps its NED name and sign (wind_d).
+        mp, mv, pe, g = m.position, m.velocity, m.position_error, m.gyro
+        row = [t, k, state[0], state[1], -state[2], state[3], state[4], -state[5],
+               *state[6:9], *rates, mp[0], mp[1], -mp[2], mv[0], mv[1], -mv[2], *state[6:9], *g,
+               rp[0], rp[1], -rp[2], rv[0], rv[1], -rv[2], ra[0], ra[1], -ra[2], ryaw, ryaw_rate,
+               *cmd, *u, *cmd_wrench, armed, *wind, dist[0], dist[1], -dist[2], *dist[3:6],
+               g[0] - m.gyro_true[0], g[1] - m.gyro_true[1], g[2] - m.gyro_true[2],
+               pe[0], pe[1], -pe[2]] + internals \
+            + [t_send - t_start, t_recv - t_start, (t_recv - t_send) * 1e3, late * 1e3,
+               session.retries_used - retries_before, missed]
+        rec.row(row)
+        if failsafe:
+            return "failed", failsafe
+        if progress is not None and (k % 50 == 0 or k == steps - 1):
+            progress(k + 1, steps)
+        off = math.dist((state[plant.X], state[plant.Y], state[plant.Z]), rp)
+        if off > world.lost_distance:
+            return "diverged", (f"the vehicle lost its reference: {off:.0f} m from it at "
+                                f"t={t:.2f} s (lost distance {world.lost_distance:g} m)")
+        airborne, sink = state[plant.Z] < 0.0, state[plant.VZ]
+        state = plant.step(state, cmd, p, dist, dt, world.method, world.substeps)
+        if not sane(state):
+            return "diverged", f"the vehicle diverged at t={t + dt:.2f} s (state out of bounds)"
+        if state[plant.Z] == 0.0:
+            if airborne and sink > world.crash_speed:
+                return "diverged", (f"the vehicle hit the ground at {sink:.1f} m/s at "
+                                    f"t={t + dt:.2f} s (crash speed {world.crash_speed:g} m/s)")
+            tilt = plant.tilt(state)
+            if tilt > world.crash_tilt:
+                return "diverged", (f"the vehicle is on the ground at {math.degrees(tilt):.0f} deg "
+                                    f"of tilt at t={t + dt:.2f} s: its propellers strike it "
+                                    f"(crash tilt {math.degrees(world.crash_tilt):g} deg)")
+    return "completed", f"all {steps} steps flown"
