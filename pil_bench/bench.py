@@ -25,7 +25,7 @@ from .metrics import percentiles_chunks, run_metrics_chunks
 from .recorder import Recorder, iter_steps, make_run_dir
 from .rng import stream
 from .scenario import Scenario
-from .sensors import HOME, Sensors
+from .sensors import Sensors
 from .session import HostSession
 from .trajectory import from_config as trajectory_from_config
 from .wind import DrydenWind
@@ -36,6 +36,7 @@ PACES = ("lockstep", "realtime")
 @dataclass
 class RunOptions:
     link: str = "inproc"
+    autopilot: str = "pil"  # the profile of pil_bench/autopilot/: who is on the other end
     controller: str | None = None  # None: the scenario's
     param_set: str | None = None  # None: the scenario's choice, else the controller's default
     params: dict = field(default_factory=dict)
@@ -155,25 +156,15 @@ COLUMNS_TIMING = ["t_send", "t_recv", "rtt_ms", "late_ms", "retries", "missed"]
 def run(sc: Scenario, opt: RunOptions) -> RunResult:
     if opt.pace not in PACES:
         raise ConfigError("--pace", f"must be one of {', '.join(PACES)}, got {opt.pace!r}")
-    rate = opt.rate or sc.rate
-    dt = 1.0 / rate
+    profile = autopilot.profile(opt.autopilot)
     duration = opt.duration or sc.data["duration"]
-    steps = int(round(duration * rate))
-    if steps < 1:
-        raise ConfigError("--duration", f"gives no step at {rate:g} Hz")
+    plan = profile.plan(sc, opt, duration)  # a typo is refused before anything starts
     seed = sc.data["seed"] if opt.seed is None else opt.seed
-    controller = opt.controller or sc.data["controller"]
-    sc_set, sc_params = sc.controller_choice(controller)
-    param_set = opt.param_set or sc_set
-    overrides = dict(sc_params) | dict(opt.params)
-    loopback.check(controller, param_set, overrides)  # a typo is refused before anything starts
     airframe = firmware_airframe(sc.vehicle)
     faults = _faults(sc, opt)
     key = _signing_key(opt.signing_key)
-    world = World(sc, seed, dt, steps)
-    internals = [f"fcs_{n}" for n in loopback.internals(controller)] if opt.internals else []
-    columns = COLUMNS + internals + COLUMNS_TIMING
-    run_dir = make_run_dir(opt.out, sc.name, controller, opt.link)
+    world = World(sc, seed, plan.dt, plan.steps)
+    run_dir = make_run_dir(opt.out, sc.name, plan.controller, opt.link)
     info = {
         "scenario": {"name": sc.name, "file": str(sc.path), "variant": sc.variant,
                      "overrides": sc.overrides, "resolved": sc.data},
@@ -181,41 +172,36 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
                     "plant": world.params.__dict__, "firmware_airframe": airframe},
         # the set and parameters flown are what the autopilot reports (``reported``), once shaken
         # hands; until then, and if it reports none, the set asked for
-        "controller": {"name": controller, "param_set": param_set,
+        "controller": {"name": plan.controller, "param_set": plan.param_set,
                        "overrides": dict(opt.params)},  # --param: over the set and the scenario
         "link": {"transport": opt.link, "external": opt.external, "pace": opt.pace,
                  "faults": faults.as_dict() if faults.active else None,
                  "signing": key is not None},
-        "rate_hz": rate, "dt_s": dt, "duration_s": duration, "steps": steps, "seed": seed,
+        "rate_hz": plan.rate, "dt_s": 1.0 / plan.rate, "duration_s": duration,
+        "steps": plan.rows, "seed": seed, "autopilot": plan.autopilot,
         "versions": _versions(),
         "command": sys.argv,
     }
-    rec = Recorder(run_dir, columns, info)
+    rec = Recorder(run_dir, plan.columns, info)
     spec = FirmwareSpec(airframe=airframe, airframe_file=run_dir / "firmware.toml",
-                        controller=controller, rate=rate, param_set=param_set,
-                        overrides=overrides, internals=opt.internals,
-                        log_file=run_dir / "firmware.log",
-                        signing_key=Path(opt.signing_key).resolve() if key else None)
+                        controller=plan.firmware_controller, rate=plan.firmware_rate,
+                        param_set=plan.firmware_param_set, overrides=plan.overrides,
+                        internals=opt.internals, log_file=run_dir / "firmware.log",
+                        signing_key=Path(opt.signing_key).resolve() if key else None,
+                        behave=plan.behave)
     spec.airframe_file.write_text("[airframe]\n" + "".join(
         f"{k} = {v!r}\n" for k, v in airframe.items()))
     link = make_link(opt.link, device=opt.device, baud=opt.baud, peer=opt.peer, bind=opt.bind)
     if faults.active:
         link = FaultyLink(link, faults, seed)
-    session = HostSession(link, rec, opt.answer_timeout, opt.retries, signing_key=key)
-    timing = {"misses": 0, "retries": 0}
+    flight = autopilot.Flight(world=world, link=link, rec=rec, opt=opt, info=info, plan=plan,
+                              signing_key=key)
     status, reason = "crashed", "unknown"
     t_wall0 = time.perf_counter()
     try:
         link.open(None if opt.external else spec)
         info["link"]["endpoint"] = link.describe()
-        session.handshake(HOME, opt.handshake_timeout)
-        # the loopback autopilot was started with the overrides; an external one is given them
-        reported = session.parameters(overrides if opt.external else None)
-        info["controller"].update(_flown(reported, controller, param_set, rate))
-        rec.note(controller=info["controller"])
-        timing["loop_start"] = time.perf_counter()
-        status, reason = autopilot.REGISTRY["pil"].fly(world, session, rec, timing, opt, dt,
-                                                      steps, len(internals))
+        status, reason = profile.fly(flight)
     except KeyboardInterrupt:
         status, reason = "interrupted", f"stopped by the user (Ctrl-C) after {rec.rows} steps"
     except BenchError as err:
@@ -223,17 +209,18 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
     except Exception as err:  # a bug: still leave the folder, say what happened
         status, reason = "crashed", f"{type(err).__name__}: {err} (after {rec.rows} steps)"
     finally:
+        timing = flight.timing
         now = time.perf_counter()
         wall = now - t_wall0
         loop = now - timing.pop("loop_start", now)
         try:
-            link.close()
+            flight.close()
         except Exception:
             pass
         unwritten = rec.end_steps()
         reason += f"; {unwritten}" if unwritten else ""
         metrics, summary = _summary(run_dir, rec.rows)
-        timing.update(_timing(summary, rec.rows, wall, loop, session))
+        timing.update(_timing(summary, rec.rows, wall, loop, flight.session))
         timing["autopilot"] = _autopilot_counts(link, spec.log_file)
         rec.finish(status, reason, metrics=metrics, timing=timing)
     return RunResult(run_dir, status, reason, metrics, timing)
@@ -252,14 +239,16 @@ def _summary(run_dir: Path, rows: int) -> tuple[dict, dict]:
             {name: percentiles_chunks(column(name), (50, 99)) for name in ("rtt_ms", "late_ms")})
 
 
-def _timing(percent: dict, steps: int, wall: float, loop: float, session: HostSession) -> dict:
+def _timing(percent: dict, steps: int, wall: float, loop: float,
+            session: HostSession | None) -> dict:
     out = {"wall_s": wall, "loop_s": loop, "steps_flown": steps,
-           "steps_per_s": steps / loop if loop > 0 else float("nan"),
-           "retries": session.retries_used, "rejected_frames": session.rejected,
-           "stale_answers": session.stale, "peer_heartbeats": session.peer_heartbeats,
-           "rejected": session.rejections()}
-    if isinstance(session.link, FaultyLink):
-        out["faults"] = session.link.counts()
+           "steps_per_s": steps / loop if loop > 0 else float("nan")}
+    if session is not None:  # None: the run ended before the profile opened its session
+        out |= {"retries": session.retries_used, "rejected_frames": session.rejected,
+                "stale_answers": session.stale, "peer_heartbeats": session.peer_heartbeats,
+                "rejected": session.rejections()}
+        if isinstance(session.link, FaultyLink):
+            out["faults"] = session.link.counts()
     out |= percent
     return out
 
@@ -287,30 +276,6 @@ def _autopilot_counts(link, log_file: Path) -> dict | None:
             return {"steps": int(m.group(1)), "answered_again": int(m.group(2)),
                     "stale": int(m.group(3)), "rejected": rejected}
     return None
-
-
-def _flown(reported: dict | str, controller: str, param_set: str | None, rate: float) -> dict:
-    """run.json's controller fields from what the autopilot reports it flies; a LinkError if
-    that is not the controller, set or rate this run asked for."""
-    if not isinstance(reported, dict):
-        return {"reported": reported}
-    said = reported["identity"] or {}
-    flies = said.get("controller")
-    if flies is None and reported["fcs_id"] is not None:
-        names = loopback.controllers()
-        flies = names[reported["fcs_id"]] if 0 <= reported["fcs_id"] < len(names) else "?"
-    if flies is not None and flies != controller:
-        raise LinkError(f"the autopilot reports it flies {flies}, not {controller} (give "
-                        f"--controller {flies}, or start it with {controller})")
-    flown_set = said.get("param_set")
-    if param_set and flown_set and flown_set != param_set:
-        raise LinkError(f"the autopilot reports it flies {controller}'s set {flown_set!r}, not "
-                        f"{param_set!r} (start it with --param-set {param_set})")
-    if reported["rate_hz"] is not None and not math.isclose(reported["rate_hz"], rate,
-                                                             rel_tol=1e-6):
-        raise LinkError(f"the autopilot reports a control rate of {reported['rate_hz']:g} Hz, "
-                        f"not the run's {rate:g} Hz (start it with --rate {rate:g})")
-    return {"param_set": flown_set or param_set, "reported": reported}
 
 
 def _faults(sc: Scenario, opt: RunOptions) -> Faults:

@@ -1,12 +1,26 @@
-"""Autopilot profiles, one file each, one registry line each: who is on the other end of the link
-and how a step is exchanged with it (docs/architecture.md)."""
+"""Autopilot profiles, one file each, one registry line each: who is on the other end of the link,
+how a run starts with it and how a step is exchanged (docs/architecture.md). A profile is a module
+with ``NAME``, ``plan(sc, opt, duration) -> Plan`` and ``fly(flight) -> (status, reason)``."""
 
 from __future__ import annotations
 
-from . import pil
+from types import ModuleType
 
-REGISTRY = {
+from ..errors import ConfigError
+from . import pil
+from .base import Flight, Plan
+
+REGISTRY: dict[str, ModuleType] = {
     "pil": pil,  # our contract: pil-fw and the C firmware, echoed time_usec lockstep
 }
 
-__all__ = ["REGISTRY"]
+
+def profile(name: str) -> ModuleType:
+    try:
+        return REGISTRY[name]
+    except KeyError:
+        raise ConfigError("--autopilot", f"unknown autopilot profile {name!r}; known: "
+                          f"{', '.join(REGISTRY)}") from None
+
+
+__all__ = ["Flight", "Plan", "REGISTRY", "profile"]

@@ -14,18 +14,63 @@ from typing import TYPE_CHECKING
 from mavhil.contract import ARMED
 
 from .. import disturbances, plant
-from .base import clip_speeds, sane, sleep_until, with_rotors
+from ..errors import LinkError
+from ..link import loopback
+from ..sensors import HOME
+from ..session import HostSession
+from .base import Flight, Plan, clip_speeds, sane, sleep_until, with_rotors
 
 if TYPE_CHECKING:
     from ..bench import RunOptions, World
     from ..recorder import Recorder
-    from ..session import HostSession
+    from ..scenario import Scenario
+
+NAME = "pil"
 
 
-def fly(world: World, session: HostSession, rec: Recorder, timing: dict, opt: RunOptions,
-        dt: float, steps: int, n_internals: int) -> tuple[str, str]:
-    """The step loop of our own contract, for pil-fw and the C firmware: one exchange per step,
-    lockstep (the echoed time_usec) or realtime; the row; the plant to the next step."""
+def plan(sc: Scenario, opt: RunOptions, duration: float) -> Plan:
+    """The controller of the scenario (or --controller) with its set and parameters, checked
+    against the loopback autopilot's registry; one plant step and one row per control period."""
+    from ..bench import COLUMNS, COLUMNS_TIMING
+    from ..errors import ConfigError
+
+    rate = opt.rate or sc.rate
+    steps = int(round(duration * rate))
+    if steps < 1:
+        raise ConfigError("--duration", f"gives no step at {rate:g} Hz")
+    controller = opt.controller or sc.data["controller"]
+    sc_set, sc_params = sc.controller_choice(controller)
+    param_set = opt.param_set or sc_set
+    overrides = dict(sc_params) | dict(opt.params)
+    loopback.check(controller, param_set, overrides)
+    internals = [f"fcs_{n}" for n in loopback.internals(controller)] if opt.internals else []
+    return Plan(autopilot=NAME, controller=controller, param_set=param_set, overrides=overrides,
+                rate=rate, dt=1.0 / rate, steps=steps, rows=steps,
+                columns=COLUMNS + internals + COLUMNS_TIMING, n_internals=len(internals),
+                firmware_controller=controller, firmware_param_set=param_set,
+                firmware_rate=rate)
+
+
+def fly(flight: Flight) -> tuple[str, str]:
+    """Handshake, the parameters the autopilot reports, then the step loop."""
+    opt, plan, rec, info = flight.opt, flight.plan, flight.rec, flight.info
+    session = HostSession(flight.link, rec, opt.answer_timeout, opt.retries,
+                          signing_key=flight.signing_key)
+    flight.session = session
+    session.handshake(HOME, opt.handshake_timeout)
+    # the loopback autopilot was started with the overrides; an external one is given them
+    reported = session.parameters(plan.overrides if opt.external else None)
+    info["controller"].update(_flown(reported, plan.controller, plan.param_set, plan.rate))
+    rec.note(controller=info["controller"])
+    flight.timing["loop_start"] = time.perf_counter()
+    return step_loop(flight.world, session, rec, flight.timing, opt, plan.dt, plan.steps,
+                     plan.n_internals)
+
+
+def step_loop(world: World, session: HostSession, rec: Recorder, timing: dict,
+              opt: RunOptions, dt: float, steps: int, n_internals: int) -> tuple[str, str]:
+    """One exchange per step, lockstep (the echoed time_usec) or realtime; the row; the plant to
+    the next step."""
     p = world.params
     state = world.state
     cmd = [0.0, 0.0, 0.0, 0.0]
@@ -124,3 +169,27 @@ def fly(world: World, session: HostSession, rec: Recorder, timing: dict, opt: Ru
                                     f"of tilt at t={t + dt:.2f} s: its propellers strike it "
                                     f"(crash tilt {math.degrees(world.crash_tilt):g} deg)")
     return "completed", f"all {steps} steps flown"
+
+
+def _flown(reported: dict | str, controller: str, param_set: str | None, rate: float) -> dict:
+    """run.json's controller fields from what the autopilot reports it flies; a LinkError if
+    that is not the controller, set or rate this run asked for."""
+    if not isinstance(reported, dict):
+        return {"reported": reported}
+    said = reported["identity"] or {}
+    flies = said.get("controller")
+    if flies is None and reported["fcs_id"] is not None:
+        names = loopback.controllers()
+        flies = names[reported["fcs_id"]] if 0 <= reported["fcs_id"] < len(names) else "?"
+    if flies is not None and flies != controller:
+        raise LinkError(f"the autopilot reports it flies {flies}, not {controller} (give "
+                        f"--controller {flies}, or start it with {controller})")
+    flown_set = said.get("param_set")
+    if param_set and flown_set and flown_set != param_set:
+        raise LinkError(f"the autopilot reports it flies {controller}'s set {flown_set!r}, not "
+                        f"{param_set!r} (start it with --param-set {param_set})")
+    if reported["rate_hz"] is not None and not math.isclose(reported["rate_hz"], rate,
+                                                             rel_tol=1e-6):
+        raise LinkError(f"the autopilot reports a control rate of {reported['rate_hz']:g} Hz, "
+                        f"not the run's {rate:g} Hz (start it with --rate {rate:g})")
+    return {"param_set": flown_set or param_set, "reported": reported}

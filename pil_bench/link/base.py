@@ -27,6 +27,7 @@ class FirmwareSpec:
     internals: bool = True
     log_file: Path | None = None  # pil-fw's stderr goes here
     signing_key: Path | None = None  # MAVLink 2 signing key file, the same on both sides
+    behave: str | None = None  # pil-fw --behave: whose rules it follows (None: our contract)
 
     def argv(self, *transport_args: str) -> list[str]:
         cmd = [sys.executable, "-m", "firmware_stub.main", *transport_args,
@@ -40,6 +41,8 @@ class FirmwareSpec:
             cmd.append("--no-internals")
         if self.signing_key is not None:
             cmd += ["--signing-key", str(self.signing_key)]  # the path, never the key itself
+        if self.behave is not None:
+            cmd += ["--behave", self.behave]
         return cmd
 
 
