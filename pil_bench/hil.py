@@ -36,9 +36,9 @@ class HostEncoder:
         self.sensor = mavlink.MAVLink_hil_sensor_message(
             0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, FIELDS_ALL, 0)
 
-    def heartbeat(self) -> bytes:
-        return frame(self.mav.heartbeat_encode(mavlink.MAV_TYPE_GENERIC,
-                                               mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+    def heartbeat(self, mav_type: int = mavlink.MAV_TYPE_GENERIC) -> bytes:
+        """A GCS heartbeats as MAV_TYPE_GCS: PX4 counts only those as its ground station."""
+        return frame(self.mav.heartbeat_encode(mav_type, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                                                mavlink.MAV_STATE_ACTIVE), self.mav)
 
     def origin(self, lat: float, lon: float, alt: float, time_usec: int = 0) -> bytes:
@@ -49,29 +49,44 @@ class HostEncoder:
     def step(self, time_usec: int, m, ref_pos, ref_vel, ref_acc, ref_yaw: float,
              ref_yaw_rate: float) -> list[bytes]:
         """The four messages of one control step, in sending order."""
-        mav = self.mav
+        return [self.hil_gps(time_usec, m), self.hil_state(time_usec, m),
+                self.set_target(time_usec, ref_pos, ref_vel, ref_acc, ref_yaw, ref_yaw_rate),
+                self.hil_sensor(time_usec, m)]
+
+    def hil_gps(self, time_usec: int, m) -> bytes:
         lat, lon, alt = m.geodetic
-        lat_e7, lon_e7 = int(round(lat * 1e7)), int(round(lon * 1e7))
-        alt_mm = int(round(alt * 1000))
         v = m.velocity
-        vn, ve, vd = _cm(v[0]), _cm(v[1]), _cm(v[2])
         gps = self.gps
-        gps.time_usec, gps.lat, gps.lon, gps.alt = time_usec, lat_e7, lon_e7, alt_mm
+        gps.time_usec, gps.lat, gps.lon = time_usec, int(round(lat * 1e7)), int(round(lon * 1e7))
+        gps.alt = int(round(alt * 1000))
         gps.vel = int(round((v[0] * v[0] + v[1] * v[1]) ** 0.5 * 100))
-        gps.vn, gps.ve, gps.vd = vn, ve, vd
+        gps.vn, gps.ve, gps.vd = _cm(v[0]), _cm(v[1]), _cm(v[2])
+        return frame(gps, self.mav)
+
+    def hil_state(self, time_usec: int, m) -> bytes:
+        lat, lon, alt = m.geodetic
+        v = m.velocity
         st = self.state
         w = m.gyro_true
         st.time_usec, st.attitude_quaternion = time_usec, m.quaternion
         st.rollspeed, st.pitchspeed, st.yawspeed = w[0], w[1], w[2]
-        st.lat, st.lon, st.alt = lat_e7, lon_e7, alt_mm
-        st.vx, st.vy, st.vz = vn, ve, vd
+        st.lat, st.lon = int(round(lat * 1e7)), int(round(lon * 1e7))
+        st.alt = int(round(alt * 1000))
+        st.vx, st.vy, st.vz = _cm(v[0]), _cm(v[1]), _cm(v[2])
         st.xacc, st.yacc, st.zacc = _mg(m.accel[0]), _mg(m.accel[1]), _mg(m.accel[2])
+        return frame(st, self.mav)
+
+    def set_target(self, time_usec: int, ref_pos, ref_vel, ref_acc, ref_yaw: float,
+                   ref_yaw_rate: float) -> bytes:
         tg = self.target
         tg.time_boot_ms = (time_usec // 1000) & 0xFFFFFFFF
         tg.x, tg.y, tg.z = ref_pos[0], ref_pos[1], ref_pos[2]
         tg.vx, tg.vy, tg.vz = ref_vel[0], ref_vel[1], ref_vel[2]
         tg.afx, tg.afy, tg.afz = ref_acc[0], ref_acc[1], ref_acc[2]
         tg.yaw, tg.yaw_rate = ref_yaw, ref_yaw_rate
+        return frame(tg, self.mav)
+
+    def hil_sensor(self, time_usec: int, m) -> bytes:
         se = self.sensor
         a, g, b = m.accel, m.gyro, m.mag
         se.time_usec = time_usec
@@ -80,7 +95,7 @@ class HostEncoder:
         se.xmag, se.ymag, se.zmag = b[0], b[1], b[2]
         se.abs_pressure, se.pressure_alt, se.temperature = (m.pressure_hpa, m.pressure_alt,
                                                             m.temperature)
-        return [frame(gps, mav), frame(st, mav), frame(tg, mav), frame(se, mav)]
+        return frame(se, self.mav)
 
 
 def _cm(v: float) -> int:

@@ -9,7 +9,7 @@ import time
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-from .. import plant
+from .. import disturbances, plant
 
 if TYPE_CHECKING:
     from ..bench import RunOptions, World
@@ -91,3 +91,65 @@ def sleep_until(when: float) -> None:
             return
         # sleep most of the way, then yield in short slices for a sub-millisecond edge
         time.sleep(remaining - 0.001 if remaining > 0.002 else 0)
+
+
+def sense(world: World, state: list, cmd, t: float) -> tuple:
+    """(wind, dist, m): the wind and disturbances at t, held over the step, and what the sensors
+    read of the state (its specific force with the rotors at ``cmd``)."""
+    p = world.params
+    if world.wind is not None:
+        wind = world.wind.sample(t, -state[plant.Z])
+    else:
+        wind = (0.0, 0.0, 0.0)
+    v = (state[plant.VX], state[plant.VY], state[plant.VZ])
+    force = disturbances.aero_force(v, wind, world.k_d) if world.k_d else (0.0, 0.0, 0.0)
+    torque = world.torque.at(t)
+    dist = force + torque
+    accel = plant.derivatives(with_rotors(state, cmd, p), cmd, p, dist)[3:6]
+    return wind, dist, world.sensors.measure(state, accel, p.g)
+
+
+def row_values(t: float, k: int, state: list, m, ref, cmd, cmd_wrench, armed: float, wind,
+               dist, p) -> list:
+    """A row's values up to the position error (bench.COLUMNS, in order). Positions,
+    velocities, accelerations, forces and position errors are logged with z altitude up (the
+    paper's convention); the wind keeps its NED name and sign (wind_d)."""
+    rp, rv, ra, ryaw, ryaw_rate = ref
+    u = plant.rotor_wrench(clip_speeds(cmd, p), p)[:4]
+    rates = plant.body_rates(state)
+    mp, mv, pe, g = m.position, m.velocity, m.position_error, m.gyro
+    return [t, k, state[0], state[1], -state[2], state[3], state[4], -state[5],
+            *state[6:9], *rates, mp[0], mp[1], -mp[2], mv[0], mv[1], -mv[2], *state[6:9], *g,
+            rp[0], rp[1], -rp[2], rv[0], rv[1], -rv[2], ra[0], ra[1], -ra[2], ryaw, ryaw_rate,
+            *cmd, *u, *cmd_wrench, armed, *wind, dist[0], dist[1], -dist[2], *dist[3:6],
+            g[0] - m.gyro_true[0], g[1] - m.gyro_true[1], g[2] - m.gyro_true[2],
+            pe[0], pe[1], -pe[2]]
+
+
+def lost(world: World, state: list, rp, t: float) -> str:
+    """Why the vehicle has lost its reference ("" if it has not)."""
+    off = math.dist((state[plant.X], state[plant.Y], state[plant.Z]), rp)
+    if off > world.lost_distance:
+        return (f"the vehicle lost its reference: {off:.0f} m from it at t={t:.2f} s (lost "
+                f"distance {world.lost_distance:g} m)")
+    return ""
+
+
+def advance(world: World, state: list, cmd, dist, dt: float, t: float) -> tuple[list, str]:
+    """The plant from t to t + dt with the command and disturbances held (ZOH), and why the
+    vehicle diverged or crashed in that step ("" if it did not)."""
+    p = world.params
+    airborne, sink = state[plant.Z] < 0.0, state[plant.VZ]
+    state = plant.step(state, cmd, p, dist, dt, world.method, world.substeps)
+    if not sane(state):
+        return state, f"the vehicle diverged at t={t + dt:.2f} s (state out of bounds)"
+    if state[plant.Z] == 0.0:
+        if airborne and sink > world.crash_speed:
+            return state, (f"the vehicle hit the ground at {sink:.1f} m/s at t={t + dt:.2f} s "
+                           f"(crash speed {world.crash_speed:g} m/s)")
+        tilt = plant.tilt(state)
+        if tilt > world.crash_tilt:
+            return state, (f"the vehicle is on the ground at {math.degrees(tilt):.0f} deg of "
+                           f"tilt at t={t + dt:.2f} s: its propellers strike it (crash tilt "
+                           f"{math.degrees(world.crash_tilt):g} deg)")
+    return state, ""

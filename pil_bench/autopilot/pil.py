@@ -13,12 +13,11 @@ from typing import TYPE_CHECKING
 
 from mavhil.contract import ARMED
 
-from .. import disturbances, plant
 from ..errors import LinkError
 from ..link import loopback
 from ..sensors import HOME
 from ..session import HostSession
-from .base import Flight, Plan, clip_speeds, sane, sleep_until, with_rotors
+from .base import Flight, Plan, advance, lost, row_values, sense, sleep_until
 
 if TYPE_CHECKING:
     from ..bench import RunOptions, World
@@ -87,18 +86,9 @@ def step_loop(world: World, session: HostSession, rec: Recorder, timing: dict,
     for k in range(steps):
         t = k * dt
         time_usec = int(round(t * 1e6))
-        # Disturbances at t_k, held over the step.
-        if world.wind is not None:
-            wind = world.wind.sample(t, -state[plant.Z])
-        else:
-            wind = (0.0, 0.0, 0.0)
-        v = (state[plant.VX], state[plant.VY], state[plant.VZ])
-        force = disturbances.aero_force(v, wind, world.k_d) if world.k_d else (0.0, 0.0, 0.0)
-        torque = world.torque.at(t)
-        dist = force + torque
-        accel = plant.derivatives(with_rotors(state, cmd, p), cmd, p, dist)[3:6]
-        m = world.sensors.measure(state, accel, p.g)
-        rp, rv, ra, ryaw, ryaw_rate = world.reference(k)
+        wind, dist, m = sense(world, state, cmd, t)
+        ref = world.reference(k)
+        rp, rv, ra, ryaw, ryaw_rate = ref
         frames = encoder.step(time_usec, m, rp, rv, ra, ryaw, ryaw_rate)
         late = 0.0
         missed = 0
@@ -133,17 +123,8 @@ def step_loop(world: World, session: HostSession, rec: Recorder, timing: dict,
         else:
             t_recv = math.nan
             internals = nan_internals
-        u = plant.rotor_wrench(clip_speeds(cmd, p), p)[:4]
-        rates = plant.body_rates(state)
-        # Positions, velocities, accelerations, forces and position errors are logged with z
-        # altitude up (the paper's convention); the wind keeps its NED name and sign (wind_d).
-        mp, mv, pe, g = m.position, m.velocity, m.position_error, m.gyro
-        row = [t, k, state[0], state[1], -state[2], state[3], state[4], -state[5],
-               *state[6:9], *rates, mp[0], mp[1], -mp[2], mv[0], mv[1], -mv[2], *state[6:9], *g,
-               rp[0], rp[1], -rp[2], rv[0], rv[1], -rv[2], ra[0], ra[1], -ra[2], ryaw, ryaw_rate,
-               *cmd, *u, *cmd_wrench, armed, *wind, dist[0], dist[1], -dist[2], *dist[3:6],
-               g[0] - m.gyro_true[0], g[1] - m.gyro_true[1], g[2] - m.gyro_true[2],
-               pe[0], pe[1], -pe[2]] + internals \
+        row = row_values(t, k, state, m, ref, cmd, cmd_wrench, armed, wind, dist, p) \
+            + internals \
             + [t_send - t_start, t_recv - t_start, (t_recv - t_send) * 1e3, late * 1e3,
                session.retries_used - retries_before, missed]
         rec.row(row)
@@ -151,23 +132,12 @@ def step_loop(world: World, session: HostSession, rec: Recorder, timing: dict,
             return "failed", failsafe
         if progress is not None and (k % 50 == 0 or k == steps - 1):
             progress(k + 1, steps)
-        off = math.dist((state[plant.X], state[plant.Y], state[plant.Z]), rp)
-        if off > world.lost_distance:
-            return "diverged", (f"the vehicle lost its reference: {off:.0f} m from it at "
-                                f"t={t:.2f} s (lost distance {world.lost_distance:g} m)")
-        airborne, sink = state[plant.Z] < 0.0, state[plant.VZ]
-        state = plant.step(state, cmd, p, dist, dt, world.method, world.substeps)
-        if not sane(state):
-            return "diverged", f"the vehicle diverged at t={t + dt:.2f} s (state out of bounds)"
-        if state[plant.Z] == 0.0:
-            if airborne and sink > world.crash_speed:
-                return "diverged", (f"the vehicle hit the ground at {sink:.1f} m/s at "
-                                    f"t={t + dt:.2f} s (crash speed {world.crash_speed:g} m/s)")
-            tilt = plant.tilt(state)
-            if tilt > world.crash_tilt:
-                return "diverged", (f"the vehicle is on the ground at {math.degrees(tilt):.0f} deg "
-                                    f"of tilt at t={t + dt:.2f} s: its propellers strike it "
-                                    f"(crash tilt {math.degrees(world.crash_tilt):g} deg)")
+        why = lost(world, state, rp, t)
+        if why:
+            return "diverged", why
+        state, why = advance(world, state, cmd, dist, dt, t)
+        if why:
+            return "diverged", why
     return "completed", f"all {steps} steps flown"
 
 
