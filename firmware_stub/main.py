@@ -1,6 +1,10 @@
 """pil-fw: the loopback autopilot. Listens on a transport, flies the chosen flight control system.
 
     pil-fw --link udp --port 14560 --controller fcs1 --airframe firmware.toml --rate 25
+    pil-fw --behave px4-hitl --link serial --device /dev/pts/5 --airframe f.toml --rate 250
+    pil-fw --behave px4-sitl --link tcp --connect 127.0.0.1:4560 --airframe f.toml --rate 250
+
+--behave px4-hitl / px4-sitl: the PX4 emulation (firmware_stub/px4.py) in place of our contract.
 """
 
 from __future__ import annotations
@@ -12,12 +16,14 @@ import time
 import tomllib
 
 from mavhil.contract import HEARTBEAT_PERIOD_S
+from mavhil.px4 import API_PX4_PORT, GPS_MIN_HEALTH_S, SIM_TCP_PORT
 
 from .airframe import Airframe
 from .endpoint import Endpoint
 from .fcs import names
 
 QUIET_S = 0.01  # a frame still half-read after this long without a byte is dropped
+BEHAVIOURS = ("pil", "px4-hitl", "px4-sitl")
 
 
 def _param(text: str) -> tuple[str, float]:
@@ -33,7 +39,20 @@ def _param(text: str) -> tuple[str, float]:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="pil-fw", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--link", choices=("udp", "serial"), default="udp", help="transport")
+    p.add_argument("--link", choices=("udp", "serial", "tcp"), default="udp",
+                   help="transport (tcp: only with --behave px4-sitl, as PX4's simulator link)")
+    p.add_argument("--behave", choices=BEHAVIOURS, default="pil",
+                   help="pil: our contract (default); px4-hitl: stock PX4 in HITL on a serial "
+                        "link; px4-sitl: stock PX4 SITL, TCP client of the simulator plus the "
+                        "UDP API link (the PX4 emulation, firmware_stub/px4.py)")
+    p.add_argument("--connect", default=f"127.0.0.1:{SIM_TCP_PORT}", metavar="HOST:PORT",
+                   help="px4-sitl: the simulator to connect to (default 127.0.0.1:4560)")
+    p.add_argument("--api-bind", default=f"127.0.0.1:{API_PX4_PORT}", metavar="HOST:PORT",
+                   help="px4-sitl: where the API link listens (default 127.0.0.1:14580; port 0 "
+                        "for any free port)")
+    p.add_argument("--gps-check-s", type=float, default=GPS_MIN_HEALTH_S,
+                   help="px4-*: seconds a GPS fix must pass PX4's checks before the position "
+                        "counts as valid (default 10, EKF2's)")
     p.add_argument("--bind", default="127.0.0.1", help="UDP address to bind (default loopback)")
     p.add_argument("--port", type=int, default=14560, help="UDP port to bind (0: any free port)")
     p.add_argument("--device", help="serial device, e.g. /dev/ttyACM0 or a pty")
@@ -56,6 +75,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.behave != "pil":
+        return _px4_main(args)
     try:
         with open(args.airframe, "rb") as fh:
             airframe = Airframe.from_mapping(tomllib.load(fh).get("airframe", {}))
@@ -68,6 +89,8 @@ def main(argv: list[str] | None = None) -> int:
             key = load_key(args.signing_key)
         endpoint = Endpoint(airframe, args.controller, 1.0 / args.rate, args.param_set,
                             dict(args.param), internals=not args.no_internals, signing_key=key)
+        if args.link == "tcp":
+            raise ValueError("--link tcp is PX4 SITL's simulator link: give --behave px4-sitl")
         if args.link == "udp":
             from mavhil.ports import UdpPort
 
@@ -137,6 +160,112 @@ def _summary(endpoint: Endpoint, port) -> None:
     text = ", ".join(f"{k} {v}" for k, v in sorted(rejected.items())) or "none"
     print(f"pil-fw: {endpoint.steps} steps answered, {endpoint.replayed} answered again, "
           f"{endpoint.stale} stale dropped; rejected: {text}", file=sys.stderr, flush=True)
+
+
+def _host_port(text: str, flag: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 <= int(port) < 65536:
+        raise ValueError(f"{flag} must be HOST:PORT, got {text!r}")
+    return host, int(port)
+
+
+def _px4_main(args) -> int:
+    """The PX4 emulation: its ports opened as PX4 opens them, then served until stopped."""
+    from .px4 import Px4Emulator
+
+    try:
+        mode = args.behave.removeprefix("px4-")
+        if args.signing_key:
+            raise ValueError(f"--signing-key is not supported with --behave {args.behave}")
+        if not (1.0 <= args.rate <= 2000.0):
+            raise ValueError(f"--rate must be between 1 and 2000 Hz, got {args.rate}")
+        if not (0.0 <= args.gps_check_s <= 600.0):
+            raise ValueError(f"--gps-check-s must be between 0 and 600, got {args.gps_check_s}")
+        with open(args.airframe, "rb") as fh:
+            airframe = Airframe.from_mapping(tomllib.load(fh).get("airframe", {}))
+        emulator = Px4Emulator(airframe, mode, args.rate, args.controller,
+                               args.param_set or "px4", args.gps_check_s)
+        if mode == "hitl":
+            if args.link != "serial" or not args.device:
+                raise ValueError("--behave px4-hitl flies over a serial link: give --link serial "
+                                 "--device DEVICE")
+            from mavhil.ports import SerialPort
+
+            ports = {"api": SerialPort(args.device, args.baud)}
+            print(f"pil-fw: px4-hitl on {ports['api'].describe()}", flush=True)
+        else:
+            if args.link != "tcp":
+                raise ValueError("--behave px4-sitl is the client of a TCP simulator link: give "
+                                 "--link tcp --connect HOST:PORT")
+            from mavhil.ports import TcpClientPort, UdpPort
+
+            sim = _host_port(args.connect, "--connect")
+            api = UdpPort(*_host_port(args.api_bind, "--api-bind"))
+            print(f"pil-fw: px4-sitl api on {api.describe()}, simulator tcp {sim[0]}:{sim[1]}",
+                  flush=True)
+            ports = {"sim": TcpClientPort(*sim, timeout=max(args.idle_timeout, 1.0)),
+                     "api": api}
+            emulator.connect(time.monotonic())
+    except (OSError, ValueError, tomllib.TOMLDecodeError) as err:
+        text = err.strerror if isinstance(err, OSError) and err.strerror else err
+        print(f"pil-fw: {text}", file=sys.stderr)
+        return 2
+    stop = []
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(True))
+    code = 0
+    try:
+        code = _serve_px4(emulator, ports, args.idle_timeout, stop)
+    except KeyboardInterrupt:
+        pass
+    except OSError as err:
+        print(f"pil-fw: link failed: {err.strerror or err}", file=sys.stderr)
+        code = 4
+    except Exception as err:  # a bug: one line, never a traceback
+        print(f"pil-fw: internal error: {type(err).__name__}: {err}", file=sys.stderr)
+        code = 5
+    finally:
+        c = emulator.counts
+        print(f"pil-fw: {args.behave}: {c['hil_sensor']} HIL_SENSOR, {c['actuator_controls']} "
+              f"HIL_ACTUATOR_CONTROLS, {c['commands']} commands, {c['ignored_groups']} partial "
+              f"sensor groups ignored, {c['hil_state_quaternion']} HIL_STATE_QUATERNION (not "
+              f"flown on), {c['rejected']} frames refused", file=sys.stderr, flush=True)
+        for port in ports.values():
+            try:
+                port.close()
+            except Exception:
+                pass
+    return code
+
+
+def _serve_px4(emulator, ports: dict, idle_timeout: float, stop: list) -> int:
+    """Read each port, feed the emulation, send what it has; in HITL wake for its streams."""
+    hitl = emulator.mode == "hitl"
+    first = ports["sim"] if "sim" in ports else ports["api"]
+    last_rx = time.monotonic()
+    heard = False
+    while not stop:
+        now = time.monotonic()
+        emulator.tick(now)
+        _flush(emulator, ports)
+        wait = min(max(emulator.next_due() - emulator.clock, 0.0), 0.005) if hitl else 0.2
+        for channel, port in ports.items():
+            data = port.recv(wait if port is first else 0.0)
+            if data:
+                heard, last_rx = True, time.monotonic()
+                emulator.receive(channel, data, last_rx)
+                port.lock()
+                _flush(emulator, ports)
+        if idle_timeout > 0 and heard and time.monotonic() - last_rx > idle_timeout:
+            print(f"pil-fw: simulator silent for {idle_timeout:g} s, exiting", file=sys.stderr)
+            return 3
+    return 0
+
+
+def _flush(emulator, ports: dict) -> None:
+    for channel, port in ports.items():
+        data = emulator.take(channel)
+        if data:
+            port.send(data)
 
 
 if __name__ == "__main__":

@@ -88,6 +88,60 @@ class UdpPort:
         self.sock.close()
 
 
+class TcpClientPort:
+    """The client end of a simulator's TCP port, as PX4's SimulatorMavlink::run connects: try
+    again every ``retry`` s until the simulator accepts or ``timeout`` s have passed; TCP_NODELAY.
+    """
+
+    def __init__(self, host: str, port: int, timeout: float = 20.0, retry: float = 0.1) -> None:
+        deadline = time.monotonic() + timeout
+        while True:
+            sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            try:
+                sock.connect((host, port))
+                break
+            except OSError as err:
+                sock.close()
+                if time.monotonic() >= deadline:
+                    raise OSError(err.errno, f"no simulator accepted tcp {host}:{port} within "
+                                  f"{timeout:g} s: {err.strerror}") from None
+                time.sleep(retry)
+        sock.setblocking(False)
+        self.sock = sock
+        self.peer_address = (host, port)
+
+    foreign = 0  # a connection has one peer
+
+    def describe(self) -> str:
+        return f"tcp {self.peer_address[0]}:{self.peer_address[1]}"
+
+    def lock(self) -> None:
+        pass
+
+    def recv(self, timeout: float) -> bytes:
+        if not wait_readable(self.sock, timeout):
+            return b""
+        try:
+            data = self.sock.recv(65536)
+        except BlockingIOError:
+            return b""
+        if not data:
+            raise OSError(errno.ECONNRESET, "the simulator closed the connection")
+        return data
+
+    def send(self, data: bytes) -> None:
+        if data:
+            self.sock.setblocking(True)
+            try:
+                self.sock.sendall(data)
+            finally:
+                self.sock.setblocking(False)
+
+    def close(self) -> None:
+        self.sock.close()
+
+
 class SerialPort:
     """A serial device, e.g. a USB CDC port or one end of a pseudo-terminal pair."""
 

@@ -22,7 +22,7 @@ from .link import FirmwareSpec, loopback, make_link
 from .link.faults import Faults, FaultyLink
 from .metrics import COLUMNS as METRIC_COLUMNS
 from .metrics import percentiles_chunks, run_metrics_chunks
-from .recorder import Recorder, iter_steps, make_run_dir
+from .recorder import Recorder, iter_steps, make_run_dir, step_columns
 from .rng import stream
 from .scenario import Scenario
 from .sensors import Sensors
@@ -60,8 +60,19 @@ class RunOptions:
     internals: bool = True
     handshake_timeout: float = 15.0  # s without a HEARTBEAT from the autopilot
     faults: dict = field(default_factory=dict)  # fault name -> value, over the scenario's [faults]
+    # --autopilot px4 (pil_bench/autopilot/px4.py): the plant step, the rows, how a flight ends,
+    # the wire budget, PX4 SITL's API link, how long PX4's estimator may take
+    plant_rate: float | None = None  # Hz, None: PX4's simulator IMU rate (250 Hz)
+    log_rows: str = "decimated"  # "decimated" (the scenario's rate) or "every-step"
+    px4_end: str = "land"  # land (AUTO.LAND until PX4 disarms), disarm (forced) or none
+    thin: bool = False  # over the serial budget: thin HIL_STATE_QUATERNION and HIL_GPS
+    api_bind: str = "127.0.0.1:14540"  # where PX4 SITL's API link sends
+    api_peer: str = "127.0.0.1:14580"  # where it listens
+    ready_timeout: float = 60.0  # s of simulated time for PX4's first LOCAL_POSITION_NED
+    emulation_gps_check: float | None = None  # s, the PX4 emulation's GPS check (None: 10 s)
     signing_key: Path | None = None  # MAVLink 2 signing key file, given to pil-fw too
     progress: Callable[[int, int], None] | None = None
+    notify: Callable[[str], None] | None = None  # a line for the user: what the run waits for
 
 
 @dataclass
@@ -188,7 +199,7 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
                         param_set=plan.firmware_param_set, overrides=plan.overrides,
                         internals=opt.internals, log_file=run_dir / "firmware.log",
                         signing_key=Path(opt.signing_key).resolve() if key else None,
-                        behave=plan.behave)
+                        behave=plan.behave, extra=plan.firmware_args)
     spec.airframe_file.write_text("[airframe]\n" + "".join(
         f"{k} = {v!r}\n" for k, v in airframe.items()))
     link = make_link(opt.link, device=opt.device, baud=opt.baud, peer=opt.peer, bind=opt.bind)
@@ -235,8 +246,19 @@ def _summary(run_dir: Path, rows: int) -> tuple[dict, dict]:
     def column(name):
         return lambda: (chunk[name] for chunk in iter_steps(run_dir, [name]))
 
-    return (run_metrics_chunks(iter_steps(run_dir, METRIC_COLUMNS)),
+    return (run_metrics_chunks(_flown_rows(run_dir, METRIC_COLUMNS)),
             {name: percentiles_chunks(column(name), (50, 99)) for name in ("rtt_ms", "late_ms")})
+
+
+def _flown_rows(run_dir: Path, names):
+    """The rows of the scenario's flight proper: a profile that logs more (px4: the landing
+    after it) marks them in its ``phase`` column, and the figures of merit count phase 1."""
+    phased = "phase" in step_columns(run_dir)
+    for chunk in iter_steps(run_dir, list(names) + (["phase"] if phased else [])):
+        if phased:
+            keep = chunk.pop("phase") == 1.0
+            chunk = {n: v[keep] for n, v in chunk.items()}
+        yield chunk
 
 
 def _timing(percent: dict, steps: int, wall: float, loop: float,

@@ -18,6 +18,7 @@ from .errors import BenchError, ConfigError
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .autopilot import REGISTRY as AUTOPILOTS
     from .bench import PACES
     from .link import REGISTRY
     from .link.loopback import controllers as names
@@ -28,7 +29,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="scenario name (scenario1, scenario2, ...) or path to a TOML file")
     p.add_argument("--link", choices=list(REGISTRY), default="inproc",
                    help="transport to the controller: inproc (same process, model-in-the-loop), "
-                        "udp (loopback) or serial (pty pair, or --device); default inproc")
+                        "udp (loopback), serial (pty pair, or --device) or tcp (PX4 SITL "
+                        "connects to --bind, 127.0.0.1:4560); default inproc")
+    p.add_argument("--autopilot", choices=list(AUTOPILOTS), default="pil",
+                   help="who is on the other end: pil (our contract: pil-fw, the C firmware) or "
+                        "px4 (stock PX4: HITL over serial, SITL over tcp; docs/pixhawk.md); "
+                        "default pil")
     p.add_argument("--controller", choices=names(), default=None,
                    help="flight control system of Table 2 (default: the scenario's)")
     p.add_argument("--param-set", default=None,
@@ -81,6 +87,29 @@ def build_parser() -> argparse.ArgumentParser:
     for name, (_, _, text) in FAULT_FIELDS.items():
         faults.add_argument("--" + name.replace("_", "-"), type=float, default=None,
                             metavar="MS" if name.endswith("_ms") else "P", help=text)
+    px4 = p.add_argument_group("--autopilot px4", "stock PX4 in HITL (--link serial) or SITL "
+                               "(--link tcp); docs/pixhawk.md")
+    px4.add_argument("--plant-rate", type=float, default=None, metavar="HZ",
+                     help="plant step and HIL_SENSOR rate, a whole multiple of the scenario's "
+                          "rate (default 250, PX4's simulator IMU rate)")
+    px4.add_argument("--log-rows", choices=("decimated", "every-step"), default="decimated",
+                     help="decimated: a row per scenario period (default); every-step: a row "
+                          "per plant step")
+    px4.add_argument("--px4-end", choices=("land", "disarm", "none"), default="land",
+                     help="after the scenario: land (AUTO.LAND until PX4 disarms, default), "
+                          "disarm (forced, in the air) or none")
+    px4.add_argument("--thin", action="store_true",
+                     help="over 80 %% of the baud: send HIL_STATE_QUATERNION and HIL_GPS less "
+                          "often instead of refusing to fly")
+    px4.add_argument("--api-bind", default="127.0.0.1:14540", metavar="HOST:PORT",
+                     help="SITL: where PX4's API link sends (default 127.0.0.1:14540)")
+    px4.add_argument("--api-peer", default="127.0.0.1:14580", metavar="HOST:PORT",
+                     help="SITL: where PX4's API link listens (default 127.0.0.1:14580)")
+    px4.add_argument("--px4-ready-timeout", type=float, default=60.0, metavar="S",
+                     help="seconds for PX4's estimator to report a position (default 60)")
+    px4.add_argument("--emulation-gps-check", type=float, default=None, metavar="S",
+                     help="without --external: seconds the PX4 emulation's GPS must pass its "
+                          "checks before its position counts (default 10, EKF2's)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
@@ -107,6 +136,13 @@ def _check_args(a) -> None:
     if a.external and a.link == "serial" and not a.device:
         raise ConfigError("--device", "--external --link serial needs the autopilot's serial "
                           "device, e.g. --device /dev/ttyACM0")
+    if a.plant_rate is not None and not (math.isfinite(a.plant_rate) and a.plant_rate > 0):
+        raise ConfigError("--plant-rate", f"must be a positive rate in Hz, got {a.plant_rate!r}")
+    if a.emulation_gps_check is not None and not 0.0 <= a.emulation_gps_check <= 600.0:
+        raise ConfigError("--emulation-gps-check", f"must be 0 to 600 s, got "
+                          f"{a.emulation_gps_check!r}")
+    if not (math.isfinite(a.px4_ready_timeout) and a.px4_ready_timeout > 0):
+        raise ConfigError("--px4-ready-timeout", f"must be positive, got {a.px4_ready_timeout!r}")
     if a.external and a.link == "udp" and not a.peer:
         raise ConfigError("--peer", "--external --link udp needs the autopilot's HOST:PORT")
     if a.external and a.link == "inproc":
@@ -115,7 +151,9 @@ def _check_args(a) -> None:
     from .errors import LinkError
     from .link.udp import _address, bind_address
 
-    for flag, value, parse in (("--peer", a.peer, _address), ("--bind", a.bind, bind_address)):
+    for flag, value, parse in (("--peer", a.peer, _address), ("--bind", a.bind, bind_address),
+                               ("--api-bind", a.api_bind, bind_address),
+                               ("--api-peer", a.api_peer, _address)):
         if value is not None:
             try:
                 parse(value)
@@ -159,7 +197,13 @@ def main(argv: list[str] | None = None) -> int:
                          peer=args.peer, bind=args.bind, answer_timeout=args.answer_timeout,
                          retries=args.retries, deadline=args.deadline,
                          max_misses=args.max_misses, internals=not args.no_internals,
-                         signing_key=args.signing_key, faults=_fault_args(args))
+                         signing_key=args.signing_key, faults=_fault_args(args),
+                         autopilot=args.autopilot, plant_rate=args.plant_rate,
+                         log_rows=args.log_rows, px4_end=args.px4_end, thin=args.thin,
+                         api_bind=args.api_bind, api_peer=args.api_peer,
+                         ready_timeout=args.px4_ready_timeout,
+                         emulation_gps_check=args.emulation_gps_check,
+                         notify=lambda text: console.print(text, markup=False, highlight=False))
         result = _run_with_progress(sc, opt, console, quiet=args.quiet)
     except BenchError as err:
         options.error(console, f"pil-run: {err}")

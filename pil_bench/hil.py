@@ -25,8 +25,8 @@ class HostEncoder:
     """Builds the host's messages; one MAVLink object keeps the sequence numbers. Each step refills
     one message object per type and packs it: building a new one costs a third of the packing."""
 
-    def __init__(self) -> None:
-        self.mav = mavlink.MAVLink(None, srcSystem=HOST_SYSID, srcComponent=HOST_COMPID)
+    def __init__(self, component: int = HOST_COMPID) -> None:
+        self.mav = mavlink.MAVLink(None, srcSystem=HOST_SYSID, srcComponent=component)
         self.gps = mavlink.MAVLink_hil_gps_message(0, 3, 0, 0, 0, 100, 100, 0, 0, 0, 0, 65535, 12)
         self.state = mavlink.MAVLink_hil_state_quaternion_message(
             0, (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)

@@ -27,7 +27,13 @@ import time
 from dataclasses import dataclass
 
 from mavhil import mavlink
-from mavhil.contract import FW_COMPID, FW_SYSID, HANDSHAKE_RESEND_S, HEARTBEAT_PERIOD_S
+from mavhil.contract import (
+    FW_COMPID,
+    FW_SYSID,
+    HANDSHAKE_RESEND_S,
+    HEARTBEAT_PERIOD_S,
+    HOST_COMPID,
+)
 from mavhil.framing import drop_partial, frame, refusal, repack
 from mavhil.params import (
     FCS_ID,
@@ -68,10 +74,14 @@ class Answer:
 
 class HostSession:
     def __init__(self, link: Link, recorder, answer_timeout: float = 0.2, retries: int = 10,
-                 signing_key: bytes | None = None):
+                 signing_key: bytes | None = None, component: int = HOST_COMPID,
+                 heartbeat_type: int = mavlink.MAV_TYPE_GENERIC):
         self.link = link
         self.recorder = recorder
-        self.encoder = HostEncoder()
+        self.encoder = HostEncoder(component)
+        self.heartbeat_type = heartbeat_type
+        self.peer_heartbeat = None  # the autopilot's first HEARTBEAT, once shaken hands
+        self._backlog: list = []
         self.mav = parser()
         self.signing = signing_key is not None
         if signing_key is not None:
@@ -94,14 +104,17 @@ class HostSession:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             # packed afresh each time: a signed frame sent twice is refused as a replay
-            hello = [self.encoder.heartbeat(), self.encoder.origin(*origin)]
+            hello = [self.encoder.heartbeat(self.heartbeat_type), self.encoder.origin(*origin)]
             self.link.send(b"".join(hello))
             self.recorder.tlog(hello)
             end = time.monotonic() + HANDSHAKE_RESEND_S
             while time.monotonic() < end:
-                for msg in self._read(end - time.monotonic()):
+                msgs = self._read(end - time.monotonic())
+                for i, msg in enumerate(msgs):
                     if msg.get_type() == "HEARTBEAT":
+                        self._backlog = msgs[i + 1:]  # what came with it, for read()
                         self.peer_heartbeats += 1
+                        self.peer_heartbeat = msg
                         # the origin once more, now that the autopilot listens to us
                         again = self.encoder.origin(*origin)
                         self.link.send(again)
@@ -213,6 +226,14 @@ class HostSession:
         if reason != "garbage_bytes":
             self.rejected += 1
 
+    def read(self, timeout: float) -> list:
+        """The autopilot's messages that arrived within ``timeout`` s (each frame to the tlog,
+        anything refused counted), those that came with the handshake's HEARTBEAT first."""
+        if self._backlog:
+            msgs, self._backlog = self._backlog, []
+            return msgs
+        return self._read(timeout)
+
     def _read(self, timeout: float):
         data = self.link.recv(timeout)
         if not data:
@@ -245,7 +266,7 @@ class HostSession:
         if now - self._last_hb >= HEARTBEAT_PERIOD_S:  # in wall-clock time
             # after the step's frames: packed after them, it must follow them, or with signing
             # its newer timestamp would make the autopilot refuse them as replays
-            frames = frames + [self.encoder.heartbeat()]
+            frames = frames + [self.encoder.heartbeat(self.heartbeat_type)]
             self._last_hb = now
         self.link.send(b"".join(frames))
         self.recorder.tlog(frames)

@@ -7,11 +7,12 @@ from __future__ import annotations
 from types import ModuleType
 
 from ..errors import ConfigError
-from . import pil
+from . import pil, px4
 from .base import Flight, Plan
 
 REGISTRY: dict[str, ModuleType] = {
     "pil": pil,  # our contract: pil-fw and the C firmware, echoed time_usec lockstep
+    "px4": px4,  # stock PX4: HITL over serial, SITL over TCP 4560 (docs/pixhawk.md)
 }
 
 

@@ -37,6 +37,7 @@ class Plan:
     firmware_param_set: str | None = None
     firmware_rate: float = 0.0
     behave: str | None = None  # pil-fw --behave
+    firmware_args: list = field(default_factory=list)  # further pil-fw options
     extra: dict = field(default_factory=dict)  # the profile's own settings
 
 

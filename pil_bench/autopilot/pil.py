@@ -33,6 +33,8 @@ def plan(sc: Scenario, opt: RunOptions, duration: float) -> Plan:
     from ..bench import COLUMNS, COLUMNS_TIMING
     from ..errors import ConfigError
 
+    if opt.link == "tcp":
+        raise ConfigError("--link", "tcp is PX4 SITL's simulator link: give --autopilot px4")
     rate = opt.rate or sc.rate
     steps = int(round(duration * rate))
     if steps < 1:

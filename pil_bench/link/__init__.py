@@ -6,12 +6,14 @@ from ..errors import ConfigError
 from .base import FirmwareSpec, Link
 from .inproc import InprocLink
 from .serial import SerialLink
+from .tcp import TcpLink
 from .udp import UdpLink
 
 REGISTRY: dict[str, type[Link]] = {
     "inproc": InprocLink,
     "udp": UdpLink,
     "serial": SerialLink,
+    "tcp": TcpLink,  # PX4 SITL's simulator link: the bench listens, PX4 connects
 }
 
 

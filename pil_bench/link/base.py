@@ -28,6 +28,7 @@ class FirmwareSpec:
     log_file: Path | None = None  # pil-fw's stderr goes here
     signing_key: Path | None = None  # MAVLink 2 signing key file, the same on both sides
     behave: str | None = None  # pil-fw --behave: whose rules it follows (None: our contract)
+    extra: list = field(default_factory=list)  # further pil-fw options (the PX4 emulation's)
 
     def argv(self, *transport_args: str) -> list[str]:
         cmd = [sys.executable, "-m", "firmware_stub.main", *transport_args,
@@ -43,7 +44,7 @@ class FirmwareSpec:
             cmd += ["--signing-key", str(self.signing_key)]  # the path, never the key itself
         if self.behave is not None:
             cmd += ["--behave", self.behave]
-        return cmd
+        return cmd + list(self.extra)
 
 
 class Link:
