@@ -24,7 +24,8 @@ mode_requirements.cpp), so arming there is refused; OFFBOARD needs the offboard 
 SET_POSITION_TARGET_LOCAL_NED within COM_OF_LOSS_T (OffboardChecks::checkAndReport), and a valid
 local position for a position setpoint; arming needs the current mode's requirements and the
 sensors (Commander::arm, canArm); a refused arm is answered TEMPORARILY_REJECTED with "Arming
-denied: Resolve system health failures first"; a refused mode switch TEMPORARILY_REJECTED, with
+denied: Resolve system health failures first" (STATUSTEXTs go out only while a MAV_TYPE_GCS
+HEARTBEAT is heard, in chunks of 50 characters); a refused mode switch TEMPORARILY_REJECTED, with
 "Switching to <mode> is currently not available" only to a sender of component 190
 (Commander::printRejectMode); disarming in the air needs the force code (Commander::disarm);
 AUTO.LAND descends at MPC_LAND_SPEED and disarms COM_DISARM_LAND after touch-down; a vehicle armed
@@ -62,6 +63,9 @@ STREAMS = {"hitl": {"ATTITUDE": 50.0, "LOCAL_POSITION_NED": 30.0, "EXTENDED_SYS_
            "sitl": {"ATTITUDE": 100.0, "LOCAL_POSITION_NED": 30.0, "EXTENDED_SYS_STATE": 5.0,
                     "HEARTBEAT": 1.0}}
 LANDED_ALT_M, LANDED_SPEED_M_S, LANDED_S = 0.2, 0.2, 0.5  # this emulation's land detector
+# MavlinkStreamStatustext::send: only while is_gcs_connected(), a MAV_TYPE_GCS HEARTBEAT within
+# telemetry_status' HEARTBEAT_TIMEOUT_US
+GCS_TIMEOUT_S = 2.5
 NAV_OFFBOARD = P.custom_mode(P.MAIN_OFFBOARD)
 NAV_POSCTL = P.custom_mode(P.MAIN_POSCTL)
 NAV_LAND = P.custom_mode(P.MAIN_AUTO, P.SUB_AUTO_LAND)
@@ -112,6 +116,8 @@ class Px4Emulator:
         self.taken_off = False
         self.land_xy = (0.0, 0.0)
         self.connected = False
+        self.text_id = 0  # STATUSTEXT.id of the next text
+        self.gcs_at = -math.inf  # own clock of the last MAV_TYPE_GCS HEARTBEAT
         self.counts = {"hil_sensor": 0, "actuator_controls": 0, "ignored_groups": 0,
                        "hil_state_quaternion": 0, "commands": 0, "rejected": 0}
 
@@ -186,7 +192,9 @@ class Px4Emulator:
         """MavlinkReceiver::handle_message (HIL messages only in HITL)."""
         mtype = msg.get_type()
         src = (msg.get_srcSystem(), msg.get_srcComponent())
-        if mtype == "HIL_SENSOR" and self.mode == "hitl":
+        if mtype == "HEARTBEAT" and msg.type == mavlink.MAV_TYPE_GCS:
+            self.gcs_at = self.clock
+        elif mtype == "HIL_SENSOR" and self.mode == "hitl":
             self._sensor(msg)
         elif mtype == "HIL_GPS" and self.mode == "hitl":
             self.est.on_gps(self.clock, msg)
@@ -432,7 +440,15 @@ class Px4Emulator:
         return mavlink.MAVLink_extended_sys_state_message(0, landed)
 
     def _text(self, severity: int, text: str) -> None:
-        self._send("api", mavlink.MAVLink_statustext_message(severity, text.encode()[:50]))
+        """streams/STATUSTEXT.hpp: 50 characters a message, a longer text in chunks of one
+        ``id`` (counting from 0) and rising ``chunk_seq``, the last shorter than 50."""
+        if self.clock - self.gcs_at > GCS_TIMEOUT_S:
+            return  # STATUSTEXT goes out only while a GCS is connected
+        raw = text.encode()
+        for seq, at in enumerate(range(0, max(len(raw), 1), 50)):
+            self._send("api", mavlink.MAVLink_statustext_message(severity, raw[at:at + 50],
+                                                                 self.text_id, seq))
+        self.text_id = (self.text_id + 1) & 0xFFFF
 
     def _param(self, name: str, index: int) -> None:
         names = list(PARAMS[self.mode])

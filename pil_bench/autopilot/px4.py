@@ -9,13 +9,17 @@ Gazebo are (docs/pixhawk.md cites PX4's source for every rule used here).
 - SITL (``--link tcp``): PX4 connects to the bench's TCP port (4560) for HIL only; the mission
   goes over PX4's UDP API link (the bench on 14540, PX4 on 14580). PX4's lockstep: HIL_SENSOR's
   time_usec is PX4's clock, and once PX4 has answered, the next HIL_SENSOR goes out only after
-  the HIL_ACTUATOR_CONTROLS with the LOCKSTEP flag (before its first answer, the sensors flow at
-  wall-clock pace, as Gazebo's mavlink_interface sends them).
+  the HIL_ACTUATOR_CONTROLS with the LOCKSTEP flag that answers it: under lockstep PX4's clock is
+  the last HIL_SENSOR's time_usec, and HIL_ACTUATOR_CONTROLS carries that clock
+  (SimulatorMavlink::actuator_controls_from_outputs: time_usec = hrt_absolute_time()). Before
+  its first answer the sensors flow at wall-clock pace, as Gazebo's mavlink_interface sends them;
+  the sensors sent meanwhile are answered in turn before the next one goes out.
 
 Each plant step (250 Hz by default, PX4's simulator IMU rate) sends HIL_SENSOR with every
 fields_updated group complete; HIL_GPS at 10 Hz; HIL_STATE_QUATERNION only at the interval PX4
 asks for with MAV_CMD_SET_MESSAGE_INTERVAL; the reference as SET_POSITION_TARGET_LOCAL_NED at the
-scenario's rate; a GCS HEARTBEAT at 1 Hz. The mission: PX4's HEARTBEAT, its estimator's first
+scenario's rate; a GCS HEARTBEAT at 1 Hz of simulated time (PX4 times its GCS out on its own
+clock) and of wall-clock time. The mission: PX4's HEARTBEAT, its estimator's first
 LOCAL_POSITION_NED, a second of setpoints, OFFBOARD (MAV_CMD_DO_SET_MODE with PX4's custom mode),
 arming (MAV_CMD_COMPONENT_ARM_DISARM), the scenario from t = 0, then AUTO.LAND until PX4 disarms
 (or a forced disarm, or nothing: ``--px4-end``). Every COMMAND_ACK, STATUSTEXT, mode change and
@@ -61,6 +65,7 @@ PHASES = {"preflight": 0, "mission": 1, "end": 2}
 PREFLIGHT_SAY = {"estimator": "PX4's API link answers; waiting for its estimator",
                  "setpoints": "PX4's estimator is ready; streaming setpoints",
                  "offboard": "asking PX4 for OFFBOARD", "arm": "PX4 in OFFBOARD; arming"}
+STATUSTEXT_CHARS = 50  # STATUSTEXT.text is char[50]
 TEXT_GRACE_S = 0.5  # s after a refusing ACK for the STATUSTEXT that says why
 
 COLUMNS_PX4 = ["phase", "px4_armed", "px4_base_mode", "px4_custom_mode",
@@ -186,6 +191,7 @@ class Px4State:
         self.actuator_mode = 0
         self.actuator_flags = 0
         self.t_recv = math.nan  # perf_counter of the latest HIL_ACTUATOR_CONTROLS
+        self.actuator_time = -1  # its time_usec: PX4's clock
         self.actuators = 0  # HIL_ACTUATOR_CONTROLS received
         self.lockstep = 0  # ... of them with the LOCKSTEP flag
         self.base_mode = self.custom_mode = None
@@ -193,6 +199,7 @@ class Px4State:
         self.position = (math.nan,) * 6
         self.position_at: float | None = None  # t_sim of the first LOCAL_POSITION_NED
         self.texts: deque = deque(maxlen=20)  # (t_sim, severity, text)
+        self._chunk: tuple | None = None  # (id, chunk_seq, severity, text) of a text in chunks
         self.acks: dict[int, tuple[int, float]] = {}  # command -> (result, t_sim)
         self.intervals: dict[int, float] = {}  # message id -> interval asked for, us
         self.params: dict[str, float] = {}
@@ -202,7 +209,10 @@ class Px4State:
 
     @property
     def armed(self) -> bool:
-        return self.base_mode is not None and bool(self.base_mode & ARMED)
+        """Armed by either word PX4 sends: HIL_ACTUATOR_CONTROLS.mode (200 Hz, or each step in
+        SITL: the first to tell) or the HEARTBEAT (1 Hz). The motors take the former only."""
+        return bool(self.actuator_mode & ARMED) or (self.base_mode is not None
+                                                      and bool(self.base_mode & ARMED))
 
     def mode(self) -> str:
         return P.mode_name(self.custom_mode) if self.custom_mode is not None else "unknown"
@@ -219,6 +229,7 @@ class Px4State:
         self.controls, self.actuator_mode, self.actuator_flags = (tuple(msg.controls),
                                                                   msg.mode, msg.flags)
         self.t_recv = time.perf_counter()
+        self.actuator_time = msg.time_usec
         self.actuators += 1
         if msg.flags & LOCKSTEP:
             self.lockstep += 1
@@ -233,9 +244,9 @@ class Px4State:
             self.first_heartbeat = msg
         if (msg.base_mode, msg.custom_mode) != (self.base_mode, self.custom_mode):
             self.base_mode, self.custom_mode = msg.base_mode, msg.custom_mode
-            armed = "armed" if self.armed else "disarmed"
-            self.events.add("mode", f"PX4: {self.mode()}, {armed}", mode=self.mode(),
-                            armed=self.armed, base_mode=msg.base_mode,
+            armed = bool(msg.base_mode & ARMED)
+            self.events.add("mode", f"PX4: {self.mode()}, {'armed' if armed else 'disarmed'}",
+                            mode=self.mode(), armed=armed, base_mode=msg.base_mode,
                             custom_mode=msg.custom_mode)
 
     def _attitude(self, msg, _session) -> None:
@@ -250,11 +261,29 @@ class Px4State:
                             f"{self.position_at:.1f} s", x=msg.x, y=msg.y, z=msg.z)
 
     def _statustext(self, msg, _session) -> None:
+        """streams/STATUSTEXT.hpp sends a text longer than 50 characters in chunks of one id,
+        chunk_seq rising, every chunk but the last 50 characters long."""
         text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
-        text = text.split("\x00", 1)[0].rstrip("\t")
-        self.texts.append((self.events.t_sim, msg.severity, text))
-        self.events.add("statustext", f"PX4: {text}", severity=_enum("MAV_SEVERITY",
-                                                                     msg.severity), text=text)
+        text = text.split("\x00", 1)[0]
+        held = self._chunk
+        if held is not None and held[0] == msg.id and msg.chunk_seq == held[1] + 1:
+            self._chunk = (msg.id, msg.chunk_seq, held[2], held[3] + text)
+        else:
+            self._flush()
+            self._chunk = (msg.id, msg.chunk_seq, msg.severity, text)
+        if len(text) < STATUSTEXT_CHARS:
+            self._flush()
+
+    def _flush(self) -> None:
+        """The text held, complete (a 50-character one is complete when no chunk follows)."""
+        if self._chunk is None:
+            return
+        _, _, severity, text = self._chunk
+        self._chunk = None
+        text = text.rstrip("\t")  # PX4 ends a text that is also an event with a tab
+        self.texts.append((self.events.t_sim, severity, text))
+        self.events.add("statustext", f"PX4: {text}", severity=_enum("MAV_SEVERITY", severity),
+                        text=text)
 
     def _command_ack(self, msg, _session) -> None:
         self.acks[msg.command] = (msg.result, self.events.t_sim)
@@ -286,6 +315,7 @@ class Px4State:
 
     def words(self, since: float) -> str:
         """PX4's STATUSTEXTs since ``since`` (t_sim), warnings and worse first, "" if none."""
+        self._flush()
         said = [(sev, text) for t, sev, text in self.texts if t >= since]
         said.sort(key=lambda st: st[0])
         return "; ".join(text for _, text in said[:3])
@@ -535,6 +565,8 @@ def _loop(flight: Flight, hil: HostSession, api: HostSession, state: Px4State, e
         setpoint = []
         if _due(k, sp_rate, plant_rate):
             setpoint.append(api.encoder.set_target(time_usec, rp, rv, ra, ryaw, ryaw_rate))
+        if _due(k, 1.0, plant_rate):  # PX4 times its GCS out on its own clock: 1 Hz of it
+            setpoint.append(api.encoder.heartbeat(mavlink.MAV_TYPE_GCS))
         if hitl:
             frames += setpoint
         frames.append(encoder.hil_sensor(time_usec, m))
@@ -543,10 +575,9 @@ def _loop(flight: Flight, hil: HostSession, api: HostSession, state: Px4State, e
             api.send_step(setpoint)
         # 5. SITL: the next step only after PX4's answer to this one
         t_recv = state.t_recv
-        if lockstep:
-            want = state.lockstep + 1
+        if lockstep:  # PX4's clock is the last HIL_SENSOR's time_usec, and so the answer's
             end = time.perf_counter() + silent_s
-            while state.lockstep < want:
+            while not (state.actuator_time >= time_usec and state.actuator_flags & LOCKSTEP):
                 remaining = end - time.perf_counter()
                 if remaining <= 0.0:
                     raise LinkError(f"PX4 stopped answering: no HIL_ACTUATOR_CONTROLS for the "
@@ -599,9 +630,9 @@ def _budget(flight: Flight, rates: dict[str, float], events: Events) -> dict:
     opt = flight.opt
     want = wire_budget(rates, opt.baud)
     out = {"asked": want, "granted": dict(rates), "thinned": False}
+    flight.info["px4"]["wire"] = out
     if want["fraction"] > WIRE_LIMIT:
         if not opt.thin:
-            flight.info["px4"]["wire"] = out
             raise ConfigError("--baud", f"the bench's messages need {want['bytes_per_s']:.0f} "
                               f"B/s, {100 * want['fraction']:.0f} % of {opt.baud} baud (the "
                               f"limit is {100 * WIRE_LIMIT:.0f} %): raise --baud, lower "
@@ -609,13 +640,12 @@ def _budget(flight: Flight, rates: dict[str, float], events: Events) -> dict:
                               f"HIL_GPS less often")
         granted = thinned(rates, opt.baud)
         after = wire_budget(granted, opt.baud)
+        out |= {"granted": granted, "thinned": True, "after": after}
         if after["fraction"] > WIRE_LIMIT:
             raise ConfigError("--baud", f"even thinned (HIL_STATE_QUATERNION off, HIL_GPS at "
                               f"{granted['HIL_GPS']:g} Hz) the messages need "
                               f"{100 * after['fraction']:.0f} % of {opt.baud} baud: raise "
                               f"--baud or lower --plant-rate")
-        out |= {"granted": granted, "thinned": True, "after": after}
-    flight.info["px4"]["wire"] = out
     events.add("wire", None, **{k: v for k, v in out.items() if k != "asked"},
                fraction=want["fraction"])
     return out
@@ -718,7 +748,7 @@ def _ended(end: str, command: Command | None, state: Px4State, t_sim: float,
         return ""
     if result != mavlink.MAV_RESULT_ACCEPTED:
         raise command.refused("to land" if end == "land" else "to disarm", result)
-    if end == "land" and state.armed and state.actuator_mode & ARMED:
+    if end == "land" and state.armed:
         if t_sim - since > LAND_TIMEOUT_S:
             raise LinkError(f"PX4 is still armed {LAND_TIMEOUT_S:g} s after the end "
                             f"({state.mode()})")
