@@ -127,18 +127,16 @@ def row_values(t: float, k: int, state: list, m, ref, cmd, cmd_wrench, armed: fl
             pe[0], pe[1], -pe[2]]
 
 
-def lost(world: World, state: list, rp, t: float) -> str:
-    """Why the vehicle has lost its reference ("" if it has not)."""
-    off = math.dist((state[plant.X], state[plant.Y], state[plant.Z]), rp)
-    if off > world.lost_distance:
-        return (f"the vehicle lost its reference: {off:.0f} m from it at t={t:.2f} s (lost "
-                f"distance {world.lost_distance:g} m)")
-    return ""
-
-
-def advance(world: World, state: list, cmd, dist, dt: float, t: float) -> tuple[list, str]:
+def advance(world: World, state: list, cmd, dist, dt: float, t: float,
+            rp=None) -> tuple[list, str]:
     """The plant from t to t + dt with the command and disturbances held (ZOH), and why the
-    vehicle diverged or crashed in that step ("" if it did not)."""
+    vehicle had lost its reference ``rp`` (unless None), diverged or crashed in that step ("" if
+    it did not)."""
+    if rp is not None:
+        off = math.dist((state[plant.X], state[plant.Y], state[plant.Z]), rp)
+        if off > world.lost_distance:
+            return state, (f"the vehicle lost its reference: {off:.0f} m from it at "
+                           f"t={t:.2f} s (lost distance {world.lost_distance:g} m)")
     p = world.params
     airborne, sink = state[plant.Z] < 0.0, state[plant.VZ]
     state = plant.step(state, cmd, p, dist, dt, world.method, world.substeps)

@@ -17,7 +17,7 @@ from ..errors import LinkError
 from ..link import loopback
 from ..sensors import HOME
 from ..session import HostSession
-from .base import Flight, Plan, advance, lost, row_values, sense, sleep_until
+from .base import Flight, Plan, advance, row_values, sense, sleep_until
 
 if TYPE_CHECKING:
     from ..bench import RunOptions, World
@@ -134,10 +134,7 @@ def step_loop(world: World, session: HostSession, rec: Recorder, timing: dict,
             return "failed", failsafe
         if progress is not None and (k % 50 == 0 or k == steps - 1):
             progress(k + 1, steps)
-        why = lost(world, state, rp, t)
-        if why:
-            return "diverged", why
-        state, why = advance(world, state, cmd, dist, dt, t)
+        state, why = advance(world, state, cmd, dist, dt, t, rp)
         if why:
             return "diverged", why
     return "completed", f"all {steps} steps flown"

@@ -43,7 +43,7 @@ from ..errors import ConfigError, LinkError
 from ..link.udp import UdpLink
 from ..sensors import HOME
 from ..session import HostSession
-from .base import Flight, Plan, advance, lost, row_values, sense
+from .base import Flight, Plan, advance, row_values, sense
 
 if TYPE_CHECKING:
     from ..bench import RunOptions
@@ -604,12 +604,8 @@ def _loop(flight: Flight, hil: HostSession, api: HostSession, state: Px4State, e
             rec.row(row)
             if progress is not None and phase == "mission":
                 progress(min(k - k0 + 1, steps), steps)
-        # 7. the plant to the next step
-        if phase == "mission":
-            why = lost(world, s, rp, t)
-            if why:
-                return "diverged", why
-        s, why = advance(world, s, cmd, dist, dt, t)
+        # 7. the plant to the next step (the reference can be lost in the mission only)
+        s, why = advance(world, s, cmd, dist, dt, t, rp if phase == "mission" else None)
         if why:
             return "diverged", why
         k += 1
