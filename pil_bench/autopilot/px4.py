@@ -66,6 +66,7 @@ PREFLIGHT_SAY = {"estimator": "PX4's API link answers; waiting for its estimator
                  "setpoints": "PX4's estimator is ready; streaming setpoints",
                  "offboard": "asking PX4 for OFFBOARD", "arm": "PX4 in OFFBOARD; arming"}
 STATUSTEXT_CHARS = 50  # STATUSTEXT.text is char[50]
+ACTUATOR_RATE_LOW = 0.5  # of PX4's 200 Hz: below it the bench says the link is saturated
 TEXT_GRACE_S = 0.5  # s after a refusing ACK for the STATUSTEXT that says why
 
 COLUMNS_PX4 = ["phase", "px4_armed", "px4_base_mode", "px4_custom_mode",
@@ -489,6 +490,7 @@ def _loop(flight: Flight, hil: HostSession, api: HostSession, state: Px4State, e
     asked = dict(state.intervals)
     state.last_rx = time.perf_counter()
     nan4 = [math.nan] * 4
+    mission_from = (0.0, 0)  # perf_counter and actuator count at the mission's start
     s = world.state
     phase, command, k0 = "preflight", None, None
     step_name = "estimator" if hitl else "api"  # the preflight's sub-step
@@ -531,6 +533,7 @@ def _loop(flight: Flight, hil: HostSession, api: HostSession, state: Px4State, e
                 phase, k0, t = "mission", k, 0.0
                 _phase(px4, rec, events, "mission", t_sim,
                        f"mission: {plan.steps * dt:g} s of {flight.info['scenario']['name']}")
+                mission_from = (time.perf_counter(), state.actuators)
         elif phase == "mission":
             if not state.armed or state.custom_mode != P.custom_mode(P.MAIN_OFFBOARD):
                 words = state.words(t_sim - 1.0)
@@ -538,6 +541,7 @@ def _loop(flight: Flight, hil: HostSession, api: HostSession, state: Px4State, e
                                   f"{state.mode()}, {'armed' if state.armed else 'disarmed'}"
                                   + (f" ({words})" if words else ""))
             if k - k0 >= steps:
+                _actuator_rate(px4, events, mission_from, state, hitl)
                 phase = "end"
                 _phase(px4, rec, events, "end", t_sim, f"scenario flown; {opt.px4_end}")
                 command = _end(opt.px4_end, api, state, t_sim)
@@ -609,6 +613,21 @@ def _loop(flight: Flight, hil: HostSession, api: HostSession, state: Px4State, e
         if why:
             return "diverged", why
         k += 1
+
+
+def _actuator_rate(px4: dict, events: Events, since: tuple, state: Px4State,
+                   hitl: bool) -> None:
+    """HITL: the rate PX4's HIL_ACTUATOR_CONTROLS came at over the mission; well under its 200 Hz
+    is a saturated link (PX4's USB instance streams at most 100 kB/s, mavlink_main.cpp)."""
+    wall = time.perf_counter() - since[0]
+    if not hitl or wall <= 0.0:
+        return
+    hz = (state.actuators - since[1]) / wall
+    px4["actuator_rate_hz"] = hz
+    if hz < ACTUATOR_RATE_LOW * P.HITL_ACTUATOR_RATE_HZ:
+        events.add("wire", f"PX4 sent HIL_ACTUATOR_CONTROLS at {hz:.0f} Hz, not "
+                   f"{P.HITL_ACTUATOR_RATE_HZ:g}: its link is saturated or slow (docs/pixhawk.md)",
+                   actuator_rate_hz=hz)
 
 
 def _rates(state: Px4State, plant_rate: float, sp_rate: float) -> dict[str, float]:
