@@ -123,3 +123,69 @@ class SerialPort:
 
     def close(self) -> None:
         self.serial.close()
+
+
+GCS_SCHEMES = ("udpout:", "udpin:", "udp:", "udpbcast:", "tcp:", "tcpin:")
+RECV_MAX = 64  # reads per poll: a flooding ground station costs at most this many
+
+
+def check_gcs_url(url: str) -> str:
+    """A ground station's pymavlink connection string, or ValueError saying what is expected."""
+    if url.startswith(GCS_SCHEMES):
+        host, sep, port = url.split(":", 1)[1].rpartition(":")
+        if sep and host and port.isdigit() and 0 <= int(port) < 65536:
+            return url
+    elif url.startswith("/dev/"):
+        return url
+    raise ValueError(f"expected a pymavlink connection string (udpout:HOST:PORT, "
+                     f"udpin:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT or a serial device "
+                     f"/dev/...), got {url!r}")
+
+
+class MavlinkPort:
+    """A ground station's port: any pymavlink connection string (mavutil opens it), moving bytes
+    only; what it receives never reaches the simulator's port. ``recv`` never waits."""
+
+    def __init__(self, url: str, source_system: int, source_component: int) -> None:
+        from pymavlink import mavutil
+
+        self.url = check_gcs_url(url)
+        try:
+            self.conn = mavutil.mavlink_connection(url, source_system=source_system,
+                                                   source_component=source_component,
+                                                   dialect="common", retries=0)
+        except Exception as err:  # mavutil raises what the socket or the serial port raised
+            raise OSError(getattr(err, "errno", None) or 0,
+                          f"cannot open {url}: {getattr(err, 'strerror', None) or err}") from None
+        self.sent = self.received = 0  # bytes
+
+    def describe(self) -> str:
+        return self.url
+
+    def recv(self) -> bytes:
+        chunks = []
+        for _ in range(RECV_MAX):
+            try:
+                data = self.conn.recv(65536)
+            except OSError:
+                break
+            if not data:
+                break
+            chunks.append(data if isinstance(data, bytes) else bytes(data, "latin-1"))
+        out = b"".join(chunks)
+        self.received += len(out)
+        return out
+
+    def send(self, data: bytes) -> None:
+        if data:
+            try:
+                self.conn.write(data)
+            except OSError:  # a ground station gone away is not the flight's concern
+                return
+            self.sent += len(data)
+
+    def close(self) -> None:
+        try:
+            self.conn.close()
+        except OSError:
+            pass

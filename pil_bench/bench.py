@@ -27,12 +27,14 @@ from .link import FirmwareSpec, loopback, make_link
 from .link.faults import Faults, FaultyLink
 from .metrics import COLUMNS as METRIC_COLUMNS
 from .metrics import percentiles_chunks, run_metrics_chunks
+from .outputs import Flight, Outputs
 from .recorder import Recorder, iter_steps, make_run_dir
 from .rng import stream
 from .scenario import Scenario
 from .sensors import HOME, Sensors
 from .session import HostSession
 from .trajectory import from_config as trajectory_from_config
+from .vehicle import TlogStream
 from .wind import DrydenWind
 
 PACES = ("lockstep", "realtime")
@@ -66,6 +68,7 @@ class RunOptions:
     faults: dict = field(default_factory=dict)  # fault name -> value, over the scenario's [faults]
     signing_key: Path | None = None  # MAVLink 2 signing key file, given to pil-fw too
     progress: Callable[[int, int], None] | None = None
+    outputs: list = field(default_factory=list)  # pil_bench.outputs.Output: --gcs, --flightgear
 
 
 @dataclass
@@ -195,7 +198,7 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         "versions": _versions(),
         "command": sys.argv,
     }
-    rec = Recorder(run_dir, columns, info)
+    rec = Recorder(run_dir, columns, info, dt=dt)
     spec = FirmwareSpec(airframe=airframe, airframe_file=run_dir / "firmware.toml",
                         controller=controller, rate=rate, param_set=param_set,
                         overrides=overrides, internals=opt.internals,
@@ -207,6 +210,7 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
     if faults.active:
         link = FaultyLink(link, faults, seed)
     session = HostSession(link, rec, opt.answer_timeout, opt.retries, signing_key=key)
+    outputs = Outputs([TlogStream(), *opt.outputs])
     timing = {"misses": 0, "retries": 0}
     status, reason = "crashed", "unknown"
     t_wall0 = time.perf_counter()
@@ -218,8 +222,12 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         reported = session.parameters(overrides if opt.external else None)
         info["controller"].update(_flown(reported, controller, param_set, rate))
         rec.note(controller=info["controller"])
+        outputs.start(Flight(columns, rate, steps, opt.pace, HOME,
+                             f"{sc.name} {controller} {opt.link}",
+                             world.reference.trajectory.sample, reported, rec.tlog, info))
         timing["loop_start"] = time.perf_counter()
-        status, reason = _loop(world, session, rec, timing, opt, dt, steps, len(internals))
+        status, reason = _loop(world, session, rec, timing, opt, dt, steps, len(internals),
+                               outputs)
     except KeyboardInterrupt:
         status, reason = "interrupted", f"stopped by the user (Ctrl-C) after {rec.rows} steps"
     except BenchError as err:
@@ -234,17 +242,18 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
             link.close()
         except Exception:
             pass
+        outputs.end(status, reason)
         unwritten = rec.end_steps()
         reason += f"; {unwritten}" if unwritten else ""
         metrics, summary = _summary(run_dir, rec.rows)
         timing.update(_timing(summary, rec.rows, wall, loop, session))
         timing["autopilot"] = _autopilot_counts(link, spec.log_file)
-        rec.finish(status, reason, metrics=metrics, timing=timing)
+        rec.finish(status, reason, metrics=metrics, timing=timing, outputs=outputs.summary())
     return RunResult(run_dir, status, reason, metrics, timing)
 
 
 def _loop(world: World, session: HostSession, rec: Recorder, timing: dict, opt: RunOptions,
-          dt: float, steps: int, n_internals: int) -> tuple[str, str]:
+          dt: float, steps: int, n_internals: int, outputs: Outputs) -> tuple[str, str]:
     p = world.params
     state = world.state
     cmd = [0.0, 0.0, 0.0, 0.0]
@@ -321,6 +330,7 @@ def _loop(world: World, session: HostSession, rec: Recorder, timing: dict, opt: 
             + [t_send - t_start, t_recv - t_start, (t_recv - t_send) * 1e3, late * 1e3,
                session.retries_used - retries_before, missed]
         rec.row(row)
+        outputs.step(row)
         if failsafe:
             return "failed", failsafe
         if progress is not None and (k % 50 == 0 or k == steps - 1):

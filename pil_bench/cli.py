@@ -81,7 +81,20 @@ def build_parser() -> argparse.ArgumentParser:
     for name, (_, _, text) in FAULT_FIELDS.items():
         faults.add_argument("--" + name.replace("_", "-"), type=float, default=None,
                             metavar="MS" if name.endswith("_ms") else "P", help=text)
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    shown = p.add_argument_group(
+        "where the flight is watched (docs/outputs.md); nothing sent back reaches the flight")
+    shown.add_argument("--gcs", action="append", default=[], metavar="URL",
+                       help="a ground station's port, any pymavlink connection string (e.g. "
+                            "udpout:127.0.0.1:14550 for QGroundControl, udpin:0.0.0.0:14551); "
+                            "repeatable")
+    shown.add_argument("--flightgear", default=None, metavar="HOST:PORT",
+                       help="stream the vehicle to FlightGear's native-FDM input (fgfs "
+                            "--fdm=null --native-fdm=socket,in,60,,PORT,udp)")
+    shown.add_argument("--flightgear-version", type=int, choices=(24, 25), default=24,
+                       help="FlightGear's net-FDM version: 24 (FlightGear 2020.3), 25 (2024.1); "
+                            "default 24")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bar, no live view of a realtime run")
     return p
 
 
@@ -121,6 +134,13 @@ def _check_args(a) -> None:
                 parse(value)
             except LinkError as err:
                 raise ConfigError(flag, str(err).split(" ", 1)[1]) from None
+    from .gcs import check_urls
+
+    check_urls(a.gcs)
+    if a.flightgear is not None:
+        from .flightgear import check_address
+
+        check_address(a.flightgear)
     if a.signing_key is not None and not a.signing_key.is_file():
         raise ConfigError("--signing-key", f"no such file {str(a.signing_key)!r}")
     from .link.faults import Faults
@@ -159,7 +179,8 @@ def main(argv: list[str] | None = None) -> int:
                          peer=args.peer, bind=args.bind, answer_timeout=args.answer_timeout,
                          retries=args.retries, deadline=args.deadline,
                          max_misses=args.max_misses, internals=not args.no_internals,
-                         signing_key=args.signing_key, faults=_fault_args(args))
+                         signing_key=args.signing_key, faults=_fault_args(args),
+                         outputs=_outputs(args))
         result = _run_with_progress(sc, opt, console, quiet=args.quiet)
     except BenchError as err:
         options.error(console, f"pil-run: {err}")
@@ -175,6 +196,20 @@ def main(argv: list[str] | None = None) -> int:
                   soft_wrap=True)
     console.print(f"run folder: {result.run_dir}", markup=False, highlight=False)
     return 0 if result.ok else 1
+
+
+def _outputs(a) -> list:
+    """The outputs the command line asks for: ground stations, FlightGear."""
+    out = []
+    if a.gcs:
+        from .gcs import GcsOutput
+
+        out.append(GcsOutput(a.gcs))
+    if a.flightgear:
+        from .flightgear import FlightGearOutput
+
+        out.append(FlightGearOutput(a.flightgear, a.flightgear_version))
+    return out
 
 
 def _run_with_progress(sc, opt, console, quiet: bool):

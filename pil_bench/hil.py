@@ -20,6 +20,9 @@ from mavhil.contract import (
 )
 from mavhil.framing import frame
 
+# HIL_GPS as the host fills it: a 3D fix of 1 m accuracy from 12 satellites, course unknown
+GPS_FIX, GPS_EPH, GPS_EPV, GPS_NO_COG, GPS_SATELLITES = 3, 100, 100, 65535, 12
+
 
 class HostEncoder:
     """Builds the host's messages; one MAVLink object keeps the sequence numbers. Each step refills
@@ -27,7 +30,8 @@ class HostEncoder:
 
     def __init__(self) -> None:
         self.mav = mavlink.MAVLink(None, srcSystem=HOST_SYSID, srcComponent=HOST_COMPID)
-        self.gps = mavlink.MAVLink_hil_gps_message(0, 3, 0, 0, 0, 100, 100, 0, 0, 0, 0, 65535, 12)
+        self.gps = mavlink.MAVLink_hil_gps_message(0, GPS_FIX, 0, 0, 0, GPS_EPH, GPS_EPV, 0, 0, 0,
+                                                   0, GPS_NO_COG, GPS_SATELLITES)
         self.state = mavlink.MAVLink_hil_state_quaternion_message(
             0, (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
         self.target = mavlink.MAVLink_set_position_target_local_ned_message(

@@ -61,7 +61,13 @@ def make_run_dir(root: Path, scenario: str, fcs: str, link: str) -> Path:
 
 
 class Recorder:
-    def __init__(self, run_dir: Path, columns: list[str], info: dict) -> None:
+    """The tlog is stamped in simulated time (docs/outputs.md): the run's start is its time 0,
+    the frames of step k carry t_k = k dt after it, in lockstep as at realtime pacing; the
+    frames before the first step (handshake, parameters) carry time 0, when the simulation has
+    not yet begun. Wall-clock time stays in the step rows (t_send, t_recv)."""
+
+    def __init__(self, run_dir: Path, columns: list[str], info: dict,
+                 dt: float | None = None) -> None:
         self.dir = run_dir
         self.columns = columns
         self.info = dict(info)
@@ -73,19 +79,32 @@ class Recorder:
         self._tlog = open(self.dir / "mavlink.tlog", "wb")
         self._last_flush = time.monotonic()
         self.rows = 0
+        self.epoch_us = int(time.time() * 1e6)  # simulated time 0, in Unix microseconds
+        self._dt = dt
+        self._tlog_us = self.epoch_us
 
     def row(self, values: list) -> None:
+        """One step's values, its time t first; the tlog's frames that follow are the next
+        step's."""
         self._bin.write(array("d", values).tobytes())
         self.rows += 1
+        if self._dt is not None:
+            self._tlog_us = self.epoch_us + int(round((values[0] + self._dt) * 1e6))
         now = time.monotonic()
         if now - self._last_flush > 1.0:
             self.flush()
             self._last_flush = now
 
-    def tlog(self, frames, stamp_us: int | None = None) -> None:
+    def tlog(self, frames, t: float | None = None) -> None:
         """Append MAVLink frames (bytes as pymavlink packed or received them) in tlog form: each
-        frame preceded by its 64-bit big-endian wall-clock time in microseconds."""
-        us = int(time.time() * 1e6) if stamp_us is None else stamp_us
+        frame preceded by its 64-bit big-endian time in Unix microseconds, the simulated time
+        ``t`` (s) or, without it, the step's in flight (without a ``dt``: wall-clock time)."""
+        if t is not None:
+            us = self.epoch_us + int(round(t * 1e6))
+        elif self._dt is not None:
+            us = self._tlog_us
+        else:
+            us = int(time.time() * 1e6)
         head = struct.pack(">Q", us)
         self._tlog.write(b"".join(head + f for f in frames))
 
