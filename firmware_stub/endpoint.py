@@ -14,8 +14,9 @@ old one when refused: unknown value, read-only, or in flight).
 Robust to a faulty link: a HIL_SENSOR for the step already answered (the simulator re-sent it
 because the answer was lost, or the link duplicated it) is answered again from the cached answer,
 without running the controller twice; a HIL_SENSOR, HIL_GPS or HIL_STATE_QUATERNION older than
-that step (reordered) is dropped. After the handshake (the first HEARTBEAT) only the simulator's
-system and component id are heard. With a signing key, only messages signed with it are.
+that step (reordered) is dropped. After the handshake (the first HEARTBEAT that is not a ground
+station's: mavhil.contract.may_be_simulator) only the simulator's system and component id are
+heard. With a signing key, only messages signed with it are.
 Every refusal is counted in ``rejected`` by reason.
 """
 
@@ -31,6 +32,7 @@ from mavhil.contract import (
     HIL_MODE,
     LOCKSTEP,
     NO_SIGNAL,
+    may_be_simulator,
 )
 from mavhil.framing import drop_partial, frame, refusal, repack
 from mavhil.params import PARAM_TYPE, char_field, identity_text, param_list
@@ -120,6 +122,8 @@ class Endpoint:
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         if mtype == "HEARTBEAT":
             if self.peer is None:
+                if not may_be_simulator(msg):  # a ground station never captures the autopilot
+                    return self._reject("gcs_heartbeat")
                 self.peer = src
                 return self.heartbeat()
             if src != self.peer:
@@ -168,12 +172,16 @@ class Endpoint:
         return b""
 
     # -- parameters (mavhil.params) ---------------------------------------------------------
-    def _param(self, mtype: str, msg) -> bytes:
+    def _param(self, mtype: str, msg, mav=None, from_gcs: bool = False) -> bytes:
+        """The parameter protocol on the simulator's channel or, with ``mav``, on the ground
+        station's (firmware_stub.gcs), where PARAM_SET is taken only while no simulator has
+        shaken hands: once one has, the gains are that session's."""
+        mav = mav or self.mav
         table = param_list(self.fcs.params, self.fcs_id, 1.0 / self.dt)
         if mtype == "PARAM_REQUEST_LIST":
             text = identity_text(self.controller, self.fcs.param_set, IMPL).encode()
-            hello = frame(self.mav.statustext_encode(mavlink.MAV_SEVERITY_INFO, text), self.mav)
-            return hello + b"".join(self._param_value(table, i) for i in range(len(table)))
+            hello = frame(mav.statustext_encode(mavlink.MAV_SEVERITY_INFO, text), mav)
+            return hello + b"".join(self._param_value(table, i, mav) for i in range(len(table)))
         index = msg.param_index if mtype == "PARAM_REQUEST_READ" else -1
         if index < 0:  # by name
             name = char_field(msg.param_id)
@@ -188,6 +196,8 @@ class Endpoint:
                 self._reject("param_read_only")
             elif self.steps:  # the controller is flying: its gains stay as they are
                 self._reject("param_set_in_flight")
+            elif from_gcs and self.peer is not None:  # the simulator has read what it flies
+                self._reject("param_set_in_session")
             else:
                 try:
                     self.fcs = lookup(self.controller)(self.airframe, self.dt, self.fcs.param_set,
@@ -196,12 +206,12 @@ class Endpoint:
                 except ValueError:  # a value the controller refuses: the old one stays
                     self._reject("param_refused")
                 table = param_list(self.fcs.params, self.fcs_id, 1.0 / self.dt)
-        return self._param_value(table, index)
+        return self._param_value(table, index, mav)
 
-    def _param_value(self, table: list, index: int) -> bytes:
+    def _param_value(self, table: list, index: int, mav) -> bytes:
         name, value = table[index]
-        return frame(self.mav.param_value_encode(name.encode(), value, PARAM_TYPE, len(table),
-                                                 index), self.mav)
+        return frame(mav.param_value_encode(name.encode(), value, PARAM_TYPE, len(table),
+                                            index), mav)
 
     def _control(self, time_usec: int) -> bytes:
         est = self.estimator

@@ -48,6 +48,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="exit when the simulator has been silent this long, s (0: never)")
     p.add_argument("--no-internals", action="store_true",
                    help="do not send the controller's internal signals (DEBUG_FLOAT_ARRAY)")
+    p.add_argument("--gcs", action="append", default=[], metavar="URL",
+                   help="a ground station's port (pymavlink connection string, e.g. "
+                        "udpout:127.0.0.1:14550): HEARTBEAT and the parameter protocol, "
+                        "PARAM_SET until a simulator shakes hands (repeatable)")
     p.add_argument("--signing-key", default=None, metavar="FILE",
                    help="MAVLink 2 signing: sign everything, accept only messages signed with "
                         "this key (64 hex digits in FILE)")
@@ -78,6 +82,7 @@ def main(argv: list[str] | None = None) -> int:
             from mavhil.ports import SerialPort
 
             port = SerialPort(args.device, args.baud)
+        gcs = _gcs_ports(args.gcs, endpoint)
     except (OSError, ValueError, tomllib.TOMLDecodeError) as err:
         text = err.strerror if isinstance(err, OSError) and err.strerror else err
         print(f"pil-fw: {text}", file=sys.stderr)
@@ -103,10 +108,16 @@ def main(argv: list[str] | None = None) -> int:
                     port.lock()  # from now on only the simulator that shook hands is heard
                 if reply:
                     port.send(reply)
+            for channel, gcs_port in gcs:
+                asked = gcs_port.recv()
+                if asked:
+                    gcs_port.send(channel.receive(asked))
             if now - last_hb >= HEARTBEAT_PERIOD_S:
                 last_hb = now
                 if endpoint.peer is not None:
                     port.send(endpoint.heartbeat())
+                for channel, gcs_port in gcs:
+                    gcs_port.send(channel.heartbeat())
             if args.idle_timeout > 0 and endpoint.peer is not None \
                     and now - last_rx > args.idle_timeout:
                 print(f"pil-fw: simulator silent for {args.idle_timeout:g} s, exiting",
@@ -122,11 +133,24 @@ def main(argv: list[str] | None = None) -> int:
         return 5
     finally:
         _summary(endpoint, port)
-        try:
-            port.close()
-        except Exception:
-            pass
+        for closing in [port] + [p for _, p in gcs]:
+            try:
+                closing.close()
+            except Exception:
+                pass
     return 0
+
+
+def _gcs_ports(urls: list[str], endpoint: Endpoint) -> list:
+    """(GcsChannel, MavlinkPort) for each --gcs; ValueError or OSError naming a bad one."""
+    if not urls:
+        return []
+    from mavhil.contract import FW_COMPID, FW_SYSID
+    from mavhil.ports import MavlinkPort
+
+    from .gcs import GcsChannel
+
+    return [(GcsChannel(endpoint), MavlinkPort(url, FW_SYSID, FW_COMPID)) for url in urls]
 
 
 def _summary(endpoint: Endpoint, port) -> None:

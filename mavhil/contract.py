@@ -33,3 +33,9 @@ DEBUG_NAME_LEN = 10  # DEBUG_FLOAT_ARRAY.name is char[10]
 
 HANDSHAKE_RESEND_S = 0.25  # HEARTBEAT and the origin, again, until the autopilot answers
 HEARTBEAT_PERIOD_S = 1.0  # both ways, in wall-clock time, once shaken hands
+
+
+def may_be_simulator(heartbeat) -> bool:
+    """Whether a HEARTBEAT may come from the simulator the autopilot is to take as its peer: a
+    ground station's (type MAV_TYPE_GCS: QGroundControl, MAVSDK, MAVProxy) never does."""
+    return heartbeat.type != mavlink.MAV_TYPE_GCS

@@ -219,6 +219,11 @@ def _run_with_progress(sc, opt, console, quiet: bool):
 
     if quiet:
         return run(sc, opt)
+    if opt.pace == "realtime":  # the live view shows the progress too
+        from .live import LiveView
+
+        opt.outputs.append(LiveView(console))
+        return run(sc, opt)
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                   TextColumn("{task.completed}/{task.total} steps"), TimeElapsedColumn(),
                   console=console, transient=False) as bar:
