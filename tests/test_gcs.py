@@ -1,0 +1,283 @@
+"""Ground stations (docs/outputs.md), each side driven by pymavlink's mavutil as a GCS would be:
+the bench's --gcs port streams a well-formed PX4-like vehicle at PX4's rates in simulated time,
+answers commands, the mission and parameter protocols, and nothing sent to it changes the
+flight; pil-fw's own --gcs port serves the parameters and takes PARAM_SET only before a simulator
+shakes hands; a ground station's HEARTBEAT never captures the autopilot."""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+from fake_autopilot import endpoint
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+from pymavlink.mavextra import gps_offset  # noqa: E402
+
+from firmware_stub.gcs import GcsChannel  # noqa: E402
+from pil_bench.bench import COLUMNS_TIMING, RunOptions, run  # noqa: E402
+from pil_bench.gcs import GcsOutput  # noqa: E402
+from pil_bench.recorder import read_steps  # noqa: E402
+from pil_bench.scenario import load_scenario  # noqa: E402
+from pil_bench.sensors import HOME  # noqa: E402
+from pil_bench.trajectory import from_config  # noqa: E402
+
+SC = load_scenario("scenario1")
+# PX4's GCS rates (PX4-Autopilot src/modules/mavlink/mavlink_main.cpp, streams_mode_normal;
+# HEARTBEAT the constant 1 Hz stream)
+PX4_HZ = {"HEARTBEAT": 1, "ATTITUDE": 15, "GLOBAL_POSITION_INT": 5, "GPS_RAW_INT": 5,
+          "LOCAL_POSITION_NED": 1, "SYS_STATUS": 1, "VFR_HUD": 4, "POSITION_TARGET_LOCAL_NED": 1.5}
+
+
+def _f32(x: float) -> float:
+    return struct.unpack("<f", struct.pack("<f", x))[0]
+
+
+def _free_port() -> int:
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+class Gcs:
+    """A ground station on mavutil: listens where the bench sends, collects every message."""
+
+    def __init__(self, url: str, on_message=None) -> None:
+        self.conn = mavutil.mavlink_connection(url, dialect="common", source_system=255,
+                                               source_component=190)
+        self.msgs: list = []
+        self.on_message = on_message
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+
+    def __enter__(self):
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        time.sleep(0.2)  # the last datagrams
+        self.stop.set()
+        self.thread.join(5)
+        self.conn.close()
+
+    def _run(self):
+        while not self.stop.is_set():
+            m = self.conn.recv_match(blocking=True, timeout=0.05)
+            if m is not None and m.get_type() != "BAD_DATA":
+                self.msgs.append(m)
+                if self.on_message:
+                    self.on_message(self, m)
+
+    def of(self, mtype: str) -> list:
+        return [m for m in self.msgs if m.get_type() == mtype]
+
+
+def _rows(result):
+    return {n: v for n, v in read_steps(result.run_dir).items() if n not in COLUMNS_TIMING}
+
+
+DURATION = 30.0
+
+
+@pytest.fixture(scope="module")
+def plain(tmp_path_factory):
+    return run(SC, RunOptions(duration=DURATION, out=tmp_path_factory.mktemp("plain")))
+
+
+def _steer(gcs, m):
+    """At the first HEARTBEAT, everything a ground station could do to take the vehicle."""
+    mav = gcs.conn.mav
+    if m.get_type() == "HEARTBEAT" and not gcs.of("HEARTBEAT")[:-1]:
+        mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0,
+                              0, 0, 0, 0, 0, 0, 0)
+        mav.set_mode_send(1, 1, 0)
+        mav.param_set_send(1, 1, b"MPC_XY_P", 9.0, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+        mav.mission_count_send(1, 1, 3)
+        for _ in range(50):
+            mav.set_position_target_local_ned_send(0, 1, 1, 1, 0, 50.0, 50.0, -50.0, 0, 0, 0,
+                                                   0, 0, 0, 0, 0)
+            mav.manual_control_send(1, 1000, 1000, 1000, 1000, 0)
+
+
+def test_gcs_port_streams_a_px4_vehicle_at_px4_rates_in_simulated_time(plain, tmp_path):
+    port = _free_port()
+    with Gcs(f"udpin:127.0.0.1:{port}", _steer) as gcs:
+        r = run(SC, RunOptions(duration=DURATION, out=tmp_path,
+                               outputs=[GcsOutput([f"udpout:127.0.0.1:{port}"])]))
+    assert r.status == "completed", r.reason
+    hb = gcs.of("HEARTBEAT")
+    assert {(m.type, m.autopilot) for m in hb} == {(mavutil.mavlink.MAV_TYPE_QUADROTOR,
+                                                    mavutil.mavlink.MAV_AUTOPILOT_PX4)}
+    assert mavutil.mode_string_v10(hb[len(hb) // 2]) == "OFFBOARD"  # pymavlink's PX4 modes
+    armed = read_steps(r.run_dir, ["armed"])["armed"]
+    assert bool(hb[len(hb) // 2].base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED) \
+        == bool(armed[int(len(armed) // 2)])
+    assert not hb[-1].base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED  # the run ended
+    for mtype, hz in PX4_HZ.items():  # in simulated time, flown far faster than real time
+        n = len(gcs.of(mtype)) - (1 if mtype == "HEARTBEAT" else 0)  # + the last heartbeat
+        assert abs(n - hz * DURATION) <= 1, (mtype, n)
+    # the truth of the simulation, in MAVLink's units
+    rows = read_steps(r.run_dir)
+    att = gcs.of("ATTITUDE")
+    k = [int(round(m.time_boot_ms / 40.0)) for m in att]  # 25 Hz steps
+    assert np.allclose([m.roll for m in att], rows["phi"][k], atol=1e-6)
+    assert np.allclose([m.yaw for m in att], rows["psi"][k], atol=1e-6)
+    for m in gcs.of("GLOBAL_POSITION_INT"):
+        i = int(round(m.time_boot_ms / 40.0))
+        lat, lon = gps_offset(HOME[0], HOME[1], rows["y"][i], rows["x"][i])  # pymavlink's
+        assert (m.lat * 1e-7, m.lon * 1e-7) == pytest.approx((lat, lon), abs=1.5e-7)
+        assert m.relative_alt == pytest.approx(rows["z"][i] * 1e3, abs=1)
+    for m in gcs.of("POSITION_TARGET_LOCAL_NED"):
+        i = int(round(m.time_boot_ms / 40.0))
+        assert (m.x, m.y, -m.z) == pytest.approx((rows["ref_x"][i], rows["ref_y"][i],
+                                                  rows["ref_z"][i]), abs=1e-5)
+    # and the flight is the flight without a ground station, whatever it sent
+    out = json.loads((r.run_dir / "run.json").read_text())["outputs"]["gcs"]
+    assert out["refused"] == 104 and out["received"]["MANUAL_CONTROL"] == 50
+    a, b = _rows(plain), _rows(r)
+    assert [n for n in a if not np.array_equal(a[n], b[n], equal_nan=True)] == []
+
+
+def test_gcs_port_answers_commands_mission_and_parameters_and_refuses_to_steer(tmp_path):
+    port = _free_port()
+    asked = []
+
+    def ask(gcs, m):
+        mav = gcs.conn.mav
+        if m.get_type() == "HEARTBEAT" and not asked:
+            asked.append(1)
+            mav.param_request_list_send(1, 1)
+            mav.mission_request_list_send(1, 1)
+            mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0,
+                                  0, 0, 0, 0, 0, 0, 0)
+            mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                  mavutil.mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0,
+                                  0, 0)
+            mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0,
+                                  mavutil.mavlink.MAVLINK_MSG_ID_VFR_HUD, -1, 0, 0, 0, 0, 0)
+            mav.set_mode_send(1, 1, 0)
+            mav.param_set_send(1, 1, b"MPC_XY_P", 9.0, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+            mav.mission_count_send(1, 1, 3)
+            mav.set_position_target_local_ned_send(0, 1, 1, 1, 0, 50.0, 50.0, -50.0, 0, 0, 0,
+                                                   0, 0, 0, 0, 0)
+        elif m.get_type() == "MISSION_COUNT":
+            for seq in range(m.count):
+                mav.mission_request_int_send(1, 1, seq)
+
+    with Gcs(f"udpin:127.0.0.1:{port}", ask) as gcs:
+        r = run(SC, RunOptions(duration=4.0, pace="realtime", out=tmp_path,
+                               outputs=[GcsOutput([f"udpout:127.0.0.1:{port}"])]))
+    assert r.status == "completed", r.reason
+    acks = {m.command: m.result for m in gcs.of("COMMAND_ACK")}
+    assert acks[mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM] == mavutil.mavlink.MAV_RESULT_DENIED
+    assert acks[mavutil.mavlink.MAV_CMD_DO_SET_MODE] == mavutil.mavlink.MAV_RESULT_DENIED
+    assert acks[mavutil.mavlink.MAV_CMD_REQUEST_MESSAGE] == mavutil.mavlink.MAV_RESULT_ACCEPTED
+    assert acks[mavutil.mavlink.MAV_CMD_SET_MESSAGE_INTERVAL] \
+        == mavutil.mavlink.MAV_RESULT_ACCEPTED
+    assert len(gcs.of("AUTOPILOT_VERSION")) == 1
+    # parameters: what the autopilot reported (run.json), as float32; a PARAM_SET changes none
+    reported = json.loads((r.run_dir / "run.json").read_text())["controller"]["reported"]
+    values = {m.param_id: m.param_value for m in gcs.of("PARAM_VALUE")}
+    assert {k: values[k] for k in reported["params"]} \
+        == {k: _f32(v) for k, v in reported["params"].items()}
+    assert values["FW_RATE_HZ"] == 25.0 and values["FW_FCS_ID"] == 0.0
+    assert all(m.param_value != 9.0 for m in gcs.of("PARAM_VALUE") if m.param_id == "MPC_XY_P")
+    assert [m.type for m in gcs.of("MISSION_ACK")] == [mavutil.mavlink.MAV_MISSION_DENIED]
+    # the mission: the scenario's reference, one waypoint a second
+    items = sorted(gcs.of("MISSION_ITEM_INT"), key=lambda m: m.seq)
+    count = gcs.of("MISSION_COUNT")[0].count
+    assert [m.seq for m in items] == list(range(count)) and count == 5
+    ref = from_config(SC.data["trajectory"]).sample(np.linspace(0.0, 4.0, count))
+    for m, pos in zip(items, ref.pos):
+        lat, lon = gps_offset(HOME[0], HOME[1], pos[1], pos[0])
+        assert (m.x * 1e-7, m.y * 1e-7) == pytest.approx((lat, lon), abs=1.5e-7)
+        assert m.z == pytest.approx(-pos[2], abs=1e-5)
+    out = json.loads((r.run_dir / "run.json").read_text())["outputs"]["gcs"]
+    assert out["refused"] == 5 and out["received"]["SET_POSITION_TARGET_LOCAL_NED"] == 1
+
+
+def test_a_ground_station_heartbeat_never_captures_the_autopilot():
+    ep = endpoint()
+    gcs = mavutil.mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    hb = gcs.heartbeat_encode(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID,
+                              0, 0, 0)
+    assert ep.receive(hb.pack(gcs)) == b"" and ep.peer is None
+    assert ep.rejected == {"gcs_heartbeat": 1}
+    sim = mavutil.mavlink.MAVLink(None, srcSystem=250, srcComponent=1)
+    ep.receive(sim.heartbeat_encode(mavutil.mavlink.MAV_TYPE_GENERIC,
+                                    mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0).pack(sim))
+    assert ep.peer == (250, 1)
+
+
+def test_pil_fw_gcs_channel_takes_param_set_only_before_a_simulator_shakes_hands():
+    ep = endpoint()
+    channel = GcsChannel(ep)
+    gcs = mavutil.mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    parse = mavutil.mavlink.MAVLink(None)
+
+    def set_(value):
+        msg = gcs.param_set_encode(1, 1, b"MPC_XY_P", value, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+        return [m.param_value for m in parse.parse_buffer(channel.receive(msg.pack(gcs)))]
+
+    assert set_(1.25) == [1.25] and ep.fcs.params["MPC_XY_P"] == 1.25  # before the flight
+    sim = mavutil.mavlink.MAVLink(None, srcSystem=250, srcComponent=1)
+    ep.receive(sim.heartbeat_encode(mavutil.mavlink.MAV_TYPE_GENERIC,
+                                    mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0).pack(sim))
+    assert set_(2.5) == [1.25] and ep.fcs.params["MPC_XY_P"] == 1.25  # the session's now
+    assert ep.rejected == {"param_set_in_session": 1}
+
+
+def test_pil_fw_gcs_port_sets_a_gain_before_the_flight_and_run_json_records_it(tmp_path):
+    """pil-fw started by hand with --gcs, a gain set from a ground station before the bench
+    comes, then flown by pil-run --external: run.json records the gain flown."""
+    from pil_bench.bench import firmware_airframe
+
+    airframe = tmp_path / "fw.toml"
+    airframe.write_text("[airframe]\n" + "".join(
+        f"{k} = {v!r}\n" for k, v in firmware_airframe(SC.vehicle).items()))
+    gport = _free_port()
+    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gport}", dialect="common",
+                                     source_system=255, source_component=190)
+    fw = subprocess.Popen([sys.executable, "-m", "firmware_stub.main", "--port", "0",
+                           "--airframe", str(airframe), "--gcs", f"udpout:127.0.0.1:{gport}",
+                           "--idle-timeout", "5"], stdout=subprocess.PIPE,
+                          stderr=subprocess.PIPE, text=True)
+    try:
+        address = fw.stdout.readline().split()[-1]
+        hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=10)
+        assert hb is not None and hb.type == mavutil.mavlink.MAV_TYPE_QUADROTOR
+        gcs.mav.param_set_send(1, 1, b"MPC_XY_P", 1.125, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+        answer = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=5)
+        assert (answer.param_id, answer.param_value) == ("MPC_XY_P", 1.125)
+        # the ground station speaks to the simulator port too: it is not taken for the simulator
+        host, port = address.rsplit(":", 1)
+        other = mavutil.mavlink_connection(f"udpout:{host}:{port}", dialect="common",
+                                           source_system=255, source_component=190)
+        other.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS,
+                                 mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        time.sleep(0.3)
+        r = run(SC, RunOptions(link="udp", external=True, peer=address, duration=2.0,
+                               out=tmp_path))
+        assert r.status == "completed", r.reason
+        flown = json.loads((r.run_dir / "run.json").read_text())["controller"]["reported"]
+        assert flown["params"]["MPC_XY_P"] == 1.125
+        gcs.mav.param_set_send(1, 1, b"MPC_XY_P", 3.0, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+        again = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=5)
+        assert again.param_value == 1.125  # after its flight: refused, the value in force
+        other.close()
+    finally:
+        fw.terminate()
+        _, err = fw.communicate(timeout=10)
+        gcs.close()
+    assert "gcs_heartbeat 1" in err and "param_set_in_flight 1" in err
