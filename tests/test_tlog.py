@@ -1,0 +1,99 @@
+"""The tlog as log tools read it (docs/outputs.md): stamped in simulated time, carrying the GCS
+stream's GPS_RAW_INT and GLOBAL_POSITION_INT, read by pymavlink's own mavsummarize.py and
+mavlogdump.py run as a user would run them."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink.mavextra import gps_offset
+
+from pil_bench.bench import RunOptions, run
+from pil_bench.recorder import read_steps
+from pil_bench.scenario import load_scenario
+from pil_bench.sensors import HOME
+
+DURATION = 30.0  # s of scenario 1's spline, flown in lockstep in a fraction of that
+PX4_GPS_HZ = 5.0  # GPS_RAW_INT and GLOBAL_POSITION_INT (PX4's streams_mode_normal)
+
+
+def _tool(name: str) -> str:
+    return shutil.which(name) or str(Path(sys.executable).parent / name)
+
+
+@pytest.fixture(scope="module")
+def flight(tmp_path_factory):
+    r = run(load_scenario("scenario1"), RunOptions(duration=DURATION,
+                                                   out=tmp_path_factory.mktemp("tlog")))
+    assert r.status == "completed", r.reason
+    assert r.timing["loop_s"] < DURATION  # lockstep: what wall-clock stamps would have shown
+    return r
+
+
+def _dump(result, types: str) -> list[dict]:
+    out = subprocess.run([sys.executable, _tool("mavlogdump.py"), "--format", "json",
+                          "--types", types, str(result.run_dir / "mavlink.tlog")],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    return [json.loads(line) for line in out.stdout.splitlines() if line.startswith("{")]
+
+
+def test_mavsummarize_shows_the_true_duration_path_and_gps(flight):
+    out = subprocess.run([sys.executable, _tool("mavsummarize.py"),
+                          str(flight.run_dir / "mavlink.tlog")],
+                         capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stderr
+    text = out.stdout
+    assert "No GPS data found" not in text
+    minutes, seconds = re.search(r"Total time \(mm:ss\):\s+(\d+):(\d+)", text).groups()
+    assert abs(int(minutes) * 60 + int(seconds) - DURATION) <= 1
+    # the path: the measured positions of the steps the GPS went out at, 5 a second
+    rows = read_steps(flight.run_dir, ["t", "meas_x", "meas_y"])
+    at = np.arange(0, len(rows["t"]), int(round(25 / PX4_GPS_HZ)))
+    start = gps_offset(HOME[0], HOME[1], rows["meas_y"][0], rows["meas_x"][0])  # pymavlink's
+    end = gps_offset(HOME[0], HOME[1], rows["meas_y"][at[-1]], rows["meas_x"][at[-1]])
+    path = re.search(r"Travelled from \(([-\d.]+), ([-\d.]+)\) to \(([-\d.]+), ([-\d.]+)\)",
+                     text).groups()
+    assert [float(v) for v in path] == pytest.approx([*start, *end], abs=1.5e-7)
+    # distance: sum of the horizontal steps between GPS fixes; each fix is off by at most half
+    # of 1e-7 degree (0.56 cm north, 0.38 cm east here), so each step by at most 1.4 cm
+    dist = float(re.search(r"Total distance : ([\d.]+)m", text).group(1))
+    want = float(np.sum(np.hypot(np.diff(rows["meas_x"][at]), np.diff(rows["meas_y"][at]))))
+    assert dist == pytest.approx(want, abs=0.014 * len(at))
+    assert want > 5.0  # the spline moves: the comparison has something to compare
+
+
+def test_mavlogdump_reads_simulated_time_stamps_and_the_gcs_position(flight):
+    msgs = _dump(flight, "GPS_RAW_INT,GLOBAL_POSITION_INT,HIL_SENSOR")
+    by = {t: [m for m in msgs if m["meta"]["type"] == t]
+          for t in ("GPS_RAW_INT", "GLOBAL_POSITION_INT", "HIL_SENSOR")}
+    steps = int(DURATION * 25)
+    assert len(by["HIL_SENSOR"]) == steps
+    for t in ("GPS_RAW_INT", "GLOBAL_POSITION_INT"):
+        assert len(by[t]) == DURATION * PX4_GPS_HZ
+    # the stamp of every step's frames is the run's start plus the step's simulated time
+    t0 = by["HIL_SENSOR"][0]["meta"]["timestamp"]
+    for m in by["HIL_SENSOR"]:
+        assert m["meta"]["timestamp"] - t0 == pytest.approx(m["data"]["time_usec"] * 1e-6,
+                                                            abs=2e-6)
+    for m in by["GPS_RAW_INT"]:
+        assert m["meta"]["timestamp"] - t0 == pytest.approx(m["data"]["time_usec"] * 1e-6,
+                                                            abs=2e-6)
+    rows = read_steps(flight.run_dir, ["x", "y", "z"])
+    for m in by["GLOBAL_POSITION_INT"]:
+        k = int(round(m["data"]["time_boot_ms"] / 40.0))
+        assert m["meta"]["timestamp"] - t0 == pytest.approx(k / 25.0, abs=2e-6)
+        lat, lon = gps_offset(HOME[0], HOME[1], rows["y"][k], rows["x"][k])
+        assert (m["data"]["lat"] * 1e-7, m["data"]["lon"] * 1e-7) == pytest.approx(
+            (lat, lon), abs=1.5e-7)
+        assert m["data"]["relative_alt"] == pytest.approx(rows["z"][k] * 1e3, abs=1)
+    assert math.isclose(by["GPS_RAW_INT"][-1]["meta"]["timestamp"] - t0,
+                        DURATION - 1 / PX4_GPS_HZ, abs_tol=1e-5)
