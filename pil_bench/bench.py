@@ -78,6 +78,7 @@ class RunResult:
     reason: str
     metrics: dict
     timing: dict
+    outputs: dict = field(default_factory=dict)  # what run.json says of each output
 
     @property
     def ok(self) -> bool:
@@ -248,8 +249,9 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         metrics, summary = _summary(run_dir, rec.rows)
         timing.update(_timing(summary, rec.rows, wall, loop, session))
         timing["autopilot"] = _autopilot_counts(link, spec.log_file)
-        rec.finish(status, reason, metrics=metrics, timing=timing, outputs=outputs.summary())
-    return RunResult(run_dir, status, reason, metrics, timing)
+        shown = outputs.summary()
+        rec.finish(status, reason, metrics=metrics, timing=timing, outputs=shown)
+    return RunResult(run_dir, status, reason, metrics, timing, shown)
 
 
 def _loop(world: World, session: HostSession, rec: Recorder, timing: dict, opt: RunOptions,

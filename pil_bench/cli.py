@@ -191,6 +191,9 @@ def main(argv: list[str] | None = None) -> int:
     from .report import summary_table
 
     console.print(summary_table(result))
+    for name, why in result.outputs.get("failures", {}).items():  # the flight flew on
+        console.print(f"pil-run: output {name} stopped: {why}", style="yellow", markup=False,
+                      highlight=False, soft_wrap=True)
     style = "green" if result.ok else "bold red"
     console.print(f"{result.status}: {result.reason}", style=style, markup=False, highlight=False,
                   soft_wrap=True)
