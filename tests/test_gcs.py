@@ -281,3 +281,42 @@ def test_pil_fw_gcs_port_sets_a_gain_before_the_flight_and_run_json_records_it(t
         _, err = fw.communicate(timeout=10)
         gcs.close()
     assert "gcs_heartbeat 1" in err and "param_set_in_flight 1" in err
+
+
+def test_mavsdk_sees_a_px4_multicopter_in_offboard_with_parameters_and_mission(tmp_path):
+    """MAVSDK, as a ground-station application would use it, against the bench's --gcs port."""
+    from mavsdk import Autopilot, ComponentType, Configuration, Mavsdk, Vehicle
+    from mavsdk.plugins.mission_raw import MissionRaw
+    from mavsdk.plugins.param import Param
+    from mavsdk.plugins.telemetry import FlightMode, Telemetry
+
+    port = _free_port()
+    sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+    done = {}
+    flying = threading.Thread(target=lambda: done.setdefault("r", run(SC, RunOptions(
+        duration=4.0, pace="realtime", out=tmp_path,
+        outputs=[GcsOutput([f"udpout:127.0.0.1:{port}"])]))))
+    flying.start()
+    try:
+        vehicle = sdk.first_autopilot(5.0)
+        assert vehicle is not None and vehicle.get_system_id() == 1
+        assert (vehicle.autopilot_type(), vehicle.vehicle_type()) == (Autopilot.PX4,
+                                                                      Vehicle.MULTICOPTER)
+        telemetry = Telemetry(vehicle)
+        time.sleep(1.0)
+        assert telemetry.flight_mode() == FlightMode.OFFBOARD
+        position = telemetry.position()
+        params = {p.name: p.value for p in Param(vehicle).get_all_params().float_params}
+        items = MissionRaw(vehicle).download_mission()
+    finally:
+        flying.join()
+        sdk.destroy()
+    r = done["r"]
+    assert r.status == "completed", r.reason
+    assert abs(position.latitude_deg - HOME[0]) < 1e-3 and abs(position.longitude_deg
+                                                              - HOME[1]) < 1e-3
+    reported = json.loads((r.run_dir / "run.json").read_text())["controller"]["reported"]
+    assert params == {k: _f32(v) for k, v in reported["params"].items()} | {
+        "FW_FCS_ID": 0.0, "FW_RATE_HZ": 25.0}
+    assert [i.seq for i in items] == list(range(5))  # a waypoint a second, 0 to 4 s
