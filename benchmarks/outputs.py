@@ -1,7 +1,8 @@
 """What the outputs cost the step loop (docs/outputs.md): the tlog's GCS position stream that every
 run now carries, a ground station (--gcs), FlightGear (--flightgear) and the live view, in
 lockstep (steps per second, and the time of the loop's one hook call per step) and at realtime
-pacing (lateness, round trip, misses), against a checkout of main beside this tree. Every case in
+pacing (lateness, round trip, misses, FlightGear's packets per second of wall-clock time over
+the step loop), against a checkout of main beside this tree. Every case in
 a process of its own, cases alternated. Prints figures; asserts nothing.
 
     python benchmarks/outputs.py                          # scenario 2, FCS1, 25 Hz
@@ -59,6 +60,8 @@ hook.sort()
 print(json.dumps({"status": r.status, "steps_per_s": t["steps_per_s"],
                   "rtt_ms": t.get("rtt_ms"), "late_ms": t.get("late_ms"),
                   "misses": t["misses"],
+                  "flightgear_hz": r.outputs["flightgear"]["packets"] / t["loop_s"]
+                  if "flightgear" in r.outputs else None,
                   "hook_us": [hook[len(hook) // 2] * 1e6, hook[int(len(hook) * 0.99)] * 1e6]
                   if hook else None}))
 """
@@ -111,14 +114,15 @@ def main() -> None:
         print(f"{_label(tree, outs):34} {statistics.median(r['steps_per_s'] for r in rs):9.0f} "
               f"{times}")
     print(f"\n{'realtime':34} {'late p50/p99 ms':>16} {'rtt p50/p99 ms':>16} {'misses':>7} "
-          f"{'hook p50/p99 us':>16}")
+          f"{'hook p50/p99 us':>16} {'FlightGear Hz':>13}")
     for tree, outs in CASES:
         r = one(trees[tree], base | {"tree": tree, "outputs": list(outs), "pace": "realtime",
                                      "duration": a.realtime})
         late, rtt, hook = r["late_ms"], r["rtt_ms"], r["hook_us"]
         print(f"{_label(tree, outs):34} {late['p50']:7.3f}/{late['p99']:<8.3f} "
               f"{rtt['p50']:7.3f}/{rtt['p99']:<8.3f} {r['misses']:7d} "
-              + (f"{hook[0]:7.1f}/{hook[1]:<8.1f}" if hook else "-"))
+              + (f"{hook[0]:7.1f}/{hook[1]:<8.1f}" if hook else f"{'-':16}")
+              + (f" {r['flightgear_hz']:13.1f}" if r["flightgear_hz"] else ""))
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
-"""FlightGear's native-FDM stream, decoded with flightgear-python's own structures and checked
-against the step rows; the live view of a realtime run, rendered by rich (docs/outputs.md)."""
+"""The outputs of the step loop (docs/outputs.md): one that fails never ends the flight;
+FlightGear's native-FDM stream, decoded with flightgear-python's own structures and checked
+against the step rows; the live view of a realtime run, rendered by rich."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ from rich.console import Console
 from pil_bench.bench import RunOptions, run
 from pil_bench.flightgear import FlightGearOutput, euler_rates, propagate
 from pil_bench.live import LiveView
-from pil_bench.outputs import Flight
+from pil_bench.outputs import Flight, Output
 from pil_bench.recorder import read_steps
 from pil_bench.scenario import load_scenario
 from pil_bench.sensors import HOME
@@ -27,6 +28,26 @@ SC = load_scenario("scenario1")
 
 def _f32(x: float) -> float:
     return struct.unpack("<f", struct.pack("<f", x))[0]
+
+
+class Breaks(Output):
+    name = "breaks"
+
+    def __init__(self):
+        self.rows = 0
+
+    def step(self, row):
+        self.rows += 1
+        if self.rows == 10:
+            raise RuntimeError("display gone")
+
+
+def test_an_output_that_fails_is_dropped_and_named_and_the_flight_flies_on(tmp_path):
+    out = Breaks()
+    r = run(SC, RunOptions(duration=2.0, out=tmp_path, outputs=[out]))
+    assert r.status == "completed", r.reason
+    assert out.rows == 10 and len(read_steps(r.run_dir, ["t"])["t"]) == 50
+    assert r.outputs == {"failures": {"breaks": "RuntimeError: display gone"}}
 
 
 @pytest.mark.parametrize("version, parser", [(24, fdm_v24), (25, fdm_v25)])
