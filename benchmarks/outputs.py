@@ -61,7 +61,7 @@ print(json.dumps({"status": r.status, "steps_per_s": t["steps_per_s"],
                   "rtt_ms": t.get("rtt_ms"), "late_ms": t.get("late_ms"),
                   "misses": t["misses"],
                   "flightgear_hz": r.outputs["flightgear"]["packets"] / t["loop_s"]
-                  if "flightgear" in r.outputs else None,
+                  if "flightgear" in getattr(r, "outputs", {}) else None,
                   "hook_us": [hook[len(hook) // 2] * 1e6, hook[int(len(hook) * 0.99)] * 1e6]
                   if hook else None}))
 """
