@@ -22,12 +22,14 @@ from .link import FirmwareSpec, loopback, make_link
 from .link.faults import Faults, FaultyLink
 from .metrics import COLUMNS as METRIC_COLUMNS
 from .metrics import percentiles_chunks, run_metrics_chunks
+from .outputs import Outputs
 from .recorder import Recorder, iter_steps, make_run_dir, step_columns
 from .rng import stream
 from .scenario import Scenario
 from .sensors import Sensors
 from .session import HostSession
 from .trajectory import from_config as trajectory_from_config
+from .vehicle import TlogStream
 from .wind import DrydenWind
 
 PACES = ("lockstep", "realtime")
@@ -73,6 +75,7 @@ class RunOptions:
     signing_key: Path | None = None  # MAVLink 2 signing key file, given to pil-fw too
     progress: Callable[[int, int], None] | None = None
     notify: Callable[[str], None] | None = None  # a line for the user: what the run waits for
+    outputs: list = field(default_factory=list)  # pil_bench.outputs.Output: --gcs, --flightgear
 
 
 @dataclass
@@ -82,6 +85,7 @@ class RunResult:
     reason: str
     metrics: dict
     timing: dict
+    outputs: dict = field(default_factory=dict)  # what run.json says of each output
 
     @property
     def ok(self) -> bool:
@@ -193,7 +197,7 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         "versions": _versions(),
         "command": sys.argv,
     }
-    rec = Recorder(run_dir, plan.columns, info)
+    rec = Recorder(run_dir, plan.columns, info, dt=1.0 / plan.rate)
     spec = FirmwareSpec(airframe=airframe, airframe_file=run_dir / "firmware.toml",
                         controller=plan.firmware_controller, rate=plan.firmware_rate,
                         param_set=plan.firmware_param_set, overrides=plan.overrides,
@@ -206,7 +210,7 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
     if faults.active:
         link = FaultyLink(link, faults, seed)
     flight = autopilot.Flight(world=world, link=link, rec=rec, opt=opt, info=info, plan=plan,
-                              signing_key=key)
+                              signing_key=key, outputs=Outputs([TlogStream(), *opt.outputs]))
     status, reason = "crashed", "unknown"
     t_wall0 = time.perf_counter()
     try:
@@ -228,13 +232,15 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
             flight.close()
         except Exception:
             pass
+        flight.outputs.end(status, reason)
         unwritten = rec.end_steps()
         reason += f"; {unwritten}" if unwritten else ""
         metrics, summary = _summary(run_dir, rec.rows)
         timing.update(_timing(summary, rec.rows, wall, loop, flight.session))
         timing["autopilot"] = _autopilot_counts(link, spec.log_file)
-        rec.finish(status, reason, metrics=metrics, timing=timing)
-    return RunResult(run_dir, status, reason, metrics, timing)
+        shown = flight.outputs.summary()
+        rec.finish(status, reason, metrics=metrics, timing=timing, outputs=shown)
+    return RunResult(run_dir, status, reason, metrics, timing, shown)
 
 
 def _summary(run_dir: Path, rows: int) -> tuple[dict, dict]:

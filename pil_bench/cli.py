@@ -110,7 +110,20 @@ def build_parser() -> argparse.ArgumentParser:
     px4.add_argument("--emulation-gps-check", type=float, default=None, metavar="S",
                      help="without --external: seconds the PX4 emulation's GPS must pass its "
                           "checks before its position counts (default 10, EKF2's)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    shown = p.add_argument_group(
+        "where the flight is watched (docs/outputs.md); nothing sent back reaches the flight")
+    shown.add_argument("--gcs", action="append", default=[], metavar="URL",
+                       help="a ground station's port, any pymavlink connection string (e.g. "
+                            "udpout:127.0.0.1:14550 for QGroundControl, udpin:0.0.0.0:14551); "
+                            "repeatable")
+    shown.add_argument("--flightgear", default=None, metavar="HOST:PORT",
+                       help="stream the vehicle to FlightGear's native-FDM input (fgfs "
+                            "--fdm=null --native-fdm=socket,in,60,,PORT,udp)")
+    shown.add_argument("--flightgear-version", type=int, choices=(24, 25), default=24,
+                       help="FlightGear's net-FDM version: 24 (FlightGear 2020.3), 25 (2024.1); "
+                            "default 24")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bar, no live view of a realtime run")
     return p
 
 
@@ -159,6 +172,13 @@ def _check_args(a) -> None:
                 parse(value)
             except LinkError as err:
                 raise ConfigError(flag, str(err).split(" ", 1)[1]) from None
+    from .gcs import check_urls
+
+    check_urls(a.gcs)
+    if a.flightgear is not None:
+        from .flightgear import check_address
+
+        check_address(a.flightgear)
     if a.signing_key is not None and not a.signing_key.is_file():
         raise ConfigError("--signing-key", f"no such file {str(a.signing_key)!r}")
     from .link.faults import Faults
@@ -203,7 +223,8 @@ def main(argv: list[str] | None = None) -> int:
                          api_bind=args.api_bind, api_peer=args.api_peer,
                          ready_timeout=args.px4_ready_timeout,
                          emulation_gps_check=args.emulation_gps_check,
-                         notify=lambda text: console.print(text, markup=False, highlight=False))
+                         notify=lambda text: console.print(text, markup=False, highlight=False),
+                         outputs=_outputs(args))
         result = _run_with_progress(sc, opt, console, quiet=args.quiet)
     except BenchError as err:
         options.error(console, f"pil-run: {err}")
@@ -214,11 +235,28 @@ def main(argv: list[str] | None = None) -> int:
     from .report import summary_table
 
     console.print(summary_table(result))
+    for name, why in result.outputs.get("failures", {}).items():  # the flight flew on
+        console.print(f"pil-run: output {name} stopped: {why}", style="yellow", markup=False,
+                      highlight=False, soft_wrap=True)
     style = "green" if result.ok else "bold red"
     console.print(f"{result.status}: {result.reason}", style=style, markup=False, highlight=False,
                   soft_wrap=True)
     console.print(f"run folder: {result.run_dir}", markup=False, highlight=False)
     return 0 if result.ok else 1
+
+
+def _outputs(a) -> list:
+    """The outputs the command line asks for: ground stations, FlightGear."""
+    out = []
+    if a.gcs:
+        from .gcs import GcsOutput
+
+        out.append(GcsOutput(a.gcs))
+    if a.flightgear:
+        from .flightgear import FlightGearOutput
+
+        out.append(FlightGearOutput(a.flightgear, a.flightgear_version))
+    return out
 
 
 def _run_with_progress(sc, opt, console, quiet: bool):
@@ -227,6 +265,12 @@ def _run_with_progress(sc, opt, console, quiet: bool):
     from .bench import run
 
     if quiet:
+        return run(sc, opt)
+    # the live view shows the progress too; px4 HITL is paced by the wall clock whatever --pace
+    if opt.pace == "realtime" or (opt.autopilot == "px4" and opt.link == "serial"):
+        from .live import LiveView
+
+        opt.outputs.append(LiveView(console))
         return run(sc, opt)
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                   TextColumn("{task.completed}/{task.total} steps"), TimeElapsedColumn(),

@@ -261,12 +261,26 @@ def test_link_lost_mid_flight(tmp_path, kind, how, says):
 
 
 def test_not_px4_on_the_line(tmp_path):
-    """Our own contract's autopilot answers; the px4 profile says so and stops."""
-    with FakeAutopilot("pty") as fw:
+    """An autopilot that is not PX4 heartbeats back to the ground station the px4 profile is
+    (as ArduPilot does, unprompted); the px4 profile says it is not PX4 and stops."""
+    with FakeAutopilot("pty", hook=lambda ep, reply: reply or ep.heartbeat()) as fw:
         r = run(SC, RunOptions(link="serial", external=True, device=fw.address,
                                autopilot="px4", duration=1.0, out=tmp_path))
     assert r.status == "failed"
     assert "is not PX4: its HEARTBEAT says MAV_AUTOPILOT_GENERIC" in r.reason
+
+
+def test_our_contract_on_the_line_stays_silent_and_the_reason_says_why(tmp_path):
+    """Our contract's autopilot never takes a ground station's HEARTBEAT, the px4 profile's, for
+    its simulator's (issue 23): it stays silent, and the reason names --autopilot pil."""
+    with FakeAutopilot("pty") as fw:
+        r = run(SC, RunOptions(link="serial", external=True, device=fw.address,
+                               autopilot="px4", duration=1.0, out=tmp_path,
+                               handshake_timeout=1.0))
+        rejected = dict(fw.ep.rejected)
+    assert r.status == "failed"
+    assert "no HEARTBEAT" in r.reason and "give them --autopilot pil" in r.reason, r.reason
+    assert rejected.get("gcs_heartbeat", 0) >= 1 and fw.ep.peer is None
 
 
 # -- the wire budget -------------------------------------------------------------------------

@@ -10,6 +10,9 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from .. import disturbances, plant
+from ..outputs import Flight as Shown
+from ..outputs import Outputs
+from ..sensors import HOME
 
 if TYPE_CHECKING:
     from ..bench import RunOptions, World
@@ -55,6 +58,17 @@ class Flight:
     timing: dict = field(default_factory=lambda: {"misses": 0, "retries": 0})
     session: HostSession | None = None  # the profile's session on ``link``, once opened
     others: list[Any] = field(default_factory=list)  # further links the profile opened
+    # what watches the flight (pil_bench/outputs.py): the profile starts them and hands them
+    # each row it logs (outputs.step); bench.run ends them
+    outputs: Outputs = field(default_factory=lambda: Outputs([]))
+
+    def start_outputs(self, reported: dict | str, pace: str) -> None:
+        """Tell the outputs what they show, once the autopilot has said what it flies (its
+        parameters, or "not reported"); ``pace``: "lockstep" or "realtime", as the loop flies."""
+        title = f"{self.info['scenario']['name']} {self.plan.controller} {self.opt.link}"
+        self.outputs.start(Shown(self.plan.columns, self.plan.rate, self.plan.rows, pace, HOME,
+                                 title, self.world.reference.trajectory.sample, reported,
+                                 self.rec.tlog, self.info))
 
     def close(self) -> None:
         for link in [self.link, *self.others]:

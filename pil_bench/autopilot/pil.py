@@ -21,6 +21,7 @@ from .base import Flight, Plan, advance, row_values, sense, sleep_until
 
 if TYPE_CHECKING:
     from ..bench import RunOptions, World
+    from ..outputs import Outputs
     from ..recorder import Recorder
     from ..scenario import Scenario
 
@@ -63,15 +64,17 @@ def fly(flight: Flight) -> tuple[str, str]:
     reported = session.parameters(plan.overrides if opt.external else None)
     info["controller"].update(_flown(reported, plan.controller, plan.param_set, plan.rate))
     rec.note(controller=info["controller"])
+    flight.start_outputs(reported, opt.pace)
     flight.timing["loop_start"] = time.perf_counter()
     return step_loop(flight.world, session, rec, flight.timing, opt, plan.dt, plan.steps,
-                     plan.n_internals)
+                     plan.n_internals, flight.outputs)
 
 
 def step_loop(world: World, session: HostSession, rec: Recorder, timing: dict,
-              opt: RunOptions, dt: float, steps: int, n_internals: int) -> tuple[str, str]:
-    """One exchange per step, lockstep (the echoed time_usec) or realtime; the row; the plant to
-    the next step."""
+              opt: RunOptions, dt: float, steps: int, n_internals: int,
+              outputs: Outputs) -> tuple[str, str]:
+    """One exchange per step, lockstep (the echoed time_usec) or realtime; the row, logged and
+    handed to the outputs; the plant to the next step."""
     p = world.params
     state = world.state
     cmd = [0.0, 0.0, 0.0, 0.0]
@@ -130,6 +133,7 @@ def step_loop(world: World, session: HostSession, rec: Recorder, timing: dict,
             + [t_send - t_start, t_recv - t_start, (t_recv - t_send) * 1e3, late * 1e3,
                session.retries_used - retries_before, missed]
         rec.row(row)
+        outputs.step(row)
         if failsafe:
             return "failed", failsafe
         if progress is not None and (k % 50 == 0 or k == steps - 1):

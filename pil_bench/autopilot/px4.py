@@ -390,7 +390,10 @@ def fly(flight: Flight) -> tuple[str, str]:
     except LinkError as err:
         hint = ("; check --device and --baud, and that PX4 runs with SYS_HITL = 1" if hitl
                 else "; start PX4 SITL (e.g. make px4_sitl none_iris) or check --bind")
-        raise LinkError(f"{err}{hint}") from None
+        # the px4 profile's HEARTBEAT is a ground station's (PX4 sends STATUSTEXT only to one),
+        # and our contract's autopilot never takes a ground station for its simulator
+        raise LinkError(f"{err}{hint} (pil-fw and the C firmware stay silent to it: give "
+                        f"them --autopilot pil)") from None
     _check_px4(hil.peer_heartbeat, flight.link.describe())
     # SITL: PX4's clock, and with it the API link, starts with the first HIL_SENSOR, so the API
     # link is greeted from within the step loop (the preflight's "api" step)
@@ -533,6 +536,9 @@ def _loop(flight: Flight, hil: HostSession, api: HostSession, state: Px4State, e
                 phase, k0, t = "mission", k, 0.0
                 _phase(px4, rec, events, "mission", t_sim,
                        f"mission: {plan.steps * dt:g} s of {flight.info['scenario']['name']}")
+                # the outputs show the rows, from the mission on; PX4's parameters are PX4's
+                # (a ground station reads them from PX4), not the bench's to report
+                flight.start_outputs("not reported", "realtime" if hitl else "lockstep")
                 mission_from = (time.perf_counter(), state.actuators)
         elif phase == "mission":
             if not state.armed or state.custom_mode != P.custom_mode(P.MAIN_OFFBOARD):
@@ -606,6 +612,7 @@ def _loop(flight: Flight, hil: HostSession, api: HostSession, state: Px4State, e
                 rtt = (t_recv - t_send) * 1e3
             row += [t_send - t_start, t_recv - t_start, rtt, late * 1e3, 0, missed]
             rec.row(row)
+            flight.outputs.step(row)
             if progress is not None and phase == "mission":
                 progress(min(k - k0 + 1, steps), steps)
         # 7. the plant to the next step (the reference can be lost in the mission only)
