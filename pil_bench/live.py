@@ -3,7 +3,7 @@ reference, the attitude against the reference yaw, the motor commands and the co
 the round trip's p50/p99 over the last ``WINDOW_S`` seconds, deadline misses and lateness.
 
 The step loop only hands over its row and the round trip (a reference and a deque append); rich's
-own thread renders the newest row ``REFRESH_HZ`` times a second. benchmarks/live_view.py
+own thread renders the newest row ``REFRESH_HZ`` times a second. benchmarks/outputs.py
 measures what it costs the loop.
 """
 

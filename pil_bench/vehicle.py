@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 
 from mavhil import mavlink
+from mavhil import px4 as P
 from mavhil.contract import FW_COMPID, FW_SYSID, TARGET_TYPEMASK
 from mavhil.framing import frame
 
@@ -33,12 +34,10 @@ STREAM_HZ = {
 }
 TLOG_STREAMS = ("GPS_RAW_INT", "GLOBAL_POSITION_INT")  # what every run's tlog carries
 
-# PX4's custom mode (src/modules/commander/px4_custom_mode.h): main mode in bits 16-23, sub mode
-# in bits 24-31. The bench streams the reference as setpoints: PX4 calls that Offboard.
-PX4_MAIN_MODE_AUTO, PX4_MAIN_MODE_OFFBOARD = 4, 6
-PX4_SUB_MODE_AUTO_READY = 1
-OFFBOARD = PX4_MAIN_MODE_OFFBOARD << 16
-READY = (PX4_MAIN_MODE_AUTO << 16) | (PX4_SUB_MODE_AUTO_READY << 24)
+# PX4's custom mode (mavhil.px4, from src/modules/commander/px4_custom_mode.h). The bench streams
+# the reference as setpoints: PX4 calls that Offboard.
+OFFBOARD = P.custom_mode(P.MAIN_OFFBOARD)
+READY = P.custom_mode(P.MAIN_AUTO, P.SUB_AUTO_READY)
 # the base_mode flags PX4 sets for its auto modes and Offboard (get_mavlink_navigation_mode)
 AUTO_FLAGS = (mavlink.MAV_MODE_FLAG_AUTO_ENABLED | mavlink.MAV_MODE_FLAG_GUIDED_ENABLED
               | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED)
