@@ -54,7 +54,10 @@ def test_mavsummarize_shows_the_true_duration_path_and_gps(flight):
     text = out.stdout
     assert "No GPS data found" not in text
     minutes, seconds = re.search(r"Total time \(mm:ss\):\s+(\d+):(\d+)", text).groups()
-    assert abs(int(minutes) * 60 + int(seconds) - DURATION) <= 1
+    # mavsummarize formats "{:3.0f}:{:02.0f}" of (total / 60, total % 60): its minutes are
+    # rounded, not floored (a 110 s tlog prints 2:50), so each field is checked on its own
+    assert abs(int(seconds) - DURATION % 60) <= 1
+    assert int(minutes) in (DURATION // 60, DURATION // 60 + 1)
     # the path: the measured positions of the steps the GPS went out at, 5 a second
     rows = read_steps(flight.run_dir, ["t", "meas_x", "meas_y"])
     at = np.arange(0, len(rows["t"]), int(round(25 / PX4_GPS_HZ)))
