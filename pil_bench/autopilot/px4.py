@@ -512,6 +512,9 @@ def _loop(flight: Flight, hil: HostSession, api: HostSession, state: Px4State, e
             if not hitl and state.lockstep:
                 lockstep = True
                 events.add("lockstep", "PX4 answers in lockstep")
+                if k > 0:  # the sensors sent at wall pace are answered before the next one
+                    _await_answer(state, hil, int(round(k * 1e6 / plant_rate)), silent_s,
+                                  t_sim - dt, flight.link.describe())
         if time.perf_counter() - state.last_rx > silent_s:
             raise LinkError(f"lost the link to PX4: nothing received for {silent_s:g} s at "
                             f"t={t_sim:.2f} s ({flight.link.describe()})")
@@ -586,14 +589,7 @@ def _loop(flight: Flight, hil: HostSession, api: HostSession, state: Px4State, e
         # 5. SITL: the next step only after PX4's answer to this one
         t_recv = state.t_recv
         if lockstep:  # PX4's clock is the last HIL_SENSOR's time_usec, and so the answer's
-            end = time.perf_counter() + silent_s
-            while not (state.actuator_time >= time_usec and state.actuator_flags & LOCKSTEP):
-                remaining = end - time.perf_counter()
-                if remaining <= 0.0:
-                    raise LinkError(f"PX4 stopped answering: no HIL_ACTUATOR_CONTROLS for the "
-                                    f"step at t={t_sim:.3f} s within {silent_s:g} s "
-                                    f"({flight.link.describe()})")
-                state.take(hil.read(remaining), hil)
+            _await_answer(state, hil, time_usec, silent_s, t_sim, flight.link.describe())
             state.take(api.read(0.0), api)
             armed = bool(state.actuator_mode & ARMED)
             c = state.controls
@@ -620,6 +616,20 @@ def _loop(flight: Flight, hil: HostSession, api: HostSession, state: Px4State, e
         if why:
             return "diverged", why
         k += 1
+
+
+def _await_answer(state: Px4State, hil: HostSession, time_usec: int, silent_s: float,
+                  t_sim: float, where: str) -> None:
+    """Read the simulator link until the HIL_ACTUATOR_CONTROLS with the LOCKSTEP flag that
+    answers the HIL_SENSOR of ``time_usec`` (PX4's clock under lockstep); a LinkError after
+    ``silent_s`` without it."""
+    end = time.perf_counter() + silent_s
+    while not (state.actuator_time >= time_usec and state.actuator_flags & LOCKSTEP):
+        remaining = end - time.perf_counter()
+        if remaining <= 0.0:
+            raise LinkError(f"PX4 stopped answering: no HIL_ACTUATOR_CONTROLS for the step at "
+                            f"t={t_sim:.3f} s within {silent_s:g} s ({where})")
+        state.take(hil.read(remaining), hil)
 
 
 def _actuator_rate(px4: dict, events: Events, since: tuple, state: Px4State,
