@@ -84,6 +84,9 @@ class TcpLink(Link):
             return
         try:
             self.sock.sendall(data)
+        except (ConnectionResetError, BrokenPipeError) as err:  # PX4 gone: as recv says it
+            raise LinkError(f"the autopilot closed the TCP connection ({self.describe()}: "
+                            f"{err.strerror})") from None
         except BlockingIOError:  # the peer does not read: wait for room, as a tty write does
             self.sock.setblocking(True)
             self.sock.settimeout(1.0)
@@ -107,6 +110,9 @@ class TcpLink(Link):
             data = self.sock.recv(65536)
         except BlockingIOError:
             return b""
+        except ConnectionResetError as err:  # closed with data unread: an abortive close
+            raise LinkError(f"the autopilot closed the TCP connection ({self.describe()}: "
+                            f"{err.strerror})") from None
         except OSError as err:
             raise LinkError(f"TCP connection from {self.client[0]}:{self.client[1]} failed: "
                             f"{err.strerror}") from None
