@@ -2,9 +2,12 @@
 
     pil-fw --link udp --port 14560 --controller fcs1 --rate 25
     pil-fw --link serial --device /dev/ttyUSB0 --controller fcs4 --airframe my-quad.toml
+    pil-fw --behave px4-hitl --link serial --device /dev/pts/5 --airframe f.toml --rate 250
+    pil-fw --behave px4-sitl --link tcp --connect 127.0.0.1:4560 --airframe f.toml --rate 250
 
 `pil-run SCENARIO --link udp --print-firmware-config` prints the pil-fw line the bench would
 start for that flight, and the pil-run line that flies it as an external autopilot.
+--behave px4-hitl / px4-sitl: the PX4 emulation (firmware_stub/px4.py) in place of our contract.
 """
 
 from __future__ import annotations
@@ -17,12 +20,14 @@ import time
 
 from mavhil import airframes
 from mavhil.contract import HEARTBEAT_PERIOD_S, LOCKED_NOTICE_S
+from mavhil.px4 import API_PX4_PORT, GPS_MIN_HEALTH_S, SIM_TCP_PORT
 
 from .airframe import Airframe
 from .endpoint import Endpoint
 from .fcs import names
 
 QUIET_S = 0.01  # a frame still half-read after this long without a byte is dropped
+BEHAVIOURS = ("pil", "px4-hitl", "px4-sitl")
 
 
 def _param(text: str) -> tuple[str, float]:
@@ -38,7 +43,20 @@ def _param(text: str) -> tuple[str, float]:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="pil-fw", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--link", choices=("udp", "serial"), default="udp", help="transport")
+    p.add_argument("--link", choices=("udp", "serial", "tcp"), default="udp",
+                   help="transport (tcp: only with --behave px4-sitl, as PX4's simulator link)")
+    p.add_argument("--behave", choices=BEHAVIOURS, default="pil",
+                   help="pil: our contract (default); px4-hitl: stock PX4 in HITL on a serial "
+                        "link; px4-sitl: stock PX4 SITL, TCP client of the simulator plus the "
+                        "UDP API link (the PX4 emulation, firmware_stub/px4.py)")
+    p.add_argument("--connect", default=f"127.0.0.1:{SIM_TCP_PORT}", metavar="HOST:PORT",
+                   help="px4-sitl: the simulator to connect to (default 127.0.0.1:4560)")
+    p.add_argument("--api-bind", default=f"127.0.0.1:{API_PX4_PORT}", metavar="HOST:PORT",
+                   help="px4-sitl: where the API link listens (default 127.0.0.1:14580; port 0 "
+                        "for any free port)")
+    p.add_argument("--gps-check-s", type=float, default=GPS_MIN_HEALTH_S,
+                   help="px4-*: seconds a GPS fix must pass PX4's checks before the position "
+                        "counts as valid (default 10, EKF2's)")
     p.add_argument("--bind", default="127.0.0.1", help="UDP address to bind (default loopback)")
     p.add_argument("--port", type=int, default=14560, help="UDP port to bind (0: any free port)")
     p.add_argument("--peer", default=None, metavar="HOST:PORT",
@@ -60,6 +78,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="exit when the simulator has been silent this long, s (0: never)")
     p.add_argument("--no-internals", action="store_true",
                    help="do not send the controller's internal signals (DEBUG_FLOAT_ARRAY)")
+    p.add_argument("--gcs", action="append", default=[], metavar="URL",
+                   help="a ground station's port (pymavlink connection string, e.g. "
+                        "udpout:127.0.0.1:14550): HEARTBEAT and the parameter protocol, "
+                        "PARAM_SET until a simulator shakes hands (repeatable)")
     p.add_argument("--signing-key", default=None, metavar="FILE",
                    help="MAVLink 2 signing: sign everything, accept only messages signed with "
                         "this key (64 hex digits in FILE)")
@@ -68,6 +90,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.behave != "pil":
+        return _px4_main(args)
     try:
         airframe = Airframe.from_mapping(airframes.load(args.airframe))
         for flag, value, lo, hi in (("--rate", args.rate, 1.0, 2000.0),
@@ -86,6 +110,8 @@ def main(argv: list[str] | None = None) -> int:
         endpoint = Endpoint(airframe, args.controller, 1.0 / args.rate, args.param_set,
                             dict(args.param), internals=not args.no_internals, signing_key=key,
                             signing_stamps=stamps)
+        if args.link == "tcp":
+            raise ValueError("--link tcp is PX4 SITL's simulator link: give --behave px4-sitl")
         if args.link == "udp":
             from mavhil.ports import UdpPort, resolve
 
@@ -102,6 +128,7 @@ def main(argv: list[str] | None = None) -> int:
             from mavhil.ports import SerialPort
 
             port = SerialPort(args.device, args.baud)
+        gcs = _gcs_ports(args.gcs, endpoint)
     except (OSError, ValueError) as err:
         text = err.strerror if isinstance(err, OSError) and err.strerror else err
         print(f"pil-fw: {text}", file=sys.stderr)
@@ -137,12 +164,18 @@ def main(argv: list[str] | None = None) -> int:
                     port.lock()  # from now on only the simulator that shook hands is heard
                 if reply:
                     port.send(reply)
+            for channel, gcs_port in gcs:
+                asked = gcs_port.recv()
+                if asked:
+                    gcs_port.send(channel.receive(asked))
             if now - last_hb >= HEARTBEAT_PERIOD_S:
                 last_hb = now
                 if endpoint.peer is not None:
                     port.send(endpoint.heartbeat())
                 if stamps is not None and stamps.due():
                     endpoint.save_stamps()
+                for channel, gcs_port in gcs:
+                    gcs_port.send(channel.heartbeat())
             if args.idle_timeout > 0 and endpoint.peer is not None \
                     and now - last_rx > args.idle_timeout:
                 print(f"pil-fw: simulator silent for {args.idle_timeout:g} s, exiting",
@@ -159,10 +192,11 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         endpoint.save_stamps()
         _summary(endpoint, port)
-        try:
-            port.close()
-        except Exception:
-            pass
+        for closing in [port] + [p for _, p in gcs]:
+            try:
+                closing.close()
+            except Exception:
+                pass
     return 0
 
 
@@ -173,6 +207,18 @@ def _source(port) -> str:
 
 
 SOURCES = "pil-fw: refused sources "  # then JSON: the list of mavhil.sources.RefusedSources
+
+
+def _gcs_ports(urls: list[str], endpoint: Endpoint) -> list:
+    """(GcsChannel, MavlinkPort) for each --gcs; ValueError or OSError naming a bad one."""
+    if not urls:
+        return []
+    from mavhil.contract import FW_COMPID, FW_SYSID
+    from mavhil.ports import MavlinkPort
+
+    from .gcs import GcsChannel
+
+    return [(GcsChannel(endpoint), MavlinkPort(url, FW_SYSID, FW_COMPID)) for url in urls]
 
 
 def _summary(endpoint: Endpoint, port) -> None:
@@ -189,6 +235,115 @@ def _summary(endpoint: Endpoint, port) -> None:
     print(f"{SOURCES}{json.dumps(sources)}", file=sys.stderr)
     print(f"pil-fw: {endpoint.steps} steps answered, {endpoint.replayed} answered again, "
           f"{endpoint.stale} stale dropped; rejected: {text}", file=sys.stderr, flush=True)
+
+
+def _host_port(text: str, flag: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 <= int(port) < 65536:
+        raise ValueError(f"{flag} must be HOST:PORT, got {text!r}")
+    return host, int(port)
+
+
+def _px4_main(args) -> int:
+    """The PX4 emulation: its ports opened as PX4 opens them, then served until stopped."""
+    from .px4 import Px4Emulator
+
+    try:
+        mode = args.behave.removeprefix("px4-")
+        if args.signing_key:
+            raise ValueError(f"--signing-key is not supported with --behave {args.behave}")
+        if args.gcs:  # the emulation's GCS is on its API link (SITL) or its one link (HITL)
+            raise ValueError("--gcs is for --behave pil; the PX4 emulation talks to a ground "
+                             "station on PX4's own links, as PX4 does")
+        if not (1.0 <= args.rate <= 2000.0):
+            raise ValueError(f"--rate must be between 1 and 2000 Hz, got {args.rate}")
+        if not (0.0 <= args.gps_check_s <= 600.0):
+            raise ValueError(f"--gps-check-s must be between 0 and 600, got {args.gps_check_s}")
+        airframe = Airframe.from_mapping(airframes.load(args.airframe))
+        emulator = Px4Emulator(airframe, mode, args.rate, args.controller,
+                               args.param_set or "px4", args.gps_check_s)
+        if mode == "hitl":
+            if args.link != "serial" or not args.device:
+                raise ValueError("--behave px4-hitl flies over a serial link: give --link serial "
+                                 "--device DEVICE")
+            from mavhil.ports import SerialPort
+
+            ports = {"api": SerialPort(args.device, args.baud)}
+            print(f"pil-fw: px4-hitl on {ports['api'].describe()}", flush=True)
+        else:
+            if args.link != "tcp":
+                raise ValueError("--behave px4-sitl is the client of a TCP simulator link: give "
+                                 "--link tcp --connect HOST:PORT")
+            from mavhil.ports import TcpClientPort, UdpPort
+
+            sim = _host_port(args.connect, "--connect")
+            api = UdpPort(*_host_port(args.api_bind, "--api-bind"))
+            print(f"pil-fw: px4-sitl api on {api.describe()}, simulator tcp {sim[0]}:{sim[1]}",
+                  flush=True)
+            ports = {"sim": TcpClientPort(*sim, timeout=max(args.idle_timeout, 1.0)),
+                     "api": api}
+            emulator.connect(time.monotonic())
+    except (OSError, ValueError) as err:
+        text = err.strerror if isinstance(err, OSError) and err.strerror else err
+        print(f"pil-fw: {text}", file=sys.stderr)
+        return 2
+    stop = []
+    for signum in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, lambda *_: stop.append(True))
+    code = 0
+    try:
+        code = _serve_px4(emulator, ports, args.idle_timeout, stop)
+    except KeyboardInterrupt:
+        pass
+    except OSError as err:
+        print(f"pil-fw: link failed: {err.strerror or err}", file=sys.stderr)
+        code = 4
+    except Exception as err:  # a bug: one line, never a traceback
+        print(f"pil-fw: internal error: {type(err).__name__}: {err}", file=sys.stderr)
+        code = 5
+    finally:
+        c = emulator.counts
+        print(f"pil-fw: {args.behave}: {c['hil_sensor']} HIL_SENSOR, {c['actuator_controls']} "
+              f"HIL_ACTUATOR_CONTROLS, {c['commands']} commands, {c['ignored_groups']} partial "
+              f"sensor groups ignored, {c['hil_state_quaternion']} HIL_STATE_QUATERNION (not "
+              f"flown on), {c['rejected']} frames refused", file=sys.stderr, flush=True)
+        for port in ports.values():
+            try:
+                port.close()
+            except Exception:
+                pass
+    return code
+
+
+def _serve_px4(emulator, ports: dict, idle_timeout: float, stop: list) -> int:
+    """Read each port, feed the emulation, send what it has; in HITL wake for its streams."""
+    hitl = emulator.mode == "hitl"
+    first = ports["sim"] if "sim" in ports else ports["api"]
+    last_rx = time.monotonic()
+    heard = False
+    while not stop:
+        now = time.monotonic()
+        emulator.tick(now)
+        _flush(emulator, ports)
+        wait = min(max(emulator.next_due() - emulator.clock, 0.0), 0.005) if hitl else 0.2
+        for channel, port in ports.items():
+            data = port.recv(wait if port is first else 0.0)
+            if data:
+                heard, last_rx = True, time.monotonic()
+                emulator.receive(channel, data, last_rx)
+                port.lock()
+                _flush(emulator, ports)
+        if idle_timeout > 0 and heard and time.monotonic() - last_rx > idle_timeout:
+            print(f"pil-fw: simulator silent for {idle_timeout:g} s, exiting", file=sys.stderr)
+            return 3
+    return 0
+
+
+def _flush(emulator, ports: dict) -> None:
+    for channel, port in ports.items():
+        data = emulator.take(channel)
+        if data:
+            port.send(data)
 
 
 if __name__ == "__main__":

@@ -64,3 +64,9 @@ def step_of(time_base: int, time_usec: int, rate: float) -> int | None:
         return None
     k = round((time_usec - time_base) * rate / 1e6)
     return k if step_usec(time_base, k, rate) == time_usec else None
+
+
+def may_be_simulator(heartbeat) -> bool:
+    """Whether a HEARTBEAT may come from the simulator the autopilot is to take as its peer: a
+    ground station's (type MAV_TYPE_GCS: QGroundControl, MAVSDK, MAVProxy) never does."""
+    return heartbeat.type != mavlink.MAV_TYPE_GCS

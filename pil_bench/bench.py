@@ -1,10 +1,7 @@
-"""The step loop: scenario -> reference, plant, disturbances, sensors -> link -> controller ->
-motor commands -> plant, one row per step, until the end, a failure or Ctrl-C.
-
-Order within step k (time t_k = k dt): the wind and disturbances at t_k; the sensors read the
-state x_k; the step's messages go out; the controller's answer u_k comes back; the row is logged;
-the plant integrates x_k -> x_{k+1} with u_k and the disturbances held over the period (ZOH).
-"""
+"""One run: scenario -> reference, plant, disturbances, sensors -> link -> controller -> motor
+commands -> plant, one row per step, until the end, a failure or Ctrl-C. The step loop itself
+belongs to the autopilot profile (pil_bench/autopilot/); this module builds the world, the run
+folder and the link around it and says how the run ended."""
 
 from __future__ import annotations
 
@@ -16,29 +13,31 @@ import signal
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import astuple, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from mavhil import airframes
-from mavhil.contract import ARMED
 
-from . import __version__, disturbances, plant
+from . import __version__, autopilot, disturbances, plant
+from .autopilot import Plan
 from .errors import BenchError, ConfigError, LinkError, StorageError
 from .link import FirmwareSpec, loopback, make_link
 from .link.faults import Faults, FaultyLink
 from .metrics import COLUMNS as METRIC_COLUMNS
 from .metrics import percentiles_chunks, run_metrics_chunks
 from .options import PACES
-from .recorder import RESERVE_BYTES, Recorder, iter_steps, make_run_dir
+from .outputs import Outputs
+from .recorder import RESERVE_BYTES, Recorder, iter_steps, make_run_dir, step_columns
 from .rng import stream
 from .scenario import SCENARIO_SCHEMA, Scenario
 from .schema import Field, check_field
-from .sensors import HOME, Sensors
+from .sensors import Sensors
 from .session import HostSession
 from .stop import EX_IOERR, Terminated, signal_status, signals_stop_the_run
 from .trajectory import from_config as trajectory_from_config
+from .vehicle import TlogStream
 from .wind import DrydenWind
 
 NOTHING_FLOWN = "nothing flown"  # a run's reason starts so when it ended before its first step
@@ -47,6 +46,7 @@ NOTHING_FLOWN = "nothing flown"  # a run's reason starts so when it ended before
 @dataclass
 class RunOptions:
     link: str = "inproc"
+    autopilot: str = "pil"  # the profile of pil_bench/autopilot/: who is on the other end
     controller: str | None = None  # None: the scenario's
     param_set: str | None = None  # None: the scenario's choice, else the controller's default
     params: dict = field(default_factory=dict)
@@ -76,8 +76,20 @@ class RunOptions:
     tlog: bool = True  # keep mavlink.tlog, both directions, in the run folder
     handshake_timeout: float = 15.0  # s without a HEARTBEAT from the autopilot
     faults: dict = field(default_factory=dict)  # fault name -> value, over the scenario's [faults]
+    # --autopilot px4 (pil_bench/autopilot/px4.py): the plant step, the rows, how a flight ends,
+    # the wire budget, PX4 SITL's API link, how long PX4's estimator may take
+    plant_rate: float | None = None  # Hz, None: PX4's simulator IMU rate (250 Hz)
+    log_rows: str = "decimated"  # "decimated" (the scenario's rate) or "every-step"
+    px4_end: str = "land"  # land (AUTO.LAND until PX4 disarms), disarm (forced) or none
+    thin: bool = False  # over the serial budget: thin HIL_STATE_QUATERNION and HIL_GPS
+    api_bind: str = "127.0.0.1:14540"  # where PX4 SITL's API link sends
+    api_peer: str = "127.0.0.1:14580"  # where it listens
+    ready_timeout: float = 60.0  # s of simulated time for PX4's first LOCAL_POSITION_NED
+    emulation_gps_check: float | None = None  # s, the PX4 emulation's GPS check (None: 10 s)
     signing_key: Path | None = None  # MAVLink 2 signing key file, given to pil-fw too
     progress: Callable[[int, int], None] | None = None
+    notify: Callable[[str], None] | None = None  # a line for the user: what the run waits for
+    outputs: list = field(default_factory=list)  # pil_bench.outputs.Output: --gcs, --flightgear
 
 
 # The range of every number a run is given besides its scenario (RunOptions' fields, pil-run's
@@ -94,6 +106,10 @@ OPTION_FIELDS = {
     "miss_window": Field("float", positive=True, maximum=3600.0, unit="s"),
     "baud": Field("int", minimum=1, maximum=20_000_000, unit="baud"),
     "handshake_timeout": Field("float", positive=True, maximum=3600.0, unit="s"),
+    # --autopilot px4 (the plant rate's multiple of the scenario's rate: autopilot/px4.py)
+    "plant_rate": Field("float", minimum=1.0, maximum=2000.0, unit="Hz"),
+    "ready_timeout": Field("float", positive=True, maximum=3600.0, unit="s"),
+    "emulation_gps_check": Field("float", minimum=0.0, maximum=600.0, unit="s"),
 }
 
 
@@ -113,6 +129,7 @@ class RunResult:
     reason: str
     metrics: dict
     timing: dict
+    outputs: dict = field(default_factory=dict)  # what run.json says of each output
     exit_status: int = 1  # what pil-run exits with (pil_bench.stop)
     unrecorded: str | None = None  # what run.json could not hold (a full disk), or None
 
@@ -194,70 +211,47 @@ COLUMNS = (
 COLUMNS_TIMING = ["t_send", "t_recv", "rtt_ms", "late_ms", "retries", "missed"]
 
 
-@dataclass(frozen=True)
-class Resolved:
-    """What a run flies, from the scenario with the options over it."""
-
-    rate: float
-    duration: float
-    steps: int
-    seed: int
-    controller: str
-    param_set: str | None
-    overrides: dict  # the scenario's parameters for the controller with --param over them
-
-
-def resolve(sc: Scenario, opt: RunOptions) -> Resolved:
-    """The options over the scenario; a typo (controller, set, parameter) refused by name."""
+def resolve(sc: Scenario, opt: RunOptions) -> Plan:
+    """The options over the scenario, as the autopilot profile plans the flight; a typo
+    (controller, set, parameter) or a number out of its range refused by name."""
     if opt.pace not in PACES:
         raise ConfigError("--pace", f"must be one of {', '.join(PACES)}, got {opt.pace!r}")
     check_options(opt)
-    rate = opt.rate or sc.rate
     duration = opt.duration or sc.data["duration"]
-    steps = int(round(duration * rate))
-    if steps < 1:
-        raise ConfigError("--duration", f"gives no step at {rate:g} Hz")
-    controller = opt.controller or sc.data["controller"]
-    sc_set, sc_params = sc.controller_choice(controller)
-    param_set = opt.param_set or sc_set
-    overrides = dict(sc_params) | dict(opt.params)
-    # a typo or a value out of range is refused before anything starts, naming where it is
-    loopback.check(controller, param_set, sc_params, f"controllers.{controller}.params.",
-                   str(sc.path))
-    loopback.check(controller, param_set, dict(opt.params))
-    return Resolved(rate, duration, steps, sc.data["seed"] if opt.seed is None else opt.seed,
-                    controller, param_set, overrides)
+    return autopilot.profile(opt.autopilot).plan(sc, opt, duration)
 
 
 def firmware_spec(sc: Scenario, opt: RunOptions, airframe_file: Path | str,
-                  log_file: Path | None = None) -> FirmwareSpec:
+                  log_file: Path | None = None, plan: Plan | None = None) -> FirmwareSpec:
     """How the bench starts the loopback autopilot for this flight (``airframe_file``: what its
-    --airframe is given)."""
-    r = resolve(sc, opt)
+    --airframe is given; ``plan``: resolve(sc, opt), if already made)."""
+    plan = plan or resolve(sc, opt)
     return FirmwareSpec(airframe=firmware_airframe(sc.vehicle), airframe_file=airframe_file,
-                        controller=r.controller, rate=r.rate, param_set=r.param_set,
-                        overrides=r.overrides, internals=opt.internals, log_file=log_file,
-                        signing_key=Path(opt.signing_key).resolve() if opt.signing_key else None)
+                        controller=plan.firmware_controller, rate=plan.firmware_rate,
+                        param_set=plan.firmware_param_set, overrides=plan.overrides,
+                        internals=opt.internals, log_file=log_file,
+                        signing_key=Path(opt.signing_key).resolve() if opt.signing_key else None,
+                        behave=plan.behave, extra=plan.firmware_args)
 
 
 def run(sc: Scenario, opt: RunOptions) -> RunResult:
-    rate, duration, steps, seed, controller, param_set, overrides = astuple(resolve(sc, opt))
-    dt = 1.0 / rate
+    plan = resolve(sc, opt)  # a typo is refused before anything starts
+    profile = autopilot.profile(opt.autopilot)
+    duration = opt.duration or sc.data["duration"]
+    seed = sc.data["seed"] if opt.seed is None else opt.seed
     airframe = firmware_airframe(sc.vehicle)
     faults = _faults(sc, opt)
     key = _signing_key(opt.signing_key)
-    world = World(sc, seed, dt, steps)
-    internals = [f"fcs_{n}" for n in loopback.internals(controller)] if opt.internals else []
-    columns = COLUMNS + internals + COLUMNS_TIMING
+    world = World(sc, seed, plan.dt, plan.steps)
     link = make_link(opt.link, device=opt.device, baud=opt.baud, peer=opt.peer, bind=opt.bind)
-    _check_room(opt.out, steps, len(columns), ("--duration", None) if opt.duration else
-                ("duration", str(sc.path)), f"{duration:g} s at {rate:g} Hz")
+    _check_room(opt.out, plan.rows, len(plan.columns), ("--duration", None) if opt.duration else
+                ("duration", str(sc.path)), f"{duration:g} s at {plan.rate:g} Hz")
     if faults.active:
         link = FaultyLink(link, faults, seed)
     if opt.external:  # a port that cannot be opened is refused: nothing flown, nothing written
         link.open(None)
     try:
-        run_dir = make_run_dir(opt.out, sc.name, controller, opt.link)
+        run_dir = make_run_dir(opt.out, sc.name, plan.controller, opt.link)
     except BenchError:
         link.close()
         raise
@@ -268,32 +262,35 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
                     "plant": world.params.__dict__, "firmware_airframe": airframe},
         # the set and parameters flown are what the autopilot reports (``reported``), once shaken
         # hands; until then, and if it reports none, the set asked for
-        "controller": {"name": controller, "param_set": param_set,
+        "controller": {"name": plan.controller, "param_set": plan.param_set,
                        "overrides": dict(opt.params)},  # --param: over the set and the scenario
         "link": {"transport": opt.link, "external": opt.external, "pace": opt.pace,
                  "faults": faults.as_dict() if faults.active else None,
                  "signing": key is not None, "tlog": opt.tlog},
-        # who was flown: the loopback autopilot the bench starts (its process), or an external
-        # one (the device or address it was flown on)
-        "autopilot": {"external": opt.external, "pid": None, "where": link.describe()},
-        "rate_hz": rate, "dt_s": dt, "duration_s": duration, "steps": steps, "seed": seed,
+        # who was flown: its profile (pil_bench/autopilot/), and the loopback autopilot the
+        # bench starts (its process) or an external one (the device or address it was flown on)
+        "autopilot": {"profile": plan.autopilot, "external": opt.external, "pid": None,
+                      "where": link.describe()},
+        "rate_hz": plan.rate, "dt_s": 1.0 / plan.rate, "duration_s": duration,
+        "steps": plan.rows, "seed": seed,
         "versions": _versions(),
         "command": sys.argv,
     }
     try:
-        rec = Recorder(run_dir, columns, info, tlog=opt.tlog)
+        rec = Recorder(run_dir, plan.columns, info, tlog=opt.tlog, dt=1.0 / plan.rate)
     except StorageError:
         link.close()
         shutil.rmtree(run_dir, ignore_errors=True)  # nothing flown: no folder without run.json
         raise
-    spec = firmware_spec(sc, opt, run_dir / "firmware.toml", run_dir / "firmware.log")
-    session = HostSession(link, rec, opt.answer_timeout, opt.retries, signing_key=key, rate=rate,
-                          signing_stamps=_signing_stamps(opt.signing_key, key))
-    info["link"]["time_base_usec"] = session.time_base
+    spec = firmware_spec(sc, opt, run_dir / "firmware.toml", run_dir / "firmware.log", plan)
+    flight = autopilot.Flight(world=world, link=link, rec=rec, opt=opt, info=info, plan=plan,
+                              signing_key=key,
+                              signing_stamps=_signing_stamps(opt.signing_key, key),
+                              outputs=Outputs([TlogStream(), *opt.outputs]))
     done: list[RunResult] = []
     with signals_stop_the_run() as stopping:
         try:
-            _fly(world, session, rec, spec, opt, info, dt, steps, len(internals), stopping, done)
+            _fly(profile, flight, spec, stopping, done)
         except KeyboardInterrupt as sig:  # in the instant between the flight and its end
             if not done:
                 raise
@@ -301,13 +298,11 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
     return done[0]
 
 
-def _fly(world: World, session: HostSession, rec: Recorder, spec: FirmwareSpec,
-         opt: RunOptions, info: dict, dt: float, steps: int, n_internals: int,
-         stopping, done: list) -> None:
-    """The handshake, the parameters, the steps; then, however it ended, the folder finished
-    (the autopilot stopped, run.json saying how and why) and its RunResult put in ``done``."""
-    link = session.link
-    timing = {"misses": 0, "retries": 0}
+def _fly(profile, flight: autopilot.Flight, spec: FirmwareSpec, stopping, done: list) -> None:
+    """The autopilot started (unless external), then its profile flies (handshake, parameters,
+    steps); then, however it ended, the folder finished (the autopilot stopped, the outputs
+    ended, run.json saying how and why) and its RunResult put in ``done``."""
+    link, rec, opt, info, timing = flight.link, flight.rec, flight.opt, flight.info, flight.timing
     status, reason, exit_status = "crashed", "unknown", 1
     t_wall0 = time.perf_counter()
     try:
@@ -318,13 +313,7 @@ def _fly(world: World, session: HostSession, rec: Recorder, spec: FirmwareSpec,
         info["link"]["endpoint"] = link.describe()
         info["autopilot"].update(pid=link.autopilot_pid(), where=link.describe())
         rec.note(autopilot=info["autopilot"])
-        session.handshake(HOME, opt.handshake_timeout)
-        # the loopback autopilot was started with the overrides; an external one is given them
-        reported = session.parameters(spec.overrides if opt.external else None)
-        info["controller"].update(_flown(reported, spec.controller, spec.param_set, spec.rate))
-        rec.note(controller=info["controller"])
-        timing["loop_start"] = time.perf_counter()
-        status, reason = _loop(world, session, rec, timing, opt, dt, steps, n_internals)
+        status, reason = profile.fly(flight)
         exit_status = 0 if status == "completed" else 1
     except Terminated as sig:
         status, exit_status = "interrupted", signal_status(sig.signum)
@@ -344,10 +333,11 @@ def _fly(world: World, session: HostSession, rec: Recorder, spec: FirmwareSpec,
         now = time.perf_counter()
         wall = now - t_wall0
         loop = now - timing.pop("loop_start", now)
+        flight.close()  # the autopilot the bench started stops here, whatever happened
         try:
-            link.close()  # the autopilot the bench started stops here, whatever happened
-        except Exception:
-            pass
+            flight.outputs.end(status, reason)
+        except Exception as err:  # an output that fails at its end leaves the folder whole
+            reason += f"; the outputs did not end cleanly ({type(err).__name__}: {err})"
         unwritten = rec.end_steps()
         reason += f"; {unwritten}" if unwritten else ""
         try:
@@ -355,189 +345,27 @@ def _fly(world: World, session: HostSession, rec: Recorder, spec: FirmwareSpec,
         except Exception as err:  # the rows are on disk; a report can compute these again
             metrics, summary = {}, {}
             reason += f"; metrics not computed ({type(err).__name__}: {err})"
+        session = flight.session
         timing.update(_timing(summary, rec.rows, wall, loop, session))
-        unsaved = session.save_stamps()
+        unsaved = session.save_stamps() if session is not None else None
         if unsaved:
             info["link"]["signing_stamps"] = unsaved
         timing["autopilot"] = _autopilot_counts(link, spec.log_file)
         if stopping.late:
             exit_status = signal_status(stopping.late)
             reason += f"; signal {stopping.late} came while the run folder was finished"
-        rec.finish(status, reason, metrics=metrics, timing=timing, exit_status=exit_status)
+        shown = flight.outputs.summary()
+        rec.finish(status, reason, metrics=metrics, timing=timing, exit_status=exit_status,
+                   outputs=shown)
         if rec.unrecorded and exit_status == 0:
             exit_status = EX_IOERR
-        done.append(RunResult(rec.dir, status, reason, metrics, timing, exit_status,
-                              rec.unrecorded))
+        done.append(RunResult(rec.dir, status, reason, metrics, timing, outputs=shown,
+                              exit_status=exit_status, unrecorded=rec.unrecorded))
 
 
 def _after(rows: int, why: str) -> str:
     """Why a run ended early, and how far it flew."""
     return f"{why} (after {rows} steps)" if rows else f"{NOTHING_FLOWN}: {why}"
-
-
-def _loop(world: World, session: HostSession, rec: Recorder, timing: dict, opt: RunOptions,
-          dt: float, steps: int, n_internals: int) -> tuple[str, str]:
-    p = world.params
-    state = world.state
-    cmd = [0.0, 0.0, 0.0, 0.0]
-    cmd_wrench = [math.nan] * 4
-    armed = 0.0
-    encoder = session.encoder
-    realtime = opt.pace == "realtime"
-    budget = opt.deadline * dt
-    consecutive = 0
-    window = max(1, round(opt.miss_window / dt))  # steps
-    recent = [0] * window  # misses of the last ``window`` steps, a ring
-    window_misses = 0  # their sum
-    failsafe = ""
-    t_start = time.perf_counter() + (0.05 if realtime else 0.0)
-    nan_internals = [math.nan] * n_internals
-    progress = opt.progress
-    for k in range(steps):
-        t = k * dt
-        time_usec = session.stamp(k)
-        # Disturbances at t_k, held over the step.
-        if world.wind is not None:
-            wind = world.wind.sample(t, -state[plant.Z])
-        else:
-            wind = (0.0, 0.0, 0.0)
-        v = (state[plant.VX], state[plant.VY], state[plant.VZ])
-        force = disturbances.aero_force(v, wind, world.k_d) if world.k_d else (0.0, 0.0, 0.0)
-        torque = world.torque.at(t)
-        dist = force + torque
-        accel = plant.derivatives(_with_rotors(state, cmd, p), cmd, p, dist)[3:6]
-        m = world.sensors.measure(state, accel, p.g)
-        rp, rv, ra, ryaw, ryaw_rate = world.reference(k)
-        frames = encoder.step(time_usec, m, rp, rv, ra, ryaw, ryaw_rate)
-        late = 0.0
-        missed = 0
-        retries_before = session.retries_used
-        if realtime:
-            send_at = t_start + k * dt
-            _sleep_until(send_at)
-            late = time.perf_counter() - send_at
-            t_send = session.send_step(frames)
-            ans = session.wait_answer(time_usec, send_at + budget)
-            missed = 1 if ans is None else 0
-            window_misses += missed - recent[k % window]
-            recent[k % window] = missed
-            if missed:
-                timing["misses"] += 1
-                consecutive += 1
-                if consecutive >= opt.max_misses:
-                    failsafe = f"{consecutive} consecutive deadline misses"
-                elif k + 1 >= window and window_misses >= opt.max_miss_rate * window:
-                    failsafe = (f"{window_misses} of the last {window} answers missed their "
-                                f"deadline (the failsafe's rate: {opt.max_miss_rate:g})")
-                if failsafe:  # this row, the last, shows idle
-                    cmd, armed = [0.0, 0.0, 0.0, 0.0], 0.0
-                    failsafe = (f"failsafe: {failsafe} at t={t:.2f} s, motors to idle"
-                                f"{session.flooded_by()}{session.heard()}")
-                    timing["failsafe"] = {"t": t, "step": k, "consecutive_misses": consecutive,
-                                          "window_misses": window_misses,
-                                          "window_steps": window}
-            else:
-                consecutive = 0
-        else:
-            ans, t_send = session.exchange_lockstep(time_usec, frames)
-        if ans is not None:
-            c = ans.controls
-            cmd = [c[0], c[1], c[2], c[3]]
-            cmd_wrench = [c[4], c[5], c[6], c[7]]
-            armed = 1.0 if ans.mode & ARMED else 0.0
-            t_recv = ans.t_recv
-            vals = ans.internals[:n_internals]
-            internals = vals + nan_internals[len(vals):]
-        else:
-            t_recv = math.nan
-            internals = nan_internals
-        u = plant.rotor_wrench(_clip_speeds(cmd, p), p)[:4]
-        rates = plant.body_rates(state)
-        # Positions, velocities, accelerations, forces and position errors are logged with z
-        # altitude up (the paper's convention); the wind keeps its NED name and sign (wind_d).
-        mp, mv, pe, g = m.position, m.velocity, m.position_error, m.gyro
-        row = [t, k, state[0], state[1], -state[2], state[3], state[4], -state[5],
-               *state[6:9], *rates, mp[0], mp[1], -mp[2], mv[0], mv[1], -mv[2], *state[6:9], *g,
-               rp[0], rp[1], -rp[2], rv[0], rv[1], -rv[2], ra[0], ra[1], -ra[2], ryaw, ryaw_rate,
-               *cmd, *u, *cmd_wrench, armed, *wind, dist[0], dist[1], -dist[2], *dist[3:6],
-               g[0] - m.gyro_true[0], g[1] - m.gyro_true[1], g[2] - m.gyro_true[2],
-               pe[0], pe[1], -pe[2]] + internals \
-            + [t_send - t_start, t_recv - t_start, (t_recv - t_send) * 1e3, late * 1e3,
-               session.retries_used - retries_before, missed]
-        rec.row(row)
-        if failsafe:
-            return "failed", failsafe
-        if progress is not None and (k % 50 == 0 or k == steps - 1):
-            progress(k + 1, steps)
-        why = _lost(world, state, rp, t)
-        if not why:
-            airborne, sink = state[plant.Z] < 0.0, state[plant.VZ]
-            state = plant.step(state, cmd, p, dist, dt, world.method, world.substeps)
-            why = _crashed(world, state, airborne, sink, t + dt)
-        if why:
-            # in realtime, a vehicle lost while the link was late was lost by the link
-            n = min(k + 1, window)
-            if realtime and window_misses and window_misses >= 0.5 * opt.max_miss_rate * n:
-                return "failed", (f"the link was late: {window_misses} of the last {n} answers "
-                                  f"missed their deadline{session.flooded_by()}; then {why}")
-            return "diverged", why
-    return "completed", f"all {steps} steps flown"
-
-
-def _lost(world: World, state: list, ref_pos, t: float) -> str:
-    """Why the vehicle is lost from its reference at t, or ""."""
-    off = math.dist((state[plant.X], state[plant.Y], state[plant.Z]), ref_pos)
-    if off > world.lost_distance:
-        return (f"the vehicle lost its reference: {off:.0f} m from it at t={t:.2f} s (lost "
-                f"distance {world.lost_distance:g} m)")
-    return ""
-
-
-def _crashed(world: World, state: list, airborne: bool, sink: float, t: float) -> str:
-    """Why the vehicle is broken at t after a plant step, or "": out of bounds, a touchdown
-    faster than its crash speed, resting tilted past its crash tilt."""
-    if not _sane(state):
-        return f"the vehicle diverged at t={t:.2f} s (state out of bounds)"
-    if state[plant.Z] == 0.0:
-        if airborne and sink > world.crash_speed:
-            return (f"the vehicle hit the ground at {sink:.1f} m/s at t={t:.2f} s (crash speed "
-                    f"{world.crash_speed:g} m/s)")
-        tilt = plant.tilt(state)
-        if tilt > world.crash_tilt:
-            return (f"the vehicle is on the ground at {math.degrees(tilt):.0f} deg of tilt at "
-                    f"t={t:.2f} s: its propellers strike it (crash tilt "
-                    f"{math.degrees(world.crash_tilt):g} deg)")
-    return ""
-
-
-def _with_rotors(state: list, cmd, p) -> list:
-    if p.motor_tau > 0.0:
-        return state
-    s = list(state)
-    s[12:16] = _clip_speeds(cmd, p)
-    return s
-
-
-def _clip_speeds(cmd, p) -> list:
-    return [(0.0 if c < 0.0 else 1.0 if c > 1.0 else c) * p.omega_max for c in cmd]
-
-
-def _sane(s: list) -> bool:
-    for v in s:
-        if not math.isfinite(v):
-            return False
-    return (abs(s[plant.X]) < 1e4 and abs(s[plant.Y]) < 1e4 and abs(s[plant.Z]) < 1e4
-            and abs(s[plant.DPHI]) < 1e3 and abs(s[plant.DTHETA]) < 1e3
-            and abs(s[plant.DPSI]) < 1e3)
-
-
-def _sleep_until(when: float) -> None:
-    while True:
-        remaining = when - time.perf_counter()
-        if remaining <= 0:
-            return
-        # sleep most of the way, then yield in short slices for a sub-millisecond edge
-        time.sleep(remaining - 0.001 if remaining > 0.002 else 0)
 
 
 def _summary(run_dir: Path, rows: int) -> tuple[dict, dict]:
@@ -549,19 +377,32 @@ def _summary(run_dir: Path, rows: int) -> tuple[dict, dict]:
     def column(name):
         return lambda: (chunk[name] for chunk in iter_steps(run_dir, [name]))
 
-    return (run_metrics_chunks(iter_steps(run_dir, METRIC_COLUMNS)),
+    return (run_metrics_chunks(_flown_rows(run_dir, METRIC_COLUMNS)),
             {name: percentiles_chunks(column(name), (50, 99)) for name in ("rtt_ms", "late_ms")})
 
 
-def _timing(percent: dict, steps: int, wall: float, loop: float, session: HostSession) -> dict:
+def _flown_rows(run_dir: Path, names):
+    """The rows of the scenario's flight proper: a profile that logs more (px4: the landing
+    after it) marks them in its ``phase`` column, and the figures of merit count phase 1."""
+    phased = "phase" in step_columns(run_dir)
+    for chunk in iter_steps(run_dir, list(names) + (["phase"] if phased else [])):
+        if phased:
+            keep = chunk.pop("phase") == 1.0
+            chunk = {n: v[keep] for n, v in chunk.items()}
+        yield chunk
+
+
+def _timing(percent: dict, steps: int, wall: float, loop: float,
+            session: HostSession | None) -> dict:
     out = {"wall_s": wall, "loop_s": loop, "steps_flown": steps,
-           "steps_per_s": steps / loop if loop > 0 else float("nan"),
-           "retries": session.retries_used, "rejected_frames": session.rejected,
-           "stale_answers": session.stale, "peer_heartbeats": session.peer_heartbeats,
-           "rejected": session.rejections(), "refused_sources": session.refused_sources(),
-           "flood": session.flood()}
-    if isinstance(session.link, FaultyLink):
-        out["faults"] = session.link.counts()
+           "steps_per_s": steps / loop if loop > 0 else float("nan")}
+    if session is not None:  # None: the run ended before the profile opened its session
+        out |= {"retries": session.retries_used, "rejected_frames": session.rejected,
+                "stale_answers": session.stale, "peer_heartbeats": session.peer_heartbeats,
+                "rejected": session.rejections(), "refused_sources": session.refused_sources(),
+                "flood": session.flood()}
+        if isinstance(session.link, FaultyLink):
+            out["faults"] = session.link.counts()
     out |= percent
     return out
 
@@ -589,30 +430,6 @@ def _autopilot_counts(link, log_file: Path) -> dict | None:
             return {"steps": int(m.group(1)), "answered_again": int(m.group(2)),
                     "stale": int(m.group(3)), "rejected": rejected}
     return None
-
-
-def _flown(reported: dict | str, controller: str, param_set: str | None, rate: float) -> dict:
-    """run.json's controller fields from what the autopilot reports it flies; a LinkError if
-    that is not the controller, set or rate this run asked for."""
-    if not isinstance(reported, dict):
-        return {"reported": reported}
-    said = reported["identity"] or {}
-    flies = said.get("controller")
-    if flies is None and reported["fcs_id"] is not None:
-        names = loopback.controllers()
-        flies = names[reported["fcs_id"]] if 0 <= reported["fcs_id"] < len(names) else "?"
-    if flies is not None and flies != controller:
-        raise LinkError(f"the autopilot reports it flies {flies}, not {controller} (give "
-                        f"--controller {flies}, or start it with {controller})")
-    flown_set = said.get("param_set")
-    if param_set and flown_set and flown_set != param_set:
-        raise LinkError(f"the autopilot reports it flies {controller}'s set {flown_set!r}, not "
-                        f"{param_set!r} (start it with --param-set {param_set})")
-    if reported["rate_hz"] is not None and not math.isclose(reported["rate_hz"], rate,
-                                                             rel_tol=1e-6):
-        raise LinkError(f"the autopilot reports a control rate of {reported['rate_hz']:g} Hz, "
-                        f"not the run's {rate:g} Hz (start it with --rate {rate:g})")
-    return {"param_set": flown_set or param_set, "reported": reported}
 
 
 def _faults(sc: Scenario, opt: RunOptions) -> Faults:

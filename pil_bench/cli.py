@@ -29,7 +29,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="scenario name (scenario1, scenario2, ...) or path to a TOML file")
     p.add_argument("--link", choices=list(REGISTRY), default="inproc",
                    help="transport to the controller: inproc (same process, model-in-the-loop), "
-                        "udp (loopback) or serial (pty pair, or --device); default inproc")
+                        "udp (loopback), serial (pty pair, or --device) or tcp (PX4 SITL "
+                        "connects to --bind, 127.0.0.1:4560); default inproc")
+    p.add_argument("--autopilot", choices=options.AUTOPILOTS, default="pil",
+                   help="who is on the other end: pil (our contract: pil-fw, the C firmware) or "
+                        "px4 (stock PX4: HITL over serial, SITL over tcp; docs/pixhawk.md); "
+                        "default pil")
     p.add_argument("--controller", choices=names(), default=None,
                    help="flight control system of Table 2 (default: the scenario's)")
     p.add_argument("--param-set", default=None,
@@ -91,13 +96,49 @@ def build_parser() -> argparse.ArgumentParser:
                             metavar="MS" if name.endswith("_ms") else "P", help=text)
     p.add_argument("--handshake", type=float, default=15.0, metavar="S",
                    help="seconds to wait for the autopilot's first HEARTBEAT (default 15)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--json", action="store_true",
                    help="print the summary as JSON on stdout (in place of the table)")
     p.add_argument("--print-firmware-config", action="store_true",
                    help="fly nothing: print the pil-fw command the bench would start for this "
                         "flight (--link udp or serial) and the pil-run line that flies it as "
                         "--external")
+    px4 = p.add_argument_group("--autopilot px4", "stock PX4 in HITL (--link serial) or SITL "
+                               "(--link tcp); docs/pixhawk.md")
+    px4.add_argument("--plant-rate", type=float, default=None, metavar="HZ",
+                     help="plant step and HIL_SENSOR rate, a whole multiple of the scenario's "
+                          "rate (default 250, PX4's simulator IMU rate)")
+    px4.add_argument("--log-rows", choices=("decimated", "every-step"), default="decimated",
+                     help="decimated: a row per scenario period (default); every-step: a row "
+                          "per plant step")
+    px4.add_argument("--px4-end", choices=("land", "disarm", "none"), default="land",
+                     help="after the scenario: land (AUTO.LAND until PX4 disarms, default), "
+                          "disarm (forced, in the air) or none")
+    px4.add_argument("--thin", action="store_true",
+                     help="over 80 %% of the baud: send HIL_STATE_QUATERNION and HIL_GPS less "
+                          "often instead of refusing to fly")
+    px4.add_argument("--api-bind", default="127.0.0.1:14540", metavar="HOST:PORT",
+                     help="SITL: where PX4's API link sends (default 127.0.0.1:14540)")
+    px4.add_argument("--api-peer", default="127.0.0.1:14580", metavar="HOST:PORT",
+                     help="SITL: where PX4's API link listens (default 127.0.0.1:14580)")
+    px4.add_argument("--px4-ready-timeout", type=float, default=60.0, metavar="S",
+                     help="seconds for PX4's estimator to report a position (default 60)")
+    px4.add_argument("--emulation-gps-check", type=float, default=None, metavar="S",
+                     help="without --external: seconds the PX4 emulation's GPS must pass its "
+                          "checks before its position counts (default 10, EKF2's)")
+    shown = p.add_argument_group(
+        "where the flight is watched (docs/outputs.md); nothing sent back reaches the flight")
+    shown.add_argument("--gcs", action="append", default=[], metavar="URL",
+                       help="a ground station's port, any pymavlink connection string (e.g. "
+                            "udpout:127.0.0.1:14550 for QGroundControl, udpin:0.0.0.0:14551); "
+                            "repeatable")
+    shown.add_argument("--flightgear", default=None, metavar="HOST:PORT",
+                       help="stream the vehicle to FlightGear's native-FDM input (fgfs "
+                            "--fdm=null --native-fdm=socket,in,60,,PORT,udp)")
+    shown.add_argument("--flightgear-version", type=int, choices=(24, 25), default=24,
+                       help="FlightGear's net-FDM version: 24 (FlightGear 2020.3), 25 (2024.1); "
+                            "default 24")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bar, no live view of a realtime run")
     return p
 
 
@@ -111,6 +152,13 @@ def _check_args(a) -> None:
     if a.external and a.link == "serial" and not a.device:
         raise ConfigError("--device", "--external --link serial needs the autopilot's serial "
                           "device, e.g. --device /dev/ttyACM0")
+    if a.plant_rate is not None and not (math.isfinite(a.plant_rate) and a.plant_rate > 0):
+        raise ConfigError("--plant-rate", f"must be a positive rate in Hz, got {a.plant_rate!r}")
+    if a.emulation_gps_check is not None and not 0.0 <= a.emulation_gps_check <= 600.0:
+        raise ConfigError("--emulation-gps-check", f"must be 0 to 600 s, got "
+                          f"{a.emulation_gps_check!r}")
+    if not (math.isfinite(a.px4_ready_timeout) and a.px4_ready_timeout > 0):
+        raise ConfigError("--px4-ready-timeout", f"must be positive, got {a.px4_ready_timeout!r}")
     if a.external and a.link == "udp" and not a.peer:
         raise ConfigError("--peer", "--external --link udp needs the autopilot's HOST:PORT")
     if a.external and a.link == "inproc":
@@ -120,13 +168,22 @@ def _check_args(a) -> None:
     from .errors import LinkError
     from .link.udp import _address, bind_address
 
-    for flag, value, parse in (("--peer", a.peer, _address), ("--bind", a.bind, bind_address)):
+    for flag, value, parse in (("--peer", a.peer, _address), ("--bind", a.bind, bind_address),
+                               ("--api-bind", a.api_bind, bind_address),
+                               ("--api-peer", a.api_peer, _address)):
         if value is not None:
             try:
                 parse(value)
             except LinkError as err:
                 raise ConfigError(flag, str(err).split(" ", 1)[1]) from None
     check_folder(a.out)
+    from .gcs import check_urls
+
+    check_urls(a.gcs)
+    if a.flightgear is not None:
+        from .flightgear import check_address
+
+        check_address(a.flightgear)
     if a.signing_key is not None and not a.signing_key.is_file():
         raise ConfigError("--signing-key", f"no such file {str(a.signing_key)!r}")
     from .link.faults import Faults
@@ -187,7 +244,14 @@ def main(argv: list[str] | None = None) -> int:
                          max_misses=args.max_misses, max_miss_rate=args.max_miss_rate,
                          miss_window=args.miss_window, internals=not args.no_internals,
                          signing_key=args.signing_key, faults=_fault_args(args),
-                         handshake_timeout=args.handshake)
+                         handshake_timeout=args.handshake,
+                         autopilot=args.autopilot, plant_rate=args.plant_rate,
+                         log_rows=args.log_rows, px4_end=args.px4_end, thin=args.thin,
+                         api_bind=args.api_bind, api_peer=args.api_peer,
+                         ready_timeout=args.px4_ready_timeout,
+                         emulation_gps_check=args.emulation_gps_check,
+                         notify=lambda text: console.print(text, markup=False, highlight=False),
+                         outputs=_outputs(args))
         if args.print_firmware_config:
             from .external import firmware_config
 
@@ -226,6 +290,7 @@ def _print_summary(result, as_json: bool) -> None:
     s = summary(json.loads((result.run_dir / "run.json").read_text()), result.run_dir)
     if as_json:
         sys.stdout.write(json.dumps(s, indent=2) + "\n")
+        _output_failures(result)
         if not result.ok:
             _status(s, False)
         return
@@ -234,8 +299,19 @@ def _print_summary(result, as_json: bool) -> None:
     if table is not None:
         out.print(table)
     out.print(autopilot_line(s), markup=False, highlight=False, soft_wrap=True)
+    _output_failures(result)
     _status(s, result.ok, out)
     out.print(f"run folder: {s['run_dir']}", markup=False, highlight=False, soft_wrap=True)
+
+
+def _output_failures(result) -> None:
+    """An output that stopped (a ground station gone, FlightGear's port refused): the flight
+    flew on without it; said on stderr, one line each."""
+    from rich.console import Console
+
+    for name, why in result.outputs.get("failures", {}).items():
+        Console(stderr=True).print(f"pil-run: output {name} stopped: {why}", style="yellow",
+                                   markup=False, highlight=False, soft_wrap=True)
 
 
 def _status(s: dict, ok: bool, out=None) -> None:
@@ -250,12 +326,32 @@ def _status(s: dict, ok: bool, out=None) -> None:
         options.error(Console(stderr=True), text)
 
 
+def _outputs(a) -> list:
+    """The outputs the command line asks for: ground stations, FlightGear."""
+    out = []
+    if a.gcs:
+        from .gcs import GcsOutput
+
+        out.append(GcsOutput(a.gcs))
+    if a.flightgear:
+        from .flightgear import FlightGearOutput
+
+        out.append(FlightGearOutput(a.flightgear, a.flightgear_version))
+    return out
+
+
 def _run_with_progress(sc, opt, console, quiet: bool):
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from .bench import run
 
     if quiet:
+        return run(sc, opt)
+    # the live view shows the progress too; px4 HITL is paced by the wall clock whatever --pace
+    if opt.pace == "realtime" or (opt.autopilot == "px4" and opt.link == "serial"):
+        from .live import LiveView
+
+        opt.outputs.append(LiveView(console))
         return run(sc, opt)
     bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                    TextColumn("{task.completed}/{task.total} steps"), TimeElapsedColumn(),

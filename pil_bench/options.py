@@ -8,6 +8,8 @@ import argparse
 from .errors import ConfigError
 
 PACES = ("lockstep", "realtime")  # pil-run --pace (here, so that --help imports no numerics)
+# pil-run --autopilot: the profiles of pil_bench/autopilot/, one module each of that name
+AUTOPILOTS = ("pil", "px4")
 
 
 def error(console, text: str) -> None:

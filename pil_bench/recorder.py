@@ -127,7 +127,13 @@ def check_folder(path: Path, flag: str = "--out") -> None:
 
 
 class Recorder:
-    def __init__(self, run_dir: Path, columns: list[str], info: dict, tlog: bool = True) -> None:
+    """The tlog is stamped in simulated time (docs/outputs.md): the run's start is its time 0,
+    the frames of step k carry t_k = k dt after it, in lockstep as at realtime pacing; the
+    frames before the first step (handshake, parameters) carry time 0, when the simulation has
+    not yet begun. Wall-clock time stays in the step rows (t_send, t_recv)."""
+
+    def __init__(self, run_dir: Path, columns: list[str], info: dict, tlog: bool = True,
+                 dt: float | None = None) -> None:
         """``tlog``: keep mavlink.tlog (without it, the frames go nowhere)."""
         self.dir = run_dir
         self.columns = columns
@@ -152,13 +158,18 @@ class Recorder:
             raise StorageError(f"cannot start the run folder {self.dir}: {err.strerror} "
                                f"(nothing was flown)") from None
         self._last_flush = time.monotonic()
+        self.epoch_us = int(time.time() * 1e6)  # simulated time 0, in Unix microseconds
+        self._dt = dt
+        self._tlog_us = self.epoch_us
 
-    def _refused(self, what: str, err: OSError) -> StorageError:
+    def refused(self, what: str, err: OSError) -> StorageError:
+        """The error that stops a flight when the disk refuses a write of its folder."""
         return StorageError(f"the disk refused to write {what} ({err.strerror or err}): the "
                             f"flight stopped there, every row flown before is on disk")
 
     def row(self, values: list) -> None:
-        """One step's row, written now: a flown step is a step on disk."""
+        """One step's row, its time t first, written now: a flown step is a step on disk. The
+        tlog's frames that follow are the next step's."""
         data = array("d", values).tobytes()
         try:
             done = os.write(self._fd, data)
@@ -166,24 +177,32 @@ class Recorder:
                 done += os.write(self._fd, data[done:])
         except OSError as err:
             os.ftruncate(self._fd, self.rows * self._row_bytes)  # no row cut short on disk
-            raise self._refused("steps.bin", err) from None
+            raise self.refused("steps.bin", err) from None
         self.rows += 1
+        if self._dt is not None:
+            self._tlog_us = self.epoch_us + int(round((values[0] + self._dt) * 1e6))
         now = time.monotonic()
         if now - self._last_flush > 1.0:
             self.flush()
             self._last_flush = now
 
-    def tlog(self, frames, stamp_us: int | None = None) -> None:
+    def tlog(self, frames, t: float | None = None) -> None:
         """Append MAVLink frames (bytes as pymavlink packed or received them) in tlog form: each
-        frame preceded by its 64-bit big-endian wall-clock time in microseconds."""
+        frame preceded by its 64-bit big-endian time in Unix microseconds, the simulated time
+        ``t`` (s) or, without it, the step's in flight (without a ``dt``: wall-clock time)."""
         if self._tlog is None:
             return
-        us = int(time.time() * 1e6) if stamp_us is None else stamp_us
+        if t is not None:
+            us = self.epoch_us + int(round(t * 1e6))
+        elif self._dt is not None:
+            us = self._tlog_us
+        else:
+            us = int(time.time() * 1e6)
         head = struct.pack(">Q", us)
         try:
             self._tlog.write(b"".join(head + f for f in frames))
         except OSError as err:
-            raise self._refused("mavlink.tlog", err) from None
+            raise self.refused("mavlink.tlog", err) from None
 
     def flush(self) -> None:
         if self._tlog is None:
@@ -191,7 +210,7 @@ class Recorder:
         try:
             self._tlog.flush()
         except OSError as err:
-            raise self._refused("mavlink.tlog", err) from None
+            raise self.refused("mavlink.tlog", err) from None
 
     def write_file(self, name: str, text: str) -> Path:
         """A small file of the run folder (e.g. the autopilot's airframe), or StorageError."""
@@ -199,7 +218,7 @@ class Recorder:
         try:
             path.write_text(text)
         except OSError as err:
-            raise self._refused(name, err) from None
+            raise self.refused(name, err) from None
         return path
 
     def note(self, **fields) -> None:
@@ -208,7 +227,7 @@ class Recorder:
         try:
             write_json(self.dir / "run.json", self.info)
         except OSError as err:
-            raise self._refused("run.json", err) from None
+            raise self.refused("run.json", err) from None
 
     def _close(self) -> str:
         """Close the step file and the tlog; "" or what the tlog lost."""

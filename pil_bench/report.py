@@ -29,10 +29,12 @@ def summary(info: dict, run_dir: Path) -> dict:
         "scenario": info["scenario"]["name"], "controller": info["controller"]["name"],
         "param_set": info["controller"].get("param_set"), "rate_hz": info.get("rate_hz"),
         "seed": info.get("seed"),
-        "autopilot": {"external": ap.get("external"), "pid": ap.get("pid"),
-                      "where": ap.get("where"),
-                      # what it says it is: STATUSTEXT "pil-fw <controller> <set> <impl>"
-                      "reports": (reported.get("statustext") or "no identity")
+        "autopilot": {"profile": ap.get("profile", "pil"), "external": ap.get("external"),
+                      "pid": ap.get("pid"), "where": ap.get("where"),
+                      # what it says it is: STATUSTEXT "pil-fw <controller> <set> <impl>", or
+                      # (--autopilot px4) its HEARTBEAT's autopilot
+                      "reports": (reported.get("statustext") or reported.get("autopilot")
+                                  or "no identity")
                       if isinstance(reported, dict) else reported,
                       "impl": ((reported.get("identity") or {}).get("impl")
                                if isinstance(reported, dict) else None)},
@@ -46,17 +48,19 @@ def summary(info: dict, run_dir: Path) -> dict:
 
 def autopilot_line(s: dict) -> str:
     """Which autopilot a run flew, in one line: the loopback one (its implementation and
-    process) or an external one (where)."""
+    process) or an external one (where); its profile named unless it is ``pil``."""
     ap = s["autopilot"]
+    profile = ap.get("profile", "pil")
+    head = "autopilot" if profile == "pil" else f"autopilot ({profile})"
     if ap["external"]:
         said = f"; it reports {ap['reports']!r}" if ap["reports"] else ""
-        return f"autopilot: external, on {ap['where']}{said}"
+        return f"{head}: external, on {ap['where']}{said}"
     who = f"loopback, {ap['impl']}" if ap["impl"] else "loopback"
     if not ap["pid"]:
-        return f"autopilot: {who}, not started ({ap['where']})"
+        return f"{head}: {who}, not started ({ap['where']})"
     if ap["where"].startswith("inproc"):
-        return f"autopilot: {who}, inside the bench's process {ap['pid']} ({ap['where']})"
-    return f"autopilot: {who}, process {ap['pid']} started by the bench, over {ap['where']}"
+        return f"{head}: {who}, inside the bench's process {ap['pid']} ({ap['where']})"
+    return f"{head}: {who}, process {ap['pid']} started by the bench, over {ap['where']}"
 
 
 def summary_table(s: dict) -> Table | None:

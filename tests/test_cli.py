@@ -181,7 +181,8 @@ def test_inproc_names_the_bench_process_and_json_is_the_whole_stdout(pil_run, tm
     assert code == 0 and stderr == ""
     s = json.loads(stdout)  # nothing else on stdout
     info = json.loads((Path(s["run_dir"]) / "run.json").read_text())
-    assert s["autopilot"] == {"external": False, "pid": os.getpid(), "where": "inproc",
+    assert s["autopilot"] == {"profile": "pil", "external": False, "pid": os.getpid(),
+                              "where": "inproc",
                               "reports": "pil-fw fcs1 25hz python", "impl": "python"}
     assert (s["status"], s["steps_flown"], s["steps"]) == ("completed", 25, 25)
     assert s["ise"] == info["metrics"]["ise"] and s["iadu"] == info["metrics"]["iadu"]

@@ -10,6 +10,7 @@ runs everywhere."""
 
 import json
 import os
+import re
 import resource
 import signal
 import subprocess
@@ -89,15 +90,17 @@ def _limited(limit: int):
 
 def test_a_file_size_limit_stops_the_flight_at_the_first_refused_write(tmp_path):
     """RLIMIT_FSIZE makes the kernel refuse a write past 200 kB (EFBIG), as a full disk would:
-    steps.bin reaches it first. One line says so; the rows written before stay readable and are
-    the steps flown; exit status 74."""
+    steps.bin or mavlink.tlog reaches it first (the tlog carries the GCS stream's messages too,
+    so which one depends on the run's outputs). One line says so; the rows written before stay
+    readable and are the steps flown; exit status 74."""
     out = subprocess.run([sys.executable, "-m", "pil_bench.cli", "scenario2", "--link", "udp",
                           "--quiet", "--out", str(tmp_path)], capture_output=True, text=True,
                          timeout=120, preexec_fn=_limited(200_000))
     assert out.returncode == EX_IOERR, out.stderr
     assert "Traceback" not in out.stderr
     (line,) = [x for x in out.stderr.splitlines() if x.startswith("failed: ")]
-    assert "the disk refused to write steps.bin (File too large): the flight stopped there" in line
+    assert re.search(r"the disk refused to write (steps\.bin|mavlink\.tlog) \(File too large\): "
+                     r"the flight stopped there", line), line
     folder = _folder(tmp_path)
     info = json.loads((folder / "run.json").read_text())
     assert info["status"] == "failed" and info["reason"] in line
@@ -175,3 +178,53 @@ def test_a_disk_that_fills_during_the_flight(tmp_path, reserve_taken):
     else:
         assert r["unrecorded"] is None and info["exit_status"] == EX_IOERR
         assert info["metrics"]["ise"]["x"] > 0  # the whole run.json, from the rows on disk
+
+
+PX4_RUN = [sys.executable, "-m", "pil_bench.cli", "scenario1", "--autopilot", "px4", "--link",
+           "tcp", "--emulation-gps-check", "0.3", "--px4-end", "disarm", "--quiet"]
+
+
+def test_sigterm_finishes_a_px4_run_folder_and_stops_its_emulation(tmp_path):
+    """The px4 profile's loop (autopilot/px4.py) is stopped as the pil one is: SIGTERM in the
+    mission ends it, the PX4 emulation the bench started is stopped, run.json says interrupted
+    with the rows flown, events.jsonl and the tlog are kept."""
+    proc = subprocess.Popen(PX4_RUN + ["--duration", "60", "--out", str(tmp_path)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    children = []
+    while time.monotonic() < deadline:  # until mission rows are on disk
+        binary = list(tmp_path.glob("*/steps.bin"))
+        children = children or _autopilots_of(proc.pid)
+        if binary and binary[0].stat().st_size > 0 and children:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + signal.SIGTERM, err
+    assert "Traceback" not in err
+    folder = _folder(tmp_path)
+    info = json.loads((folder / "run.json").read_text())
+    assert (info["status"], info["exit_status"]) == ("interrupted", 128 + signal.SIGTERM)
+    assert info["reason"].startswith(f"terminated by signal {signal.SIGTERM} (")
+    assert 0 < info["rows"] == len(read_steps(folder)["t"]) < info["steps"]
+    assert info["px4"]["phases"].get("mission") is not None
+    for name in ("steps.parquet", "events.jsonl", "mavlink.tlog"):
+        assert (folder / name).is_file(), name
+    assert children and all(_gone(pid) for pid in children)
+
+
+def test_a_file_size_limit_stops_a_px4_flight_with_its_folder_finished(tmp_path):
+    """The px4 profile writes rows, the tlog and events.jsonl: whichever the disk refuses first
+    stops the flight (exit status 74), the rows written before kept and counted."""
+    out = subprocess.run(PX4_RUN + ["--duration", "60", "--out", str(tmp_path)],
+                         capture_output=True, text=True, timeout=180,
+                         preexec_fn=_limited(200_000))
+    assert out.returncode == EX_IOERR, out.stderr
+    assert "Traceback" not in out.stderr
+    folder = _folder(tmp_path)
+    info = json.loads((folder / "run.json").read_text())
+    assert (info["status"], info["exit_status"]) == ("failed", EX_IOERR)
+    assert re.search(r"the disk refused to write (steps\.bin|mavlink\.tlog|events\.jsonl) "
+                     r"\(File too large\)", info["reason"]), info["reason"]
+    rows = len(read_steps(folder)["t"]) if info["rows"] else 0
+    assert info["rows"] == rows < info["steps"]

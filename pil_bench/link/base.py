@@ -28,6 +28,8 @@ class FirmwareSpec:
     log_file: Path | None = None  # pil-fw's stderr goes here
     signing_key: Path | None = None  # MAVLink 2 signing key file, the same on both sides
     program: tuple[str, ...] = ()  # the command before the flags; empty: firmware_stub here
+    behave: str | None = None  # pil-fw --behave: whose rules it follows (None: our contract)
+    extra: list = field(default_factory=list)  # further pil-fw options (the PX4 emulation's)
 
     def argv(self, *transport_args: str) -> list[str]:
         program = self.program or (sys.executable, "-m", "firmware_stub.main")
@@ -42,7 +44,9 @@ class FirmwareSpec:
             cmd.append("--no-internals")
         if self.signing_key is not None:
             cmd += ["--signing-key", str(self.signing_key)]  # the path, never the key itself
-        return cmd
+        if self.behave is not None:
+            cmd += ["--behave", self.behave]
+        return cmd + list(self.extra)
 
 
 class Link:
