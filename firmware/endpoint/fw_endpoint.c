@@ -1,0 +1,476 @@
+/* firmware_stub/endpoint.py in C, over the MAVLink C library that mavgen generates at build
+ * time (framing, CRC-16/MCRF4XX with CRC_EXTRA, MAVLink 2 signing with its SHA-256). */
+#include "fw_endpoint.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <string.h>
+
+#define MAVLINK_COMM_NUM_BUFFERS 1
+#include "common/mavlink.h"
+
+#define ARMED_MODE (MAV_MODE_FLAG_SAFETY_ARMED | MAV_MODE_FLAG_HIL_ENABLED)
+/* DEBUG_FLOAT_ARRAY arrays one answer may hold: the internals, then the budget. */
+#define MAX_ARRAYS ((FW_MAX_INTERNALS + FW_DEBUG_ARRAY_LEN - 1) / FW_DEBUG_ARRAY_LEN + 1)
+
+const char *const fw_reject_names[FW_REJ_COUNT] = {
+    "bad_frames", "bad_signature", "foreign_id", "foreign_target", "garbage_bytes", "mavlink1",
+    "param_read_only", "param_refused", "param_set_in_flight", "replayed", "unknown_message",
+    "unknown_param", "unsigned",
+};
+
+struct fw_endpoint {
+    fw_endpoint_config cfg;
+    const fw_fcs *fcs;
+    float fcs_id;
+    mavlink_status_t rx_status, tx_status;
+    mavlink_message_t rx_buf, rx_msg;
+    mavlink_signing_t signing;
+    mavlink_signing_streams_t streams;
+    int signing_on;
+    int has_peer;
+    uint8_t peer_sys, peer_comp;
+    int has_last;
+    uint64_t last_usec;            /* time_usec of the last HIL_SENSOR answered */
+    uint32_t steps, replayed, stale;
+    uint32_t rejected[FW_REJ_COUNT];
+    uint32_t partial;              /* bytes of the frame being read */
+    /* The answer of the last step, kept to answer a re-sent step again. */
+    mavlink_message_t answer[MAX_ARRAYS + 1];
+    int n_answer;
+    uint8_t answer_bytes[(MAX_ARRAYS + 1) * MAVLINK_MAX_PACKET_LEN];
+    size_t answer_len;
+    /* the instruction budget of the step being parsed */
+    uint32_t seg_start, parse_ticks;
+    uint8_t out[FW_OUT_CAP];
+    size_t out_len;
+};
+
+static fw_endpoint the_endpoint;
+
+/* A MAVLink char[n] field: NUL-padded, no NUL when all n are used. */
+static void char_field(char *dst, const char *src, size_t n)
+{
+    size_t i = 0;
+    for (; i < n && src[i]; i++)
+        dst[i] = src[i];
+    for (; i < n; i++)
+        dst[i] = 0;
+}
+
+fw_endpoint *fw_endpoint_instance(void) { return &the_endpoint; }
+
+static void reject(fw_endpoint *ep, enum fw_reject why, uint32_t n) { ep->rejected[why] += n; }
+
+static uint32_t ticks_now(const fw_endpoint *ep)
+{
+    return ep->cfg.counter ? ep->cfg.counter->ticks() : 0u;
+}
+
+static uint32_t ticks_since(const fw_endpoint *ep, uint32_t start)
+{
+    return ep->cfg.counter ? (ep->cfg.counter->ticks() - start) & ep->cfg.counter->mask : 0u;
+}
+
+void fw_endpoint_init(fw_endpoint *ep, const fw_endpoint_config *cfg)
+{
+    memset(ep, 0, sizeof *ep);
+    ep->cfg = *cfg;
+    ep->fcs = fw_core_fcs(cfg->core);
+    for (int i = 0; i < fw_fcs_count(); i++)
+        if (fw_fcs_at(i) == ep->fcs)
+            ep->fcs_id = (float)i;
+    if (cfg->signing_key) {
+        memcpy(ep->signing.secret_key, cfg->signing_key, sizeof ep->signing.secret_key);
+        ep->signing.flags = MAVLINK_SIGNING_FLAG_SIGN_OUTGOING;
+        ep->signing.link_id = 0;
+        ep->signing.timestamp = cfg->signing_timestamp;
+        ep->signing.accept_unsigned_callback = NULL; /* unsigned frames are refused */
+        ep->rx_status.signing = ep->tx_status.signing = &ep->signing;
+        ep->rx_status.signing_streams = ep->tx_status.signing_streams = &ep->streams;
+        ep->signing_on = 1;
+    }
+}
+
+/* mavlink_msg_*_pack_status finalises into ep->tx_status: sequence number, signature. */
+static void emit(fw_endpoint *ep, const mavlink_message_t *msg)
+{
+    if (ep->out_len + MAVLINK_MAX_PACKET_LEN <= sizeof ep->out)
+        ep->out_len += mavlink_msg_to_send_buffer(ep->out + ep->out_len, msg);
+}
+
+/* A message packed before (cached) packed again: a fresh sequence number and signature. */
+static void refinalize(fw_endpoint *ep, mavlink_message_t *msg)
+{
+    const mavlink_msg_entry_t *e = mavlink_get_msg_entry(msg->msgid);
+    mavlink_finalize_message_buffer(msg, FW_SYSID, FW_COMPID, &ep->tx_status, e->min_msg_len,
+                                    e->max_msg_len, e->crc_extra);
+}
+
+static void heartbeat_msg(fw_endpoint *ep)
+{
+    mavlink_message_t msg;
+    mavlink_msg_heartbeat_pack_status(FW_SYSID, FW_COMPID, &ep->tx_status, &msg,
+                                      MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_GENERIC,
+                                      ARMED_MODE | MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 0,
+                                      MAV_STATE_ACTIVE);
+    emit(ep, &msg);
+}
+
+size_t fw_endpoint_heartbeat(fw_endpoint *ep, const uint8_t **out)
+{
+    ep->out_len = 0;
+    heartbeat_msg(ep);
+    *out = ep->out;
+    return ep->out_len;
+}
+
+int fw_endpoint_has_peer(const fw_endpoint *ep) { return ep->has_peer; }
+int fw_endpoint_partial(const fw_endpoint *ep) { return ep->partial > 0; }
+
+void fw_endpoint_line_quiet(fw_endpoint *ep)
+{
+    if (ep->partial) {
+        reject(ep, FW_REJ_GARBAGE_BYTES, ep->partial);
+        ep->partial = 0;
+        ep->rx_status.parse_state = MAVLINK_PARSE_STATE_IDLE; /* signing streams are kept */
+    }
+}
+
+/* ---- the step ------------------------------------------------------------------------------ */
+
+static void control(fw_endpoint *ep, uint64_t time_usec)
+{
+    float motors[4], controls[16] = {0};
+    float vals[FW_MAX_INTERNALS];
+    fw_wrench w = {0};
+    uint32_t t0 = ticks_now(ep), control_ticks, pack_ticks;
+    int armed = fw_core_control(ep->cfg.core, motors, &w);
+    int n_vals = ep->cfg.internals ? fw_core_internals(ep->cfg.core, vals) : 0;
+    control_ticks = ticks_since(ep, t0);
+    t0 = ticks_now(ep);
+    ep->steps++;
+    ep->n_answer = 0;
+    for (int k = 0; k * FW_DEBUG_ARRAY_LEN < n_vals; k++) {
+        float data[FW_DEBUG_ARRAY_LEN];
+        char name[10] = {0};
+        for (int i = 0; i < FW_DEBUG_ARRAY_LEN; i++) {
+            int j = k * FW_DEBUG_ARRAY_LEN + i;
+            /* NaN, "no signal", not 0 in unused slots (as firmware_stub) */
+            data[i] = j < n_vals ? vals[j] : NAN;
+        }
+        char_field(name, ep->fcs->name, sizeof name);
+        mavlink_msg_debug_float_array_pack_status(FW_SYSID, FW_COMPID, &ep->tx_status,
+                                                  &ep->answer[ep->n_answer++], time_usec, name,
+                                                  (uint16_t)k, data);
+    }
+    memcpy(controls, motors, sizeof motors);
+    controls[4] = w.u_z;
+    controls[5] = w.u_phi;
+    controls[6] = w.u_theta;
+    controls[7] = w.u_psi;
+    mavlink_message_t act;
+    mavlink_msg_hil_actuator_controls_pack_status(
+        FW_SYSID, FW_COMPID, &ep->tx_status, &act, time_usec, controls,
+        armed ? ARMED_MODE : MAV_MODE_FLAG_HIL_ENABLED, HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP);
+    pack_ticks = ticks_since(ep, t0);
+    if (ep->cfg.counter) {
+        /* Before HIL_ACTUATOR_CONTROLS, whose arrival completes the step for the host. Its own
+         * packing is not in the pack figure: it is packed after it is measured. */
+        float data[FW_DEBUG_ARRAY_LEN];
+        float per = ep->cfg.counter->ticks_per_instruction;
+        for (int i = 0; i < FW_DEBUG_ARRAY_LEN; i++)
+            data[i] = NAN;
+        data[0] = roundf((float)ep->parse_ticks / per);
+        data[1] = roundf((float)control_ticks / per);
+        data[2] = roundf((float)pack_ticks / per);
+        mavlink_msg_debug_float_array_pack_status(FW_SYSID, FW_COMPID, &ep->tx_status,
+                                                  &ep->answer[ep->n_answer++], time_usec,
+                                                  FW_BUDGET_NAME, 0, data);
+    }
+    ep->answer[ep->n_answer++] = act;
+    ep->answer_len = 0;
+    for (int k = 0; k < ep->n_answer; k++)
+        ep->answer_len += mavlink_msg_to_send_buffer(ep->answer_bytes + ep->answer_len,
+                                                     &ep->answer[k]);
+    memcpy(ep->out + ep->out_len, ep->answer_bytes, ep->answer_len);
+    ep->out_len += ep->answer_len;
+}
+
+static void answer_again(fw_endpoint *ep)
+{
+    ep->replayed++;
+    if (!ep->signing_on) { /* the same bytes: the same sequence numbers, as firmware_stub */
+        memcpy(ep->out + ep->out_len, ep->answer_bytes, ep->answer_len);
+        ep->out_len += ep->answer_len;
+        return;
+    }
+    for (int k = 0; k < ep->n_answer; k++) { /* the same bytes again would be a replay */
+        refinalize(ep, &ep->answer[k]);
+        emit(ep, &ep->answer[k]);
+    }
+}
+
+/* ---- parameters (docs/link.md, "Parameters"; mavhil/params.py) ----------------------------- */
+
+static int param_count(const fw_endpoint *ep) { return ep->fcs->n_params + 2; }
+
+static void param_entry(const fw_endpoint *ep, int index, char id[16], float *value)
+{
+    int n = ep->fcs->n_params;
+    memset(id, 0, 16);
+    if (index < n) {
+        char_field(id, ep->fcs->param_names[index], 16);
+        *value = fw_core_params(ep->cfg.core)[index];
+    } else if (index == n) {
+        memcpy(id, "FW_FCS_ID", 9);
+        *value = ep->fcs_id;
+    } else {
+        memcpy(id, "FW_RATE_HZ", 10);
+        *value = ep->cfg.rate_hz;
+    }
+}
+
+static void param_value(fw_endpoint *ep, int index)
+{
+    char id[16];
+    float value;
+    mavlink_message_t msg;
+    param_entry(ep, index, id, &value);
+    mavlink_msg_param_value_pack_status(FW_SYSID, FW_COMPID, &ep->tx_status, &msg, id, value,
+                                        MAV_PARAM_TYPE_REAL32, (uint16_t)param_count(ep),
+                                        (uint16_t)index);
+    emit(ep, &msg);
+}
+
+/* param_id as text: char[16], NUL-padded unless all 16 are used. */
+static int param_lookup(const fw_endpoint *ep, const char raw[16])
+{
+    char want[17] = {0}, id[16];
+    float value;
+    memcpy(want, raw, 16);
+    for (int i = 0; i < param_count(ep); i++) {
+        param_entry(ep, i, id, &value);
+        if (strncmp(id, want, 16) == 0)
+            return i;
+    }
+    return -1;
+}
+
+static void param_list(fw_endpoint *ep)
+{
+    char text[50] = {0};
+    mavlink_message_t msg;
+    snprintf(text, sizeof text, "pil-fw %s %s %s", ep->cfg.controller, ep->cfg.param_set,
+             ep->cfg.impl);
+    mavlink_msg_statustext_pack_status(FW_SYSID, FW_COMPID, &ep->tx_status, &msg,
+                                       MAV_SEVERITY_INFO, text, 0, 0);
+    emit(ep, &msg);
+    for (int i = 0; i < param_count(ep); i++)
+        param_value(ep, i);
+}
+
+static void param_read(fw_endpoint *ep, int index, const char id[16])
+{
+    if (index < 0)
+        index = param_lookup(ep, id);
+    if (index < 0 || index >= param_count(ep)) {
+        reject(ep, FW_REJ_UNKNOWN_PARAM, 1);
+        return;
+    }
+    param_value(ep, index);
+}
+
+static void param_set(fw_endpoint *ep, const char id[16], float value)
+{
+    int index = param_lookup(ep, id);
+    if (index < 0) {
+        reject(ep, FW_REJ_UNKNOWN_PARAM, 1);
+        return;
+    }
+    if (index >= ep->fcs->n_params)
+        reject(ep, FW_REJ_PARAM_READ_ONLY, 1);
+    else if (ep->steps) /* the controller is flying: its gains stay as they are */
+        reject(ep, FW_REJ_PARAM_SET_IN_FLIGHT, 1);
+    else if (fw_core_set_param(ep->cfg.core, ep->fcs->param_names[index], value) != 0)
+        reject(ep, FW_REJ_PARAM_REFUSED, 1); /* a value the controller refuses: the old stays */
+    param_value(ep, index);
+}
+
+/* ---- one message --------------------------------------------------------------------------- */
+
+static int stale(fw_endpoint *ep, uint64_t time_usec)
+{
+    if (ep->has_last && time_usec < ep->last_usec) {
+        ep->stale++;
+        return 1;
+    }
+    return 0;
+}
+
+static void handle(fw_endpoint *ep, const mavlink_message_t *m)
+{
+    fw_core *c = ep->cfg.core;
+    if (m->magic == MAVLINK_STX_MAVLINK1) { /* both sides speak MAVLink 2 only */
+        reject(ep, FW_REJ_MAVLINK1, 1);
+        return;
+    }
+    if (m->msgid == MAVLINK_MSG_ID_HEARTBEAT) {
+        if (!ep->has_peer) {
+            ep->has_peer = 1;
+            ep->peer_sys = m->sysid;
+            ep->peer_comp = m->compid;
+            heartbeat_msg(ep);
+        } else if (m->sysid != ep->peer_sys || m->compid != ep->peer_comp) {
+            reject(ep, FW_REJ_FOREIGN_ID, 1);
+        }
+        return;
+    }
+    /* only the simulator we shook hands with steers this autopilot */
+    if (!ep->has_peer || m->sysid != ep->peer_sys || m->compid != ep->peer_comp) {
+        reject(ep, FW_REJ_FOREIGN_ID, 1);
+        return;
+    }
+    switch (m->msgid) {
+    case MAVLINK_MSG_ID_HIL_SENSOR: {
+        uint64_t t = mavlink_msg_hil_sensor_get_time_usec(m);
+        if (ep->has_last && t == ep->last_usec) { /* re-sent or duplicated: computed once */
+            answer_again(ep);
+            return;
+        }
+        if (stale(ep, t))
+            return;
+        fw_est_sensor(c, mavlink_msg_hil_sensor_get_xgyro(m), mavlink_msg_hil_sensor_get_ygyro(m),
+                      mavlink_msg_hil_sensor_get_zgyro(m));
+        ep->has_last = 1;
+        ep->last_usec = t;
+        ep->parse_ticks += ticks_since(ep, ep->seg_start);
+        control(ep, t);
+        ep->parse_ticks = 0;
+        ep->seg_start = ticks_now(ep);
+        return;
+    }
+    case MAVLINK_MSG_ID_HIL_GPS: {
+        mavlink_hil_gps_t g;
+        mavlink_msg_hil_gps_decode(m, &g);
+        if (!stale(ep, g.time_usec))
+            fw_est_gps(c, g.lat, g.lon, g.alt, g.vn, g.ve, g.vd);
+        return;
+    }
+    case MAVLINK_MSG_ID_HIL_STATE_QUATERNION: {
+        mavlink_hil_state_quaternion_t s;
+        mavlink_msg_hil_state_quaternion_decode(m, &s);
+        if (!stale(ep, s.time_usec))
+            fw_est_attitude(c, s.attitude_quaternion);
+        return;
+    }
+    case MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: {
+        mavlink_set_position_target_local_ned_t t;
+        mavlink_msg_set_position_target_local_ned_decode(m, &t);
+        if (t.target_system != FW_SYSID) {
+            reject(ep, FW_REJ_FOREIGN_TARGET, 1);
+            return;
+        }
+        const float pos[3] = {t.x, t.y, t.z}, vel[3] = {t.vx, t.vy, t.vz};
+        const float acc[3] = {t.afx, t.afy, t.afz};
+        fw_est_target(c, pos, vel, acc, t.yaw, t.yaw_rate);
+        return;
+    }
+    case MAVLINK_MSG_ID_SET_GPS_GLOBAL_ORIGIN: {
+        mavlink_set_gps_global_origin_t o;
+        mavlink_msg_set_gps_global_origin_decode(m, &o);
+        if (o.target_system != FW_SYSID) {
+            reject(ep, FW_REJ_FOREIGN_TARGET, 1);
+            return;
+        }
+        fw_est_origin(c, o.latitude, o.longitude, o.altitude);
+        return;
+    }
+    case MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
+        if (mavlink_msg_param_request_list_get_target_system(m) != FW_SYSID)
+            reject(ep, FW_REJ_FOREIGN_TARGET, 1);
+        else
+            param_list(ep);
+        return;
+    case MAVLINK_MSG_ID_PARAM_REQUEST_READ: {
+        mavlink_param_request_read_t r;
+        mavlink_msg_param_request_read_decode(m, &r);
+        if (r.target_system != FW_SYSID)
+            reject(ep, FW_REJ_FOREIGN_TARGET, 1);
+        else
+            param_read(ep, r.param_index, r.param_id);
+        return;
+    }
+    case MAVLINK_MSG_ID_PARAM_SET: {
+        mavlink_param_set_t s;
+        mavlink_msg_param_set_decode(m, &s);
+        if (s.target_system != FW_SYSID)
+            reject(ep, FW_REJ_FOREIGN_TARGET, 1);
+        else
+            param_set(ep, s.param_id, s.param_value);
+        return;
+    }
+    default:
+        return;
+    }
+}
+
+/* Why the C library refused a frame, in firmware_stub's words (mavhil's classify_bad). */
+static void refused(fw_endpoint *ep, uint8_t framing, const mavlink_message_t *m)
+{
+    if (m->magic == MAVLINK_STX_MAVLINK1)
+        reject(ep, FW_REJ_MAVLINK1, 1);
+    else if (framing == MAVLINK_FRAMING_BAD_CRC)
+        reject(ep, mavlink_get_msg_entry(m->msgid) ? FW_REJ_BAD_FRAMES : FW_REJ_UNKNOWN_MESSAGE,
+               1);
+    else if (!(m->incompat_flags & MAVLINK_IFLAG_SIGNED))
+        reject(ep, FW_REJ_UNSIGNED, 1);
+    else if (ep->signing.last_status == MAVLINK_SIGNING_STATUS_REPLAY ||
+             ep->signing.last_status == MAVLINK_SIGNING_STATUS_OLD_TIMESTAMP)
+        reject(ep, FW_REJ_REPLAYED, 1); /* signed with the key, timestamp not newer */
+    else
+        reject(ep, FW_REJ_BAD_SIGNATURE, 1);
+}
+
+size_t fw_endpoint_receive(fw_endpoint *ep, const uint8_t *data, size_t n, const uint8_t **out)
+{
+    ep->out_len = 0;
+    ep->seg_start = ticks_now(ep);
+    for (size_t i = 0; i < n; i++) {
+        uint8_t ch = data[i];
+        uint8_t idle = ep->rx_status.parse_state <= MAVLINK_PARSE_STATE_IDLE;
+        if (idle && ch != MAVLINK_STX && ch != MAVLINK_STX_MAVLINK1) {
+            reject(ep, FW_REJ_GARBAGE_BYTES, 1);
+            continue;
+        }
+        uint8_t framing = mavlink_frame_char_buffer(&ep->rx_buf, &ep->rx_status, ch, &ep->rx_msg,
+                                                    NULL);
+        ep->partial = ep->rx_status.parse_state <= MAVLINK_PARSE_STATE_IDLE ? 0 : ep->partial + 1;
+        if (framing == MAVLINK_FRAMING_OK)
+            handle(ep, &ep->rx_msg);
+        else if (framing != MAVLINK_FRAMING_INCOMPLETE)
+            refused(ep, framing, &ep->rx_msg);
+    }
+    ep->parse_ticks += ticks_since(ep, ep->seg_start);
+    *out = ep->out;
+    return ep->out_len;
+}
+
+void fw_endpoint_summary(const fw_endpoint *ep, uint32_t foreign_address, char *buf, size_t cap)
+{
+    size_t len = (size_t)snprintf(buf, cap, "pil-fw: %lu steps answered, %lu answered again, "
+                                  "%lu stale dropped; rejected: ", (unsigned long)ep->steps,
+                                  (unsigned long)ep->replayed, (unsigned long)ep->stale);
+    int any = 0;
+    for (int k = 0; k < FW_REJ_COUNT; k++) {
+        /* foreign_address (the port's count) sorts just before foreign_id */
+        if (k == FW_REJ_FOREIGN_ID && foreign_address && len < cap)
+            len += (size_t)snprintf(buf + len, cap - len, "%sforeign_address %lu",
+                                    any++ ? ", " : "", (unsigned long)foreign_address);
+        if (ep->rejected[k] && len < cap)
+            len += (size_t)snprintf(buf + len, cap - len, "%s%s %lu", any++ ? ", " : "",
+                                    fw_reject_names[k], (unsigned long)ep->rejected[k]);
+    }
+    if (!any && len < cap)
+        snprintf(buf + len, cap - len, "none");
+}
