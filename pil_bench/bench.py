@@ -23,7 +23,9 @@ from . import __version__, disturbances, plant
 from .errors import BenchError, ConfigError, LinkError
 from .hil import mavlink
 from .link import FirmwareSpec, make_link
+from .link.cfirmware import FIRMWARES, IMPL, host_program
 from .link.faults import Faults, FaultyLink
+from .link.qemu import BUDGET_COLUMNS, budget_summary
 from .metrics import percentiles, run_metrics
 from .recorder import Recorder, make_run_dir
 from .rng import stream
@@ -63,6 +65,8 @@ class RunOptions:
     handshake_timeout: float = 15.0  # s without a HEARTBEAT from the autopilot
     faults: dict = field(default_factory=dict)  # fault name -> value, over the scenario's [faults]
     signing_key: Path | None = None  # MAVLink 2 signing key file, given to pil-fw too
+    firmware: str = "python"  # python (pil-fw), c (pil-fw in C), qemu (C on the Cortex-M4F)
+    qemu_channel: str = "semihosting"  # --firmware qemu: semihosting or usart
     progress: Callable[[int, int], None] | None = None
 
 
@@ -163,10 +167,12 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         raise ConfigError("controller", str(err)) from None
     faults = _faults(sc, opt)
     key = _signing_key(opt.signing_key)
+    link_name = _link_name(opt)
     world = World(sc, seed, dt, steps)
     internals = [f"fcs_{n}" for n in fcs_cls.internals] if opt.internals else []
-    columns = COLUMNS + internals + COLUMNS_TIMING
-    run_dir = make_run_dir(opt.out, sc.name, controller, opt.link)
+    budget = list(BUDGET_COLUMNS) if link_name == "qemu" else []
+    columns = COLUMNS + internals + budget + COLUMNS_TIMING
+    run_dir = make_run_dir(opt.out, sc.name, controller, link_name)
     info = {
         "scenario": {"name": sc.name, "file": str(sc.path), "variant": sc.variant,
                      "overrides": sc.overrides, "resolved": sc.data},
@@ -175,7 +181,8 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         "controller": {"name": controller, "param_set": probe.param_set,
                        "overrides": dict(opt.params),  # --param: over the set and the scenario
                        "params": probe.params, "settling_bounds": probe.settling_bounds()},
-        "link": {"transport": opt.link, "external": opt.external, "pace": opt.pace,
+        "firmware": {"impl": "external" if opt.external else IMPL[opt.firmware]},
+        "link": {"transport": link_name, "external": opt.external, "pace": opt.pace,
                  "faults": faults.as_dict() if faults.active else None,
                  "signing": key is not None},
         "rate_hz": rate, "dt_s": dt, "duration_s": duration, "steps": steps, "seed": seed,
@@ -190,7 +197,8 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
                         signing_key=Path(opt.signing_key).resolve() if key else None)
     spec.airframe_file.write_text("[airframe]\n" + "".join(
         f"{k} = {v!r}\n" for k, v in airframe.items()))
-    link = make_link(opt.link, device=opt.device, baud=opt.baud, peer=opt.peer, bind=opt.bind)
+    link = make_link(link_name, device=opt.device, baud=opt.baud, peer=opt.peer, bind=opt.bind,
+                     qemu_channel=opt.qemu_channel)
     if faults.active:
         link = FaultyLink(link, faults, seed)
     session = HostSession(link, rec, opt.answer_timeout, opt.retries, signing_key=key)
@@ -199,11 +207,15 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
     status, reason = "crashed", "unknown"
     t_wall0 = time.perf_counter()
     try:
+        if opt.firmware == "c" and not opt.external:
+            spec.program = host_program()
         link.open(None if opt.external else spec)
+        info["firmware"].update(getattr(link, "firmware_info", dict)())
         info["link"]["endpoint"] = link.describe()
         session.handshake(HOME, opt.handshake_timeout)
         timing["loop_start"] = time.perf_counter()
-        status, reason = _loop(world, session, rec, rows, timing, opt, dt, steps, len(internals))
+        status, reason = _loop(world, session, rec, rows, timing, opt, dt, steps, len(internals),
+                               len(budget))
     except KeyboardInterrupt:
         status, reason = "interrupted", f"stopped by the user (Ctrl-C) after {len(rows)} steps"
     except BenchError as err:
@@ -222,12 +234,15 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         metrics = run_metrics(cols) if rows else {}
         timing.update(_timing(cols, len(rows), wall, loop, session))
         timing["autopilot"] = _autopilot_counts(link, spec.log_file)
-        rec.finish(status, reason, metrics=metrics, timing=timing)
+        if budget:
+            info["firmware"]["budget"] = budget_summary(cols, rate, info["firmware"].get("size"))
+        rec.finish(status, reason, metrics=metrics, timing=timing, firmware=info["firmware"])
     return RunResult(run_dir, status, reason, metrics, timing)
 
 
 def _loop(world: World, session: HostSession, rec: Recorder, rows: list, timing: dict,
-          opt: RunOptions, dt: float, steps: int, n_internals: int) -> tuple[str, str]:
+          opt: RunOptions, dt: float, steps: int, n_internals: int,
+          n_budget: int = 0) -> tuple[str, str]:
     p = world.params
     state = world.state
     cmd = [0.0, 0.0, 0.0, 0.0]
@@ -240,6 +255,7 @@ def _loop(world: World, session: HostSession, rec: Recorder, rows: list, timing:
     failsafe = ""
     t_start = time.perf_counter() + (0.05 if realtime else 0.0)
     nan_internals = [math.nan] * n_internals
+    nan_budget = [math.nan] * n_budget
     progress = opt.progress
     for k in range(steps):
         t = k * dt
@@ -287,9 +303,11 @@ def _loop(world: World, session: HostSession, rec: Recorder, rows: list, timing:
             t_recv = ans.t_recv
             vals = ans.internals[:n_internals]
             internals = vals + nan_internals[len(vals):]
+            spent = ans.budget[:n_budget]
+            internals += spent + nan_budget[len(spent):]
         else:
             t_recv = math.nan
-            internals = nan_internals
+            internals = nan_internals + nan_budget
         u = plant.rotor_wrench(_clip_speeds(cmd, p), p)[:4]
         rates = plant.body_rates(state)
         # Positions, velocities, accelerations, forces and position errors are logged with z
@@ -396,6 +414,24 @@ def _autopilot_counts(link, log_file: Path) -> dict | None:
             return {"steps": int(m.group(1)), "answered_again": int(m.group(2)),
                     "stale": int(m.group(3)), "rejected": rejected}
     return None
+
+
+def _link_name(opt: RunOptions) -> str:
+    """The transport: --firmware qemu flies over QEMU's; c needs one to a process of its own."""
+    if opt.firmware not in FIRMWARES:
+        raise ConfigError("--firmware", f"must be one of {', '.join(FIRMWARES)}, got "
+                          f"{opt.firmware!r}")
+    if opt.firmware == "qemu":
+        if opt.link not in ("inproc", "qemu"):
+            raise ConfigError("--firmware", f"qemu flies over QEMU's own channel (--qemu-channel "
+                              f"semihosting or usart), not --link {opt.link}")
+        return "qemu"
+    if opt.link == "qemu":
+        raise ConfigError("--link", "qemu runs the C firmware image: give --firmware qemu")
+    if opt.firmware == "c" and opt.link == "inproc" and not opt.external:
+        raise ConfigError("--firmware", "c runs as a process of its own: give --link udp or "
+                          "serial (inproc hosts the Python autopilot)")
+    return opt.link
 
 
 def _faults(sc: Scenario, opt: RunOptions) -> Faults:

@@ -106,6 +106,13 @@ def build_parser() -> argparse.ArgumentParser:
     for name, (_, _, text) in FAULT_FIELDS.items():
         faults.add_argument("--" + name.replace("_", "-"), type=float, default=None,
                             metavar="MS" if name.endswith("_ms") else "P", help=text)
+    p.add_argument("--firmware", choices=("python", "c", "qemu"), default="python",
+                   help="the autopilot the bench starts: python (pil-fw), c (pil-fw in C, with "
+                        "--link udp or serial) or qemu (the C on an emulated Cortex-M4F, "
+                        "qemu-system-arm); default python")
+    p.add_argument("--qemu-channel", choices=("semihosting", "usart"), default="semihosting",
+                   help="--firmware qemu: the guest's link, semihosting (fast, default) or its "
+                        "USART1 (as a Pixhawk's TELEM port; slow under QEMU)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     return p
 
@@ -184,7 +191,8 @@ def main(argv: list[str] | None = None) -> int:
                          peer=args.peer, bind=args.bind, answer_timeout=args.answer_timeout,
                          retries=args.retries, deadline=args.deadline,
                          max_misses=args.max_misses, internals=not args.no_internals,
-                         signing_key=args.signing_key, faults=_fault_args(args))
+                         signing_key=args.signing_key, faults=_fault_args(args),
+                         firmware=args.firmware, qemu_channel=args.qemu_channel)
         result = _run_with_progress(sc, opt, console, quiet=args.quiet)
     except BenchError as err:
         _error(console, f"pil-run: {err}")

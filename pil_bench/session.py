@@ -17,13 +17,14 @@ bad_signature), and when the autopilot falls silent the error says what was hear
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from firmware_stub.signing import drop_partial, enable, refusal, repack
 
 from .errors import LinkError
 from .hil import FW_COMPID, FW_SYSID, HostEncoder, mavlink, parser
 from .link import Link
+from .link.qemu import BUDGET_ARRAY
 
 REASONS = {"garbage_bytes": "bytes of garbage", "bad_frames": "corrupt frames",
            "mavlink1": "MAVLink 1 frames (the bench speaks MAVLink 2)",
@@ -41,6 +42,7 @@ class Answer:
     flags: int
     internals: list  # floats of DEBUG_FLOAT_ARRAY for this step (may be empty)
     t_recv: float  # perf_counter when the answer was complete
+    budget: list = field(default_factory=list)  # the "fw_budget" array (link/qemu.py), if sent
 
 
 class HostSession:
@@ -63,6 +65,7 @@ class HostSession:
         self.stale = 0  # answers for an earlier step that arrived late
         self.peer_heartbeats = 0
         self._internals: dict[int, list] = {}
+        self._budget: dict[int, list] = {}
         self._last_hb = 0.0
 
     # -- handshake --------------------------------------------------------------------------
@@ -159,8 +162,12 @@ class HostSession:
                 if mtype == "HIL_ACTUATOR_CONTROLS":
                     if msg.time_usec == time_usec:
                         return Answer(tuple(msg.controls), msg.mode, msg.flags,
-                                      self._internals.pop(time_usec, []), time.perf_counter())
+                                      self._internals.pop(time_usec, []), time.perf_counter(),
+                                      self._budget.pop(time_usec, []))
                     self.stale += 1
+                elif mtype == "DEBUG_FLOAT_ARRAY" and msg.name == BUDGET_ARRAY:
+                    if msg.time_usec == time_usec:
+                        self._budget[time_usec] = list(msg.data)
                 elif mtype == "DEBUG_FLOAT_ARRAY":
                     if msg.time_usec == time_usec:
                         self._internals.setdefault(time_usec, []).extend(msg.data)

@@ -7,6 +7,9 @@
 #include <string.h>
 
 #define MAVLINK_COMM_NUM_BUFFERS 1
+/* Fields copied byte by byte: mavlink_message_t is packed, and the Cortex-M4F's FPU and
+ * double-word loads fault on an unaligned address (the host would not notice). */
+#define MAVLINK_ALIGNED_FIELDS 0
 #include "common/mavlink.h"
 
 #define ARMED_MODE (MAV_MODE_FLAG_SAFETY_ARMED | MAV_MODE_FLAG_HIL_ENABLED)
@@ -360,8 +363,11 @@ static void handle(fw_endpoint *ep, const mavlink_message_t *m)
     case MAVLINK_MSG_ID_HIL_STATE_QUATERNION: {
         mavlink_hil_state_quaternion_t s;
         mavlink_msg_hil_state_quaternion_decode(m, &s);
-        if (!stale(ep, s.time_usec))
-            fw_est_attitude(c, s.attitude_quaternion);
+        if (!stale(ep, s.time_usec)) {
+            float q[4]; /* out of the packed struct: the FPU's loads want aligned floats */
+            memcpy(q, s.attitude_quaternion, sizeof q);
+            fw_est_attitude(c, q);
+        }
         return;
     }
     case MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED: {

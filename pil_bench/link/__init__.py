@@ -5,6 +5,7 @@ from __future__ import annotations
 from ..errors import ConfigError
 from .base import FirmwareSpec, Link
 from .inproc import InprocLink
+from .qemu import QemuLink
 from .serial import SerialLink
 from .udp import UdpLink
 
@@ -12,6 +13,7 @@ REGISTRY: dict[str, type[Link]] = {
     "inproc": InprocLink,
     "udp": UdpLink,
     "serial": SerialLink,
+    "qemu": QemuLink,
 }
 
 

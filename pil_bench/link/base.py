@@ -27,9 +27,11 @@ class FirmwareSpec:
     internals: bool = True
     log_file: Path | None = None  # pil-fw's stderr goes here
     signing_key: Path | None = None  # MAVLink 2 signing key file, the same on both sides
+    program: tuple[str, ...] = ()  # pil-fw in C (link/cfirmware.py); empty: firmware_stub
 
     def argv(self, *transport_args: str) -> list[str]:
-        cmd = [sys.executable, "-m", "firmware_stub.main", *transport_args,
+        program = self.program or (sys.executable, "-m", "firmware_stub.main")
+        cmd = [*program, *transport_args,
                "--controller", self.controller, "--airframe", str(self.airframe_file),
                "--rate", repr(self.rate)]
         if self.param_set:
