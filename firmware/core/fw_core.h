@@ -1,8 +1,8 @@
 /* The autopilot core, transport-free: estimator -> flight control system -> mixer.
  *
  * C99, float32 throughout, no heap, no libc beyond <math.h> (and <string.h> for memcpy/strcmp).
- * It follows firmware_stub/ line by line: estimator.py, mixer.py, fcs/*.py, and the blocks of
- * differentiators.py, observers.py, attitude_reference.py, scalar.py.
+ * It follows firmware_stub/ line by line: estimator.py, mixer.py, the files of fcs/, and the
+ * blocks of differentiators.py, observers.py, attitude_reference.py, scalar.py.
  *
  * Frames are MAVLink's and PX4's: world NED, body FRD, Euler ZYX. Units SI.
  * This header is the contract between firmware/core (the mathematics) and the platform code

@@ -1,0 +1,48 @@
+/* From a desired acceleration to thrust and desired attitude, and the desired attitude's rate and
+ * acceleration: the outer-to-inner-loop interface FCS2 and FCS3 share
+ * (firmware_stub/attitude_reference.py). */
+#ifndef FW_ATTITUDE_REFERENCE_H
+#define FW_ATTITUDE_REFERENCE_H
+
+#include "fw_core.h"
+
+/* Channel indices of a position-attitude cascade. */
+enum { FW_X, FW_Y, FW_Z, FW_PHI, FW_THETA, FW_PSI, FW_CHANNELS };
+
+/* Eq. (80), NED, with its guards: out[0] = u_z (N), out[1] = phi_d, out[2] = theta_d (rad). */
+void fw_thrust_and_attitude(float fx, float fy, float fz, float psi_d, float m, float g,
+                            float tilt_max, float w_min, float uz_max, float out[3]);
+
+/* Critically damped second-order filter of phi_d and theta_d, explicit Euler. */
+typedef struct {
+    float w, dt;
+    float phi_f, phi_rate_f, theta_f, theta_rate_f; /* filter states (angle, rate) */
+    float phi, phi_rate, phi_acc, theta, theta_rate, theta_acc; /* this step's outputs */
+    int started;
+} fw_angle_ref;
+
+void fw_angle_ref_init(fw_angle_ref *f, float omega, float dt);
+void fw_angle_ref_reset(fw_angle_ref *f);
+void fw_angle_ref_update(fw_angle_ref *f, float phi_d, float theta_d);
+
+/* What a cascade controller shares with the cascade: its eq. (80) constants and reference
+ * filter, and the channel and attitude laws it provides. */
+typedef struct {
+    float m, g, tilt_max, w_min, uz_max;
+    float att_ref[3]; /* u_z, phi_d, theta_d from eq. (80) */
+    float phi_d, theta_d;
+    fw_angle_ref angle_ref;
+    /* returns the channel's law (acceleration units) for error e, e' (signs as error_sign) */
+    float (*channel)(void *fcs, int axis, float e, float e_dot, float feed_forward, float f);
+    /* fills out->u_phi, u_theta, u_psi (N m) */
+    void (*attitude)(void *fcs, const fw_estimate *est, float phi_d, float theta_d,
+                     float psi_d, float phi_rd, float theta_rd, float psi_rd, float phi_ad,
+                     float theta_ad, float psi_ad, fw_wrench *out);
+} fw_cascade;
+
+/* One period of the paper's Figure 2: position channels -> (80) -> filter -> attitude channels.
+ * error_sign +1: errors measured - reference; -1: reference - measured. */
+void fw_cascade_update(fw_cascade *c, void *fcs, const fw_estimate *est, const fw_setpoint *sp,
+                       fw_wrench *out, float error_sign);
+
+#endif

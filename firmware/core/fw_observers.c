@@ -1,0 +1,236 @@
+/* firmware_stub/observers.py, line by line: FTO (22) and FXESO (48)-(49). The settling bound (52)
+ * and the linear-zone poles are host-side theory and stay in Python. */
+#include "fw_observers.h"
+
+#include <math.h>
+
+#include "fw_differentiators.h"
+#include "fw_scalar.h"
+
+const char *fw_fto_init(fw_fto *o, float dt, float rho1, float rho2, float rho3, float l_eta,
+                        float bound, int implicit)
+{
+    if (!(dt > 0.0f && l_eta > 0.0f))
+        return "FTO needs dt > 0 and l_eta > 0";
+    o->dt = dt;
+    o->implicit = implicit != 0;
+    o->c0 = rho1 * powf(l_eta, 1.0f / 3.0f);
+    o->c1 = rho2 * sqrtf(l_eta);
+    o->c2 = rho3 * l_eta;
+    /* Non-recursive form of (22): with l = Gamma_0 - eta', Gamma_1 - Lambda_0 = c0 [l]^(2/3), so
+     * Lambda_1 - Gamma_2 = -c1 sqrt(c0) [l]^(1/3) and sign(Gamma_2 - Lambda_1) = sign(l). */
+    o->c1n = o->c1 * sqrtf(o->c0);
+    o->ia = dt * o->c0; /* implicit Euler: coefficients for fw_solve_levant2 */
+    o->ib = dt * dt * o->c1n;
+    o->ic = dt * dt * dt * o->c2;
+    o->bound = bound;
+    fw_fto_reset(o);
+    return 0;
+}
+
+void fw_fto_reset(fw_fto *o)
+{
+    o->g0 = 0.0f;
+    o->g1 = 0.0f;
+    o->g2 = 0.0f;
+    o->lam0 = 0.0f;
+    o->lam1 = 0.0f;
+    o->dg2 = 0.0f;
+    o->accel = 0.0f;
+    o->started = 0;
+}
+
+float fw_fto_correct(fw_fto *o, float rate)
+{
+    if (!o->started) {
+        o->g0 = rate;
+        o->started = 1;
+    }
+    o->lam0 = -o->c0 * fw_spow(o->g0 - rate, 2.0f / 3.0f) + o->g1; /* (22): Lambda_0 */
+    o->lam1 = -o->c1 * fw_spow(o->g1 - o->lam0, 0.5f) + o->g2;     /* (22): Lambda_1 */
+    o->dg2 = -o->c2 * fw_sign(o->g2 - o->lam1);                     /* (22): Gamma_2' */
+    return o->g1;
+}
+
+/* Implicit: l + dt c0 [l]^(2/3) + dt^2 c1 sqrt(c0) [l]^(1/3) + dt^3 c2 nu
+ * = Gamma_0 + dt (Gamma_1 + model_accel) + dt^2 Gamma_2 - eta'_k, solved exactly. */
+float fw_fto_step(fw_fto *o, float rate, float model_accel)
+{
+    float dt = o->dt;
+    float b = o->bound;
+    float r, y, nu;
+    if (!o->started || !o->implicit) {
+        if (o->started)
+            fw_fto_advance(o, model_accel);
+        return fw_fto_correct(o, rate);
+    }
+    r = o->g0 + dt * (o->g1 + model_accel + dt * o->g2) - rate;
+    y = fw_solve_levant2(r, o->ia, o->ib, o->ic); /* y = [l]^(1/3) */
+    nu = y != 0.0f ? fw_sign(y) : r / o->ic;
+    o->dg2 = -o->c2 * nu; /* (22): Gamma_2' = -rho3 l sign(Gamma_2 - Lambda_1) at t_k */
+    o->g2 = fw_clamp(o->g2 + dt * o->dg2, -b, b);
+    o->lam1 = o->g2 - o->c1n * y;                       /* (22): Lambda_1 at t_k */
+    o->g1 = fw_clamp(o->g1 + dt * o->lam1, -b, b);      /* (22): Gamma_1' = Lambda_1 */
+    o->lam0 = o->g1 - o->c0 * y * fabsf(y);             /* (22): Lambda_0 at t_k */
+    o->accel = o->lam0 + model_accel;                   /* (22): Gamma_0' */
+    o->g0 = rate + y * y * y;                           /* Gamma_0 = eta' + l */
+    return o->g1;
+}
+
+void fw_fto_advance(fw_fto *o, float model_accel)
+{
+    float dt = o->dt;
+    float b = o->bound;
+    o->accel = o->lam0 + model_accel; /* (22): Gamma_0' = Lambda_0 + f_eta + g_eta u_eta */
+    o->g0 += dt * o->accel;
+    o->g1 = fw_clamp(o->g1 + dt * o->lam1, -b, b); /* (22): Gamma_1' = Lambda_1 */
+    o->g2 = fw_clamp(o->g2 + dt * o->dg2, -b, b);
+}
+
+float fw_sgmf(float x, float h, float delta)
+{
+    if (x > delta || x < -delta)
+        return fw_sign(x);
+    return 2.0f / (1.0f + expf(-h * x)) - 1.0f; /* (49) */
+}
+
+const char *fw_fxeso_init(fw_fxeso *o, float dt, const float rho[3], float rhobar, float a_bar,
+                          float b_bar, float l_p, float h, float innov_max, float v_max,
+                          float d_max, float delta, int current, float fal_delta)
+{
+    if (!(dt > 0.0f && h > 0.0f))
+        return "FXESO needs dt > 0 and h > 0";
+    if (!(fal_delta >= 0.0f))
+        return "FXESO needs fal_delta >= 0 (0 = the printed powers)";
+    if (!(2.0f / 3.0f < a_bar && a_bar < 1.0f && b_bar > 1.0f))
+        return "FXESO needs 2/3 < a_bar < 1 (so a3 > 0) and b_bar > 1";
+    if (!(rho[0] > 0.0f && rho[1] > 0.0f && rho[2] > 0.0f))
+        return "FXESO needs three gains rho_1..3 > 0";
+    o->dt = dt;
+    o->r1 = rho[0]; /* (48)'s rho_i */
+    o->r2 = rho[1];
+    o->r3 = rho[2];
+    o->rb1 = o->rb2 = o->rb3 = rhobar;
+    o->a1 = a_bar;
+    o->a2 = 2.0f * a_bar - 1.0f;
+    o->a3 = 3.0f * a_bar - 2.0f;
+    o->b1 = b_bar;
+    o->b2 = 2.0f * b_bar - 1.0f;
+    o->b3 = 3.0f * b_bar - 2.0f;
+    o->lp = l_p;
+    o->h = h;
+    o->delta = delta;         /* (49)'s delta */
+    o->fal_delta = fal_delta; /* m: linear zone of the powers a_i < 1 (0 = as printed) */
+    o->current = current;
+    o->innov_max = innov_max; /* m: innovation gate (firmware guard; inactive in flight) */
+    o->v_max = v_max;
+    o->d_max = d_max;
+    fw_fxeso_reset(o);
+    return 0;
+}
+
+void fw_fxeso_reset(fw_fxeso *o)
+{
+    o->g1 = 0.0f;
+    o->g2 = 0.0f;
+    o->g3 = 0.0f;
+    o->c1 = 0.0f;
+    o->c2 = 0.0f;
+    o->c3 = 0.0f;
+    o->started = 0;
+}
+
+/* The correction terms of (48) for the innovation l1; the powers a_i < 1 through fal, the
+ * b_i > 1 as printed. */
+static void corrections(fw_fxeso *o, float l1)
+{
+    float d = o->fal_delta;
+    o->c1 = o->r1 * fw_fal(l1, o->a1, d) + o->rb1 * fw_spow(l1, o->b1); /* (48), line 1 */
+    o->c2 = o->r2 * fw_fal(l1, o->a2, d) + o->rb2 * fw_spow(l1, o->b2); /* (48), line 2 */
+    o->c3 = (o->r3 * fw_fal(l1, o->a3, d) + o->rb3 * fw_spow(l1, o->b3)
+             + o->lp * fw_sgmf(l1, o->h, o->delta)); /* (48), line 3, with (49) */
+}
+
+void fw_fxeso_correct(fw_fxeso *o, float pos)
+{
+    float l1;
+    if (!o->started) {
+        o->g1 = pos;
+        o->started = 1;
+    }
+    l1 = fw_clamp(pos - o->g1, -o->innov_max, o->innov_max); /* (48): l1 = P - Gamma_1 */
+    corrections(o, l1);
+}
+
+/* Linearly implicit Euler of (48) over [t_k-1, t_k]: every right-hand side at t_k; the
+ * innovation l solves l + dt C1(l) + dt^2 C2(l) + dt^3 C3(l) = r, by one Newton step from l = r
+ * kept between 0 and r. */
+static void step_implicit(fw_fxeso *o, float pos, float model_accel)
+{
+    float dt = o->dt;
+    float dt2 = dt * dt;
+    float dt3 = dt2 * dt;
+    float r = fw_clamp(pos - (o->g1 + dt * (o->g2 + dt * (o->g3 + model_accel))),
+                       -o->innov_max, o->innov_max);
+    float a = fabsf(r);
+    float l1;
+    if (a > 0.0f) {
+        float d = o->fal_delta;
+        float p1 = o->r1 * fw_fal(a, o->a1, d);
+        float q1 = o->rb1 * powf(a, o->b1);
+        float p2 = o->r2 * fw_fal(a, o->a2, d);
+        float q2 = o->rb2 * powf(a, o->b2);
+        float p3 = o->r3 * fw_fal(a, o->a3, d);
+        float q3 = o->rb3 * powf(a, o->b3);
+        float dl = dt * (p1 + q1) + dt2 * (p2 + q2)
+                   + dt3 * (p3 + q3 + o->lp * fw_sgmf(a, o->h, o->delta));
+        /* d(a^e)/da = e a^e / a; inside fal's linear zone the a_i terms are linear (e = 1) */
+        int power = a > d;
+        float e1 = power ? o->a1 : 1.0f;
+        float e2 = power ? o->a2 : 1.0f;
+        float e3 = power ? o->a3 : 1.0f;
+        float gp = 1.0f + (dt * (e1 * p1 + o->b1 * q1) + dt2 * (e2 * p2 + o->b2 * q2)
+                           + dt3 * (e3 * p3 + o->b3 * q3)) / a;
+        a -= dl / gp; /* Newton step on l + D(l) = |r| from l = |r| */
+        if (a < 0.0f)
+            a = 0.0f;
+    }
+    l1 = r > 0.0f ? a : -a;
+    corrections(o, l1);
+    o->g3 = fw_clamp(o->g3 + dt * o->c3, -o->d_max, o->d_max); /* (48), line 3 */
+    o->g2 = fw_clamp(o->g2 + dt * (o->g3 + model_accel + o->c2), -o->v_max, o->v_max);
+    o->g1 += dt * (o->g2 + o->c1); /* (48), line 1 */
+}
+
+void fw_fxeso_step(fw_fxeso *o, float pos, float model_accel)
+{
+    float dt = o->dt;
+    if (o->started && o->current == 2) {
+        step_implicit(o, pos, model_accel);
+        return;
+    }
+    if (o->started && o->current) {
+        /* Predictor-corrector ("current") form: the model part of the Euler step first, then
+         * the corrections of (48) from the innovation of the newest P_k against the prediction. */
+        o->g1 += dt * o->g2;
+        o->g2 += dt * (o->g3 + model_accel);
+        fw_fxeso_correct(o, pos);
+        o->g1 += dt * o->c1;
+        o->g2 = fw_clamp(o->g2 + dt * o->c2, -o->v_max, o->v_max);
+        o->g3 = fw_clamp(o->g3 + dt * o->c3, -o->d_max, o->d_max);
+        return;
+    }
+    if (o->started)
+        fw_fxeso_advance(o, model_accel);
+    fw_fxeso_correct(o, pos);
+}
+
+void fw_fxeso_advance(fw_fxeso *o, float model_accel)
+{
+    float dt = o->dt;
+    float dg1 = o->g2 + o->c1;               /* (48): Gamma_1' = Gamma_2 + ... */
+    float dg2 = o->g3 + model_accel + o->c2; /* (48): Gamma_2' = Gamma_3 + F_p + ... */
+    o->g1 += dt * dg1;
+    o->g2 = fw_clamp(o->g2 + dt * dg2, -o->v_max, o->v_max);
+    o->g3 = fw_clamp(o->g3 + dt * o->c3, -o->d_max, o->d_max); /* (48): Gamma_3' */
+}
