@@ -22,7 +22,7 @@ from . import gen_params
 CORE_DIR = Path(__file__).resolve().parent / "core"
 CORE_SOURCES = ("fw_core.c", "fw_scalar.c", "fw_differentiators.c", "fw_observers.c",
                 "fw_attitude_reference.c", "fw_estimator.c", "fw_mixer.c",
-                "fw_fcs1_px4.c")
+                "fw_fcs1_px4.c", "fw_fcs2_anftsmc.c", "fw_fcs3_ibsmc.c")
 # C99, float32 throughout: constants are float, no fused multiply-add (so every compiler and the
 # Cortex-M4F round the same operations), and any silent promotion to double is an error.
 C_FLAGS = ("-std=c99", "-fsingle-precision-constant", "-ffp-contract=off", "-Wall", "-Wextra",

@@ -33,6 +33,13 @@ void fw_thrust_and_attitude(float fx, float fy, float fz, float psi_d, float m, 
     out[0] = uz < uz_max ? uz : uz_max;           /* (80) */
 }
 
+void fw_channel_gains(float dst[FW_CHANNELS], const float *params, const int index[FW_CHANNELS])
+{
+    int i;
+    for (i = 0; i < FW_CHANNELS; i++)
+        dst[i] = params[index[i]];
+}
+
 void fw_angle_ref_init(fw_angle_ref *f, float omega, float dt)
 {
     f->w = omega;

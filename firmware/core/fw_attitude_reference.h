@@ -9,6 +9,15 @@
 /* Channel indices of a position-attitude cascade. */
 enum { FW_X, FW_Y, FW_Z, FW_PHI, FW_THETA, FW_PSI, FW_CHANNELS };
 
+/* A cascade's parameter groups per channel: xy (x and y), z, rp (roll and pitch), yaw. With the
+ * generated indices of controller prefix P: FW_CHANNEL_GROUPS(FCS2, b1) = {FCS2_xy_b1, ...}. */
+#define FW_CHANNEL_GROUPS(P, field)                                                            \
+    {P##_xy_##field, P##_xy_##field, P##_z_##field, P##_rp_##field, P##_rp_##field,           \
+     P##_yaw_##field}
+
+/* dst[i] = params[index[i]] for the six channels */
+void fw_channel_gains(float dst[FW_CHANNELS], const float *params, const int index[FW_CHANNELS]);
+
 /* Eq. (80), NED, with its guards: out[0] = u_z (N), out[1] = phi_d, out[2] = theta_d (rad). */
 void fw_thrust_and_attitude(float fx, float fy, float fz, float psi_d, float m, float g,
                             float tilt_max, float w_min, float uz_max, float out[3]);

@@ -15,6 +15,8 @@
 /* Sorted by name, as firmware_stub's registry: index = FW_FCS_ID. */
 static const fw_fcs *const registry[] = {
     &fw_fcs1, /* PX4 cascade */
+    &fw_fcs2, /* ANFTSMC */
+    &fw_fcs3, /* IBSMC */
 };
 #define N_FCS ((int)(sizeof registry / sizeof registry[0]))
 

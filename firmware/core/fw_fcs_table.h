@@ -18,6 +18,8 @@ typedef union {
 } fw_fcs_storage;
 
 extern const fw_fcs fw_fcs1;
+extern const fw_fcs fw_fcs2;
+extern const fw_fcs fw_fcs3;
 
 /* Compile-time check, at file scope of each controller, that it fits the core's fixed sizes. */
 #define FW_FCS_FITS(state_type, n_params, n_internals)                                        \
