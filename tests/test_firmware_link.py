@@ -1,0 +1,480 @@
+"""The C firmware over the real link (issue 20): pil-fw in C on the host (UDP, a pty pair) and
+on an emulated Cortex-M4F (QEMU netduinoplus2), against the Python autopilot and each other.
+
+- QEMU and the host C give the same step rows bit for bit: both compile one source of the math
+  routines (newlib's float libm) and the same core, with float32 and no contraction;
+- the C endpoint answers a script of bytes as firmware_stub's endpoint does (the second
+  implementation is the expected value): handshake, echo, re-answer, stale drop, refusals,
+  signing; the parameter protocol against firmware_stub's parameter sets;
+- pil-fw in C refuses what pil-fw refuses, with the same exit status and one line;
+- the bench's error paths: no toolchain, an image too big, QEMU exiting early, a guest that
+  says nothing, Ctrl-C; each leaves a complete run folder.
+
+Outside CI a missing toolchain skips these tests with the reason; under CI=true it fails them.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from firmware_stub.airframe import Airframe
+from firmware_stub.endpoint import Endpoint
+from firmware_stub.fcs import lookup, names
+from firmware_stub.signing import enable
+from pil_bench.bench import COLUMNS_TIMING, RunOptions, firmware_airframe, run
+from pil_bench.errors import ConfigError
+from pil_bench.hil import HostEncoder
+from pil_bench.link.qemu import BUDGET_COLUMNS, ICOUNT_SHIFT
+from pil_bench.recorder import read_steps
+from pil_bench.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+SC = load_scenario("scenario2")
+DURATION = 6.0  # s of scenario 2: 150 steps at 25 Hz, past the take-off
+TOOLS = {"gcc": "gcc", "arm-none-eabi-gcc": "gcc-arm-none-eabi libnewlib-arm-none-eabi",
+         "qemu-system-arm": "qemu-system-arm"}
+NEWLIB = Path("/usr/src/newlib/newlib-3.3.0.tar.xz")
+
+
+def require(*tools: str) -> None:
+    """Skip (outside CI) or fail (CI=true) when a tool the C firmware needs is missing."""
+    missing = [TOOLS[t] for t in tools if shutil.which(t) is None]
+    if not NEWLIB.exists():
+        missing.append("newlib-source")
+    if missing:
+        text = f"C firmware toolchain missing (Debian: apt-get install {' '.join(missing)})"
+        if os.environ.get("CI") == "true":
+            pytest.fail(text)
+        pytest.skip(text)
+
+
+def _build(product: str) -> str:
+    proc = subprocess.run([sys.executable, "-m", "firmware.build_platform", product],
+                          capture_output=True, text=True, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    return proc.stdout.strip()
+
+
+@pytest.fixture(scope="module")
+def host_exe() -> str:
+    require("gcc")
+    return _build("host")
+
+
+def c_controllers() -> list[str]:
+    """The controllers the C core has (the others are Python only, so far)."""
+    try:
+        from firmware.binding import load
+
+        _, lib = load()
+        return [mavlink_name(lib.fw_fcs_at(i).name) for i in range(lib.fw_fcs_count())]
+    except Exception:  # no compiler: the tests that need one skip with the reason
+        return ["fcs1"]
+
+
+def mavlink_name(cstr) -> str:
+    import cffi
+
+    return cffi.FFI().string(cstr).decode()
+
+
+def _rows(result) -> dict:
+    c = read_steps(result.run_dir)
+    return {n: v for n, v in c.items() if n not in COLUMNS_TIMING and n not in BUDGET_COLUMNS}
+
+
+def _differ(a, b) -> list[str]:
+    ra, rb = _rows(a), _rows(b)
+    assert ra.keys() == rb.keys()
+    return [n for n in ra if not np.array_equal(ra[n], rb[n], equal_nan=True)]
+
+
+def _fly(tmp, **opt):
+    return run(SC, RunOptions(duration=DURATION, out=tmp, **opt))
+
+
+@pytest.fixture(scope="module")
+def flights(tmp_path_factory):
+    require("gcc", "arm-none-eabi-gcc", "qemu-system-arm")
+    out = tmp_path_factory.mktemp("runs")
+    got = {}
+    for fcs in c_controllers():
+        got["qemu", fcs] = _fly(out, controller=fcs, firmware="qemu")
+        got["udp", fcs] = _fly(out, controller=fcs, firmware="c", link="udp")
+    got["serial", "fcs1"] = _fly(out, controller="fcs1", firmware="c", link="serial")
+    return got
+
+
+@pytest.mark.parametrize("fcs", c_controllers())
+def test_qemu_and_host_c_give_the_same_rows_bit_for_bit(flights, fcs):
+    q, h = flights["qemu", fcs], flights["udp", fcs]
+    assert q.status == h.status == "completed", (q.reason, h.reason)
+    assert _differ(q, h) == []
+    assert np.all(read_steps(q.run_dir)["armed"][1:] == 1.0)
+
+
+def test_host_c_flies_the_same_over_udp_and_a_pty_pair(flights):
+    udp, ser = flights["udp", "fcs1"], flights["serial", "fcs1"]
+    assert ser.status == "completed", ser.reason
+    assert _differ(udp, ser) == []
+    for result in (udp, ser):
+        info = json.loads((result.run_dir / "run.json").read_text())
+        assert info["firmware"]["impl"] == "c-host"
+        auto = info["timing"]["autopilot"]  # the C's summary line, read from firmware.log
+        assert auto["steps"] == result.timing["steps_flown"] and auto["rejected"] == {}
+
+
+def test_qemu_reports_its_instruction_budget(flights):
+    result = flights["qemu", "fcs1"]
+    info = json.loads((result.run_dir / "run.json").read_text())
+    fw = info["firmware"]
+    assert fw["impl"] == "c-qemu" and fw["machine"].startswith("netduinoplus2")
+    c = read_steps(result.run_dir)
+    parts = np.array([c[n] for n in BUDGET_COLUMNS])
+    assert np.all(np.isfinite(parts)) and np.all(parts > 0)
+    budget = fw["budget"]
+    assert budget["unit"] == "instructions, not cycles"
+    total = parts.sum(axis=0)
+    assert budget["instr_total"]["max"] == total.max()
+    assert budget["load_at_168mhz"]["max"] == pytest.approx(total.max() * 25.0 / 168e6)
+    # the image's figures are arm-none-eabi-size's, and it fits the chip
+    size = subprocess.run(["arm-none-eabi-size", "-B", fw["image"]], capture_output=True,
+                          text=True, check=True).stdout.splitlines()[1].split()
+    text, data, bss = (int(v) for v in size[:3])
+    assert budget["flash_bytes"] == text + data <= 1024 * 1024
+    assert budget["ram_bytes"] == data + bss <= 128 * 1024
+    # SysTick runs at the 168 MHz CPU clock; -icount gives each instruction 2^shift ns
+    log = (result.run_dir / "firmware.log").read_text()
+    ticks = 2 ** ICOUNT_SHIFT * 1e-9 * 168e6
+    assert f"SysTick counts {ticks:.4f} ticks per instruction" in log
+    assert info["timing"]["autopilot"]["steps"] == result.timing["steps_flown"]
+
+
+# -- the endpoint, byte for byte against firmware_stub's ---------------------------------------
+
+class CFirmware:
+    """pil-fw in C on a UDP port, driven by hand."""
+
+    def __init__(self, exe: str, tmp: Path, *args: str) -> None:
+        af = tmp / "airframe.toml"
+        af.write_text("[airframe]\n" + "".join(
+            f"{k} = {v!r}\n" for k, v in firmware_airframe(SC.vehicle).items()))
+        self.proc = subprocess.Popen([exe, "--port", "0", "--airframe", str(af), *args],
+                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        banner = self.proc.stdout.readline().strip()
+        self.addr = ("127.0.0.1", int(banner.rsplit(":", 1)[1]))
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.settimeout(0.5)
+
+    def exchange(self, data: bytes, expect_reply: bool = True) -> bytes:
+        self.sock.sendto(data, self.addr)
+        try:
+            return self.sock.recv(65535) if expect_reply else self._quiet()
+        except TimeoutError:
+            return b""
+
+    def _quiet(self) -> bytes:
+        self.sock.settimeout(0.1)
+        try:
+            return self.sock.recv(65535)
+        except TimeoutError:
+            return b""
+        finally:
+            self.sock.settimeout(0.5)
+
+    def stop(self) -> str:
+        self.proc.terminate()
+        _, err = self.proc.communicate(timeout=5)
+        self.sock.close()
+        return err.strip().splitlines()[-1]
+
+
+def _parse(data: bytes, key: bytes | None = None) -> list:
+    mav = mavlink.MAVLink(None)
+    if key:
+        mav.signing.secret_key = key
+    return [m for m in mav.parse_buffer(data) or () if m.get_type() != "HEARTBEAT"] \
+        if data else []
+
+
+def _script(enc: HostEncoder) -> list[tuple[bytes, bool]]:
+    """(bytes, answered?) in sending order: the handshake, the origin, steps, a re-sent step, a
+    stale one, and what must be refused."""
+    from pil_bench.sensors import HOME, Sensors
+
+    sensors = Sensors(SC.data["sensors"], 7)
+    state = [0.0] * 16
+    out = [(enc.heartbeat(), True), (enc.origin(*HOME), False)]
+    steps = []
+    for k in range(4):
+        m = sensors.measure(state, (0.0, 0.0, -9.81), 9.81)
+        steps.append(b"".join(enc.step(40000 * k, m, (0.0, 0.0, -1.0), (0.0,) * 3, (0.0,) * 3,
+                                       0.0)))
+    out += [(s, True) for s in steps]
+    out.append((steps[-1], True))  # re-sent: answered again from the cache
+    out.append((steps[1], False))  # older than the last step answered: stale
+    intruder = mavlink.MAVLink(None, srcSystem=77, srcComponent=1)
+    out.append((intruder.heartbeat_encode(0, 0, 0, 0, 0).pack(intruder), False))
+    stray = mavlink.MAVLink_set_gps_global_origin_message(42, 0, 0, 0, 0)
+    out.append((stray.pack(enc.mav), False))  # for another system
+    out.append((b"\x00\x11garbage\x22", False))
+    v1 = mavlink.MAVLink_heartbeat_message(0, 0, 0, 0, 0, 3)
+    out.append((v1.pack(enc.mav, force_mavlink1=True), False))  # both speak MAVLink 2 only
+    return out
+
+
+def _answers_of(replies: list[bytes], key=None) -> list[list]:
+    return [[(m.get_type(), getattr(m, "time_usec", None), getattr(m, "mode", None),
+              getattr(m, "flags", None), getattr(m, "array_id", None),
+              m.name if m.get_type() == "DEBUG_FLOAT_ARRAY" else None)
+             for m in _parse(r, key)] for r in replies]
+
+
+def _controls_of(replies: list[bytes]) -> list:
+    return [list(m.controls) for r in replies for m in _parse(r)
+            if m.get_type() == "HIL_ACTUATOR_CONTROLS"]
+
+
+@pytest.mark.parametrize("fcs", ["fcs1"])
+def test_c_endpoint_answers_a_script_as_firmware_stub_does(host_exe, tmp_path, fcs):
+    af = Airframe.from_mapping(firmware_airframe(SC.vehicle))
+    py = Endpoint(af, fcs, 0.04)
+    c = CFirmware(host_exe, tmp_path, "--controller", fcs)
+    py_replies, c_replies = [], []
+    for data, answered in _script(HostEncoder()):
+        py_replies.append(py.receive(data))
+        c_replies.append(c.exchange(data, answered))
+    summary = c.stop()
+    assert _answers_of(c_replies) == _answers_of(py_replies)
+    # the numbers: the same to float32 rounding (docs/firmware.md states the core's tolerances)
+    for a, b in zip(_controls_of(c_replies), _controls_of(py_replies)):
+        np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)
+    rejected = ", ".join(f"{k} {v}" for k, v in sorted(py.rejected.items()))
+    assert summary == (f"pil-fw: {py.steps} steps answered, {py.replayed} answered again, "
+                       f"{py.stale} stale dropped; rejected: {rejected}")
+
+
+def test_c_signing_refuses_what_firmware_stub_refuses(host_exe, tmp_path):
+    key, other = secrets.token_bytes(32), secrets.token_bytes(32)
+    (tmp_path / "link.key").write_text(key.hex())
+    af = Airframe.from_mapping(firmware_airframe(SC.vehicle))
+    py = Endpoint(af, "fcs1", 0.04, signing_key=key)
+    c = CFirmware(host_exe, tmp_path, "--signing-key", str(tmp_path / "link.key"))
+    plain, wrong, right = HostEncoder(), HostEncoder(), HostEncoder()
+    enable(wrong.mav, other)
+    enable(right.mav, key)
+    hello = right.heartbeat()
+    script = [(plain.heartbeat(), False), (wrong.heartbeat(), False), (hello, True),
+              (hello, False)]  # the same signed frame again: a replay
+    replies = []
+    for data, answered in script:
+        py.receive(data)
+        replies.append(c.exchange(data, answered))
+    summary = c.stop()
+    # the one answer is C's HEARTBEAT, signed with the key
+    reader = mavlink.MAVLink(None)
+    enable(reader, key)
+    msgs = reader.parse_buffer(replies[2])
+    assert [m.get_type() for m in msgs] == ["HEARTBEAT"]
+    assert msgs[0]._signed
+    assert replies[0] == replies[1] == replies[3] == b""
+    assert py.rejected == {"unsigned": 1, "bad_signature": 1, "replayed": 1}
+    assert summary.endswith("rejected: bad_signature 1, replayed 1, unsigned 1")
+
+
+def test_c_reports_its_parameters(host_exe, tmp_path):
+    """PARAM_REQUEST_LIST / READ / SET (docs/link.md "Parameters"), against firmware_stub's
+    parameter sets, the one source of the numbers."""
+    enc = HostEncoder()
+    c = CFirmware(host_exe, tmp_path, "--controller", "fcs1", "--param-set", "px4")
+    c.exchange(enc.heartbeat())
+    py_set = lookup("fcs1").parameter_sets["px4"]
+    ask = mavlink.MAVLink_param_request_list_message(1, 1).pack(enc.mav)
+    msgs = _parse(c.exchange(ask))
+    assert msgs[0].get_type() == "STATUSTEXT" and msgs[0].text == "pil-fw fcs1 px4 c-host"
+    values = msgs[1:]
+    want = [*py_set.items(), ("FW_FCS_ID", names().index("fcs1")), ("FW_RATE_HZ", 25.0)]
+    assert [(m.param_id, m.param_index, m.param_count) for m in values] == \
+        [(k, i, len(want)) for i, (k, _) in enumerate(want)]
+    assert [m.param_value for m in values] == [float(np.float32(v)) for _, v in want]
+    by_name = mavlink.MAVLink_param_request_read_message(1, 1, b"MC_ROLL_P", -1).pack(enc.mav)
+    (one,) = _parse(c.exchange(by_name))
+    assert one.param_id == "MC_ROLL_P" and one.param_value == float(np.float32(6.5))
+    new = mavlink.MAVLink_param_set_message(1, 1, b"MC_ROLL_P", 5.0, 9).pack(enc.mav)
+    (held,) = _parse(c.exchange(new))
+    assert held.param_value == 5.0
+    rate = mavlink.MAVLink_param_set_message(1, 1, b"FW_RATE_HZ", 50.0, 9).pack(enc.mav)
+    (kept,) = _parse(c.exchange(rate))
+    assert kept.param_value == 25.0
+    unknown = mavlink.MAVLink_param_set_message(1, 1, b"NO_SUCH", 1.0, 9).pack(enc.mav)
+    assert c.exchange(unknown, False) == b""
+    assert c.stop().endswith("rejected: param_read_only 1, unknown_param 1")
+
+
+# -- pil-fw in C refuses what pil-fw refuses ---------------------------------------------------
+
+BAD_ARGS = [
+    ["--airframe", "/nonexistent/airframe.toml"],
+    ["--airframe", "{af}", "--controller", "fcs9"],
+    ["--airframe", "{af}", "--param-set", "nope"],
+    ["--airframe", "{af}", "--param", "NO_SUCH=1"],
+    ["--airframe", "{af}", "--param", "MC_ROLL_P=abc"],
+    ["--airframe", "{af}", "--rate", "5000"],
+    ["--airframe", "{bad_af}"],
+    ["--airframe", "{af}", "--signing-key", "{bad_key}"],
+    ["--airframe", "{af}", "--link", "serial"],
+    ["--airframe", "{af}", "--link", "serial", "--device", "/nonexistent/tty"],
+    ["--airframe", "{af}", "--bind", "127.0.0.1", "--port", "{taken}"],
+]
+
+
+@pytest.mark.parametrize("args", BAD_ARGS, ids=lambda a: " ".join(a[2:]) or a[1])
+def test_c_refuses_what_pil_fw_refuses(host_exe, tmp_path, args):
+    (tmp_path / "af.toml").write_text("[airframe]\n" + "".join(
+        f"{k} = {v!r}\n" for k, v in firmware_airframe(SC.vehicle).items()))
+    (tmp_path / "bad_af.toml").write_text("[airframe]\nmass = -1.0\n")
+    (tmp_path / "bad.key").write_text("abc\n")
+    holder = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    holder.bind(("127.0.0.1", 0))
+    subst = {"af": tmp_path / "af.toml", "bad_af": tmp_path / "bad_af.toml",
+             "bad_key": tmp_path / "bad.key", "taken": holder.getsockname()[1]}
+    argv = [a.format(**subst) for a in args]
+    try:
+        py = subprocess.run([sys.executable, "-m", "firmware_stub.main", *argv],
+                            capture_output=True, text=True, timeout=30)
+        c = subprocess.run([host_exe, *argv], capture_output=True, text=True, timeout=30)
+    finally:
+        holder.close()
+    assert c.returncode == py.returncode == 2
+    lines = c.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("pil-fw: "), c.stderr
+    assert "Traceback" not in c.stderr
+
+
+def test_c_exits_when_the_simulator_falls_silent(host_exe, tmp_path):
+    c = CFirmware(host_exe, tmp_path, "--idle-timeout", "0.3")
+    c.exchange(HostEncoder().heartbeat())
+    assert c.proc.wait(timeout=5) == 3
+    err = c.proc.stderr.read()
+    assert "pil-fw: simulator silent for 0.3 s, exiting" in err
+    assert err.strip().splitlines()[-1].startswith("pil-fw: 0 steps answered")
+
+
+# -- the bench's error paths -------------------------------------------------------------------
+
+def test_firmware_c_needs_a_transport_of_its_own(tmp_path):
+    with pytest.raises(ConfigError, match="--firmware: c runs as a process of its own"):
+        _fly(tmp_path, firmware="c")
+    with pytest.raises(ConfigError, match="qemu flies over QEMU's own channel"):
+        _fly(tmp_path, firmware="qemu", link="udp")
+
+
+def _fake_qemu(tmp_path, monkeypatch, body: str) -> None:
+    """A qemu-system-arm of our own first on PATH (the image is still built for real)."""
+    fake = tmp_path / "bin" / "qemu-system-arm"
+    fake.parent.mkdir()
+    fake.write_text(f"#!/bin/sh\n{body}\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{fake.parent}{os.pathsep}{os.environ['PATH']}")
+
+
+def test_qemu_exiting_early_fails_the_run_with_its_reason(tmp_path, monkeypatch):
+    require("arm-none-eabi-gcc")
+    _build("target")
+    _fake_qemu(tmp_path, monkeypatch, "echo 'qemu-system-arm: no such machine' >&2; exit 1")
+    result = _fly(tmp_path, firmware="qemu")
+    assert result.status == "failed"
+    assert "QEMU exit status 1: qemu-system-arm: no such machine" in result.reason
+    info = json.loads((result.run_dir / "run.json").read_text())
+    assert info["status"] == "failed" and info["reason"] == result.reason
+    assert (result.run_dir / "steps.csv").exists()
+
+
+def test_a_silent_guest_fails_the_run_and_is_stopped(tmp_path, monkeypatch):
+    require("arm-none-eabi-gcc")
+    _build("target")
+    pid_file = tmp_path / "pid"
+    _fake_qemu(tmp_path, monkeypatch, f"echo $$ > {pid_file}; exec sleep 60")
+    result = run(SC, RunOptions(duration=DURATION, out=tmp_path, firmware="qemu",
+                                handshake_timeout=0.5))
+    assert result.status == "failed" and "no HEARTBEAT from the autopilot" in result.reason
+    pid = int(pid_file.read_text())
+    with pytest.raises(ProcessLookupError):  # stopped, and reaped, by the link's close
+        os.kill(pid, 0)
+
+
+def test_ctrl_c_stops_qemu_and_keeps_the_flight(tmp_path):
+    require("arm-none-eabi-gcc", "qemu-system-arm")
+    _build("target")
+    proc = subprocess.Popen([sys.executable, "-m", "pil_bench.cli", "scenario2", "--firmware",
+                             "qemu", "--out", str(tmp_path), "--quiet", "--pace", "realtime"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    run_json = None
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and run_json is None:
+        found = list(tmp_path.glob("*/steps.bin"))
+        if found and found[0].stat().st_size > 0:
+            run_json = found[0].parent / "run.json"
+        time.sleep(0.1)
+    assert run_json is not None, "the flight did not start"
+    info = json.loads(run_json.read_text())
+    qemu_pid = _child_named(proc.pid, "qemu-system-arm")
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=30)
+    info = json.loads(run_json.read_text())
+    assert info["status"] == "interrupted"
+    assert info["rows"] > 0 and (run_json.parent / "steps.csv").exists()
+    with pytest.raises(ProcessLookupError):
+        os.kill(qemu_pid, 0)
+
+
+def _child_named(pid: int, name: str) -> int:
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            if f"({name})" in stat and int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                return int(entry.name)
+    raise AssertionError(f"no {name} child of {pid}")
+
+
+def test_a_missing_toolchain_is_one_line_naming_the_packages(tmp_path):
+    bare = tmp_path / "bin"
+    bare.mkdir()
+    env = dict(os.environ, PATH=str(bare), PIL_BENCH_CACHE=str(tmp_path / "cache"))
+    proc = subprocess.run([sys.executable, "-m", "firmware.build_platform", "target"],
+                          capture_output=True, text=True, cwd=ROOT, env=env)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        "firmware.build_platform: arm-none-eabi-gcc not found on PATH: install it to build the "
+        "C firmware (Debian: apt-get install --no-install-recommends gcc-arm-none-eabi "
+        "libnewlib-arm-none-eabi)"]
+
+
+def test_an_image_that_does_not_fit_is_refused(tmp_path):
+    """The linker script's own check: 200 KB of .bss in 128 KB of SRAM."""
+    require("arm-none-eabi-gcc")
+    from firmware.build_platform import TARGET_ARCH, TARGET_DIR
+
+    src = tmp_path / "big.c"
+    src.write_text("static char big[200 * 1024];\nvoid fw_reset(void) { big[1] = 1; }\n"
+                   "char *keep(void) { return big; }\n")
+    proc = subprocess.run(["arm-none-eabi-gcc", *TARGET_ARCH, "-nostdlib",
+                           f"-T{TARGET_DIR / 'stm32f405.ld'}", str(src), "-o",
+                           str(tmp_path / "big.elf")], capture_output=True, text=True)
+    assert proc.returncode != 0 and "RAM overflow" in proc.stderr
