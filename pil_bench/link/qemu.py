@@ -3,12 +3,12 @@
 The image is built or found in the build cache (``python -m firmware.build_platform target``).
 QEMU runs it with ``-icount`` (one virtual clock step per guest instruction: the guest is
 deterministic and SysTick counts instructions) and semihosting, which carries the guest's
-command line (the same flags as pil-fw's), its files (airframe, signing key) and its exit status. The link is QEMU's
-stdin and stdout, moved by the guest either with semihosting reads and writes (channel
-``semihosting``, the default: a block per call) or through USART1 (channel ``usart``: QEMU's
-UART takes one byte per turn of its event loop). QEMU's stderr, where the guest writes its
-diagnostics, is the run's firmware.log. Closing the link closes the guest's stdin: it writes its
-summary and exits; a guest that does not is stopped.
+command line (the same flags as pil-fw's), its files (airframe, signing key) and its exit
+status. The link is QEMU's stdin and stdout, moved by the guest either with semihosting reads
+and writes (channel ``semihosting``, the default: a block per call) or through USART1 (channel
+``usart``: QEMU's UART takes one byte per turn of its event loop). QEMU's stderr, where the
+guest writes its diagnostics, is the run's firmware.log. Closing the link closes the guest's
+stdin: it writes its summary and exits; a guest that does not is stopped.
 
 Per step the guest reports the instructions it spent parsing, in the control law and packing
 (DEBUG_FLOAT_ARRAY "fw_budget", docs/link.md); the bench logs them as ``BUDGET_COLUMNS`` and
