@@ -2,7 +2,8 @@
 
 - ``load()``: the core built for the host (firmware/build.py) and its ``ffi``, declared from the
   core's own headers (one source of the layouts): every block's struct and functions, e.g.
-  ``lib.fw_fxeso_step(obs, pos, accel)`` on ``ffi.new("fw_fxeso *")``.
+  ``lib.fw_fxeso_step(obs, pos, accel)`` on ``ffi.new("fw_fxeso *")``. ``load("double")`` is
+  the diagnostic double build of the same source (the headers' float read as double).
 - ``controller_class(name)``: firmware_stub's FlightControlSystem interface (update, allocated,
   internal_values, reset over signals.StateEstimate / Setpoint / Wrench) run by the C
   controller's table entry; parameter sets and overrides are checked as firmware_stub checks
@@ -16,12 +17,14 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping
-from functools import cache, lru_cache
+from functools import cache
+from typing import ClassVar
 
 import cffi
 
 from firmware_stub import fcs as py_fcs
 from firmware_stub.airframe import Airframe
+from firmware_stub.endpoint import Endpoint
 from firmware_stub.fcs.base import FlightControlSystem
 from firmware_stub.signals import Setpoint, StateEstimate, Wrench
 
@@ -29,14 +32,15 @@ from .build import CORE_DIR, host_library
 
 # The headers declared to cffi, in include order.
 CDEF_HEADERS = ("fw_core.h", "fw_scalar.h", "fw_differentiators.h", "fw_observers.h",
-                "fw_attitude_reference.h", "fw_estimator.h", "fw_mixer.h", "fw_fcs_table.h")
+                "fw_attitude_reference.h", "fw_estimator.h", "fw_mixer.h", "fw_fcs_table.h",
+                "fw_fcs4.h")
 _INT_DEFINE = re.compile(r"#define\s+(\w+)\s+(-?\d+)\s*(/\*.*\*/)?")
 ERR_LEN = 256
 
 
-def cdef_text() -> str:
+def cdef_text(precision: str = "float") -> str:
     """The headers as cffi's cdef reads them: preprocessor lines dropped (with their
-    continuations), except integer #defines."""
+    continuations), except integer #defines; in the double build every float is a double."""
     out = []
     for name in CDEF_HEADERS:
         continued = False
@@ -49,15 +53,18 @@ def cdef_text() -> str:
                 continued = text.endswith("\\")
                 continue
             out.append(line)
-    return "\n".join(out)
+    text = "\n".join(out)
+    return re.sub(r"\bfloat\b", "double", text) if precision == "double" else text
 
 
-@lru_cache(maxsize=1)
-def load():
-    """(ffi, lib) of the host build of the core, built or taken from the cache."""
+@cache
+def load(precision: str = "float"):
+    """(ffi, lib) of the host build of the core ("float", the firmware, or "double"), built or
+    taken from the cache."""
+    lib_path = host_library(precision)
     ffi = cffi.FFI()
-    ffi.cdef(cdef_text())
-    return ffi, ffi.dlopen(str(host_library()))
+    ffi.cdef(cdef_text(precision))
+    return ffi, ffi.dlopen(str(lib_path))
 
 
 def c_string(ffi, text: str):
@@ -71,9 +78,9 @@ def _airframe(ffi, af: Airframe):
     return c
 
 
-def table_entry(name: str):
+def table_entry(name: str, precision: str = "float"):
     """The C registry's entry for controller ``name`` (ValueError if the C core has none)."""
-    ffi, lib = load()
+    ffi, lib = load(precision)
     entry = lib.fw_fcs_lookup(name.encode())
     if entry == ffi.NULL:
         raise ValueError(f"the C core has no controller {name!r}")
@@ -87,20 +94,23 @@ def strings(ffi, array, n: int) -> list[str]:
 class CFlightControlSystem(FlightControlSystem):
     """A firmware_stub controller whose state and laws are the C core's (see controller_class)."""
 
+    precision: ClassVar[str] = "float"
+
     def __init__(self, airframe: Airframe, dt: float, param_set: str | None = None,
                  overrides: Mapping[str, float] | None = None) -> None:
         super().__init__(airframe, dt, param_set, overrides)
-        ffi, lib = load()
+        ffi, _ = load(self.precision)
+        real = self.precision
         self._ffi = ffi
-        self._entry = table_entry(self.name)
+        self._entry = table_entry(self.name, self.precision)
         names = strings(ffi, self._entry.param_names, self._entry.n_params)
-        self._params = ffi.new("float[]", [self.params[n] for n in names])
+        self._params = ffi.new(f"{real}[]", [self.params[n] for n in names])
         self._state = ffi.new("fw_fcs_storage *")
         self._est = ffi.new("fw_estimate *")
         self._sp = ffi.new("fw_setpoint *")
         self._out = ffi.new("fw_wrench *")
-        self._achieved = ffi.new("float[4]")
-        self._internals = ffi.new("float[]", max(1, self._entry.n_internals))
+        self._achieved = ffi.new(f"{real}[4]")
+        self._internals = ffi.new(f"{real}[]", max(1, self._entry.n_internals))
         self._est_fields = [f for f, _ in ffi.typeof("fw_estimate").fields]
         self._sp_fields = [f for f, _ in ffi.typeof("fw_setpoint").fields]
         err = ffi.new("char[]", ERR_LEN)
@@ -134,13 +144,14 @@ class CFlightControlSystem(FlightControlSystem):
 
 
 @cache
-def controller_class(name: str) -> type[FlightControlSystem]:
+def controller_class(name: str, precision: str = "float") -> type[FlightControlSystem]:
     """firmware_stub's controller ``name`` (its name, parameter sets, default set, internals)
     with the C core's laws: a drop-in for ``firmware_stub.fcs.lookup(name)``."""
     py = py_fcs.lookup(name)
     return type(f"C{py.__name__}", (CFlightControlSystem,), {
         "name": py.name, "parameter_sets": py.parameter_sets, "default_set": py.default_set,
-        "internals": py.internals, "__doc__": f"{py.__name__} run by the C core."})
+        "internals": py.internals, "precision": precision,
+        "__doc__": f"{py.__name__} run by the C core ({precision} build)."})
 
 
 class Core:
@@ -148,9 +159,10 @@ class Core:
     Core re-initialises the same core: the first one must not be used after it."""
 
     def __init__(self, airframe: Airframe, controller: str, dt: float,
-                 param_set: str | None = None, overrides: Mapping[str, float] | None = None
-                 ) -> None:
-        ffi, lib = load()
+                 param_set: str | None = None, overrides: Mapping[str, float] | None = None,
+                 precision: str = "float") -> None:
+        ffi, lib = load(precision)
+        real = precision
         self.ffi, self.lib = ffi, lib
         self.core = lib.fw_core_instance()
         items = list((overrides or {}).items())
@@ -158,16 +170,16 @@ class Core:
         err = ffi.new("char[]", ERR_LEN)
         rc = lib.fw_core_init(self.core, _airframe(ffi, airframe), controller.encode(), dt,
                               param_set.encode() if param_set else ffi.NULL, len(items),
-                              ffi.new("char *[]", names), ffi.new("float[]", [v for _, v in items]),
-                              err, ERR_LEN)
+                              ffi.new("char *[]", names),
+                              ffi.new(f"{real}[]", [v for _, v in items]), err, ERR_LEN)
         if rc:
             raise ValueError(ffi.string(err).decode())
         self.fcs = lib.fw_core_fcs(self.core)
-        self.motors = ffi.new("float[4]")
+        self.motors = ffi.new(f"{real}[4]")
         self.wrench = ffi.new("fw_wrench *")
-        self._q = ffi.new("float[4]")
-        self._vec = [ffi.new("float[3]") for _ in range(3)]
-        self._internals = ffi.new("float[]", max(1, self.fcs.n_internals))
+        self._q = ffi.new(f"{real}[4]")
+        self._vec = [ffi.new(f"{real}[3]") for _ in range(3)]
+        self._internals = ffi.new(f"{real}[]", max(1, self.fcs.n_internals))
 
     @property
     def param_names(self) -> list[str]:
@@ -271,13 +283,11 @@ class _CoreController:
 
 def core_endpoint(airframe: Airframe, controller: str, dt: float, param_set: str | None = None,
                   overrides: dict | None = None, internals: bool = True,
-                  signing_key: bytes | None = None):
+                  signing_key: bytes | None = None, *, precision: str = "float"):
     """firmware_stub's Endpoint (same arguments) whose estimator, controller and mixer are the
     C core's: the MAVLink handling stays Python, every number it answers is the C core's."""
-    from firmware_stub.endpoint import Endpoint
-
     ep = Endpoint(airframe, controller, dt, param_set, overrides, internals, signing_key)
-    core = Core(airframe, controller, dt, param_set, overrides)
+    core = Core(airframe, controller, dt, param_set, overrides, precision)
     ep.estimator = _CoreEstimator(core)
     ep.fcs = ep.mixer = _CoreController(core)
     ep.core = core

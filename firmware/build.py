@@ -1,6 +1,8 @@
 """Builds the C firmware with gcc. Today: the core (firmware/core) as a host shared library for
 the binding (firmware/binding.py), into a cache directory keyed by a hash of everything that goes
-into it, so a changed source, parameter set or compiler rebuilds it and nothing else does.
+into it, so a changed source, parameter set or compiler rebuilds it and nothing else does. Beside
+the firmware's float build, a diagnostic double build of the same source (fw_double.h) lets the
+tests tell a porting error from float32's rounding.
 
 The pieces another build reuses: ``CORE_SOURCES`` (the core's C files), ``C_FLAGS`` (the language
 and warning flags every build of the core uses), ``generate`` (the parameter header from
@@ -22,11 +24,16 @@ from . import gen_params
 CORE_DIR = Path(__file__).resolve().parent / "core"
 CORE_SOURCES = ("fw_core.c", "fw_scalar.c", "fw_differentiators.c", "fw_observers.c",
                 "fw_attitude_reference.c", "fw_estimator.c", "fw_mixer.c",
-                "fw_fcs1_px4.c", "fw_fcs2_anftsmc.c", "fw_fcs3_ibsmc.c")
-# C99, float32 throughout: constants are float, no fused multiply-add (so every compiler and the
-# Cortex-M4F round the same operations), and any silent promotion to double is an error.
+                "fw_fcs1_px4.c", "fw_fcs2_anftsmc.c", "fw_fcs3_ibsmc.c", "fw_fcs4.c")
+# C99, float32 throughout: constants are float (the sources write no f suffix), no fused
+# multiply-add (so every compiler and the Cortex-M4F round the same operations), and any silent
+# promotion to double is an error.
 C_FLAGS = ("-std=c99", "-fsingle-precision-constant", "-ffp-contract=off", "-Wall", "-Wextra",
            "-Wdouble-promotion", "-Werror")
+# The diagnostic build: every float a double, literals as written (firmware/core/fw_double.h).
+DOUBLE_FLAGS = ("-std=c99", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", "-include",
+                "fw_double.h")
+PRECISIONS = {"float": C_FLAGS, "double": DOUBLE_FLAGS}
 HOST_LIB_FLAGS = ("-O2", "-fPIC", "-shared")
 HOST_LIB_NAME = "libfwcore.so"
 
@@ -86,13 +93,16 @@ def _key(cc: str, flags: Sequence[str], files: dict[str, bytes]) -> str:
     return h.hexdigest()[:20]
 
 
-def host_library() -> Path:
-    """The core as a host shared library (built unless the cache has this exact one)."""
+def host_library(precision: str = "float") -> Path:
+    """The core as a host shared library (built unless the cache has this exact one): the
+    firmware ("float") or its diagnostic double build ("double")."""
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
     cc = find_tool("gcc")
-    flags = (*C_FLAGS, *HOST_LIB_FLAGS)
+    flags = (*PRECISIONS[precision], *HOST_LIB_FLAGS)
     files = {p.name: p.read_bytes() for p in sorted(CORE_DIR.glob("*.[ch]"))}
     files.update((n, t.encode()) for n, t in gen_params.render().items())
-    out_dir = cache_root() / f"core-host-{_key(cc, flags, files)}"
+    out_dir = cache_root() / f"core-host-{precision}-{_key(cc, flags, files)}"
     lib = out_dir / HOST_LIB_NAME
     if lib.exists():
         return lib

@@ -24,10 +24,10 @@ void fw_thrust_and_attitude(float fx, float fy, float fz, float psi_d, float m, 
     sp = sinf(psi_d);
     cp = cosf(psi_d);
     arg = -(m / uz) * (fx * sp - fy * cp);
-    if (arg > 1.0f)
-        arg = 1.0f;
-    else if (arg < -1.0f)
-        arg = -1.0f;
+    if (arg > 1.0)
+        arg = 1.0;
+    else if (arg < -1.0)
+        arg = -1.0;
     out[1] = asinf(arg);                          /* (80) */
     out[2] = atanf((fx * cp + fy * sp) / (-w));   /* (80) */
     out[0] = uz < uz_max ? uz : uz_max;           /* (80) */
@@ -49,9 +49,9 @@ void fw_angle_ref_init(fw_angle_ref *f, float omega, float dt)
 
 void fw_angle_ref_reset(fw_angle_ref *f)
 {
-    f->phi_f = f->phi_rate_f = f->theta_f = f->theta_rate_f = 0.0f;
-    f->phi = f->phi_rate = f->phi_acc = 0.0f;
-    f->theta = f->theta_rate = f->theta_acc = 0.0f;
+    f->phi_f = f->phi_rate_f = f->theta_f = f->theta_rate_f = 0.0;
+    f->phi = f->phi_rate = f->phi_acc = 0.0;
+    f->theta = f->theta_rate = f->theta_acc = 0.0;
     f->started = 0;
 }
 
@@ -66,10 +66,10 @@ void fw_angle_ref_update(fw_angle_ref *f, float phi_d, float theta_d)
     }
     f->phi = f->phi_f;
     f->phi_rate = f->phi_rate_f;
-    f->phi_acc = w * w * (phi_d - f->phi_f) - 2.0f * w * f->phi_rate_f;
+    f->phi_acc = w * w * (phi_d - f->phi_f) - 2.0 * w * f->phi_rate_f;
     f->theta = f->theta_f;
     f->theta_rate = f->theta_rate_f;
-    f->theta_acc = w * w * (theta_d - f->theta_f) - 2.0f * w * f->theta_rate_f;
+    f->theta_acc = w * w * (theta_d - f->theta_f) - 2.0 * w * f->theta_rate_f;
     f->phi_f += dt * f->phi_rate;
     f->phi_rate_f += dt * f->phi_acc;
     f->theta_f += dt * f->theta_rate;
@@ -80,9 +80,9 @@ void fw_cascade_update(fw_cascade *c, void *fcs, const fw_estimate *est, const f
                        fw_wrench *out, float error_sign)
 {
     float s = error_sign;
-    float fx = c->channel(fcs, FW_X, s * (est->x - sp->x), s * (est->vx - sp->vx), sp->ax, 0.0f);
-    float fy = c->channel(fcs, FW_Y, s * (est->y - sp->y), s * (est->vy - sp->vy), sp->ay, 0.0f);
-    float fz = c->channel(fcs, FW_Z, s * (est->z - sp->z), s * (est->vz - sp->vz), sp->az, 0.0f);
+    float fx = c->channel(fcs, FW_X, s * (est->x - sp->x), s * (est->vx - sp->vx), sp->ax, 0.0);
+    float fy = c->channel(fcs, FW_Y, s * (est->y - sp->y), s * (est->vy - sp->vy), sp->ay, 0.0);
+    float fz = c->channel(fcs, FW_Z, s * (est->z - sp->z), s * (est->vz - sp->vz), sp->az, 0.0);
     fw_angle_ref *f = &c->angle_ref;
     fw_thrust_and_attitude(fx, fy, fz, sp->yaw, c->m, c->g, c->tilt_max, c->w_min, c->uz_max,
                            c->att_ref); /* (80) */
@@ -90,6 +90,6 @@ void fw_cascade_update(fw_cascade *c, void *fcs, const fw_estimate *est, const f
     c->theta_d = c->att_ref[2];
     fw_angle_ref_update(f, c->att_ref[1], c->att_ref[2]);
     c->attitude(fcs, est, f->phi, f->theta, sp->yaw, f->phi_rate, f->theta_rate, sp->yaw_rate,
-                f->phi_acc, f->theta_acc, 0.0f, out);
+                f->phi_acc, f->theta_acc, 0.0, out);
     out->u_z = c->att_ref[0];
 }

@@ -17,6 +17,7 @@ static const fw_fcs *const registry[] = {
     &fw_fcs1, /* PX4 cascade */
     &fw_fcs2, /* ANFTSMC */
     &fw_fcs3, /* IBSMC */
+    &fw_fcs4, /* TSMBAADC */
 };
 #define N_FCS ((int)(sizeof registry / sizeof registry[0]))
 
@@ -134,7 +135,7 @@ static int check_airframe(const fw_airframe *af, char *err, int err_len)
                        af->omega_max};
     int i;
     for (i = 0; i < 9; i++)
-        if (!(isfinite(v[i]) && v[i] > 0.0f))
+        if (!(isfinite(v[i]) && v[i] > 0.0))
             return fw_fail(err, err_len, NULL, "airframe.", names[i],
                            " must be a positive finite number", NULL);
     return 0;
@@ -156,7 +157,7 @@ int fw_core_init(fw_core *c, const fw_airframe *af, const char *controller, floa
         append_list(err, err_len, known, n);
         return -1;
     }
-    if (!(dt > 0.0f && isfinite(dt)))
+    if (!(dt > 0.0 && isfinite(dt)))
         return fw_fail(err, err_len, fcs->name, "control period must be positive", NULL);
     if (check_airframe(af, err, err_len))
         return -1;
@@ -266,7 +267,7 @@ int fw_core_control(fw_core *c, float motors[4], fw_wrench *commanded)
         fw_mixer_mix(&c->mixer, w->u_z, w->u_phi, w->u_theta, w->u_psi, motors);
         c->fcs->allocated(&c->state, c->mixer.achieved);
     } else {
-        motors[0] = motors[1] = motors[2] = motors[3] = 0.0f;
+        motors[0] = motors[1] = motors[2] = motors[3] = 0.0;
     }
     *commanded = *w;
     return flew;

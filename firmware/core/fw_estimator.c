@@ -11,7 +11,7 @@
 void fw_estimator_reset(fw_estimator *e)
 {
     memset(e, 0, sizeof *e);
-    e->cos_lat0 = 1.0f;
+    e->cos_lat0 = 1.0;
 }
 
 void fw_estimator_origin(fw_estimator *e, int32_t lat_e7, int32_t lon_e7, int32_t alt_mm)
@@ -19,7 +19,7 @@ void fw_estimator_origin(fw_estimator *e, int32_t lat_e7, int32_t lon_e7, int32_
     e->lat0 = lat_e7;
     e->lon0 = lon_e7;
     e->alt0 = alt_mm;
-    e->cos_lat0 = cosf((float)lat_e7 * 1e-7f * FW_DEG2RAD);
+    e->cos_lat0 = cosf((float)lat_e7 * 1e-7 * FW_DEG2RAD);
     e->has_origin = 1;
 }
 
@@ -27,13 +27,13 @@ void fw_estimator_gps(fw_estimator *e, int32_t lat_e7, int32_t lon_e7, int32_t a
                       int16_t vn_cm, int16_t ve_cm, int16_t vd_cm)
 {
     fw_estimate *s = &e->est;
-    const float unit = 1e-7f * FW_DEG2RAD * FW_EARTH_RADIUS; /* m per 1e-7 degree */
+    const float unit = 1e-7 * FW_DEG2RAD * FW_EARTH_RADIUS; /* m per 1e-7 degree */
     s->x = (float)((int64_t)lat_e7 - e->lat0) * unit;
     s->y = (float)((int64_t)lon_e7 - e->lon0) * unit * e->cos_lat0;
-    s->z = (float)((int64_t)e->alt0 - alt_mm) * 1e-3f;
-    s->vx = (float)vn_cm * 0.01f;
-    s->vy = (float)ve_cm * 0.01f;
-    s->vz = (float)vd_cm * 0.01f;
+    s->z = (float)((int64_t)e->alt0 - alt_mm) * 1e-3;
+    s->vx = (float)vn_cm * 0.01;
+    s->vy = (float)ve_cm * 0.01;
+    s->vz = (float)vd_cm * 0.01;
     e->has_gps = 1;
 }
 
@@ -43,10 +43,10 @@ void fw_estimator_attitude(fw_estimator *e, const float q[4])
     fw_estimate *s = &e->est;
     float sn;
     /* ZYX Euler angles of the unit quaternion; asin argument clipped against rounding. */
-    s->phi = atan2f(2.0f * (w * x + y * z), 1.0f - 2.0f * (x * x + y * y));
-    sn = 2.0f * (w * y - z * x);
-    s->theta = asinf(sn > 1.0f ? 1.0f : sn < -1.0f ? -1.0f : sn);
-    s->psi = atan2f(2.0f * (w * z + x * y), 1.0f - 2.0f * (y * y + z * z));
+    s->phi = atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y));
+    sn = 2.0 * (w * y - z * x);
+    s->theta = asinf(sn > 1.0 ? 1.0 : sn < -1.0 ? -1.0 : sn);
+    s->psi = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z));
     e->has_attitude = 1;
 }
 
@@ -62,7 +62,7 @@ void fw_estimator_sensor(fw_estimator *e, float xgyro, float ygyro, float zgyro)
     sph = sinf(s->phi);
     cph = cosf(s->phi);
     cth = cosf(s->theta);
-    cth = fabsf(cth) > 1e-6f ? cth : 1e-6f;
+    cth = fabsf(cth) > 1e-6 ? cth : 1e-6;
     qs = q * sph + r * cph;
     s->phi_dot = p + qs * sinf(s->theta) / cth;
     s->theta_dot = q * cph - r * sph;

@@ -7,7 +7,7 @@
 
 #include "fw_core.h"
 
-#define FW_EARTH_RADIUS 6378137.0f /* m, WGS-84 equatorial, the simulator's flat-earth map */
+#define FW_EARTH_RADIUS 6378137.0 /* m, WGS-84 equatorial, the simulator's flat-earth map */
 
 typedef struct {
     fw_estimate est;

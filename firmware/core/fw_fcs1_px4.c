@@ -28,11 +28,11 @@ static void fcs1_reset(void *state)
     fcs1_state *s = state;
     int i;
     for (i = 0; i < 3; i++) {
-        s->vel_int[i] = s->vel_prev[i] = s->rate_int[i] = s->rate_prev[i] = 0.0f;
-        s->vel_sp[i] = s->acc_sp[i] = s->rate_sp[i] = 0.0f;
+        s->vel_int[i] = s->vel_prev[i] = s->rate_int[i] = s->rate_prev[i] = 0.0;
+        s->vel_sp[i] = s->acc_sp[i] = s->rate_sp[i] = 0.0;
     }
-    s->thrust_norm = 0.0f;
-    s->att_sp[0] = s->att_sp[1] = 0.0f;
+    s->thrust_norm = 0.0;
+    s->att_sp[0] = s->att_sp[1] = 0.0;
     s->first = 1;
 }
 
@@ -59,11 +59,11 @@ static int fcs1_init(void *state, const fw_airframe *a, float dt, const float *k
     s->vel_i[2] = k[FCS1_MPC_Z_VEL_I_ACC];
     s->vel_d[0] = s->vel_d[1] = k[FCS1_MPC_XY_VEL_D_ACC];
     s->vel_d[2] = k[FCS1_MPC_Z_VEL_D_ACC];
-    s->thrust_full = 4.0f * f_max;                                /* N at normalised thrust 1 */
+    s->thrust_full = 4.0 * f_max;                                /* N at normalised thrust 1 */
     s->hover_thrust = a->mass * a->g / s->thrust_full;            /* MPC_THR_HOVER */
-    s->torque_full[0] = 2.0f * a->arm * f_max;
-    s->torque_full[1] = 2.0f * a->arm * f_max;
-    s->torque_full[2] = 2.0f * a->cd * a->omega_max * a->omega_max;
+    s->torque_full[0] = 2.0 * a->arm * f_max;
+    s->torque_full[1] = 2.0 * a->arm * f_max;
+    s->torque_full[2] = 2.0 * a->cd * a->omega_max * a->omega_max;
     s->tilt_max = k[FCS1_MPC_TILTMAX_AIR] * FW_DEG2RAD;
     s->rate_max[0] = k[FCS1_MC_ROLLRATE_MAX] * FW_DEG2RAD;
     s->rate_max[1] = k[FCS1_MC_PITCHRATE_MAX] * FW_DEG2RAD;
@@ -90,9 +90,9 @@ static int fcs1_init(void *state, const fw_airframe *a, float dt, const float *k
 /* Euler ZYX to quaternion (w, x, y, z). */
 static void quat(float phi, float theta, float psi, float q[4])
 {
-    float cr = cosf(phi / 2.0f), sr = sinf(phi / 2.0f);
-    float cp = cosf(theta / 2.0f), sp = sinf(theta / 2.0f);
-    float cy = cosf(psi / 2.0f), sy = sinf(psi / 2.0f);
+    float cr = cosf(phi / 2.0), sr = sinf(phi / 2.0);
+    float cp = cosf(theta / 2.0), sp = sinf(theta / 2.0);
+    float cy = cosf(psi / 2.0), sy = sinf(psi / 2.0);
     q[0] = cr * cp * cy + sr * sp * sy;
     q[1] = sr * cp * cy - cr * sp * sy;
     q[2] = cr * sp * cy + sr * cp * sy;
@@ -168,7 +168,7 @@ static void fcs1_update(void *state, const fw_estimate *est, const fw_setpoint *
     bx /= n;
     by /= n;
     bz /= n;
-    if (acosf(fw_clamp(bz, -1.0f, 1.0f)) > s->tilt_max) { /* ControlMath::limitTilt */
+    if (acosf(fw_clamp(bz, -1.0, 1.0)) > s->tilt_max) { /* ControlMath::limitTilt */
         float h = hypotf(bx, by);
         float sin_t = sinf(s->tilt_max);
         bx = bx / h * sin_t;
@@ -193,16 +193,16 @@ static void fcs1_update(void *state, const fw_estimate *est, const fw_setpoint *
     xy /= nx;
     xz /= nx;
     yz = bx * xy - by * xx;
-    pitch_sp = asinf(fw_clamp(-xz, -1.0f, 1.0f));
-    roll_sp = atan2f(yz, bz);
+    pitch_sp = asinf(fw_clamp(-xz, -1.0, 1.0));
+    roll_sp = atan2(yz, bz);
     s->att_sp[0] = roll_sp;
     s->att_sp[1] = pitch_sp;
     /* AttitudeControl: rate setpoint from the quaternion error q^-1 * q_sp. */
     quat_error(est, roll_sp, pitch_sp, yaw, qe);
-    sgn = qe[0] >= 0.0f ? 1.0f : -1.0f;
-    err_att[0] = 2.0f * sgn * qe[1];
-    err_att[1] = 2.0f * sgn * qe[2];
-    err_att[2] = 2.0f * sgn * qe[3];
+    sgn = qe[0] >= 0.0 ? 1.0 : -1.0;
+    err_att[0] = 2.0 * sgn * qe[1];
+    err_att[1] = 2.0 * sgn * qe[2];
+    err_att[2] = 2.0 * sgn * qe[3];
     for (i = 0; i < 3; i++)
         rsp[i] = fw_clamp(s->att_p[i] * err_att[i], -s->rate_max[i], s->rate_max[i]);
     rsp[2] += fw_clamp(sp->yaw_rate, -s->rate_max[2], s->rate_max[2]);
@@ -211,13 +211,13 @@ static void fcs1_update(void *state, const fw_estimate *est, const fw_setpoint *
     for (i = 0; i < 3; i++) {
         float err = rsp[i] - rates[i];
         float rdot = (rates[i] - s->rate_prev[i]) / dt;
-        float i_factor = err / (400.0f * FW_DEG2RAD);
+        float i_factor = err / (400.0 * FW_DEG2RAD);
         float lim = s->rate_int_lim[i];
-        torque[i] = fw_clamp(s->rate_p[i] * err + s->rate_int[i] - s->rate_d[i] * rdot, -1.0f,
-                             1.0f);
-        i_factor = 1.0f - i_factor * i_factor;
-        if (i_factor < 0.0f)
-            i_factor = 0.0f;
+        torque[i] = fw_clamp(s->rate_p[i] * err + s->rate_int[i] - s->rate_d[i] * rdot, -1.0,
+                             1.0);
+        i_factor = 1.0 - i_factor * i_factor;
+        if (i_factor < 0.0)
+            i_factor = 0.0;
         s->rate_int[i] = fw_clamp(s->rate_int[i] + i_factor * s->rate_i[i] * err * dt, -lim,
                                   lim);
         s->rate_prev[i] = rates[i];

@@ -29,13 +29,13 @@ FW_FCS_FITS(fcs2_state, FCS2_N_PARAMS, FCS2_N_INTERNALS);
 static float switching(float x, float bl)
 {
     float y;
-    if (bl <= 0.0f)
+    if (bl <= 0.0)
         return fw_sign(x);
     y = x / bl;
-    if (y > 1.0f)
-        return 1.0f;
-    if (y < -1.0f)
-        return -1.0f;
+    if (y > 1.0)
+        return 1.0;
+    if (y < -1.0)
+        return -1.0;
     return y;
 }
 
@@ -47,15 +47,15 @@ static float channel(void *state, int i, float e, float ed, float qdd_d, float f
     float ae = fabsf(e), aed = fabsf(ed);
     float sg = e + b1 * fw_spow(e, al) + b2 * fw_spow(ed, be);                   /* L(26)/(56) */
     float k = s->a0[i] + s->a1[i] * ae + s->a2[i] * aed + s->h[i];               /* L(29) */
-    float u_eq = (qdd_d - f - (1.0f / (be * b2)) * fw_spow(ed, 2.0f - be)
-                  * (1.0f + al * b1 * powf(ae, al - 1.0f)));                     /* L(28) */
+    float u_eq = (qdd_d - f - (1.0 / (be * b2)) * fw_spow(ed, 2.0 - be)
+                  * (1.0 + al * b1 * powf(ae, al - 1.0)));                     /* L(28) */
     float u_sw = -s->c[i] * sg - k * switching(sg, s->bl[i]);                    /* L(29) */
     float abs_s = fabsf(sg);
     s->sigma[i] = sg;
     s->K[i] = k;
     /* Adaptive laws, explicit Euler (L(44)-(46), L(60)-(62)), dead zone and bound. */
     if (abs_s > s->sigma_dz[i]) {
-        float edb1 = powf(aed, be - 1.0f);
+        float edb1 = powf(aed, be - 1.0);
         float dt = s->dt;
         float amax = s->a_max[i];
         float a = s->a0[i] + dt * s->mu0[i] * abs_s * edb1;
@@ -91,15 +91,15 @@ static void fcs2_reset(void *state)
     fcs2_state *s = state;
     int i;
     for (i = 0; i < 6; i++) {
-        s->a0[i] = 0.0f;
-        s->a1[i] = 0.0f;
-        s->a2[i] = 0.0f;
-        s->sigma[i] = 0.0f;
+        s->a0[i] = 0.0;
+        s->a1[i] = 0.0;
+        s->a2[i] = 0.0;
+        s->sigma[i] = 0.0;
         s->K[i] = s->h[i];
     }
     fw_angle_ref_reset(&s->cascade.angle_ref);
-    s->cascade.phi_d = 0.0f;
-    s->cascade.theta_d = 0.0f;
+    s->cascade.phi_d = 0.0;
+    s->cascade.theta_d = 0.0;
 }
 
 static int fcs2_init(void *state, const fw_airframe *af, float dt, const float *k, char *err,
@@ -131,10 +131,10 @@ static int fcs2_init(void *state, const fw_airframe *af, float dt, const float *
     fw_channel_gains(s->bl, k, bl);
     for (i = 0; i < 6; i++) {
         const char ch[] = {(char)('0' + i), ')', '\0'};
-        if (!(1.0f < s->beta[i] && s->beta[i] < 2.0f && s->alpha[i] > s->beta[i]))
+        if (!(1.0 < s->beta[i] && s->beta[i] < 2.0 && s->alpha[i] > s->beta[i]))
             return fw_fail(err, err_len, "fcs2",
                            "need 1 < beta < 2 and alpha > beta (channel ", ch, NULL);
-        if (s->b2[i] <= 0.0f || s->c[i] < 0.0f)
+        if (s->b2[i] <= 0.0 || s->c[i] < 0.0)
             return fw_fail(err, err_len, "fcs2", "b2 must be > 0 and c >= 0 (channel ", ch,
                            NULL);
     }
@@ -146,7 +146,7 @@ static int fcs2_init(void *state, const fw_airframe *af, float dt, const float *
     cas->w_min = k[FCS2_w_min];
     cas->m = af->mass;
     cas->g = af->g;
-    cas->uz_max = 4.0f * af->ct * af->omega_max * af->omega_max;
+    cas->uz_max = 4.0 * af->ct * af->omega_max * af->omega_max;
     cas->channel = channel;
     cas->attitude = attitude;
     fw_angle_ref_init(&cas->angle_ref, k[FCS2_td_omega], dt);
@@ -159,7 +159,7 @@ static void fcs2_update(void *state, const fw_estimate *est, const fw_setpoint *
                         fw_wrench *out)
 {
     fcs2_state *s = state;
-    fw_cascade_update(&s->cascade, s, est, sp, out, 1.0f);
+    fw_cascade_update(&s->cascade, s, est, sp, out, 1.0);
 }
 
 static void fcs2_internal_values(const void *state, float *out)

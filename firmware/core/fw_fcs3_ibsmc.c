@@ -30,7 +30,7 @@ static float channel(void *state, int i, float e1, float e1d, float qdd_d, float
     float c1 = st->c1[i], lam = st->lam[i], chi = st->chi[i], cm = st->chi_max[i];
     float e2 = e1d + c1 * e1 + lam * chi;                                       /* J(3) */
     float sw = st->k1[i] * fw_sign(e2);                                         /* J(4) */
-    float v = ((1.0f - c1 * c1 + lam) * e1 + c1 * e2 - c1 * lam * chi + qdd_d - f + sw
+    float v = ((1.0 - c1 * c1 + lam) * e1 + c1 * e2 - c1 * lam * chi + qdd_d - f + sw
                + st->k2[i] * e2);                                               /* J(5) */
     st->s[i] = e2;
     st->u_sw[i] = sw;
@@ -67,13 +67,13 @@ static void fcs3_reset(void *state)
     fcs3_state *s = state;
     int i;
     for (i = 0; i < 6; i++) {
-        s->chi[i] = 0.0f;
-        s->s[i] = 0.0f;
-        s->u_sw[i] = 0.0f;
+        s->chi[i] = 0.0;
+        s->s[i] = 0.0;
+        s->u_sw[i] = 0.0;
     }
     fw_angle_ref_reset(&s->cascade.angle_ref);
-    s->cascade.phi_d = 0.0f;
-    s->cascade.theta_d = 0.0f;
+    s->cascade.phi_d = 0.0;
+    s->cascade.theta_d = 0.0;
 }
 
 static int fcs3_init(void *state, const fw_airframe *af, float dt, const float *k, char *err,
@@ -93,7 +93,7 @@ static int fcs3_init(void *state, const fw_airframe *af, float dt, const float *
     fw_channel_gains(s->chi_max, k, chi_max);
     for (i = 0; i < 6; i++) {
         const char ch[] = {(char)('0' + i), ')', '\0'};
-        if (s->c1[i] <= 0.0f || s->lam[i] < 0.0f || s->k1[i] < 0.0f || s->k2[i] < 0.0f)
+        if (s->c1[i] <= 0.0 || s->lam[i] < 0.0 || s->k1[i] < 0.0 || s->k2[i] < 0.0)
             return fw_fail(err, err_len, "fcs3", "need c1 > 0 and lam, k1, k2 >= 0 (channel ",
                            ch, NULL);
     }
@@ -105,7 +105,7 @@ static int fcs3_init(void *state, const fw_airframe *af, float dt, const float *
     cas->w_min = k[FCS3_w_min];
     cas->m = af->mass;
     cas->g = af->g;
-    cas->uz_max = 4.0f * af->ct * af->omega_max * af->omega_max;
+    cas->uz_max = 4.0 * af->ct * af->omega_max * af->omega_max;
     cas->channel = channel;
     cas->attitude = attitude;
     fw_angle_ref_init(&cas->angle_ref, k[FCS3_td_omega], dt);
@@ -118,7 +118,7 @@ static void fcs3_update(void *state, const fw_estimate *est, const fw_setpoint *
                         fw_wrench *out)
 {
     fcs3_state *s = state;
-    fw_cascade_update(&s->cascade, s, est, sp, out, -1.0f);
+    fw_cascade_update(&s->cascade, s, est, sp, out, -1.0);
 }
 
 static void fcs3_internal_values(const void *state, float *out)

@@ -20,6 +20,7 @@ typedef union {
 extern const fw_fcs fw_fcs1;
 extern const fw_fcs fw_fcs2;
 extern const fw_fcs fw_fcs3;
+extern const fw_fcs fw_fcs4;
 
 /* Compile-time check, at file scope of each controller, that it fits the core's fixed sizes. */
 #define FW_FCS_FITS(state_type, n_params, n_internals)                                        \

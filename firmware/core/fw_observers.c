@@ -10,11 +10,11 @@
 const char *fw_fto_init(fw_fto *o, float dt, float rho1, float rho2, float rho3, float l_eta,
                         float bound, int implicit)
 {
-    if (!(dt > 0.0f && l_eta > 0.0f))
+    if (!(dt > 0.0 && l_eta > 0.0))
         return "FTO needs dt > 0 and l_eta > 0";
     o->dt = dt;
     o->implicit = implicit != 0;
-    o->c0 = rho1 * powf(l_eta, 1.0f / 3.0f);
+    o->c0 = rho1 * powf(l_eta, 1.0 / 3.0);
     o->c1 = rho2 * sqrtf(l_eta);
     o->c2 = rho3 * l_eta;
     /* Non-recursive form of (22): with l = Gamma_0 - eta', Gamma_1 - Lambda_0 = c0 [l]^(2/3), so
@@ -30,13 +30,13 @@ const char *fw_fto_init(fw_fto *o, float dt, float rho1, float rho2, float rho3,
 
 void fw_fto_reset(fw_fto *o)
 {
-    o->g0 = 0.0f;
-    o->g1 = 0.0f;
-    o->g2 = 0.0f;
-    o->lam0 = 0.0f;
-    o->lam1 = 0.0f;
-    o->dg2 = 0.0f;
-    o->accel = 0.0f;
+    o->g0 = 0.0;
+    o->g1 = 0.0;
+    o->g2 = 0.0;
+    o->lam0 = 0.0;
+    o->lam1 = 0.0;
+    o->dg2 = 0.0;
+    o->accel = 0.0;
     o->started = 0;
 }
 
@@ -46,8 +46,8 @@ float fw_fto_correct(fw_fto *o, float rate)
         o->g0 = rate;
         o->started = 1;
     }
-    o->lam0 = -o->c0 * fw_spow(o->g0 - rate, 2.0f / 3.0f) + o->g1; /* (22): Lambda_0 */
-    o->lam1 = -o->c1 * fw_spow(o->g1 - o->lam0, 0.5f) + o->g2;     /* (22): Lambda_1 */
+    o->lam0 = -o->c0 * fw_spow(o->g0 - rate, 2.0 / 3.0) + o->g1; /* (22): Lambda_0 */
+    o->lam1 = -o->c1 * fw_spow(o->g1 - o->lam0, 0.5) + o->g2;     /* (22): Lambda_1 */
     o->dg2 = -o->c2 * fw_sign(o->g2 - o->lam1);                     /* (22): Gamma_2' */
     return o->g1;
 }
@@ -66,7 +66,7 @@ float fw_fto_step(fw_fto *o, float rate, float model_accel)
     }
     r = o->g0 + dt * (o->g1 + model_accel + dt * o->g2) - rate;
     y = fw_solve_levant2(r, o->ia, o->ib, o->ic); /* y = [l]^(1/3) */
-    nu = y != 0.0f ? fw_sign(y) : r / o->ic;
+    nu = y != 0.0 ? fw_sign(y) : r / o->ic;
     o->dg2 = -o->c2 * nu; /* (22): Gamma_2' = -rho3 l sign(Gamma_2 - Lambda_1) at t_k */
     o->g2 = fw_clamp(o->g2 + dt * o->dg2, -b, b);
     o->lam1 = o->g2 - o->c1n * y;                       /* (22): Lambda_1 at t_k */
@@ -91,20 +91,20 @@ float fw_sgmf(float x, float h, float delta)
 {
     if (x > delta || x < -delta)
         return fw_sign(x);
-    return 2.0f / (1.0f + expf(-h * x)) - 1.0f; /* (49) */
+    return 2.0 / (1.0 + expf(-h * x)) - 1.0; /* (49) */
 }
 
 const char *fw_fxeso_init(fw_fxeso *o, float dt, const float rho[3], float rhobar, float a_bar,
                           float b_bar, float l_p, float h, float innov_max, float v_max,
                           float d_max, float delta, int current, float fal_delta)
 {
-    if (!(dt > 0.0f && h > 0.0f))
+    if (!(dt > 0.0 && h > 0.0))
         return "FXESO needs dt > 0 and h > 0";
-    if (!(fal_delta >= 0.0f))
+    if (!(fal_delta >= 0.0))
         return "FXESO needs fal_delta >= 0 (0 = the printed powers)";
-    if (!(2.0f / 3.0f < a_bar && a_bar < 1.0f && b_bar > 1.0f))
+    if (!(2.0 / 3.0 < a_bar && a_bar < 1.0 && b_bar > 1.0))
         return "FXESO needs 2/3 < a_bar < 1 (so a3 > 0) and b_bar > 1";
-    if (!(rho[0] > 0.0f && rho[1] > 0.0f && rho[2] > 0.0f))
+    if (!(rho[0] > 0.0 && rho[1] > 0.0 && rho[2] > 0.0))
         return "FXESO needs three gains rho_1..3 > 0";
     o->dt = dt;
     o->r1 = rho[0]; /* (48)'s rho_i */
@@ -112,11 +112,11 @@ const char *fw_fxeso_init(fw_fxeso *o, float dt, const float rho[3], float rhoba
     o->r3 = rho[2];
     o->rb1 = o->rb2 = o->rb3 = rhobar;
     o->a1 = a_bar;
-    o->a2 = 2.0f * a_bar - 1.0f;
-    o->a3 = 3.0f * a_bar - 2.0f;
+    o->a2 = 2.0 * a_bar - 1.0;
+    o->a3 = 3.0 * a_bar - 2.0;
     o->b1 = b_bar;
-    o->b2 = 2.0f * b_bar - 1.0f;
-    o->b3 = 3.0f * b_bar - 2.0f;
+    o->b2 = 2.0 * b_bar - 1.0;
+    o->b3 = 3.0 * b_bar - 2.0;
     o->lp = l_p;
     o->h = h;
     o->delta = delta;         /* (49)'s delta */
@@ -131,12 +131,12 @@ const char *fw_fxeso_init(fw_fxeso *o, float dt, const float rho[3], float rhoba
 
 void fw_fxeso_reset(fw_fxeso *o)
 {
-    o->g1 = 0.0f;
-    o->g2 = 0.0f;
-    o->g3 = 0.0f;
-    o->c1 = 0.0f;
-    o->c2 = 0.0f;
-    o->c3 = 0.0f;
+    o->g1 = 0.0;
+    o->g2 = 0.0;
+    o->g3 = 0.0;
+    o->c1 = 0.0;
+    o->c2 = 0.0;
+    o->c3 = 0.0;
     o->started = 0;
 }
 
@@ -174,7 +174,7 @@ static void step_implicit(fw_fxeso *o, float pos, float model_accel)
                        -o->innov_max, o->innov_max);
     float a = fabsf(r);
     float l1;
-    if (a > 0.0f) {
+    if (a > 0.0) {
         float d = o->fal_delta;
         float p1 = o->r1 * fw_fal(a, o->a1, d);
         float q1 = o->rb1 * powf(a, o->b1);
@@ -186,16 +186,16 @@ static void step_implicit(fw_fxeso *o, float pos, float model_accel)
                    + dt3 * (p3 + q3 + o->lp * fw_sgmf(a, o->h, o->delta));
         /* d(a^e)/da = e a^e / a; inside fal's linear zone the a_i terms are linear (e = 1) */
         int power = a > d;
-        float e1 = power ? o->a1 : 1.0f;
-        float e2 = power ? o->a2 : 1.0f;
-        float e3 = power ? o->a3 : 1.0f;
-        float gp = 1.0f + (dt * (e1 * p1 + o->b1 * q1) + dt2 * (e2 * p2 + o->b2 * q2)
+        float e1 = power ? o->a1 : 1.0;
+        float e2 = power ? o->a2 : 1.0;
+        float e3 = power ? o->a3 : 1.0;
+        float gp = 1.0 + (dt * (e1 * p1 + o->b1 * q1) + dt2 * (e2 * p2 + o->b2 * q2)
                            + dt3 * (e3 * p3 + o->b3 * q3)) / a;
         a -= dl / gp; /* Newton step on l + D(l) = |r| from l = |r| */
-        if (a < 0.0f)
-            a = 0.0f;
+        if (a < 0.0)
+            a = 0.0;
     }
-    l1 = r > 0.0f ? a : -a;
+    l1 = r > 0.0 ? a : -a;
     corrections(o, l1);
     o->g3 = fw_clamp(o->g3 + dt * o->c3, -o->d_max, o->d_max); /* (48), line 3 */
     o->g2 = fw_clamp(o->g2 + dt * (o->g3 + model_accel + o->c2), -o->v_max, o->v_max);

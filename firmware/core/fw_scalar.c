@@ -5,11 +5,11 @@
 
 float fw_spow(float x, float a)
 {
-    if (x > 0.0f)
+    if (x > 0.0)
         return powf(x, a);
-    if (x < 0.0f)
+    if (x < 0.0)
         return -powf(-x, a);
-    return 0.0f;
+    return 0.0;
 }
 
 /* A power a < 1 keeps a finite slope delta^(a-1) at 0 instead of an infinite one; delta = 0 is
@@ -20,23 +20,23 @@ float fw_fal(float x, float a, float delta)
         return powf(x, a);
     if (x < -delta)
         return -powf(-x, a);
-    return delta > 0.0f ? x * powf(delta, a - 1.0f) : 0.0f;
+    return delta > 0.0 ? x * powf(delta, a - 1.0) : 0.0;
 }
 
 float fw_fal_slope(float x, float a, float delta)
 {
     if (x > delta || x < -delta)
-        return a * powf(fabsf(x), a - 1.0f);
-    return powf(delta, a - 1.0f);
+        return a * powf(fabsf(x), a - 1.0);
+    return powf(delta, a - 1.0);
 }
 
 float fw_sign(float x)
 {
-    if (x > 0.0f)
-        return 1.0f;
-    if (x < 0.0f)
-        return -1.0f;
-    return 0.0f;
+    if (x > 0.0)
+        return 1.0;
+    if (x < 0.0)
+        return -1.0;
+    return 0.0;
 }
 
 float fw_clamp(float x, float lo, float hi)
@@ -46,6 +46,6 @@ float fw_clamp(float x, float lo, float hi)
 
 float fw_wrap_pi(float a)
 {
-    float w = a - 2.0f * FW_PI * floorf((a + FW_PI) / (2.0f * FW_PI)); /* in [-pi, pi) */
+    float w = a - 2.0 * FW_PI * floorf((a + FW_PI) / (2.0 * FW_PI)); /* in [-pi, pi) */
     return w == -FW_PI ? FW_PI : w;
 }

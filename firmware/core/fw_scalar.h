@@ -2,8 +2,10 @@
 #ifndef FW_SCALAR_H
 #define FW_SCALAR_H
 
-#define FW_PI 3.14159265358979f
-#define FW_DEG2RAD 0.0174532925199433f
+/* Literals carry no f suffix: -fsingle-precision-constant makes them float (firmware/build.py),
+ * and a build without it fails on -Wdouble-promotion. Python's math.pi and math.radians. */
+#define FW_PI 3.141592653589793
+#define FW_DEG2RAD (FW_PI / 180.0)
 
 float fw_spow(float x, float a);                   /* [x]^a := |x|^a sign(x) */
 float fw_fal(float x, float a, float delta);       /* Han's fal: [x]^a, linear inside |x| <= delta */
