@@ -57,8 +57,9 @@ PACKAGES = {"gcc": "gcc", TARGET_CC: "gcc-arm-none-eabi libnewlib-arm-none-eabi"
 # The float routines the core calls, compiled from one newlib source for the host and the target
 # alike, so both round the same way (glibc's and newlib's libm differ in the last bit). These are
 # newlib's fdlibm float code (__OBSOLETE_MATH: single precision, no double arithmetic), what its
-# Cortex-M4F build links. sqrtf, fabsf and floorf are exact (IEEE 754) on both; they stay the
-# compiler's and the C library's.
+# Cortex-M4F build links; and double atan2, which the core calls in three places (software
+# double on the Cortex-M4F: soft-float is IEEE 754 too, so host and target still agree). sqrtf,
+# fabsf and floorf are exact (IEEE 754) on both; they stay the compiler's and the C library's.
 NEWLIB_TARBALL = Path("/usr/src/newlib/newlib-3.3.0.tar.xz")
 NEWLIB_LIBM = ("math/sf_sin.c", "math/sf_cos.c", "math/sf_tan.c", "math/kf_sin.c",
                "math/kf_cos.c", "math/kf_tan.c", "math/ef_rem_pio2.c", "math/kf_rem_pio2.c",
@@ -67,9 +68,10 @@ NEWLIB_LIBM = ("math/sf_sin.c", "math/sf_cos.c", "math/sf_tan.c", "math/kf_sin.c
                "math/wf_pow.c", "math/ef_pow.c", "math/ef_sqrt.c", "common/sf_scalbn.c",
                "common/sf_copysign.c", "common/sf_finite.c", "common/sf_nan.c",
                "math/wf_acos.c", "math/ef_acos.c", "math/wf_sincos.c", "math/wf_hypot.c",
-               "math/ef_hypot.c", "common/fdlibm.h")
+               "math/ef_hypot.c", "math/w_atan2.c", "math/e_atan2.c", "math/s_atan.c",
+               "common/fdlibm.h")
 # What may still come from the host's libm: exact in IEEE 754, the same bits from any library.
-EXACT_MATH = frozenset({"sqrtf", "fabsf", "floorf", "ceilf", "truncf", "roundf", "fminf",
+EXACT_MATH = frozenset({"sqrtf", "fabsf", "fabs", "floorf", "ceilf", "truncf", "roundf", "fminf",
                         "fmaxf", "copysignf"})
 NEWLIB_IEEEFP = "libc/include/machine/ieeefp.h"
 LIBM_FLAGS = ("-std=gnu99", "-O2", "-ffp-contract=off", "-fno-builtin", "-D__OBSOLETE_MATH=1",

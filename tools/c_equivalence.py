@@ -14,7 +14,6 @@ Cortex-M4F image too.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
