@@ -115,6 +115,9 @@ def flights(tmp_path_factory):
         got["qemu", fcs] = _fly(out, controller=fcs, firmware="qemu")
         got["udp", fcs] = _fly(out, controller=fcs, firmware="c", link="udp")
     got["serial", "fcs1"] = _fly(out, controller="fcs1", firmware="c", link="serial")
+    key = out / "link.key"
+    key.write_text(secrets.token_hex(32) + "\n")
+    got["qemu-signed", "fcs1"] = _fly(out, controller="fcs1", firmware="qemu", signing_key=key)
     return got
 
 
@@ -135,6 +138,15 @@ def test_host_c_flies_the_same_over_udp_and_a_pty_pair(flights):
         assert info["firmware"]["impl"] == "c-host"
         auto = info["timing"]["autopilot"]  # the C's summary line, read from firmware.log
         assert auto["steps"] == result.timing["steps_flown"] and auto["rejected"] == {}
+
+
+def test_qemu_flies_signed_as_unsigned(flights):
+    """The key file reaches the guest by semihosting; every frame both ways is signed with it."""
+    signed, plain = flights["qemu-signed", "fcs1"], flights["qemu", "fcs1"]
+    assert signed.status == "completed", signed.reason
+    assert _differ(signed, plain) == []
+    assert signed.timing["rejected"] == {}
+    assert json.loads((signed.run_dir / "run.json").read_text())["link"]["signing"] is True
 
 
 def test_qemu_reports_its_instruction_budget(flights):
