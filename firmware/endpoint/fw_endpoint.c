@@ -167,6 +167,15 @@ static void control(fw_endpoint *ep, uint64_t time_usec)
                                                   &ep->answer[ep->n_answer++], time_usec, name,
                                                   (uint16_t)k, data);
     }
+    /* The budget goes before HIL_ACTUATOR_CONTROLS but is packed after it, once the packing is
+     * measured: it takes the sequence number and signing timestamp reserved here, so both stay
+     * increasing in the order the frames are sent. */
+    uint8_t budget_seq = ep->tx_status.current_tx_seq;
+    uint64_t budget_stamp = ep->signing.timestamp;
+    if (ep->cfg.counter) {
+        ep->tx_status.current_tx_seq++;
+        ep->signing.timestamp++;
+    }
     memcpy(controls, motors, sizeof motors);
     controls[4] = w.u_z;
     controls[5] = w.u_phi;
@@ -187,9 +196,15 @@ static void control(fw_endpoint *ep, uint64_t time_usec)
         data[0] = roundf((float)ep->parse_ticks / per);
         data[1] = roundf((float)control_ticks / per);
         data[2] = roundf((float)pack_ticks / per);
+        uint8_t next_seq = ep->tx_status.current_tx_seq;
+        uint64_t next_stamp = ep->signing.timestamp;
+        ep->tx_status.current_tx_seq = budget_seq;
+        ep->signing.timestamp = budget_stamp;
         mavlink_msg_debug_float_array_pack_status(FW_SYSID, FW_COMPID, &ep->tx_status,
                                                   &ep->answer[ep->n_answer++], time_usec,
                                                   FW_BUDGET_NAME, 0, data);
+        ep->tx_status.current_tx_seq = next_seq;
+        ep->signing.timestamp = next_stamp;
     }
     ep->answer[ep->n_answer++] = act;
     ep->answer_len = 0;
