@@ -42,15 +42,37 @@ def flights(controllers, scenarios) -> list[dict]:
     return plan
 
 
-def judge(flight: dict, python, c) -> dict:
+def float32_gains(sc, controller: str, param_set: str | None) -> dict:
+    """Every parameter of the set flown, rounded to float32 as the C holds it: flown by the
+    Python reference, the yardstick of how much a rounding of that size moves the ISE."""
+    import numpy as np
+
+    from firmware_stub.fcs import lookup
+
+    fcs = lookup(controller)
+    sc_set, sc_params = sc.controller_choice(controller)
+    chosen = param_set or sc_set or fcs.default_set
+    values = dict(fcs.parameter_sets[chosen]) | dict(sc_params)
+    return {k: float(np.float32(v)) for k, v in values.items()}
+
+
+def _ratio(a, b):
+    return a / b if a and b is not None else None
+
+
+def judge(flight: dict, python, c, python32) -> dict:
     """One comparison as data: each axis's ISE both ways, the ratio and whether it is within
-    the tolerance; a flight that did not complete is not judged equal."""
-    row = dict(flight, python_status=python.status, c_status=c.status, axes={})
+    the tolerance; a flight that did not complete is not judged equal. Beside it, the ratio of
+    the Python reference flown with its gains rounded to float32 (``python32``, if flown)."""
+    row = dict(flight, python_status=python.status, c_status=c.status,
+               python32_status=python32.status if python32 else None, axes={})
     for axis in AXES:
         p, q = python.metrics.get("ise", {}).get(axis), c.metrics.get("ise", {}).get(axis)
-        ratio = q / p if p and q is not None else None
+        p32 = python32.metrics.get("ise", {}).get(axis) if python32 else None
+        ratio = _ratio(q, p)
         row["axes"][axis] = {"python": p, "c": q, "ratio": ratio,
-                             "within": ratio is not None and abs(ratio - 1.0) <= TOLERANCE}
+                             "within": ratio is not None and abs(ratio - 1.0) <= TOLERANCE,
+                             "python_float32_gains": p32, "ratio_float32_gains": _ratio(p32, p)}
     # judged where the Python reference flies; a C flight that fails there is not equal
     row["flies"] = python.status == "completed"
     row["equal"] = (c.status == "completed" and all(a["within"] for a in row["axes"].values())
@@ -58,30 +80,40 @@ def judge(flight: dict, python, c) -> dict:
     return row
 
 
-def compare(controllers=DEFAULTS, scenarios=SCENARIOS, out: Path = Path("runs")) -> dict:
+def compare(controllers=DEFAULTS, scenarios=SCENARIOS, out: Path = Path("runs"),
+            plan: list[dict] | None = None, yardstick: bool = True) -> dict:
     rows = []
-    for flight in flights(controllers, scenarios):
+    for flight in plan or flights(controllers, scenarios):
         sc = load_scenario(flight["scenario"])
         opt = dict(controller=flight["controller"], param_set=flight["param_set"],
                    rate=flight["rate"], out=out)
         python = run(sc, RunOptions(link="inproc", **opt))
         c = run(sc, RunOptions(link="udp", firmware="c", **opt))
-        rows.append(judge(flight, python, c) | {"runs": [str(python.run_dir), str(c.run_dir)]})
+        python32 = None
+        if yardstick:
+            gains = float32_gains(sc, flight["controller"], flight["param_set"])
+            python32 = run(sc, RunOptions(link="inproc", params=gains, **opt))
+        rows.append(judge(flight, python, c, python32)
+                    | {"runs": [str(r.run_dir) for r in (python, c, python32) if r]})
     return {"tolerance": TOLERANCE, "comparisons": rows}
 
 
 VERDICT = {True: "yes", False: "no", None: "not flown (the Python flight does not complete)"}
 
 
+def _cell(ratio) -> str:
+    return f"{ratio:.5f}" if ratio is not None else "—"
+
+
 def render(result: dict) -> str:
     lines = ["| scenario | controller | set | rate | ISE x C/Py | ISE y C/Py | ISE z C/Py | "
-             "within 1 % |", "|---|---|---|---|---|---|---|---|"]
+             "within 1 % | Py(float32 gains)/Py x, y, z |", "|---|---|---|---|---|---|---|---|---|"]
     for r in result["comparisons"]:
-        cells = [f"{r['axes'][a]['ratio']:.5f}" if r["axes"][a]["ratio"] is not None else "—"
-                 for a in AXES]
+        cells = [_cell(r["axes"][a]["ratio"]) for a in AXES]
+        yard = ", ".join(_cell(r["axes"][a]["ratio_float32_gains"]) for a in AXES)
         lines.append(f"| {r['scenario']} | {r['controller']} | {r['param_set'] or 'default'} | "
                      f"{r['rate']:g} Hz | {' | '.join(cells)} | "
-                     f"{VERDICT[r['equal']]} |")
+                     f"{VERDICT[r['equal']]} | {yard} |")
     return "\n".join(lines)
 
 

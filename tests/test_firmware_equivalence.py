@@ -1,0 +1,53 @@
+"""Issue 20's acceptance over the real link (point 5b), behind the "slow" marker: each
+controller's default set on both scenarios, disturbed, 25 Hz, and FCS4 with §4.2's gains at
+50 Hz, flown by pil-fw in C over UDP and by the Python reference: ISE per axis within 1 %.
+
+Where it is not, the comparison is an expected failure, strict (it fails the day it holds), with
+the ratios tools/c_equivalence.py measured, and beside them the Python reference flown with its
+gains rounded to float32 over the Python reference: for FCS4 that rounding alone moves the ISE
+about as much or more (the flight itself is that sensitive to float32-sized changes); for FCS2
+and FCS3 on scenario 2 it moves it less, so there the gap is not explained yet
+(docs/notebooks/2026-12-17-c-firmware.md).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import pytest
+from test_firmware_link import require
+
+ROOT = Path(__file__).resolve().parents[1]
+_spec = importlib.util.spec_from_file_location("c_equivalence",
+                                               ROOT / "tools" / "c_equivalence.py")
+eq = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(eq)
+
+# (scenario, controller, param_set, rate): why it is outside 1 % (C/Python, and the Python
+# reference with float32 gains over the Python reference, on the worst axis)
+OUTSIDE = {
+    ("scenario1", "fcs4", None, 25.0): "x 1.066, y 1.074; float32 gains alone: x 1.072",
+    ("scenario2", "fcs2", None, 25.0): "x 1.013; float32 gains alone: x 1.005",
+    ("scenario2", "fcs3", None, 25.0): "x 1.024, y 1.027; float32 gains alone: x 0.994",
+    ("scenario2", "fcs4", None, 25.0): "x 1.037; float32 gains alone: x 1.013",
+    ("scenario1", "fcs4", "paper", 50.0): "y 1.275; float32 gains alone: y 1.154",
+    ("scenario2", "fcs4", "paper", 50.0): "x 1.315; float32 gains alone: x 1.466",
+}
+
+
+def _case(flight: dict):
+    key = (flight["scenario"], flight["controller"], flight["param_set"], flight["rate"])
+    marks = [pytest.mark.slow]
+    if key in OUTSIDE:
+        marks.append(pytest.mark.xfail(strict=True, reason=OUTSIDE[key]))
+    return pytest.param(flight, marks=marks, id="-".join(str(k) for k in key))
+
+
+@pytest.mark.parametrize("flight", [_case(f) for f in eq.flights(eq.DEFAULTS, eq.SCENARIOS)])
+def test_c_ise_within_one_percent_of_python(flight, tmp_path):
+    require("gcc")
+    result = eq.compare(plan=[flight], out=tmp_path, yardstick=False)
+    (row,) = result["comparisons"]
+    assert row["python_status"] == "completed", "the Python reference does not fly this"
+    assert row["equal"], {a: v["ratio"] for a, v in row["axes"].items()}
