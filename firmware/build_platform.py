@@ -128,24 +128,38 @@ def mavlink_headers() -> Path:
 
 
 def _newlib_files() -> dict[str, bytes]:
+    """The newlib sources the math routines are built from, taken out of the tarball once (it is
+    17 MB of xz: reading it again for every flight's cache check cost seconds) into the cache,
+    keyed by the tarball's size and time and the list of files."""
     import tarfile
 
     if not NEWLIB_TARBALL.exists():
         raise ToolchainMissing(f"{NEWLIB_TARBALL} not found: the float math routines are built "
                                f"from newlib's source for host and target alike (Debian: "
                                f"apt-get install --no-install-recommends newlib-source)")
-    out = {}
-    with tarfile.open(NEWLIB_TARBALL) as tar:
-        for member in tar.getmembers():
-            rel = member.name.split("/newlib/", 1)[-1]
-            if rel.startswith("libm/"):
-                rel = rel[len("libm/"):]
-            if member.isfile() and (rel in NEWLIB_LIBM or rel == NEWLIB_IEEEFP):
-                out[rel] = tar.extractfile(member).read()
-    missing = [n for n in (*NEWLIB_LIBM, NEWLIB_IEEEFP) if n not in out]
-    if missing:
-        raise BuildError(f"{NEWLIB_TARBALL} lacks {', '.join(missing)}")
-    return out
+    wanted = (*NEWLIB_LIBM, NEWLIB_IEEEFP)
+    st = NEWLIB_TARBALL.stat()
+    key = hashlib.sha256(f"{st.st_size} {st.st_mtime_ns} {wanted}".encode()).hexdigest()[:20]
+
+    def make(tmp: Path) -> Path:
+        found = set()
+        with tarfile.open(NEWLIB_TARBALL) as tar:
+            for member in tar.getmembers():
+                rel = member.name.split("/newlib/", 1)[-1]
+                if rel.startswith("libm/"):
+                    rel = rel[len("libm/"):]
+                if member.isfile() and rel in wanted:
+                    path = tmp / "src" / rel
+                    path.parent.mkdir(parents=True, exist_ok=True)
+                    path.write_bytes(tar.extractfile(member).read())
+                    found.add(rel)
+        missing = [n for n in wanted if n not in found]
+        if missing:
+            raise BuildError(f"{NEWLIB_TARBALL} lacks {', '.join(missing)}")
+        return tmp / "src"
+
+    src = _build_once(cache_root() / f"newlib-{key}", "src", make)
+    return {rel: (src / rel).read_bytes() for rel in wanted}
 
 
 def _libm_objects(cc: str, arch: Sequence[str], files: dict[str, bytes], tmp: Path) -> list[Path]:
