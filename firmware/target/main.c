@@ -25,7 +25,11 @@
 #define COUNTER_MASK 0xFFFFFFu /* SysTick is 24 bits */
 #define PCLK2_HZ 16000000u     /* HSI after reset: no PLL is set up (QEMU does not model one) */
 #define CALIBRATION_LOOPS 500000u
-#define QUIET_CS 1             /* a frame still half-read after 10 ms of quiet is dropped */
+/* A frame still half-read after 10 ms of quiet is dropped. SYS_CLOCK is QEMU's virtual clock:
+ * it stands still while a semihosting read blocks, and runs while the USART loop sleeps in WFI
+ * (-icount with sleep on), which is the only loop that asks it. SYS_TIME is the host's wall
+ * clock, in whole seconds: heartbeats and the idle timeout. */
+#define QUIET_CS 1
 
 static int fd_in, fd_out, fd_err;
 
@@ -127,7 +131,7 @@ int main(void)
     fw_endpoint *ep = fw_endpoint_instance();
     fw_endpoint_config cfg;
     int argc, rc, usart;
-    uint32_t last_rx, last_hb;
+    uint32_t last_rx, last_rx_s, last_hb_s;
 
     fd_in = sh_open(":tt", SH_MODE_READ);
     fd_out = sh_open(":tt", SH_MODE_WRITE);
@@ -160,12 +164,13 @@ int main(void)
     snprintf(line, sizeof line, "pil-fw: SysTick counts %.4f ticks per instruction (-icount)",
              (double)counter.ticks_per_instruction);
     say(line);
-    last_rx = last_hb = sh_clock_cs();
+    last_rx = sh_clock_cs();
+    last_rx_s = last_hb_s = sh_time();
     for (;;) {
         const uint8_t *reply;
         size_t n_reply;
         int n;
-        uint32_t now;
+        uint32_t now, now_s;
         if (usart) {
             n = usart_read(buf, sizeof buf);
         } else {
@@ -174,8 +179,10 @@ int main(void)
                 break;
         }
         now = sh_clock_cs();
+        now_s = sh_time();
         if (n > 0) {
             last_rx = now;
+            last_rx_s = now_s;
             n_reply = fw_endpoint_receive(ep, buf, (size_t)n, &reply);
             if (usart)
                 usart_write(reply, n_reply);
@@ -184,8 +191,8 @@ int main(void)
         } else if (fw_endpoint_partial(ep) && now - last_rx >= QUIET_CS) {
             fw_endpoint_line_quiet(ep);
         }
-        if (now - last_hb >= 100) { /* HEARTBEAT at 1 Hz of the host's clock */
-            last_hb = now;
+        if (now_s != last_hb_s) { /* HEARTBEAT at each second of the host's wall clock */
+            last_hb_s = now_s;
             if (fw_endpoint_has_peer(ep)) {
                 n_reply = fw_endpoint_heartbeat(ep, &reply);
                 if (usart)
@@ -195,7 +202,7 @@ int main(void)
             }
         }
         if (usart && args.idle_timeout > 0 && fw_endpoint_has_peer(ep) &&
-            (float)(now - last_rx) > args.idle_timeout * 100.0f) {
+            (float)(now_s - last_rx_s) > args.idle_timeout) {
             snprintf(line, sizeof line, "pil-fw: simulator silent for %g s, exiting",
                      (double)args.idle_timeout);
             say(line);
