@@ -245,6 +245,12 @@ def _script(enc: HostEncoder) -> list[tuple[bytes, bool]]:
     out.append((b"\x00\x11garbage\x22", False))
     v1 = mavlink.MAVLink_heartbeat_message(0, 0, 0, 0, 0, 3)
     out.append((v1.pack(enc.mav, force_mavlink1=True), False))  # both speak MAVLink 2 only
+    corrupt = bytearray(enc.heartbeat())
+    corrupt[12] ^= 0x40  # a payload bit: the CRC no longer holds
+    out.append((bytes(corrupt), False))
+    unknown = bytearray(enc.heartbeat())
+    unknown[7:9] = b"\x77\x77"  # a message id of no dialect we know
+    out.append((bytes(unknown), False))
     return out
 
 
@@ -476,6 +482,17 @@ def test_a_missing_toolchain_is_one_line_naming_the_packages(tmp_path):
         "firmware.build_platform: arm-none-eabi-gcc not found on PATH: install it to build the "
         "C firmware (Debian: apt-get install --no-install-recommends gcc-arm-none-eabi "
         "libnewlib-arm-none-eabi)"]
+
+
+def test_the_size_check_names_what_does_not_fit():
+    from firmware.build_platform import ImageTooBig, check_fits
+
+    size = {"flash_bytes": 1048577, "flash_capacity": 1048576, "ram_bytes": 1000,
+            "ram_capacity": 131072}
+    with pytest.raises(ImageTooBig, match=r"^pil-fw.elf does not fit the STM32F405: flash "
+                       r"1048577 of 1048576 bytes$"):
+        check_fits(size, Path("pil-fw.elf"))
+    check_fits(dict(size, flash_bytes=1048576), Path("pil-fw.elf"))  # exactly full fits
 
 
 def test_an_image_that_does_not_fit_is_refused(tmp_path):
