@@ -209,6 +209,7 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
     try:
         if opt.firmware == "c" and not opt.external:
             spec.program = host_program()
+            info["firmware"]["executable"] = spec.program[0]
         link.open(None if opt.external else spec)
         info["firmware"].update(getattr(link, "firmware_info", dict)())
         info["link"]["endpoint"] = link.describe()

@@ -136,6 +136,7 @@ def test_host_c_flies_the_same_over_udp_and_a_pty_pair(flights):
     for result in (udp, ser):
         info = json.loads((result.run_dir / "run.json").read_text())
         assert info["firmware"]["impl"] == "c-host"
+        assert Path(info["firmware"]["executable"]).name == "pil-fw-c"
         auto = info["timing"]["autopilot"]  # the C's summary line, read from firmware.log
         assert auto["steps"] == result.timing["steps_flown"] and auto["rejected"] == {}
 
