@@ -686,3 +686,17 @@ def test_whole_controller_beside_python_over_a_long_sequence(c32, c64, name, pse
     check_block(_fcs_py(lookup(name), name, pset),
                 lambda ffi, lib: _fcs_py(binding.controller_class(name, _real(ffi)), name, pset)(),
                 _fcs_inputs(N_FCS), c32, c64)
+
+
+# ---------------------------------------------------------------- the build
+def test_the_build_names_a_missing_compiler_and_reuses_its_cache(c32, monkeypatch, tmp_path):
+    from firmware import build
+
+    first = build.host_library()
+    assert build.host_library() == first  # the same sources: the cached library
+    monkeypatch.setenv("PIL_BENCH_CACHE", str(tmp_path))
+    monkeypatch.setattr(build.shutil, "which", lambda name: None)
+    with pytest.raises(build.ToolchainMissing, match="gcc not found on PATH"):
+        build.host_library()
+    with pytest.raises(ValueError, match="precision must be one of float, double"):
+        build.host_library("half")
