@@ -3,6 +3,8 @@
 
 #include <math.h>
 
+#include "fw_scalar.h"
+
 /* u_z = m sqrt(Fx^2 + Fy^2 + (Fz - g)^2), phi_d = arcsin(-(m/u_z)(Fx s(psi_d) - Fy c(psi_d))),
  * theta_d = arctan((Fx c(psi_d) + Fy s(psi_d)) / (Fz - g)). Guards (not in the paper): g - Fz
  * >= w_min, tilt <= tilt_max, the arcsin argument clipped, u_z clipped after the angles. */
@@ -74,6 +76,22 @@ void fw_angle_ref_update(fw_angle_ref *f, float phi_d, float theta_d)
     f->phi_rate_f += dt * f->phi_acc;
     f->theta_f += dt * f->theta_rate;
     f->theta_rate_f += dt * f->theta_acc;
+}
+
+void fw_cascade_init(fw_cascade *c, const fw_airframe *af, float dt, float tilt_max_deg,
+                     float w_min, float td_omega,
+                     float (*channel)(void *, int, float, float, float, float),
+                     void (*attitude)(void *, const fw_estimate *, float, float, float, float,
+                                      float, float, float, float, float, fw_wrench *))
+{
+    c->tilt_max = tilt_max_deg * FW_DEG2RAD;
+    c->w_min = w_min;
+    c->m = af->mass;
+    c->g = af->g;
+    c->uz_max = 4.0 * af->ct * af->omega_max * af->omega_max;
+    c->channel = channel;
+    c->attitude = attitude;
+    fw_angle_ref_init(&c->angle_ref, td_omega, dt);
 }
 
 void fw_cascade_update(fw_cascade *c, void *fcs, const fw_estimate *est, const fw_setpoint *sp,

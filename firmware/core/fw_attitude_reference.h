@@ -49,6 +49,14 @@ typedef struct {
                      float theta_ad, float psi_ad, fw_wrench *out);
 } fw_cascade;
 
+/* The cascade's eq. (80) constants (tilt limit in degrees, w_min, u_z at the rotors' full
+ * thrust), its reference filter (td_omega, rad/s) and the controller's two laws. */
+void fw_cascade_init(fw_cascade *c, const fw_airframe *af, float dt, float tilt_max_deg,
+                     float w_min, float td_omega,
+                     float (*channel)(void *, int, float, float, float, float),
+                     void (*attitude)(void *, const fw_estimate *, float, float, float, float,
+                                      float, float, float, float, float, fw_wrench *));
+
 /* One period of the paper's Figure 2: position channels -> (80) -> filter -> attitude channels.
  * error_sign +1: errors measured - reference; -1: reference - measured. */
 void fw_cascade_update(fw_cascade *c, void *fcs, const fw_estimate *est, const fw_setpoint *sp,

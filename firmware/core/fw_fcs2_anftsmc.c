@@ -114,7 +114,6 @@ static int fcs2_init(void *state, const fw_airframe *af, float dt, const float *
                      sigma_dz[] = FW_CHANNEL_GROUPS(FCS2, sigma_dz),
                      bl[] = FW_CHANNEL_GROUPS(FCS2, bl);
     fcs2_state *s = state;
-    fw_cascade *cas = &s->cascade;
     int i;
     memset(s, 0, sizeof *s);
     fw_channel_gains(s->b1, k, b1);
@@ -142,14 +141,8 @@ static int fcs2_init(void *state, const fw_airframe *af, float dt, const float *
     s->jxx = af->jxx;
     s->jyy = af->jyy;
     s->jzz = af->jzz;
-    cas->tilt_max = k[FCS2_tilt_max_deg] * FW_DEG2RAD;
-    cas->w_min = k[FCS2_w_min];
-    cas->m = af->mass;
-    cas->g = af->g;
-    cas->uz_max = 4.0 * af->ct * af->omega_max * af->omega_max;
-    cas->channel = channel;
-    cas->attitude = attitude;
-    fw_angle_ref_init(&cas->angle_ref, k[FCS2_td_omega], dt);
+    fw_cascade_init(&s->cascade, af, dt, k[FCS2_tilt_max_deg], k[FCS2_w_min], k[FCS2_td_omega],
+                    channel, attitude);
     fcs2_reset(s);
     return 0;
 }

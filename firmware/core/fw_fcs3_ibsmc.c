@@ -83,7 +83,6 @@ static int fcs3_init(void *state, const fw_airframe *af, float dt, const float *
                      k1[] = FW_CHANNEL_GROUPS(FCS3, k1), k2[] = FW_CHANNEL_GROUPS(FCS3, k2),
                      chi_max[] = FW_CHANNEL_GROUPS(FCS3, chi_max);
     fcs3_state *s = state;
-    fw_cascade *cas = &s->cascade;
     int i;
     memset(s, 0, sizeof *s);
     fw_channel_gains(s->c1, k, c1);
@@ -101,14 +100,8 @@ static int fcs3_init(void *state, const fw_airframe *af, float dt, const float *
     s->jxx = af->jxx;
     s->jyy = af->jyy;
     s->jzz = af->jzz;
-    cas->tilt_max = k[FCS3_tilt_max_deg] * FW_DEG2RAD;
-    cas->w_min = k[FCS3_w_min];
-    cas->m = af->mass;
-    cas->g = af->g;
-    cas->uz_max = 4.0 * af->ct * af->omega_max * af->omega_max;
-    cas->channel = channel;
-    cas->attitude = attitude;
-    fw_angle_ref_init(&cas->angle_ref, k[FCS3_td_omega], dt);
+    fw_cascade_init(&s->cascade, af, dt, k[FCS3_tilt_max_deg], k[FCS3_w_min], k[FCS3_td_omega],
+                    channel, attitude);
     fcs3_reset(s);
     return 0;
 }
