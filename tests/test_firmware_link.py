@@ -235,7 +235,7 @@ def _script(enc: HostEncoder) -> list[tuple[bytes, bool]]:
     for k in range(4):
         m = sensors.measure(state, (0.0, 0.0, -9.81), 9.81)
         steps.append(b"".join(enc.step(40000 * k, m, (0.0, 0.0, -1.0), (0.0,) * 3, (0.0,) * 3,
-                                       0.0)))
+                                       0.0, 0.0)))
     out += [(s, True) for s in steps]
     out.append((steps[-1], True))  # re-sent: answered again from the cache
     out.append((steps[1], False))  # older than the last step answered: stale
