@@ -3,11 +3,10 @@ controller's default set on both scenarios, disturbed, 25 Hz, and FCS4 with §4.
 50 Hz, flown by pil-fw in C over UDP and by the Python reference: ISE per axis within 1 %.
 
 Where it is not, the comparison is an expected failure, strict (it fails the day it holds), with
-the ratios tools/c_equivalence.py measured, and beside them the Python reference flown with its
-gains rounded to float32 over the Python reference: for FCS4 that rounding alone moves the ISE
-about as much or more (the flight itself is that sensitive to float32-sized changes); for FCS2
-and FCS3 on scenario 2 it moves it less, so there the gap is not explained yet
-(docs/notebooks/2026-12-17-c-firmware.md).
+the ratios tools/c_equivalence.py measured and why: the flight itself moves that much under
+float32-sized changes, the Python reference with its gains rounded to float32 (FCS4) or with its
+estimate moved by float32's resolution (FCS2, FCS3: tests/test_firmware_flights.py's band), while
+the core's double build flies the Python flight exactly (docs/notebooks/2026-12-17-c-firmware.md).
 """
 
 from __future__ import annotations
@@ -24,12 +23,12 @@ _spec = importlib.util.spec_from_file_location("c_equivalence",
 eq = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(eq)
 
-# (scenario, controller, param_set, rate): why it is outside 1 % (C/Python, and the Python
-# reference with float32 gains over the Python reference, on the worst axis)
+# (scenario, controller, param_set, rate): why it is outside 1 % (C/Python on the worst axes, and
+# what a float32-sized change alone does to the Python reference there)
 OUTSIDE = {
     ("scenario1", "fcs4", None, 25.0): "x 1.066, y 1.074; float32 gains alone: x 1.072",
-    ("scenario2", "fcs2", None, 25.0): "x 1.013; float32 gains alone: x 1.005",
-    ("scenario2", "fcs3", None, 25.0): "x 1.024, y 1.027; float32 gains alone: x 0.994",
+    ("scenario2", "fcs2", None, 25.0): "x 1.013; rounding band of the flight: x 1.6 %",
+    ("scenario2", "fcs3", None, 25.0): "x 1.024, y 1.027; rounding band: x 2.5 %, y 1.2 %",
     ("scenario2", "fcs4", None, 25.0): "x 1.037; float32 gains alone: x 1.013",
     ("scenario1", "fcs4", "paper", 50.0): "y 1.275; float32 gains alone: y 1.154",
     ("scenario2", "fcs4", "paper", 50.0): "x 1.315; float32 gains alone: x 1.466",
