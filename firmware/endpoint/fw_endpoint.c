@@ -142,6 +142,17 @@ void fw_endpoint_line_quiet(fw_endpoint *ep)
 
 /* ---- the step ------------------------------------------------------------------------------ */
 
+/* The step's answer into the reply, if it fits: lockstep keeps one step in flight, so only a
+ * burst of duplicated frames in one read could fill FW_OUT_CAP; what does not fit is not sent,
+ * and the host's re-send of the step is answered from the cache. */
+static void append_answer(fw_endpoint *ep)
+{
+    if (ep->out_len + ep->answer_len > sizeof ep->out)
+        return;
+    memcpy(ep->out + ep->out_len, ep->answer_bytes, ep->answer_len);
+    ep->out_len += ep->answer_len;
+}
+
 static void control(fw_endpoint *ep, uint64_t time_usec)
 {
     float motors[4], controls[16] = {0};
@@ -211,16 +222,14 @@ static void control(fw_endpoint *ep, uint64_t time_usec)
     for (int k = 0; k < ep->n_answer; k++)
         ep->answer_len += mavlink_msg_to_send_buffer(ep->answer_bytes + ep->answer_len,
                                                      &ep->answer[k]);
-    memcpy(ep->out + ep->out_len, ep->answer_bytes, ep->answer_len);
-    ep->out_len += ep->answer_len;
+    append_answer(ep);
 }
 
 static void answer_again(fw_endpoint *ep)
 {
     ep->replayed++;
     if (!ep->signing_on) { /* the same bytes: the same sequence numbers, as firmware_stub */
-        memcpy(ep->out + ep->out_len, ep->answer_bytes, ep->answer_len);
-        ep->out_len += ep->answer_len;
+        append_answer(ep);
         return;
     }
     for (int k = 0; k < ep->n_answer; k++) { /* the same bytes again would be a replay */
