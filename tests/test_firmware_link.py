@@ -357,6 +357,7 @@ BAD_ARGS = [
     ["--airframe", "{af}", "--link", "serial"],
     ["--airframe", "{af}", "--link", "serial", "--device", "/nonexistent/tty"],
     ["--airframe", "{af}", "--bind", "127.0.0.1", "--port", "{taken}"],
+    ["--airframe", "{af}", "--bind", "nosuch.invalid"],
 ]
 
 

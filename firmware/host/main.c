@@ -3,8 +3,9 @@
 #define _GNU_SOURCE
 #include <errno.h>
 #include <fcntl.h>
-#include <netinet/in.h>
 #include <arpa/inet.h>
+#include <netdb.h>
+#include <netinet/in.h>
 #include <sched.h>
 #include <signal.h>
 #include <stdio.h>
@@ -81,13 +82,17 @@ typedef struct {
 static int udp_open(port_t *p, const char *host, long port, char *err, int err_len)
 {
     struct sockaddr_in a = {0};
+    struct addrinfo hints = {0}, *found = NULL;
     socklen_t len = sizeof a;
-    a.sin_family = AF_INET;
-    a.sin_port = htons((uint16_t)port);
-    if (port < 0 || port > 65535 || inet_pton(AF_INET, host, &a.sin_addr) != 1) {
-        snprintf(err, (size_t)err_len, "cannot bind UDP %s:%ld: invalid address", host, port);
+    hints.ai_family = AF_INET;
+    hints.ai_socktype = SOCK_DGRAM;
+    if (port < 0 || port > 65535 || getaddrinfo(host, NULL, &hints, &found) != 0) {
+        snprintf(err, (size_t)err_len, "cannot bind UDP %s:%ld: no such address", host, port);
         return -1;
     }
+    a = *(struct sockaddr_in *)found->ai_addr; /* a name, as Python's socket takes one */
+    freeaddrinfo(found);
+    a.sin_port = htons((uint16_t)port);
     p->fd = socket(AF_INET, SOCK_DGRAM, 0);
     if (p->fd < 0 || bind(p->fd, (struct sockaddr *)&a, sizeof a) != 0) {
         int e = errno;
@@ -98,7 +103,8 @@ static int udp_open(port_t *p, const char *host, long port, char *err, int err_l
     fcntl(p->fd, F_SETFL, O_NONBLOCK);
     getsockname(p->fd, (struct sockaddr *)&a, &len);
     p->udp = 1;
-    snprintf(p->describe, sizeof p->describe, "udp %s:%u", host, ntohs(a.sin_port));
+    snprintf(p->describe, sizeof p->describe, "udp %s:%u", inet_ntoa(a.sin_addr),
+             ntohs(a.sin_port));
     return 0;
 }
 
