@@ -150,6 +150,16 @@ def test_qemu_flies_signed_as_unsigned(flights):
     assert json.loads((signed.run_dir / "run.json").read_text())["link"]["signing"] is True
 
 
+def test_qemu_survives_loss_duplication_and_reordering_with_the_same_rows(flights, tmp_path):
+    """Lost steps are re-sent and answered again from the guest's cache, never computed twice."""
+    faulty = _fly(tmp_path, controller="fcs1", firmware="qemu", answer_timeout=0.05,
+                  faults={"loss": 0.1, "duplicate": 0.05, "reorder": 0.05})
+    assert faulty.status == "completed", faulty.reason
+    assert faulty.timing["retries"] > 0
+    assert _differ(faulty, flights["qemu", "fcs1"]) == []
+    assert faulty.timing["autopilot"]["answered_again"] > 0
+
+
 def test_qemu_reports_its_instruction_budget(flights):
     result = flights["qemu", "fcs1"]
     info = json.loads((result.run_dir / "run.json").read_text())
