@@ -12,7 +12,7 @@ from pathlib import Path
 
 from .errors import ConfigError
 from .link.faults import FAULT_FIELDS
-from .schema import Field, Table, check_field, validate
+from .schema import Field, Table, validate
 
 
 def _file_name(v):
@@ -137,15 +137,6 @@ SCENARIO_SCHEMA = {
         **{name: Field("float", default=0.0, minimum=lo, maximum=hi,
                        unit="ms" if name.endswith("_ms") else "1", doc=what[:1].upper() + what[1:]
                        + ".") for name, (lo, hi, what) in FAULT_FIELDS.items()}),
-    # The paper's printed results for this scenario, for the comparison report.
-    "paper": Table(
-        "The paper's printed results for this scenario, set beside the bench's by pil-compare "
-        "and pil-report; one key per controller (`fcs2 = [...]`).",
-        ise=Field("table", default={}, unit="m² s",
-                  doc="Per controller, ISE [x, y, z] (eq. 86)."),
-        iadu=Field("table", default={},
-                   doc="Per controller, IADU [u_z, u_phi, u_theta, u_psi] (eq. 87)."),
-    ),
 }
 
 CONTROLLER_SCHEMA = Table(
@@ -411,9 +402,6 @@ def load_scenario(name_or_path: str, overrides: dict[str, object] | None = None)
         data["trajectory"] = trajectory.check(data["trajectory"], path.parent)
         for cname, ctable in data["controllers"].items():
             validate(ctable, CONTROLLER_SCHEMA, f"controllers.{cname}.")
-        for table, size in (("ise", 3), ("iadu", 4)):
-            for cname, values in data["paper"][table].items():
-                check_field(f"paper.{table}.{cname}", values, Field("vec", size=size))
         _check_wind(data)
         _check_position_error(data["sensors"]["position"])
     except ConfigError as err:

@@ -33,7 +33,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from firmware_stub.airframe import Airframe
 from firmware_stub.endpoint import Endpoint
 from firmware_stub.fcs import lookup, names
-from firmware_stub.signing import enable
+from mavhil.signing import enable
 from pil_bench.bench import COLUMNS_TIMING, RunOptions, firmware_airframe, run
 from pil_bench.errors import ConfigError
 from pil_bench.hil import HostEncoder
@@ -137,6 +137,13 @@ def test_host_c_flies_the_same_over_udp_and_a_pty_pair(flights):
         info = json.loads((result.run_dir / "run.json").read_text())
         assert info["firmware"]["impl"] == "c-host"
         assert Path(info["firmware"]["executable"]).name == "pil-fw-c"
+        # what the C reports it flies (docs/link.md "Parameters"), against firmware_stub's set
+        reported = info["controller"]["reported"]
+        fcs = lookup("fcs1")
+        assert reported["identity"] == {"controller": "fcs1", "param_set": fcs.default_set,
+                                        "impl": "c-host"}
+        assert reported["params"].keys() == fcs.parameter_sets[fcs.default_set].keys()
+        assert reported["missing"] == [] and reported["rate_hz"] == 25.0
         auto = info["timing"]["autopilot"]  # the C's summary line, read from firmware.log
         assert auto["steps"] == result.timing["steps_flown"] and auto["rejected"] == {}
 
@@ -165,6 +172,7 @@ def test_qemu_reports_its_instruction_budget(flights):
     info = json.loads((result.run_dir / "run.json").read_text())
     fw = info["firmware"]
     assert fw["impl"] == "c-qemu" and fw["machine"].startswith("netduinoplus2")
+    assert info["controller"]["reported"]["identity"]["impl"] == "c-qemu"
     c = read_steps(result.run_dir)
     parts = np.array([c[n] for n in BUDGET_COLUMNS])
     assert np.all(np.isfinite(parts)) and np.all(parts > 0)

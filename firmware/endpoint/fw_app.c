@@ -119,7 +119,7 @@ static int airframe_from_toml(char *text, const char *path, fw_airframe *af, cha
     return 0;
 }
 
-/* 64 hexadecimal digits, whitespace ignored (firmware_stub/signing.py's load_key). */
+/* 64 hexadecimal digits, whitespace ignored (mavhil/signing.py's load_key). */
 static int key_from_text(const char *text, const char *path, uint8_t key[32], char *err,
                          int err_len)
 {

@@ -21,7 +21,7 @@
 #include "fw_app.h"
 
 #define QUIET_S 0.01   /* a frame still half-read after this long without a byte is dropped */
-#define SPIN_S 0.0005  /* poll this long before sleeping in select (firmware_stub/transport.py) */
+#define SPIN_S 0.0005  /* poll this long before sleeping in select (mavhil/ports.py) */
 
 static volatile sig_atomic_t stop;
 static void on_signal(int sig) { (void)sig; stop = 1; }
@@ -47,7 +47,7 @@ static int read_file(const char *path, char *buf, int cap, char *err, int err_le
     return (int)n;
 }
 
-/* firmware_stub/transport.py's wait_readable: a short poll, then select(). */
+/* mavhil/ports.py's wait_readable: a short poll, then select(). */
 static int wait_readable(int fd, double timeout)
 {
     fd_set set;

@@ -13,7 +13,8 @@ Frames: NED world, FRD body, Euler ZYX. The model is the paper's (10)-(11) in NE
 Written as firmware: all state is allocated in __init__, update() allocates no containers, scalar
 float arithmetic with ``math``, one step of each block per control period dt: implicit Euler
 (set-valued sign) for FTO, REDBTD, SMBF, linearly implicit Euler for the FXESO, the sampled flow
-of (37) for the reaching law, explicit Euler for the rest; each selectable (docs/fcs4.md §2).
+of (37) for the reaching law, explicit Euler for the rest; each selectable (docs/fcs4.md,
+"Discretisation of each block").
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from typing import ClassVar
 
 from ..airframe import Airframe
 from ..differentiators import REDBTD, SMBF
-from ..observers import FTO, FXESO, fxeso_linear_poles, fxeso_settling_bound
+from ..observers import FTO, FXESO
 from ..scalar import clamp, fal, fal_slope, sign, spow, wrap_pi
 from ..signals import Setpoint, StateEstimate, Wrench
 from .base import FlightControlSystem
@@ -68,7 +69,8 @@ _PAPER: dict[str, float] = {
     "torque_limit": 0.0,  # 1 = clamp torques to a conservative rotor headroom, 0 = mixer only
     "takeoff_height": 0.0,  # m: until the vehicle first climbs this far above its first sample,
     #                         the FTO is told the torques move nothing (the ground holds it);
-    #                         0 = the FTO integrates them from t = 0 (docs/fcs4.md §2)
+    #                         0 = the FTO integrates them from t = 0 (docs/fcs4.md, "One
+    #                         control period")
     "fto_disc": 1.0,  # FTO (22): 0 = explicit Euler, 1 = implicit Euler (set-valued sign)
     "td_disc": 1.0,  # REDBTD (19): 0 = explicit Euler, 1 = implicit Euler
     "smbf_disc": 1.0,  # SMBF (68): 0 = explicit Euler, 1 = implicit Euler
@@ -80,14 +82,15 @@ _PAPER: dict[str, float] = {
     # velocity FCS1-3 read (not the paper: measures what the observer's estimate costs)
     "velocity_source": 0.0,
     "s2dot_exact": 0.0,  # s2' in (77): 0 = (62) on the sliding motion (57) as printed,
-    #                      1 = the exact derivative, [e]^alpha regularised by fal (docs/fcs4.md §4)
+    #                      1 = the exact derivative, [e]^alpha regularised by fal (docs/fcs4.md,
+    #                      "BSITSMC")
     "tsm_fal_delta": 0.0,  # m: fal's linear zone for [e]^alpha in (54), (61) (0 = as printed)
     "eso_fal_delta": 0.0,  # m: FXESO powers a_i < 1 through Han's fal, linear within this
-    #                        (0 = the printed [l]^a_i, infinite slope at 0; docs/fcs4.md §4)
+    #                        (0 = the printed [l]^a_i, infinite slope at 0; docs/fcs4.md, FXESO)
 }
 
 # §4.2's gains with three readings of the discrete-time law that differ from the paper set, each
-# measured alone in docs/fcs4.md §9.2 (the default set of issue 4).
+# measured alone in docs/notebooks/2026-12-13-fcs4-measured.md (the default set of issue 4).
 _READINGS: dict[str, float] = dict(_PAPER)
 _READINGS.update({
     "dphi1_source": 1.0,  # (b): phi_1' = d/dt of (67) = -xi1 s2 - lam1 s1, exact; SMBF logged
@@ -96,9 +99,9 @@ _READINGS.update({
     "eso_fal_delta": 0.02,  # m: FXESO powers capped at the position noise's std (eq. 85)
 })
 
-# 25 Hz (docs/fcs4.md §8, §0b): the readings above, and the gains §4.2 leaves too slow on this
-# bench, found by a random search at no more control activity (IADU, every input) than FCS2's
-# first default (docs/fcs2_fcs3.md).
+# 25 Hz (docs/fcs4.md, "The four parameter sets"; docs/notebooks/2026-12-13-fcs4-issue5.md): the
+# readings above, and the gains §4.2 leaves too slow on this bench, found by a random search at no
+# more control activity (IADU, every input) than FCS2's first default (docs/fcs2_fcs3.md).
 _25HZ: dict[str, float] = dict(_READINGS)
 _25HZ.update({
     # (28): k1 on e sets the slow root of the sliding motion ~ s^2 + k2' s + k1' (primes: with
@@ -116,9 +119,11 @@ _25HZ.update({
     #                          error (2 cm on a sample and on the first one): no false lift-off
 })
 
-# At FCS2's control effort: tools/tune.py from 25hz over the gains it changed, with
+# At FCS2's control effort: the study's tune (python -m pil_bench.studies.tsmbaadc.tune) from 25hz
+# over the gains it changed, with
 # --match-iadu fcs2 --with-nominal --without uncertainty (IADU no higher than FCS2's default in the
-# same flight, per input; seeds 21, 22; docs/fcs4.md §0b). Roll and pitch come out apart.
+# same flight, per input; seeds 21, 22; docs/notebooks/2026-12-13-fcs4-issue5.md). Roll and pitch
+# come out apart.
 _MATCHED: dict[str, float] = dict(_25HZ)
 _MATCHED.update({
     "k1_phi": 33.4, "k2_phi": 4.56, "k1_theta": 45.6, "k2_theta": 5.49,
@@ -170,35 +175,6 @@ def _surface_exponents(ab: float) -> tuple[float, float, float, float]:
     if not (0.0 < ab < 1.0):
         raise ValueError("alpha_bar must lie in (0, 1)")
     return (ab / ((1.0 - ab) + 1.0), (2.0 - ab) / ((ab - 1.0) + 1.0), ab, 2.0 - ab)
-
-
-DECAY_FROM, DECAY_TO = 0.02, 0.005  # rad: the settling bound's attitude error, start and end
-
-
-def sliding_decay_time(k1: float, k2: float, alphas: tuple[float, float, float, float],
-                       e0: float = DECAY_FROM, e_end: float = DECAY_TO, h: float = 1e-3,
-                       t_max: float = 20.0) -> float:
-    """Seconds the sliding motion of (28) (s_eta = 0: e'' = -k2 g2(e') - k1 g1(e), g_j(x) =
-    [x]^a_1j + x + [x]^a_2j, ``alphas`` = (a_11, a_21, a_12, a_22)) takes from e = ``e0`` at
-    rest to |e| <= ``e_end``: how fast an attitude error left by the reference's lag or the
-    observer decays once the loop is on its surface (docs/fcs4.md §0b, item 1). RK4 at step
-    ``h``; ``t_max`` if it never gets there."""
-    a11, a21, a12, a22 = alphas
-
-    def acc(e: float, v: float) -> float:
-        return (-k2 * (spow(v, a12) + v + spow(v, a22))
-                - k1 * (spow(e, a11) + e + spow(e, a21)))
-
-    e, v, t = e0, 0.0, 0.0
-    while abs(e) > e_end and t < t_max:
-        k1e, k1v = v, acc(e, v)
-        k2e, k2v = v + 0.5 * h * k1v, acc(e + 0.5 * h * k1e, v + 0.5 * h * k1v)
-        k3e, k3v = v + 0.5 * h * k2v, acc(e + 0.5 * h * k2e, v + 0.5 * h * k2v)
-        k4e, k4v = v + h * k3v, acc(e + h * k3e, v + h * k3v)
-        e += h * (k1e + 2.0 * k2e + 2.0 * k3e + k4e) / 6.0
-        v += h * (k1v + 2.0 * k2v + 2.0 * k3v + k4v) / 6.0
-        t += h
-    return min(t, t_max)
 
 
 class CNTSMCAttitude:
@@ -373,7 +349,7 @@ class BSITSMCAxis:
             dphi1 = -self.xi1 * s2 - self.lam1 * s1
         e1 = s2 - phi1  # (69)
         if self.s2dot_exact:
-            # s2' = k1 e'' + k2 (d/de fal) e' exactly (docs/fcs4.md §4, "The printed s2' and its
+            # s2' = k1 e'' + k2 (d/de fal) e' exactly (docs/fcs4.md, "The printed s2' and its
             # residual"): the (62) term is -k2 fal'(e) v~ instead of its value on (57).
             tsm = -k2 * fal_slope(e, al, dz) * ev
         else:
@@ -650,38 +626,3 @@ class TSMBAADC(FlightControlSystem):
         out[23] = att.s[2]
         for i in range(3):
             out[24 + i] = self.pos[i].s1
-
-    # ------------------------------------------------------------------ host-side maths
-    def settling_bounds(self) -> dict[str, float]:
-        """Bounds of the theory for these gains: host-side maths, computed when asked (the
-        bench asks once per run; the firmware never does)."""
-        p = self.params
-        lam, mu, xi, eps = p["lambda_eta"], p["mu_eta"], p["xi"], p["eps"]
-        out: dict[str, float] = {}
-        # (40) + Lemma 4 (5) as the paper applies it: alpha = (xi+1)/2, gamma = (eps+1)/2.
-        out["attitude_reaching_T_star"] = (1.0 / (lam * ((xi + 1.0) / 2.0 - 1.0))
-                                           + 1.0 / (mu * (1.0 - (eps + 1.0) / 2.0)))
-        # Integrating (37) directly (from |s| <= 1 by mu, above 1 by lambda), a tighter bound.
-        out["attitude_reaching_T_direct"] = 1.0 / (lam * (xi - 1.0)) + 1.0 / (mu * (1.0 - eps))
-        for a in POS_NAMES:
-            out["fxeso_T2_" + a] = fxeso_settling_bound(_rho(p, a), p["rhobar_" + a],
-                                                        p["a_bar"], p["b_bar"])
-            if p["eso_fal_delta"] > 0.0:  # the least damped pole of the linear zone
-                z = min(fxeso_linear_poles(_rho(p, a), p["a_bar"], p["eso_fal_delta"], p["l_p"],
-                                           p["sigmoid_h"]), key=lambda z: -z.real / abs(z))
-                out["fxeso_linear_zeta_" + a] = -z.real / abs(z)
-                out["fxeso_linear_wn_" + a] = abs(z)
-        alphas = _surface_exponents(p["alpha_bar"])
-        for a in ATT_NAMES:
-            out["attitude_sliding_decay_" + a] = sliding_decay_time(p["k1_" + a], p["k2_" + a],
-                                                                    alphas)
-        # (60) with the exponent of (58) corrected to theta = (alpha+1)/2 (docs/fcs4.md), for an
-        # initial error of 1 m on the sliding motion (57): T3 = |e0|^(1-alpha)/((k2/k1)(1-alpha)).
-        al = p["alpha"]
-        for a in POS_NAMES:
-            k1, k2 = p["k1_" + a], p["k2_" + a]
-            th = (al + 1.0) / 2.0
-            vs = 2.0 ** th * k2 / k1
-            v0 = 0.5
-            out["position_T3_" + a + "_e0_1m"] = v0 ** (1.0 - th) / (vs * (1.0 - th))
-        return out

@@ -11,8 +11,9 @@ guest writes its diagnostics, is the run's firmware.log. Closing the link closes
 stdin: it writes its summary and exits; a guest that does not is stopped.
 
 Per step the guest reports the instructions it spent parsing, in the control law and packing
-(DEBUG_FLOAT_ARRAY "fw_budget", docs/link.md); the bench logs them as ``BUDGET_COLUMNS`` and
-``budget_summary`` gives run.json their percentiles and the load they imply at 168 MHz."""
+(DEBUG_FLOAT_ARRAY ``mavhil.contract.BUDGET_ARRAY``, docs/link.md); the bench logs them as
+``BUDGET_COLUMNS`` and ``budget_summary`` gives run.json their percentiles and the load they
+imply at 168 MHz."""
 
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from firmware_stub.transport import wait_readable
+from mavhil.ports import wait_readable
 
 from ..errors import LinkError
 from .base import FirmwareSpec, Link
@@ -32,7 +33,6 @@ from .cfirmware import build
 
 CHANNELS = ("semihosting", "usart")
 ICOUNT_SHIFT = 3  # 8 ns of virtual time per instruction: SysTick (168 MHz) ticks 1.344 per one
-BUDGET_ARRAY = "fw_budget"
 BUDGET_COLUMNS = ("instr_parse", "instr_control", "instr_pack")
 CPU_HZ = 168e6  # the STM32F405's (and Pixhawk 1's) clock
 STOP_WAIT_S = 3.0
