@@ -45,3 +45,24 @@ def smooth_signal(n: int, dt: float, noise: float = 0.0, seed: int = 3) -> list[
     rng = random.Random(seed)
     return [f32(0.3 * math.sin(0.7 * k * dt) + 0.1 * math.sin(2.3 * k * dt)
                 + rng.gauss(0.0, noise)) for k in range(n)]
+
+
+def to_float32(obj, nested: bool = True, seen=None) -> None:
+    """Every float a Python block keeps (state and gains; with ``nested`` its sub-blocks' too)
+    rounded to the float32 the C stores it in: the dominant rounding of a recursion (an
+    integrator's running sum)."""
+    seen = set() if seen is None else seen
+    if id(obj) in seen or isinstance(obj, Airframe):  # frozen; controllers copy what they use
+        return
+    seen.add(id(obj))
+    names = getattr(obj, "__slots__", None) or list(getattr(obj, "__dict__", {}))
+    for name in names:
+        v = getattr(obj, name, None)
+        if isinstance(v, float):
+            setattr(obj, name, f32(v))
+        elif isinstance(v, list):
+            v[:] = [f32(x) if isinstance(x, float) else x for x in v]
+        elif nested:
+            for x in (v if isinstance(v, tuple | list) else (v,)):
+                if type(x).__module__.startswith("firmware_stub"):
+                    to_float32(x, nested, seen)

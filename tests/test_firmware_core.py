@@ -28,12 +28,11 @@ import random
 
 import numpy as np
 import pytest
-from c_core import AIRFRAME, U, f32, load, perturbed, smooth_signal
+from c_core import AIRFRAME, U, f32, load, perturbed, smooth_signal, to_float32
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from firmware import binding, gen_params
-from firmware_stub.airframe import Airframe
 from firmware_stub.attitude_reference import AngleReferenceFilter, thrust_and_attitude
 from firmware_stub.differentiators import REDBTD, SMBF, solve_levant2
 from firmware_stub.estimator import Estimator
@@ -242,34 +241,9 @@ def _trace(block, inputs, round_state=False) -> np.ndarray:
     for args in inputs:
         step(*args)
         if round_state:
-            _to_float32(state)
+            to_float32(state)
         out.append(read())
     return np.array(out, dtype=float)
-
-
-def _to_float32(obj, seen=None) -> None:
-    """Every float the Python block keeps (state and gains, nested blocks too) rounded to the
-    float32 the C stores it in: the dominant rounding of a recursion (an integrator's sum)."""
-    seen = set() if seen is None else seen
-    if id(obj) in seen:
-        return
-    seen.add(id(obj))
-    if isinstance(obj, Airframe):  # frozen; the controllers copy what they use of it
-        return
-    names = getattr(obj, "__slots__", None) or list(getattr(obj, "__dict__", {}))
-    for name in names:
-        v = getattr(obj, name, None)
-        if isinstance(v, float):
-            setattr(obj, name, f32(v))
-        elif isinstance(v, list):
-            v[:] = [f32(x) if isinstance(x, float) else x for x in v]
-            for x in v:
-                if hasattr(x, "__slots__") or hasattr(x, "__dict__"):
-                    _to_float32(x, seen)
-        elif isinstance(v, tuple) or type(v).__module__.startswith("firmware_stub"):
-            for x in (v if isinstance(v, tuple) else (v,)):
-                if type(x).__module__.startswith("firmware_stub"):
-                    _to_float32(x, seen)
 
 
 def _perturb(inputs, seed):
