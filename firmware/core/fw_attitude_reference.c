@@ -5,6 +5,14 @@
 
 #include "fw_scalar.h"
 
+void fw_euler_coupling(float jxx, float jyy, float jzz, const fw_estimate *est, float f[3])
+{
+    float pd = est->phi_dot, td = est->theta_dot, sd = est->psi_dot;
+    f[0] = (jyy - jzz) / jxx * td * sd;
+    f[1] = (jzz - jxx) / jyy * pd * sd;
+    f[2] = (jxx - jyy) / jzz * pd * td;
+}
+
 /* u_z = m sqrt(Fx^2 + Fy^2 + (Fz - g)^2), phi_d = arcsin(-(m/u_z)(Fx s(psi_d) - Fy c(psi_d))),
  * theta_d = arctan((Fx c(psi_d) + Fy s(psi_d)) / (Fz - g)). Guards (not in the paper): g - Fz
  * >= w_min, tilt <= tilt_max, the arcsin argument clipped, u_z clipped after the angles. */

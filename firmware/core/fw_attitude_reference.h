@@ -18,6 +18,9 @@ enum { FW_X, FW_Y, FW_Z, FW_PHI, FW_THETA, FW_PSI, FW_CHANNELS };
 /* dst[i] = params[index[i]] for the six channels */
 void fw_channel_gains(float dst[FW_CHANNELS], const float *params, const int index[FW_CHANNELS]);
 
+/* f_eta of (21) with the nominal inertia: the Euler-rate coupling of the attitude model (20). */
+void fw_euler_coupling(float jxx, float jyy, float jzz, const fw_estimate *est, float f[3]);
+
 /* Eq. (80), NED, with its guards: out[0] = u_z (N), out[1] = phi_d, out[2] = theta_d (rad). */
 void fw_thrust_and_attitude(float fx, float fy, float fz, float psi_d, float m, float g,
                             float tilt_max, float w_min, float uz_max, float out[3]);

@@ -76,14 +76,13 @@ static void attitude(void *state, const fw_estimate *est, float phi_d, float the
     fcs2_state *s = state;
     float jxx = s->jxx, jyy = s->jyy, jzz = s->jzz;
     float pd = est->phi_dot, td = est->theta_dot, sd = est->psi_dot;
-    float f_phi = (jyy - jzz) / jxx * td * sd; /* (21) */
-    float f_theta = (jzz - jxx) / jyy * pd * sd;
-    float f_psi = (jxx - jyy) / jzz * pd * td;
-    out->u_phi = jxx * channel(s, FW_PHI, est->phi - phi_d, pd - phi_rd, phi_ad, f_phi);
+    float f[3];
+    fw_euler_coupling(jxx, jyy, jzz, est, f); /* (21) */
+    out->u_phi = jxx * channel(s, FW_PHI, est->phi - phi_d, pd - phi_rd, phi_ad, f[0]);
     out->u_theta = jyy * channel(s, FW_THETA, est->theta - theta_d, td - theta_rd, theta_ad,
-                                 f_theta);
+                                 f[1]);
     out->u_psi = jzz * channel(s, FW_PSI, fw_wrap_pi(est->psi - psi_d), sd - psi_rd, psi_ad,
-                               f_psi);
+                               f[2]);
 }
 
 static void fcs2_reset(void *state)

@@ -12,6 +12,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "fw_attitude_reference.h"
 #include "fw_fcs_table.h"
 #include "fw_params.h"
 #include "fw_scalar.h"
@@ -137,10 +138,7 @@ void fw_cntsmc_update(fw_cntsmc *a, const fw_estimate *est, const float model_in
     const float rates[3] = {pd, td, sd};
     float *ref = a->ref;
     int i;
-    /* (21): f_eta with the nominal inertia. */
-    a->f[0] = (a->jyy - a->jzz) / a->jxx * td * sd;
-    a->f[1] = (a->jzz - a->jxx) / a->jyy * pd * sd;
-    a->f[2] = (a->jxx - a->jyy) / a->jzz * pd * td;
+    fw_euler_coupling(a->jxx, a->jyy, a->jzz, est, a->f); /* (21): f_eta, nominal inertia */
     for (i = 0; i < 3; i++) {
         float rate = rates[i], f = a->f[i];
         fw_fto *fto = &a->fto[i];
