@@ -27,8 +27,9 @@ from .link import FirmwareSpec, loopback, make_link
 from .link.cfirmware import FIRMWARES, IMPL, host_program
 from .link.faults import Faults, FaultyLink
 from .link.qemu import BUDGET_COLUMNS, budget_summary
-from .metrics import percentiles, run_metrics
-from .recorder import Recorder, make_run_dir
+from .metrics import COLUMNS as METRIC_COLUMNS
+from .metrics import percentiles_chunks, run_metrics_chunks
+from .recorder import Recorder, iter_steps, make_run_dir, read_steps
 from .rng import stream
 from .scenario import Scenario
 from .sensors import HOME, Sensors
@@ -106,11 +107,7 @@ class World:
         self.method = d["plant"]["integrator"]
         self.substeps = d["plant"]["substeps"]
         self.state = plant.initial_state(d["initial"]["position"], d["initial"]["attitude_deg"])
-        self.t = np.arange(steps) * dt
-        ref = trajectory_from_config(d["trajectory"]).sample(self.t)
-        self.ref_pos, self.ref_vel = ref.pos.tolist(), ref.vel.tolist()
-        self.ref_acc, self.ref_yaw = ref.acc.tolist(), ref.yaw.tolist()
-        self.ref_yaw_rate = ref.yaw_rate.tolist()
+        self.reference = ReferenceChunks(trajectory_from_config(d["trajectory"]), dt, steps)
         self.wind = DrydenWind.from_config(d["wind"], dt, stream(seed, "wind"))
         aero = d["aero_disturbance"]
         self.k_d = tuple(aero["k_d"]) if aero["enabled"] else None
@@ -125,6 +122,28 @@ class World:
                 f"past its vehicle's crash_tilt_deg ({math.degrees(self.crash_tilt):g}): start it "
                 f"level or in the air"), str(sc.path))
         self.lost_distance = sc.vehicle["limits"]["lost_distance"]
+
+
+class ReferenceChunks:
+    """The reference at step k, sampled ``chunk`` steps at a time (the samples of the whole run
+    would grow with the flight): t_k = k dt as one arange over the run would give it."""
+
+    def __init__(self, trajectory, dt: float, steps: int, chunk: int = 4096) -> None:
+        self.trajectory, self.dt, self.steps, self.chunk = trajectory, dt, steps, chunk
+        self._from, self._to = 0, 0
+        self._pos = self._vel = self._acc = self._yaw = self._yaw_rate = []
+
+    def __call__(self, k: int) -> tuple[list, list, list, float, float]:
+        """Position, velocity, acceleration (NED), yaw and yaw rate at step k."""
+        if not self._from <= k < self._to:
+            self._from = k - k % self.chunk
+            self._to = min(self._from + self.chunk, self.steps)
+            ref = self.trajectory.sample(np.arange(self._from, self._to) * self.dt)
+            self._pos, self._vel = ref.pos.tolist(), ref.vel.tolist()
+            self._acc, self._yaw = ref.acc.tolist(), ref.yaw.tolist()
+            self._yaw_rate = ref.yaw_rate.tolist()
+        i = k - self._from
+        return self._pos[i], self._vel[i], self._acc[i], self._yaw[i], self._yaw_rate[i]
 
 
 COLUMNS_STATE = ["x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r"]
@@ -196,7 +215,6 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
     if faults.active:
         link = FaultyLink(link, faults, seed)
     session = HostSession(link, rec, opt.answer_timeout, opt.retries, signing_key=key)
-    rows: list[list] = []
     timing = {"misses": 0, "retries": 0}
     status, reason = "crashed", "unknown"
     t_wall0 = time.perf_counter()
@@ -213,14 +231,14 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         info["controller"].update(_flown(reported, controller, param_set, rate))
         rec.note(controller=info["controller"])
         timing["loop_start"] = time.perf_counter()
-        status, reason = _loop(world, session, rec, rows, timing, opt, dt, steps, len(internals),
+        status, reason = _loop(world, session, rec, timing, opt, dt, steps, len(internals),
                                len(budget))
     except KeyboardInterrupt:
-        status, reason = "interrupted", f"stopped by the user (Ctrl-C) after {len(rows)} steps"
+        status, reason = "interrupted", f"stopped by the user (Ctrl-C) after {rec.rows} steps"
     except BenchError as err:
-        status, reason = "failed", f"{err} (after {len(rows)} steps)"
+        status, reason = "failed", f"{err} (after {rec.rows} steps)"
     except Exception as err:  # a bug: still leave the folder, say what happened
-        status, reason = "crashed", f"{type(err).__name__}: {err} (after {len(rows)} steps)"
+        status, reason = "crashed", f"{type(err).__name__}: {err} (after {rec.rows} steps)"
     finally:
         now = time.perf_counter()
         wall = now - t_wall0
@@ -229,19 +247,20 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
             link.close()
         except Exception:
             pass
-        cols = {name: col for name, col in zip(columns, np.asarray(rows, dtype=float).T)}
-        metrics = run_metrics(cols) if rows else {}
-        timing.update(_timing(cols, len(rows), wall, loop, session))
+        unwritten = rec.end_steps()
+        reason += f"; {unwritten}" if unwritten else ""
+        metrics, summary = _summary(run_dir, rec.rows)
+        timing.update(_timing(summary, rec.rows, wall, loop, session))
         timing["autopilot"] = _autopilot_counts(link, spec.log_file)
-        if budget:
-            info["firmware"]["budget"] = budget_summary(cols, rate, info["firmware"].get("size"))
+        if budget and rec.rows:
+            info["firmware"]["budget"] = budget_summary(read_steps(run_dir, budget), rate,
+                                                        info["firmware"].get("size"))
         rec.finish(status, reason, metrics=metrics, timing=timing, firmware=info["firmware"])
     return RunResult(run_dir, status, reason, metrics, timing)
 
 
-def _loop(world: World, session: HostSession, rec: Recorder, rows: list, timing: dict,
-          opt: RunOptions, dt: float, steps: int, n_internals: int,
-          n_budget: int = 0) -> tuple[str, str]:
+def _loop(world: World, session: HostSession, rec: Recorder, timing: dict, opt: RunOptions,
+          dt: float, steps: int, n_internals: int, n_budget: int = 0) -> tuple[str, str]:
     p = world.params
     state = world.state
     cmd = [0.0, 0.0, 0.0, 0.0]
@@ -270,8 +289,7 @@ def _loop(world: World, session: HostSession, rec: Recorder, rows: list, timing:
         dist = force + torque
         accel = plant.derivatives(_with_rotors(state, cmd, p), cmd, p, dist)[3:6]
         m = world.sensors.measure(state, accel, p.g)
-        rp, rv, ra, ryaw = world.ref_pos[k], world.ref_vel[k], world.ref_acc[k], world.ref_yaw[k]
-        ryaw_rate = world.ref_yaw_rate[k]
+        rp, rv, ra, ryaw, ryaw_rate = world.reference(k)
         frames = encoder.step(time_usec, m, rp, rv, ra, ryaw, ryaw_rate)
         late = 0.0
         missed = 0
@@ -322,7 +340,6 @@ def _loop(world: World, session: HostSession, rec: Recorder, rows: list, timing:
             + [t_send - t_start, t_recv - t_start, (t_recv - t_send) * 1e3, late * 1e3,
                session.retries_used - retries_before, missed]
         rec.row(row)
-        rows.append(row)
         if failsafe:
             return "failed", failsafe
         if progress is not None and (k % 50 == 0 or k == steps - 1):
@@ -377,7 +394,20 @@ def _sleep_until(when: float) -> None:
         time.sleep(remaining - 0.001 if remaining > 0.002 else 0)
 
 
-def _timing(cols: dict, steps: int, wall: float, loop: float, session: HostSession) -> dict:
+def _summary(run_dir: Path, rows: int) -> tuple[dict, dict]:
+    """The figures of merit and the round-trip and lateness percentiles, from the rows on disk
+    read chunk by chunk."""
+    if not rows:
+        return {}, {}
+
+    def column(name):
+        return lambda: (chunk[name] for chunk in iter_steps(run_dir, [name]))
+
+    return (run_metrics_chunks(iter_steps(run_dir, METRIC_COLUMNS)),
+            {name: percentiles_chunks(column(name), (50, 99)) for name in ("rtt_ms", "late_ms")})
+
+
+def _timing(percent: dict, steps: int, wall: float, loop: float, session: HostSession) -> dict:
     out = {"wall_s": wall, "loop_s": loop, "steps_flown": steps,
            "steps_per_s": steps / loop if loop > 0 else float("nan"),
            "retries": session.retries_used, "rejected_frames": session.rejected,
@@ -385,9 +415,7 @@ def _timing(cols: dict, steps: int, wall: float, loop: float, session: HostSessi
            "rejected": session.rejections()}
     if isinstance(session.link, FaultyLink):
         out["faults"] = session.link.counts()
-    if steps:
-        out["rtt_ms"] = percentiles(cols["rtt_ms"], (50, 99))
-        out["late_ms"] = percentiles(cols["late_ms"], (50, 99))
+    out |= percent
     return out
 
 

@@ -1,10 +1,12 @@
 """Figures from run folders. Each function takes one or more runs (label, columns), the path
 and the title, and writes one PNG; runs are overlaid, so the same code draws one flight or the
 comparison of every controller flown. Which figures a report draws, and their titles, are the
-report's (a study's)."""
+report's (a study's). Columns are only ever looked up by name, and derived ones laid over a run's
+(``_with``): given a run's recorder.Steps, a figure reads the columns it draws and no other."""
 
 from __future__ import annotations
 
+from collections import ChainMap
 from pathlib import Path
 
 import matplotlib
@@ -15,7 +17,12 @@ import numpy as np  # noqa: E402
 
 from .metrics import WRENCH, wrench  # noqa: E402
 
-Runs = list  # of (label, dict of column arrays)
+Runs = list  # of (label, mapping of column name to array)
+
+
+def _with(cols, derived: dict) -> ChainMap:
+    """A run's columns with ``derived`` ones over them, without reading the others."""
+    return ChainMap(derived, cols)
 
 
 def _save(fig, path: Path) -> Path:
@@ -82,7 +89,7 @@ def xy_plane(runs: Runs, path: Path, title: str) -> Path:
 
 
 def tracking_errors(runs: Runs, path: Path, title: str) -> Path:
-    derived = [(n, {**c, **{f"e_{a}": c[a] - c[f"ref_{a}"] for a in "xyz"}}) for n, c in runs]
+    derived = [(n, _with(c, {f"e_{a}": c[a] - c[f"ref_{a}"] for a in "xyz"})) for n, c in runs]
     return _panels(derived, path, title, [("e_x", "e_x"), ("e_y", "e_y"), ("e_z", "e_z")],
                    ", m")
 
@@ -93,7 +100,7 @@ def positions(runs: Runs, path: Path, title: str) -> Path:
 
 
 def attitudes(runs: Runs, path: Path, title: str) -> Path:
-    deg = [(n, {**c, **{f"{a}_deg": np.degrees(c[a]) for a in ("phi", "theta", "psi")}})
+    deg = [(n, _with(c, {f"{a}_deg": np.degrees(c[a]) for a in ("phi", "theta", "psi")}))
            for n, c in runs]
     return _panels(deg, path, title,
                    [("phi_deg", "phi"), ("theta_deg", "theta"), ("psi_deg", "psi")], ", deg")
@@ -101,15 +108,15 @@ def attitudes(runs: Runs, path: Path, title: str) -> Path:
 
 def controls(runs: Runs, path: Path, title: str) -> Path:
     def pick(c):
-        return {**c, **{f"w_{u}": wrench(c, u) for u in WRENCH}}
+        return _with(c, {f"w_{u}": wrench(c, u) for u in WRENCH})
     return _panels([(n, pick(c)) for n, c in runs], path, title,
                    [("w_u_z", "u_z, N"), ("w_u_phi", "u_phi, N m"), ("w_u_theta", "u_theta, N m"),
                     ("w_u_psi", "u_psi, N m")])
 
 
 def wind(runs: Runs, path: Path, title: str) -> Path:
-    speed = [(n, {**c, "wind_speed": np.sqrt(c["wind_n"] ** 2 + c["wind_e"] ** 2
-                                             + c["wind_d"] ** 2)}) for n, c in runs[:1]]
+    speed = [(n, _with(c, {"wind_speed": np.sqrt(c["wind_n"] ** 2 + c["wind_e"] ** 2
+                                                  + c["wind_d"] ** 2)})) for n, c in runs[:1]]
     return _panels(speed, path, title,
                    [("wind_n", "north"), ("wind_e", "east"), ("wind_d", "down"),
                     ("wind_speed", "|v_w|")], ", m/s")

@@ -38,7 +38,7 @@ from pil_bench.bench import COLUMNS_TIMING, RunOptions, firmware_airframe, run
 from pil_bench.errors import ConfigError
 from pil_bench.hil import HostEncoder
 from pil_bench.link.qemu import BUDGET_COLUMNS, ICOUNT_SHIFT
-from pil_bench.recorder import read_steps
+from pil_bench.recorder import STEPS, read_steps
 from pil_bench.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -438,7 +438,7 @@ def test_qemu_exiting_early_fails_the_run_with_its_reason(tmp_path, monkeypatch)
     assert "QEMU exit status 1: qemu-system-arm: no such machine" in result.reason
     info = json.loads((result.run_dir / "run.json").read_text())
     assert info["status"] == "failed" and info["reason"] == result.reason
-    assert (result.run_dir / "steps.csv").exists()
+    assert (result.run_dir / STEPS).exists()
 
 
 def test_a_silent_guest_fails_the_run_and_is_stopped(tmp_path, monkeypatch):
@@ -474,7 +474,7 @@ def test_ctrl_c_stops_qemu_and_keeps_the_flight(tmp_path):
     proc.communicate(timeout=30)
     info = json.loads(run_json.read_text())
     assert info["status"] == "interrupted"
-    assert info["rows"] > 0 and (run_json.parent / "steps.csv").exists()
+    assert info["rows"] > 0 and (run_json.parent / STEPS).exists()
     with pytest.raises(ProcessLookupError):
         os.kill(qemu_pid, 0)
 
