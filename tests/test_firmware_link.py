@@ -165,6 +165,15 @@ def test_qemu_survives_loss_duplication_and_reordering_with_the_same_rows(flight
     assert faulty.timing["retries"] > 0
     assert _differ(faulty, flights["qemu", "fcs1"]) == []
     assert faulty.timing["autopilot"]["answered_again"] > 0
+    # -icount: the guest's instruction counts are its own, whatever the link did around them,
+    # to SysTick's resolution: each measured segment is a difference of two readings cut to whole
+    # ticks (1.344 per instruction), so off by under 1/1.344 instruction; parsing sums four
+    # segments (the step's four frames), the control law and packing one each; then rounded
+    per_tick = 1.0 / (2 ** ICOUNT_SHIFT * 1e-9 * 168e6)
+    clean, shaken = read_steps(flights["qemu", "fcs1"].run_dir), read_steps(faulty.run_dir)
+    for name, segments in zip(BUDGET_COLUMNS, (4, 1, 1)):
+        bound = np.floor(segments * per_tick + 0.5)
+        assert np.max(np.abs(clean[name] - shaken[name])) <= bound, name
 
 
 def test_qemu_reports_its_instruction_budget(flights):

@@ -43,8 +43,10 @@ struct fw_endpoint {
     int n_answer;
     uint8_t answer_bytes[(MAX_ARRAYS + 1) * MAVLINK_MAX_PACKET_LEN];
     size_t answer_len;
-    /* the instruction budget of the step being parsed */
-    uint32_t seg_start, parse_ticks;
+    /* The instruction budget of the step being parsed: only the step's own frames count, from
+     * their first byte to the estimator fed (a frame split across reads counts in pieces, so the
+     * wait between reads, idle time under -icount, is not counted). */
+    uint32_t seg_start, pending, parse_ticks;
     uint8_t out[FW_OUT_CAP];
     size_t out_len;
 };
@@ -228,6 +230,7 @@ static void control(fw_endpoint *ep, uint64_t time_usec)
 static void answer_again(fw_endpoint *ep)
 {
     ep->replayed++;
+    ep->parse_ticks = 0; /* the re-sent step's frames are no step's parsing */
     if (!ep->signing_on) { /* the same bytes: the same sequence numbers, as firmware_stub */
         append_answer(ep);
         return;
@@ -326,6 +329,13 @@ static void param_set(fw_endpoint *ep, const char id[16], float value)
 
 /* ---- one message --------------------------------------------------------------------------- */
 
+/* One of the step's frames is parsed and in the estimator: its instructions join the step's. */
+static void step_frame_parsed(fw_endpoint *ep)
+{
+    ep->parse_ticks += ep->pending + ticks_since(ep, ep->seg_start);
+    ep->pending = 0;
+}
+
 static int stale(fw_endpoint *ep, uint64_t time_usec)
 {
     if (ep->has_last && time_usec < ep->last_usec) {
@@ -371,17 +381,18 @@ static void handle(fw_endpoint *ep, const mavlink_message_t *m)
                       mavlink_msg_hil_sensor_get_zgyro(m));
         ep->has_last = 1;
         ep->last_usec = t;
-        ep->parse_ticks += ticks_since(ep, ep->seg_start);
+        step_frame_parsed(ep);
         control(ep, t);
         ep->parse_ticks = 0;
-        ep->seg_start = ticks_now(ep);
         return;
     }
     case MAVLINK_MSG_ID_HIL_GPS: {
         mavlink_hil_gps_t g;
         mavlink_msg_hil_gps_decode(m, &g);
-        if (!stale(ep, g.time_usec))
+        if (!stale(ep, g.time_usec)) {
             fw_est_gps(c, g.lat, g.lon, g.alt, g.vn, g.ve, g.vd);
+            step_frame_parsed(ep);
+        }
         return;
     }
     case MAVLINK_MSG_ID_HIL_STATE_QUATERNION: {
@@ -391,6 +402,7 @@ static void handle(fw_endpoint *ep, const mavlink_message_t *m)
             float q[4]; /* out of the packed struct: the FPU's loads want aligned floats */
             memcpy(q, s.attitude_quaternion, sizeof q);
             fw_est_attitude(c, q);
+            step_frame_parsed(ep);
         }
         return;
     }
@@ -404,6 +416,7 @@ static void handle(fw_endpoint *ep, const mavlink_message_t *m)
         const float pos[3] = {t.x, t.y, t.z}, vel[3] = {t.vx, t.vy, t.vz};
         const float acc[3] = {t.afx, t.afy, t.afz};
         fw_est_target(c, pos, vel, acc, t.yaw, t.yaw_rate);
+        step_frame_parsed(ep);
         return;
     }
     case MAVLINK_MSG_ID_SET_GPS_GLOBAL_ORIGIN: {
@@ -473,6 +486,10 @@ size_t fw_endpoint_receive(fw_endpoint *ep, const uint8_t *data, size_t n, const
             reject(ep, FW_REJ_GARBAGE_BYTES, 1);
             continue;
         }
+        if (idle) { /* a frame starts */
+            ep->seg_start = ticks_now(ep);
+            ep->pending = 0;
+        }
         uint8_t framing = mavlink_frame_char_buffer(&ep->rx_buf, &ep->rx_status, ch, &ep->rx_msg,
                                                     NULL);
         ep->partial = ep->rx_status.parse_state <= MAVLINK_PARSE_STATE_IDLE ? 0 : ep->partial + 1;
@@ -481,7 +498,8 @@ size_t fw_endpoint_receive(fw_endpoint *ep, const uint8_t *data, size_t n, const
         else if (framing != MAVLINK_FRAMING_INCOMPLETE)
             refused(ep, framing, &ep->rx_msg);
     }
-    ep->parse_ticks += ticks_since(ep, ep->seg_start);
+    if (ep->partial) /* the frame goes on in the next read */
+        ep->pending += ticks_since(ep, ep->seg_start);
     *out = ep->out;
     return ep->out_len;
 }
