@@ -26,12 +26,12 @@ _spec.loader.exec_module(eq)
 # (scenario, controller, param_set, rate): why it is outside 1 % (C/Python on the worst axes, and
 # what a float32-sized change alone does to the Python reference there)
 OUTSIDE = {
-    ("scenario1", "fcs4", None, 25.0): "x 1.066, y 1.074; float32 gains alone: x 1.072",
+    ("scenario1", "fcs4", None, 25.0): "x 1.082, y 1.055; float32 gains alone: x 1.046",
     ("scenario2", "fcs2", None, 25.0): "x 1.013; rounding band of the flight: x 1.6 %",
     ("scenario2", "fcs3", None, 25.0): "x 1.024, y 1.027; rounding band: x 2.5 %, y 1.2 %",
-    ("scenario2", "fcs4", None, 25.0): "x 1.037; float32 gains alone: x 1.013",
-    ("scenario1", "fcs4", "paper", 50.0): "y 1.275; float32 gains alone: y 1.154",
-    ("scenario2", "fcs4", "paper", 50.0): "x 1.315; float32 gains alone: x 1.466",
+    ("scenario2", "fcs4", None, 25.0): "x 1.093, y 1.024; float32 gains alone: x 1.036",
+    ("scenario1", "fcs4", "paper", 50.0): "y 1.258; float32 gains alone: x 1.095",
+    ("scenario2", "fcs4", "paper", 50.0): "x 1.116; float32 gains alone: y 1.102",
 }
 
 
