@@ -52,27 +52,30 @@ FLASH_BYTES = 1024 * 1024  # STM32F405: 1 MB flash
 SRAM_BYTES = 128 * 1024  # main SRAM (the 64 KB CCM is not used)
 # Debian packages of the tools, named in the error when one is missing
 PACKAGES = {"gcc": "gcc", TARGET_CC: "gcc-arm-none-eabi libnewlib-arm-none-eabi",
+            "arm-none-eabi-size": "gcc-arm-none-eabi", "arm-none-eabi-nm": "gcc-arm-none-eabi",
             "qemu-system-arm": "qemu-system-arm", "newlib-source": "newlib-source"}
 
 # The float routines the core calls, compiled from one newlib source for the host and the target
 # alike, so both round the same way (glibc's and newlib's libm differ in the last bit). These are
 # newlib's fdlibm float code (__OBSOLETE_MATH: single precision, no double arithmetic), what its
-# Cortex-M4F build links; and double atan2, which the core calls in three places (software
-# double on the Cortex-M4F: soft-float is IEEE 754 too, so host and target still agree). sqrtf,
-# fabsf and floorf are exact (IEEE 754) on both; they stay the compiler's and the C library's.
+# Cortex-M4F build links. sqrtf, fabsf and floorf are exact (IEEE 754) on both; they stay the
+# compiler's and the C library's.
 NEWLIB_TARBALL = Path("/usr/src/newlib/newlib-3.3.0.tar.xz")
 NEWLIB_LIBM = ("math/sf_sin.c", "math/sf_cos.c", "math/sf_tan.c", "math/kf_sin.c",
                "math/kf_cos.c", "math/kf_tan.c", "math/ef_rem_pio2.c", "math/kf_rem_pio2.c",
                "math/wf_asin.c", "math/ef_asin.c", "math/wf_atan2.c", "math/ef_atan2.c",
                "math/sf_atan.c", "common/sf_cbrt.c", "math/wf_exp.c", "math/ef_exp.c",
+               "math/wf_log.c", "math/ef_log.c",
                "math/wf_pow.c", "math/ef_pow.c", "math/ef_sqrt.c", "common/sf_scalbn.c",
                "common/sf_copysign.c", "common/sf_finite.c", "common/sf_nan.c",
                "math/wf_acos.c", "math/ef_acos.c", "math/wf_sincos.c", "math/wf_hypot.c",
-               "math/ef_hypot.c", "math/w_atan2.c", "math/e_atan2.c", "math/s_atan.c",
-               "common/fdlibm.h")
+               "math/ef_hypot.c", "common/fdlibm.h")
 # What may still come from the host's libm: exact in IEEE 754, the same bits from any library.
-EXACT_MATH = frozenset({"sqrtf", "fabsf", "fabs", "floorf", "ceilf", "truncf", "roundf", "fminf",
+EXACT_MATH = frozenset({"sqrtf", "fabsf", "floorf", "ceilf", "truncf", "roundf", "fminf",
                         "fmaxf", "copysignf"})
+# Double routines the core must not call (their float twins are what it links).
+DOUBLE_MATH = frozenset({"sin", "cos", "tan", "asin", "acos", "atan", "atan2", "cbrt", "exp",
+                         "log", "pow", "hypot", "sqrt", "fabs", "floor"})
 NEWLIB_IEEEFP = "libc/include/machine/ieeefp.h"
 LIBM_FLAGS = ("-std=gnu99", "-O2", "-ffp-contract=off", "-fno-builtin", "-D__OBSOLETE_MATH=1",
               "-D_IEEE_LIBM", "-w")
@@ -180,7 +183,11 @@ def _libm_objects(cc: str, arch: Sequence[str], files: dict[str, bytes], tmp: Pa
 
 
 def _platform_files(*dirs: Path) -> dict[str, bytes]:
+    """Every input of a platform build, for its cache key: the sources, the generated headers
+    and the build's own code (a changed check or list of routines builds afresh)."""
     files = {f"core/{p.name}": p.read_bytes() for p in sorted(CORE_DIR.glob("*.[ch]"))}
+    files.update((f"build/{p.name}", p.read_bytes()) for p in (FW_DIR / "build.py",
+                                                                Path(__file__).resolve()))
     files.update((f"gen/{n}", t.encode()) for n, t in gen_params.render().items())
     for d in (ENDPOINT_DIR, *dirs):
         files.update((f"{d.name}/{p.name}", p.read_bytes()) for p in sorted(d.iterdir())
@@ -259,6 +266,20 @@ def check_fits(size: dict, elf: Path) -> None:
         raise ImageTooBig(f"{elf.name} does not fit the STM32F405: {', '.join(over)}")
 
 
+def check_single_precision(core_objects: Sequence[Path]) -> None:
+    """Refuse a core that computes in double on the Cortex-M4F: its FPU is single precision, so a
+    double operation or routine (a literal without -fsingle-precision-constant's reach, a call to
+    atan2 for atan2f) becomes newlib's software double, __aeabi_d* and friends."""
+    nm = _tool("arm-none-eabi-nm")
+    for obj in core_objects:
+        undefined = subprocess.run([nm, "-u", str(obj)], capture_output=True, text=True,
+                                   check=True).stdout.split()
+        double = [s for s in undefined if s.startswith("__aeabi_d") or s in DOUBLE_MATH]
+        if double:
+            raise BuildError(f"{obj.stem}.c computes in double on the Cortex-M4F (software "
+                             f"double): it calls {', '.join(sorted(double))}")
+
+
 def target_image() -> Path:
     """pil-fw for the Cortex-M4F (firmware/target), an ELF for QEMU's netduinoplus2: built unless
     the cache holds this exact one; refused if it does not fit the chip's flash and SRAM."""
@@ -281,6 +302,7 @@ def target_image() -> Path:
             compile_c(cc, (*flags, *extra, "-c"), [src], [CORE_DIR, ENDPOINT_DIR, TARGET_DIR, tmp],
                       obj)
             objs.append(obj)
+        check_single_precision(objs[:len(CORE_SOURCES)])
         elf = tmp / TARGET_IMAGE_NAME
         link = (*TARGET_FLAGS, f"-T{TARGET_DIR / 'stm32f405.ld'}", "-u", "_printf_float",
                 f"-Wl,-Map={tmp / 'pil-fw.map'}")

@@ -524,6 +524,26 @@ def test_the_size_check_names_what_does_not_fit():
     check_fits(dict(size, flash_bytes=1048576), Path("pil-fw.elf"))  # exactly full fits
 
 
+def test_a_core_computing_in_double_on_the_target_is_refused(tmp_path):
+    """The Cortex-M4F's FPU is single precision: a double in the core is software double."""
+    require("arm-none-eabi-gcc")
+    from firmware.build import C_FLAGS
+    from firmware.build_platform import TARGET_ARCH, BuildError, check_single_precision
+
+    objs = []
+    for name, body in (("fw_single", "return atan2f(y, x) * 2.0;"),
+                       ("fw_double", "return (float)atan2(y, x);")):
+        src = tmp_path / f"{name}.c"
+        src.write_text(f"#include <math.h>\nfloat {name}(float y, float x) {{ {body} }}\n")
+        objs.append(tmp_path / f"{name}.o")
+        subprocess.run(["arm-none-eabi-gcc", *TARGET_ARCH, *C_FLAGS, "-O2", "-c", str(src), "-o",
+                        str(objs[-1])], check=True)
+    check_single_precision(objs[:1])
+    with pytest.raises(BuildError, match=r"^fw_double.c computes in double on the Cortex-M4F "
+                                         r"\(software double\): it calls (__aeabi_\w+, )*atan2$"):
+        check_single_precision(objs)
+
+
 def test_an_image_that_does_not_fit_is_refused(tmp_path):
     """The linker script's own check: 200 KB of .bss in 128 KB of SRAM."""
     require("arm-none-eabi-gcc")

@@ -27,8 +27,10 @@
 #define hypotf hypot
 #define powf pow
 #define expf exp
+#define logf log
 #define fabsf fabs
 #define floorf floor
 #define FW_NEWTON_RTOL 1e-10 /* firmware_stub's */
+#define FW_IMPLICIT_TOLERANCE 1e-7 /* firmware_stub's IMPLICIT_TOLERANCE */
 
 #endif

@@ -43,10 +43,10 @@ void fw_estimator_attitude(fw_estimator *e, const float q[4])
     fw_estimate *s = &e->est;
     float sn;
     /* ZYX Euler angles of the unit quaternion; asin argument clipped against rounding. */
-    s->phi = atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y));
+    s->phi = atan2f(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y));
     sn = 2.0 * (w * y - z * x);
     s->theta = asinf(sn > 1.0 ? 1.0 : sn < -1.0 ? -1.0 : sn);
-    s->psi = atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z));
+    s->psi = atan2f(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z));
     e->has_attitude = 1;
 }
 

@@ -194,7 +194,7 @@ static void fcs1_update(void *state, const fw_estimate *est, const fw_setpoint *
     xz /= nx;
     yz = bx * xy - by * xx;
     pitch_sp = asinf(fw_clamp(-xz, -1.0, 1.0));
-    roll_sp = atan2(yz, bz);
+    roll_sp = atan2f(yz, bz);
     s->att_sp[0] = roll_sp;
     s->att_sp[1] = pitch_sp;
     /* AttitudeControl: rate setpoint from the quaternion error q^-1 * q_sp. */

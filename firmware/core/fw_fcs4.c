@@ -464,7 +464,7 @@ static void fcs4_update(void *state, const fw_estimate *est, const fw_setpoint *
     cps = cosf(psi_d);
     sps = sinf(psi_d);
     phi_d = asinf(fw_clamp(-(m / u_z) * (fx * sps - fy * cps), -1.0, 1.0));   /* (80) */
-    theta_d = atan2(-(fx * cps + fy * sps), az);             /* (80): arctan(./(F_z^d - g)) */
+    theta_d = atan2f(-(fx * cps + fy * sps), az);             /* (80): arctan(./(F_z^d - g)) */
     s->u_z = u_z;
     s->phi_d_raw = phi_d;
     s->theta_d_raw = theta_d;

@@ -162,40 +162,86 @@ void fw_fxeso_correct(fw_fxeso *o, float pos)
     corrections(o, l1);
 }
 
-/* Linearly implicit Euler of (48) over [t_k-1, t_k]: every right-hand side at t_k; the
- * innovation l solves l + dt C1(l) + dt^2 C2(l) + dt^3 C3(l) = r, by one Newton step from l = r
- * kept between 0 and r. */
-static void step_implicit(fw_fxeso *o, float pos, float model_accel)
+/* The linearly implicit step's solve of its innovation (firmware_stub's IMPLICIT_ITERATIONS and
+ * IMPLICIT_TOLERANCE): at most this many steps, stopped once a step moves ln l by less than the
+ * tolerance. firmware_stub stops at 1e-7 (fw_double.h); float32 cannot: ln l is held to ulp(u),
+ * 1.9e-6 for |ln l| in [16, 32), and f / f' is evaluated to a few u / a_3 (~1e-6), so a step
+ * of 1e-7 is below what float32 resolves and the loop would run to its cap. 1e-5 is five times
+ * above that floor and below sqrt(u) = 2.4e-4: Newton converging quadratically (the second
+ * derivative over the first is O(1) in ln l) leaves an error of ~(1e-5)^2, below float32's u,
+ * after the step that met the tolerance, which is the one returned. */
+#define FW_IMPLICIT_ITERATIONS 40
+#ifndef FW_IMPLICIT_TOLERANCE
+#define FW_IMPLICIT_TOLERANCE 1e-5
+#endif
+
+/* The l in (0, a] with l + D(l) = a, D(l) = dt C1(l) + dt^2 C2(l) + dt^3 C3(l) for l > 0 (D
+ * increasing, D(0) = 0; a > 0), bracketed from u = ln l = ln a, where l + D(l) >= a: Newton in l
+ * while it stays in the bracket, else Newton in ln l, else bisection ((49)'s jump at delta,
+ * fal's kink). In l the powers a_i < 1 have an infinite slope at 0 (one Newton step from l = a,
+ * clipped to 0, left innovations below ~0.1 mm uncorrected at 25 Hz); in ln l each power is an
+ * exponential. */
+static float implicit_innovation(const fw_fxeso *o, float a)
 {
     float dt = o->dt;
     float dt2 = dt * dt;
     float dt3 = dt2 * dt;
-    float r = fw_clamp(pos - (o->g1 + dt * (o->g2 + dt * (o->g3 + model_accel))),
-                       -o->innov_max, o->innov_max);
-    float a = fabsf(r);
-    float l1;
-    if (a > 0.0) {
-        float d = o->fal_delta;
-        float p1 = o->r1 * fw_fal(a, o->a1, d);
-        float q1 = o->rb1 * powf(a, o->b1);
-        float p2 = o->r2 * fw_fal(a, o->a2, d);
-        float q2 = o->rb2 * powf(a, o->b2);
-        float p3 = o->r3 * fw_fal(a, o->a3, d);
-        float q3 = o->rb3 * powf(a, o->b3);
-        float dl = dt * (p1 + q1) + dt2 * (p2 + q2)
-                   + dt3 * (p3 + q3 + o->lp * fw_sgmf(a, o->h, o->delta));
-        /* d(a^e)/da = e a^e / a; inside fal's linear zone the a_i terms are linear (e = 1) */
-        int power = a > d;
+    float d = o->fal_delta;
+    float u = logf(a);
+    float lo = -INFINITY;
+    float hi = u;
+    int k;
+    for (k = 0; k < FW_IMPLICIT_ITERATIONS; k++) {
+        float x = expf(u);
+        float p1 = o->r1 * fw_fal(x, o->a1, d);
+        float q1 = o->rb1 * powf(x, o->b1);
+        float p2 = o->r2 * fw_fal(x, o->a2, d);
+        float q2 = o->rb2 * powf(x, o->b2);
+        float p3 = o->r3 * fw_fal(x, o->a3, d);
+        float q3 = o->rb3 * powf(x, o->b3);
+        float sg = fw_sgmf(x, o->h, o->delta);
+        float f = x + dt * (p1 + q1) + dt2 * (p2 + q2) + dt3 * (p3 + q3 + o->lp * sg) - a;
+        /* d/du of each term: its exponent times the term (1 inside fal's linear zone); of
+         * (49)'s logistic part x (h/2)(1 - sgmf^2), of its sign part 0 */
+        int power = x > d;
         float e1 = power ? o->a1 : 1.0;
         float e2 = power ? o->a2 : 1.0;
         float e3 = power ? o->a3 : 1.0;
-        float gp = 1.0 + (dt * (e1 * p1 + o->b1 * q1) + dt2 * (e2 * p2 + o->b2 * q2)
-                           + dt3 * (e3 * p3 + o->b3 * q3)) / a;
-        a -= dl / gp; /* Newton step on l + D(l) = |r| from l = |r| */
-        if (a < 0.0)
-            a = 0.0;
+        float ds = x <= o->delta ? 0.5 * o->h * (1.0 - sg * sg) * x : 0.0;
+        float fp = (x + dt * (e1 * p1 + o->b1 * q1) + dt2 * (e2 * p2 + o->b2 * q2)
+                    + dt3 * (e3 * p3 + o->b3 * q3 + o->lp * ds));
+        float q, un;
+        if (f == 0.0 || fp == 0.0) /* the root, or l below the smallest float */
+            return x;
+        if (f > 0.0)
+            hi = u;
+        else
+            lo = u;
+        /* Newton in l where it stays positive, else in ln l, else bisection of the bracket */
+        q = f / fp;
+        un = q < 1.0 ? u + logf(1.0 - q) : -INFINITY;
+        if (!(lo < un && un < hi))
+            un = u - q;
+        if (fabsf(un - u) <= FW_IMPLICIT_TOLERANCE)
+            return expf(un);
+        if (!(lo < un && un < hi))
+            un = 0.5 * (lo + hi);
+        u = un;
     }
-    l1 = r > 0.0 ? a : -a;
+    return expf(u);
+}
+
+/* Linearly implicit Euler of (48) over [t_k-1, t_k]: every right-hand side at t_k,
+ * Gamma_3 += dt C3(l), Gamma_2 += dt (Gamma_3 + F + C2(l)), Gamma_1 += dt (Gamma_2 + C1(l)), so
+ * the innovation l = P_k - Gamma_1(t_k) solves l + dt C1(l) + dt^2 C2(l) + dt^3 C3(l) = r,
+ * r = P_k - (Gamma_1 + dt Gamma_2 + dt^2 (Gamma_3 + F)). */
+static void step_implicit(fw_fxeso *o, float pos, float model_accel)
+{
+    float dt = o->dt;
+    float r = fw_clamp(pos - (o->g1 + dt * (o->g2 + dt * (o->g3 + model_accel))),
+                       -o->innov_max, o->innov_max);
+    float a = r != 0.0 ? implicit_innovation(o, fabsf(r)) : 0.0;
+    float l1 = r > 0.0 ? a : -a;
     corrections(o, l1);
     o->g3 = fw_clamp(o->g3 + dt * o->c3, -o->d_max, o->d_max); /* (48), line 3 */
     o->g2 = fw_clamp(o->g2 + dt * (o->g3 + model_accel + o->c2), -o->v_max, o->v_max);
