@@ -9,7 +9,7 @@
   controller's table entry; parameter sets and overrides are checked as firmware_stub checks
   them, then handed to the C init as float32.
 - ``Core``: the whole statically allocated core (estimator -> controller -> mixer) through
-  fw_core.h, and ``core_endpoint``: firmware_stub's MAVLink endpoint with that core behind it,
+  fw_core.h, and ``CoreEndpoint``: firmware_stub's MAVLink endpoint with that core behind it,
   a drop-in for ``firmware_stub.endpoint.Endpoint`` (in-process flights of the C firmware).
 """
 
@@ -257,11 +257,17 @@ class _CoreEstimator:
 
 class _CoreController:
     """The endpoint's controller and mixer calls, in the order it makes them (update, mix,
-    allocated, internal_values), answered by one fw_core_control per period."""
+    allocated, internal_values), answered by one fw_core_control per period; its name, set and
+    parameters as the core holds them (float32), which the endpoint reports."""
 
-    def __init__(self, core: Core) -> None:
+    def __init__(self, core: Core, name: str, param_set: str, internals) -> None:
         self.core = core
+        self.name, self.param_set, self.internals = name, param_set, internals
         self.achieved = None  # the core hands the achieved wrench to its controller itself
+
+    @property
+    def params(self) -> dict[str, float]:
+        return self.core.params
 
     def update(self, _est, _sp, out: Wrench) -> Wrench:
         self.core.control()
@@ -281,14 +287,26 @@ class _CoreController:
         out[:len(vals)] = vals
 
 
-def core_endpoint(airframe: Airframe, controller: str, dt: float, param_set: str | None = None,
-                  overrides: dict | None = None, internals: bool = True,
-                  signing_key: bytes | None = None, *, precision: str = "float"):
+class CoreEndpoint(Endpoint):
     """firmware_stub's Endpoint (same arguments) whose estimator, controller and mixer are the
-    C core's: the MAVLink handling stays Python, every number it answers is the C core's."""
-    ep = Endpoint(airframe, controller, dt, param_set, overrides, internals, signing_key)
-    core = Core(airframe, controller, dt, param_set, overrides, precision)
-    ep.estimator = _CoreEstimator(core)
-    ep.fcs = ep.mixer = _CoreController(core)
-    ep.core = core
-    return ep
+    C core's: the MAVLink handling stays Python, every number it answers is the C core's (in
+    process: the core's host build links the host's libm, pil-fw in C newlib's)."""
+
+    impl = "c-host"
+
+    def __init__(self, airframe: Airframe, controller: str, dt: float,
+                 param_set: str | None = None, overrides: dict | None = None,
+                 internals: bool = True, signing_key: bytes | None = None, *,
+                 precision: str = "float") -> None:
+        super().__init__(airframe, controller, dt, param_set, overrides, internals, signing_key)
+        self.core = Core(airframe, controller, dt, param_set, overrides, precision)
+        self.estimator = _CoreEstimator(self.core)
+        self.fcs = self.mixer = _CoreController(self.core, self.fcs.name, self.fcs.param_set,
+                                                self.fcs.internals)
+
+    def set_param(self, name: str, value: float) -> None:
+        """PARAM_SET to the core, which re-initialises its controller (or keeps the value it
+        holds when the controller refuses the new one)."""
+        if self.core.set_param(name, value) != 0:
+            raise ValueError(f"{self.controller}: {name} = {value!r} refused")
+        self.overrides[name] = value

@@ -46,6 +46,8 @@ IMPL = "python"  # this autopilot, in the identity STATUSTEXT
 
 
 class Endpoint:
+    impl = IMPL
+
     def __init__(self, airframe: Airframe, controller: str, dt: float,
                  param_set: str | None = None, overrides: dict | None = None,
                  internals: bool = True, signing_key: bytes | None = None) -> None:
@@ -171,7 +173,7 @@ class Endpoint:
     def _param(self, mtype: str, msg) -> bytes:
         table = param_list(self.fcs.params, self.fcs_id, 1.0 / self.dt)
         if mtype == "PARAM_REQUEST_LIST":
-            text = identity_text(self.controller, self.fcs.param_set, IMPL).encode()
+            text = identity_text(self.controller, self.fcs.param_set, self.impl).encode()
             hello = frame(self.mav.statustext_encode(mavlink.MAV_SEVERITY_INFO, text), self.mav)
             return hello + b"".join(self._param_value(table, i) for i in range(len(table)))
         index = msg.param_index if mtype == "PARAM_REQUEST_READ" else -1
@@ -190,13 +192,18 @@ class Endpoint:
                 self._reject("param_set_in_flight")
             else:
                 try:
-                    self.fcs = lookup(self.controller)(self.airframe, self.dt, self.fcs.param_set,
-                                                     self.overrides | {name: msg.param_value})
-                    self.overrides[name] = msg.param_value
+                    self.set_param(name, msg.param_value)
                 except ValueError:  # a value the controller refuses: the old one stays
                     self._reject("param_refused")
                 table = param_list(self.fcs.params, self.fcs_id, 1.0 / self.dt)
         return self._param_value(table, index)
+
+    def set_param(self, name: str, value: float) -> None:
+        """The controller rebuilt with one parameter changed; ValueError if it refuses the value
+        (the controller flown stays as it was)."""
+        self.fcs = lookup(self.controller)(self.airframe, self.dt, self.fcs.param_set,
+                                           self.overrides | {name: value})
+        self.overrides[name] = value
 
     def _param_value(self, table: list, index: int) -> bytes:
         name, value = table[index]

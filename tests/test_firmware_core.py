@@ -28,11 +28,12 @@ import random
 
 import numpy as np
 import pytest
-from c_core import AIRFRAME, U, f32, load, perturbed, smooth_signal, to_float32
+from c_core import AIRFRAME, U, f32, load, perturbed, smooth_signal
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from firmware import binding, gen_params
+from firmware.twin import to_float32
 from firmware_stub.attitude_reference import AngleReferenceFilter, thrust_and_attitude
 from firmware_stub.differentiators import REDBTD, SMBF, solve_levant2
 from firmware_stub.estimator import Estimator
@@ -160,6 +161,33 @@ def test_the_core_stays_disarmed_until_origin_gps_attitude_and_target(c32):
     assert len(core.internals()) == len(lookup("fcs4").internals)
     core.reset()
     assert not core.ready
+
+
+def test_the_core_behind_firmware_stubs_endpoint_reports_and_sets_what_it_holds(c32):
+    """binding.CoreEndpoint (in-process flights of the C core): the parameter protocol answers
+    with the values the core holds, float32 of firmware_stub's set, and PARAM_SET reaches the
+    core, which keeps the old value when its controller refuses the new one."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from pil_bench.hil import HostEncoder
+
+    ep = binding.CoreEndpoint(AIRFRAME, "fcs4", DT, "paper")
+    enc = HostEncoder()
+
+    def ask(msg):
+        return [m for m in mavlink.MAVLink(None).parse_buffer(ep.receive(msg.pack(enc.mav)))
+                or () if m.get_type() != "HEARTBEAT"]
+
+    ep.receive(enc.heartbeat())
+    hello, *values = ask(mavlink.MAVLink_param_request_list_message(1, 1))
+    assert hello.text == "pil-fw fcs4 paper c-host"
+    paper = lookup("fcs4").parameter_sets["paper"]
+    got = {m.param_id: m.param_value for m in values}
+    assert got == {**{k: f32(v) for k, v in paper.items()}, "FW_FCS_ID": 3.0, "FW_RATE_HZ": 25.0}
+    (held,) = ask(mavlink.MAVLink_param_set_message(1, 1, b"k1_phi", 53.0, 9))
+    assert held.param_value == 53.0 and ep.core.params["k1_phi"] == 53.0
+    (kept,) = ask(mavlink.MAVLink_param_set_message(1, 1, b"xi", 0.5, 9))
+    assert kept.param_value == 1.5 and ep.rejected == {"param_refused": 1}
 
 
 # ---------------------------------------------------------------- scalar helpers
