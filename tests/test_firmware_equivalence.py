@@ -61,7 +61,9 @@ def test_the_judgement_of_one_configuration():
 @pytest.fixture(scope="module")
 def table(tmp_path_factory):
     require("gcc")
-    result = eq.compare(eq.flights(), tmp_path_factory.mktemp("equivalence"), blocks=False)
+    # the judged flights only (CI's time): no block-rounded flights, no in-process core column
+    result = eq.compare(eq.flights(), tmp_path_factory.mktemp("equivalence"), blocks=False,
+                        core=False)
     print("\n" + eq.render(result))
     return result["comparisons"]
 

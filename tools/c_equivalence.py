@@ -168,9 +168,10 @@ def judge(flight: dict, python: dict, c: dict, c_double: dict, draws: list[dict]
 
 
 def compare(plan: list[dict], out: Path, draws: int = DRAWS, jobs: int | None = None,
-            blocks: bool = True) -> dict:
+            blocks: bool = True, core: bool = True) -> dict:
     """Fly every configuration of ``plan``, ``jobs`` flights at once (default: one per core),
-    and judge each; with ``blocks``, the block-rounded flights where C is more than 1 % off."""
+    and judge each; with ``blocks``, the block-rounded flights where C is more than 1 % off;
+    with ``core``, the in-process C core's flight (shown, not judged)."""
     jobs = jobs or os.cpu_count() or 1
     with ProcessPoolExecutor(jobs) as pool:
         sub = {}
@@ -178,7 +179,8 @@ def compare(plan: list[dict], out: Path, draws: int = DRAWS, jobs: int | None = 
             sub[i, "c"] = pool.submit(fly, flight, "c", None, out)  # first: it waits on UDP
             sub[i, "python"] = pool.submit(fly, flight, "python", None, out)
             sub[i, "c_double"] = pool.submit(fly, flight, "c_double", None, out)
-            sub[i, "c_core"] = pool.submit(fly, flight, "c_core", None, out)
+            if core:
+                sub[i, "c_core"] = pool.submit(fly, flight, "c_core", None, out)
             for s in range(1, draws + 1):
                 sub[i, "draw", s] = pool.submit(fly, flight, "draw", s, out)
         got = {k: f.result() for k, f in sub.items()}
@@ -192,7 +194,7 @@ def compare(plan: list[dict], out: Path, draws: int = DRAWS, jobs: int | None = 
     for i, flight in enumerate(plan):
         kinds = {k: f for (j, k), f in got_blocks.items() if j == i}
         rows.append(judge(flight, got[i, "python"], got[i, "c"], got[i, "c_double"],
-                          [got[i, "draw", s] for s in range(1, draws + 1)], got[i, "c_core"],
+                          [got[i, "draw", s] for s in range(1, draws + 1)], got.get((i, "c_core")),
                           kinds))
     return {"tolerance": TOLERANCE, "alpha": ALPHA, "draws": draws, "comparisons": rows}
 
