@@ -10,6 +10,7 @@ moved by +-u (``DRAWS`` seeds). The ten configurations are flown once, behind th
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 from pathlib import Path
@@ -47,6 +48,7 @@ def test_the_judgement_of_one_configuration():
     assert row["exact"] and row["accepted"]
     assert [row["axes"][a]["within_1_percent"] for a in AXES] == [False, True, True]
     assert row["axes"]["x"]["in_band"]
+    json.dumps(row)  # what the tool writes to equivalence.json: Python numbers, not numpy's
     # the same C, but the double build does not fly the Python flight: not accepted
     assert not eq.judge(flight, py, _flight((1.05, 2.01, 2.99)), _flight((1.0, 2.0, 3.0001)),
                         draws)["accepted"]

@@ -125,7 +125,7 @@ def band(python: float, draws: list[float], alpha: float = ALPHA) -> dict:
     n = len(pop)
     mean = sum(pop) / n
     sd = math.sqrt(sum((v - mean) ** 2 for v in pop) / (n - 1))
-    half = stats.t.ppf(1.0 - alpha / 2.0, n - 1) * sd * math.sqrt(1.0 + 1.0 / n)
+    half = float(stats.t.ppf(1.0 - alpha / 2.0, n - 1)) * sd * math.sqrt(1.0 + 1.0 / n)
     return {"mean": mean, "sd": sd, "half_width": half, "lo": mean - half, "hi": mean + half}
 
 
