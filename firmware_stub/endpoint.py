@@ -139,8 +139,7 @@ class Endpoint:
             if t < self.last_usec:
                 self.stale += 1
                 return b""
-            est.on_sensor(msg)
-            self.last_usec = t
+            self.sensor(msg)
             self.last_answer = self._control(t)
             return self.last_answer
         if mtype == "HIL_GPS":
@@ -204,6 +203,18 @@ class Endpoint:
                                                  index), self.mav)
 
     def _control(self, time_usec: int) -> bytes:
+        return self.pack_answer(time_usec, self.control(time_usec))
+
+    def sensor(self, msg) -> None:
+        """A HIL_SENSOR of a new step to the estimator (its time_usec now the last one)."""
+        self.estimator.on_sensor(msg)
+        self.last_usec = msg.time_usec
+
+    def control(self, time_usec: int) -> int:
+        """One control period on the estimate as it stands: ``controls`` (motors, then the
+        wrench) and ``internals`` filled; the mode to answer with. The answer's bytes are
+        ``pack_answer``'s, apart, so that a host in this process may read the values without
+        them (pil_bench's direct link)."""
         est = self.estimator
         if est.ready:
             self.fcs.update(est.est, est.sp, self.wrench)
@@ -217,17 +228,23 @@ class Endpoint:
         self.steps += 1
         c = self.controls
         c[0], c[1], c[2], c[3] = self.motors
-        out = []
+        w = self.wrench
+        c[4], c[5], c[6], c[7] = w.u_z, w.u_phi, w.u_theta, w.u_psi
         if self.internals:
             self.fcs.internal_values(self.internals)
+        return mode
+
+    def pack_answer(self, time_usec: int, mode: int) -> bytes:
+        """DEBUG_FLOAT_ARRAY (the internals) and HIL_ACTUATOR_CONTROLS of the step ``control``
+        computed."""
+        out = []
+        if self.internals:
             vals = self.internals
             for k, msg in enumerate(self.debug_arrays):
                 chunk = vals[k * DEBUG_ARRAY_LEN:(k + 1) * DEBUG_ARRAY_LEN]
                 msg.data[:len(chunk)] = chunk
                 msg.time_usec = time_usec
                 out.append(frame(msg, self.mav))
-        w = self.wrench
-        c[4], c[5], c[6], c[7] = w.u_z, w.u_phi, w.u_theta, w.u_psi
         ans = self.answer
         ans.time_usec, ans.mode = time_usec, mode
         out.append(frame(ans, self.mav))

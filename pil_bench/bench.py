@@ -23,7 +23,7 @@ from mavhil.contract import ARMED
 
 from . import __version__, disturbances, plant
 from .errors import BenchError, ConfigError, LinkError
-from .link import FirmwareSpec, loopback, make_link
+from .link import REGISTRY, FirmwareSpec, loopback, make_link
 from .link.faults import Faults, FaultyLink
 from .metrics import COLUMNS as METRIC_COLUMNS
 from .metrics import percentiles_chunks, run_metrics_chunks
@@ -175,6 +175,9 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
     airframe = firmware_airframe(sc.vehicle)
     faults = _faults(sc, opt)
     key = _signing_key(opt.signing_key)
+    if not getattr(REGISTRY.get(opt.link), "carries_bytes", True) and (faults.active or key):
+        raise ConfigError("--link", f"{opt.link} carries no bytes: link faults and signing "
+                          f"need inproc, udp or serial")
     world = World(sc, seed, dt, steps)
     internals = [f"fcs_{n}" for n in loopback.internals(controller)] if opt.internals else []
     columns = COLUMNS + internals + COLUMNS_TIMING
@@ -206,7 +209,7 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
     link = make_link(opt.link, device=opt.device, baud=opt.baud, peer=opt.peer, bind=opt.bind)
     if faults.active:
         link = FaultyLink(link, faults, seed)
-    session = HostSession(link, rec, opt.answer_timeout, opt.retries, signing_key=key)
+    session = link.session(rec, opt.answer_timeout, opt.retries, key)
     timing = {"misses": 0, "retries": 0}
     status, reason = "crashed", "unknown"
     t_wall0 = time.perf_counter()

@@ -48,8 +48,14 @@ class HostEncoder:
 
     def step(self, time_usec: int, m, ref_pos, ref_vel, ref_acc, ref_yaw: float,
              ref_yaw_rate: float) -> list[bytes]:
-        """The four messages of one control step, in sending order."""
+        """The four messages of one control step, packed, in sending order."""
         mav = self.mav
+        return [frame(msg, mav) for msg in self.fill(time_usec, m, ref_pos, ref_vel, ref_acc,
+                                                     ref_yaw, ref_yaw_rate)]
+
+    def fill(self, time_usec: int, m, ref_pos, ref_vel, ref_acc, ref_yaw: float,
+             ref_yaw_rate: float) -> tuple:
+        """The four message objects of one control step, filled, in sending order."""
         lat, lon, alt = m.geodetic
         lat_e7, lon_e7 = int(round(lat * 1e7)), int(round(lon * 1e7))
         alt_mm = int(round(alt * 1000))
@@ -80,7 +86,7 @@ class HostEncoder:
         se.xmag, se.ymag, se.zmag = b[0], b[1], b[2]
         se.abs_pressure, se.pressure_alt, se.temperature = (m.pressure_hpa, m.pressure_alt,
                                                             m.temperature)
-        return [frame(gps, mav), frame(st, mav), frame(tg, mav), frame(se, mav)]
+        return gps, st, tg, se
 
 
 def _cm(v: float) -> int:

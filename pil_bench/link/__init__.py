@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from ..errors import ConfigError
 from .base import FirmwareSpec, Link
+from .direct import DirectLink
 from .inproc import InprocLink
 from .serial import SerialLink
 from .udp import UdpLink
 
 REGISTRY: dict[str, type[Link]] = {
     "inproc": InprocLink,
+    "direct": DirectLink,
     "udp": UdpLink,
     "serial": SerialLink,
 }

@@ -47,6 +47,14 @@ class Link:
     name: ClassVar[str] = ""
     stream: ClassVar[bool] = False  # a byte stream (serial), not datagrams: faults keep order
     foreign: int = 0  # units from anyone but the peer (another address), dropped by the link
+    carries_bytes: ClassVar[bool] = True  # False: values without frames (direct): no faults
+
+    def session(self, recorder, answer_timeout: float, retries: int,
+                signing_key: bytes | None = None):
+        """The host's MAVLink session over this link (session.HostSession)."""
+        from ..session import HostSession
+
+        return HostSession(self, recorder, answer_timeout, retries, signing_key=signing_key)
 
     def open(self, firmware: FirmwareSpec | None) -> None:
         """Connect; start the loopback firmware from ``firmware`` unless it is None (external)."""

@@ -1,0 +1,151 @@
+"""direct: the loopback autopilot in this process, handed the values of the HIL messages without
+their bytes: the fast flights of a campaign.
+
+Every value crosses as the wire would carry it: each message's fields go through that message's
+own payload layout (pymavlink's ``unpacker``, the struct every frame is packed with and parsed
+from), so an int stays the int, a float32 field is rounded to float32, an array is flattened and
+regrouped as a frame's decoding regroups it. The autopilot's answer (the 16 controls of
+HIL_ACTUATOR_CONTROLS, the internals of DEBUG_FLOAT_ARRAY) is rounded to float32 the same way.
+What is skipped is what carries no value: framing, CRC, sequence numbers, the parser's byte loop
+and the tlog (there are no bytes to log). tests/test_direct.py flies the same flights over
+``inproc`` (every byte through pymavlink) and here and compares every row bit for bit.
+
+No faults and no signing here (both act on bytes); the bench refuses them with this link.
+"""
+
+from __future__ import annotations
+
+import struct
+import time
+
+from firmware_stub.endpoint import IMPL
+from mavhil.contract import LOCKSTEP
+from mavhil.params import float32_decimal, identity_text, param_list, parse_identity
+
+from ..errors import LinkError
+from ..hil import HostEncoder
+from ..session import Answer
+from .inproc import InprocLink
+
+CONTROLS = struct.Struct("<16f")  # HIL_ACTUATOR_CONTROLS.controls: float[16]
+
+
+def wire(msg) -> None:
+    """``msg``'s fields as its frame carries them, in place: packed by its payload struct in the
+    wire order (``ordered_fieldnames``) and unpacked again, arrays regrouped by their lengths."""
+    names, lengths = msg.ordered_fieldnames, msg.array_lengths
+    flat = []
+    for name, n in zip(names, lengths):
+        v = getattr(msg, name)
+        if n:
+            flat.extend(v)
+        else:
+            flat.append(v)
+    values = msg.unpacker.unpack(msg.unpacker.pack(*flat))
+    i = 0
+    for name, n in zip(names, lengths):
+        if n:
+            setattr(msg, name, list(values[i:i + n]))
+            i += n
+        else:
+            setattr(msg, name, values[i])
+            i += 1
+
+
+def float32(values) -> list:
+    """Each value rounded to float32, as a float field of a frame carries it."""
+    return list(struct.unpack(f"<{len(values)}f", struct.pack(f"<{len(values)}f", *values)))
+
+
+class DirectLink(InprocLink):
+    """The in-process autopilot (InprocLink's), spoken to by a ``DirectSession``, never in
+    bytes."""
+
+    name = "direct"
+    carries_bytes = False
+
+    def send(self, data: bytes) -> None:
+        raise LinkError("--link direct carries no bytes")
+
+    def session(self, recorder, answer_timeout: float, retries: int,
+                signing_key: bytes | None = None):
+        if signing_key is not None:
+            raise LinkError("--link direct carries no bytes to sign: use --link inproc")
+        return DirectSession(self, recorder)
+
+
+class DirectSession:
+    """HostSession's part in a flight (handshake, parameters, one exchange per step), on the
+    endpoint's values."""
+
+    retries_used = rejected = stale = 0
+
+    def __init__(self, link: DirectLink, recorder) -> None:
+        self.link = link
+        self.recorder = recorder
+        self.encoder = DirectEncoder()
+        self.peer_heartbeats = 0
+        self._answer: Answer | None = None
+
+    def handshake(self, origin, timeout: float = 15.0) -> None:
+        """The origin, as SET_GPS_GLOBAL_ORIGIN carries it (int32 1e-7 deg, mm)."""
+        lat, lon, alt = origin
+        self.link.endpoint.estimator.on_origin(int(round(lat * 1e7)), int(round(lon * 1e7)),
+                                               int(round(alt * 1000)))
+        self.peer_heartbeats = 1
+
+    def parameters(self, to_set: dict | None = None) -> dict:
+        """What the autopilot reports over the parameter protocol (session.HostSession's
+        dict), from its own table: each value as its PARAM_VALUE's float32 carries it."""
+        if to_set:
+            raise LinkError("--link direct flies the loopback autopilot, started with its "
+                            "parameters: nothing to PARAM_SET")
+        ep = self.link.endpoint
+        table = param_list(ep.fcs.params, ep.fcs_id, 1.0 / ep.dt)
+        values = float32([v for _, v in table])
+        named = {name: float32_decimal(v) for (name, _), v in zip(table, values)}
+        text = identity_text(ep.controller, ep.fcs.param_set, IMPL)
+        return {"identity": parse_identity(text), "statustext": text,
+                "params": {k: named[k] for k, _ in table[:-2]},
+                "fcs_id": int(named[table[-2][0]]), "rate_hz": named[table[-1][0]],
+                "param_count": len(table), "missing": [], "requests": 0}
+
+    def send_step(self, msgs) -> float:
+        """The step's messages to the autopilot, which answers at once."""
+        t_send = time.perf_counter()
+        ep = self.link.endpoint
+        gps, state, target, sensor = msgs
+        for m in msgs:
+            wire(m)
+        est = ep.estimator
+        est.on_gps(gps)
+        est.on_attitude(state)
+        est.on_target(target)
+        ep.sensor(sensor)
+        mode = ep.control(sensor.time_usec)
+        internals = float32(ep.internals) if ep.internals else []
+        controls = CONTROLS.unpack(CONTROLS.pack(*ep.controls))
+        self._answer = Answer(controls, mode, LOCKSTEP, internals, time.perf_counter())
+        return t_send
+
+    def wait_answer(self, time_usec: int, deadline: float) -> Answer | None:
+        ans, self._answer = self._answer, None
+        return ans
+
+    def exchange_lockstep(self, time_usec: int, msgs) -> tuple[Answer, float]:
+        t_send = self.send_step(msgs)
+        return self.wait_answer(time_usec, 0.0), t_send
+
+    def rejections(self) -> dict:
+        return {}
+
+    def heard(self) -> str:
+        return ""
+
+
+class DirectEncoder(HostEncoder):
+    """The host's message objects, filled as HostEncoder fills them and never packed."""
+
+    def step(self, time_usec: int, m, ref_pos, ref_vel, ref_acc, ref_yaw: float,
+             ref_yaw_rate: float) -> tuple:
+        return self.fill(time_usec, m, ref_pos, ref_vel, ref_acc, ref_yaw, ref_yaw_rate)

@@ -1,0 +1,44 @@
+"""The direct link (values without bytes) flies the same flights as inproc, where every value
+crosses as MAVLink bytes through pymavlink: every logged column, internals included, equal bit
+for bit (the timing columns aside: they are wall-clock stamps)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from pil_bench.bench import RunOptions, run
+from pil_bench.errors import ConfigError
+from pil_bench.link.loopback import controllers
+from pil_bench.recorder import read_steps
+from pil_bench.scenario import load_scenario
+
+WALL_CLOCK = {"t_send", "t_recv", "rtt_ms", "late_ms"}
+
+
+@pytest.mark.parametrize("controller", controllers())
+def test_direct_rows_equal_the_mavlink_rows_bit_for_bit(tmp_path, controller):
+    sc = load_scenario("scenario2")  # wind, disturbances, uncertainty, sensor errors all on
+    got = {}
+    for link in ("inproc", "direct"):
+        r = run(sc, RunOptions(link=link, controller=controller, duration=4, out=tmp_path))
+        assert r.status == "completed", r.reason
+        got[link] = (read_steps(r.run_dir), json.loads((r.run_dir / "run.json").read_text()))
+    (a, info_a), (b, info_b) = got["inproc"], got["direct"]
+    assert list(a) == list(b) and any(k.startswith("fcs_") for k in a)
+    for name in a:
+        if name not in WALL_CLOCK:  # the same float64 bits, NaN included
+            assert np.array_equal(a[name].view(np.uint64), b[name].view(np.uint64)), name
+    reported = [i["controller"]["reported"] for i in (info_a, info_b)]
+    for key in ("identity", "params", "fcs_id", "rate_hz", "param_count"):
+        assert reported[0][key] == reported[1][key], key
+    assert not (r.run_dir / "mavlink.tlog").stat().st_size  # no bytes, nothing logged
+
+
+def test_direct_refuses_link_faults_and_signing(tmp_path):
+    sc = load_scenario("scenario2")
+    with pytest.raises(ConfigError, match="--link: direct carries no bytes"):
+        run(sc, RunOptions(link="direct", faults={"loss": 0.1}, duration=1, out=tmp_path))
+    assert not list(tmp_path.iterdir())  # refused before a run folder
