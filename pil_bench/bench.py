@@ -26,8 +26,8 @@ from .errors import BenchError, ConfigError, LinkError
 from .link import REGISTRY, FirmwareSpec, loopback, make_link
 from .link.faults import Faults, FaultyLink
 from .metrics import COLUMNS as METRIC_COLUMNS
-from .metrics import percentiles_chunks, run_metrics_chunks
-from .recorder import Recorder, iter_steps, make_run_dir
+from .metrics import percentiles, percentiles_chunks, run_metrics, run_metrics_chunks
+from .recorder import Recorder, iter_steps, make_run_dir, read_steps
 from .rng import stream
 from .scenario import Scenario
 from .sensors import HOME, Sensors
@@ -65,6 +65,7 @@ class RunOptions:
     handshake_timeout: float = 15.0  # s without a HEARTBEAT from the autopilot
     faults: dict = field(default_factory=dict)  # fault name -> value, over the scenario's [faults]
     signing_key: Path | None = None  # MAVLink 2 signing key file, given to pil-fw too
+    lean: bool = False  # a campaign's flight: no tlog, the rows left in steps.bin (Recorder)
     progress: Callable[[int, int], None] | None = None
 
 
@@ -155,6 +156,7 @@ COLUMNS = (
        "gyro_err_p", "gyro_err_q", "gyro_err_r", "pos_err_x", "pos_err_y", "pos_err_z"]
 )
 COLUMNS_TIMING = ["t_send", "t_recv", "rtt_ms", "late_ms", "retries", "missed"]
+PERCENTILE_COLUMNS = ("rtt_ms", "late_ms")  # run.json's timing: p50, p99, max of each
 
 
 def run(sc: Scenario, opt: RunOptions) -> RunResult:
@@ -198,7 +200,7 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         "versions": _versions(),
         "command": sys.argv,
     }
-    rec = Recorder(run_dir, columns, info)
+    rec = Recorder(run_dir, columns, info, lean=opt.lean)
     spec = FirmwareSpec(airframe=airframe, airframe_file=run_dir / "firmware.toml",
                         controller=controller, rate=rate, param_set=param_set,
                         overrides=overrides, internals=opt.internals,
@@ -239,7 +241,7 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
             pass
         unwritten = rec.end_steps()
         reason += f"; {unwritten}" if unwritten else ""
-        metrics, summary = _summary(run_dir, rec.rows)
+        metrics, summary = _summary(run_dir, rec.rows, whole=opt.lean)
         timing.update(_timing(summary, rec.rows, wall, loop, session))
         timing["autopilot"] = _autopilot_counts(link, spec.log_file)
         rec.finish(status, reason, metrics=metrics, timing=timing)
@@ -378,17 +380,20 @@ def _sleep_until(when: float) -> None:
         time.sleep(remaining - 0.001 if remaining > 0.002 else 0)
 
 
-def _summary(run_dir: Path, rows: int) -> tuple[dict, dict]:
+def _summary(run_dir: Path, rows: int, whole: bool = False) -> tuple[dict, dict]:
     """The figures of merit and the round-trip and lateness percentiles, from the rows on disk
-    read chunk by chunk."""
+    read chunk by chunk, or (``whole``: a campaign's short flight) each column read once."""
     if not rows:
         return {}, {}
+    if whole:
+        cols = read_steps(run_dir, METRIC_COLUMNS + PERCENTILE_COLUMNS)
+        return run_metrics(cols), {n: percentiles(cols[n]) for n in PERCENTILE_COLUMNS}
 
     def column(name):
         return lambda: (chunk[name] for chunk in iter_steps(run_dir, [name]))
 
     return (run_metrics_chunks(iter_steps(run_dir, METRIC_COLUMNS)),
-            {name: percentiles_chunks(column(name), (50, 99)) for name in ("rtt_ms", "late_ms")})
+            {name: percentiles_chunks(column(name), (50, 99)) for name in PERCENTILE_COLUMNS})
 
 
 def _timing(percent: dict, steps: int, wall: float, loop: float, session: HostSession) -> dict:

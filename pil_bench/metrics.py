@@ -48,8 +48,13 @@ def chatter_amplitude(u: np.ndarray) -> float:
 
 
 def percentiles(x: np.ndarray, qs=(50, 99)) -> dict[str, float]:
-    """np.percentile (its default, linear method) of the finite values, and their maximum."""
-    return percentiles_chunks(lambda: [x], qs)
+    """np.percentile (its default, linear method) of the finite values, and their maximum: of
+    a signal held whole (percentiles_chunks gives the same of one that is not)."""
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    if not x.size:
+        return {f"p{q}": float("nan") for q in qs} | {"max": float("nan")}
+    return {f"p{q}": float(np.percentile(x, q)) for q in qs} | {"max": float(x.max())}
 
 
 def percentiles_chunks(chunks, qs=(50, 99)) -> dict[str, float]:

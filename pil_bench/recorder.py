@@ -61,7 +61,10 @@ def make_run_dir(root: Path, scenario: str, fcs: str, link: str) -> Path:
 
 
 class Recorder:
-    def __init__(self, run_dir: Path, columns: list[str], info: dict) -> None:
+    """``lean``: no tlog, and the rows stay in steps.bin when the run ends (a campaign's flight,
+    whose folder is removed unless kept; ``write_parquet`` makes the step file of one kept)."""
+
+    def __init__(self, run_dir: Path, columns: list[str], info: dict, lean: bool = False) -> None:
         self.dir = run_dir
         self.columns = columns
         self.info = dict(info)
@@ -70,7 +73,8 @@ class Recorder:
         write_json(self.dir / "run.json", self.info)
         (self.dir / "columns.json").write_text(json.dumps(columns) + "\n")
         self._bin = open(self.dir / "steps.bin", "wb")
-        self._tlog = open(self.dir / "mavlink.tlog", "wb")
+        self.lean = lean
+        self._tlog = None if lean else open(self.dir / "mavlink.tlog", "wb")
         self._last_flush = time.monotonic()
         self.rows = 0
 
@@ -85,19 +89,21 @@ class Recorder:
     def tlog(self, frames, stamp_us: int | None = None) -> None:
         """Append MAVLink frames (bytes as pymavlink packed or received them) in tlog form: each
         frame preceded by its 64-bit big-endian wall-clock time in microseconds."""
+        if self._tlog is None:
+            return
         us = int(time.time() * 1e6) if stamp_us is None else stamp_us
         head = struct.pack(">Q", us)
         self._tlog.write(b"".join(head + f for f in frames))
 
     def flush(self) -> None:
         self._bin.flush()
-        self._tlog.flush()
+        if self._tlog is not None:
+            self._tlog.flush()
 
     def note(self, **fields) -> None:
         """Add to run.json now, not only at the end: what a killed run must still say."""
         self.info.update(fields)
         write_json(self.dir / "run.json", self.info)
-
 
     def end_steps(self) -> str:
         """No more rows: steps.parquet from steps.bin, which is then removed. Returns "" or,
@@ -105,6 +111,8 @@ class Recorder:
         if self._bin.closed:
             return ""
         self._bin.close()
+        if self.lean:
+            return ""
         try:
             write_parquet(self.dir, self.columns)
         except OSError as err:
@@ -116,7 +124,8 @@ class Recorder:
 
     def finish(self, status: str, reason: str, **extra) -> None:
         self.end_steps()
-        self._tlog.close()
+        if self._tlog is not None:
+            self._tlog.close()
         self.info.update(extra)
         self.info["status"] = status
         self.info["reason"] = reason

@@ -12,6 +12,7 @@ u, seen from above), w (down) are computed in the mean-wind frame and returned i
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -185,29 +186,11 @@ class DrydenWind:
 
     def mean_wind(self, altitude_m: float) -> float:
         """Mean wind speed in m/s at this altitude, once switched on."""
-        h = min(max(altitude_m / FT, H_SHEAR_MIN_FT), H_SHEAR_MAX_FT)
-        return self._shear_gain * math.log(h / Z0_FT)
+        return _mean_wind(self._shear_gain, altitude_m)
 
     def _filter_table(self) -> list[tuple[float, ...]]:
-        """Sampled filters of every altitude band, each from the band's own altitude, so the
-        gusts never depend on which altitude of a band the flight reached first."""
-        bands = np.arange(math.ceil(math.log(H_TURB_MAX_FT / H_TURB_MIN_FT) / ALT_BAND) + 1)
-        h_ft = np.minimum(H_TURB_MIN_FT * np.exp(bands * ALT_BAND), H_TURB_MAX_FT)
-        # L_w = h; L_u = L_v = h / (0.177 + 0.000823 h)^1.2, in ft (MIL-F-8785C, low altitude).
-        L_w = h_ft * FT
-        L_u = L_v = h_ft / (0.177 + 0.000823 * h_ft) ** 1.2 * FT
-        # Frozen turbulence carried past a hovering vehicle by the mean wind (docs: V_min).
-        V = np.maximum([self.mean_wind(h * FT) for h in h_ft], self.v_min)
-        phi_u, lq_u = _discretise(A0_U, B0_U, self.dt * V / L_u)
-        phi_v, lq_v = _discretise(A0_VW, B0_VW, self.dt * V / L_v)
-        phi_w, lq_w = _discretise(A0_VW, B0_VW, self.dt * V / L_w)
-        columns = np.stack([
-            phi_u[:, 0, 0], lq_u[:, 0, 0],
-            phi_v[:, 0, 0], phi_v[:, 0, 1], phi_v[:, 1, 0], phi_v[:, 1, 1],
-            lq_v[:, 0, 0], lq_v[:, 1, 0], lq_v[:, 1, 1],
-            phi_w[:, 0, 0], phi_w[:, 0, 1], phi_w[:, 1, 0], phi_w[:, 1, 1],
-            lq_w[:, 0, 0], lq_w[:, 1, 0], lq_w[:, 1, 1]], axis=1)
-        return [tuple(row) for row in columns.tolist()]
+        """Sampled filters of every altitude band (``filter_table``)."""
+        return filter_table(self.dt, self.mean_speed, self.v_min)
 
     def sample(self, t: float, altitude_m: float) -> tuple[float, float, float]:
         """Wind velocity (north, east, down) in m/s; call once per control step, in order.
@@ -254,3 +237,34 @@ class DrydenWind:
         return (gate * (u * self._cos_to - v * self._sin_to),
                 gate * (u * self._sin_to + v * self._cos_to),
                 gate * w)
+
+
+def _mean_wind(shear_gain: float, altitude_m: float) -> float:
+    h = min(max(altitude_m / FT, H_SHEAR_MIN_FT), H_SHEAR_MAX_FT)
+    return shear_gain * math.log(h / Z0_FT)
+
+
+@functools.lru_cache(maxsize=64)
+def filter_table(dt: float, mean_speed: float, v_min: float) -> list[tuple[float, ...]]:
+    """Sampled filters of every altitude band, each from the band's own altitude, so the
+    gusts never depend on which altitude of a band the flight reached first. They depend on
+    the step, the mean wind and V_min alone: computed once per process for each (the
+    flights of a campaign share them)."""
+    shear_gain = mean_speed / math.log(H20_FT / Z0_FT)  # DrydenWind's
+    bands = np.arange(math.ceil(math.log(H_TURB_MAX_FT / H_TURB_MIN_FT) / ALT_BAND) + 1)
+    h_ft = np.minimum(H_TURB_MIN_FT * np.exp(bands * ALT_BAND), H_TURB_MAX_FT)
+    # L_w = h; L_u = L_v = h / (0.177 + 0.000823 h)^1.2, in ft (MIL-F-8785C, low altitude).
+    L_w = h_ft * FT
+    L_u = L_v = h_ft / (0.177 + 0.000823 * h_ft) ** 1.2 * FT
+    # Frozen turbulence carried past a hovering vehicle by the mean wind (docs: V_min).
+    V = np.maximum([_mean_wind(shear_gain, h * FT) for h in h_ft], v_min)
+    phi_u, lq_u = _discretise(A0_U, B0_U, dt * V / L_u)
+    phi_v, lq_v = _discretise(A0_VW, B0_VW, dt * V / L_v)
+    phi_w, lq_w = _discretise(A0_VW, B0_VW, dt * V / L_w)
+    columns = np.stack([
+        phi_u[:, 0, 0], lq_u[:, 0, 0],
+        phi_v[:, 0, 0], phi_v[:, 0, 1], phi_v[:, 1, 0], phi_v[:, 1, 1],
+        lq_v[:, 0, 0], lq_v[:, 1, 0], lq_v[:, 1, 1],
+        phi_w[:, 0, 0], phi_w[:, 0, 1], phi_w[:, 1, 0], phi_w[:, 1, 1],
+        lq_w[:, 0, 0], lq_w[:, 1, 0], lq_w[:, 1, 1]], axis=1)
+    return [tuple(row) for row in columns.tolist()]
