@@ -260,7 +260,11 @@ def sweep_main(argv: list[str] | None = None) -> int:
         return ([f"{ise_.get(k, math.nan):.3g}" for k in "xyz"]
                 + [f"{iadu_.get(u, math.nan):.3g}" for u in WRENCH])
 
-    pool = flights.pool(a.jobs)
+    try:
+        pool = flights.pool(a.jobs, a.scheduler)
+    except BenchError as err:
+        options.error(console, f"pil-sweep: {err}")
+        return 2
 
     def start(sc, rate: float, seed: int | None):
         label = (f"{sc.name} at {rate:g} Hz: flying {a.controller} seed "

@@ -1,88 +1,282 @@
-"""Many flights, N at once (pil-sweep, the studies' comparisons): each in a worker process of its
-own, or here one after the other; each flight's first and last line on stderr."""
+"""Many flights at once (pil-campaign, pil-compare, pil-sweep, pil-report --jobs) on
+dask.distributed: a LocalCluster of ``--jobs N`` worker processes (one thread each), or the
+cluster a running scheduler serves (``--scheduler tcp://HOST:8786``).
+
+A worker needs pil-bench installed, the same version as the client (``Engine`` checks): the
+loopback autopilot is its package ``firmware_stub``, and each flight carries its resolved
+scenario and vehicle, so no scenario file, vehicle file or firmware is looked up on the worker.
+Flights on a cluster of the user's write their run folder on the worker's disk and send it back
+as bytes (``fly``), to the folder it would have had here; on a LocalCluster they write it where
+it belongs.
+
+Ctrl-C: the client tells every worker to stop its flights (``stop``); each flight in the air
+ends "interrupted" at its next progress tick, its folder kept; flights not started are
+cancelled. LocalCluster workers ignore SIGINT themselves (``dask_setup``), so that a Ctrl-C at
+the terminal, which reaches every process of the group, stops flights this way rather than
+killing the workers under them. Each flight's first and last line go to stderr.
+"""
 
 from __future__ import annotations
 
+import io
+import logging
+import os
+import signal
 import sys
-from concurrent.futures import Future
+import tarfile
+import tempfile
+import threading
+import uuid
+from dataclasses import replace
 from pathlib import Path
 
-from .errors import BenchError
+from .errors import BenchError, ConfigError
+
+_STOPPED: set[str] = set()  # in a worker: the engines whose flights must stop
+_LOCK = threading.Lock()
+_LANDED: dict = {}  # on the client: future key -> the shipped run folder unpacked here
+STOP_TIMEOUT_S = 60.0  # Ctrl-C: how long the flights in the air have to end
+NOT_FLOWN = (None, None, "stopped before it started")
 
 
-def pool(jobs: int):
-    """--jobs N > 1: N worker processes; 1: every task here, in order (``Here``)."""
-    from concurrent.futures import ProcessPoolExecutor
+def dask_setup(worker) -> None:
+    """Run by each LocalCluster worker as it starts (a dask preload): Ctrl-C is the client's
+    to handle (module docstring)."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
-    return ProcessPoolExecutor(jobs) if jobs > 1 else Here()
+
+def _stop(token: str) -> None:
+    with _LOCK:
+        _STOPPED.add(token)
 
 
-class Here:
-    """--jobs 1: each flight flown at once, in this process, as submitted."""
+def stopped(token: str | None) -> bool:
+    return token is not None and token in _STOPPED
 
-    def submit(self, fn, *args) -> Future:
-        f = Future()
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__
+
+
+def check_scheduler(address: str) -> str:
+    """--scheduler: tcp://HOST:PORT (dask's default port 8786)."""
+    host, sep, port = address.removeprefix("tcp://").rpartition(":")
+    if not address.startswith("tcp://") or not sep or not host or not port.isdigit() \
+            or not 0 < int(port) < 65536:
+        raise ConfigError("--scheduler", f"expected tcp://HOST:PORT (e.g. tcp://10.0.0.5:8786), "
+                                         f"got {address!r}")
+    return address
+
+
+class Engine:
+    """The dask client of one command. ``local``: a LocalCluster this process started (its
+    workers share this disk)."""
+
+    def __init__(self, jobs: int = 1, scheduler: str | None = None) -> None:
+        from distributed import Client, LocalCluster
+
+        for name in ("distributed", "tornado", "asyncio"):
+            logging.getLogger(name).setLevel(logging.CRITICAL)  # its shutdown chatter
+        self.token = uuid.uuid4().hex
+        self.local = scheduler is None
+        self.cluster = None
+        self.futures: list = []  # every flight submitted, for shutdown
         try:
-            f.set_result(fn(*args))
-        except Exception as err:  # as a worker's would, raised again by result()
-            f.set_exception(err)
-        return f
+            if self.local:
+                self.cluster = LocalCluster(
+                    n_workers=jobs, threads_per_worker=1, processes=True,
+                    dashboard_address=None, silence_logs=logging.CRITICAL,
+                    preload=["pil_bench.flights"], worker_class="distributed.Nanny")
+                self.client = Client(self.cluster)
+            else:
+                self.client = Client(check_scheduler(scheduler), timeout="10s")
+        except OSError as err:
+            raise BenchError(f"--scheduler {scheduler}: cannot reach it ({err})") from None
+        if not self.local:
+            versions = self.client.run(_version)
+            mine = _version()
+            other = sorted({v for v in versions.values() if v != mine})
+            if not versions:
+                self.close()
+                raise BenchError(f"--scheduler {scheduler}: no worker is connected to it")
+            if other:
+                self.close()
+                raise BenchError(f"--scheduler {scheduler}: workers run pil-bench "
+                                 f"{', '.join(other)}, this is {mine}: install the same "
+                                 f"version on every worker")
 
-    map = staticmethod(map)
+    @property
+    def workers(self) -> int:
+        return len(self.client.scheduler_info(n_workers=-1)["workers"])
+
+    def submit(self, fn, *args, **kwargs):
+        """``fn(*args)`` on a worker: a dask Future (``pure=False``: each call flies)."""
+        future = self.client.submit(fn, *args, pure=False, **kwargs)
+        self.futures.append(future)
+        return future
+
+    def map(self, fn, items) -> list:
+        """``[fn(x) for x in items]``, on the workers, in order."""
+        items = list(items)
+        if not items:
+            return []
+        return self.client.gather(self.client.map(fn, items, pure=False))
+
+    def stop(self) -> None:
+        """Every flight of this engine in the air ends "interrupted" at its next tick."""
+        try:
+            self.client.run(_stop, self.token)
+        except Exception:  # a lost worker or scheduler: nothing of ours flies there any more
+            pass
 
     def shutdown(self, wait: bool = True, cancel_futures: bool = False) -> None:
-        pass
+        """concurrent.futures' call, on the cluster. ``cancel_futures``: every flight of this
+        engine in the air is told to stop and ends "interrupted", every one not started ends
+        unflown (``fly``); ``wait``: until they have, their folders landed."""
+        if self.client is None:
+            return
+        if cancel_futures:
+            self.stop()
+            futures = self.futures
+            if wait and futures:
+                from distributed import wait as wait_for
+
+                try:
+                    wait_for(futures, timeout=STOP_TIMEOUT_S)
+                except Exception:  # a lost worker or scheduler: what came back is landed
+                    pass
+                for f in futures:
+                    if f.status == "finished":
+                        _landed(f)
+            self.client.cancel([f for f in futures if not f.done()])
+        self.close()
+
+    def close(self) -> None:
+        for part in ("client", "cluster"):
+            obj = getattr(self, part, None)
+            if obj is not None:
+                try:
+                    obj.close()
+                except Exception:
+                    pass
+                setattr(self, part, None)
+
+    def __enter__(self) -> Engine:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
 
-def fly(label: str, scenario, options) -> tuple:
-    """One flight of pil-compare or pil-sweep, in a worker or here: (run folder, status,
-    reason), or (None, the error's text) for a BenchError, whose subclasses do not all survive
-    pickling."""
+def pool(jobs: int, scheduler: str | None = None) -> Engine:
+    """The engine of a command's ``--jobs N`` / ``--scheduler ADDRESS``."""
+    return Engine(jobs, scheduler)
+
+
+def fly(label: str, scenario, options, token: str | None = None, ship: bool = False) -> tuple:
+    """One flight of pil-compare or pil-sweep on a worker: (run folder, status, reason), or
+    (None, the error's text) for a BenchError, whose subclasses do not all survive pickling.
+    ``ship``: flown into a temporary folder here and sent back as (name, tar bytes) in place of
+    the folder, for ``land`` to unpack on the client's disk."""
     from .bench import run
 
+    if stopped(token):
+        return NOT_FLOWN
     line(label)
+    out = Path(options.out)
+    tmp = tempfile.TemporaryDirectory() if ship else None
+    options = replace(options, out=Path(tmp.name) if ship else out,
+                      progress=lambda done, total: _tick(token))
     try:
-        r = run(scenario, options)
-    except BenchError as err:
-        return None, str(err)
-    return r.run_dir, r.status, r.reason
+        try:
+            r = run(scenario, options)
+        except BenchError as err:
+            return None, str(err)
+        if not ship:
+            return r.run_dir, r.status, r.reason
+        return (out, r.run_dir.name, pack(r.run_dir)), r.status, r.reason
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
 
 
-def _flown(what: str, future: Future) -> None:
+def _tick(token: str | None) -> None:
+    if stopped(token):
+        raise KeyboardInterrupt  # bench.run: the flight ends "interrupted", its folder kept
+
+
+def pack(folder: Path) -> bytes:
+    """A run folder as tar bytes, to cross to the client."""
+    buf = io.BytesIO()
+    with tarfile.open(fileobj=buf, mode="w") as tar:
+        tar.add(folder, arcname=folder.name)
+    return buf.getvalue()
+
+
+def land(out: Path, name: str, data: bytes) -> Path:
+    """A shipped run folder unpacked into ``out`` (under another name if one is taken)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    target, n = out / name, 1
+    while target.exists():
+        n += 1
+        target = out / f"{name}-{n}"
+    with tempfile.TemporaryDirectory(dir=out) as tmp, \
+            tarfile.open(fileobj=io.BytesIO(data)) as tar:
+        tar.extractall(tmp, filter="data")
+        os.replace(Path(tmp) / name, target)
+    return target
+
+
+def _landed(future):
+    """A finished flight's result with its run folder here: a shipped one unpacked once."""
+    done = future.result()
+    if not isinstance(done[0], tuple):
+        return done
+    with _LOCK:
+        if future.key not in _LANDED:
+            _LANDED[future.key] = land(*done[0])
+    return (_LANDED[future.key],) + tuple(done[1:])
+
+
+def _flown(what: str, future) -> None:
     """How a flight ended, once its future holds it (so that what is printed is recorded)."""
     if future.cancelled():
         return
-    if future.exception() is not None:
-        text = f"failed: {future.exception()!r}"
-    else:
-        done = future.result()
-        text = f"refused: {done[1]}" if done[0] is None else f"{done[1]}: {done[2]}"
+    try:
+        done = _landed(future)
+    except Exception as err:
+        line(f"  {what}: failed: {err!r}")
+        return
+    if done == NOT_FLOWN:
+        return
+    text = f"refused: {done[1]}" if done[0] is None else f"{done[1]}: {done[2]}"
     line(f"  {what}: {text}")
 
 
 def line(text: str) -> None:
-    """One line to stderr in one write: workers and the parent share it."""
+    """One line to stderr in one write: workers and the client share it."""
     sys.stderr.write(text + "\n")
     sys.stderr.flush()
 
 
-def start(pool, label: str, scenario, options) -> Future:
-    """Submit one flight to ``pool``. A flight stopped by Ctrl-C while it is flown here
-    (``Here``) stops what would follow, as in a worker pool."""
-    future = pool.submit(fly, label, scenario, options)
+def start(engine: Engine, label: str, scenario, options):
+    """Submit one flight to ``engine``; ``result`` gives its run folder."""
+    future = engine.submit(fly, label, scenario, options, engine.token, not engine.local)
     what = label.split(": flying ", 1)[-1]
     future.add_done_callback(lambda f: _flown(what, f))
-    if future.done() and future.exception() is None and future.result()[1] == "interrupted":
-        raise KeyboardInterrupt
     return future
 
 
 def result(future) -> Path:
-    """The run folder of a finished flight; a refused flight stops the comparison, a flight
-    stopped by Ctrl-C stops it too."""
-    done = future.result()
+    """The run folder of a finished flight (unpacked here if it was shipped); a refused flight
+    stops the comparison, a flight stopped by Ctrl-C, or not flown for it, stops it too."""
+    done = _landed(future)
+    if done == NOT_FLOWN or done[1] == "interrupted":
+        raise KeyboardInterrupt
     if done[0] is None:
         raise BenchError(done[1])
-    if done[1] == "interrupted":
-        raise KeyboardInterrupt
     return done[0]

@@ -33,7 +33,11 @@ def params(items: list[str]) -> dict:
 
 
 def add_jobs_option(p: argparse.ArgumentParser, what: str) -> None:
-    p.add_argument("--jobs", type=jobs, default=1, help=what)
+    p.add_argument("--jobs", type=jobs, default=1,
+                   help=what + "; on a dask LocalCluster of that many worker processes")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="on the workers of this running dask scheduler instead of --jobs "
+                        "(each needs pil-bench installed, the same version)")
 
 
 def jobs(text: str) -> int:

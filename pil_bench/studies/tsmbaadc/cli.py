@@ -42,14 +42,16 @@ def report_main(argv: list[str] | None = None) -> int:
     single = len(a.runs) == 1
     out = a.out or (a.runs[0] / "report" if single and runs == a.runs else
                     a.runs[0] if single else Path("report"))
-    pool = flights.pool(a.jobs)
-    try:
+    pool = None
+    try:  # --scheduler: its workers must see the run folders
+        pool = flights.pool(a.jobs, a.scheduler) if a.jobs > 1 or a.scheduler else None
         report = build_report(runs, out, pool=pool)
     except BenchError as err:
         options.error(console, f"pil-report: {err}")
         return 2
     finally:
-        pool.shutdown(wait=True)
+        if pool is not None:
+            pool.shutdown(wait=True)
     console.print(f"report: {report}", markup=False, highlight=False)
     return 0
 
@@ -154,7 +156,7 @@ def compare_main(argv: list[str] | None = None) -> int:
         seeds = options.seeds(a.seeds) if a.seeds else [a.seed]
         _check(sets, controllers, names, rates, scenarios, seeds)
         folder = a.out / f"compare-{datetime.now():%Y%m%d-%H%M%S}"
-        pool = flights.pool(a.jobs)
+        pool = flights.pool(a.jobs, a.scheduler)
 
         def fly(f: plan.Flight):
             """Start one flight of the plan; its future gives (run folder, status, reason)."""
@@ -182,7 +184,8 @@ def compare_main(argv: list[str] | None = None) -> int:
             dirs = [flights.result(f) for (main, more), extra in zip(started, beside)
                     for f in main + extra + more]
             report = build_report(dirs, folder, "pil-bench comparison: " + ", ".join(
-                s.name for s in scenarios), pool)
+                s.name for s in scenarios), pool if pool.local else None)  # a cluster's
+            #                                                  workers do not see these folders
         except KeyboardInterrupt:
             pool.shutdown(wait=True, cancel_futures=True)
             # what is on disk, not what the futures say: a flight that ended between its run
