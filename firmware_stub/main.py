@@ -16,6 +16,8 @@ from mavhil.contract import HEARTBEAT_PERIOD_S
 from .airframe import Airframe
 from .endpoint import Endpoint
 from .fcs import names
+from .paramfile import is_file_name
+from .paramfile import read as read_param_set
 
 QUIET_S = 0.01  # a frame still half-read after this long without a byte is dropped
 
@@ -38,8 +40,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", type=int, default=14560, help="UDP port to bind (0: any free port)")
     p.add_argument("--device", help="serial device, e.g. /dev/ttyACM0 or a pty")
     p.add_argument("--baud", type=int, default=921600, help="serial baud rate")
-    p.add_argument("--controller", default="fcs1", choices=names(), help="flight control system")
-    p.add_argument("--param-set", default=None, help="named parameter set of the controller")
+    p.add_argument("--controller", default=None, choices=names(),
+                   help="flight control system (default: a parameter-set file's, else fcs1)")
+    p.add_argument("--param-set", default=None,
+                   help="named parameter set of the controller, or a parameter-set file "
+                        "(FILE.toml: its controller, base set and values)")
     p.add_argument("--param", action="append", type=_param, default=[], metavar="NAME=VALUE",
                    help="override one controller parameter (repeatable)")
     p.add_argument("--airframe", required=True, help="TOML file with an [airframe] table")
@@ -66,8 +71,16 @@ def main(argv: list[str] | None = None) -> int:
             from mavhil.signing import load_key
 
             key = load_key(args.signing_key)
-        endpoint = Endpoint(airframe, args.controller, 1.0 / args.rate, args.param_set,
-                            dict(args.param), internals=not args.no_internals, signing_key=key)
+        controller, param_set, params = args.controller or "fcs1", args.param_set, {}
+        if is_file_name(param_set):
+            got = read_param_set(param_set)
+            if args.controller and args.controller != got["controller"]:
+                raise ValueError(f"{param_set} is a set of {got['controller']}, not of "
+                                 f"{args.controller}")
+            controller, param_set, params = got["controller"], got["base"], got["params"]
+        endpoint = Endpoint(airframe, controller, 1.0 / args.rate, param_set,
+                            params | dict(args.param), internals=not args.no_internals,
+                            signing_key=key)
         if args.link == "udp":
             from mavhil.ports import UdpPort
 

@@ -97,10 +97,13 @@ class World:
     def __init__(self, sc: Scenario, seed: int, dt: float, steps: int) -> None:
         d = sc.data
         unc = d["uncertainty"]
+        on = unc["enabled"]
         self.params = plant.PlantParams.from_vehicle(
-            sc.vehicle, mass_scale=unc["mass_scale"] if unc["enabled"] else 1.0,
-            inertia_scale=unc["inertia_scale"] if unc["enabled"] else 1.0,
-            unmodelled=d["unmodelled"]["enabled"])
+            sc.vehicle, mass_scale=unc["mass_scale"] if on else 1.0,
+            inertia_scale=unc["inertia_scale"] if on else 1.0,
+            unmodelled=d["unmodelled"]["enabled"],
+            axis_scales=tuple(unc[f"{j}_scale"] if on else 1.0 for j in ("jxx", "jyy", "jzz")),
+            ct_scale=unc["ct_scale"] if on else 1.0, cd_scale=unc["cd_scale"] if on else 1.0)
         self.method = d["plant"]["integrator"]
         self.substeps = d["plant"]["substeps"]
         self.state = plant.initial_state(d["initial"]["position"], d["initial"]["attitude_deg"])
@@ -170,9 +173,16 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         raise ConfigError("--duration", f"gives no step at {rate:g} Hz")
     seed = sc.data["seed"] if opt.seed is None else opt.seed
     controller = opt.controller or sc.data["controller"]
+    param_set, file_params = opt.param_set, {}
+    if loopback.is_param_set_file(param_set):  # a named set of its own: its base and values
+        got = loopback.param_set_file(param_set)
+        if opt.controller and got["controller"] != opt.controller:
+            raise ConfigError("--param-set", f"{param_set} is a set of {got['controller']}, "
+                                             f"not of {opt.controller}")
+        controller, param_set, file_params = got["controller"], got["base"], got["params"]
     sc_set, sc_params = sc.controller_choice(controller)
-    param_set = opt.param_set or sc_set
-    overrides = dict(sc_params) | dict(opt.params)
+    param_set = param_set or sc_set
+    overrides = dict(sc_params) | file_params | dict(opt.params)
     loopback.check(controller, param_set, overrides)  # a typo is refused before anything starts
     airframe = firmware_airframe(sc.vehicle)
     faults = _faults(sc, opt)
@@ -192,7 +202,10 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         # the set and parameters flown are what the autopilot reports (``reported``), once shaken
         # hands; until then, and if it reports none, the set asked for
         "controller": {"name": controller, "param_set": param_set,
-                       "overrides": dict(opt.params)},  # --param: over the set and the scenario
+                       "overrides": dict(opt.params),  # --param: over the set and the scenario
+                       "param_set_file": ({"file": str(opt.param_set), "params": file_params}
+                                          if file_params or opt.param_set != param_set
+                                          else None)},
         "link": {"transport": opt.link, "external": opt.external, "pace": opt.pace,
                  "faults": faults.as_dict() if faults.active else None,
                  "signing": key is not None},

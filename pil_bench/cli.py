@@ -32,7 +32,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", choices=names(), default=None,
                    help="flight control system of Table 2 (default: the scenario's)")
     p.add_argument("--param-set", default=None,
-                   help="named parameter set of the controller (e.g. fcs1: px4, 25hz)")
+                   help="named parameter set of the controller (e.g. fcs1: px4, 25hz), or a "
+                        "parameter-set file FILE.toml (as pil-campaign --search writes one)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="override one controller parameter (repeatable)")
     p.add_argument("--pace", choices=PACES, default="lockstep",

@@ -50,16 +50,19 @@ class PlantParams:
 
     @classmethod
     def from_vehicle(cls, vehicle: dict, *, mass_scale: float = 1.0, inertia_scale: float = 1.0,
-                     unmodelled: bool = True) -> PlantParams:
-        """The plant's true parameters: Table 1 scaled by the uncertainty (section 4.2 iii), with
-        the unmodelled dynamics of Assumption 8 (15)-(16) present or removed."""
+                     unmodelled: bool = True, axis_scales: tuple = (1.0, 1.0, 1.0),
+                     ct_scale: float = 1.0, cd_scale: float = 1.0) -> PlantParams:
+        """The plant's true parameters: Table 1 scaled by the uncertainty (section 4.2 iii; each
+        inertia by ``inertia_scale`` times its own of ``axis_scales``, the rotor constants by
+        theirs), with the unmodelled dynamics of Assumption 8 (15)-(16) present or removed."""
         t1, rot, fr, dr = vehicle["table1"], vehicle["rotor"], vehicle["friction"], vehicle["drag"]
         keep = 1.0 if unmodelled else 0.0
+        sx, sy, sz = axis_scales
         return cls(
             mass=t1["mass"] * mass_scale,
-            jxx=t1["jxx"] * inertia_scale, jyy=t1["jyy"] * inertia_scale,
-            jzz=t1["jzz"] * inertia_scale,
-            g=t1["g"], arm=t1["arm"], ct=rot["ct"], cd=rot["cd"],
+            jxx=t1["jxx"] * (inertia_scale * sx), jyy=t1["jyy"] * (inertia_scale * sy),
+            jzz=t1["jzz"] * (inertia_scale * sz),
+            g=t1["g"], arm=t1["arm"], ct=rot["ct"] * ct_scale, cd=rot["cd"] * cd_scale,
             rotor_inertia=rot["inertia"] * keep, omega_max=rot["omega_max"],
             motor_tau=rot["time_constant"],
             c_phi=fr["c_phi"] * keep, c_theta=fr["c_theta"] * keep, c_psi=fr["c_psi"] * keep,

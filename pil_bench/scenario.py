@@ -71,6 +71,14 @@ SCENARIO_SCHEMA = {
                          doc="True mass = the vehicle's mass × this."),
         inertia_scale=Field("float", default=1.0, positive=True, maximum=10.0, unit="1",
                             doc="True J_xx, J_yy, J_zz = the vehicle's × this."),
+        **{f"{j}_scale": Field("float", default=1.0, positive=True, maximum=10.0, unit="1",
+                               doc=f"True {name} × this too (one inertia alone, as a "
+                                   f"campaign disperses it).")
+           for j, name in (("jxx", "J_xx"), ("jyy", "J_yy"), ("jzz", "J_zz"))},
+        ct_scale=Field("float", default=1.0, positive=True, maximum=10.0, unit="1",
+                       doc="True rotor thrust coefficient c_t = the vehicle's × this."),
+        cd_scale=Field("float", default=1.0, positive=True, maximum=10.0, unit="1",
+                       doc="True rotor drag-torque coefficient c_d = the vehicle's × this."),
     ),
     "unmodelled": Table(
         "The unmodelled dynamics of Assumption 8.",

@@ -21,7 +21,7 @@ _MISSING = object()
 
 @dataclass(frozen=True)
 class Field:
-    kind: str  # "float", "int", "bool", "str", "vec", "vec_list", "table"
+    kind: str  # "float", "int", "bool", "str", "vec", "vec_list", "list", "table"
     default: Any = _MISSING
     minimum: float | None = None  # inclusive
     maximum: float | None = None  # inclusive
@@ -91,6 +91,10 @@ def check_field(key: str, value: Any, f: Field) -> Any:
         if not isinstance(value, list) or not value:
             raise ConfigError(key, "must be a non-empty list of vectors")
         out = [_vector(f"{key}[{i}]", v, f) for i, v in enumerate(value)]
+    elif f.kind == "list":  # of tables or strings, each checked by the caller
+        if not isinstance(value, list) or not value:
+            raise ConfigError(key, f"must be a non-empty list, got {value!r}")
+        out = value
     elif f.kind == "table":
         if not isinstance(value, dict):
             raise ConfigError(key, f"must be a table, got {type(value).__name__}")

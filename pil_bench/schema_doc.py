@@ -19,7 +19,7 @@ from .trajectory.setpoints import CSV_COLUMNS, YAW_COLUMN
 from .wind import FIELDS as WIND_FIELDS
 
 TYPES = {"float": "number", "int": "integer", "bool": "true/false", "str": "string",
-         "table": "table"}
+         "table": "table", "list": "list"}
 HEAD = "| key | type | unit | default | range | meaning |\n|---|---|---|---|---|---|"
 
 

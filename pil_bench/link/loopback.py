@@ -52,6 +52,25 @@ def check(controller: str, param_set: str | None, params: dict) -> None:
                           f"known: {', '.join(sorted(sets[chosen]))}")
 
 
+def param_set_file(path: str) -> dict:
+    """A parameter-set file (firmware_stub.paramfile): {"controller", "name", "base",
+    "params"}, checked against the controller's registry (ConfigError)."""
+    from firmware_stub.paramfile import read
+
+    try:
+        got = read(path)
+    except ValueError as err:
+        raise ConfigError("--param-set", str(err)) from None
+    check(got["controller"], got["base"], got["params"])
+    return got
+
+
+def is_param_set_file(param_set: str | None) -> bool:
+    from firmware_stub.paramfile import is_file_name
+
+    return is_file_name(param_set)
+
+
 def version() -> str:
     import firmware_stub
 

@@ -1,0 +1,74 @@
+"""One campaign flight on a worker: a lean, direct (or inproc) flight into a temporary folder,
+turned into its row of the table. The folder is kept (steps.parquet written from its rows) only
+when asked or when the flight did not complete: moved beside the table on a LocalCluster, sent
+back as bytes from a cluster's worker."""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from pathlib import Path
+
+from ..bench import RunOptions, run
+from ..errors import BenchError
+from ..flights import NOT_FLOWN, _tick, pack, stopped
+from ..metrics import AXES, WRENCH, chatter_index, wrench
+from ..recorder import read_steps, write_parquet
+from .draws import Flight
+
+NOT_A_ROW = ("interrupted",)  # a flight stopped by Ctrl-C is flown again by --resume
+
+
+def fly(flight: Flight, link: str, duration, rate, keep: bool, runs: Path | None,
+        token: str | None = None) -> dict | tuple:
+    """The flight's row (a dict of table cells), with ``_folder``: the kept run folder's path
+    (``runs`` given: this disk) or (name, tar bytes) to land on the client's; NOT_FLOWN if the
+    campaign was stopped before it started."""
+    if stopped(token):
+        return NOT_FLOWN
+    e = flight.entry
+    row = {"key": flight.key, "scenario": flight.scenario.name, "sample": flight.sample,
+           "label": e.label, "controller": e.controller, "param_set": e.param_set or "",
+           "seed": flight.seed} | {f"d:{k}": v for k, v in flight.draws.items()}
+    with tempfile.TemporaryDirectory(prefix="pil-campaign-") as tmp:
+        try:
+            r = run(flight.scenario, RunOptions(
+                link=link, controller=e.controller, param_set=e.param_set, params=e.params,
+                rate=rate, duration=duration, seed=flight.seed, out=Path(tmp),
+                internals=False, lean=True, progress=lambda done, total: _tick(token)))
+        except BenchError as err:  # refused before it flew: a row saying why
+            return row | {"status": "refused", "reason": str(err), "_folder": None}
+        row |= {"status": r.status, "reason": r.reason} | cells(r)
+        folder = None
+        if (keep or not r.ok) and r.status not in NOT_A_ROW:
+            write_parquet(r.run_dir, _columns(r.run_dir))
+            if runs is None:
+                folder = (r.run_dir.name, pack(r.run_dir))
+            else:
+                runs.mkdir(parents=True, exist_ok=True)
+                folder = str(shutil.move(str(r.run_dir), runs / r.run_dir.name))
+        return row | {"_folder": folder}
+
+
+def _columns(run_dir: Path) -> list[str]:
+    import json
+
+    return json.loads((run_dir / "columns.json").read_text())
+
+
+def cells(r) -> dict:
+    """ISE per axis, IADU and chatter index per input (on the commanded wrench when the
+    autopilot reports it, as run.json's IADU), round-trip percentiles, timing."""
+    m, t = r.metrics, r.timing
+    out = {f"ise_{a}": m.get("ise", {}).get(a, float("nan")) for a in AXES}
+    out |= {f"iadu_{u}": m.get("iadu", {}).get(u, float("nan")) for u in WRENCH}
+    cols = read_steps(r.run_dir, list(WRENCH) + [f"cmd_{u}" for u in WRENCH]) \
+        if t.get("steps_flown") else {}
+    out |= {f"chatter_{u}": chatter_index(wrench(cols, u)) if cols else float("nan")
+            for u in WRENCH}
+    rtt = t.get("rtt_ms", {})
+    out |= {"rtt_p50_ms": rtt.get("p50", float("nan")), "rtt_p99_ms": rtt.get("p99", float("nan")),
+            "rtt_max_ms": rtt.get("max", float("nan")), "steps": t.get("steps_flown", 0),
+            "wall_s": t.get("wall_s", float("nan")), "loop_s": t.get("loop_s", float("nan")),
+            "steps_per_s": t.get("steps_per_s", float("nan")), "retries": t.get("retries", 0)}
+    return out
