@@ -65,6 +65,13 @@ def param_set_file(path: str) -> dict:
     return got
 
 
+def write_param_set_file(path, controller: str, name: str, base: str, params: dict,
+                         description: str = "") -> None:
+    from firmware_stub.paramfile import write
+
+    write(str(path), controller, name, base, params, description)
+
+
 def is_param_set_file(param_set: str | None) -> bool:
     from firmware_stub.paramfile import is_file_name
 
