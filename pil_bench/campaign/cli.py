@@ -61,6 +61,9 @@ def main(argv: list[str] | None = None) -> int:
     except BenchError as err:
         options.error(console, f"pil-campaign: {err}")
         return 2
+    except KeyboardInterrupt:  # before the flights (a campaign in flight handles its own)
+        options.error(console, "pil-campaign: interrupted before the flights started")
+        return 130
     console.print(done["message"], markup=False, highlight=False, soft_wrap=True)
     return done["code"]
 

@@ -1,0 +1,300 @@
+"""pil-campaign: a campaign file refused before any flight with one line naming file, key and
+range; the same file gives the same table whatever the number of workers, on a LocalCluster and
+on a real `dask scheduler` with two `dask worker` processes on 127.0.0.1; a worker killed
+mid-campaign has its flight flown again and counted once; --resume flies only what is missing.
+The reference values come from one flight of the same flight by bench.run itself, and from the
+distributions' definitions."""
+
+from __future__ import annotations
+
+import math
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from pil_bench.bench import RunOptions, run
+from pil_bench.campaign import doc, draws, spec, table
+from pil_bench.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parents[1]
+CLI = "import sys; from pil_bench.campaign.cli import main; sys.exit(main(sys.argv[1:]))"
+SMALL = """
+name = "small"
+seed = 7
+samples = {samples}
+scenarios = ["scenario2"]
+duration = {duration}
+study = "tsmbaadc"
+
+[[controllers]]
+name = "fcs2"
+
+[[controllers]]
+name = "fcs4"
+param_set = "25hz"
+
+[dispersions."wind.w20"]
+distribution = "uniform"
+low = 0.0
+high = 25.0
+
+[dispersions."uncertainty.jxx_scale"]
+distribution = "normal"
+mean = 1.0
+sigma = 0.1
+low = 0.8
+high = 1.2
+
+[dispersions."sensors.position.sigma[0]"]
+distribution = "loguniform"
+low = 0.005
+high = 0.04
+"""
+TIMING = {"wall_s", "loop_s", "steps_per_s", "rtt_p50_ms", "rtt_p99_ms", "rtt_max_ms", "run"}
+
+
+def _file(tmp_path: Path, samples: int = 2, duration: float = 2.0, extra: str = "",
+          name: str = "small.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(SMALL.format(samples=samples, duration=duration) + extra)
+    return path
+
+
+def _cli(*args, timeout: float = 600, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", CLI, *map(str, args)], capture_output=True,
+                          text=True, timeout=timeout, **kw)
+
+
+def _rows(folder: Path) -> dict:
+    """The table by flight key, without the columns that are wall-clock measurements."""
+    rows = table.read(folder)
+    assert len({r["key"] for r in rows}) == len(rows)
+    return {r["key"]: {k: v for k, v in r.items() if k not in TIMING} for r in rows}
+
+
+# --------------------------------------------------------------- refused before any flight
+@pytest.mark.parametrize("extra, where, why", [
+    ('[dispersions."wind.mean_from_deg"]\ndistribution = "uniform"\nlow = 0.0\nhigh = 400.0\n',
+     "dispersions.wind.mean_from_deg.high", "400 is outside wind.mean_from_deg's range "
+                                            "(at most 360)"),
+    ('[dispersions."uncertainty.ct_scale"]\ndistribution = "normal"\nmean = 1.0\nsigma = 0.1\n',
+     "dispersions.uncertainty.ct_scale.low", "is required with distribution = 'normal'"),
+    ('[dispersions."sensors.gyro.bias"]\ndistribution = "uniform"\nlow = 0.0\nhigh = 0.1\n',
+     "dispersions.sensors.gyro.bias", "is a vector of 3: draw one element"),
+    ('[dispersions."trajectory.a"]\ndistribution = "uniform"\nlow = 1.0\nhigh = 2.0\n',
+     "dispersions.trajectory.a", "is not a number of a scenario"),
+    ('[dispersions."sensors.velocity.sigma[0]"]\ndistribution = "uniform"\nlow = 0\nhigh = 1\n',
+     "dispersions.sensors.velocity.sigma[0]", "has [sensors.velocity] off"),
+    ('[[controllers]]\nname = "fcs9"\n', "controllers[2].name", "unknown controller 'fcs9'"),
+    ('[[controllers]]\nname = "fcs2"\n', "controllers", "two entries are labelled 'fcs2'"),
+    ('[[controllers]]\nname = "fcs1"\nparams = { NO_SUCH = 1.0 }\n', "controllers[2].params",
+     "unknown parameter 'NO_SUCH'"),
+    ('wobble = 3\n', "wobble", "unknown key"),
+])
+def test_a_bad_campaign_is_refused_naming_file_key_and_range(tmp_path, extra, where, why):
+    path = tmp_path / "bad.toml"
+    body = SMALL.format(samples=2, duration=2.0)
+    path.write_text(body + extra if extra.startswith("[") else extra + body)  # a top-level key
+    with pytest.raises(ConfigError) as err:
+        spec.load(path)
+    assert err.value.file == str(path) and err.value.key == where and why in err.value.reason
+
+
+def test_the_cli_refuses_in_one_line_before_any_folder(tmp_path):
+    path = _file(tmp_path, extra='[dispersions."faults.loss"]\ndistribution = "uniform"\n'
+                                 'low = 0.0\nhigh = 2.0\n')
+    out = _cli(path, "--out", tmp_path / "out", timeout=120)
+    assert out.returncode == 2 and not (tmp_path / "out").exists()
+    assert out.stderr.strip() == (f"pil-campaign: {path}: dispersions.faults.loss.high: 2 is "
+                                  f"outside faults.loss's range (at most 1)")
+
+
+def test_docs_campaigns_md_is_the_page_the_schema_renders():
+    page = (ROOT / "docs" / "campaigns.md").read_text(encoding="utf-8")
+    assert page == doc.render(), "stale: python -m pil_bench.campaign.doc > docs/campaigns.md"
+
+
+# --------------------------------------------------------------- draws and flights
+def test_each_sample_draws_within_its_distribution_whatever_else_is_drawn(tmp_path):
+    c = spec.load(_file(tmp_path, samples=40))
+    flights = draws.flights(c)
+    assert [f.key for f in flights[:4]] == ["scenario2/0/fcs2", "scenario2/0/fcs4-25hz",
+                                            "scenario2/1/fcs2", "scenario2/1/fcs4-25hz"]
+    w20 = [f.draws["wind.w20"] for f in flights[::2]]
+    assert all(0.0 <= v <= 25.0 for v in w20) and len(set(w20)) == 40
+    pos = [f.draws["sensors.position.sigma[0]"] for f in flights[::2]]
+    assert all(0.005 <= v <= 0.04 for v in pos)
+    # log-uniform: the log of the draws has the mean of the log-interval's middle (n = 40,
+    # its std is (ln 8 / sqrt 12) / sqrt 40 = 0.095: 4 sigma)
+    mid = (math.log(0.005) + math.log(0.04)) / 2
+    assert abs(sum(map(math.log, pos)) / len(pos) - mid) < 0.38
+    # both entries of a sample fly the same draws and seed; the draws are in the scenario flown
+    a, b = flights[0], flights[1]
+    assert a.draws == b.draws and a.seed == b.seed and a.scenario.data == b.scenario.data
+    assert a.scenario.data["wind"]["w20"] == a.draws["wind.w20"]
+    assert a.scenario.data["sensors"]["position"]["sigma"][0] == \
+        a.draws["sensors.position.sigma[0]"]
+    assert a.scenario.data["sensors"]["position"]["sigma"][1:] == [0.02, 0.02]
+    # a sample's draws do not depend on which samples are asked for, nor on another dispersion
+    again = draws.flights(c, samples=range(7, 9))
+    assert [f.draws for f in again] == [f.draws for f in flights[14:18]]
+    more = spec.load(_file(tmp_path, samples=40, name="more.toml", extra=(
+        '[dispersions."wind.mean_from_deg"]\ndistribution = "choice"\nvalues = [0.0, 90.0]\n')))
+    other = draws.flights(more)
+    assert all(f.draws["wind.w20"] == g.draws["wind.w20"] for f, g in zip(flights, other))
+    assert {f.draws["wind.mean_from_deg"] for f in other} == {0.0, 90.0}
+
+
+# --------------------------------------------------------------- one table, any engine
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """A small campaign flown with --jobs 1: its folder."""
+    tmp = tmp_path_factory.mktemp("reference")
+    path = _file(tmp)
+    out = _cli(path, "--jobs", 1, "--out", tmp / "out", "--quiet")
+    assert out.returncode == 0, out.stderr
+    return path, tmp / "out" / "campaign-small"
+
+
+def test_a_campaign_row_is_the_flight_bench_run_flies(reference, tmp_path):
+    path, folder = reference
+    rows = _rows(folder)
+    assert len(rows) == 4 and {r["status"] for r in rows.values()} == {"completed"}
+    f = next(f for f in draws.flights(spec.load(path)) if f.key == "scenario2/1/fcs4-25hz")
+    r = run(f.scenario, RunOptions(link="inproc", controller="fcs4", param_set="25hz",
+                                   seed=f.seed, duration=2.0, out=tmp_path))
+    row = rows["scenario2/1/fcs4-25hz"]
+    assert [row[f"ise_{a}"] for a in "xyz"] == [r.metrics["ise"][a] for a in "xyz"]
+    assert row["iadu_u_phi"] == r.metrics["iadu"]["u_phi"] and row["steps"] == 50
+    assert row["d:wind.w20"] == f.draws["wind.w20"] and row["seed"] == f.seed
+    report = (folder / "report.md").read_text()
+    assert "FCS4 has the smallest ISE on x (Tables 3, 5) | " in report
+    assert (folder / "ise-ecdf-scenario2.png").is_file()
+    assert not (folder / "runs").exists()  # every flight completed: no folder kept
+
+
+def test_two_workers_fill_the_same_table(reference, tmp_path):
+    path, folder = reference
+    out = _cli(path, "--jobs", 2, "--out", tmp_path, "--quiet", "--keep-runs")
+    assert out.returncode == 0, out.stderr
+    two = tmp_path / "campaign-small"
+    assert _rows(two) == _rows(folder)
+    kept = sorted(p.name for p in (two / "runs").iterdir())
+    assert len(kept) == 4 and all((two / "runs" / k / "steps.parquet").is_file() for k in kept)
+
+
+def test_resume_flies_only_what_the_table_lacks(reference, tmp_path):
+    import shutil
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    path, folder = reference
+    copy = tmp_path / "campaign-small"
+    shutil.copytree(folder, copy)
+    rows = table.read(copy)
+    for part in (copy / "table").glob("part-*"):
+        part.unlink()
+    pq.write_table(pa.Table.from_pylist(rows[:1]), copy / "table" / "part-000000.parquet")
+    out = _cli(path, "--out", tmp_path, "--quiet", timeout=120)  # without --resume: refused
+    assert out.returncode == 2 and "--resume" in out.stderr
+    out = _cli(path, "--out", tmp_path, "--quiet", "--resume")
+    assert out.returncode == 0, out.stderr
+    again = table.read(copy)
+    assert again[0] == rows[0]  # the row held was not flown again (its wall time is the same)
+    assert _rows(copy) == _rows(folder)
+    (copy / "campaign.toml").write_text(path.read_text().replace("samples = 2", "samples = 3"))
+    out = _cli(path, "--out", tmp_path, "--quiet", "--resume", timeout=120)
+    assert out.returncode == 2 and "is not the file" in out.stderr  # a changed file: refused
+
+
+# --------------------------------------------------------------- a real dask cluster
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """`dask scheduler` and two `dask worker` processes (one thread each) on 127.0.0.1."""
+    port = _free_port()
+    dask = str(Path(sys.executable).parent / "dask")  # dask's command, installed with it
+    log = open(tmp_path / "cluster.log", "w")
+    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                               "--dashboard-address", ":0"],
+                              stdout=log, stderr=log, cwd=tmp_path)]
+    address = f"tcp://127.0.0.1:{port}"
+    workers = []
+    try:
+        for _ in range(2):
+            workers.append(subprocess.Popen(
+                [dask, "worker", address, "--nthreads", "1", "--host", "127.0.0.1",
+                 "--dashboard-address", ":0", "--local-directory", str(tmp_path / "w")],
+                stdout=log, stderr=log, cwd=tmp_path))
+        from distributed import Client
+
+        with Client(address, timeout="60s") as client:
+            client.wait_for_workers(2, timeout=120)
+        yield address, workers
+    finally:
+        for p in workers + procs:
+            p.send_signal(signal.SIGTERM)
+        for p in workers + procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+        log.close()
+
+
+def test_a_campaign_on_a_running_scheduler_and_two_workers(reference, cluster, tmp_path):
+    path, folder = reference
+    address, _ = cluster
+    out = _cli(path, "--scheduler", address, "--out", tmp_path / "out", "--quiet",
+               "--keep-runs", cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    there = tmp_path / "out" / "campaign-small"
+    assert _rows(there) == _rows(folder)
+    kept = list((there / "runs").iterdir())  # sent back from the workers as bytes
+    assert len(kept) == 4 and all((k / "run.json").is_file() for k in kept)
+
+
+def test_a_worker_killed_mid_campaign_has_its_flight_flown_again(reference, cluster, tmp_path):
+    """SIGKILL to one worker's process while flights fly (its nanny starts another): the
+    scheduler gives its flight to a worker again; the table holds every flight, once, with the
+    numbers of the reference campaign."""
+    import psutil
+
+    path, folder = reference
+    address, workers = cluster
+    longer = _file(tmp_path, samples=4, duration=20.0, name="longer.toml")
+    proc = subprocess.Popen([sys.executable, "-c", CLI, str(longer), "--scheduler", address,
+                             "--out", str(tmp_path / "out"), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    victim = psutil.Process(workers[0].pid)
+    deadline = time.monotonic() + 240
+    killed = None
+    while time.monotonic() < deadline and killed is None:
+        for child in victim.children(recursive=True):  # the worker under its nanny
+            try:
+                if child.cpu_percent(interval=0.5) > 20:  # flying
+                    child.kill()
+                    killed = child.pid
+                    break
+            except psutil.NoSuchProcess:
+                pass
+    out, err = proc.communicate(timeout=600)
+    assert killed is not None, "no worker was seen flying"
+    assert proc.returncode == 0, err
+    rows = _rows(tmp_path / "out" / "campaign-small")
+    assert sorted(rows) == sorted(f.key for f in draws.flights(spec.load(longer)))
+    # the same flights as a campaign of the same file flown without any kill
+    ref = _cli(longer, "--jobs", 2, "--out", tmp_path / "ref", "--quiet")
+    assert ref.returncode == 0, ref.stderr
+    assert rows == _rows(tmp_path / "ref" / "campaign-small")
