@@ -265,6 +265,7 @@ def test_a_campaign_on_a_running_scheduler_and_two_workers(reference, cluster, t
     assert len(kept) == 4 and all((k / "run.json").is_file() for k in kept)
 
 
+@pytest.mark.slow
 def test_a_worker_killed_mid_campaign_has_its_flight_flown_again(reference, cluster, tmp_path):
     """SIGKILL to one worker's process while flights fly (its nanny starts another): the
     scheduler gives its flight to a worker again; the table holds every flight, once, with the
@@ -273,7 +274,7 @@ def test_a_worker_killed_mid_campaign_has_its_flight_flown_again(reference, clus
 
     path, folder = reference
     address, workers = cluster
-    longer = _file(tmp_path, samples=4, duration=20.0, name="longer.toml")
+    longer = _file(tmp_path, samples=4, duration=40.0, name="longer.toml")
     proc = subprocess.Popen([sys.executable, "-c", CLI, str(longer), "--scheduler", address,
                              "--out", str(tmp_path / "out"), "--quiet"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -283,12 +284,13 @@ def test_a_worker_killed_mid_campaign_has_its_flight_flown_again(reference, clus
     while time.monotonic() < deadline and killed is None:
         for child in victim.children(recursive=True):  # the worker under its nanny
             try:
-                if child.cpu_percent(interval=0.5) > 20:  # flying
+                if any(f.path.endswith("steps.bin") for f in child.open_files()):  # flying
                     child.kill()
                     killed = child.pid
                     break
-            except psutil.NoSuchProcess:
+            except psutil.Error:
                 pass
+        time.sleep(0.05)
     out, err = proc.communicate(timeout=600)
     assert killed is not None, "no worker was seen flying"
     assert proc.returncode == 0, err

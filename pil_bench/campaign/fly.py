@@ -42,11 +42,12 @@ def fly(flight: Flight, link: str, duration, rate, keep: bool, runs: Path | None
         folder = None
         if (keep or not r.ok) and r.status not in NOT_A_ROW:
             write_parquet(r.run_dir, _columns(r.run_dir))
+            named = r.run_dir.rename(r.run_dir.with_name(flight.key.replace("/", "-")))
             if runs is None:
-                folder = (r.run_dir.name, pack(r.run_dir))
+                folder = (named.name, pack(named))
             else:
                 runs.mkdir(parents=True, exist_ok=True)
-                folder = str(shutil.move(str(r.run_dir), runs / r.run_dir.name))
+                folder = str(shutil.move(str(named), runs / named.name))
         return row | {"_folder": folder}
 
 
