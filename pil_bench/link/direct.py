@@ -15,6 +15,7 @@ No faults and no signing here (both act on bytes); the bench refuses them with t
 
 from __future__ import annotations
 
+import operator
 import struct
 import time
 
@@ -33,23 +34,37 @@ CONTROLS = struct.Struct("<16f")  # HIL_ACTUATOR_CONTROLS.controls: float[16]
 def wire(msg) -> None:
     """``msg``'s fields as its frame carries them, in place: packed by its payload struct in the
     wire order (``ordered_fieldnames``) and unpacked again, arrays regrouped by their lengths."""
-    names, lengths = msg.ordered_fieldnames, msg.array_lengths
+    names, get, arrays = _LAYOUTS.get(type(msg)) or _layout(type(msg))
+    struct_ = msg.unpacker
+    if not arrays:
+        msg.__dict__.update(zip(names, struct_.unpack(struct_.pack(*get(msg)))))
+        return
     flat = []
-    for name, n in zip(names, lengths):
-        v = getattr(msg, name)
+    for v, n in zip(get(msg), arrays):
         if n:
             flat.extend(v)
         else:
             flat.append(v)
-    values = msg.unpacker.unpack(msg.unpacker.pack(*flat))
+    values = struct_.unpack(struct_.pack(*flat))
     i = 0
-    for name, n in zip(names, lengths):
+    for name, n in zip(names, arrays):
         if n:
             setattr(msg, name, list(values[i:i + n]))
             i += n
         else:
             setattr(msg, name, values[i])
             i += 1
+
+
+_LAYOUTS: dict = {}
+
+
+def _layout(cls) -> tuple:
+    """(wire-order field names, a getter of them all, their array lengths or () if none)."""
+    names = tuple(cls.ordered_fieldnames)
+    lengths = tuple(cls.array_lengths)
+    _LAYOUTS[cls] = (names, operator.attrgetter(*names), lengths if any(lengths) else ())
+    return _LAYOUTS[cls]
 
 
 def float32(values) -> list:
