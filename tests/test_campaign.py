@@ -8,6 +8,7 @@ distributions' definitions."""
 from __future__ import annotations
 
 import math
+import os
 import signal
 import socket
 import subprocess
@@ -300,3 +301,35 @@ def test_a_worker_killed_mid_campaign_has_its_flight_flown_again(reference, clus
     ref = _cli(longer, "--jobs", 2, "--out", tmp_path / "ref", "--quiet")
     assert ref.returncode == 0, ref.stderr
     assert rows == _rows(tmp_path / "ref" / "campaign-small")
+
+
+@pytest.mark.slow
+def test_ctrl_c_keeps_what_ended_and_resume_flies_the_rest(reference, tmp_path):
+    """SIGINT to the whole process group (as a terminal's Ctrl-C) while a flight is in the air:
+    exit 130, every row in the table is of a flight that ended, none interrupted; --resume then
+    fills the table as the reference campaign's."""
+    import psutil
+
+    path, folder = reference
+    proc = subprocess.Popen([sys.executable, "-c", CLI, str(path), "--jobs", "1", "--out",
+                             str(tmp_path), "--quiet"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    me = psutil.Process(proc.pid)
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline:
+        try:
+            if any(f.path.endswith("steps.bin") for c in me.children(recursive=True)
+                   for f in c.open_files()):
+                break
+        except psutil.Error:
+            pass
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGINT)
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err
+    assert "--resume flies the rest" in err
+    rows = _rows(tmp_path / "campaign-small")
+    assert len(rows) < 4 and all(r["status"] == "completed" for r in rows.values())
+    again = _cli(path, "--jobs", 1, "--out", tmp_path, "--quiet", "--resume")
+    assert again.returncode == 0, again.stderr
+    assert _rows(tmp_path / "campaign-small") == _rows(folder)

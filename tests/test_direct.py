@@ -42,3 +42,20 @@ def test_direct_refuses_link_faults_and_signing(tmp_path):
     with pytest.raises(ConfigError, match="--link: direct carries no bytes"):
         run(sc, RunOptions(link="direct", faults={"loss": 0.1}, duration=1, out=tmp_path))
     assert not list(tmp_path.iterdir())  # refused before a run folder
+
+
+def test_a_lean_flight_leaves_no_tlog_and_the_same_metrics(tmp_path):
+    """A campaign's lean flight: no tlog, the rows left in steps.bin, and run.json's metrics and
+    round-trip percentiles those of the same flight recorded whole (computed by numpy on the
+    step file's columns)."""
+    from pil_bench.metrics import run_metrics
+
+    sc = load_scenario("scenario2")
+    full = run(sc, RunOptions(link="direct", controller="fcs2", duration=4, out=tmp_path))
+    lean = run(sc, RunOptions(link="direct", controller="fcs2", duration=4, out=tmp_path,
+                              lean=True))
+    assert not (lean.run_dir / "mavlink.tlog").exists()
+    assert (lean.run_dir / "steps.bin").is_file() and not (lean.run_dir / "steps.parquet").exists()
+    assert lean.metrics == full.metrics == run_metrics(read_steps(full.run_dir))
+    rtt = read_steps(lean.run_dir, ["rtt_ms"])["rtt_ms"]
+    assert lean.timing["rtt_ms"]["p99"] == float(np.percentile(rtt, 99))
