@@ -125,14 +125,18 @@ def campaign(flights: int, jobs: int) -> None:
             sys.exit(f"pil-campaign failed:\n{done.stderr[-2000:]}")
         rows = table.read(Path(tmp) / "campaign-speed")
     steps = sum(r["steps"] for r in rows)
-    inside = sum(r["wall_s"] for r in rows)
+    inside = sum(r["worker_s"] for r in rows)
     print(f"\n{len(rows)} flights of 60 s, scenario 2, FCS4 at 25 Hz, on {jobs} workers "
           f"({os.cpu_count()} cores): {wall:.0f} s wall from start to end, {steps / wall:.0f} "
           f"steps/s across the workers")
     print(f"  one flight on its worker: median {statistics.median(r['wall_s'] for r in rows):.3f}"
           f" s (bench.run's wall), {statistics.median(r['steps_per_s'] for r in rows):.0f} "
           f"steps/s in its loop")
-    print(f"  engine's cost per flight (workers' time outside flights, start-up included): "
+    setup = statistics.median(r["worker_s"] - r["loop_s"] for r in rows)
+    print(f"  a flight's own cost outside its step loop (set-up, metrics, its row): median "
+          f"{setup * 1e3:.0f} ms")
+    print(f"  the engine's cost per flight (the workers' time outside fly(): cluster start, "
+          f"scheduling, transfers, spread over the flights): "
           f"{(wall * jobs - inside) / len(rows) * 1e3:.0f} ms")
 
 

@@ -46,6 +46,17 @@ def dask_setup(worker) -> None:
         signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def _quiet() -> None:
+    """dask's own log lines off (its shutdown and reconnection chatter): what matters is said
+    by the command, in one line."""
+    import distributed  # noqa: F401  (its loggers exist once it is imported)
+
+    names = [n for n in logging.root.manager.loggerDict
+             if n.split(".")[0] in ("distributed", "tornado", "asyncio")]
+    for name in names + ["distributed", "tornado", "asyncio"]:
+        logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
 def _stop(token: str) -> None:
     with _LOCK:
         _STOPPED.add(token)
@@ -78,8 +89,7 @@ class Engine:
     def __init__(self, jobs: int = 1, scheduler: str | None = None) -> None:
         from distributed import Client, LocalCluster
 
-        for name in ("distributed", "tornado", "asyncio"):
-            logging.getLogger(name).setLevel(logging.CRITICAL)  # its shutdown chatter
+        _quiet()
         self.token = uuid.uuid4().hex
         self.local = scheduler is None
         self.cluster = None

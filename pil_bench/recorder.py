@@ -61,8 +61,9 @@ def make_run_dir(root: Path, scenario: str, fcs: str, link: str) -> Path:
 
 
 class Recorder:
-    """``lean``: no tlog, and the rows stay in steps.bin when the run ends (a campaign's flight,
-    whose folder is removed unless kept; ``write_parquet`` makes the step file of one kept)."""
+    """``lean``: no tlog, run.json written once, at the end, and the rows left in steps.bin (a
+    campaign's flight, whose folder is removed unless kept, and flown again if its worker is
+    killed; ``write_parquet`` makes the step file of one kept)."""
 
     def __init__(self, run_dir: Path, columns: list[str], info: dict, lean: bool = False) -> None:
         self.dir = run_dir
@@ -70,10 +71,11 @@ class Recorder:
         self.info = dict(info)
         self.info["status"] = "running"
         self.info["started"] = datetime.now(UTC).isoformat()
-        write_json(self.dir / "run.json", self.info)
+        self.lean = lean
+        if not lean:
+            write_json(self.dir / "run.json", self.info)
         (self.dir / "columns.json").write_text(json.dumps(columns) + "\n")
         self._bin = open(self.dir / "steps.bin", "wb")
-        self.lean = lean
         self._tlog = None if lean else open(self.dir / "mavlink.tlog", "wb")
         self._last_flush = time.monotonic()
         self.rows = 0
@@ -103,7 +105,8 @@ class Recorder:
     def note(self, **fields) -> None:
         """Add to run.json now, not only at the end: what a killed run must still say."""
         self.info.update(fields)
-        write_json(self.dir / "run.json", self.info)
+        if not self.lean:
+            write_json(self.dir / "run.json", self.info)
 
     def end_steps(self) -> str:
         """No more rows: steps.parquet from steps.bin, which is then removed. Returns "" or,

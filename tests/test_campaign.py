@@ -56,7 +56,8 @@ distribution = "loguniform"
 low = 0.005
 high = 0.04
 """
-TIMING = {"wall_s", "loop_s", "steps_per_s", "rtt_p50_ms", "rtt_p99_ms", "rtt_max_ms", "run"}
+TIMING = {"wall_s", "loop_s", "steps_per_s", "rtt_p50_ms", "rtt_p99_ms", "rtt_max_ms", "run",
+          "worker_s"}
 
 
 def _file(tmp_path: Path, samples: int = 2, duration: float = 2.0, extra: str = "",

@@ -148,6 +148,8 @@ def fly_all(c: spec.Campaign, engine: Engine, folder: Path, plan: list, console,
     got["rows"] = len(tab.keys)
     got["missing"] = sum(1 for f in plan if f.key not in tab.keys) if not got["interrupted"] \
         else 0
+    if got["missing"] and not got["error"]:  # their futures cancelled under us
+        got["error"] = "the scheduler or its workers were lost"
     return got
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+import time
 from pathlib import Path
 
 from ..bench import RunOptions, run
@@ -26,6 +27,7 @@ def fly(flight: Flight, link: str, duration, rate, keep: bool, runs: Path | None
     campaign was stopped before it started."""
     if stopped(token):
         return NOT_FLOWN
+    t0 = time.perf_counter()
     e = flight.entry
     row = {"key": flight.key, "scenario": flight.scenario.name, "sample": flight.sample,
            "label": e.label, "controller": e.controller, "param_set": e.param_set or "",
@@ -48,7 +50,7 @@ def fly(flight: Flight, link: str, duration, rate, keep: bool, runs: Path | None
             else:
                 runs.mkdir(parents=True, exist_ok=True)
                 folder = str(shutil.move(str(named), runs / named.name))
-        return row | {"_folder": folder}
+        return row | {"_folder": folder, "worker_s": time.perf_counter() - t0}
 
 
 def _columns(run_dir: Path) -> list[str]:
