@@ -1,5 +1,6 @@
 """A long fuzz of the link's receive path on both sides: the hypothesis tests of
-tests/test_fuzz.py with many more examples (PIL_FUZZ_EXAMPLES), and the count of inputs each ran.
+tests/test_fuzz.py and of the fast codec against pymavlink (tests/test_codec.py) with many more
+examples (PIL_FUZZ_EXAMPLES), and the count of inputs each ran.
 
     python benchmarks/fuzz_link.py --examples 100000      # about 1.5 ms per input on 2 cores
     python benchmarks/fuzz_link.py --examples 20000 --json
@@ -24,11 +25,12 @@ def fuzz(examples: int) -> dict:
     """Run the fuzz tests with ``examples`` examples each; {test: inputs run}, and "ok"."""
     env = dict(os.environ, PIL_FUZZ_EXAMPLES=str(examples))
     out = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                          str(ROOT / "tests" / "test_fuzz.py"), "--hypothesis-show-statistics"],
+                          str(ROOT / "tests" / "test_fuzz.py"),
+                          str(ROOT / "tests" / "test_codec.py"), "--hypothesis-show-statistics"],
                          cwd=ROOT, env=env, capture_output=True, text=True)
     counts, test = {}, None
     for line in out.stdout.splitlines():
-        m = re.search(r"test_fuzz\.py::(\w+)", line)
+        m = re.search(r"test_(?:fuzz|codec)\.py::(\w+)", line)
         if m:
             test = m.group(1)
         m = re.search(r"(\d+) passing, (\d+) failing", line)

@@ -1,0 +1,230 @@
+"""The contract's per-step messages packed and parsed at the cost of their bytes, frame for frame
+what pymavlink makes of them (tests/test_codec.py checks it against pymavlink's own encoder and
+parser). pymavlink's ``pack`` rebuilds a header object and runs its CRC class per message, and its
+parser walks a frame byte-stage by byte-stage through Python; here a message type has a plan, made
+once from pymavlink's own description of it (its Struct, field order, array lengths, CRC extra),
+and a frame costs one struct call, one CRC call (pymavlink's fastcrc) and, when signed, one
+SHA-256 (hashlib), the way pymavlink signs.
+
+- ``Packer(cls).pack(mav, *fields)``: the fields in the order of pymavlink's ``*_encode`` (arrays
+  as sequences of their length), packed with ``mav``'s sequence number, which then advances, and
+  signed when ``mav`` signs: ``mavhil.framing.frame(cls(*fields), mav)``'s bytes. An array of
+  another length goes through pymavlink.
+- ``parse_buffer(mav, data)``: ``mav.parse_buffer(data)``'s messages and ``mav``'s state after it
+  (receive buffer, counters, signing state) for whole MAVLink 2 frames of ``STEP_MESSAGES``; from
+  the first byte that is anything else (garbage, a frame cut short, a CRC or another id, MAVLink 1,
+  a frame left half-read by the last call) pymavlink parses the rest.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import struct
+from operator import itemgetter
+
+from . import mavlink
+from .framing import frame
+
+# Sent or answered every control step (docs/link.md), and the 1 Hz HEARTBEAT that may ride along.
+STEP_MESSAGES = (mavlink.MAVLink_hil_gps_message, mavlink.MAVLink_hil_state_quaternion_message,
+                 mavlink.MAVLink_set_position_target_local_ned_message,
+                 mavlink.MAVLink_hil_sensor_message, mavlink.MAVLink_debug_float_array_message,
+                 mavlink.MAVLink_hil_actuator_controls_message, mavlink.MAVLink_heartbeat_message)
+
+MAGIC = mavlink.PROTOCOL_MARKER_V2
+SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
+HEADER_LEN = mavlink.HEADER_LEN_V2
+SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
+_crc16 = mavlink.mcrf4xx  # fastcrc's CRC-16/MCRF4XX, as pymavlink's x25crc uses it
+
+
+def _crc(data) -> int:
+    return _crc16(data) if _crc16 is not None else mavlink.x25crc(bytes(data)).crc
+
+
+_SIGN_BLOCK = struct.Struct("<BQ")  # link id and the 48-bit timestamp: the first 7 bytes
+_HEADER = struct.Struct("<BBBBBBBHB")
+_NUL = b"\x00"
+
+
+class Packer:
+    """One message type, packed as pymavlink packs it: the payload in wire order through the
+    class's own Struct, MAVLink 2's trailing zero bytes dropped (one kept), header, CRC with the
+    type's CRC extra, and pymavlink's signature block when ``mav.signing.sign_outgoing``."""
+
+    def __init__(self, cls) -> None:
+        self.cls = cls
+        self.struct = cls.unpacker
+        self.id_low, self.id_high = cls.id & 0xFFFF, cls.id >> 16
+        self.crc_extra = bytes((cls.crc_extra,))
+        # wire position -> (index among the *_encode arguments, array length or 0)
+        wire = [(w, i, cls.array_lengths[w] if t != "char" else 0)
+                for i, (w, t) in enumerate(zip(cls.orders, cls.fieldtypes))]
+        self.plan = tuple((i, n) for _, i, n in sorted(wire))
+        self.arrays = any(n for _, n in self.plan)
+        self.scalars = itemgetter(*(i for i, _ in self.plan)) if not self.arrays else None
+
+    def _flat(self, fields: tuple) -> list | None:
+        flat = []
+        for i, n in self.plan:
+            if n:
+                seq = fields[i]
+                if len(seq) != n:
+                    return None
+                flat += seq
+            else:
+                flat.append(fields[i])
+        return flat
+
+    def pack(self, mav, *fields) -> bytes:
+        if self.scalars is not None:
+            payload = self.struct.pack(*self.scalars(fields))
+        else:
+            flat = self._flat(fields)
+            if flat is None:  # pymavlink indexes arrays: let it decide what another length is
+                return frame(self.cls(*fields), mav)
+            payload = self.struct.pack(*flat)
+        if payload[-1] == 0:
+            payload = payload.rstrip(_NUL) or _NUL
+        signing = mav.signing
+        sign = signing.sign_outgoing
+        seq = mav.seq
+        buf = _HEADER.pack(MAGIC, len(payload), SIGNED if sign else 0, 0, seq, mav.srcSystem,
+                           mav.srcComponent, self.id_low, self.id_high) + payload
+        buf += _crc(buf[1:] + self.crc_extra).to_bytes(2, "little")
+        if sign:
+            buf += _SIGN_BLOCK.pack(signing.link_id, signing.timestamp)[:7]
+            buf += hashlib.sha256(signing.secret_key + buf).digest()[:6]
+            signing.timestamp += 1
+        mav.seq = (seq + 1) % 256
+        return buf
+
+
+class _Reader:
+    """One message type, parsed as pymavlink's decode() does: its fields, the bytes it kept
+    (_msgbuf, _payload, _crc), its header, and the attributes its class sets for every message
+    (taken from one instance pymavlink built)."""
+
+    def __init__(self, cls) -> None:
+        self.cls = cls
+        self.struct = cls.unpacker
+        self.size = cls.unpacker.size
+        self.crc_extra = bytes((cls.crc_extra,))
+        self.names = tuple(cls.fieldnames)
+        tips = [sum(cls.lengths[:o]) for o in range(len(cls.lengths))]
+        # per field (in *_encode order): position in the unpacked tuple, array length or 0
+        self.plan = tuple((tips[o], cls.lengths[o] if cls.lengths[o] > 1 else 0)
+                          for o in cls.orders)
+        self.chars = tuple(name for name, t in zip(cls.fieldnames, cls.fieldtypes)
+                           if t == "char")
+        self.scalars = (itemgetter(*(tip for tip, _ in self.plan))
+                        if not any(n for _, n in self.plan) else None)
+        sample = cls(*(b"" if t == "char" else [0] * cls.array_lengths[w] if cls.array_lengths[w]
+                       else 0 for w, t in zip(cls.orders, cls.fieldtypes)))
+        per_frame = {"_header", "_payload", "_msgbuf", "_crc", "_signed", "_link_id"}
+        self.common = {k: v for k, v in vars(sample).items()
+                       if k.startswith("_") and k not in per_frame
+                       and k not in {f"_{c}_raw" for c in self.chars}}
+
+    def message(self, msgbuf: bytearray, mlen: int, flags: int, compat: int, seq: int, src: int,
+                comp: int, sig_len: int, signed: bool):
+        payload = msgbuf[HEADER_LEN:HEADER_LEN + mlen]
+        if mlen < self.size:
+            payload += bytes(self.size - mlen)  # MAVLink 2 payloads lose their trailing zeros
+        t = self.struct.unpack(payload)
+        if self.scalars is not None:
+            fields = dict(zip(self.names, self.scalars(t)))
+        else:
+            fields = {name: t[tip] if not n else list(t[tip:tip + n])
+                      for name, (tip, n) in zip(self.names, self.plan)}
+        for c in self.chars:  # as pymavlink's decode and the class's __init__ leave a char[N]
+            raw = fields[c].rstrip(_NUL)
+            fields[f"_{c}_raw"] = raw
+            fields[c] = raw.split(_NUL, 1)[0].decode("ascii", errors="replace")
+        msg = self.cls.__new__(self.cls)
+        fields.update(self.common)
+        fields["_signed"] = signed
+        fields["_link_id"] = msgbuf[-13] if signed else None
+        fields["_msgbuf"] = msgbuf
+        fields["_payload"] = msgbuf[6:-(2 + sig_len)]  # pymavlink's slice, kept as it is
+        fields["_crc"] = int.from_bytes(msgbuf[HEADER_LEN + mlen:HEADER_LEN + mlen + 2], "little")
+        fields["_header"] = mavlink.MAVLink_header(self.cls.id, flags, compat, mlen, seq, src,
+                                                   comp)
+        msg.__dict__ = fields
+        return msg
+
+
+_READERS = {cls.id: _Reader(cls) for cls in STEP_MESSAGES}
+
+
+def parse_buffer(mav, data: bytes) -> list | None:
+    """``mav.parse_buffer(data)``: the same messages (None for none), the same exception, and the
+    same state of ``mav`` after it."""
+    if mav.buf or mav.callback is not None or mavlink.MAVLINK_IGNORE_CRC:
+        return mav.parse_buffer(data)
+    out = []
+    i, n = 0, len(data)
+    signing = mav.signing
+    while n - i >= HEADER_LEN + 2 and data[i] == MAGIC:
+        mlen, flags = data[i + 1], data[i + 2]
+        reader = _READERS.get(data[i + 7] | data[i + 8] << 8 | data[i + 9] << 16)
+        if reader is None or flags & ~SIGNED or mlen > reader.size:
+            break
+        signed = flags & SIGNED
+        sig_len = SIGNATURE_LEN if signed else 0
+        end = i + HEADER_LEN + mlen + 2 + sig_len
+        body = i + HEADER_LEN + mlen
+        if end > n or (_crc(data[i + 1:body] + reader.crc_extra)
+                       != data[body] | data[body + 1] << 8):
+            break
+        if (signing.secret_key is None) == bool(signed):  # signed without a key, or unsigned
+            break  # with one
+        msgbuf = bytearray(data[i:end])
+        src, comp = data[i + 5], data[i + 6]
+        sig_ok = False
+        if signed:
+            signing.sig_count += 1
+            sig_ok = mav.check_signature(msgbuf, src, comp)
+            if sig_ok:
+                signing.goodsig_count += 1
+            elif not _accepted_unsigned(mav, reader.cls.id):
+                if not mav.robust_parsing:  # raised, the rest left unread, as pymavlink does
+                    _parsed(mav, n, len(out))
+                    mav.buf = bytearray(data[end:])
+                    raise mavlink.MAVError("Invalid signature")
+                mav.total_receive_errors += 1
+                out.append(mavlink.MAVLink_bad_data(msgbuf, "Invalid signature"))
+                i = end
+                continue
+        out.append(reader.message(msgbuf, mlen, flags, data[i + 3], data[i + 4], src, comp,
+                                  sig_len, sig_ok))
+        i = end
+    _parsed(mav, i, len(out))
+    if i == n:
+        return out or None
+    rest = mav.parse_buffer(data[i:] if i else data)
+    return out + rest if rest else out or None
+
+
+def _parsed(mav, n_bytes: int, n_messages: int) -> None:
+    """The counters and parser state pymavlink leaves after whole frames (none if no byte)."""
+    if n_bytes:
+        mav.total_bytes_received += n_bytes
+        mav.total_packets_received += n_messages
+        mav.expected_length = HEADER_LEN + 2
+        mav.have_prefix_error = False
+
+
+def _accepted_unsigned(mav, msgid: int) -> bool:
+    """pymavlink's decode after check_signature refused a signature: the message is taken as
+    unsigned if allow_unsigned_callback says so, else refused; counted either way."""
+    signing = mav.signing
+    signing.badsig_count += 1
+    callback = signing.allow_unsigned_callback
+    if callback is None:
+        return False
+    if callback(mav, msgid):
+        signing.unsigned_count += 1
+        return True
+    signing.reject_count += 1
+    return False
