@@ -22,6 +22,7 @@ Every refusal is counted in ``rejected`` by reason.
 from __future__ import annotations
 
 from mavhil import mavlink
+from mavhil.codec import Packer, parse_buffer
 from mavhil.contract import (
     ARMED_MODE,
     DEBUG_ARRAY_LEN,
@@ -43,6 +44,8 @@ from .mixer import Mixer
 from .signals import Wrench
 
 IMPL = "python"  # this autopilot, in the identity STATUSTEXT
+DEBUG_ARRAY = Packer(mavlink.MAVLink_debug_float_array_message)
+ACTUATOR_CONTROLS = Packer(mavlink.MAVLink_hil_actuator_controls_message)
 
 
 class Endpoint:
@@ -71,14 +74,10 @@ class Endpoint:
         self.last_usec = -1  # time_usec of the last HIL_SENSOR answered
         self.last_answer = b""
         self.last_heartbeat_seen = False
-        # The answer's message objects, refilled and packed each step (building new ones costs a
-        # third of the packing): the internals in arrays of 58, then HIL_ACTUATOR_CONTROLS.
-        name = self.fcs.name.encode()[:DEBUG_NAME_LEN]
+        # The answer: the internals in arrays of 58, unused slots NaN, then HIL_ACTUATOR_CONTROLS.
+        self.debug_name = self.fcs.name.encode()[:DEBUG_NAME_LEN]
         n_arrays = -(-len(self.internals) // DEBUG_ARRAY_LEN) if self.internals else 0
-        self.debug_arrays = [mavlink.MAVLink_debug_float_array_message(
-            0, name, k, [NO_SIGNAL] * DEBUG_ARRAY_LEN) for k in range(n_arrays)]
-        self.answer = mavlink.MAVLink_hil_actuator_controls_message(0, self.controls, 0,
-                                                                    LOCKSTEP)
+        self.debug_data = [[NO_SIGNAL] * DEBUG_ARRAY_LEN for _ in range(n_arrays)]
 
     def heartbeat(self) -> bytes:
         return frame(self.mav.heartbeat_encode(
@@ -89,7 +88,7 @@ class Endpoint:
     def receive(self, data: bytes) -> bytes:
         """Consume bytes from the link; return the bytes to send back (possibly empty)."""
         try:
-            msgs = self.mav.parse_buffer(data)
+            msgs = parse_buffer(self.mav, data)
         except Exception:  # a corrupt frame that slipped past robust parsing: drop the buffer
             self._reject("bad_frames")
             return b""
@@ -221,14 +220,11 @@ class Endpoint:
         if self.internals:
             self.fcs.internal_values(self.internals)
             vals = self.internals
-            for k, msg in enumerate(self.debug_arrays):
+            for k, data in enumerate(self.debug_data):
                 chunk = vals[k * DEBUG_ARRAY_LEN:(k + 1) * DEBUG_ARRAY_LEN]
-                msg.data[:len(chunk)] = chunk
-                msg.time_usec = time_usec
-                out.append(frame(msg, self.mav))
+                data[:len(chunk)] = chunk
+                out.append(DEBUG_ARRAY.pack(self.mav, time_usec, self.debug_name, k, data))
         w = self.wrench
         c[4], c[5], c[6], c[7] = w.u_z, w.u_phi, w.u_theta, w.u_psi
-        ans = self.answer
-        ans.time_usec, ans.mode = time_usec, mode
-        out.append(frame(ans, self.mav))
+        out.append(ACTUATOR_CONTROLS.pack(self.mav, time_usec, c, mode, LOCKSTEP))
         return b"".join(out)

@@ -1,5 +1,6 @@
 """The host's half of the link contract (mavhil): measurements and reference to MAVLink bytes.
-Every byte goes through pymavlink (MAVLink 2, common dialect).
+MAVLink 2, common dialect: the step's messages through mavhil.codec (pymavlink's bytes at the
+cost of their packing), the rest through pymavlink.
 
 Per control step the host sends, in one write: HIL_GPS, HIL_STATE_QUATERNION,
 SET_POSITION_TARGET_LOCAL_NED, then HIL_SENSOR, whose arrival makes the controller run (as
@@ -10,6 +11,7 @@ HIL_ACTUATOR_CONTROLS, echoing HIL_SENSOR's time_usec.
 from __future__ import annotations
 
 from mavhil import mavlink
+from mavhil.codec import Packer
 from mavhil.contract import (
     FIELDS_ALL,
     FW_COMPID,
@@ -20,21 +22,18 @@ from mavhil.contract import (
 )
 from mavhil.framing import frame
 
+GPS = Packer(mavlink.MAVLink_hil_gps_message)
+STATE = Packer(mavlink.MAVLink_hil_state_quaternion_message)
+TARGET = Packer(mavlink.MAVLink_set_position_target_local_ned_message)
+SENSOR = Packer(mavlink.MAVLink_hil_sensor_message)
+FIX_3D, EPH, EPV, COG_UNKNOWN, SATELLITES = 3, 100, 100, 65535, 12  # HIL_GPS's constant fields
+
 
 class HostEncoder:
-    """Builds the host's messages; one MAVLink object keeps the sequence numbers. Each step refills
-    one message object per type and packs it: building a new one costs a third of the packing."""
+    """Builds the host's messages; one MAVLink object keeps the sequence numbers."""
 
     def __init__(self) -> None:
         self.mav = mavlink.MAVLink(None, srcSystem=HOST_SYSID, srcComponent=HOST_COMPID)
-        self.gps = mavlink.MAVLink_hil_gps_message(0, 3, 0, 0, 0, 100, 100, 0, 0, 0, 0, 65535, 12)
-        self.state = mavlink.MAVLink_hil_state_quaternion_message(
-            0, (1.0, 0.0, 0.0, 0.0), 0.0, 0.0, 0.0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
-        self.target = mavlink.MAVLink_set_position_target_local_ned_message(
-            0, FW_SYSID, FW_COMPID, mavlink.MAV_FRAME_LOCAL_NED, TARGET_TYPEMASK,
-            0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        self.sensor = mavlink.MAVLink_hil_sensor_message(
-            0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, FIELDS_ALL, 0)
 
     def heartbeat(self) -> bytes:
         return frame(self.mav.heartbeat_encode(mavlink.MAV_TYPE_GENERIC,
@@ -55,32 +54,20 @@ class HostEncoder:
         alt_mm = int(round(alt * 1000))
         v = m.velocity
         vn, ve, vd = _cm(v[0]), _cm(v[1]), _cm(v[2])
-        gps = self.gps
-        gps.time_usec, gps.lat, gps.lon, gps.alt = time_usec, lat_e7, lon_e7, alt_mm
-        gps.vel = int(round((v[0] * v[0] + v[1] * v[1]) ** 0.5 * 100))
-        gps.vn, gps.ve, gps.vd = vn, ve, vd
-        st = self.state
-        w = m.gyro_true
-        st.time_usec, st.attitude_quaternion = time_usec, m.quaternion
-        st.rollspeed, st.pitchspeed, st.yawspeed = w[0], w[1], w[2]
-        st.lat, st.lon, st.alt = lat_e7, lon_e7, alt_mm
-        st.vx, st.vy, st.vz = vn, ve, vd
-        st.xacc, st.yacc, st.zacc = _mg(m.accel[0]), _mg(m.accel[1]), _mg(m.accel[2])
-        tg = self.target
-        tg.time_boot_ms = (time_usec // 1000) & 0xFFFFFFFF
-        tg.x, tg.y, tg.z = ref_pos[0], ref_pos[1], ref_pos[2]
-        tg.vx, tg.vy, tg.vz = ref_vel[0], ref_vel[1], ref_vel[2]
-        tg.afx, tg.afy, tg.afz = ref_acc[0], ref_acc[1], ref_acc[2]
-        tg.yaw, tg.yaw_rate = ref_yaw, ref_yaw_rate
-        se = self.sensor
-        a, g, b = m.accel, m.gyro, m.mag
-        se.time_usec = time_usec
-        se.xacc, se.yacc, se.zacc = a[0], a[1], a[2]
-        se.xgyro, se.ygyro, se.zgyro = g[0], g[1], g[2]
-        se.xmag, se.ymag, se.zmag = b[0], b[1], b[2]
-        se.abs_pressure, se.pressure_alt, se.temperature = (m.pressure_hpa, m.pressure_alt,
-                                                            m.temperature)
-        return [frame(gps, mav), frame(st, mav), frame(tg, mav), frame(se, mav)]
+        w, a, g, b = m.gyro_true, m.accel, m.gyro, m.mag
+        return [
+            GPS.pack(mav, time_usec, FIX_3D, lat_e7, lon_e7, alt_mm, EPH, EPV,
+                     int(round((v[0] * v[0] + v[1] * v[1]) ** 0.5 * 100)), vn, ve, vd,
+                     COG_UNKNOWN, SATELLITES, 0, 0),
+            STATE.pack(mav, time_usec, m.quaternion, w[0], w[1], w[2], lat_e7, lon_e7, alt_mm,
+                       vn, ve, vd, 0, 0, _mg(a[0]), _mg(a[1]), _mg(a[2])),
+            TARGET.pack(mav, (time_usec // 1000) & 0xFFFFFFFF, FW_SYSID, FW_COMPID,
+                        mavlink.MAV_FRAME_LOCAL_NED, TARGET_TYPEMASK, ref_pos[0], ref_pos[1],
+                        ref_pos[2], ref_vel[0], ref_vel[1], ref_vel[2], ref_acc[0], ref_acc[1],
+                        ref_acc[2], ref_yaw, ref_yaw_rate),
+            SENSOR.pack(mav, time_usec, a[0], a[1], a[2], g[0], g[1], g[2], b[0], b[1], b[2],
+                        m.pressure_hpa, 0.0, m.pressure_alt, m.temperature, FIELDS_ALL, 0),
+        ]
 
 
 def _cm(v: float) -> int:

@@ -27,6 +27,7 @@ import time
 from dataclasses import dataclass
 
 from mavhil import mavlink
+from mavhil.codec import parse_buffer
 from mavhil.contract import FW_COMPID, FW_SYSID, HANDSHAKE_RESEND_S, HEARTBEAT_PERIOD_S
 from mavhil.framing import drop_partial, frame, refusal, repack
 from mavhil.params import (
@@ -219,7 +220,7 @@ class HostSession:
             return []
         self.bytes_in += len(data)
         try:
-            msgs = self.mav.parse_buffer(data)
+            msgs = parse_buffer(self.mav, data)
         except Exception:  # pymavlink raised on a frame robust parsing let through
             self._reject("bad_frames")
             return []
