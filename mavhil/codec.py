@@ -162,6 +162,9 @@ def parse_buffer(mav, data: bytes) -> list | None:
     same state of ``mav`` after it."""
     if mav.buf or mav.callback is not None or mavlink.MAVLINK_IGNORE_CRC:
         return mav.parse_buffer(data)
+    if not data:  # all pymavlink's parser does with nothing: forget an earlier bad prefix
+        mav.have_prefix_error = False
+        return None
     out = []
     i, n = 0, len(data)
     signing = mav.signing
