@@ -17,6 +17,16 @@ from __future__ import annotations
 import os
 
 os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
 
 __all__ = ["mavlink"]
+
+
+def __getattr__(name: str):
+    """``mavhil.mavlink``, imported when first asked for: a command that never touches a MAVLink
+    byte (``pil-run --help``) does not pay for pymavlink's dialect."""
+    if name == "mavlink":
+        from pymavlink.dialects.v20 import common
+
+        globals()["mavlink"] = common
+        return common
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

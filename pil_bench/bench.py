@@ -27,6 +27,7 @@ from .link import FirmwareSpec, loopback, make_link
 from .link.faults import Faults, FaultyLink
 from .metrics import COLUMNS as METRIC_COLUMNS
 from .metrics import percentiles_chunks, run_metrics_chunks
+from .options import PACES
 from .recorder import Recorder, iter_steps, make_run_dir
 from .rng import stream
 from .scenario import Scenario
@@ -34,8 +35,6 @@ from .sensors import HOME, Sensors
 from .session import HostSession
 from .trajectory import from_config as trajectory_from_config
 from .wind import DrydenWind
-
-PACES = ("lockstep", "realtime")
 
 
 @dataclass
@@ -476,12 +475,13 @@ def _signing_key(path: Path | None) -> bytes | None:
 
 
 def _versions() -> dict:
+    from importlib.metadata import version
+
     import pymavlink
-    import scipy
 
     return {"pil_bench": __version__, "firmware_stub": loopback.version(),
             "python": platform.python_version(), "numpy": np.__version__,
-            "scipy": scipy.__version__,
+            "scipy": version("scipy"),  # without importing scipy, which a run may not need
             "pymavlink": getattr(pymavlink, "__version__", "unknown"),
             "platform": platform.platform()}
 

@@ -18,7 +18,6 @@ from .errors import BenchError, ConfigError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .bench import PACES
     from .link import REGISTRY
     from .link.loopback import controllers as names
 
@@ -35,7 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="named parameter set of the controller (e.g. fcs1: px4, 25hz)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="override one controller parameter (repeatable)")
-    p.add_argument("--pace", choices=PACES, default="lockstep",
+    p.add_argument("--pace", choices=options.PACES, default="lockstep",
                    help="lockstep: wait for every answer (deterministic, as fast as possible); "
                         "realtime: wall-clock period, late answers are misses (default lockstep)")
     p.add_argument("--rate", type=float, default=None,
@@ -140,10 +139,10 @@ def _fault_args(a) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     from rich.console import Console
 
     console = Console(stderr=True)
-    args = build_parser().parse_args(argv)
     try:
         _check_args(args)
         from .bench import RunOptions
@@ -178,12 +177,11 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run_with_progress(sc, opt, console, quiet: bool):
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
     from .bench import run
 
     if quiet:
         return run(sc, opt)
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                   TextColumn("{task.completed}/{task.total} steps"), TimeElapsedColumn(),
                   console=console, transient=False) as bar:

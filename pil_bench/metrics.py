@@ -6,13 +6,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.integrate import trapezoid
-from scipy.signal import butter, csd, filtfilt, welch
+
+# scipy.signal is imported by the functions that filter: a run's figures of merit need none of it.
 
 
 def ise(t: np.ndarray, e: np.ndarray) -> float:
-    """eq. (86): integral of the squared error over the run, trapezoidal rule on the samples."""
-    return float(trapezoid(np.asarray(e, float) ** 2, np.asarray(t, float)))
+    """eq. (86): integral of the squared error over the run, trapezoidal rule on the samples
+    (numpy's trapezoid: scipy.integrate's arithmetic, without importing scipy.integrate)."""
+    return float(np.trapezoid(np.asarray(e, float) ** 2, np.asarray(t, float)))
 
 
 def iadu(u: np.ndarray) -> float:
@@ -23,6 +24,8 @@ def iadu(u: np.ndarray) -> float:
 
 
 def _smooth(u: np.ndarray) -> np.ndarray:
+    from scipy.signal import butter, filtfilt
+
     b, a = butter(2, 0.1)  # cut-off at a tenth of the sampling rate (0.1 of Nyquist = fs/20)
     return filtfilt(b, a, u)
 
@@ -114,6 +117,8 @@ def band_gain(u: np.ndarray, y: np.ndarray, fs: float, bands, nperseg: int = 256
         raise ValueError(f"band_gain needs at least 64 samples, got {u.size}")
     if any(not 0.0 <= lo < hi <= fs / 2 for lo, hi in bands):
         raise ValueError(f"bands must lie in [0, fs/2] = [0, {fs / 2:g}] Hz: {list(bands)}")
+    from scipy.signal import csd, welch
+
     n = min(nperseg, u.size // 4)
     f, puu = welch(u, fs, nperseg=n)
     _, pyy = welch(y, fs, nperseg=n)

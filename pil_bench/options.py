@@ -7,6 +7,8 @@ import argparse
 
 from .errors import ConfigError
 
+PACES = ("lockstep", "realtime")  # bench.run's pacing (docs/link.md, "Pacing")
+
 
 def error(console, text: str) -> None:
     """A refusal or failure for the user: one line, whatever the terminal's width."""

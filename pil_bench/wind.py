@@ -15,7 +15,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg
 
 from .errors import ConfigError
 from .schema import Field, check_field
@@ -98,6 +97,8 @@ def _sigma_u_over_sigma_w(h_ft: float) -> float:
 def _discretise(a0: np.ndarray, b0: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Exact sampling of x' = (a0/T) x + (b0/sqrt T) n over dt = r T, for each r of a batch:
     Phi[k] and the lower Cholesky factor of the discrete noise covariance Qd[k]."""
+    import scipy.linalg  # for gusts only: a run with mean wind alone, or none, never imports it
+
     n = a0.shape[0]
     # Van Loan's block holds expm(-A dt), which grows as e^(dt/T) and cancels Qd away once
     # dt >> T: build a sub-step of at most T, then double it up exactly.
@@ -151,6 +152,8 @@ class DrydenWind:
         self._noise: list[float] = []
         self._next = 0
         if self.gusts:
+            import scipy.linalg
+
             self._filters = self._filter_table()
             # Start in the stationary distribution, so the gusts have their variance from t = 0.
             p0 = scipy.linalg.solve_continuous_lyapunov(A0_VW, -B0_VW @ B0_VW.T)

@@ -9,6 +9,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from pil_bench.bench import RunOptions, run
 from pil_bench.errors import BenchError
@@ -24,6 +26,18 @@ def test_ise_of_known_signals():
     assert ise(t, np.full_like(t, 3.0)) == pytest.approx(18.0)  # 3^2 * 2
     assert ise(t, t) == pytest.approx(8.0 / 3.0, rel=1e-6)  # int_0^2 t^2 dt
     assert ise(t, np.sin(np.pi * t)) == pytest.approx(1.0, rel=1e-6)  # two half periods
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.tuples(st.floats(0.001, 1.0), st.floats(-1e3, 1e3)), min_size=1, max_size=60))
+def test_ise_is_scipys_trapezoid_bit_for_bit(samples):
+    """ise integrates with numpy's trapezoid, so a run never imports scipy.integrate; its numbers
+    are scipy's trapezoid's exactly (run.json's metrics stay those of earlier runs)."""
+    from scipy.integrate import trapezoid
+
+    t = np.cumsum([dt for dt, _ in samples])
+    e = np.array([v for _, v in samples])
+    assert ise(t, e).hex() == float(trapezoid(e ** 2, t)).hex()
 
 
 def test_iadu_of_known_signals():

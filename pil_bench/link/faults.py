@@ -31,12 +31,13 @@ import heapq
 import math
 import time
 from dataclasses import asdict, dataclass
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from ..errors import ConfigError
-from ..rng import stream
 from .base import FirmwareSpec, Link
+
+if TYPE_CHECKING:  # numpy when faults are on, not for FAULT_FIELDS (pil-run --help)
+    import numpy as np
 
 # name: (minimum, maximum, what it is) -- the one table the scenario schema and the CLI share
 FAULT_FIELDS = {
@@ -128,6 +129,8 @@ class _Direction:
             self._schedule(due, held)  # after this unit: same due time, later sequence number
 
     def _corrupt(self, data: bytes) -> bytes:
+        import numpy as np
+
         hit = np.flatnonzero(self.rng.random(len(data)) < self.f.corrupt)
         if hit.size == 0:
             return data
@@ -159,6 +162,8 @@ class FaultyLink(Link):
     """Any Link, with faults. Not in the registry: ``bench.run`` wraps the chosen transport."""
 
     def __init__(self, inner: Link, faults: Faults, seed: int) -> None:
+        from ..rng import stream
+
         self.inner = inner
         self.faults = faults
         self.name = inner.name

@@ -18,7 +18,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import make_interp_spline
 
 from ..schema import Field
 
@@ -102,6 +101,8 @@ class SplineReference:
 
 
 def _interpolate(times: np.ndarray, values, degree: int, ends: str):
+    from scipy.interpolate import make_interp_spline  # the spline kinds only
+
     if ends == "not-a-knot":
         return make_interp_spline(times, values, k=degree, bc_type="not-a-knot")
     n_bc = (degree - 1) // 2
