@@ -1,7 +1,7 @@
 """How fast campaigns fly. Prints figures; asserts nothing.
 
 1. Where one step of an in-process FCS4 flight (scenario 2, 25 Hz) goes, over ``inproc`` (every
-   value as MAVLink bytes through pymavlink) and ``direct`` (the values without the bytes, as
+   value as MAVLink bytes through mavhil.codec) and ``direct`` (the values without the bytes, as
    campaigns fly): the step loop's time per step split among its parts (each timed around its
    call; the rest is the loop's own work).
 2. A campaign of N flights of 60 s of scenario 2 with FCS4 at 25 Hz (``pil-campaign``, lean
@@ -50,12 +50,12 @@ def where_steps_go(repeats: int) -> None:
     import firmware_stub.endpoint as endpoint
     import pil_bench.bench as bench
     import pil_bench.hil as hil
-    import pil_bench.link.direct as direct
+    import pil_bench.link.direct_session as direct
     import pil_bench.recorder as recorder
     import pil_bench.sensors as sensors
     import pil_bench.session as session
     import pil_bench.wind as wind
-    from mavhil import mavlink
+    from mavhil import codec
     from pil_bench.scenario import load_scenario
 
     spent = collections.Counter()
@@ -72,10 +72,11 @@ def where_steps_go(repeats: int) -> None:
                 spent[part] += clock() - t
         setattr(owner, name, wrapper)
 
-    pack, parse = "MAVLink pack (host and autopilot)", "MAVLink parse (host and autopilot)"
+    pack, parse = ("MAVLink pack (host and autopilot, mavhil.codec)",
+                   "MAVLink parse (host and autopilot, mavhil.codec)")
     parts = [(endpoint.Endpoint, "control", "autopilot: FCS4 update, mixer"),
-             (hil, "frame", pack), (endpoint, "frame", pack), (session, "frame", pack),
-             (mavlink.MAVLink, "parse_buffer", parse),
+             (codec.Packer, "pack", pack),
+             (endpoint, "parse_buffer", parse), (session, "parse_buffer", parse),
              (hil.HostEncoder, "fill", "host: fill the messages"),
              (direct, "wire", "direct: fields through their payload structs"),
              (bench.plant, "step", "plant integration"),

@@ -23,6 +23,10 @@ from pil_bench.campaign import doc, draws, spec, table
 from pil_bench.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
+# what a worker and the command need: pil_bench importable (installed, or this tree on the path
+# when the tests run from a checkout, whatever the process's working directory)
+ENV = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT),
+                                                                os.environ.get("PYTHONPATH")])))
 CLI = "import sys; from pil_bench.campaign.cli import main; sys.exit(main(sys.argv[1:]))"
 SMALL = """
 name = "small"
@@ -69,7 +73,7 @@ def _file(tmp_path: Path, samples: int = 2, duration: float = 2.0, extra: str = 
 
 def _cli(*args, timeout: float = 600, **kw) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-c", CLI, *map(str, args)], capture_output=True,
-                          text=True, timeout=timeout, **kw)
+                          text=True, timeout=timeout, env=ENV, **kw)
 
 
 def _rows(folder: Path) -> dict:
@@ -230,7 +234,7 @@ def cluster(tmp_path):
     log = open(tmp_path / "cluster.log", "w")
     procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
                                "--dashboard-address", ":0"],
-                              stdout=log, stderr=log, cwd=tmp_path)]
+                              stdout=log, stderr=log, cwd=tmp_path, env=ENV)]
     address = f"tcp://127.0.0.1:{port}"
     workers = []
     try:
@@ -238,7 +242,7 @@ def cluster(tmp_path):
             workers.append(subprocess.Popen(
                 [dask, "worker", address, "--nthreads", "1", "--host", "127.0.0.1",
                  "--dashboard-address", ":0", "--local-directory", str(tmp_path / "w")],
-                stdout=log, stderr=log, cwd=tmp_path))
+                stdout=log, stderr=log, cwd=tmp_path, env=ENV))
         from distributed import Client
 
         with Client(address, timeout="60s") as client:

@@ -1,6 +1,6 @@
 """The direct link (values without bytes) flies the same flights as inproc, where every value
-crosses as MAVLink bytes through pymavlink: every logged column, internals included, equal bit
-for bit (the timing columns aside: they are wall-clock stamps)."""
+crosses as MAVLink bytes (pymavlink's, through mavhil.codec): every logged column, internals
+included, equal bit for bit (the timing columns aside: they are wall-clock stamps)."""
 
 from __future__ import annotations
 
