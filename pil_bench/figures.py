@@ -33,58 +33,70 @@ def _save(fig, path: Path) -> Path:
 
 
 def _panels(runs: Runs, path: Path, title: str, rows: list, ylabel_unit: str = "",
-            reference: dict | None = None) -> Path | None:
-    """One panel per entry of ``rows`` = [(column, label)]; ``reference`` maps a column to the
-    column drawn dashed beside it (taken from the first run)."""
+            reference: dict | None = None, truth: dict | None = None) -> Path | None:
+    """One row of panels per entry of ``rows`` = [(column, label)], one column per run, the
+    panels of a row on one scale: no run's trace hides another's. ``reference`` maps a column
+    to the column drawn dashed under it, ``truth`` to the true signal drawn under it (grey),
+    each from the same run's columns."""
     present = [(c, lab) for c, lab in rows if any(c in cols for _, cols in runs)]
     if not present:
         return None
-    fig, axes = plt.subplots(len(present), 1, figsize=(8, 1.9 * len(present) + 0.6), sharex=True,
-                             squeeze=False)
-    for ax, (col, lab) in zip(axes[:, 0], present):
-        if reference and col in reference:
-            first = runs[0][1]
-            ref = reference[col]
-            if ref in first:
-                ax.plot(first["t"], first[ref], "k--", lw=1.0, label="reference")
-        for name, cols in runs:
-            if col in cols:
-                ax.plot(cols["t"], cols[col], lw=0.9, label=name)
-        ax.set_ylabel(f"{lab}{ylabel_unit}")
-        ax.grid(alpha=0.3)
-    axes[0, 0].set_title(title)
-    axes[0, 0].legend(loc="upper right", fontsize=7, ncol=4)
-    axes[-1, 0].set_xlabel("t, s")
+    n = len(runs)
+    fig, axes = plt.subplots(len(present), n, figsize=(8 if n == 1 else 3.3 * n + 1.0,
+                                                       1.9 * len(present) + 0.8),
+                             sharex=True, sharey="row", squeeze=False)
+    for j, (name, cols) in enumerate(runs):
+        for i, (col, _) in enumerate(present):
+            ax = axes[i, j]
+            if col not in cols:
+                ax.text(0.5, 0.5, "not logged", ha="center", va="center",
+                        transform=ax.transAxes, fontsize=8, color="0.4")
+                continue
+            for under, style in ((reference, dict(color="k", ls="--", lw=0.9,
+                                                  label="reference")),
+                                 (truth, dict(color="0.55", lw=1.8, label="true"))):
+                if under and col in under and under[col] in cols:
+                    ax.plot(cols["t"], cols[under[col]], **style)
+            ax.plot(cols["t"], cols[col], lw=0.8, color=f"C{j}", label=name)
+            ax.grid(alpha=0.3)
+        for i, (_, lab) in enumerate(present):
+            axes[i, 0].set_ylabel(f"{lab}{ylabel_unit}")
+        axes[0, j].set_title(name, fontsize=9)
+        axes[-1, j].set_xlabel("t, s")
+        if (reference or truth) and axes[0, j].get_legend_handles_labels()[0]:
+            axes[0, j].legend(loc="upper right", fontsize=7)
+    fig.suptitle(title)
     return _save(fig, path)
 
 
 def trajectory_3d(runs: Runs, path: Path, title: str) -> Path:
-    fig = plt.figure(figsize=(7, 6))
-    ax = fig.add_subplot(projection="3d")
-    first = runs[0][1]
-    ax.plot(first["ref_x"], first["ref_y"], first["ref_z"], "k--", lw=1.0, label="reference")
-    for name, c in runs:
-        ax.plot(c["x"], c["y"], c["z"], lw=0.9, label=name)
-    ax.set_xlabel("x (north), m")
-    ax.set_ylabel("y (east), m")
-    ax.set_zlabel("z (altitude), m")
-    ax.set_title(title)
-    ax.legend(fontsize=7)
+    fig = plt.figure(figsize=(4.2 * len(runs) + 0.5, 4.6))
+    for j, (name, c) in enumerate(runs):
+        ax = fig.add_subplot(1, len(runs), j + 1, projection="3d")
+        ax.plot(c["ref_x"], c["ref_y"], c["ref_z"], "k--", lw=0.9, label="reference")
+        ax.plot(c["x"], c["y"], c["z"], lw=0.9, color=f"C{j}", label=name)
+        ax.set_xlabel("x (north), m")
+        ax.set_ylabel("y (east), m")
+        ax.set_zlabel("z (altitude), m")
+        ax.set_title(name, fontsize=9)
+        ax.legend(fontsize=7)
+    fig.suptitle(title)
     return _save(fig, path)
 
 
 def xy_plane(runs: Runs, path: Path, title: str) -> Path:
-    fig, ax = plt.subplots(figsize=(6, 6))
-    first = runs[0][1]
-    ax.plot(first["ref_y"], first["ref_x"], "k--", lw=1.0, label="reference")
-    for name, c in runs:
-        ax.plot(c["y"], c["x"], lw=0.9, label=name)
-    ax.set_xlabel("y (east), m")
-    ax.set_ylabel("x (north), m")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.grid(alpha=0.3)
-    ax.set_title(title)
-    ax.legend(fontsize=7)
+    fig, axes = plt.subplots(1, len(runs), figsize=(4.0 * len(runs) + 0.5, 4.6), sharex=True,
+                             sharey=True, squeeze=False, subplot_kw={"aspect": "equal"})
+    for j, (name, c) in enumerate(runs):
+        ax = axes[0, j]
+        ax.plot(c["ref_y"], c["ref_x"], "k--", lw=0.9, label="reference")
+        ax.plot(c["y"], c["x"], lw=0.9, color=f"C{j}", label=name)
+        ax.set_xlabel("y (east), m")
+        ax.grid(alpha=0.3)
+        ax.set_title(name, fontsize=9)
+        ax.legend(fontsize=7)
+    axes[0, 0].set_ylabel("x (north), m")
+    fig.suptitle(title)
     return _save(fig, path)
 
 
@@ -129,9 +141,12 @@ def disturbances(runs: Runs, path: Path, title: str) -> Path:
                     ("d_psi", "d_psi, N m")])
 
 
-def internals(runs: Runs, path: Path, title: str, prefix: str) -> Path | None:
+def internals(runs: Runs, path: Path, title: str, prefix: str, units: dict | None = None,
+              truth: dict | None = None) -> Path | None:
     """Controller signals whose logged name starts with ``fcs_<prefix>`` (e.g. dhat_, vhat_,
-    td_, smbf_), one panel each."""
+    td_, smbf_), one panel each; ``units`` {signal name: unit} labels them, ``truth`` {signal
+    name: column} names the true signal each estimates, drawn under it where the runs have it.
+    Only the runs that log them are drawn."""
     names = []
     for _, c in runs:
         for col in c:
@@ -139,7 +154,11 @@ def internals(runs: Runs, path: Path, title: str, prefix: str) -> Path | None:
                 names.append(col)
     if not names:
         return None
-    return _panels(runs, path, title, [(n, n[4:]) for n in names])
+    units, truth = units or {}, truth or {}
+    runs = [(name, c) for name, c in runs if any(n in c for n in names)]  # those that log them
+    return _panels(runs, path, title,
+                   [(n, n[4:] + (f", {units[n[4:]]}" if n[4:] in units else "")) for n in names],
+                   truth={n: truth[n[4:]] for n in names if n[4:] in truth})
 
 
 def draw(job: tuple) -> Path | None:

@@ -22,29 +22,57 @@ def iadu(u: np.ndarray) -> float:
     return float(np.abs(np.diff(u)).sum()) if u.size > 1 else 0.0
 
 
+# The chattering criterion (chatter): a period-2 switching is a line at the Nyquist frequency, a
+# sensor's noise passed through a controller's gains a continuum there. A line counts as
+# switching when it stands out of the continuum by LINE_RATIO (the line's power at least the
+# continuum's in its own bin; for white or differenced white noise over 2500 samples the ratio
+# is 1.0 with a standard deviation of 0.15) and is at least SWITCHING_FLOOR of the input's
+# authority: a switch below a thousandth of the range is below what an ESC's command resolves
+# (PX4's PWM: 1 us steps over 1000 us), and the floor makes a near-constant control's verdict
+# defined.
+LINE_RATIO = 2.0
+SWITCHING_FLOOR = 1.0e-3
+CHATTER_SEGMENT = 32  # samples per Welch segment: a bin of fs/32 at the Nyquist frequency
+
+
 def _smooth(u: np.ndarray) -> np.ndarray:
-    b, a = butter(2, 0.1)  # cut-off at a tenth of the sampling rate (0.1 of Nyquist = fs/20)
+    b, a = butter(2, 0.1)  # cut-off at 0.1 of the Nyquist frequency: fs/20 (1.25 Hz at 25 Hz)
     return filtfilt(b, a, u)
 
 
-def chatter_index(u: np.ndarray) -> float:
-    """Total variation of ``u`` over that of the same signal low-passed at a tenth of the
-    sampling rate (2nd-order Butterworth, zero phase): about 1 for a smooth control, large for
-    one that reverses from sample to sample."""
-    u = np.asarray(u, float)
-    if u.size < 30:
-        return float("nan")
-    tv_s = iadu(_smooth(u))
-    return float(iadu(u) / tv_s) if tv_s > 0 else float("inf")
+def chatter(u: np.ndarray, authority: float) -> dict:
+    """The control ``u``'s activity above fs/20 in two parts, each as a fraction of the input's
+    ``authority`` (what the rotors can produce, in u's unit):
 
+    * ``switching``: the amplitude a of a period-2 alternation +-a, the line at the Nyquist
+      frequency of u's Welch power spectrum (Hann segments of CHATTER_SEGMENT samples, linear
+      trend removed), less the continuum there (the mean of the two bins below the line's
+      neighbour, whose leakage it takes; halved, as a one-sided spectrum doubles every bin
+      but the Nyquist one);
+    * ``broadband``: the RMS of the rest of what a 2nd-order Butterworth low-pass at fs/20
+      (zero phase) removes: sensor noise through the gains, or any fast response;
 
-def chatter_amplitude(u: np.ndarray) -> float:
-    """RMS of what the low-pass of chatter_index removes: how large the reversals are, in the
-    control's own unit (the index alone says how many, and is huge for a near-constant u)."""
+    ``line_ratio``: the Nyquist bin's power over the continuum's (about 1 for noise of any
+    smooth spectrum, large for a line); ``chattering``: a line of LINE_RATIO or more, at least
+    SWITCHING_FLOOR of the authority. A constant u has both parts 0, a line ratio of 0, and is
+    not chattering.
+    NaN parts (and not chattering) for a signal too short to have two segments."""
     u = np.asarray(u, float)
-    if u.size < 30:
-        return float("nan")
-    return float(np.sqrt(np.mean(np.square(u - _smooth(u)))))
+    if u.size < 2 * CHATTER_SEGMENT or not np.isfinite(u).all():
+        return {"switching": math.nan, "broadband": math.nan, "line_ratio": math.nan,
+                "chattering": False}
+    if not np.ptp(u) > 0.0:  # constant: nothing moves, nothing switches
+        return {"switching": 0.0, "broadband": 0.0, "line_ratio": 0.0, "chattering": False}
+    _, p = welch(u, 1.0, window="hann", nperseg=CHATTER_SEGMENT, detrend="linear",
+                 scaling="spectrum")
+    line, continuum = float(p[-1]), float(np.mean(p[-4:-2])) / 2.0
+    switching = math.sqrt(max(0.0, line - continuum))
+    above = float(np.mean(np.square(u - _smooth(u))))
+    broadband = math.sqrt(max(0.0, above - switching ** 2))
+    ratio = line / continuum if continuum > 0 else (math.inf if line > 0 else 0.0)
+    switching, broadband = switching / authority, broadband / authority
+    return {"switching": switching, "broadband": broadband, "line_ratio": ratio,
+            "chattering": bool(ratio >= LINE_RATIO and switching >= SWITCHING_FLOOR)}
 
 
 def percentiles(x: np.ndarray, qs=(50, 99)) -> dict[str, float]:

@@ -81,6 +81,11 @@ def _parser(names: list[str]) -> argparse.ArgumentParser:
     p.add_argument("--nominal", action="store_true",
                    help="switch off every disturbance, uncertainty and sensor error")
     options.add_set_option(p)
+    p.add_argument("--no-paper-sets", action="store_true",
+                   help="at the paper's rate (25 Hz), do not also fly FCS1 and FCS4 with the "
+                        "paper's own gains (PX4's defaults, section 4.2's) where other sets are "
+                        "flown (by default they are, into paper-sets/, and the report judges the "
+                        "claims with them too: the paper's literal claim)")
     p.add_argument("--no-explain", action="store_true",
                    help="where a claim about FCS4 is not held, do not fly it (and those the "
                         "claim compares it with) again with each source of error off in turn "
@@ -158,7 +163,7 @@ def compare_main(argv: list[str] | None = None) -> int:
 
         def fly(f: plan.Flight):
             """Start one flight of the plan; its future gives (run folder, status, reason)."""
-            pset = sets.get((f.controller, f.rate), sets.get((f.controller, None)))
+            pset = f.param_set
             sc = f.scenario
             label = (f"{sc.name} at {f.rate * f.step:g} Hz: flying {f.controller} "
                      f"({pset or 'default'})" + (f" {sc.variant}" if sc.variant else "")
@@ -170,17 +175,19 @@ def compare_main(argv: list[str] | None = None) -> int:
                 out=folder / f.folder))
 
         try:
-            groups = plan.comparison(scenarios, rates, controllers, seeds)
+            groups = plan.comparison(scenarios, rates, controllers, seeds, sets,
+                                     not a.no_paper_sets)
             # every group's flights at every seed first, so that all --jobs have work; a
             # group's flights beside it once its first seed is on disk; folders in this order
-            started = [([fly(f) for f in g.main], [fly(f) for f in g.more_seeds])
-                       for g in groups]
+            started = [[fly(f) for f in flights_] for g in groups
+                       for flights_ in (g.main, g.paper_main, g.more_seeds, g.paper_more)]
             beside = []
-            for g, (main, _) in zip(groups, started):
+            for g, main in zip(groups, started[::4]):
                 flown = [] if a.no_explain else [load_run(flights.result(f)) for f in main]
                 beside.append([fly(f) for f in plan.explain(g, flown, a.nominal)])
-            dirs = [flights.result(f) for (main, more), extra in zip(started, beside)
-                    for f in main + extra + more]
+            dirs = [flights.result(f) for i, extra in enumerate(beside)
+                    for f in started[4 * i] + started[4 * i + 1] + extra
+                    + started[4 * i + 2] + started[4 * i + 3]]
             report = build_report(dirs, folder, "pil-bench comparison: " + ", ".join(
                 s.name for s in scenarios), pool)
         except KeyboardInterrupt:

@@ -15,16 +15,12 @@ import numpy as np
 
 from ... import plant
 from ...errors import BenchError
-from ...metrics import WRENCH, band_gain, chatter_amplitude, chatter_index, iadu, ise, wrench
+from ...metrics import WRENCH, band_gain, chatter, iadu, ise, wrench
 from ...runs import RunData, finer, scaling
 from . import paper, plan, theory
 
 AXES = ("x", "y", "z")
 EXPLAIN_AXES = ("x", "y")  # the axes of the acceptance: the proposed one smallest on x and y
-# A control is called chattering when its total variation is more than twice that of the same
-# signal low-passed at a tenth of the sampling rate (metrics.chatter_index): a smooth one scores
-# about 1.
-CHATTER_LIMIT = 2.0
 # Sources whose signal the rows log per position axis, so that the report can measure how each
 # controller passes it to the vehicle: source -> (unit of the gain, columns).
 SOURCE_SIGNALS = {"sensors.position": ("m per m", {"x": "pos_err_x", "y": "pos_err_y"}),
@@ -46,12 +42,27 @@ def authority(r: RunData) -> dict:
     return dict(zip(WRENCH, plant.authority(p)))
 
 
-def activity(r: RunData) -> tuple[dict, dict, dict]:
-    """Per input of one run: IADU (eq. 87), chatter index, chatter amplitude (% of authority)."""
+def activity(r: RunData) -> tuple[dict, dict]:
+    """Per input of one run: IADU (eq. 87), and its chattering in two parts (metrics.chatter:
+    the period-2 switching and the broadband rest, as fractions of the input's authority, and
+    the verdict)."""
     full = authority(r)
     u = {k: wrench(r.cols, k) for k in WRENCH}
-    return ({k: iadu(u[k]) for k in WRENCH}, {k: chatter_index(u[k]) for k in WRENCH},
-            {k: 100.0 * chatter_amplitude(u[k]) / full[k] for k in WRENCH})
+    return {k: iadu(u[k]) for k in WRENCH}, {k: chatter(u[k], full[k]) for k in WRENCH}
+
+
+def chattering_on(parts: dict) -> list[str]:
+    """The inputs whose control chatters, of one run's chatter parts (activity)."""
+    return [u for u in WRENCH if parts[u]["chattering"]]
+
+
+def worst_switching(parts: dict) -> str:
+    """The input with the largest period-2 switching, of one run's chatter parts."""
+    return max(WRENCH, key=lambda u: _or_zero(parts[u]["switching"]))
+
+
+def _or_zero(v: float) -> float:
+    return v if math.isfinite(v) else 0.0
 
 
 def ise_gap(by: dict) -> list[str]:
@@ -109,10 +120,10 @@ def beside(r: RunData) -> dict:
 
 def group(runs: list[RunData], variants: list[RunData] = (), seeds: dict | None = None,
           aside: list[RunData] = ()) -> dict:
-    """One (scenario, rate) group judged: ``variants`` are its flights beside the comparison
-    at the seed of its tables (plan.explain), ``seeds`` the same controllers flown at other
-    seeds too ({seed: runs}, this group's seed first), ``aside`` its flights beside it at
-    other seeds, left out."""
+    """One comparison judged: ``runs``, a scenario at a rate with one parameter set per
+    controller; ``variants`` its flights beside it at the seed of its tables (plan.explain),
+    ``seeds`` the same controllers flown at other seeds too ({seed: runs}, this group's seed
+    first), ``aside`` its flights beside it at other seeds, left out."""
     by = {r.controller: r for r in runs}
     order = _order(by)
     sc, rate, first = runs[0].scenario, runs[0].rate, runs[0].seed
@@ -120,27 +131,29 @@ def group(runs: list[RunData], variants: list[RunData] = (), seeds: dict | None 
     flown = {c: by[c].completed for c in order}
     best = {a: min((c for c in order if flown[c]), key=lambda c: by[c].ise.get(a, math.inf),
                    default=None) for a in AXES}
-    iadu_of, chatter, amplitude = {}, {}, {}
+    iadu_of, chatter_of = {}, {}
     for c in order:
-        iadu_of[c], chatter[c], amplitude[c] = activity(by[c])
+        iadu_of[c], chatter_of[c] = activity(by[c])
     duration = {c: float(by[c].cols["t"][-1] - by[c].cols["t"][0]) for c in order}
-    held, evidence = claims(order, by, flown, iadu_of, chatter)
+    held, evidence = claims(sc, order, by, flown, iadu_of, chatter_of)
     over = over_seeds(seeds, held) if seeds and len(seeds) > 1 else {}
     me = paper.proposed()
     explained = explain(runs, list(variants)) if variants and me in by else {}
     bounds = {c: theory.settling_bounds(by[c].params) for c in order if c == me}
+    sets = {c: by[c].param_set for c in order}
+    own = paper.paper_sets()
     return {"scenario": sc, "rate_hz": rate, "claims": held,
-            "param_sets": {c: by[c].param_set for c in order},
-            "iadu": iadu_of, "chatter": chatter, "chatter_amplitude_pct": amplitude,
+            "param_sets": sets,
+            # whether each controller the paper gives gains for flies them here
+            "paper_sets": {c: sets[c] == own[c] for c in order if c in own},
+            "iadu": iadu_of, "chatter": chatter_of,
             "ise": {c: by[c].ise for c in order},
             "with_sources_off": explained, "over_seeds": over,
             # what the report shows beside them
             "seed": runs[0].seed, "seeds_flown": len(seeds or {}),
             "beside": [json.loads(t) for t in dict.fromkeys(
                 json.dumps(beside(r), sort_keys=True) for r in runs if r.extra)],
-            "runs": {c: {"param_set": by[c].param_set, "status": by[c].status,
-                         "reason": by[c].info.get("reason", ""), "folder": by[c].dir.name}
-                     for c in order},
+            "runs": {c: flight(by[c]) for c in order},
             "best_ise": best,
             "iadu_per_s": {c: {u: iadu_of[c][u] / duration[c] if duration[c] > 0 else math.nan
                                for u in WRENCH} for c in order},
@@ -154,8 +167,44 @@ def group(runs: list[RunData], variants: list[RunData] = (), seeds: dict | None 
                        + [r.dir.name for r in list(variants) + list(aside)]}
 
 
-def claims(order, by, flown, iadu_of, chatter) -> tuple[dict, dict]:
-    """Each of the paper's claims this group can judge: held or not, and the numbers."""
+def flight(r: RunData) -> dict:
+    """How one flight was flown, as its run.json says: what the report states of every flight."""
+    link = r.info.get("link", {})
+    return {"controller": r.controller, "param_set": r.param_set, "overrides": r.overrides,
+            "variant": r.variant, "seed": r.seed, "link": link.get("transport"),
+            "pace": link.get("pace"), "rate_hz": r.rate, "status": r.status,
+            "reason": r.info.get("reason", ""), "folder": r.dir.name}
+
+
+def split_sets(runs: list[RunData]) -> list[tuple[str | None, list[RunData]]]:
+    """One (scenario, rate) bucket's runs as comparisons with one parameter set per controller:
+    [(None, runs)] when each controller flew one set; else the sets flown beside the paper's own
+    (None) and the paper's own sets (``"paper"``, paper.paper_sets), each with every controller
+    that flew one set only. A controller flown with two sets neither of which is the paper's,
+    or with three, is an error: the report could not tell the comparisons apart."""
+    sets: dict[str, list] = {}
+    for r in runs:
+        got = sets.setdefault(r.controller, [])
+        if r.param_set not in got:
+            got.append(r.param_set)
+    twice = {c: s for c, s in sets.items() if len(s) > 1}
+    if not twice:
+        return [(None, runs)]
+    own = paper.paper_sets()
+    for c, s in twice.items():
+        if len(s) > 2 or own.get(c) not in s:
+            raise BenchError(f"{runs[0].scenario} at {runs[0].rate:g} Hz: {c} flown with the "
+                             f"sets {', '.join(map(str, s))}; the report sets one set beside "
+                             f"the paper's own ({own.get(c, 'none for ' + c)}) at most")
+    return [(None, [r for r in runs if r.controller not in twice
+                    or r.param_set != own[r.controller]]),
+            ("paper", [r for r in runs if r.controller not in twice
+                       or r.param_set == own[r.controller]])]
+
+
+def claims(scenario, order, by, flown, iadu_of, chatter_of) -> tuple[dict, dict]:
+    """Each of the paper's claims this group can judge: held or not, and the numbers; each
+    judged outside the scenarios the paper makes it for says so (``extension``)."""
     held, evidence = {}, {}
     for key, claim in paper.claims().items():
         kind = claim["kind"]
@@ -178,12 +227,18 @@ def claims(order, by, flown, iadu_of, chatter) -> tuple[dict, dict]:
                          and iadu_ordered(iadu_of, u, claim["order"]))
             evidence[key] = {"values": {c: iadu_of[c][u] for c in claim["order"]}}
         elif kind == "free_of_chattering" and claim["who"] in order:
-            ch = chatter[claim["who"]]
-            held[key] = flown[claim["who"]] and all(x < CHATTER_LIMIT for x in ch.values())
-            evidence[key] = {"worst": max(ch, key=lambda u: ch[u])}
+            on = chattering_on(chatter_of[claim["who"]])
+            held[key] = flown[claim["who"]] and not on
+            evidence[key] = {"chattering_on": on,
+                             "worst": worst_switching(chatter_of[claim["who"]])}
         elif kind == "chatters" and claim["who"] in order:
-            held[key] = max(chatter[claim["who"]].values()) >= CHATTER_LIMIT
-            evidence[key] = {}
+            on = chattering_on(chatter_of[claim["who"]])
+            held[key] = bool(on)
+            evidence[key] = {"chattering_on": on,
+                             "worst": worst_switching(chatter_of[claim["who"]])}
+        else:
+            continue
+        evidence[key]["extension"] = paper.extension(claim, scenario)
     return held, evidence
 
 
@@ -204,8 +259,8 @@ def over_seeds(seeds: dict, judged_first: dict | None = None) -> dict:
             judged[s] = judged_first
         else:
             act = {c: activity(by[c]) for c in order}
-            judged[s] = claims(order, by, flown, {c: act[c][0] for c in order},
-                               {c: act[c][1] for c in order})[0]
+            judged[s] = claims(runs[0].scenario, order, by, flown,
+                               {c: act[c][0] for c in order}, {c: act[c][1] for c in order})[0]
         for c in order:
             ise_of.setdefault(c, {a: [] for a in AXES})
             for a in AXES:
@@ -308,8 +363,7 @@ def explain(runs: list[RunData], variants: list[RunData]) -> dict:
         rows_by.setdefault(v.variant, {})[v.controller] = v
     order = [None] + [k for k in rows_by if k not in (None, "nominal")] \
         + (["nominal"] if "nominal" in rows_by else [])
-    flown = [c for c in [me] + _order(c for c in main if c != me)
-             if c in main and any(v.controller == c for v in variants)]
+    flown = [c for c in _order(main) if any(v.controller == c for v in variants)]
     act = {k: {c: activity(rows_by[k][c]) for c in flown if c in rows_by[k]} for k in order}
     data: dict = {"flown_again": flown, "variants": [str(k) for k in order],
                   "not_completed": {str(k): {c: rows_by[k][c].status for c in flown
@@ -317,8 +371,8 @@ def explain(runs: list[RunData], variants: list[RunData]) -> dict:
                                     for k in order}}
     rivals = [c for c in ise_gap(main) if c in flown]
     if rivals and me in flown:
-        data.update(_explain_ise(main, rows_by, order, [me] + rivals))
-        data.update(_explain_paths(main, rows_by, [me] + rivals))
+        data.update(_explain_ise(main, rows_by, order, _order([me] + rivals)))
+        data.update(_explain_paths(main, rows_by, _order([me] + rivals)))
 
     def beaten_by(flights):  # who beat the proposed one on x or y and was flown again
         if not any(v.controller == me for v in flights):
@@ -344,16 +398,13 @@ def explain(runs: list[RunData], variants: list[RunData]) -> dict:
             data["iadu_most"] = (str(most) if most is not None
                                  and len(held[most]) > len(held[None]) else None)
     chat = {k: act[k][me][1] for k in order if me in act[k]}
-    amp = {k: act[k][me][2] for k in order if me in act[k]}
-    if None in chat and any(not x < CHATTER_LIMIT for x in chat[None].values()):
-        worst = {k: max(chat[k], key=chat[k].get) for k in chat}
-        singles = {k: chat[k][worst[k]] for k in chat if k not in (None, "nominal")}
+    if len(chat) > 1:  # the proposed one flown again: its chattering, both parts, row by row
+        on = {k: chattering_on(chat[k]) for k in chat}
         data["fcs4_chatter"] = {str(k): chat[k] for k in chat}
-        data["fcs4_chatter_amplitude"] = {str(k): amp[k] for k in chat}
-        data["chatter_worst"] = {str(k): worst[k] for k in chat}
-        data["chatter_falls_most"] = str(min(singles, key=singles.get)) if singles else None
-        data["chatter_nominal_free"] = (chat["nominal"][worst["nominal"]] < CHATTER_LIMIT
-                                        if "nominal" in chat else None)
+        data["chatter_on"] = {str(k): on[k] for k in chat}
+        # the single sources whose removal stops every input that chatters as flown
+        data["chatter_stops_with"] = [str(k) for k in chat if k not in (None, "nominal")
+                                      and on[None] and not on[k]]
     return data
 
 
@@ -401,7 +452,8 @@ def _explain_ise(main, rows_by, order, who) -> dict:
                 verdict["cause"] = closes
             elif rn >= 1.1:
                 verdict["cause"] = "gains"
-                decay = theory.attitude_decay(theory.settling_bounds(main[who[0]].params))
+                me = paper.proposed()
+                decay = theory.attitude_decay(theory.settling_bounds(main[me].params))
                 if decay is not None:
                     verdict["attitude_decay_s"] = decay
             else:
@@ -469,7 +521,8 @@ def _against_best(cell: dict, rivals: list[str]) -> tuple[dict, dict]:
     """One row of flights ({controller: run}; a run that did not complete has no ISE): the ISE
     of the proposed one and the ``rivals``, and per axis its ISE over the best rival's."""
     me = paper.proposed()
-    ise_of = {c: cell[c].ise if cell[c].completed else {} for c in [me] + rivals if c in cell}
+    ise_of = {c: cell[c].ise if cell[c].completed else {} for c in _order([me] + rivals)
+              if c in cell}
     ratio = {}
     for a in EXPLAIN_AXES:
         best = min((ise_of[c].get(a, math.inf) for c in rivals if c in ise_of), default=math.inf)

@@ -21,6 +21,23 @@ def proposed() -> str:
     return data()["proposed"]
 
 
+def rate() -> float:
+    """The paper's control rate, Hz (its fixed step, section 4.2)."""
+    return float(data()["rate_hz"])
+
+
+def paper_sets() -> dict[str, str]:
+    """{controller: parameter set} of the controllers whose gains are the paper's own."""
+    return dict(data()["paper_sets"])
+
+
+def extension(claim: dict, scenario: str) -> str | None:
+    """Why ``claim`` judged in ``scenario`` is the bench's extension, not the paper's claim;
+    None where the paper makes it."""
+    scope = claim.get("scenarios")
+    return None if scope is None or scenario in scope else claim["extension"]
+
+
 def label(controller: str) -> str:
     return data()["labels"].get(controller, controller)
 

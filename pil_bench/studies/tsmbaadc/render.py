@@ -3,12 +3,12 @@ here, every number in it is the data's."""
 
 from __future__ import annotations
 
-from ...metrics import WRENCH
+from ...metrics import LINE_RATIO, SWITCHING_FLOOR, WRENCH
 from ...report import markdown_table
 from ...runs import finer, scaling, sources_off
 from ...scenario import SOURCES
 from . import paper, plan, theory
-from .judge import AXES, CHATTER_LIMIT, EXPLAIN_AXES, PATH_BANDS
+from .judge import AXES, EXPLAIN_AXES, PATH_BANDS
 
 # Why our figure is more than judge.BEYOND times the paper's, by judge.beyond_paper's keys.
 BEYOND_REASONS = {
@@ -89,19 +89,47 @@ def report(tables: dict, title: str, folders: list[str]) -> str:
              + [f"<details><summary>{len(folders)} run folders</summary>", "",
                 ", ".join(f"`{name}`" for name in folders), "", "</details>", ""])
     for tag, g in tables.items():
-        parts += [group(g), "### Figures\n"] + [f"![{name.rsplit('.', 1)[0]}](figures-{tag}/"
-                                                 f"{name})\n" for name in g["figures"]]
+        parts += [group(g), flights(g), "### Figures\n"] + [
+            f"![{name.rsplit('.', 1)[0]}](figures-{tag}/{name})\n" for name in g["figures"]]
     return "\n".join(parts) + "\n"
 
 
+def flights(g: dict) -> str:
+    """Every flight of a comparison (its seeds, the flights beside it), how each was flown."""
+    rows = [[f["folder"], f["controller"], str(f["param_set"]),
+             ", ".join(filter(None, [variant_label(f["variant"]) if f["variant"] else "",
+                                     _overrides_text(f["overrides"])])) or "as written",
+             str(f["seed"]), str(f["link"]), str(f["pace"]), f"{f['rate_hz']:g}", f["status"]]
+            for f in g.get("flights", [])]
+    return "\n".join([f"<details><summary>The {len(rows)} flights of this comparison: seed, "
+                      f"link, pacing and rate of each</summary>", "",
+                      markdown_table(["run folder", "controller", "parameter set",
+                                      "flown as", "seed", "link", "pacing", "rate Hz",
+                                      "status"], rows), "", "</details>", ""])
+
+
+def sets_text(g: dict) -> str:
+    """The parameter sets a comparison flies, named where they are not the controller's only
+    one ("default"): "FCS1 `25hz`, FCS4 `25hz`"."""
+    named = [f"{c.upper()} `{s}`" for c, s in g["param_sets"].items() if s != "default"]
+    return ", ".join(named) or "every controller's default"
+
+
+def heading(g: dict) -> str:
+    """A comparison's name: scenario, rate, and the parameter sets it flies."""
+    whose = ", the paper's own gains" if g.get("sets") == "paper" else ""
+    return f"{g['scenario']} at {g['rate_hz']:g} Hz{whose} ({sets_text(g)})"
+
+
 def group(g: dict) -> str:
-    """One (scenario, rate) group's section."""
+    """One comparison's section."""
     order = list(g["runs"])
     labels = sorted({_beside_label(b) for b in g["beside"]})
-    out = [f"## {g['scenario']} at {g['rate_hz']:g} Hz" + (f", {'; '.join(labels)}"
-                                                          if labels else ""), ""]
-    out.append(markdown_table(["run", "parameter set", "status", "why it stopped"],
-                              [[paper.label(c), r["param_set"], r["status"], r["reason"]]
+    out = [f"## {heading(g)}" + (f", {'; '.join(labels)}" if labels else ""), ""]
+    out.append(markdown_table(["run", "parameter set", "seed", "link", "pacing", "rate Hz",
+                               "status", "why it stopped"],
+                              [[paper.label(c), r["param_set"], str(r["seed"]), r["link"],
+                                r["pace"], f"{r['rate_hz']:g}", r["status"], r["reason"]]
                                for c, r in g["runs"].items()]))
     out.append("")
     printed = g["paper"]
@@ -119,8 +147,7 @@ def group(g: dict) -> str:
             "stopped.", ""]
     table4 = paper.data()["iadu"]
     rows = []
-    for c in [c for c in table4["rows"] if c in order] + [c for c in order
-                                                          if c not in table4["rows"]]:
+    for c in order:
         rows.append([paper.label(c)] + [_fmt(g["iadu"][c][u]) for u in WRENCH]
                     + [_fmt(g["iadu_per_s"][c][u]) for u in WRENCH]
                     + [_fmt(v) for v in printed["iadu"].get(c, [None] * 4)])
@@ -132,23 +159,16 @@ def group(g: dict) -> str:
             "paper's values are far smaller than any raw total variation of a thrust of ~20 N "
             "flying these trajectories, so they must be normalised in a way the paper does not "
             "state; compare orderings, not magnitudes.", ""]
-    rows = [[paper.label(c)] + [_chatter_cell(g, c, u) for u in WRENCH] for c in order]
-    out += ["### Chattering index (amplitude, % of what the rotors can produce)", "",
+    rows = [[paper.label(c)] + [_chatter_cell(g["chatter"][c][u]) for u in WRENCH]
+            for c in order]
+    out += ["### Chattering: period-2 switching and broadband activity, % of authority", "",
             markdown_table(["control strategy"] + list(WRENCH), rows), "",
-            f"Index: total variation of the control over that of the same signal low-passed at a "
-            f"tenth of the sampling rate (2nd-order Butterworth, zero phase): about 1 for a "
-            f"smooth control; above {CHATTER_LIMIT:g} we call it chattering. It counts every "
-            f"sample-to-sample reversal, however small, and whatever its cause: the gyro and "
-            f"position noise of eqs. (84)-(85) passed through a controller's gains raise it as "
-            f"the sign terms of a sliding mode do; fly with `--nominal` to see the sign terms "
-            f"alone. In brackets, how large the reversals are: the RMS of what the low-pass "
-            f"removes, in per cent of the input's authority (eqs. 12-13 at the rotor limits).",
-            ""]
+            CHATTER_TEXT, ""]
     at = f" (seed {g['seed']})" if g["seeds_flown"] > 1 else ""
     out += [f"### The paper's claims on this bench{at}", "",
             markdown_table(["claim", "verdict", "numbers"], _claim_rows(g)), ""]
     if g["over_seeds"]:
-        out += over_seeds(g["over_seeds"], g["seed"])
+        out += over_seeds(g)
     if g["with_sources_off"]:
         out += explain(g["with_sources_off"])
     out += beyond_paper(g["beyond_paper"])
@@ -159,8 +179,28 @@ def group(g: dict) -> str:
     return text
 
 
-def _chatter_cell(g: dict, c: str, u: str) -> str:
-    return f"{_fmt(g['chatter'][c][u])} ({_fmt(g['chatter_amplitude_pct'][c][u], 2)} %)"
+CHATTER_TEXT = (
+    "Each cell: the period-2 switching, then (after the slash) the broadband rest, both as the "
+    "RMS amplitude in per cent of what the rotors can produce on that input (eqs. 12-13 at the "
+    "rotor limits); **chattering** in bold. The switching is the line at the Nyquist frequency "
+    "of the control's Welch spectrum (32-sample Hann segments) less the continuum there: a "
+    "control that alternates ±a from sample to sample has a switching part of a. The broadband "
+    "part is the rest of what a 2nd-order Butterworth low-pass at fs/20 (zero phase; 1.25 Hz "
+    "at 25 Hz) removes: the gyro and position noise of eqs. (84)-(85) passed through a "
+    "controller's gains, or any fast response; noise of any smooth spectrum has no line. A "
+    f"control chatters when its line has at least {LINE_RATIO:g}× the continuum's power in "
+    f"its bin and an amplitude of at least {100 * SWITCHING_FLOOR:g} % of the authority "
+    "(below what an ESC's command resolves). `pil_bench.metrics.chatter`; a sign() of white "
+    "noise is broadband, not a line.")
+
+
+def _pct(v) -> str:
+    return _fmt(100.0 * v, 2) if isinstance(v, (int, float)) else _fmt(v)
+
+
+def _chatter_cell(parts: dict) -> str:
+    cell = f"{_pct(parts['switching'])} / {_pct(parts['broadband'])}"
+    return f"**{cell}**" if parts["chattering"] else cell
 
 
 def _claim_rows(g: dict) -> list:
@@ -179,24 +219,35 @@ def _claim_rows(g: dict) -> list:
         elif claim["kind"] == "order":
             nums = ", ".join(f"{c} {_fmt(x)}" for c, x in ev["values"].items())
         else:
-            if not held and claim["kind"] == "free_of_chattering":
-                verdict += f" (worst: {ev['worst']})"
-            nums = ", ".join(f"{u} {_fmt(g['chatter'][claim['who']][u])} "
-                             f"({_fmt(g['chatter_amplitude_pct'][claim['who']][u], 2)} %)"
+            if ev["chattering_on"]:
+                verdict += f" (chattering on {', '.join(ev['chattering_on'])})"
+            nums = ", ".join(f"{u} {_chatter_cell(g['chatter'][claim['who']][u])} %"
                              for u in WRENCH)
-        rows.append([claim["text"], verdict, nums])
+        if ev.get("extension"):
+            verdict += f"; {ev['extension']}"
+        rows.append([claim_text(claim, g["param_sets"]), verdict, nums])
     return rows
 
 
-def over_seeds(d: dict, first) -> list[str]:
+def claim_text(claim: dict, sets: dict) -> str:
+    """The claim as the paper makes it, naming the parameter set of each controller it names."""
+    text = claim["text"]
+    for c, s in sets.items():
+        text = text.replace(c.upper(), f"{c.upper()} (`{s}`)", 1)
+    return text
+
+
+def over_seeds(g: dict) -> list[str]:
+    d, first = g["over_seeds"], g["seed"]
     n, me = len(d["seeds"]), _me()
     out = [f"### The claims over {n} seeds ({', '.join(str(s) for s in d['seeds'])})", "",
            f"The same controllers, sets, link and rate flown at each seed; the tables above are "
            f"seed {first}'s. A claim counts as held at a seed when it holds there as in the table "
            f"above.", ""]
-    rows = [[paper.claims()[key]["text"], f"{len(seeds)} of {n}",
-             ", ".join(str(s) for s in d["seeds"] if s not in seeds) or "—"]
-            for key, seeds in d["held_at"].items()]
+    rows = [[claim_text(paper.claims()[key], g["param_sets"])
+             + (" (our extension)" if g["evidence"][key].get("extension") else ""),
+             f"{len(seeds)} of {n}", ", ".join(str(s) for s in d["seeds"] if s not in seeds)
+             or "—"] for key, seeds in d["held_at"].items()]
     out += [markdown_table(["claim", "held at", "not held at seeds"], rows), ""]
     rows = []
     for c in d["mean"]:
@@ -360,12 +411,17 @@ def _explain_paths(d: dict) -> list[str]:
 
 def _against(ise_of: dict, ratio: dict, rivals: list[str]) -> list[str]:
     """The cells of one row: the proposed one's and the ``rivals``' ISE, then the ratios."""
-    return ([_fmt(ise_of.get(c, {}).get(a)) for c in [_me()] + rivals for a in EXPLAIN_AXES]
+    return ([_fmt(ise_of.get(c, {}).get(a)) for c in _with_me(rivals) for a in EXPLAIN_AXES]
             + [_fmt(ratio[a], 2) for a in EXPLAIN_AXES])
 
 
+def _with_me(rivals: list[str]) -> list[str]:
+    """The proposed one and ``rivals``, in the one order of every table (the registry's)."""
+    return sorted({_me(), *rivals})
+
+
 def _against_header(rivals: list[str]) -> list[str]:
-    return ([f"{c} {a}" for c in [_me()] + rivals for a in EXPLAIN_AXES]
+    return ([f"{c} {a}" for c in _with_me(rivals) for a in EXPLAIN_AXES]
             + [f"FCS4 / best other, {a}" for a in EXPLAIN_AXES])
 
 
@@ -471,27 +527,24 @@ def _explain_iadu(d: dict, lost) -> list[str]:
 
 
 def _explain_chatter(d: dict, lost) -> list[str]:
-    chat, amp, worst = d["fcs4_chatter"], d["fcs4_chatter_amplitude"], d["chatter_worst"]
-    rows = [[variant_label(_key(k))] + [f"{_fmt(chat[k][u])} ({_fmt(amp[k][u], 2)} %)"
-                                        for u in WRENCH] + [lost(k)] for k in chat]
-    out = ["#### FCS4's chattering index (amplitude, % of authority)", "",
-           markdown_table(["switched off"] + list(WRENCH) + ["not completed"], rows), ""]
-
-    def at(k):
-        u = worst[k]
-        return f"{_fmt(chat[k][u])} ({u}, amplitude {_fmt(amp[k][u], 2)} %)"
-
-    text = f"- As flown the worst index is {at('None')}."
-    if d["chatter_falls_most"] is not None:
-        k = d["chatter_falls_most"]
-        text += f" It falls most with {variant_label(k)} off: {at(k)}."
-    if d["chatter_nominal_free"] is not None:
-        text += (f" With every source off: {at('nominal')}, "
-                 + ("free of chattering: the chatter as flown is the disturbances and "
-                    "sensor noise through the gains, not the laws' sign terms."
-                    if d["chatter_nominal_free"] else
-                    "still chattering with nothing to excite it: the laws' own in discrete "
-                    "time (sign terms, the step)."))
+    chat, on = d["fcs4_chatter"], d["chatter_on"]
+    rows = [[variant_label(_key(k))] + [_chatter_cell(chat[k][u]) for u in WRENCH]
+            + [", ".join(on[k]) or "none", lost(k)] for k in chat]
+    out = ["#### FCS4's chattering: period-2 switching / broadband, % of authority", "",
+           markdown_table(["switched off"] + list(WRENCH) + ["chattering on", "not completed"],
+                          rows), "",
+           "The two parts as in the chattering table above: the switching part is the laws' "
+           "own where it stays with the sources off; the broadband part is what the sources "
+           "(the sensor noise above all) pass through the gains.", ""]
+    text = (f"- As flown FCS4 chatters on {', '.join(on['None'])}." if on["None"] else
+            "- As flown FCS4 does not chatter on any input.")
+    if d["chatter_stops_with"]:
+        text += (" It stops with " + " or ".join(variant_label(_key(k))
+                                                 for k in d["chatter_stops_with"]) + " off.")
+    if "nominal" in on:
+        text += (f" With every source off it chatters on {', '.join(on['nominal'])}: the laws' "
+                 f"own switching in discrete time, with nothing to excite it."
+                 if on["nominal"] else " With every source off it does not chatter.")
     return out + [text, ""]
 
 
@@ -511,9 +564,7 @@ def glance(tables: dict) -> list[str]:
         return []
 
     def head(tag):
-        pset = tables[tag]["param_sets"].get(_me())
-        return (f"{tables[tag]['scenario']}, {tables[tag]['rate_hz']:g} Hz"
-                + (f" (FCS4 `{pset}`)" if pset else ""))
+        return heading(tables[tag])
 
     rows = []
     for key, claim in paper.claims().items():
@@ -526,7 +577,8 @@ def glance(tables: dict) -> list[str]:
             seeds = tables[tag]["over_seeds"]
             count = (f" (holds at {len(seeds['held_at'][key])} of {len(seeds['seeds'])} seeds)"
                      if seeds else "")
-            cells.append(("held" if held else "not held") + count)
+            ours = " (our extension)" if tables[tag]["evidence"][key].get("extension") else ""
+            cells.append(("held" if held else "not held") + count + ours)
         if any(c != "—" for c in cells):
             rows.append([claim["text"]] + cells)
     both = [t for t in tags if all(tables[t]["claims"].get(_smallest_key(a))
@@ -534,7 +586,11 @@ def glance(tables: dict) -> list[str]:
     out = ["## The paper's claims at a glance", "",
            "Each comparison's verdict at the seed of its tables (and, where it was flown at "
            "more seeds, at how many of them the claim holds); the numbers, and why a claim is "
-           "not held, are in its section.", "",
+           "not held, are in its section. Each comparison names the parameter set of every "
+           "controller that has more than one: at the paper's rate the paper's own gains (FCS1 "
+           "PX4's defaults, FCS4 section 4.2's) are judged beside the sets the bench flies by "
+           "default, the paper's literal claim beside ours. '(our extension)': a claim the "
+           "paper makes for another flight scenario, judged here as well.", "",
            markdown_table(["claim"] + [head(t) for t in tags], rows), "",
            f"FCS4 has the smallest ISE on both x and y in {len(both)} of {len(tags)} "
            f"comparisons" + (f": {', '.join(head(t) for t in both)}." if both else "."), ""]

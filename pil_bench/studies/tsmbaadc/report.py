@@ -10,7 +10,7 @@ from pathlib import Path
 from ... import figures
 from ...recorder import write_json
 from ...runs import RunData, load_run
-from . import judge, paper, render
+from . import judge, paper, render, truth
 
 # The figures of each group, in the report's order: (file, drawing, logged-signal prefix for a
 # controller's internals); their titles are the paper's figures they stand for (paper.toml).
@@ -28,12 +28,23 @@ FIGURES = [("trajectory_3d.png", figures.trajectory_3d, None),
            ("velocity_estimates.png", figures.internals, "vhat_")]
 
 
+# The units of FCS4's internals (firmware_stub/fcs/fcs4.py): the FTO's Gamma_1 = g_eta d_eta,
+# the FXESO's Gamma_3 and Gamma_2 (NED), the REDBTD's phi_d and its derivatives, the SMBF's
+# phi_1 of (67) (a velocity: e1 = s2 - phi_1 of (69), s2 of (61)) and its derivative.
+UNITS = ({f"dhat_{a}": "rad/s²" for a in ("phi", "theta", "psi")}
+         | {f"dhat_{a}": "m/s² NED" for a in "xyz"} | {f"vhat_{a}": "m/s NED" for a in "xyz"}
+         | {f"td_{a}_d{k}": u for a in ("phi", "theta") for k, u in enumerate(
+             ("rad", "rad/s", "rad/s²"))}
+         | {f"smbf_{a}_z{k}": u for a in "xyz" for k, u in enumerate(("m/s", "m/s²"))})
+
+
 def figure_jobs(runs: list, out: Path) -> list[tuple]:
     """Every figure of these runs as (function, arguments), drawn by figures.draw here or in
-    worker processes."""
+    worker processes; a controller's estimates with their true signals under them."""
     out.mkdir(parents=True, exist_ok=True)
     titles = paper.data()["figures"]
-    return [(fn, (runs, out / name, titles[name]) + ((prefix,) if prefix else ()))
+    return [(fn, (runs, out / name, titles[name]) + ((prefix, UNITS, truth.TRUTH) if prefix
+                                                     else ()))
             for name, fn, prefix in FIGURES]
 
 
@@ -54,14 +65,21 @@ def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench compar
         groups[key] = variants.pop(key)  # only flights beside the scenario as written (pil-run
         #                                  --nominal, --param): they are the comparison
     tables, drawn = {}, []
-    for (sc, rate), group in sorted(groups.items()):
-        tag = f"{sc}-{rate:g}hz"
-        seeds = judge.split_seeds(group)
-        first = next(iter(seeds))
-        beside = [v for v in variants.get((sc, rate), []) if v.seed == first]
-        aside = [v for v in variants.get((sc, rate), []) if v.seed != first]
-        tables[tag] = judge.group(seeds[first], beside, seeds, aside)
-        drawn.append((tag, [(r.label, r.cols) for r in seeds[first]]))
+    for (sc, rate), bucket in sorted(groups.items()):
+        for sets, runs_ in judge.split_sets(bucket):
+            tag = f"{sc}-{rate:g}hz" + (f"-{sets}-sets" if sets else "")
+            seeds = judge.split_seeds(runs_)
+            first = next(iter(seeds))
+            # the flights beside a comparison are flown with the sets it was asked for
+            near = variants.get((sc, rate), []) if sets is None else []
+            beside = [v for v in near if v.seed == first]
+            aside = [v for v in near if v.seed != first]
+            tables[tag] = judge.group(seeds[first], beside, seeds, aside)
+            tables[tag]["sets"] = sets
+            tables[tag]["flights"] = [judge.flight(r) | {"folder": _where(r.dir, out)}
+                                      for r in [r for s in seeds.values() for r in s]
+                                      + beside + aside]
+            drawn.append((tag, [(r.label, _truth_over(r)) for r in seeds[first]]))
     jobs = [figure_jobs(runs_, out / f"figures-{tag}") for tag, runs_ in drawn]
     made = iter(list(each(figures.draw, [job for group in jobs for job in group])))
     for (tag, _), group in zip(drawn, jobs):
@@ -71,3 +89,18 @@ def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench compar
     report = out / "report.md"
     report.write_text(render.report(tables, title, [r.dir.name for r in runs]))
     return report
+
+
+def _truth_over(r: RunData):
+    """A run's columns, with the true signals of its controller's estimates where its run.json
+    gives the controller's nominal airframe."""
+    airframe = r.info.get("vehicle", {}).get("firmware_airframe")
+    return truth.WithTruth(r.cols, airframe) if airframe else r.cols
+
+
+def _where(run_dir: Path, out: Path) -> str:
+    """A run folder as the report names it: relative to the report's folder when under it."""
+    try:
+        return str(run_dir.resolve().relative_to(out.resolve()))
+    except ValueError:
+        return str(run_dir)
