@@ -323,7 +323,7 @@ def test_bench_killed_outright_leaves_rows_that_the_report_integrates(tmp_path):
     want = run_metrics({k: v[:n] for k, v in clean.items()})
     assert r.info["metrics"]["ise"] == pytest.approx(want["ise"], rel=1e-12)
     assert r.info["metrics"]["ise"]["x"] > 0
-    build_report([folder], tmp_path / "report")
+    build_report([folder], tmp_path / "report", draw=False)
     row = json.loads((tmp_path / "report" / "tables.json").read_text())["scenario2-25hz"][
         "runs"]["fcs1"]
     # the set the autopilot reported, written to run.json once shaken hands

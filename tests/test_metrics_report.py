@@ -12,7 +12,7 @@ import pytest
 
 from pil_bench.bench import RunOptions, run
 from pil_bench.errors import BenchError
-from pil_bench.metrics import band_gain, chatter_amplitude, chatter_index, iadu, ise
+from pil_bench.metrics import band_gain, iadu, ise
 from pil_bench.runs import RunData, load_run
 from pil_bench.scenario import load_scenario
 from pil_bench.studies.tsmbaadc import judge, plan, render
@@ -33,26 +33,72 @@ def test_iadu_of_known_signals():
     assert iadu(np.array([5.0])) == 0.0
 
 
-def test_chatter_index_tells_smooth_from_switching():
-    t = np.arange(0, 20, 0.04)
-    smooth = np.sin(0.5 * t)
-    switching = smooth + 0.2 * np.sign(np.sin(np.pi * t / 0.04 + 0.1))  # period-2 chatter
-    assert chatter_index(smooth) < 1.2
-    assert chatter_index(switching) > 5.0
+def _white_broadband() -> float:
+    """The RMS of what the fs/20 low-pass (2nd-order Butterworth, zero phase: |H|^2) removes
+    from unit white noise, from the filter's frequency response: sqrt(mean (1 - |H|^2)^2)."""
+    from scipy.signal import butter, freqz
+
+    _, h = freqz(*butter(2, 0.1), worN=1 << 14)
+    return float(np.sqrt(np.mean((1.0 - np.abs(h) ** 2) ** 2)))
 
 
-def test_chatter_amplitude_is_the_size_of_the_reversals():
-    """A smooth signal plus +-a every other sample: the amplitude is a (the RMS of +-a), within
-    the few per cent the low-pass lets through or takes from the smooth part; 0 for the smooth
-    signal alone. The index of a near-constant signal is huge, its amplitude is not."""
-    t = np.arange(0, 40, 0.04)
-    smooth = 10.0 + 2.0 * np.sin(0.5 * t)
+def test_chatter_criterion_on_signals_of_known_construction():
+    """smooth + noise: not chattering, its noise all broadband; period-2 switching of amplitude
+    a: a switching part of a, chattering from a thousandth of the authority up; both at once:
+    each part its own; a constant, or one with float round-off on it: defined, not chattering.
+    The expected values are the construction's (a, sigma through the low-pass's response)."""
+    from pil_bench.metrics import SWITCHING_FLOOR, chatter
+
+    rng = np.random.default_rng(4)
+    t = np.arange(0.0, 100.0, 0.04)
+    smooth = 20.0 + 2.0 * np.sin(0.5 * t) + 0.5 * np.sin(2.1 * t)  # below fs/20 = 1.25 Hz
     alternation = np.where(np.arange(t.size) % 2 == 0, 1.0, -1.0)
-    for a in (0.01, 0.3):
-        assert chatter_amplitude(smooth + a * alternation) == pytest.approx(a, rel=0.05, abs=1e-3)
-    assert chatter_amplitude(smooth) < 1e-3
-    tiny = 1e-4 * alternation
-    assert chatter_index(tiny) > 100 and chatter_amplitude(tiny) < 2e-4
+    authority = 50.0
+    for sigma in (0.01, 0.1, 1.0):
+        noise = sigma * rng.standard_normal(t.size)
+        for name, u in (("white", smooth + noise),
+                        ("through a derivative", smooth + np.diff(noise, prepend=0.0))):
+            got = chatter(u, authority)
+            assert not got["chattering"] and got["line_ratio"] < 1.6, (name, sigma, got)
+        got = chatter(smooth + noise, authority)
+        assert got["broadband"] * authority == pytest.approx(sigma * _white_broadband(),
+                                                             rel=0.05, abs=2e-3)
+    for a in (0.02, 0.2, 2.0):
+        got = chatter(smooth + a * alternation, authority)
+        assert got["switching"] * authority == pytest.approx(a, rel=1e-3)
+        assert got["chattering"] == (a >= SWITCHING_FLOOR * authority)  # 0.05 N here
+        # the smooth part leaves 0.5 (1 - |H|^2) / sqrt 2 = 1.8e-3 above fs/20 at 0.33 Hz; the
+        # switching leaks a few per cent of itself at most into the broadband part (the parts
+        # are amplitudes: an error e in the line's power a^2 leaves sqrt(e) a)
+        assert got["broadband"] * authority < 3e-3 + 0.05 * a
+    # both: a switching of a under white noise of 2a
+    a, sigma = 0.1, 0.2
+    got = chatter(smooth + a * alternation + sigma * rng.standard_normal(t.size), authority)
+    assert got["chattering"] and got["switching"] * authority == pytest.approx(a, rel=0.1)
+    assert got["broadband"] * authority == pytest.approx(sigma * _white_broadband(), rel=0.1)
+    # a switching that slips its phase now and then is still one
+    slips = alternation * np.where((np.arange(t.size) // 250) % 2 == 0, 1.0, -1.0)
+    assert chatter(smooth + a * slips, authority)["switching"] * authority == pytest.approx(
+        a, rel=0.1)
+    # near-constant
+    assert chatter(np.full(t.size, 3.0), authority) == {
+        "switching": 0.0, "broadband": 0.0, "line_ratio": 0.0, "chattering": False}
+    got = chatter(3.0 + 1e-12 * rng.standard_normal(t.size), authority)
+    assert not got["chattering"] and got["switching"] < 1e-12 and got["broadband"] < 1e-12
+    got = chatter(3.0 + 1e-4 * alternation, 1.0)  # a tenth of the floor
+    assert got["switching"] == pytest.approx(1e-4, rel=1e-6) and not got["chattering"]
+    assert all(np.isnan(chatter(smooth[:40], authority)[k]) for k in ("switching", "broadband"))
+
+
+def test_a_sign_of_noise_is_broadband_not_a_line():
+    """A sign() of white noise switches at random, not every other sample: its spectrum is flat,
+    so all of it is in the broadband part (sign(x) has unit RMS)."""
+    from pil_bench.metrics import chatter
+
+    u = 0.3 * np.sign(np.random.default_rng(8).standard_normal(2500))
+    got = chatter(u, 1.0)
+    assert not got["chattering"]
+    assert got["broadband"] == pytest.approx(0.3 * _white_broadband(), rel=0.05)
 
 
 def _resonance(fs, f0=0.7, zeta=0.2):
@@ -187,6 +233,10 @@ def test_report_judges_stored_runs_into_data(small_runs, tmp_path):
         assert g["iadu"][c] == pytest.approx(info[c]["metrics"]["iadu"], rel=1e-12)
         assert g["runs"][c]["folder"] == small_runs[list(info).index(c)].name
         assert g["param_sets"][c] == info[c]["controller"]["reported"]["identity"]["param_set"]
+        # how it was flown, stated: seed, link, pacing and rate as run.json has them
+        assert [g["runs"][c][k] for k in ("seed", "link", "pace", "rate_hz")] == [
+            info[c]["seed"], info[c]["link"]["transport"], info[c]["link"]["pace"],
+            info[c]["rate_hz"]] == [2, "inproc", "lockstep", 25.0]
     assert g["best_ise"]["x"] == min(info, key=lambda c: info[c]["metrics"]["ise"]["x"])
     assert g["paper"]["ise_table"] == 5
     assert g["paper"]["ise"]["fcs1"] == [50.41, 15.20, 10.83]  # Table 5
@@ -369,7 +419,13 @@ def test_the_flights_beside_a_group_are_planned_where_fcs4_loses_on_x_or_y():
         ("sensors.position*0.25", "fcs4"), ("sensors.position*0.25", "fcs2")]
     assert [(f.controller, f.step, f.rate) for f in flights if f.step > 1] == [
         ("fcs4", 4, 25.0), ("fcs2", 4, 25.0)]
-    assert all(f.folder == "explain" for f in flights)
+    # each in a folder named by what was switched
+    assert {(f.scenario.variant, tuple(f.params), f.step): f.folder for f in flights} == (
+        {(f"-{k}", (), 1): f"explain/without-{k}" for k in on}
+        | {("nominal", (), 1): "explain/nominal", (None, ("velocity_source",), 1):
+           "explain/reading-gps_velocity", ("step/4", (), 4): "explain/step-x4"}
+        | {(f"sensors.position*{f:g}", (), 1): f"explain/sensors.position-x{f:g}"
+           for f in (0.5, 0.25)})
     # a --nominal comparison has no source to switch off
     assert not any(f.scenario.variant and f.scenario.variant.startswith("-") for f in
                    plan.explain(group, [f4, _fake_run("fcs2", x=2.0, y=0.5)], True))
@@ -390,6 +446,47 @@ def test_explain_with_only_the_nominal_flight_says_whether_the_gap_stays():
     assert data["ise_verdict"]["x"] == {"ratio": 2.0, "closes_with": "-sensors.position",
                                         "cause": "-sensors.position"}
     assert data["ise_narrowest"]["x"] == {"variant": "-sensors.position", "ratio": 0.5}
+
+
+def test_explain_tells_each_row_its_chattering_and_iadu_ordering():
+    """Runs built with a known effort and a known period-2 switching: FCS4 switching by 0.02 N m
+    as flown and not with the position error off, still by 0.005 N m with everything off. Each
+    row's switching part is that amplitude over the input's authority (eqs. 12-13 at the rotor
+    limits, by hand), the chattering inputs are those it was built on, the switching stops with
+    the position error off; the IADU ordering holds in the row whose efforts were built to rise
+    (FCS2's effort 0.5 as flown and with everything off, 2 with the position error off)."""
+    import tomllib
+
+    from pil_bench.plant import PlantParams
+    from pil_bench.scenario import find_scenario
+
+    p = PlantParams.from_vehicle(tomllib.loads(
+        (find_scenario("scenario2").parent / "vehicles" / "paper-quad.toml").read_text()))
+    yaw = 2 * p.cd * p.omega_max ** 2  # two rotors against two, at full speed
+    off, nom = "-sensors.position", "nominal"
+    runs = [_fake_run("fcs4", chatter=0.02, x=2.0, y=2.0),
+            _fake_run("fcs2", effort=0.5, x=1.0, y=1.0), _fake_run("fcs3", effort=3.0, x=3, y=3)]
+    beside = [_fake_run("fcs4", variant=off, x=2.0, y=2.0),
+              _fake_run("fcs2", variant=off, effort=2.0, x=1.0, y=1.0),
+              _fake_run("fcs3", variant=off, effort=3.0, x=3.0, y=3.0),
+              _fake_run("fcs4", variant=nom, chatter=0.005, x=1.0, y=1.0),
+              _fake_run("fcs2", variant=nom, effort=0.5, x=1.0, y=1.0),
+              _fake_run("fcs3", variant=nom, effort=3.0, x=1.0, y=1.0)]
+    data = judge.explain(runs, beside)
+    assert data["fcs4_chatter"]["None"]["u_psi"]["switching"] == pytest.approx(0.02 / yaw,
+                                                                              rel=1e-3)
+    assert data["fcs4_chatter"][nom]["u_psi"]["switching"] == pytest.approx(0.005 / yaw,
+                                                                           rel=1e-3)
+    # 0.02 N m is above a thousandth of every torque's authority, below the thrust's (55.8 N);
+    # 0.005 N m only above the yaw's (1.39 N m; roll and pitch: 2 l c_t Omega^2 = 6.27 N m)
+    roll = 2 * p.arm * p.ct * p.omega_max ** 2
+    assert 0.005 / yaw >= 1e-3 > 0.005 / roll
+    torques = ["u_phi", "u_theta", "u_psi"]
+    assert data["chatter_on"] == {"None": torques, off: [], nom: ["u_psi"]}
+    assert data["chatter_stops_with"] == [off]
+    everything = ["u_z", "u_phi", "u_theta", "u_psi"]
+    assert data["iadu_held_on"] == {"None": [], off: everything, nom: []}
+    assert data["iadu_most"] == off
 
 
 def test_explain_scaled_measures_whether_the_claim_turns_on_a_size_the_paper_leaves_open():
@@ -425,70 +522,65 @@ def test_explain_finer_step_says_whether_the_step_or_the_gains_make_the_gap():
     assert data["finer_gap_stays"] == {"x": False, "y": False}
 
 
+@pytest.mark.slow
 def test_report_explains_a_lost_claim_source_by_source(tmp_path):
-    """Stored flights with sources off judged into the 'why': each row's ISE, IADU and chatter
-    are its run's, the ratio is FCS4 over the best other, the error a source causes is the
-    difference of two flights, sample by sample."""
-    from pil_bench.studies.tsmbaadc.theory import attitude_decay, settling_bounds
+    """Stored flights with sources off judged into the 'why': each row's ISE and IADU are its
+    run's (run.json, as the bench recorded them during the flight), the ratio is FCS4 over the
+    best other, the error a source causes is the difference of two flights, sample by sample
+    (integrated here by the trapezoidal rule); each flight beside the comparison is in a folder
+    named by what was switched. The verdict rules are tested on runs built to give a known
+    verdict (test_explain_*)."""
+    from scipy.integrate import trapezoid
 
     sc = load_scenario("scenario2")
     out = tmp_path / "runs"
     dirs = {}
     for variant in (sc, sc.without("wind"), sc.nominal()):
         for c in ("fcs2", "fcs3", "fcs4"):
+            where = out / (plan.explain_folder(variant.variant, {}) if variant.variant else "")
             dirs[variant.variant, c] = run(variant, RunOptions(controller=c, duration=16.0,
-                                                               out=out)).run_dir
-    reading = run(sc, RunOptions(controller="fcs4", duration=16.0, out=out,
-                                 params={"velocity_source": 1.0})).run_dir
-    build_report(list(dirs.values()) + [reading], tmp_path / "report")
+                                                               out=where)).run_dir
+    params = {"velocity_source": 1.0}
+    reading = run(sc, RunOptions(controller="fcs4", duration=16.0, params=params,
+                                 out=out / plan.explain_folder(None, params))).run_dir
+    assert reading.parent.name == "reading-gps_velocity"
+    assert dirs["-wind", "fcs2"].parent.name == "without-wind"
+    assert dirs["nominal", "fcs2"].parent.name == "nominal"
+    build_report(list(dirs.values()) + [reading], tmp_path / "report", draw=False)
     tables = _tables(tmp_path / "report")
     assert list(tables) == ["scenario2-25hz"]  # the variants are not a group of their own
     off = tables["scenario2-25hz"]["with_sources_off"]
-    ise = {k: json.loads((d / "run.json").read_text())["metrics"]["ise"] for k, d in dirs.items()}
-    act = {k: judge.activity(load_run(d)) for k, d in dirs.items()}
+    info = {k: json.loads((d / "run.json").read_text()) for k, d in dirs.items()}
+    ise = {k: i["metrics"]["ise"] for k, i in info.items()}
     keys = {None: "None", "-wind": "-wind", "nominal": "nominal"}
     assert off["variants"] == list(keys.values())
-    # this short flight: FCS2 ahead of FCS4 on x and y, FCS3 below FCS4 in thrust IADU
     for variant, key in keys.items():
-        for c in ("fcs4", "fcs2"):
+        for c in ("fcs2", "fcs4"):
             assert off["ise"][key][c] == ise[variant, c]
         assert off["ise_ratio"][key]["x"] == pytest.approx(
             ise[variant, "fcs4"]["x"] / ise[variant, "fcs2"]["x"])
-        iadu_of = {c: act[variant, c][0] for c in ("fcs4", "fcs2", "fcs3")}
-        assert off["iadu"][key] == iadu_of  # JSON keeps every bit of a float
-        assert off["iadu_held_on"][key] == [
-            u for u in ("u_z", "u_phi", "u_theta", "u_psi")
-            if iadu_of["fcs4"][u] < iadu_of["fcs2"][u] < iadu_of["fcs3"][u]]
-        assert off["fcs4_chatter"][key] == act[variant, "fcs4"][1]
-        assert off["fcs4_chatter_amplitude"][key] == act[variant, "fcs4"][2]
+        for c in ("fcs2", "fcs3", "fcs4"):
+            assert off["iadu"][key][c] == pytest.approx(info[variant, c]["metrics"]["iadu"],
+                                                        rel=1e-12)
     # how the wind reaches x: the error it causes is as flown minus wind off, sample by sample
     on, no_wind = load_run(dirs[None, "fcs4"]).cols, load_run(dirs["-wind", "fcs4"]).cols
+    n = min(on["t"].size, no_wind["t"].size)
     assert off["paths"]["wind"]["fcs4"]["x"]["ise"] == pytest.approx(
-        ise_of_difference(on, no_wind, "x"))
-    assert list(off["paths"]["wind"]) == ["fcs4", "fcs2"]
+        trapezoid((on["x"][:n] - no_wind["x"][:n]) ** 2, on["t"][:n]))
+    assert list(off["paths"]["wind"]) == ["fcs2", "fcs4"]  # the registry's order
     # FCS4 with parameters over its set: beside the comparison, not one of its runs
     got = json.loads((reading / "run.json").read_text())["metrics"]["ise"]
     row = off["readings"]["velocity_source = 1"]
     assert (row["status"], row["ise"], row["reading"]) == ("completed", got, "gps_velocity")
     assert row["ratio"]["x"] == pytest.approx(got["x"] / ise[None, "fcs2"]["x"])
     assert tables["scenario2-25hz"]["ise"]["fcs4"] == ise[None, "fcs4"]
-    # the verdict per axis, derived here from the ratios: the source whose removal puts FCS4
-    # ahead, and whether the gap stays with everything off (the gains) or goes (the sources)
-    params = json.loads((dirs[None, "fcs4"] / "run.json").read_text())["controller"][
-        "reported"]["params"]
-    for a in "xy":
-        r = {k: ise[k, "fcs4"][a] / ise[k, "fcs2"][a] for k in (None, "-wind", "nominal")}
-        closes = "-wind" if r["-wind"] < 1.0 else None
-        cause = (closes or "gains") if r["nominal"] >= 1.1 else "sources"
-        decay = attitude_decay(settling_bounds(params))  # of the gains the autopilot reported
-        assert off["ise_verdict"][a] == {"ratio": pytest.approx(r[None]), "closes_with": closes,
-                                         "cause": cause} | (
-            {"attitude_decay_s": decay} if cause == "gains" else {})
-
-
-def ise_of_difference(on: dict, off: dict, axis: str) -> float:
-    n = min(on["t"].size, off["t"].size)
-    return ise(on["t"][:n], on[axis][:n] - off[axis][:n])
+    # every flight is stated, as its run.json says it was flown
+    stated = {f["folder"]: f for f in tables["scenario2-25hz"]["flights"]}
+    for d in list(dirs.values()) + [reading]:
+        i = json.loads((d / "run.json").read_text())
+        f = next(f for name, f in stated.items() if name.endswith(d.name))
+        assert (f["seed"], f["link"], f["pace"], f["rate_hz"]) == (
+            i["seed"], i["link"]["transport"], i["link"]["pace"], i["rate_hz"])
 
 
 def test_report_of_flights_beside_the_scenario_alone_is_their_own_comparison(tmp_path):
@@ -498,7 +590,7 @@ def test_report_of_flights_beside_the_scenario_alone_is_their_own_comparison(tmp
     dirs = [run(sc.nominal(), RunOptions(controller="fcs1", duration=2.0, out=tmp_path)).run_dir,
             run(sc, RunOptions(controller="fcs4", duration=2.0, rate=50.0, out=tmp_path,
                                params={"velocity_source": 1.0})).run_dir]
-    build_report(dirs, tmp_path / "report")
+    build_report(dirs, tmp_path / "report", draw=False)
     tables = _tables(tmp_path / "report")
     assert list(tables) == ["scenario2-25hz", "scenario2-50hz"]
     assert tables["scenario2-25hz"]["beside"] == [
@@ -509,38 +601,73 @@ def test_report_of_flights_beside_the_scenario_alone_is_their_own_comparison(tmp
     assert list(tables["scenario2-50hz"]["runs"]) == ["fcs4"]
 
 
-def test_pil_compare_flies_each_rate_and_reports_claims(tmp_path):
-    code = ("import sys; from pil_bench.cli import compare_main; "
-            "sys.exit(compare_main(sys.argv[1:]))")
-    out = subprocess.run([sys.executable, "-c", code, "scenario2", "--rates", "25,50",
-                          "--controllers", "fcs1,fcs4", "--param-set", "fcs4@50=paper",
-                          "--duration", "16", "--out", str(tmp_path)],
-                         capture_output=True, text=True, timeout=600)
+COMPARE = ("import sys; from pil_bench.cli import compare_main; "
+           "sys.exit(compare_main(sys.argv[1:]))")
+
+
+def _compare(*args, timeout=600):
+    return subprocess.run([sys.executable, "-c", COMPARE, *args], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+@pytest.mark.slow
+def test_pil_compare_flies_each_rate_with_the_papers_sets_and_explains(tmp_path):
+    """At the paper's rate (25 Hz) FCS1 and FCS4 are flown with the paper's own gains too, and
+    judged as a comparison of their own beside the default sets; at 50 Hz FCS4 flies what
+    --param-set says; where FCS4 loses, the flights beside it land in explain/<what was
+    switched>/."""
+    out = _compare("scenario2", "--rates", "25,50", "--controllers", "fcs1,fcs4",
+                   "--param-set", "fcs4@50=paper", "--duration", "16", "--out", str(tmp_path))
     assert out.returncode == 0, out.stderr
     assert "at 50 Hz: flying fcs4 (paper)" in out.stderr
     assert "at 25 Hz: flying fcs4 (default)" in out.stderr
-    tables = _tables(next(tmp_path.glob("compare-*")))
-    assert list(tables) == ["scenario2-25hz", "scenario2-50hz"]
+    assert "at 25 Hz: flying fcs1 (px4)" in out.stderr and "at 25 Hz: flying fcs4 (paper)" \
+        in out.stderr
+    folder = next(tmp_path.glob("compare-*"))
+    tables = _tables(folder)
+    assert list(tables) == ["scenario2-25hz", "scenario2-25hz-paper-sets", "scenario2-50hz"]
     assert [tables[t]["param_sets"] for t in tables] == [{"fcs1": "25hz", "fcs4": "25hz"},
+                                                         {"fcs1": "px4", "fcs4": "paper"},
                                                          {"fcs1": "25hz", "fcs4": "paper"}]
-    assert all("smallest_ise_x" in tables[t]["claims"] for t in tables)  # one verdict per rate
-    bad = subprocess.run([sys.executable, "-c", code, "scenario2", "--param-set", "fcs4@x=paper"],
-                         capture_output=True, text=True, timeout=120)
+    assert [tables[t]["sets"] for t in tables] == [None, "paper", None]
+    assert tables["scenario2-25hz-paper-sets"]["paper_sets"] == {"fcs1": True, "fcs4": True}
+    assert all("smallest_ise_x" in tables[t]["claims"] for t in tables)  # one verdict each
+    assert sorted(json.loads(p.read_text())["controller"]["param_set"]
+                  for p in (folder / "paper-sets").glob("*/run.json")) == ["paper", "px4"]
+    explained = {p.name for p in (folder / "explain").iterdir()}
+    assert explained and all(n == "nominal" or n.startswith(("without-", "reading-", "step-x",
+                                                              "sensors.position-x"))
+                             for n in explained), explained
+    for g in tables.values():  # every flight stated, each as its run.json has it
+        for f in g["flights"]:
+            info = json.loads((folder / f["folder"] / "run.json").read_text())
+            assert (f["seed"], f["link"], f["pace"], f["rate_hz"], f["param_set"]) == (
+                info["seed"], info["link"]["transport"], info["link"]["pace"],
+                info["rate_hz"], info["controller"]["param_set"])
+
+
+def test_pil_compare_refuses_what_no_flight_would_use(tmp_path):
+    bad = _compare("scenario2", "--param-set", "fcs4@x=paper", timeout=120)
     assert bad.returncode == 2 and "--param-set: expected FCS=SET or FCS@RATE=SET" in bad.stderr
     for sets, said in ((["fcs2=matched"], "fcs2 is not flown (--controllers: fcs1, fcs4)"),
                        (["fcs4@40=paper"], "fcs4@40: no comparison at 40 Hz (rates flown: 25)"),
                        (["fcs4=paper", "fcs4=readings"], "fcs4 given twice (paper, readings)")):
-        bad = subprocess.run([sys.executable, "-c", code, "scenario2", "--controllers",
-                              "fcs1,fcs4", *(a for t in sets for a in ("--param-set", t)),
-                              "--out", str(tmp_path / "no")],
-                             capture_output=True, text=True, timeout=120)
+        bad = _compare("scenario2", "--controllers", "fcs1,fcs4",
+                       *(a for t in sets for a in ("--param-set", t)),
+                       "--out", str(tmp_path / "no"), timeout=120)
         assert bad.returncode == 2 and said in bad.stderr, bad.stderr
         assert not (tmp_path / "no").exists()  # refused before anything is flown
-    # more seeds: the tables are the first seed's, the claims are also counted over all
-    out = subprocess.run([sys.executable, "-c", code, "scenario2", "--controllers", "fcs1,fcs4",
-                          "--seeds", "scenario,11", "--duration", "4", "--no-explain",
-                          "--out", str(tmp_path / "seeds")], capture_output=True, text=True,
-                         timeout=600)
+    bad = _compare("scenario2", "--seeds", "scenario,2", timeout=120)
+    assert bad.returncode == 2 and "--seeds: seed 2 given twice for scenario2" in bad.stderr
+    bad = _compare("scenario2", "--jobs", "0", timeout=120)
+    assert bad.returncode == 2 and "--jobs: must be at least 1, got 0" in bad.stderr
+
+
+def test_pil_compare_counts_the_claims_over_seeds(tmp_path):
+    """More seeds: the tables are the first seed's, the claims are also counted over all."""
+    out = _compare("scenario2", "--controllers", "fcs1,fcs4", "--seeds", "scenario,11",
+                   "--duration", "4", "--no-explain", "--no-paper-sets",
+                   "--out", str(tmp_path / "seeds"))
     assert out.returncode == 0, out.stderr
     folder = next((tmp_path / "seeds").glob("compare-*"))
     g = _tables(folder)["scenario2-25hz"]
@@ -551,27 +678,27 @@ def test_pil_compare_flies_each_rate_and_reports_claims(tmp_path):
     assert len(ise_x) == 2 and len(list((folder / "seeds").iterdir())) == 2
     assert g["ise"]["fcs4"]["x"] == ise_x[2]
     assert g["over_seeds"]["mean"]["fcs4"]["x"] == pytest.approx((ise_x[2] + ise_x[11]) / 2)
-    bad = subprocess.run([sys.executable, "-c", code, "scenario2", "--seeds", "scenario,2"],
-                         capture_output=True, text=True, timeout=120)
-    assert bad.returncode == 2 and "--seeds: seed 2 given twice for scenario2" in bad.stderr
-    # the same flights two at a time, each in a process of its own: the same tables
-    out = subprocess.run([sys.executable, "-c", code, "scenario2", "--controllers", "fcs1,fcs4",
-                          "--seeds", "scenario,11", "--duration", "4", "--no-explain",
-                          "--jobs", "2", "--out", str(tmp_path / "jobs")], capture_output=True,
-                         text=True, timeout=600)
-    assert out.returncode == 0, out.stderr
-    assert "scenario2 at 25 Hz: flying fcs4 (default) seed 11" in out.stderr
-    two = _tables(next((tmp_path / "jobs").glob("compare-*")))
-    mine = _tables(folder)
-    for t in (two, mine):  # run folders are named by the second they started in
-        for g in t.values():
+    assert [f["seed"] for f in g["flights"]] == [2, 2, 11, 11]
+
+
+@pytest.mark.slow
+def test_pil_compare_with_jobs_gives_the_same_tables(tmp_path):
+    """The same flights two at a time, each in a process of its own: the same tables."""
+    tables = []
+    for jobs in ("1", "2"):
+        out = _compare("scenario2", "--controllers", "fcs1,fcs4", "--seeds", "scenario,11",
+                       "--duration", "4", "--no-explain", "--jobs", jobs,
+                       "--out", str(tmp_path / jobs))
+        assert out.returncode == 0, out.stderr
+        t = _tables(next((tmp_path / jobs).glob("compare-*")))
+        for g in t.values():  # run folders are named by the second they started in
             g.pop("folders")
+            g.pop("flights")
             for r in g["runs"].values():
                 r.pop("folder")
-    assert two == mine
-    bad = subprocess.run([sys.executable, "-c", code, "scenario2", "--jobs", "0"],
-                         capture_output=True, text=True, timeout=120)
-    assert bad.returncode == 2 and "--jobs: must be at least 1, got 0" in bad.stderr
+        tables.append(t)
+    assert "scenario2 at 25 Hz: flying fcs4 (default) seed 11" in out.stderr
+    assert tables[0] == tables[1]
 
 
 def test_iadu_uses_the_commanded_wrench_only_when_the_autopilot_reports_it():
@@ -620,7 +747,7 @@ def test_pil_sweep_flies_each_rate_and_seed_and_means_them(tmp_path):
     assert bad.returncode == 2 and "--seeds: expected integers or 'scenario', got 'x'" in bad.stderr
 
 
-@pytest.mark.parametrize("jobs", ["1", "2"])
+@pytest.mark.parametrize("jobs", ["1", pytest.param("2", marks=pytest.mark.slow)])
 def test_pil_compare_stopped_by_ctrl_c_reports_what_was_flown(tmp_path, jobs):
     """SIGINT after the first flight: nothing after the flights it meets is flown, the report
     covers every flight on disk (the first at least; those in the air as interrupted), and the
@@ -629,7 +756,8 @@ def test_pil_compare_stopped_by_ctrl_c_reports_what_was_flown(tmp_path, jobs):
 
     proc = subprocess.Popen([sys.executable, "-c", "import sys; from pil_bench.cli import "
                              "compare_main; sys.exit(compare_main(sys.argv[1:]))", "scenario2",
-                             "--seeds", "scenario,11,12", "--jobs", jobs, "--out",
+                             "--seeds", "scenario,11,12", "--duration", "20", "--jobs", jobs,
+                             "--out",
                              str(tmp_path)],
                             stderr=subprocess.PIPE, text=True)
     lines = [proc.stderr.readline()]
@@ -645,5 +773,5 @@ def test_pil_compare_stopped_by_ctrl_c_reports_what_was_flown(tmp_path, jobs):
     flown = list(tmp_path.glob("compare-*/**/run.json"))
     assert 1 <= len(flown) < 12  # twelve flights at least were asked for
     tables = json.loads(next(tmp_path.glob("compare-*/tables.json")).read_text())
-    assert sorted(n for g in tables.values() for n in g["folders"]) == sorted(
-        f.parent.name for f in flown)
+    # each run in some comparison (one flown by every comparison of its rate is in each)
+    assert {n for g in tables.values() for n in g["folders"]} == {f.parent.name for f in flown}

@@ -1,11 +1,12 @@
 """The study's tuning tool (python -m pil_bench.studies.tsmbaadc.tune), the random search that
-found the FCS2/FCS3 `matched` sets: one short search runs, logs every evaluation, never reports a
-best worse than its start, and keeps no run folders."""
+found the FCS2/FCS3 `matched` sets: it logs every evaluation, reports the best it logged (never
+worse than its start), penalises effort over the caps, and keeps no run folders."""
 
 from __future__ import annotations
 
 import importlib
 import json
+import math
 import subprocess
 import sys
 
@@ -16,18 +17,30 @@ def _tune():
     return importlib.reload(importlib.import_module("pil_bench.studies.tsmbaadc.tune"))
 
 
-def test_a_short_matched_search_logs_and_improves(tmp_path, capsys):
+def test_the_search_logs_every_evaluation_and_reports_the_best_it_logged(tmp_path, capsys,
+                                                                         monkeypatch):
+    """On an objective known in closed form (a bowl at xy_c1 = 3, xy_k2 = 0.5, minimum 1), from a
+    start away from it: every evaluation is logged with the objective's value at its
+    parameters, the best printed is the logged evaluation with the least J, no more than the
+    start's J, and the search has found better than the start."""
     tune = _tune()
-    rc = tune.main(["fcs3", "--gains", "xy_c1,xy_k2", "--scenarios", "scenario2", "--seeds", "3",
-                    "--duration", "8", "--budget", "2", "--match-iadu", "fcs4", "--with-nominal",
-                    "--out", str(tmp_path)])
+
+    def bowl(params):
+        return 1.0 + math.log(params["xy_c1"] / 3.0) ** 2 + math.log(params["xy_k2"] / 0.5) ** 2
+
+    monkeypatch.setattr(tune, "objective", lambda sc, c, pset, params, *a: bowl(params))
+    rc = tune.main(["fcs3", "--gains", "xy_c1,xy_k2", "--start", "xy_c1=12", "--start",
+                    "xy_k2=4", "--budget", "40", "--rng", "3", "--out", str(tmp_path)])
     assert rc == 0
     rows = [json.loads(line) for line in (tmp_path / "tune.jsonl").read_text().splitlines()]
-    assert [r["k"] for r in rows] == [0, 1, 2]
-    assert all(set(r["params"]) == {"xy_c1", "xy_k2"} and r["J"] > 0 for r in rows)
-    best = capsys.readouterr().out.strip().splitlines()[-1]
-    assert best.startswith("best: --param xy_c1=")
-    assert not any(p.is_dir() for p in tmp_path.iterdir())  # no run folders left behind
+    assert [r["k"] for r in rows] == list(range(41))
+    assert all(r["J"] == pytest.approx(bowl(r["params"])) for r in rows)
+    assert rows[0]["params"] == {"xy_c1": 12.0, "xy_k2": 4.0}
+    best = min(rows, key=lambda r: r["J"])
+    printed = capsys.readouterr().out.strip().splitlines()[-1]
+    assert printed == "best: " + " ".join(f"--param {n}={v:.4g}"
+                                          for n, v in best["params"].items())
+    assert best["J"] < rows[0]["J"]
 
 
 def test_the_objective_penalises_effort_above_the_caps(tmp_path):
@@ -85,4 +98,5 @@ def test_the_command_runs_as_a_module(tmp_path):
                           "--duration", "2", "--budget", "0", "--out", str(tmp_path)],
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip().splitlines()[-1].startswith("best: --param MPC_XY_P=")
+    assert out.stdout.strip().splitlines()[-1] == "best: --param MPC_XY_P=0.95"  # the set's
+    assert [p.name for p in tmp_path.iterdir()] == ["tune.jsonl"]  # no run folders left behind

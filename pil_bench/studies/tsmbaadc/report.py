@@ -49,10 +49,11 @@ def figure_jobs(runs: list, out: Path) -> list[tuple]:
 
 
 def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench comparison",
-                 pool=None) -> Path:
-    """Write ``out/report.md``, ``out/tables.json`` and ``out/figures-*/``; return the report.
-    ``pool``, an executor, reads the runs and draws each group's figures in its workers. A run's
-    columns are read where they are used: a figure's worker reads the columns it draws."""
+                 pool=None, draw: bool = True) -> Path:
+    """Write ``out/report.md``, ``out/tables.json`` and ``out/figures-*/`` (not with ``draw``
+    False: the tables alone); return the report. ``pool``, an executor, reads the runs and draws
+    each group's figures in its workers. A run's columns are read where they are used: a
+    figure's worker reads the columns it draws."""
     each = map if pool is None else pool.map
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -80,7 +81,7 @@ def build_report(run_dirs: list[Path], out: Path, title: str = "pil-bench compar
                                       for r in [r for s in seeds.values() for r in s]
                                       + beside + aside]
             drawn.append((tag, [(r.label, _truth_over(r)) for r in seeds[first]]))
-    jobs = [figure_jobs(runs_, out / f"figures-{tag}") for tag, runs_ in drawn]
+    jobs = [figure_jobs(runs_, out / f"figures-{tag}") if draw else [] for tag, runs_ in drawn]
     made = iter(list(each(figures.draw, [job for group in jobs for job in group])))
     for (tag, _), group in zip(drawn, jobs):
         tables[tag]["figures"] = [p.name for p in (next(made) for _ in group) if p is not None]
