@@ -41,11 +41,32 @@ def test_eq83_switches_on_and_has_the_paper_form(scenario_path):
         (0.5 * math.cos(0.4 * t), 0.5 * math.sin(0.5 * t), 0.5 * math.sin(0.7 * t)), abs=1e-12)
 
 
-def test_logged_errors_are_in_the_frame_of_the_logged_positions(tmp_path):
-    """measured - true is the logged position error on every axis, z (altitude up) included."""
-    c, _ = _fly(tmp_path)
+def test_logged_errors_are_what_the_autopilot_read_in_the_frame_of_the_logged_positions(tmp_path):
+    """The position each HIL_GPS carried to the autopilot (the tlog, decoded by pymavlink, mapped
+    back to north, east and altitude up by the inverse of the flat-earth map at home) is the
+    true position plus the logged position error, on every axis, to within the message's
+    rounding (1e-7 deg, 1 mm): the logged error is what the autopilot read, z altitude up."""
+    from pymavlink import mavutil
+
+    from pil_bench.sensors import EARTH_RADIUS, HOME
+
+    c, result = _fly(tmp_path)
+    log = mavutil.mavlink_connection(str(result.run_dir / "mavlink.tlog"))
+    sent = []
+    while (msg := log.recv_match(type="HIL_GPS")) is not None:
+        sent.append((msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3))
+    assert len(sent) == len(c["t"])  # one per step, none re-sent in lockstep
+    lat, lon, alt = np.array(sent).T
+    read = {"x": np.radians(lat - HOME[0]) * EARTH_RADIUS,
+            "y": np.radians(lon - HOME[1]) * EARTH_RADIUS * math.cos(math.radians(HOME[0])),
+            "z": alt - HOME[2]}
+    half_step = {"x": np.radians(0.5e-7) * EARTH_RADIUS,
+                 "y": np.radians(0.5e-7) * EARTH_RADIUS * math.cos(math.radians(HOME[0])),
+                 "z": 0.5e-3}
     for a in "xyz":
-        assert np.allclose(c[f"meas_{a}"] - c[a], c[f"pos_err_{a}"], rtol=0, atol=1e-12), a
+        gap = np.abs(read[a] - (c[a] + c[f"pos_err_{a}"]))
+        assert gap.max() <= half_step[a] * (1 + 1e-6), a
+        assert np.std(c[f"pos_err_{a}"]) > 3 * half_step[a]  # the error is more than rounding
     on = c["t"] >= 15.0
     assert np.any(c["d_z"][on] != 0.0)
 

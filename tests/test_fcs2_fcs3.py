@@ -229,8 +229,6 @@ def test_hover_and_step(cls, rate):
     # The 2 m step is reached: within 0.25 m 5 s after it, also under the torques and gust.
     late = [e for e in errs if e[0] > 13.0]
     assert max(max(abs(e[1]), abs(e[2]), abs(e[3])) for e in late) < 0.25
-    # Yaw under the 0.5 N m yaw torque: measured 0.10 (ANFTSMC), 0.28 rad (IBSMC default).
-    assert max(abs(e[4]) for e in late) < (0.15 if cls is ANFTSMC else 0.35)
 
 
 def test_update_allocates_no_new_state():

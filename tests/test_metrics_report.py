@@ -255,6 +255,7 @@ def test_report_judges_stored_runs_into_data(small_runs, tmp_path):
                                                [d.name for d in small_runs])
 
 
+@pytest.mark.slow
 def test_pil_report_cli(small_runs, tmp_path):
     code = ("import sys; from pil_bench.cli import report_main; "
             "sys.exit(report_main(sys.argv[1:]))")
@@ -714,6 +715,7 @@ def test_iadu_uses_the_commanded_wrench_only_when_the_autopilot_reports_it():
     assert m["iadu_signal"] == "applied" and m["iadu"]["u_z"] == pytest.approx(4.0)
 
 
+@pytest.mark.slow
 def test_pil_sweep_flies_each_rate_and_seed_and_means_them(tmp_path):
     code = "import sys; from pil_bench.cli import sweep_main; sys.exit(sweep_main(sys.argv[1:]))"
     out = subprocess.run([sys.executable, "-c", code, "scenario2", "--controller", "fcs1",

@@ -124,11 +124,12 @@ def test_signed_run_flies_like_an_unsigned_one(clean, tmp_path, link):
 def test_signed_realtime_run_refuses_nothing_of_its_own(tmp_path):
     """Over seconds of wall-clock time heartbeats interleave with the steps; every frame either
     side sends is newer than the last, so nothing of the pair's own is taken for a replay (the
-    heartbeat once went first in a bundle packed before it, and the step was refused)."""
+    heartbeat once went first in a bundle packed before it, and the step was refused). What is
+    asserted is what each side refused, never how late the wall clock let an answer be."""
     r = run(SC, RunOptions(link="udp", pace="realtime", duration=3.0, out=tmp_path,
                            signing_key=_key(tmp_path)))
     assert r.status == "completed", r.reason
-    assert r.timing["rejected"] == {} and r.timing["misses"] <= 3
+    assert r.timing["rejected"] == {}
     log = (r.run_dir / "firmware.log").read_text().strip().splitlines()
     assert log[-1].endswith("rejected: none"), log[-1]
     ap = json.loads((r.run_dir / "run.json").read_text())["timing"]["autopilot"]

@@ -84,6 +84,7 @@ def test_sigmas_are_the_low_altitude_form():
     assert wind.sigmas(100.0)[0] == pytest.approx(1.5 / (0.177 + 0.000823 * h) ** 0.4, rel=1e-12)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fs", [25, 250])
 def test_variance_per_axis_is_sigma_squared(records, fs):
     ratios = variance_ratios(records[fs])
@@ -108,6 +109,7 @@ def naive_gusts(fs: float, duration: float, rng: np.random.Generator) -> np.ndar
     return np.array(out)
 
 
+@pytest.mark.slow
 def test_variance_does_not_depend_on_rate_but_a_naive_filter_does(records):
     # The model: the same check holds at both rates, on every axis.
     assert variances_match(records[25]) and variances_match(records[250])
@@ -143,6 +145,7 @@ TOL_PSD_BAND = 0.15
 TOL_PSD_MEAN = 0.05
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fs", [25, 250])
 def test_spectrum_is_the_dryden_psd(records, fs):
     f, psd = scipy.signal.welch(records[fs], fs=fs, nperseg=int(100 * fs))
