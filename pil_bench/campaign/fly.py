@@ -10,10 +10,11 @@ import tempfile
 import time
 from pathlib import Path
 
+from .. import plant
 from ..bench import RunOptions, run
 from ..errors import BenchError
 from ..flights import NOT_FLOWN, _tick, pack, stopped
-from ..metrics import AXES, WRENCH, chatter_index, wrench
+from ..metrics import AXES, WRENCH, chatter, wrench
 from ..recorder import read_steps, write_parquet
 from .draws import Flight
 
@@ -40,7 +41,7 @@ def fly(flight: Flight, link: str, duration, rate, keep: bool, runs: Path | None
                 internals=False, lean=True, progress=lambda done, total: _tick(token)))
         except BenchError as err:  # refused before it flew: a row saying why
             return row | {"status": "refused", "reason": str(err), "_folder": None}
-        row |= {"status": r.status, "reason": r.reason} | cells(r)
+        row |= {"status": r.status, "reason": r.reason} | cells(r, flight.scenario.vehicle)
         folder = None
         if (keep or not r.ok) and r.status not in NOT_A_ROW:
             write_parquet(r.run_dir, _columns(r.run_dir))
@@ -59,16 +60,21 @@ def _columns(run_dir: Path) -> list[str]:
     return json.loads((run_dir / "columns.json").read_text())
 
 
-def cells(r) -> dict:
-    """ISE per axis, IADU and chatter index per input (on the commanded wrench when the
-    autopilot reports it, as run.json's IADU), round-trip percentiles, timing."""
+def cells(r, vehicle: dict) -> dict:
+    """ISE per axis, IADU and chattering per input (on the commanded wrench when the autopilot
+    reports it, as run.json's IADU; metrics.chatter's two parts as fractions of what the
+    vehicle's rotors can produce, and its verdict), round-trip percentiles, timing."""
     m, t = r.metrics, r.timing
     out = {f"ise_{a}": m.get("ise", {}).get(a, float("nan")) for a in AXES}
     out |= {f"iadu_{u}": m.get("iadu", {}).get(u, float("nan")) for u in WRENCH}
     cols = read_steps(r.run_dir, list(WRENCH) + [f"cmd_{u}" for u in WRENCH]) \
         if t.get("steps_flown") else {}
-    out |= {f"chatter_{u}": chatter_index(wrench(cols, u)) if cols else float("nan")
-            for u in WRENCH}
+    full = dict(zip(WRENCH, plant.authority(plant.PlantParams.from_vehicle(vehicle))))
+    for u in WRENCH:
+        parts = chatter(wrench(cols, u), full[u]) if cols else {
+            "switching": float("nan"), "broadband": float("nan"), "chattering": False}
+        out |= {f"switching_{u}": parts["switching"], f"broadband_{u}": parts["broadband"],
+                f"chattering_{u}": parts["chattering"]}
     rtt = t.get("rtt_ms", {})
     out |= {"rtt_p50_ms": rtt.get("p50", float("nan")), "rtt_p99_ms": rtt.get("p99", float("nan")),
             "rtt_max_ms": rtt.get("max", float("nan")), "steps": t.get("steps_flown", 0),
