@@ -101,6 +101,13 @@ class Engine:
                     dashboard_address=None, silence_logs=logging.CRITICAL,
                     preload=["pil_bench.flights"], worker_class="distributed.Nanny")
                 self.client = Client(self.cluster)
+                # The LocalCluster's scheduler runs in this process and hooks distributed's GC
+                # diagnosis into gc.callbacks: a Ctrl-C whose KeyboardInterrupt lands in that
+                # callback is swallowed ("Exception ignored"), and the command flies on. Its
+                # only output is log lines, silenced above.
+                from distributed.gc import disable_gc_diagnosis
+
+                disable_gc_diagnosis(force=True)
             else:
                 self.client = Client(check_scheduler(scheduler), timeout="10s")
         except OSError as err:

@@ -77,10 +77,13 @@ def _cli(*args, timeout: float = 600, **kw) -> subprocess.CompletedProcess:
 
 
 def _rows(folder: Path) -> dict:
-    """The table by flight key, without the columns that are wall-clock measurements."""
+    """The table by flight key, without the columns that are wall-clock measurements; a NaN
+    cell (e.g. the chattering parts of a flight too short to have them) as None, so that two
+    tables of the same flights compare equal."""
     rows = table.read(folder)
     assert len({r["key"] for r in rows}) == len(rows)
-    return {r["key"]: {k: v for k, v in r.items() if k not in TIMING} for r in rows}
+    return {r["key"]: {k: None if isinstance(v, float) and math.isnan(v) else v
+                       for k, v in r.items() if k not in TIMING} for r in rows}
 
 
 # --------------------------------------------------------------- refused before any flight
