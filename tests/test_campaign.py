@@ -82,8 +82,12 @@ def _rows(folder: Path) -> dict:
     tables of the same flights compare equal."""
     rows = table.read(folder)
     assert len({r["key"] for r in rows}) == len(rows)
-    return {r["key"]: {k: None if isinstance(v, float) and math.isnan(v) else v
-                       for k, v in r.items() if k not in TIMING} for r in rows}
+    return {r["key"]: {k: v for k, v in _cells(r).items() if k not in TIMING} for r in rows}
+
+
+def _cells(row: dict) -> dict:
+    """A row with its NaN cells as None, so that equal rows compare equal."""
+    return {k: None if isinstance(v, float) and math.isnan(v) else v for k, v in row.items()}
 
 
 # --------------------------------------------------------------- refused before any flight
@@ -215,7 +219,8 @@ def test_resume_flies_only_what_the_table_lacks(reference, tmp_path):
     out = _cli(path, "--out", tmp_path, "--quiet", "--resume")
     assert out.returncode == 0, out.stderr
     again = table.read(copy)
-    assert again[0] == rows[0]  # the row held was not flown again (its wall time is the same)
+    # the row held was not flown again (its wall time is the same)
+    assert _cells(again[0]) == _cells(rows[0])
     assert _rows(copy) == _rows(folder)
     (copy / "campaign.toml").write_text(path.read_text().replace("samples = 2", "samples = 3"))
     out = _cli(path, "--out", tmp_path, "--quiet", "--resume", timeout=120)
