@@ -63,12 +63,16 @@ def test_tlog_holds_every_step_both_ways(flights, link):
         if msg.get_type() == "HIL_ACTUATOR_CONTROLS":
             echoed.append(msg.time_usec)
     steps = result.timing["steps_flown"]
+    # a step whose answer is late on a loaded machine is sent again (run.json counts it), and
+    # the autopilot answers it again from its cache: how many is the machine's, not the bench's
+    resent = result.timing["retries"]
     for mtype in ("HIL_SENSOR", "HIL_GPS", "HIL_STATE_QUATERNION",
-                  "SET_POSITION_TARGET_LOCAL_NED", "HIL_ACTUATOR_CONTROLS"):
-        assert counts.get(mtype) == steps, mtype
+                  "SET_POSITION_TARGET_LOCAL_NED"):
+        assert counts.get(mtype) == steps + resent, mtype
+    assert steps <= counts.get("HIL_ACTUATOR_CONTROLS") <= steps + resent
     assert counts["HEARTBEAT"] >= 2  # both ways, at the handshake at least
     assert counts.get("BAD_DATA", 0) == 0
-    assert echoed == [int(round(k * 0.04 * 1e6)) for k in range(steps)]
+    assert list(dict.fromkeys(echoed)) == [int(round(k * 0.04 * 1e6)) for k in range(steps)]
     assert all(b >= a for a, b in zip(stamps, stamps[1:]))
 
 
