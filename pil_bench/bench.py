@@ -23,12 +23,13 @@ from mavhil.contract import ARMED
 
 from . import __version__, disturbances, plant
 from .errors import BenchError, ConfigError, LinkError
-from .link import FirmwareSpec, loopback, make_link
+from .link import REGISTRY, FirmwareSpec, loopback, make_link
 from .link.cfirmware import FIRMWARES, IMPL, host_program
 from .link.faults import Faults, FaultyLink
 from .link.qemu import BUDGET_COLUMNS, budget_summary
 from .metrics import COLUMNS as METRIC_COLUMNS
-from .metrics import percentiles_chunks, run_metrics_chunks
+from .metrics import percentiles, percentiles_chunks, run_metrics, run_metrics_chunks
+from .options import PACES
 from .recorder import Recorder, iter_steps, make_run_dir, read_steps
 from .rng import stream
 from .scenario import Scenario
@@ -36,8 +37,6 @@ from .sensors import HOME, Sensors
 from .session import HostSession
 from .trajectory import from_config as trajectory_from_config
 from .wind import DrydenWind
-
-PACES = ("lockstep", "realtime")
 
 
 @dataclass
@@ -69,6 +68,7 @@ class RunOptions:
     signing_key: Path | None = None  # MAVLink 2 signing key file, given to pil-fw too
     firmware: str = "python"  # python (pil-fw), c (pil-fw in C), qemu (C on the Cortex-M4F)
     qemu_channel: str = "semihosting"  # --firmware qemu: semihosting or usart
+    lean: bool = False  # a campaign's flight: no tlog, the rows left in steps.bin (Recorder)
     progress: Callable[[int, int], None] | None = None
 
 
@@ -100,10 +100,13 @@ class World:
     def __init__(self, sc: Scenario, seed: int, dt: float, steps: int) -> None:
         d = sc.data
         unc = d["uncertainty"]
+        on = unc["enabled"]
         self.params = plant.PlantParams.from_vehicle(
-            sc.vehicle, mass_scale=unc["mass_scale"] if unc["enabled"] else 1.0,
-            inertia_scale=unc["inertia_scale"] if unc["enabled"] else 1.0,
-            unmodelled=d["unmodelled"]["enabled"])
+            sc.vehicle, mass_scale=unc["mass_scale"] if on else 1.0,
+            inertia_scale=unc["inertia_scale"] if on else 1.0,
+            unmodelled=d["unmodelled"]["enabled"],
+            axis_scales=tuple(unc[f"{j}_scale"] if on else 1.0 for j in ("jxx", "jyy", "jzz")),
+            ct_scale=unc["ct_scale"] if on else 1.0, cd_scale=unc["cd_scale"] if on else 1.0)
         self.method = d["plant"]["integrator"]
         self.substeps = d["plant"]["substeps"]
         self.state = plant.initial_state(d["initial"]["position"], d["initial"]["attitude_deg"])
@@ -159,6 +162,7 @@ COLUMNS = (
        "gyro_err_p", "gyro_err_q", "gyro_err_r", "pos_err_x", "pos_err_y", "pos_err_z"]
 )
 COLUMNS_TIMING = ["t_send", "t_recv", "rtt_ms", "late_ms", "retries", "missed"]
+PERCENTILE_COLUMNS = ("rtt_ms", "late_ms")  # run.json's timing: p50, p99, max of each
 
 
 def run(sc: Scenario, opt: RunOptions) -> RunResult:
@@ -172,14 +176,24 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         raise ConfigError("--duration", f"gives no step at {rate:g} Hz")
     seed = sc.data["seed"] if opt.seed is None else opt.seed
     controller = opt.controller or sc.data["controller"]
+    param_set, file_params = opt.param_set, {}
+    if loopback.is_param_set_file(param_set):  # a named set of its own: its base and values
+        got = loopback.param_set_file(param_set)
+        if opt.controller and got["controller"] != opt.controller:
+            raise ConfigError("--param-set", f"{param_set} is a set of {got['controller']}, "
+                                             f"not of {opt.controller}")
+        controller, param_set, file_params = got["controller"], got["base"], got["params"]
     sc_set, sc_params = sc.controller_choice(controller)
-    param_set = opt.param_set or sc_set
-    overrides = dict(sc_params) | dict(opt.params)
+    param_set = param_set or sc_set
+    overrides = dict(sc_params) | file_params | dict(opt.params)
     loopback.check(controller, param_set, overrides)  # a typo is refused before anything starts
     airframe = firmware_airframe(sc.vehicle)
     faults = _faults(sc, opt)
     key = _signing_key(opt.signing_key)
     link_name = _link_name(opt)
+    if not getattr(REGISTRY.get(link_name), "carries_bytes", True) and (faults.active or key):
+        raise ConfigError("--link", f"{link_name} carries no bytes: link faults and signing "
+                          f"need inproc, udp or serial")
     world = World(sc, seed, dt, steps)
     internals = [f"fcs_{n}" for n in loopback.internals(controller)] if opt.internals else []
     budget = list(BUDGET_COLUMNS) if link_name == "qemu" else []
@@ -193,7 +207,10 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         # the set and parameters flown are what the autopilot reports (``reported``), once shaken
         # hands; until then, and if it reports none, the set asked for
         "controller": {"name": controller, "param_set": param_set,
-                       "overrides": dict(opt.params)},  # --param: over the set and the scenario
+                       "overrides": dict(opt.params),  # --param: over the set and the scenario
+                       "param_set_file": ({"file": str(opt.param_set), "params": file_params}
+                                          if file_params or opt.param_set != param_set
+                                          else None)},
         "firmware": {"impl": "external" if opt.external else IMPL[opt.firmware]},
         "link": {"transport": link_name, "external": opt.external, "pace": opt.pace,
                  "faults": faults.as_dict() if faults.active else None,
@@ -202,7 +219,7 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         "versions": _versions(),
         "command": sys.argv,
     }
-    rec = Recorder(run_dir, columns, info)
+    rec = Recorder(run_dir, columns, info, lean=opt.lean)
     spec = FirmwareSpec(airframe=airframe, airframe_file=run_dir / "firmware.toml",
                         controller=controller, rate=rate, param_set=param_set,
                         overrides=overrides, internals=opt.internals,
@@ -214,7 +231,7 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
                      qemu_channel=opt.qemu_channel)
     if faults.active:
         link = FaultyLink(link, faults, seed)
-    session = HostSession(link, rec, opt.answer_timeout, opt.retries, signing_key=key)
+    session = link.session(rec, opt.answer_timeout, opt.retries, key)
     timing = {"misses": 0, "retries": 0}
     status, reason = "crashed", "unknown"
     t_wall0 = time.perf_counter()
@@ -249,7 +266,7 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
             pass
         unwritten = rec.end_steps()
         reason += f"; {unwritten}" if unwritten else ""
-        metrics, summary = _summary(run_dir, rec.rows)
+        metrics, summary = _summary(run_dir, rec.rows, whole=opt.lean)
         timing.update(_timing(summary, rec.rows, wall, loop, session))
         timing["autopilot"] = _autopilot_counts(link, spec.log_file)
         if budget and rec.rows:
@@ -394,17 +411,20 @@ def _sleep_until(when: float) -> None:
         time.sleep(remaining - 0.001 if remaining > 0.002 else 0)
 
 
-def _summary(run_dir: Path, rows: int) -> tuple[dict, dict]:
+def _summary(run_dir: Path, rows: int, whole: bool = False) -> tuple[dict, dict]:
     """The figures of merit and the round-trip and lateness percentiles, from the rows on disk
-    read chunk by chunk."""
+    read chunk by chunk, or (``whole``: a campaign's short flight) each column read once."""
     if not rows:
         return {}, {}
+    if whole:
+        cols = read_steps(run_dir, METRIC_COLUMNS + PERCENTILE_COLUMNS)
+        return run_metrics(cols), {n: percentiles(cols[n]) for n in PERCENTILE_COLUMNS}
 
     def column(name):
         return lambda: (chunk[name] for chunk in iter_steps(run_dir, [name]))
 
     return (run_metrics_chunks(iter_steps(run_dir, METRIC_COLUMNS)),
-            {name: percentiles_chunks(column(name), (50, 99)) for name in ("rtt_ms", "late_ms")})
+            {name: percentiles_chunks(column(name), (50, 99)) for name in PERCENTILE_COLUMNS})
 
 
 def _timing(percent: dict, steps: int, wall: float, loop: float, session: HostSession) -> dict:
@@ -456,9 +476,9 @@ def _link_name(opt: RunOptions) -> str:
         return "qemu"
     if opt.link == "qemu":
         raise ConfigError("--link", "qemu runs the C firmware image: give --firmware qemu")
-    if opt.firmware == "c" and opt.link == "inproc" and not opt.external:
-        raise ConfigError("--firmware", "c runs as a process of its own: give --link udp or "
-                          "serial (inproc hosts the Python autopilot)")
+    if opt.firmware == "c" and opt.link in ("inproc", "direct") and not opt.external:
+        raise ConfigError("--firmware", f"c runs as a process of its own: give --link udp or "
+                          f"serial ({opt.link} hosts the Python autopilot)")
     return opt.link
 
 
@@ -513,12 +533,13 @@ def _signing_key(path: Path | None) -> bytes | None:
 
 
 def _versions() -> dict:
+    from importlib.metadata import version
+
     import pymavlink
-    import scipy
 
     return {"pil_bench": __version__, "firmware_stub": loopback.version(),
             "python": platform.python_version(), "numpy": np.__version__,
-            "scipy": scipy.__version__,
+            "scipy": version("scipy"),  # without importing scipy, which a run may not need
             "pymavlink": getattr(pymavlink, "__version__", "unknown"),
             "platform": platform.platform()}
 

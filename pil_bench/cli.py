@@ -18,7 +18,6 @@ from .errors import BenchError, ConfigError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .bench import PACES
     from .link import REGISTRY
     from .link.loopback import controllers as names
 
@@ -32,10 +31,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", choices=names(), default=None,
                    help="flight control system of Table 2 (default: the scenario's)")
     p.add_argument("--param-set", default=None,
-                   help="named parameter set of the controller (e.g. fcs1: px4, 25hz)")
+                   help="named parameter set of the controller (e.g. fcs1: px4, 25hz), or a "
+                        "parameter-set file FILE.toml (as pil-campaign --search writes one)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="override one controller parameter (repeatable)")
-    p.add_argument("--pace", choices=PACES, default="lockstep",
+    p.add_argument("--pace", choices=options.PACES, default="lockstep",
                    help="lockstep: wait for every answer (deterministic, as fast as possible); "
                         "realtime: wall-clock period, late answers are misses (default lockstep)")
     p.add_argument("--rate", type=float, default=None,
@@ -147,10 +147,10 @@ def _fault_args(a) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     from rich.console import Console
 
     console = Console(stderr=True)
-    args = build_parser().parse_args(argv)
     try:
         _check_args(args)
         from .bench import RunOptions
@@ -186,12 +186,11 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _run_with_progress(sc, opt, console, quiet: bool):
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
     from .bench import run
 
     if quiet:
         return run(sc, opt)
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
     with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                   TextColumn("{task.completed}/{task.total} steps"), TimeElapsedColumn(),
                   console=console, transient=False) as bar:
@@ -268,7 +267,11 @@ def sweep_main(argv: list[str] | None = None) -> int:
         return ([f"{ise_.get(k, math.nan):.3g}" for k in "xyz"]
                 + [f"{iadu_.get(u, math.nan):.3g}" for u in WRENCH])
 
-    pool = flights.pool(a.jobs)
+    try:
+        pool = flights.pool(a.jobs, a.scheduler)
+    except BenchError as err:
+        options.error(console, f"pil-sweep: {err}")
+        return 2
 
     def start(sc, rate: float, seed: int | None):
         label = (f"{sc.name} at {rate:g} Hz: flying {a.controller} seed "

@@ -27,6 +27,7 @@ import time
 from dataclasses import dataclass, field
 
 from mavhil import mavlink
+from mavhil.codec import parse_buffer
 from mavhil.contract import (
     BUDGET_ARRAY,
     FW_COMPID,
@@ -227,7 +228,7 @@ class HostSession:
             return []
         self.bytes_in += len(data)
         try:
-            msgs = self.mav.parse_buffer(data)
+            msgs = parse_buffer(self.mav, data)
         except Exception:  # pymavlink raised on a frame robust parsing let through
             self._reject("bad_frames")
             return []

@@ -425,6 +425,8 @@ def test_c_exits_when_the_simulator_falls_silent(host_exe, tmp_path):
 def test_firmware_c_needs_a_transport_of_its_own(tmp_path):
     with pytest.raises(ConfigError, match="--firmware: c runs as a process of its own"):
         _fly(tmp_path, firmware="c")
+    with pytest.raises(ConfigError, match="direct hosts the Python autopilot"):
+        _fly(tmp_path, firmware="c", link="direct")
     with pytest.raises(ConfigError, match="qemu flies over QEMU's own channel"):
         _fly(tmp_path, firmware="qemu", link="udp")
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from ..errors import ConfigError
 from .base import FirmwareSpec, Link
+from .direct import DirectLink
 from .inproc import InprocLink
 from .qemu import QemuLink
 from .serial import SerialLink
@@ -11,6 +12,7 @@ from .udp import UdpLink
 
 REGISTRY: dict[str, type[Link]] = {
     "inproc": InprocLink,
+    "direct": DirectLink,
     "udp": UdpLink,
     "serial": SerialLink,
     "qemu": QemuLink,

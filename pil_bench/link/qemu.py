@@ -23,8 +23,6 @@ import subprocess
 import time
 from pathlib import Path
 
-import numpy as np
-
 from mavhil.ports import wait_readable
 
 from ..errors import LinkError
@@ -151,6 +149,8 @@ def budget_summary(cols: dict, rate: float, size: dict | None) -> dict:
     """p50 / p99 / max of the instructions per step, by part and in all, and the load they would
     put on a 168 MHz Cortex-M4 at the control rate if each took one cycle (it does not: the
     figures are instructions, not cycles)."""
+    import numpy as np  # here, not at import: naming the transports (pil-run --help) loads none
+
     parts = {c: np.asarray(cols[c], dtype=float) for c in BUDGET_COLUMNS if c in cols}
     if not parts or not all(len(v) for v in parts.values()):
         return {"unit": "instructions, not cycles", "steps": 0}
