@@ -23,6 +23,7 @@ Every refusal is counted in ``rejected`` by reason.
 from __future__ import annotations
 
 from mavhil import mavlink
+from mavhil.codec import Packer, parse_buffer
 from mavhil.contract import (
     ARMED_MODE,
     DEBUG_ARRAY_LEN,
@@ -47,9 +48,13 @@ from .mixer import Mixer
 from .signals import Wrench
 
 IMPL = "python"  # this autopilot, in the identity STATUSTEXT
+DEBUG_ARRAY = Packer(mavlink.MAVLink_debug_float_array_message)
+ACTUATOR_CONTROLS = Packer(mavlink.MAVLink_hil_actuator_controls_message)
 
 
 class Endpoint:
+    impl = IMPL
+
     def __init__(self, airframe: Airframe, controller: str, dt: float,
                  param_set: str | None = None, overrides: dict | None = None,
                  internals: bool = True, signing_key: bytes | None = None,
@@ -83,14 +88,10 @@ class Endpoint:
         self.last_usec = -1  # time_usec of the last HIL_SENSOR answered
         self.last_answer = b""
         self.last_heartbeat_seen = False
-        # The answer's message objects, refilled and packed each step (building new ones costs a
-        # third of the packing): the internals in arrays of 58, then HIL_ACTUATOR_CONTROLS.
-        name = self.fcs.name.encode()[:DEBUG_NAME_LEN]
+        # The answer: the internals in arrays of 58, unused slots NaN, then HIL_ACTUATOR_CONTROLS.
+        self.debug_name = self.fcs.name.encode()[:DEBUG_NAME_LEN]
         n_arrays = -(-len(self.internals) // DEBUG_ARRAY_LEN) if self.internals else 0
-        self.debug_arrays = [mavlink.MAVLink_debug_float_array_message(
-            0, name, k, [NO_SIGNAL] * DEBUG_ARRAY_LEN) for k in range(n_arrays)]
-        self.answer = mavlink.MAVLink_hil_actuator_controls_message(0, self.controls, 0,
-                                                                    LOCKSTEP)
+        self.debug_data = [[NO_SIGNAL] * DEBUG_ARRAY_LEN for _ in range(n_arrays)]
 
     def heartbeat(self) -> bytes:
         return frame(self.mav.heartbeat_encode(
@@ -114,7 +115,7 @@ class Endpoint:
         refusals); return the bytes to send back (possibly empty)."""
         self.source = source
         try:
-            msgs = self.mav.parse_buffer(data)
+            msgs = parse_buffer(self.mav, data)
         except Exception:  # a corrupt frame that slipped past robust parsing: drop the buffer
             self._reject("bad_frames")
             return b""
@@ -167,8 +168,7 @@ class Endpoint:
             if t < self.last_usec:
                 self.stale += 1
                 return b""
-            est.on_sensor(msg)
-            self.last_usec = t
+            self.sensor(msg)
             self.last_answer = self._control(t)
             return self.last_answer
         if mtype == "HIL_GPS":
@@ -203,7 +203,7 @@ class Endpoint:
         mav = mav or self.mav
         table = param_list(self.fcs.params, self.fcs_id, 1.0 / self.dt)
         if mtype == "PARAM_REQUEST_LIST":
-            text = identity_text(self.controller, self.fcs.param_set, IMPL).encode()
+            text = identity_text(self.controller, self.fcs.param_set, self.impl).encode()
             hello = frame(mav.statustext_encode(mavlink.MAV_SEVERITY_INFO, text), mav)
             return hello + b"".join(self._param_value(table, i, mav) for i in range(len(table)))
         index = msg.param_index if mtype == "PARAM_REQUEST_READ" else -1
@@ -224,13 +224,18 @@ class Endpoint:
                 self._reject("param_set_in_session")
             else:
                 try:
-                    self.fcs = lookup(self.controller)(self.airframe, self.dt, self.fcs.param_set,
-                                                     self.overrides | {name: msg.param_value})
-                    self.overrides[name] = msg.param_value
+                    self.set_param(name, msg.param_value)
                 except ValueError:  # a value the controller refuses: the old one stays
                     self._reject("param_refused")
                 table = param_list(self.fcs.params, self.fcs_id, 1.0 / self.dt)
         return self._param_value(table, index, mav)
+
+    def set_param(self, name: str, value: float) -> None:
+        """The controller rebuilt with one parameter changed; ValueError if it refuses the value
+        (the controller flown stays as it was)."""
+        self.fcs = lookup(self.controller)(self.airframe, self.dt, self.fcs.param_set,
+                                           self.overrides | {name: value})
+        self.overrides[name] = value
 
     def _param_value(self, table: list, index: int, mav) -> bytes:
         name, value = table[index]
@@ -238,6 +243,18 @@ class Endpoint:
                                             index), mav)
 
     def _control(self, time_usec: int) -> bytes:
+        return self.pack_answer(time_usec, self.control(time_usec))
+
+    def sensor(self, msg) -> None:
+        """A HIL_SENSOR of a new step to the estimator (its time_usec now the last one)."""
+        self.estimator.on_sensor(msg)
+        self.last_usec = msg.time_usec
+
+    def control(self, time_usec: int) -> int:
+        """One control period on the estimate as it stands: ``controls`` (motors, then the
+        wrench) and ``internals`` filled; the mode to answer with. The answer's bytes are
+        ``pack_answer``'s, apart, so that a host in this process may read the values without
+        them (pil_bench's direct link)."""
         est = self.estimator
         if est.ready:
             self.fcs.update(est.est, est.sp, self.wrench)
@@ -251,18 +268,21 @@ class Endpoint:
         self.steps += 1
         c = self.controls
         c[0], c[1], c[2], c[3] = self.motors
-        out = []
-        if self.internals:
-            self.fcs.internal_values(self.internals)
-            vals = self.internals
-            for k, msg in enumerate(self.debug_arrays):
-                chunk = vals[k * DEBUG_ARRAY_LEN:(k + 1) * DEBUG_ARRAY_LEN]
-                msg.data[:len(chunk)] = chunk
-                msg.time_usec = time_usec
-                out.append(frame(msg, self.mav))
         w = self.wrench
         c[4], c[5], c[6], c[7] = w.u_z, w.u_phi, w.u_theta, w.u_psi
-        ans = self.answer
-        ans.time_usec, ans.mode = time_usec, mode
-        out.append(frame(ans, self.mav))
+        if self.internals:
+            self.fcs.internal_values(self.internals)
+        return mode
+
+    def pack_answer(self, time_usec: int, mode: int) -> bytes:
+        """DEBUG_FLOAT_ARRAY (the internals) and HIL_ACTUATOR_CONTROLS of the step ``control``
+        computed."""
+        out = []
+        if self.internals:
+            vals = self.internals
+            for k, data in enumerate(self.debug_data):
+                chunk = vals[k * DEBUG_ARRAY_LEN:(k + 1) * DEBUG_ARRAY_LEN]
+                data[:len(chunk)] = chunk
+                out.append(DEBUG_ARRAY.pack(self.mav, time_usec, self.debug_name, k, data))
+        out.append(ACTUATOR_CONTROLS.pack(self.mav, time_usec, self.controls, mode, LOCKSTEP))
         return b"".join(out)

@@ -25,6 +25,8 @@ from mavhil.px4 import API_PX4_PORT, GPS_MIN_HEALTH_S, SIM_TCP_PORT
 from .airframe import Airframe
 from .endpoint import Endpoint
 from .fcs import names
+from .paramfile import is_file_name
+from .paramfile import read as read_param_set
 
 QUIET_S = 0.01  # a frame still half-read after this long without a byte is dropped
 BEHAVIOURS = ("pil", "px4-hitl", "px4-sitl")
@@ -64,8 +66,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "it, the first to say HEARTBEAT is the one heard)")
     p.add_argument("--device", help="serial device, e.g. /dev/ttyACM0 or a pty")
     p.add_argument("--baud", type=int, default=921600, help="serial baud rate")
-    p.add_argument("--controller", default="fcs1", choices=names(), help="flight control system")
-    p.add_argument("--param-set", default=None, help="named parameter set of the controller")
+    p.add_argument("--controller", default=None, choices=names(),
+                   help="flight control system (default: a parameter-set file's, else fcs1)")
+    p.add_argument("--param-set", default=None,
+                   help="named parameter set of the controller, or a parameter-set file "
+                        "(FILE.toml: its controller, base set and values)")
     p.add_argument("--param", action="append", type=_param, default=[], metavar="NAME=VALUE",
                    help="override one controller parameter (repeatable)")
     p.add_argument("--airframe", default=airframes.DEFAULT, metavar="NAME|FILE",
@@ -107,9 +112,16 @@ def main(argv: list[str] | None = None) -> int:
 
             key = load_key(args.signing_key)
             stamps = SigningStamps(args.signing_key, key, FW_SYSID)
-        endpoint = Endpoint(airframe, args.controller, 1.0 / args.rate, args.param_set,
-                            dict(args.param), internals=not args.no_internals, signing_key=key,
-                            signing_stamps=stamps)
+        controller, param_set, params = args.controller or "fcs1", args.param_set, {}
+        if is_file_name(param_set):
+            got = read_param_set(param_set)
+            if args.controller and args.controller != got["controller"]:
+                raise ValueError(f"{param_set} is a set of {got['controller']}, not of "
+                                 f"{args.controller}")
+            controller, param_set, params = got["controller"], got["base"], got["params"]
+        endpoint = Endpoint(airframe, controller, 1.0 / args.rate, param_set,
+                            params | dict(args.param), internals=not args.no_internals,
+                            signing_key=key, signing_stamps=stamps)
         if args.link == "tcp":
             raise ValueError("--link tcp is PX4 SITL's simulator link: give --behave px4-sitl")
         if args.link == "udp":
@@ -260,7 +272,7 @@ def _px4_main(args) -> int:
         if not (0.0 <= args.gps_check_s <= 600.0):
             raise ValueError(f"--gps-check-s must be between 0 and 600, got {args.gps_check_s}")
         airframe = Airframe.from_mapping(airframes.load(args.airframe))
-        emulator = Px4Emulator(airframe, mode, args.rate, args.controller,
+        emulator = Px4Emulator(airframe, mode, args.rate, args.controller or "fcs1",
                                args.param_set or "px4", args.gps_check_s)
         if mode == "hitl":
             if args.link != "serial" or not args.device:

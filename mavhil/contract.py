@@ -70,3 +70,9 @@ def may_be_simulator(heartbeat) -> bool:
     """Whether a HEARTBEAT may come from the simulator the autopilot is to take as its peer: a
     ground station's (type MAV_TYPE_GCS: QGroundControl, MAVSDK, MAVProxy) never does."""
     return heartbeat.type != mavlink.MAV_TYPE_GCS
+
+
+# Optional (docs/link.md, "the autopilot's instruction budget"): before HIL_ACTUATOR_CONTROLS, a
+# DEBUG_FLOAT_ARRAY of this name (array_id 0) with the instructions the step cost the autopilot:
+# data[0] parsing, data[1] the control law, data[2] packing; the other slots NaN.
+BUDGET_ARRAY = "fw_budget"

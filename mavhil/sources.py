@@ -13,8 +13,6 @@ from __future__ import annotations
 import time
 from datetime import UTC, datetime
 
-from . import mavlink
-
 MAX_SOURCES = 64
 
 
@@ -22,6 +20,8 @@ def claimed_ids(data: bytes) -> tuple[int, int] | None:
     """The (system, component) ids the first MAVLink frame in ``data`` claims, as pymavlink
     parses it (not checked: the sender may lie, and a signed frame is read without the key);
     None when no frame can be read."""
+    from . import mavlink  # pymavlink, at the first refusal: not when a port is named (--help)
+
     reader = mavlink.MAVLink(None)
     reader.robust_parsing = True
     try:

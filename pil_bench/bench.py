@@ -13,7 +13,7 @@ import signal
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -23,13 +23,22 @@ from mavhil import airframes
 from . import __version__, autopilot, disturbances, plant
 from .autopilot import Plan
 from .errors import BenchError, ConfigError, LinkError, StorageError
-from .link import FirmwareSpec, loopback, make_link
+from .link import REGISTRY, FirmwareSpec, loopback, make_link
+from .link.cfirmware import FIRMWARES, IMPL, host_program
 from .link.faults import Faults, FaultyLink
+from .link.qemu import BUDGET_COLUMNS, budget_summary
 from .metrics import COLUMNS as METRIC_COLUMNS
-from .metrics import percentiles_chunks, run_metrics_chunks
+from .metrics import percentiles, percentiles_chunks, run_metrics, run_metrics_chunks
 from .options import PACES
 from .outputs import Outputs
-from .recorder import RESERVE_BYTES, Recorder, iter_steps, make_run_dir, step_columns
+from .recorder import (
+    RESERVE_BYTES,
+    Recorder,
+    iter_steps,
+    make_run_dir,
+    read_steps,
+    step_columns,
+)
 from .rng import stream
 from .scenario import SCENARIO_SCHEMA, Scenario
 from .schema import Field, check_field
@@ -87,6 +96,9 @@ class RunOptions:
     ready_timeout: float = 60.0  # s of simulated time for PX4's first LOCAL_POSITION_NED
     emulation_gps_check: float | None = None  # s, the PX4 emulation's GPS check (None: 10 s)
     signing_key: Path | None = None  # MAVLink 2 signing key file, given to pil-fw too
+    firmware: str = "python"  # python (pil-fw), c (pil-fw in C), qemu (C on the Cortex-M4F)
+    qemu_channel: str = "semihosting"  # --firmware qemu: semihosting or usart
+    lean: bool = False  # a campaign's flight: no tlog, the rows left in steps.bin (Recorder)
     progress: Callable[[int, int], None] | None = None
     notify: Callable[[str], None] | None = None  # a line for the user: what the run waits for
     outputs: list = field(default_factory=list)  # pil_bench.outputs.Output: --gcs, --flightgear
@@ -150,10 +162,13 @@ class World:
     def __init__(self, sc: Scenario, seed: int, dt: float, steps: int) -> None:
         d = sc.data
         unc = d["uncertainty"]
+        on = unc["enabled"]
         self.params = plant.PlantParams.from_vehicle(
-            sc.vehicle, mass_scale=unc["mass_scale"] if unc["enabled"] else 1.0,
-            inertia_scale=unc["inertia_scale"] if unc["enabled"] else 1.0,
-            unmodelled=d["unmodelled"]["enabled"])
+            sc.vehicle, mass_scale=unc["mass_scale"] if on else 1.0,
+            inertia_scale=unc["inertia_scale"] if on else 1.0,
+            unmodelled=d["unmodelled"]["enabled"],
+            axis_scales=tuple(unc[f"{j}_scale"] if on else 1.0 for j in ("jxx", "jyy", "jzz")),
+            ct_scale=unc["ct_scale"] if on else 1.0, cd_scale=unc["cd_scale"] if on else 1.0)
         self.method = d["plant"]["integrator"]
         self.substeps = d["plant"]["substeps"]
         self.state = plant.initial_state(d["initial"]["position"], d["initial"]["attitude_deg"])
@@ -209,6 +224,7 @@ COLUMNS = (
        "gyro_err_p", "gyro_err_q", "gyro_err_r", "pos_err_x", "pos_err_y", "pos_err_z"]
 )
 COLUMNS_TIMING = ["t_send", "t_recv", "rtt_ms", "late_ms", "retries", "missed"]
+PERCENTILE_COLUMNS = ("rtt_ms", "late_ms")  # run.json's timing: p50, p99, max of each
 
 
 def resolve(sc: Scenario, opt: RunOptions) -> Plan:
@@ -217,6 +233,7 @@ def resolve(sc: Scenario, opt: RunOptions) -> Plan:
     if opt.pace not in PACES:
         raise ConfigError("--pace", f"must be one of {', '.join(PACES)}, got {opt.pace!r}")
     check_options(opt)
+    _link_name(opt)  # --firmware against --link
     duration = opt.duration or sc.data["duration"]
     return autopilot.profile(opt.autopilot).plan(sc, opt, duration)
 
@@ -235,6 +252,7 @@ def firmware_spec(sc: Scenario, opt: RunOptions, airframe_file: Path | str,
 
 
 def run(sc: Scenario, opt: RunOptions) -> RunResult:
+    opt = replace(opt, link=_link_name(opt))  # --firmware qemu: QEMU's channel is the link
     plan = resolve(sc, opt)  # a typo is refused before anything starts
     profile = autopilot.profile(opt.autopilot)
     duration = opt.duration or sc.data["duration"]
@@ -242,8 +260,12 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
     airframe = firmware_airframe(sc.vehicle)
     faults = _faults(sc, opt)
     key = _signing_key(opt.signing_key)
+    if not getattr(REGISTRY.get(opt.link), "carries_bytes", True) and (faults.active or key):
+        raise ConfigError("--link", f"{opt.link} carries no bytes: link faults and signing "
+                          f"need inproc, udp or serial")
     world = World(sc, seed, plan.dt, plan.steps)
-    link = make_link(opt.link, device=opt.device, baud=opt.baud, peer=opt.peer, bind=opt.bind)
+    link = make_link(opt.link, device=opt.device, baud=opt.baud, peer=opt.peer, bind=opt.bind,
+                     qemu_channel=opt.qemu_channel)
     _check_room(opt.out, plan.rows, len(plan.columns), ("--duration", None) if opt.duration else
                 ("duration", str(sc.path)), f"{duration:g} s at {plan.rate:g} Hz")
     if faults.active:
@@ -263,7 +285,10 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         # the set and parameters flown are what the autopilot reports (``reported``), once shaken
         # hands; until then, and if it reports none, the set asked for
         "controller": {"name": plan.controller, "param_set": plan.param_set,
-                       "overrides": dict(opt.params)},  # --param: over the set and the scenario
+                       "overrides": dict(opt.params),  # --param: over the set and the scenario
+                       "param_set_file": plan.param_set_file},
+        # who flies: pil-fw, the C on this host or on QEMU's Cortex-M4F, or an external one
+        "firmware": {"impl": "external" if opt.external else IMPL[opt.firmware]},
         "link": {"transport": opt.link, "external": opt.external, "pace": opt.pace,
                  "faults": faults.as_dict() if faults.active else None,
                  "signing": key is not None, "tlog": opt.tlog},
@@ -277,7 +302,8 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
         "command": sys.argv,
     }
     try:
-        rec = Recorder(run_dir, plan.columns, info, tlog=opt.tlog, dt=1.0 / plan.rate)
+        rec = Recorder(run_dir, plan.columns, info, tlog=opt.tlog, dt=1.0 / plan.rate,
+                       lean=opt.lean)
     except StorageError:
         link.close()
         shutil.rmtree(run_dir, ignore_errors=True)  # nothing flown: no folder without run.json
@@ -286,7 +312,8 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
     flight = autopilot.Flight(world=world, link=link, rec=rec, opt=opt, info=info, plan=plan,
                               signing_key=key,
                               signing_stamps=_signing_stamps(opt.signing_key, key),
-                              outputs=Outputs([TlogStream(), *opt.outputs]))
+                              outputs=Outputs(([TlogStream()] if opt.tlog and not opt.lean
+                                               else []) + list(opt.outputs)))
     done: list[RunResult] = []
     with signals_stop_the_run() as stopping:
         try:
@@ -309,7 +336,11 @@ def _fly(profile, flight: autopilot.Flight, spec: FirmwareSpec, stopping, done: 
         rec.write_file(spec.airframe_file.name, "[airframe]\n" + "".join(
             f"{k} = {v!r}\n" for k, v in spec.airframe.items()))
         if not opt.external:  # an external port was opened before the run folder
+            if opt.firmware == "c":
+                spec.program = host_program()
+                info["firmware"]["executable"] = spec.program[0]
             link.open(spec)
+        info["firmware"].update(getattr(link, "firmware_info", dict)())
         info["link"]["endpoint"] = link.describe()
         info["autopilot"].update(pid=link.autopilot_pid(), where=link.describe())
         rec.note(autopilot=info["autopilot"])
@@ -341,7 +372,7 @@ def _fly(profile, flight: autopilot.Flight, spec: FirmwareSpec, stopping, done: 
         unwritten = rec.end_steps()
         reason += f"; {unwritten}" if unwritten else ""
         try:
-            metrics, summary = _summary(rec.dir, rec.rows)
+            metrics, summary = _summary(rec.dir, rec.rows, whole=opt.lean)
         except Exception as err:  # the rows are on disk; a report can compute these again
             metrics, summary = {}, {}
             reason += f"; metrics not computed ({type(err).__name__}: {err})"
@@ -354,9 +385,16 @@ def _fly(profile, flight: autopilot.Flight, spec: FirmwareSpec, stopping, done: 
         if stopping.late:
             exit_status = signal_status(stopping.late)
             reason += f"; signal {stopping.late} came while the run folder was finished"
+        if flight.plan.n_budget and rec.rows:
+            try:
+                info["firmware"]["budget"] = budget_summary(
+                    read_steps(rec.dir, list(BUDGET_COLUMNS)), flight.plan.rate,
+                    info["firmware"].get("size"))
+            except Exception as err:  # the rows are on disk, fw_budget columns and all
+                reason += f"; the firmware's budget not computed ({type(err).__name__}: {err})"
         shown = flight.outputs.summary()
         rec.finish(status, reason, metrics=metrics, timing=timing, exit_status=exit_status,
-                   outputs=shown)
+                   outputs=shown, firmware=info["firmware"])
         if rec.unrecorded and exit_status == 0:
             exit_status = EX_IOERR
         done.append(RunResult(rec.dir, status, reason, metrics, timing, outputs=shown,
@@ -368,17 +406,25 @@ def _after(rows: int, why: str) -> str:
     return f"{why} (after {rows} steps)" if rows else f"{NOTHING_FLOWN}: {why}"
 
 
-def _summary(run_dir: Path, rows: int) -> tuple[dict, dict]:
+def _summary(run_dir: Path, rows: int, whole: bool = False) -> tuple[dict, dict]:
     """The figures of merit and the round-trip and lateness percentiles, from the rows on disk
-    read chunk by chunk."""
+    read chunk by chunk, or (``whole``: a campaign's short flight) each column read once."""
     if not rows:
         return {}, {}
+    if whole:
+        phased = "phase" in step_columns(run_dir)
+        cols = read_steps(run_dir, METRIC_COLUMNS + PERCENTILE_COLUMNS
+                          + (("phase",) if phased else ()))
+        if phased:  # as _flown_rows: the scenario's flight proper
+            keep = cols.pop("phase") == 1.0
+            cols = {n: v[keep] for n, v in cols.items()}
+        return run_metrics(cols), {n: percentiles(cols[n]) for n in PERCENTILE_COLUMNS}
 
     def column(name):
         return lambda: (chunk[name] for chunk in iter_steps(run_dir, [name]))
 
     return (run_metrics_chunks(_flown_rows(run_dir, METRIC_COLUMNS)),
-            {name: percentiles_chunks(column(name), (50, 99)) for name in ("rtt_ms", "late_ms")})
+            {name: percentiles_chunks(column(name), (50, 99)) for name in PERCENTILE_COLUMNS})
 
 
 def _flown_rows(run_dir: Path, names):
@@ -430,6 +476,24 @@ def _autopilot_counts(link, log_file: Path) -> dict | None:
             return {"steps": int(m.group(1)), "answered_again": int(m.group(2)),
                     "stale": int(m.group(3)), "rejected": rejected}
     return None
+
+
+def _link_name(opt: RunOptions) -> str:
+    """The transport: --firmware qemu flies over QEMU's; c needs one to a process of its own."""
+    if opt.firmware not in FIRMWARES:
+        raise ConfigError("--firmware", f"must be one of {', '.join(FIRMWARES)}, got "
+                          f"{opt.firmware!r}")
+    if opt.firmware == "qemu":
+        if opt.link not in ("inproc", "qemu"):
+            raise ConfigError("--firmware", f"qemu flies over QEMU's own channel (--qemu-channel "
+                              f"semihosting or usart), not --link {opt.link}")
+        return "qemu"
+    if opt.link == "qemu":
+        raise ConfigError("--link", "qemu runs the C firmware image: give --firmware qemu")
+    if opt.firmware == "c" and opt.link in ("inproc", "direct") and not opt.external:
+        raise ConfigError("--firmware", f"c runs as a process of its own: give --link udp or "
+                          f"serial ({opt.link} hosts the Python autopilot)")
+    return opt.link
 
 
 def _faults(sc: Scenario, opt: RunOptions) -> Faults:
@@ -491,12 +555,13 @@ def _signing_key(path: Path | None) -> bytes | None:
 
 
 def _versions() -> dict:
+    from importlib.metadata import version
+
     import pymavlink
-    import scipy
 
     return {"pil_bench": __version__, "firmware_stub": loopback.version(),
             "python": platform.python_version(), "numpy": np.__version__,
-            "scipy": scipy.__version__,
+            "scipy": version("scipy"),  # without importing scipy, which a run may not need
             "pymavlink": getattr(pymavlink, "__version__", "unknown"),
             "platform": platform.platform()}
 

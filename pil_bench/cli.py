@@ -38,7 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--controller", choices=names(), default=None,
                    help="flight control system of Table 2 (default: the scenario's)")
     p.add_argument("--param-set", default=None,
-                   help="named parameter set of the controller (e.g. fcs1: px4, 25hz)")
+                   help="named parameter set of the controller (e.g. fcs1: px4, 25hz), or a "
+                        "parameter-set file FILE.toml (as pil-campaign --search writes one)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="override one controller parameter (repeatable)")
     p.add_argument("--pace", choices=options.PACES, default="lockstep",
@@ -137,6 +138,13 @@ def build_parser() -> argparse.ArgumentParser:
     shown.add_argument("--flightgear-version", type=int, choices=(24, 25), default=24,
                        help="FlightGear's net-FDM version: 24 (FlightGear 2020.3), 25 (2024.1); "
                             "default 24")
+    p.add_argument("--firmware", choices=("python", "c", "qemu"), default="python",
+                   help="the autopilot the bench starts: python (pil-fw), c (pil-fw in C, with "
+                        "--link udp or serial) or qemu (the C on an emulated Cortex-M4F, "
+                        "qemu-system-arm); default python")
+    p.add_argument("--qemu-channel", choices=("semihosting", "usart"), default="semihosting",
+                   help="--firmware qemu: the guest's link, semihosting (fast, default) or its "
+                        "USART1 (as a Pixhawk's TELEM port; slow under QEMU)")
     p.add_argument("--quiet", action="store_true",
                    help="no progress bar, no live view of a realtime run")
     return p
@@ -221,10 +229,10 @@ def _fault_args(a) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     from rich.console import Console
 
     console = Console(stderr=True)
-    args = build_parser().parse_args(argv)
     try:
         _check_args(args)
         from .bench import RunOptions
@@ -245,6 +253,7 @@ def main(argv: list[str] | None = None) -> int:
                          miss_window=args.miss_window, internals=not args.no_internals,
                          signing_key=args.signing_key, faults=_fault_args(args),
                          handshake_timeout=args.handshake,
+                         firmware=args.firmware, qemu_channel=args.qemu_channel,
                          autopilot=args.autopilot, plant_rate=args.plant_rate,
                          log_rows=args.log_rows, px4_end=args.px4_end, thin=args.thin,
                          api_bind=args.api_bind, api_peer=args.api_peer,
@@ -341,8 +350,6 @@ def _outputs(a) -> list:
 
 
 def _run_with_progress(sc, opt, console, quiet: bool):
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
     from .bench import run
 
     if quiet:
@@ -353,6 +360,8 @@ def _run_with_progress(sc, opt, console, quiet: bool):
 
         opt.outputs.append(LiveView(console))
         return run(sc, opt)
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
     bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                    TextColumn("{task.completed}/{task.total} steps"), TimeElapsedColumn(),
                    console=console, transient=False)
@@ -437,7 +446,11 @@ def sweep_main(argv: list[str] | None = None) -> int:
         return ([f"{ise_.get(k, math.nan):.3g}" for k in "xyz"]
                 + [f"{iadu_.get(u, math.nan):.3g}" for u in WRENCH])
 
-    pool = flights.pool(a.jobs)
+    try:
+        pool = flights.pool(a.jobs, a.scheduler)
+    except BenchError as err:
+        options.error(console, f"pil-sweep: {err}")
+        return 2
 
     def start(sc, rate: float, seed: int | None):
         label = (f"{sc.name} at {rate:g} Hz: flying {a.controller} seed "

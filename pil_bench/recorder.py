@@ -130,27 +130,33 @@ class Recorder:
     """The tlog is stamped in simulated time (docs/outputs.md): the run's start is its time 0,
     the frames of step k carry t_k = k dt after it, in lockstep as at realtime pacing; the
     frames before the first step (handshake, parameters) carry time 0, when the simulation has
-    not yet begun. Wall-clock time stays in the step rows (t_send, t_recv)."""
+    not yet begun. Wall-clock time stays in the step rows (t_send, t_recv).
+
+    ``lean``: no tlog, run.json written once, at the end, and the rows left in steps.bin (a
+    campaign's flight, whose folder is removed unless kept, and flown again if its worker is
+    killed; ``write_parquet`` makes the step file of one kept)."""
 
     def __init__(self, run_dir: Path, columns: list[str], info: dict, tlog: bool = True,
-                 dt: float | None = None) -> None:
+                 dt: float | None = None, lean: bool = False) -> None:
         """``tlog``: keep mavlink.tlog (without it, the frames go nowhere)."""
         self.dir = run_dir
         self.columns = columns
         self.info = dict(info)
         self.info["status"] = "running"
         self.info["started"] = datetime.now(UTC).isoformat()
+        self.lean = lean
         self.rows = 0
         self.unrecorded: str | None = None  # what the disk kept from run.json, if not all
         self._row_bytes = 8 * len(columns)
         self._fd = -1
         self._tlog = None
         try:
-            write_json(self.dir / "run.json", self.info)
+            if not lean:
+                write_json(self.dir / "run.json", self.info)
             (self.dir / "columns.json").write_text(json.dumps(columns) + "\n")
             self._fd = os.open(self.dir / "steps.bin", os.O_WRONLY | os.O_CREAT | os.O_TRUNC,
                                0o644)
-            self._tlog = open(self.dir / "mavlink.tlog", "wb") if tlog else None
+            self._tlog = open(self.dir / "mavlink.tlog", "wb") if tlog and not lean else None
             with open(self.dir / RESERVE, "wb") as fh:  # incompressible, so really held
                 fh.write(os.urandom(RESERVE_BYTES))
         except OSError as err:
@@ -224,6 +230,8 @@ class Recorder:
     def note(self, **fields) -> None:
         """Add to run.json now, not only at the end: what a killed run must still say."""
         self.info.update(fields)
+        if self.lean:
+            return
         try:
             write_json(self.dir / "run.json", self.info)
         except OSError as err:
@@ -253,6 +261,8 @@ class Recorder:
             os.remove(self.dir / RESERVE)
         except OSError:
             pass
+        if self.lean:  # the rows stay in steps.bin (write_parquet, for a flight kept)
+            return "; ".join(x for x in lost if x)
         try:
             write_parquet(self.dir, self.columns)
         except OSError as err:

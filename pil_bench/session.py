@@ -27,10 +27,12 @@ and when the autopilot falls silent the error says what was heard instead.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from mavhil import mavlink
+from mavhil.codec import parse_buffer
 from mavhil.contract import (
+    BUDGET_ARRAY,
     FW_COMPID,
     FW_SYSID,
     HANDSHAKE_RESEND_S,
@@ -84,6 +86,7 @@ class Answer:
     flags: int
     internals: list  # floats of DEBUG_FLOAT_ARRAY for this step (may be empty)
     t_recv: float  # perf_counter when the answer was complete
+    budget: list = field(default_factory=list)  # mavhil's BUDGET_ARRAY (link/qemu.py), if sent
 
 
 class HostSession:
@@ -118,6 +121,7 @@ class HostSession:
         self.stale = 0  # answers for an earlier step that arrived late
         self.peer_heartbeats = 0
         self._internals: dict[int, list] = {}
+        self._budget: dict[int, list] = {}
         self._last_hb = 0.0
 
     # -- handshake --------------------------------------------------------------------------
@@ -305,7 +309,7 @@ class HostSession:
             return []
         self.bytes_in += len(data)
         try:
-            msgs = self.mav.parse_buffer(data)
+            msgs = parse_buffer(self.mav, data)
         except Exception:  # pymavlink raised on a frame robust parsing let through
             self._reject("bad_frames")
             return []
@@ -351,12 +355,16 @@ class HostSession:
                 if mtype == "HIL_ACTUATOR_CONTROLS":
                     if msg.time_usec == time_usec:
                         return Answer(tuple(msg.controls), msg.mode, msg.flags,
-                                      self._internals.pop(time_usec, []), time.perf_counter())
+                                      self._internals.pop(time_usec, []), time.perf_counter(),
+                                      self._budget.pop(time_usec, []))
                     if msg.time_usec < time_usec and step_of(self.time_base, msg.time_usec,
                                                              self.rate) is not None:
                         self.stale += 1  # an earlier step's, late
                     else:
                         self._reject("replayed_session", ids=_ids(msg))
+                elif mtype == "DEBUG_FLOAT_ARRAY" and msg.name == BUDGET_ARRAY:
+                    if msg.time_usec == time_usec:
+                        self._budget[time_usec] = list(msg.data)
                 elif mtype == "DEBUG_FLOAT_ARRAY":
                     if msg.time_usec == time_usec:
                         self._internals.setdefault(time_usec, []).extend(msg.data)

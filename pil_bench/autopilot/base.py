@@ -35,6 +35,7 @@ class Plan:
     rows: int  # rows the scenario's flight logs (run.json's "steps")
     columns: list  # the step file's columns
     n_internals: int = 0  # controller internals logged (DEBUG_FLOAT_ARRAY)
+    n_budget: int = 0  # the firmware's instruction budget logged (fw_budget: --firmware qemu)
     # how the bench starts the loopback autopilot (pil-fw) for this profile
     firmware_controller: str = ""
     firmware_param_set: str | None = None
@@ -42,6 +43,8 @@ class Plan:
     behave: str | None = None  # pil-fw --behave
     firmware_args: list = field(default_factory=list)  # further pil-fw options
     extra: dict = field(default_factory=dict)  # the profile's own settings
+    # run.json's controller.param_set_file: the parameter-set file flown ({"file", "params"})
+    param_set_file: dict | None = None
 
 
 @dataclass

@@ -1,4 +1,7 @@
-"""The ``pil`` profile: our own contract (docs/link.md), spoken by pil-fw and the C firmware.
+"""The ``pil`` profile: our own contract (docs/link.md), spoken by pil-fw and the C firmware
+(--firmware c on udp or serial, --firmware qemu on QEMU's channel, whose answers carry the
+firmware's instruction budget: the fw_budget columns), or handed its values in this process
+(--link direct).
 
 Order within step k (time t_k = k dt): the wind and disturbances at t_k; the sensors read the
 state x_k; the step's messages go out; the controller's answer u_k comes back; the row is logged;
@@ -15,8 +18,8 @@ from mavhil.contract import ARMED
 
 from ..errors import LinkError
 from ..link import loopback
+from ..link.qemu import BUDGET_COLUMNS
 from ..sensors import HOME
-from ..session import HostSession
 from .base import Flight, Plan, advance, row_values, sense, sleep_until
 
 if TYPE_CHECKING:
@@ -24,13 +27,15 @@ if TYPE_CHECKING:
     from ..outputs import Outputs
     from ..recorder import Recorder
     from ..scenario import Scenario
+    from ..session import HostSession
 
 NAME = "pil"
 
 
 def plan(sc: Scenario, opt: RunOptions, duration: float) -> Plan:
-    """The controller of the scenario (or --controller) with its set and parameters, checked
-    against the loopback autopilot's registry; one plant step and one row per control period."""
+    """The controller of the scenario (or --controller) with its set and parameters (or a
+    parameter-set file's: its controller, base set and values), checked against the loopback
+    autopilot's registry; one plant step and one row per control period."""
     from ..bench import COLUMNS, COLUMNS_TIMING
     from ..errors import ConfigError
 
@@ -41,27 +46,38 @@ def plan(sc: Scenario, opt: RunOptions, duration: float) -> Plan:
     if steps < 1:
         raise ConfigError("--duration", f"gives no step at {rate:g} Hz")
     controller = opt.controller or sc.data["controller"]
+    param_set, file_params = opt.param_set, {}
+    if loopback.is_param_set_file(param_set):  # a named set of its own: its base and values
+        got = loopback.param_set_file(param_set)
+        if opt.controller and got["controller"] != opt.controller:
+            raise ConfigError("--param-set", f"{param_set} is a set of {got['controller']}, "
+                                             f"not of {opt.controller}")
+        controller, param_set, file_params = got["controller"], got["base"], got["params"]
     sc_set, sc_params = sc.controller_choice(controller)
-    param_set = opt.param_set or sc_set
-    overrides = dict(sc_params) | dict(opt.params)
+    param_set = param_set or sc_set
+    overrides = dict(sc_params) | file_params | dict(opt.params)
     # a typo or a value out of range is refused before anything starts, naming where it is
     loopback.check(controller, param_set, sc_params, f"controllers.{controller}.params.",
                    str(sc.path))
     loopback.check(controller, param_set, dict(opt.params))
     internals = [f"fcs_{n}" for n in loopback.internals(controller)] if opt.internals else []
+    budget = list(BUDGET_COLUMNS) if opt.firmware == "qemu" else []  # the C on the Cortex-M4F
     return Plan(autopilot=NAME, controller=controller, param_set=param_set, overrides=overrides,
                 rate=rate, dt=1.0 / rate, steps=steps, rows=steps,
-                columns=COLUMNS + internals + COLUMNS_TIMING, n_internals=len(internals),
+                columns=COLUMNS + internals + budget + COLUMNS_TIMING,
+                n_internals=len(internals), n_budget=len(budget),
                 firmware_controller=controller, firmware_param_set=param_set,
-                firmware_rate=rate)
+                firmware_rate=rate,
+                param_set_file=({"file": str(opt.param_set), "params": file_params}
+                                if file_params or opt.param_set != param_set else None))
 
 
 def fly(flight: Flight) -> tuple[str, str]:
     """Handshake, the parameters the autopilot reports, then the step loop."""
     opt, plan, rec, info = flight.opt, flight.plan, flight.rec, flight.info
-    session = HostSession(flight.link, rec, opt.answer_timeout, opt.retries,
-                          signing_key=flight.signing_key, rate=plan.rate,
-                          signing_stamps=flight.signing_stamps)
+    # HostSession, or the direct link's session on the endpoint's values
+    session = flight.link.session(rec, opt.answer_timeout, opt.retries, flight.signing_key,
+                                  rate=plan.rate, signing_stamps=flight.signing_stamps)
     flight.session = session
     info["link"]["time_base_usec"] = session.time_base  # this session's steps (docs/link.md)
     session.handshake(HOME, opt.handshake_timeout)
@@ -72,12 +88,12 @@ def fly(flight: Flight) -> tuple[str, str]:
     flight.start_outputs(reported, opt.pace)
     flight.timing["loop_start"] = time.perf_counter()
     return step_loop(flight.world, session, rec, flight.timing, opt, plan.dt, plan.steps,
-                     plan.n_internals, flight.outputs)
+                     plan.n_internals, flight.outputs, plan.n_budget)
 
 
 def step_loop(world: World, session: HostSession, rec: Recorder, timing: dict,
               opt: RunOptions, dt: float, steps: int, n_internals: int,
-              outputs: Outputs) -> tuple[str, str]:
+              outputs: Outputs, n_budget: int = 0) -> tuple[str, str]:
     """One exchange per step, lockstep (the echoed time_usec) or realtime; the row, logged and
     handed to the outputs; the plant to the next step."""
     p = world.params
@@ -95,6 +111,7 @@ def step_loop(world: World, session: HostSession, rec: Recorder, timing: dict,
     failsafe = ""
     t_start = time.perf_counter() + (0.05 if realtime else 0.0)
     nan_internals = [math.nan] * n_internals
+    nan_budget = [math.nan] * n_budget
     progress = opt.progress
     for k in range(steps):
         t = k * dt
@@ -142,9 +159,11 @@ def step_loop(world: World, session: HostSession, rec: Recorder, timing: dict,
             t_recv = ans.t_recv
             vals = ans.internals[:n_internals]
             internals = vals + nan_internals[len(vals):]
+            spent = ans.budget[:n_budget]
+            internals += spent + nan_budget[len(spent):]
         else:
             t_recv = math.nan
-            internals = nan_internals
+            internals = nan_internals + nan_budget
         row = row_values(t, k, state, m, ref, cmd, cmd_wrench, armed, wind, dist, p) \
             + internals \
             + [t_send - t_start, t_recv - t_start, (t_recv - t_send) * 1e3, late * 1e3,

@@ -79,6 +79,10 @@ COLUMNS_PX4 = ["phase", "px4_armed", "px4_base_mode", "px4_custom_mode",
 def plan(sc: Scenario, opt: RunOptions, duration: float) -> Plan:
     from ..bench import COLUMNS, COLUMNS_TIMING
 
+    if opt.firmware != "python":
+        raise ConfigError("--firmware", f"{opt.firmware} is our contract's C firmware, for "
+                          f"--autopilot pil; --autopilot px4 flies PX4 or, unless --external, "
+                          f"pil-fw's PX4 emulation")
     if opt.link not in ("serial", "tcp"):
         raise ConfigError("--link", "--autopilot px4 flies over serial (HITL: a Pixhawk on USB, "
                           "or the PX4 emulation on a pseudo-terminal) or tcp (SITL: PX4 "

@@ -27,7 +27,7 @@ class FirmwareSpec:
     internals: bool = True
     log_file: Path | None = None  # pil-fw's stderr goes here
     signing_key: Path | None = None  # MAVLink 2 signing key file, the same on both sides
-    program: tuple[str, ...] = ()  # the command before the flags; empty: firmware_stub here
+    program: tuple[str, ...] = ()  # pil-fw in C (link/cfirmware.py); empty: firmware_stub
     behave: str | None = None  # pil-fw --behave: whose rules it follows (None: our contract)
     extra: list = field(default_factory=list)  # further pil-fw options (the PX4 emulation's)
 
@@ -54,6 +54,15 @@ class Link:
     stream: ClassVar[bool] = False  # a byte stream (serial), not datagrams: faults keep order
     foreign: int = 0  # units from anyone but the peer (another address), dropped by the link
     refused = None  # mavhil.sources.RefusedSources of those units, on a link that has them
+    carries_bytes: ClassVar[bool] = True  # False: values without frames (direct): no faults
+
+    def session(self, recorder, answer_timeout: float, retries: int,
+                signing_key: bytes | None = None, rate: float = 25.0, signing_stamps=None):
+        """The host's MAVLink session over this link (session.HostSession)."""
+        from ..session import HostSession
+
+        return HostSession(self, recorder, answer_timeout, retries, signing_key=signing_key,
+                           rate=rate, signing_stamps=signing_stamps)
 
     def open(self, firmware: FirmwareSpec | None) -> None:
         """Connect; start the loopback firmware from ``firmware`` unless it is None (external)."""

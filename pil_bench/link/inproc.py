@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 
-from mavhil.contract import FW_SYSID
 from mavhil.signing import SigningKeyError, SigningStamps, load_key
 
 from ..errors import LinkError
@@ -24,6 +23,7 @@ class InprocLink(Link):
                             "--external needs --link udp or serial")
         from firmware_stub.airframe import Airframe
         from firmware_stub.endpoint import Endpoint
+        from mavhil.contract import FW_SYSID  # with pymavlink: when a run starts, not at --help
 
         key = stamps = None
         try:  # as pil-fw refuses it at start: a value the controller cannot take

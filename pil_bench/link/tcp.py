@@ -10,7 +10,6 @@ import errno
 import socket
 
 from mavhil.ports import wait_readable
-from mavhil.px4 import SIM_TCP_PORT
 
 from ..errors import LinkError
 from .base import FirmwareProcess, FirmwareSpec, Link
@@ -19,6 +18,8 @@ from .base import FirmwareProcess, FirmwareSpec, Link
 def listen_address(text: str, external: bool) -> tuple[str, int]:
     """``HOST`` or ``HOST:PORT``; without a port PX4's 4560 for an external PX4, any free port
     for the emulation the bench starts."""
+    from mavhil.px4 import SIM_TCP_PORT  # with pymavlink: when a run starts, not at --help
+
     host, sep, port = text.rpartition(":")
     if not sep:
         return text, SIM_TCP_PORT if external else 0
