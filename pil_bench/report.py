@@ -58,7 +58,7 @@ def autopilot_line(s: dict) -> str:
     who = f"loopback, {ap['impl']}" if ap["impl"] else "loopback"
     if not ap["pid"]:
         return f"{head}: {who}, not started ({ap['where']})"
-    if ap["where"].startswith("inproc"):
+    if ap["where"].startswith(("inproc", "direct")):  # the endpoint is an object of the bench
         return f"{head}: {who}, inside the bench's process {ap['pid']} ({ap['where']})"
     return f"{head}: {who}, process {ap['pid']} started by the bench, over {ap['where']}"
 

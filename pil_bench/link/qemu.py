@@ -110,6 +110,10 @@ class QemuLink(Link):
     def peer_alive(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
 
+    def autopilot_pid(self) -> int | None:
+        """QEMU's process id: the guest's autopilot runs in it."""
+        return self.proc.pid if self.proc is not None else None
+
     def peer_exit(self) -> str:
         if self.proc is None or self.proc.poll() is None:
             return ""
