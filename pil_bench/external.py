@@ -1,5 +1,6 @@
 """Flying an autopilot the bench does not start: ``pil-run --print-firmware-config`` writes the
-pil-fw command the bench would have started for a flight, and the pil-run line that flies it as
+pil-fw command the bench would have started for a flight (pil-fw in C's executable with
+``--firmware c``), and the pil-run line that flies it as
 an external autopilot, so that starting it by hand is one copy-paste."""
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from .errors import ConfigError
 
 PIL_FW_PORT = 14560  # pil-fw's default UDP port
 # two pseudo-terminals joined, for a serial flight on one machine (socat is not a dependency)
+C_AIRFRAME = "/tmp/pil-fw-airframe.toml"  # --firmware c: the [airframe] file pil-fw in C reads
 PTY_PAIR = "socat -d -d pty,raw,echo=0,link=/tmp/pil-fw pty,raw,echo=0,link=/tmp/pil-run"
 
 
@@ -36,10 +38,18 @@ def firmware_config(sc, opt, argv: list[str]) -> str:
     if opt.link not in ("udp", "serial"):
         raise ConfigError("--print-firmware-config", f"the bench starts pil-fw for --link udp "
                           f"or serial; --link {opt.link} starts none (give --link udp)")
-    spec = dataclasses.replace(firmware_spec(sc, opt, airframe_argument(sc)),
-                               program=("pil-fw",))
-    run = ["pil-run", *argv] + ([] if opt.external else ["--external"])
     lines = []
+    if opt.firmware == "c":  # pil-fw in C: pil-fw's flags, its airframe from an [airframe] file
+        from .link.cfirmware import host_program
+
+        spec = dataclasses.replace(firmware_spec(sc, opt, C_AIRFRAME), program=host_program())
+        lines += ["# pil-fw in C reads the airframe from a file of its [airframe] table:",
+                  f"cat > {C_AIRFRAME} <<'EOF'", "[airframe]",
+                  *(f"{k} = {v!r}" for k, v in spec.airframe.items()), "EOF"]
+    else:
+        spec = dataclasses.replace(firmware_spec(sc, opt, airframe_argument(sc)),
+                                   program=("pil-fw",))
+    run = ["pil-run", *argv] + ([] if opt.external else ["--external"])
     if opt.link == "udp":
         host, port = (opt.peer.rsplit(":", 1) if opt.peer else ("127.0.0.1", str(PIL_FW_PORT)))
         fw = spec.argv("--link", "udp", "--bind", host or "127.0.0.1", "--port", port)
