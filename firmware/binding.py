@@ -145,12 +145,12 @@ class CFlightControlSystem(FlightControlSystem):
 
 @cache
 def controller_class(name: str, precision: str = "float") -> type[FlightControlSystem]:
-    """firmware_stub's controller ``name`` (its name, parameter sets, default set, internals)
-    with the C core's laws: a drop-in for ``firmware_stub.fcs.lookup(name)``."""
+    """firmware_stub's controller ``name`` (its name, parameter sets, default set, internals,
+    parameter ranges) with the C core's laws: a drop-in for ``firmware_stub.fcs.lookup(name)``."""
     py = py_fcs.lookup(name)
     return type(f"C{py.__name__}", (CFlightControlSystem,), {
         "name": py.name, "parameter_sets": py.parameter_sets, "default_set": py.default_set,
-        "internals": py.internals, "precision": precision,
+        "internals": py.internals, "ranges": py.ranges, "precision": precision,
         "__doc__": f"{py.__name__} run by the C core ({precision} build)."})
 
 

@@ -467,11 +467,10 @@ def test_explain_tells_each_row_its_chattering_and_iadu_ordering():
     (FCS2's effort 0.5 as flown and with everything off, 2 with the position error off)."""
     import tomllib
 
+    from mavhil.airframes import vehicle_file
     from pil_bench.plant import PlantParams
-    from pil_bench.scenario import find_scenario
 
-    p = PlantParams.from_vehicle(tomllib.loads(
-        (find_scenario("scenario2").parent / "vehicles" / "paper-quad.toml").read_text()))
+    p = PlantParams.from_vehicle(tomllib.loads(vehicle_file("paper-quad").read_text()))
     yaw = 2 * p.cd * p.omega_max ** 2  # two rotors against two, at full speed
     off, nom = "-sensors.position", "nominal"
     runs = [_fake_run("fcs4", chatter=0.02, x=2.0, y=2.0),
