@@ -636,7 +636,7 @@ def test_pil_compare_flies_each_rate_with_the_papers_sets_and_explains(tmp_path)
     tables = _tables(folder)
     assert list(tables) == ["scenario2-25hz", "scenario2-25hz-paper-sets", "scenario2-50hz"]
     # the explanation flights keep no tlog unless asked (--explain-tlogs); the comparison's do
-    explained = list((folder / "explain").iterdir())
+    explained = [p.parent for p in (folder / "explain").glob("*/*/run.json")]  # explain/<what>/
     assert explained and not any((d / "mavlink.tlog").exists() for d in explained)
     assert all(json.loads((d / "run.json").read_text())["link"]["tlog"] is False
                for d in explained)

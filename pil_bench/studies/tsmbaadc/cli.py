@@ -185,7 +185,8 @@ def compare_main(argv: list[str] | None = None) -> int:
             return flights.start(pool, label, sc, RunOptions(
                 link=a.link, controller=f.controller, param_set=pset, params=f.params,
                 rate=f.rate * f.step, seed=f.seed, duration=a.duration,
-                out=folder / f.folder, tlog=a.explain_tlogs or f.folder != "explain"))
+                out=folder / f.folder,  # explain/<what was switched>/: a tlog if asked
+                tlog=a.explain_tlogs or f.folder.partition("/")[0] != "explain"))
 
         try:
             groups = plan.comparison(scenarios, rates, controllers, seeds, sets,
