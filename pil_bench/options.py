@@ -42,6 +42,12 @@ def add_jobs_option(p: argparse.ArgumentParser, what: str) -> None:
                         "(each needs pil-bench installed, the same version)")
 
 
+def add_figures_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--no-figures", action="store_true",
+                   help="tables.json and report.md alone, no figures (drawing them is most of "
+                        "a short comparison's time)")
+
+
 def jobs(text: str) -> int:
     try:
         n = int(text)

@@ -50,6 +50,8 @@ def _fly(tmp_path, scn, nominal, rate, observer_input, takeoff_height=0.0):
 
 @pytest.mark.parametrize("scn,nominal", FLIGHTS)
 def test_previous_input_loses_the_vehicle_at_25hz(tmp_path, scn, nominal):
+    """The ERRATA's finding for the previous-input reading: §4.2's gains, explicit Euler, 25 Hz:
+    the vehicle is lost (the bench's verdict "diverged") in each of the four flights."""
     # lost: farther than the vehicle's lost_distance from the reference, or a touchdown above
     # its crash speed
     status, reason = _fly(tmp_path, scn, nominal, 25.0, 0)
@@ -58,17 +60,23 @@ def test_previous_input_loses_the_vehicle_at_25hz(tmp_path, scn, nominal):
 
 @pytest.mark.parametrize("scn,nominal", FLIGHTS)
 def test_previous_input_flies_at_50hz(tmp_path, scn, nominal):
+    """The same reading and gains at 50 Hz (0.02 s <= 0.025 s): each of the four flights
+    completes, as the ERRATA found."""
     status, reason = _fly(tmp_path, scn, nominal, 50.0, 0)
     assert status == "completed", reason
 
 
 @pytest.mark.parametrize("scn,nominal", FLIGHTS)
 def test_applied_input_flies_at_25hz(tmp_path, scn, nominal):
+    """The applied-input reading with the ground guard: each of the four flights completes at
+    25 Hz, the ERRATA's finding refuted for it."""
     status, reason = _fly(tmp_path, scn, nominal, 25.0, 2, takeoff_height=0.15)
     assert status == "completed", reason
 
 
 def test_applied_input_without_the_ground_guard_tips_over_at_lift_off(tmp_path):
+    """Why the guard: without takeoff_height the FTO winds up on the ground and the disturbed
+    scenario 1 tips over before lift-off (the run ends "on the ground at")."""
     sc = load_scenario("scenario1")
     r = run(sc, RunOptions(controller="fcs4", param_set="paper", rate=25.0, duration=5.0,
                            params=dict(EXPLICIT, observer_input=2.0), out=tmp_path,

@@ -4,8 +4,10 @@ default set on both scenarios, disturbed, 25 Hz, and FCS4 with §4.2's gains at 
 tools/c_equivalence.py flies and judges (docs/firmware.md, "Equivalence", states the criterion and
 its derivation): per configuration the Python reference, pil-fw in C over UDP (float32), the C
 controllers' double build in place of the Python ones, and the Python flight with its estimate
-moved by +-u (``DRAWS`` seeds). The ten configurations are flown once, behind the "slow" marker
-(.ci/run runs it); the judgement's arithmetic is tested here on numbers worked by hand.
+moved by +-u (``DRAWS`` seeds, flown only for the configurations where C is more than 1 % off on
+some axis, the one place the judgement reads their band). The ten configurations are flown once,
+behind the "slow" marker (.ci/run runs it); the judgement's arithmetic is tested here on numbers
+worked by hand.
 """
 
 from __future__ import annotations
@@ -49,6 +51,9 @@ def test_the_judgement_of_one_configuration():
     assert [row["axes"][a]["within_1_percent"] for a in AXES] == [False, True, True]
     assert row["axes"]["x"]["in_band"]
     json.dumps(row)  # what the tool writes to equivalence.json: Python numbers, not numpy's
+    # within 1 % on every axis, no draws flown (compare's every_band=False): accepted, no band
+    row = eq.judge(flight, py, _flight((1.005, 2.01, 2.99)), py, [])
+    assert row["accepted"] and row["axes"]["x"]["band"] is None
     # the same C, but the double build does not fly the Python flight: not accepted
     assert not eq.judge(flight, py, _flight((1.05, 2.01, 2.99)), _flight((1.0, 2.0, 3.0001)),
                         draws)["accepted"]
@@ -63,9 +68,10 @@ def test_the_judgement_of_one_configuration():
 @pytest.fixture(scope="module")
 def table(tmp_path_factory):
     require("gcc")
-    # the judged flights only (CI's time): no block-rounded flights, no in-process core column
+    # the judged flights only (CI's time): no block-rounded flights, no in-process core column,
+    # the draws only where C is more than 1 % off (the one place the judgement reads their band)
     result = eq.compare(eq.flights(), tmp_path_factory.mktemp("equivalence"), blocks=False,
-                        core=False)
+                        core=False, every_band=False)
     print("\n" + eq.render(result))
     return result["comparisons"]
 
@@ -77,7 +83,8 @@ def _where(table, failing) -> list:
 
 @pytest.mark.slow
 def test_every_flight_completes(table):
-    assert not _where(table, lambda r: set(r["statuses"]["draws"]) != {"completed"}
+    """Python, C over UDP, the double build and every draw flown: none diverges or is lost."""
+    assert not _where(table, lambda r: not set(r["statuses"]["draws"]) <= {"completed"}
                       or {r["statuses"][k] for k in ("python", "c", "c_double")}
                       != {"completed"})
 
@@ -90,6 +97,8 @@ def test_the_double_build_flies_the_python_flight_exactly(table):
 
 @pytest.mark.slow
 def test_each_axis_within_1_percent_or_inside_the_band_of_float32s_resolution(table):
+    """Issue 20's 5b: the float32 C's ISE per axis within 1 % of the Python reference, or, where
+    float32 decides, inside the prediction interval of the reference and its +-u draws."""
     bad = [(r["scenario"], r["controller"], r["param_set"], a, v["ratio"], v["band_ratio"])
            for r in table for a, v in r["axes"].items()
            if not (v["within_1_percent"] or v["in_band"])]

@@ -271,10 +271,14 @@ def test_report_judges_stored_runs_into_data(small_runs, tmp_path):
 
 @pytest.mark.slow
 def test_pil_report_cli(small_runs, tmp_path):
+    """pil-report as a command: one run folder (its tables alone, --no-figures), a folder of run
+    folders, the same report read and drawn in two processes (--jobs 2), and exit status 2 for
+    a folder holding no run."""
     code = ("import sys; from pil_bench.cli import report_main; "
             "sys.exit(report_main(sys.argv[1:]))")
-    out = subprocess.run([sys.executable, "-c", code, str(small_runs[0]), "--out",
-                          str(tmp_path / "r")], capture_output=True, text=True, timeout=300)
+    out = subprocess.run([sys.executable, "-c", code, str(small_runs[0]), "--no-figures",
+                          "--out", str(tmp_path / "r")], capture_output=True, text=True,
+                         timeout=300)
     assert out.returncode == 0, out.stderr
     assert list(_tables(tmp_path / "r")["scenario2-25hz"]["runs"]) == ["fcs1"]
     # a folder holding run folders (as pil-compare leaves them): every run under it
@@ -632,7 +636,8 @@ def test_pil_compare_flies_each_rate_with_the_papers_sets_and_explains(tmp_path)
     --param-set says; where FCS4 loses, the flights beside it land in explain/<what was
     switched>/."""
     out = _compare("scenario2", "--rates", "25,50", "--controllers", "fcs1,fcs4",
-                   "--param-set", "fcs4@50=paper", "--duration", "16", "--out", str(tmp_path))
+                   "--param-set", "fcs4@50=paper", "--duration", "16", "--no-figures",
+                   "--out", str(tmp_path))
     assert out.returncode == 0, out.stderr
     assert "at 50 Hz: flying fcs4 (paper)" in out.stderr
     assert "at 25 Hz: flying fcs4 (default)" in out.stderr
@@ -679,9 +684,10 @@ def test_pil_compare_refuses_what_no_flight_would_use(tmp_path):
 
 
 def test_pil_compare_counts_the_claims_over_seeds(tmp_path):
-    """More seeds: the tables are the first seed's, the claims are also counted over all."""
+    """More seeds: the tables are the first seed's, the claims are also counted over all.
+    --no-figures: the tables and the report, no figure drawn."""
     out = _compare("scenario2", "--controllers", "fcs1,fcs4", "--seeds", "scenario,11",
-                   "--duration", "4", "--no-explain", "--no-paper-sets",
+                   "--duration", "4", "--no-explain", "--no-paper-sets", "--no-figures",
                    "--out", str(tmp_path / "seeds"))
     assert out.returncode == 0, out.stderr
     folder = next((tmp_path / "seeds").glob("compare-*"))
@@ -694,15 +700,21 @@ def test_pil_compare_counts_the_claims_over_seeds(tmp_path):
     assert g["ise"]["fcs4"]["x"] == ise_x[2]
     assert g["over_seeds"]["mean"]["fcs4"]["x"] == pytest.approx((ise_x[2] + ise_x[11]) / 2)
     assert [f["seed"] for f in g["flights"]] == [2, 2, 11, 11]
+    assert g["figures"] == [] and not list(folder.glob("figures-*/*.png"))
+    assert (folder / "report.md").is_file()
 
 
 @pytest.mark.slow
 def test_pil_compare_with_jobs_gives_the_same_tables(tmp_path):
-    """The same flights two at a time, each in a process of its own: the same tables."""
+    """The same flights two at a time, each in a process of its own (a LocalCluster of two dask
+    workers): the same tables, figures named in them included, as flown one after another. Two
+    controllers over two seeds, the paper's sets left out (the flights of that comparison are
+    test_pil_compare_flies_each_rate's claim, and go through the same engine). The one
+    pil-compare test that draws the figures."""
     tables = []
     for jobs in ("1", "2"):
         out = _compare("scenario2", "--controllers", "fcs1,fcs4", "--seeds", "scenario,11",
-                       "--duration", "4", "--no-explain", "--jobs", jobs,
+                       "--duration", "4", "--no-explain", "--no-paper-sets", "--jobs", jobs,
                        "--out", str(tmp_path / jobs))
         assert out.returncode == 0, out.stderr
         t = _tables(next((tmp_path / jobs).glob("compare-*")))
@@ -713,7 +725,7 @@ def test_pil_compare_with_jobs_gives_the_same_tables(tmp_path):
                 r.pop("folder")
         tables.append(t)
     assert "scenario2 at 25 Hz: flying fcs4 (default) seed 11" in out.stderr
-    assert tables[0] == tables[1]
+    assert tables[0] == tables[1] and tables[0]["scenario2-25hz"]["figures"]
 
 
 def test_iadu_uses_the_commanded_wrench_only_when_the_autopilot_reports_it():
@@ -731,6 +743,9 @@ def test_iadu_uses_the_commanded_wrench_only_when_the_autopilot_reports_it():
 
 @pytest.mark.slow
 def test_pil_sweep_flies_each_rate_and_seed_and_means_them(tmp_path):
+    """pil-sweep over two rates and two seeds with a source switched off and a parameter set:
+    each flight as asked (run.json), sweep.md's mean the mean of its rows; --jobs 2 flies the
+    same flights with the same ISE in the same order; a bad --seeds is refused."""
     code = "import sys; from pil_bench.cli import sweep_main; sys.exit(sweep_main(sys.argv[1:]))"
     out = subprocess.run([sys.executable, "-c", code, "scenario2", "--controller", "fcs1",
                           "--rates", "25,50", "--seeds", "scenario,11", "--duration", "6",
@@ -773,6 +788,7 @@ def test_pil_compare_stopped_by_ctrl_c_reports_what_was_flown(tmp_path, jobs):
     proc = subprocess.Popen([sys.executable, "-c", "import sys; from pil_bench.cli import "
                              "compare_main; sys.exit(compare_main(sys.argv[1:]))", "scenario2",
                              "--seeds", "scenario,11,12", "--duration", "20", "--jobs", jobs,
+                             "--no-figures",
                              "--out",
                              str(tmp_path)],
                             stderr=subprocess.PIPE, text=True)

@@ -87,6 +87,8 @@ def test_sigmas_are_the_low_altitude_form():
 @pytest.mark.slow
 @pytest.mark.parametrize("fs", [25, 250])
 def test_variance_per_axis_is_sigma_squared(records, fs):
+    """Each gust axis's mean square over 13000 s is MIL-F-8785C's sigma^2 within 5 % (three
+    standard deviations of the estimate or more, module docstring) at 25 and 250 Hz."""
     ratios = variance_ratios(records[fs])
     assert np.all(np.abs(ratios - 1.0) <= TOL_VAR), ratios
 
@@ -111,6 +113,8 @@ def naive_gusts(fs: float, duration: float, rng: np.random.Generator) -> np.ndar
 
 @pytest.mark.slow
 def test_variance_does_not_depend_on_rate_but_a_naive_filter_does(records):
+    """The discretisation keeps the variance at any rate (25 Hz and 250 Hz agree within 10 %),
+    where the usual ZOH filter fed unit-variance noise scales it with the step (x10 here)."""
     # The model: the same check holds at both rates, on every axis.
     assert variances_match(records[25]) and variances_match(records[250])
     assert np.all(np.abs(variance_ratios(records[25]) / variance_ratios(records[250]) - 1.0)
@@ -148,6 +152,8 @@ TOL_PSD_MEAN = 0.05
 @pytest.mark.slow
 @pytest.mark.parametrize("fs", [25, 250])
 def test_spectrum_is_the_dryden_psd(records, fs):
+    """Welch's estimate of each axis's spectrum follows the Dryden PSD band by band (and on
+    average over the bands) at 25 and 250 Hz."""
     f, psd = scipy.signal.welch(records[fs], fs=fs, nperseg=int(100 * fs))
     log_ratio = np.log10(psd[:, 1:] / dryden_psd_one_sided_hz(f[1:]))
     f = f[1:]

@@ -132,8 +132,8 @@ def band(python: float, draws: list[float], alpha: float = ALPHA) -> dict:
 def judge(flight: dict, python: dict, c: dict, c_double: dict, draws: list[dict],
           c_core: dict | None = None, blocks: dict | None = None) -> dict:
     """One configuration as data: per axis the ISE of each flight, C's ratio to the Python
-    reference, within 1 %, the draws' prediction interval and whether C lies in it; whether the
-    double build flew the Python flight exactly; the verdict."""
+    reference, within 1 %, the draws' prediction interval and whether C lies in it (no band
+    without draws); whether the double build flew the Python flight exactly; the verdict."""
     completed = [f["status"] == "completed" for f in (python, c, c_double, *draws)]
     row = dict(flight, statuses={"python": python["status"], "c": c["status"],
                                  "c_double": c_double["status"],
@@ -149,7 +149,7 @@ def judge(flight: dict, python: dict, c: dict, c_double: dict, draws: list[dict]
         p, q = python["ise"][a], c["ise"].get(a)
         ratio = q / p if q is not None else None
         within = ratio is not None and abs(ratio - 1.0) <= TOLERANCE
-        b = band(p, [d["ise"][a] for d in draws]) if all(completed[3:]) else None
+        b = band(p, [d["ise"][a] for d in draws]) if draws and all(completed[3:]) else None
         in_band = b is not None and q is not None and b["lo"] <= q <= b["hi"]
         row["axes"][a] = {
             "python": p, "c": q, "ratio": ratio, "c_double": c_double["ise"].get(a),
@@ -168,34 +168,44 @@ def judge(flight: dict, python: dict, c: dict, c_double: dict, draws: list[dict]
 
 
 def compare(plan: list[dict], out: Path, draws: int = DRAWS, jobs: int | None = None,
-            blocks: bool = True, core: bool = True) -> dict:
+            blocks: bool = True, core: bool = True, every_band: bool = True) -> dict:
     """Fly every configuration of ``plan``, ``jobs`` flights at once (default: one per core),
     and judge each; with ``blocks``, the block-rounded flights where C is more than 1 % off;
-    with ``core``, the in-process C core's flight (shown, not judged)."""
+    with ``core``, the in-process C core's flight (shown, not judged). Without ``every_band``
+    the draws are flown only where C is more than 1 % off on some axis, the one place the
+    judgement reads their band: the same verdicts, the table's band column empty elsewhere."""
     jobs = jobs or os.cpu_count() or 1
     with ProcessPoolExecutor(jobs) as pool:
         sub = {}
+
+        def fly_draws(i):
+            for s in range(1, draws + 1):
+                sub[i, "draw", s] = pool.submit(fly, plan[i], "draw", s, out)
+
         for i, flight in enumerate(plan):
             sub[i, "c"] = pool.submit(fly, flight, "c", None, out)  # first: it waits on UDP
             sub[i, "python"] = pool.submit(fly, flight, "python", None, out)
             sub[i, "c_double"] = pool.submit(fly, flight, "c_double", None, out)
             if core:
                 sub[i, "c_core"] = pool.submit(fly, flight, "c_core", None, out)
-            for s in range(1, draws + 1):
-                sub[i, "draw", s] = pool.submit(fly, flight, "draw", s, out)
-        got = {k: f.result() for k, f in sub.items()}
-        outside = [i for i, f in enumerate(plan) if blocks
-                   and got[i, "python"]["status"] == "completed"
-                   and not _within(got[i, "python"], got[i, "c"])]
+            if every_band:
+                fly_draws(i)
+        first = {k: sub[k].result() for k in list(sub) if k[1] in ("c", "python")}
+        outside = [i for i in range(len(plan)) if first[i, "python"]["status"] == "completed"
+                   and not _within(first[i, "python"], first[i, "c"])]
+        if not every_band:
+            for i in outside:
+                fly_draws(i)
         rounded = {(i, k): pool.submit(fly, plan[i], "block", k, out)
-                   for i in outside for k in block_kinds(plan[i])}
+                   for i in (outside if blocks else ()) for k in block_kinds(plan[i])}
+        got = {k: f.result() for k, f in sub.items()}
         got_blocks = {k: f.result() for k, f in rounded.items()}
     rows = []
     for i, flight in enumerate(plan):
         kinds = {k: f for (j, k), f in got_blocks.items() if j == i}
-        rows.append(judge(flight, got[i, "python"], got[i, "c"], got[i, "c_double"],
-                          [got[i, "draw", s] for s in range(1, draws + 1)], got.get((i, "c_core")),
-                          kinds))
+        flown = [got[i, "draw", s] for s in range(1, draws + 1) if (i, "draw", s) in got]
+        rows.append(judge(flight, got[i, "python"], got[i, "c"], got[i, "c_double"], flown,
+                          got.get((i, "c_core")), kinds))
     return {"tolerance": TOLERANCE, "alpha": ALPHA, "draws": draws, "comparisons": rows}
 
 

@@ -29,6 +29,7 @@ def report_main(argv: list[str] | None = None) -> int:
                    help="folder for report.md and figures (default: the single run's "
                         "report/, the single pil-compare folder itself, or ./report)")
     options.add_jobs_option(p, "processes that read the runs and draw the figures (default 1)")
+    options.add_figures_option(p)
     a = p.parse_args(argv)
     runs = []
     for d in a.runs:
@@ -45,7 +46,7 @@ def report_main(argv: list[str] | None = None) -> int:
     pool = None
     try:  # --scheduler: its workers must see the run folders
         pool = flights.pool(a.jobs, a.scheduler) if a.jobs > 1 or a.scheduler else None
-        report = build_report(runs, out, pool=pool)
+        report = build_report(runs, out, pool=pool, draw=not a.no_figures)
     except BenchError as err:
         options.error(console, f"pil-report: {err}")
         return 2
@@ -94,6 +95,7 @@ def _parser(names: list[str]) -> argparse.ArgumentParser:
                         "(the report's 'why'; by default they are, into explain/)")
     options.add_jobs_option(p, "flights at once, each in a process of its own (default 1); the "
                                "flights and the report do not depend on it")
+    options.add_figures_option(p)
     p.add_argument("--out", type=Path, default=Path("runs"))
     return p
 
@@ -191,15 +193,16 @@ def compare_main(argv: list[str] | None = None) -> int:
                     for f in started[4 * i] + started[4 * i + 1] + extra
                     + started[4 * i + 2] + started[4 * i + 3]]
             report = build_report(dirs, folder, "pil-bench comparison: " + ", ".join(
-                s.name for s in scenarios), pool if pool.local else None)  # a cluster's
-            #                                                  workers do not see these folders
+                s.name for s in scenarios), pool if pool.local else None,  # a cluster's
+                draw=not a.no_figures)  #                      workers do not see these folders
         except KeyboardInterrupt:
             pool.shutdown(wait=True, cancel_futures=True)
             # what is on disk, not what the futures say: a flight that ended between its run
             # and its future's result is in its folder, as is the one in the air (interrupted)
             dirs = sorted(f.parent for f in folder.glob("**/run.json"))
             if dirs:
-                report = build_report(dirs, folder, "pil-bench comparison (interrupted)")
+                report = build_report(dirs, folder, "pil-bench comparison (interrupted)",
+                                      draw=not a.no_figures)
                 console.print(f"interrupted: report of the {len(dirs)} flights flown: {report}",
                               markup=False, highlight=False)
             else:
