@@ -29,7 +29,7 @@ import random
 import numpy as np
 import pytest
 from c_core import AIRFRAME, U, f32, load, perturbed, smooth_signal
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from firmware import binding, gen_params
@@ -198,8 +198,11 @@ finite = st.floats(-1e3, 1e3, allow_nan=False, width=32).filter(
 expo = st.floats(f32(0.05), 3.0, width=32)
 
 
+# delta float32-exact as the core holds it: with 0.3 in double, x = float32(0.3) lay outside
+# Python's zone and on the C's zone's edge (slope delta^(a-1) against a |x|^(a-1)), found so.
 @settings(max_examples=300, deadline=None)
-@given(x=finite, a=expo, delta=st.sampled_from([0.0, 0.02, 0.3]))
+@given(x=finite, a=expo, delta=st.sampled_from([0.0, f32(0.02), f32(0.3)]))
+@example(x=f32(0.3), a=0.5, delta=f32(0.3))
 def test_signed_power_and_fal_within_their_condition(c32, c64, x, a, delta):
     """[x]^a in float32: powf (< 1 ulp) of an exact x with a rounded to float32, a(1 + d),
     |d| <= u, moves the result by the relative a u |ln|x||; fal's linear zone adds delta^(a-1)
