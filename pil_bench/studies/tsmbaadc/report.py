@@ -58,7 +58,10 @@ def build_report(run_dirs: list[Path], out: Path, title: str | None = None,
     each = map if pool is None else pool.map
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    runs = list(each(load_run, run_dirs))
+    # in the order they were flown (run.json's start): the same tables and rows whether
+    # pil-compare gives the folders in its plan's order or pil-report finds them on disk
+    # (explain/<what was switched>/ sorts by what, not by when)
+    runs = sorted(each(load_run, run_dirs), key=lambda r: (r.info.get("started", ""), str(r.dir)))
     groups: dict[tuple, list[RunData]] = {}
     variants: dict[tuple, list[RunData]] = {}
     for r in runs:
