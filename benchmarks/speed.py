@@ -119,7 +119,8 @@ FLOOR = COMMON + """
     from firmware_stub.signals import Wrench
     from mavhil.contract import ARMED_MODE, DEBUG_ARRAY_LEN, DEBUG_NAME_LEN, LOCKSTEP, NO_SIGNAL
     from pil_bench import disturbances, plant
-    from pil_bench.bench import RunOptions, World, _with_rotors, firmware_airframe, run
+    from pil_bench.autopilot.base import with_rotors
+    from pil_bench.bench import RunOptions, World, firmware_airframe, run
     from pil_bench.hil import HostEncoder, parser
     from pil_bench.recorder import read_steps
     from pil_bench.scenario import load_scenario
@@ -155,7 +156,7 @@ FLOOR = COMMON + """
         force = (disturbances.aero_force(v, wind, world.k_d) if world.k_d
                  else (0.0, 0.0, 0.0))
         dist = force + world.torque.at(t)
-        accel = plant.derivatives(_with_rotors(state, cmd, p), cmd, p, dist)[3:6]
+        accel = plant.derivatives(with_rotors(state, cmd, p), cmd, p, dist)[3:6]
         m = world.sensors.measure(state, accel, p.g)
         rp, rv, ra, ryaw, ryaw_rate = world.reference(k)
         t1 = clock()
