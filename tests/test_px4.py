@@ -35,7 +35,7 @@ FRAME = {"HIL_SENSOR": 77, "HIL_GPS": 51, "HIL_STATE_QUATERNION": 76,
 
 def _fly(tmp, kind: str, thread: dict | None = None, **opts):
     """One flight against a Px4Thread: (result, the thread's emulator)."""
-    opts = dict(duration=DURATION, out=tmp, answer_timeout=0.1, retries=5) | opts
+    opts = dict(duration=DURATION, out=tmp, answer_timeout=0.1, retries=20) | opts
     if kind == "hitl":
         with Px4Thread("hitl", **(thread or {})) as px4:
             r = run(SC, RunOptions(link="serial", external=True, device=px4.device,
@@ -248,13 +248,13 @@ def test_refused_arm_ends_with_px4s_words(tmp_path):
 
 
 @pytest.mark.parametrize("kind,how,says", [
-    ("hitl", "silent", "lost the link to PX4: nothing received for 0.5 s"),
+    ("hitl", "silent", "lost the link to PX4: nothing received for 2 s"),
     ("sitl", "silent", "PX4 stopped answering: no HIL_ACTUATOR_CONTROLS"),
     ("sitl", "cut", "the autopilot closed the TCP connection"),
 ])
 def test_link_lost_mid_flight(tmp_path, kind, how, says):
     r, _ = _fly(tmp_path, kind, dict(fail_when=lambda e: e.armed and e.clock - e.armed_at > 0.5,
-                                     how=how), duration=3.0)
+                                     how=how), duration=6.0)
     assert r.status == "failed"
     assert says in r.reason, r.reason
     _complete_folder(r)

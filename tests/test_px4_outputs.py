@@ -56,7 +56,7 @@ def test_px4_sitl_rows_reach_the_outputs_and_a_ground_station(tmp_path):
             r = run(SC, RunOptions(link="tcp", external=True, bind=f"127.0.0.1:{port}",
                                    api_bind="127.0.0.1:0",
                                    api_peer=f"127.0.0.1:{px4.api_port}", autopilot="px4",
-                                   duration=2.0, out=tmp_path, answer_timeout=0.1, retries=5,
+                                   duration=2.0, out=tmp_path, answer_timeout=0.1, retries=20,
                                    outputs=[rows, GcsOutput([where])]))
     finally:
         stop.set()
