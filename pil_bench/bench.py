@@ -1,46 +1,61 @@
-"""The step loop: scenario -> reference, plant, disturbances, sensors -> link -> controller ->
-motor commands -> plant, one row per step, until the end, a failure or Ctrl-C.
-
-Order within step k (time t_k = k dt): the wind and disturbances at t_k; the sensors read the
-state x_k; the step's messages go out; the controller's answer u_k comes back; the row is logged;
-the plant integrates x_k -> x_{k+1} with u_k and the disturbances held over the period (ZOH).
-"""
+"""One run: scenario -> reference, plant, disturbances, sensors -> link -> controller -> motor
+commands -> plant, one row per step, until the end, a failure or Ctrl-C. The step loop itself
+belongs to the autopilot profile (pil_bench/autopilot/); this module builds the world, the run
+folder and the link around it and says how the run ended."""
 
 from __future__ import annotations
 
 import math
 import platform
 import re
+import shutil
+import signal
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
-from mavhil.contract import ARMED
+from mavhil import airframes
 
-from . import __version__, disturbances, plant
-from .errors import BenchError, ConfigError, LinkError
-from .link import FirmwareSpec, loopback, make_link
+from . import __version__, autopilot, disturbances, plant
+from .autopilot import Plan
+from .errors import BenchError, ConfigError, LinkError, StorageError
+from .link import REGISTRY, FirmwareSpec, loopback, make_link
+from .link.cfirmware import FIRMWARES, IMPL, host_program
 from .link.faults import Faults, FaultyLink
+from .link.qemu import BUDGET_COLUMNS, budget_summary
 from .metrics import COLUMNS as METRIC_COLUMNS
-from .metrics import percentiles_chunks, run_metrics_chunks
-from .recorder import Recorder, iter_steps, make_run_dir
+from .metrics import percentiles, percentiles_chunks, run_metrics, run_metrics_chunks
+from .options import PACES
+from .outputs import Outputs
+from .recorder import (
+    RESERVE_BYTES,
+    Recorder,
+    iter_steps,
+    make_run_dir,
+    read_steps,
+    step_columns,
+)
 from .rng import stream
-from .scenario import Scenario
-from .sensors import HOME, Sensors
+from .scenario import SCENARIO_SCHEMA, Scenario
+from .schema import Field, check_field
+from .sensors import Sensors
 from .session import HostSession
+from .stop import EX_IOERR, Terminated, signal_status, signals_stop_the_run
 from .trajectory import from_config as trajectory_from_config
+from .vehicle import TlogStream
 from .wind import DrydenWind
 
-PACES = ("lockstep", "realtime")
+NOTHING_FLOWN = "nothing flown"  # a run's reason starts so when it ended before its first step
 
 
 @dataclass
 class RunOptions:
     link: str = "inproc"
+    autopilot: str = "pil"  # the profile of pil_bench/autopilot/: who is on the other end
     controller: str | None = None  # None: the scenario's
     param_set: str | None = None  # None: the scenario's choice, else the controller's default
     params: dict = field(default_factory=dict)
@@ -61,11 +76,62 @@ class RunOptions:
     retries: int = 10
     deadline: float = 0.5  # realtime: answer budget as a fraction of the control period
     max_misses: int = 25  # realtime: consecutive misses that trip the failsafe
+    # realtime: the failsafe trips too when this fraction of the answers of the last
+    # ``miss_window`` seconds missed their deadline (a late or flooded link that still lets a
+    # few through)
+    max_miss_rate: float = 0.5
+    miss_window: float = 1.0  # s
     internals: bool = True
+    tlog: bool = True  # keep mavlink.tlog, both directions, in the run folder
     handshake_timeout: float = 15.0  # s without a HEARTBEAT from the autopilot
     faults: dict = field(default_factory=dict)  # fault name -> value, over the scenario's [faults]
+    # --autopilot px4 (pil_bench/autopilot/px4.py): the plant step, the rows, how a flight ends,
+    # the wire budget, PX4 SITL's API link, how long PX4's estimator may take
+    plant_rate: float | None = None  # Hz, None: PX4's simulator IMU rate (250 Hz)
+    log_rows: str = "decimated"  # "decimated" (the scenario's rate) or "every-step"
+    px4_end: str = "land"  # land (AUTO.LAND until PX4 disarms), disarm (forced) or none
+    thin: bool = False  # over the serial budget: thin HIL_STATE_QUATERNION and HIL_GPS
+    api_bind: str = "127.0.0.1:14540"  # where PX4 SITL's API link sends
+    api_peer: str = "127.0.0.1:14580"  # where it listens
+    ready_timeout: float = 60.0  # s of simulated time for PX4's first LOCAL_POSITION_NED
+    emulation_gps_check: float | None = None  # s, the PX4 emulation's GPS check (None: 10 s)
     signing_key: Path | None = None  # MAVLink 2 signing key file, given to pil-fw too
+    firmware: str = "python"  # python (pil-fw), c (pil-fw in C), qemu (C on the Cortex-M4F)
+    qemu_channel: str = "semihosting"  # --firmware qemu: semihosting or usart
+    lean: bool = False  # a campaign's flight: no tlog, the rows left in steps.bin (Recorder)
     progress: Callable[[int, int], None] | None = None
+    notify: Callable[[str], None] | None = None  # a line for the user: what the run waits for
+    outputs: list = field(default_factory=list)  # pil_bench.outputs.Output: --gcs, --flightgear
+
+
+# The range of every number a run is given besides its scenario (RunOptions' fields, pil-run's
+# options of the same names); --rate, --duration and --seed take the scenario's own ranges.
+OPTION_FIELDS = {
+    "rate": SCENARIO_SCHEMA["rate"],
+    "duration": SCENARIO_SCHEMA["duration"],
+    "seed": SCENARIO_SCHEMA["seed"],
+    "answer_timeout": Field("float", positive=True, maximum=60.0, unit="s"),
+    "retries": Field("int", minimum=0, maximum=10_000),
+    "deadline": Field("float", positive=True, maximum=1.0, unit="1"),
+    "max_misses": Field("int", minimum=1, maximum=1_000_000),
+    "max_miss_rate": Field("float", positive=True, maximum=1.0, unit="1"),
+    "miss_window": Field("float", positive=True, maximum=3600.0, unit="s"),
+    "baud": Field("int", minimum=1, maximum=20_000_000, unit="baud"),
+    "handshake_timeout": Field("float", positive=True, maximum=3600.0, unit="s"),
+    # --autopilot px4 (the plant rate's multiple of the scenario's rate: autopilot/px4.py)
+    "plant_rate": Field("float", minimum=1.0, maximum=2000.0, unit="Hz"),
+    "ready_timeout": Field("float", positive=True, maximum=3600.0, unit="s"),
+    "emulation_gps_check": Field("float", minimum=0.0, maximum=600.0, unit="s"),
+}
+
+
+def check_options(opt) -> None:
+    """Refuse a number of ``opt`` (RunOptions, or pil-run's parsed arguments) out of its range,
+    as its command-line option (ConfigError "--answer-timeout: ...")."""
+    for name, f in OPTION_FIELDS.items():
+        value = getattr(opt, name, None)
+        if value is not None:
+            check_field("--" + name.replace("_", "-"), value, f)
 
 
 @dataclass
@@ -75,6 +141,9 @@ class RunResult:
     reason: str
     metrics: dict
     timing: dict
+    outputs: dict = field(default_factory=dict)  # what run.json says of each output
+    exit_status: int = 1  # what pil-run exits with (pil_bench.stop)
+    unrecorded: str | None = None  # what run.json could not hold (a full disk), or None
 
     @property
     def ok(self) -> bool:
@@ -83,10 +152,7 @@ class RunResult:
 
 def firmware_airframe(vehicle: dict) -> dict:
     """The nominal airframe the firmware is configured with: Table 1 and the rotor constants."""
-    t1, rot = vehicle["table1"], vehicle["rotor"]
-    return {"mass": t1["mass"], "arm": t1["arm"], "jxx": t1["jxx"], "jyy": t1["jyy"],
-            "jzz": t1["jzz"], "g": t1["g"], "ct": rot["ct"], "cd": rot["cd"],
-            "omega_max": rot["omega_max"]}
+    return airframes.from_vehicle(vehicle)
 
 
 class World:
@@ -96,10 +162,13 @@ class World:
     def __init__(self, sc: Scenario, seed: int, dt: float, steps: int) -> None:
         d = sc.data
         unc = d["uncertainty"]
+        on = unc["enabled"]
         self.params = plant.PlantParams.from_vehicle(
-            sc.vehicle, mass_scale=unc["mass_scale"] if unc["enabled"] else 1.0,
-            inertia_scale=unc["inertia_scale"] if unc["enabled"] else 1.0,
-            unmodelled=d["unmodelled"]["enabled"])
+            sc.vehicle, mass_scale=unc["mass_scale"] if on else 1.0,
+            inertia_scale=unc["inertia_scale"] if on else 1.0,
+            unmodelled=d["unmodelled"]["enabled"],
+            axis_scales=tuple(unc[f"{j}_scale"] if on else 1.0 for j in ("jxx", "jyy", "jzz")),
+            ct_scale=unc["ct_scale"] if on else 1.0, cd_scale=unc["cd_scale"] if on else 1.0)
         self.method = d["plant"]["integrator"]
         self.substeps = d["plant"]["substeps"]
         self.state = plant.initial_state(d["initial"]["position"], d["initial"]["attitude_deg"])
@@ -155,30 +224,59 @@ COLUMNS = (
        "gyro_err_p", "gyro_err_q", "gyro_err_r", "pos_err_x", "pos_err_y", "pos_err_z"]
 )
 COLUMNS_TIMING = ["t_send", "t_recv", "rtt_ms", "late_ms", "retries", "missed"]
+PERCENTILE_COLUMNS = ("rtt_ms", "late_ms")  # run.json's timing: p50, p99, max of each
+
+
+def resolve(sc: Scenario, opt: RunOptions) -> Plan:
+    """The options over the scenario, as the autopilot profile plans the flight; a typo
+    (controller, set, parameter) or a number out of its range refused by name."""
+    if opt.pace not in PACES:
+        raise ConfigError("--pace", f"must be one of {', '.join(PACES)}, got {opt.pace!r}")
+    check_options(opt)
+    _link_name(opt)  # --firmware against --link
+    duration = opt.duration or sc.data["duration"]
+    return autopilot.profile(opt.autopilot).plan(sc, opt, duration)
+
+
+def firmware_spec(sc: Scenario, opt: RunOptions, airframe_file: Path | str,
+                  log_file: Path | None = None, plan: Plan | None = None) -> FirmwareSpec:
+    """How the bench starts the loopback autopilot for this flight (``airframe_file``: what its
+    --airframe is given; ``plan``: resolve(sc, opt), if already made)."""
+    plan = plan or resolve(sc, opt)
+    return FirmwareSpec(airframe=firmware_airframe(sc.vehicle), airframe_file=airframe_file,
+                        controller=plan.firmware_controller, rate=plan.firmware_rate,
+                        param_set=plan.firmware_param_set, overrides=plan.overrides,
+                        internals=opt.internals, log_file=log_file,
+                        signing_key=Path(opt.signing_key).resolve() if opt.signing_key else None,
+                        behave=plan.behave, extra=plan.firmware_args)
 
 
 def run(sc: Scenario, opt: RunOptions) -> RunResult:
-    if opt.pace not in PACES:
-        raise ConfigError("--pace", f"must be one of {', '.join(PACES)}, got {opt.pace!r}")
-    rate = opt.rate or sc.rate
-    dt = 1.0 / rate
+    opt = replace(opt, link=_link_name(opt))  # --firmware qemu: QEMU's channel is the link
+    plan = resolve(sc, opt)  # a typo is refused before anything starts
+    profile = autopilot.profile(opt.autopilot)
     duration = opt.duration or sc.data["duration"]
-    steps = int(round(duration * rate))
-    if steps < 1:
-        raise ConfigError("--duration", f"gives no step at {rate:g} Hz")
     seed = sc.data["seed"] if opt.seed is None else opt.seed
-    controller = opt.controller or sc.data["controller"]
-    sc_set, sc_params = sc.controller_choice(controller)
-    param_set = opt.param_set or sc_set
-    overrides = dict(sc_params) | dict(opt.params)
-    loopback.check(controller, param_set, overrides)  # a typo is refused before anything starts
     airframe = firmware_airframe(sc.vehicle)
     faults = _faults(sc, opt)
     key = _signing_key(opt.signing_key)
-    world = World(sc, seed, dt, steps)
-    internals = [f"fcs_{n}" for n in loopback.internals(controller)] if opt.internals else []
-    columns = COLUMNS + internals + COLUMNS_TIMING
-    run_dir = make_run_dir(opt.out, sc.name, controller, opt.link)
+    if not getattr(REGISTRY.get(opt.link), "carries_bytes", True) and (faults.active or key):
+        raise ConfigError("--link", f"{opt.link} carries no bytes: link faults and signing "
+                          f"need inproc, udp or serial")
+    world = World(sc, seed, plan.dt, plan.steps)
+    link = make_link(opt.link, device=opt.device, baud=opt.baud, peer=opt.peer, bind=opt.bind,
+                     qemu_channel=opt.qemu_channel)
+    _check_room(opt.out, plan.rows, len(plan.columns), ("--duration", None) if opt.duration else
+                ("duration", str(sc.path)), f"{duration:g} s at {plan.rate:g} Hz")
+    if faults.active:
+        link = FaultyLink(link, faults, seed)
+    if opt.external:  # a port that cannot be opened is refused: nothing flown, nothing written
+        link.open(None)
+    try:
+        run_dir = make_run_dir(opt.out, sc.name, plan.controller, opt.link)
+    except BenchError:
+        link.close()
+        raise
     info = {
         "scenario": {"name": sc.name, "file": str(sc.path), "variant": sc.variant,
                      "overrides": sc.overrides, "resolved": sc.data},
@@ -186,216 +284,171 @@ def run(sc: Scenario, opt: RunOptions) -> RunResult:
                     "plant": world.params.__dict__, "firmware_airframe": airframe},
         # the set and parameters flown are what the autopilot reports (``reported``), once shaken
         # hands; until then, and if it reports none, the set asked for
-        "controller": {"name": controller, "param_set": param_set,
-                       "overrides": dict(opt.params)},  # --param: over the set and the scenario
+        "controller": {"name": plan.controller, "param_set": plan.param_set,
+                       "overrides": dict(opt.params),  # --param: over the set and the scenario
+                       "param_set_file": plan.param_set_file},
+        # who flies: pil-fw, the C on this host or on QEMU's Cortex-M4F, or an external one
+        "firmware": {"impl": "external" if opt.external else IMPL[opt.firmware]},
         "link": {"transport": opt.link, "external": opt.external, "pace": opt.pace,
                  "faults": faults.as_dict() if faults.active else None,
-                 "signing": key is not None},
-        "rate_hz": rate, "dt_s": dt, "duration_s": duration, "steps": steps, "seed": seed,
+                 "signing": key is not None, "tlog": opt.tlog},
+        # who was flown: its profile (pil_bench/autopilot/), and the loopback autopilot the
+        # bench starts (its process) or an external one (the device or address it was flown on)
+        "autopilot": {"profile": plan.autopilot, "external": opt.external, "pid": None,
+                      "where": link.describe()},
+        "rate_hz": plan.rate, "dt_s": 1.0 / plan.rate, "duration_s": duration,
+        "steps": plan.rows, "seed": seed,
         "versions": _versions(),
         "command": sys.argv,
     }
-    rec = Recorder(run_dir, columns, info)
-    spec = FirmwareSpec(airframe=airframe, airframe_file=run_dir / "firmware.toml",
-                        controller=controller, rate=rate, param_set=param_set,
-                        overrides=overrides, internals=opt.internals,
-                        log_file=run_dir / "firmware.log",
-                        signing_key=Path(opt.signing_key).resolve() if key else None)
-    spec.airframe_file.write_text("[airframe]\n" + "".join(
-        f"{k} = {v!r}\n" for k, v in airframe.items()))
-    link = make_link(opt.link, device=opt.device, baud=opt.baud, peer=opt.peer, bind=opt.bind)
-    if faults.active:
-        link = FaultyLink(link, faults, seed)
-    session = HostSession(link, rec, opt.answer_timeout, opt.retries, signing_key=key)
-    timing = {"misses": 0, "retries": 0}
-    status, reason = "crashed", "unknown"
+    try:
+        rec = Recorder(run_dir, plan.columns, info, tlog=opt.tlog, dt=1.0 / plan.rate,
+                       lean=opt.lean)
+    except StorageError:
+        link.close()
+        shutil.rmtree(run_dir, ignore_errors=True)  # nothing flown: no folder without run.json
+        raise
+    spec = firmware_spec(sc, opt, run_dir / "firmware.toml", run_dir / "firmware.log", plan)
+    flight = autopilot.Flight(world=world, link=link, rec=rec, opt=opt, info=info, plan=plan,
+                              signing_key=key,
+                              signing_stamps=_signing_stamps(opt.signing_key, key),
+                              outputs=Outputs(([TlogStream()] if opt.tlog and not opt.lean
+                                               else []) + list(opt.outputs)))
+    done: list[RunResult] = []
+    with signals_stop_the_run() as stopping:
+        try:
+            _fly(profile, flight, spec, stopping, done)
+        except KeyboardInterrupt as sig:  # in the instant between the flight and its end
+            if not done:
+                raise
+            done[0].exit_status = signal_status(getattr(sig, "signum", signal.SIGINT))
+    return done[0]
+
+
+def _fly(profile, flight: autopilot.Flight, spec: FirmwareSpec, stopping, done: list) -> None:
+    """The autopilot started (unless external), then its profile flies (handshake, parameters,
+    steps); then, however it ended, the folder finished (the autopilot stopped, the outputs
+    ended, run.json saying how and why) and its RunResult put in ``done``."""
+    link, rec, opt, info, timing = flight.link, flight.rec, flight.opt, flight.info, flight.timing
+    status, reason, exit_status = "crashed", "unknown", 1
     t_wall0 = time.perf_counter()
     try:
-        link.open(None if opt.external else spec)
+        rec.write_file(spec.airframe_file.name, "[airframe]\n" + "".join(
+            f"{k} = {v!r}\n" for k, v in spec.airframe.items()))
+        if not opt.external:  # an external port was opened before the run folder
+            if opt.firmware == "c":
+                spec.program = host_program()
+                info["firmware"]["executable"] = spec.program[0]
+            link.open(spec)
+        info["firmware"].update(getattr(link, "firmware_info", dict)())
         info["link"]["endpoint"] = link.describe()
-        session.handshake(HOME, opt.handshake_timeout)
-        # the loopback autopilot was started with the overrides; an external one is given them
-        reported = session.parameters(overrides if opt.external else None)
-        info["controller"].update(_flown(reported, controller, param_set, rate))
-        rec.note(controller=info["controller"])
-        timing["loop_start"] = time.perf_counter()
-        status, reason = _loop(world, session, rec, timing, opt, dt, steps, len(internals))
+        info["autopilot"].update(pid=link.autopilot_pid(), where=link.describe())
+        rec.note(autopilot=info["autopilot"])
+        status, reason = profile.fly(flight)
+        exit_status = 0 if status == "completed" else 1
+    except Terminated as sig:
+        status, exit_status = "interrupted", signal_status(sig.signum)
+        reason = _after(rec.rows, f"terminated by signal {sig.signum} "
+                                  f"({signal.Signals(sig.signum).name})")
     except KeyboardInterrupt:
-        status, reason = "interrupted", f"stopped by the user (Ctrl-C) after {rec.rows} steps"
+        status, exit_status = "interrupted", signal_status(signal.SIGINT)
+        reason = _after(rec.rows, "stopped by the user (Ctrl-C)")
+    except StorageError as err:
+        status, reason, exit_status = "failed", _after(rec.rows, str(err)), EX_IOERR
     except BenchError as err:
-        status, reason = "failed", f"{err} (after {rec.rows} steps)"
+        status, reason = "failed", _after(rec.rows, str(err))
     except Exception as err:  # a bug: still leave the folder, say what happened
-        status, reason = "crashed", f"{type(err).__name__}: {err} (after {rec.rows} steps)"
+        status, reason = "crashed", _after(rec.rows, f"{type(err).__name__}: {err}")
     finally:
+        stopping.finishing = True
         now = time.perf_counter()
         wall = now - t_wall0
         loop = now - timing.pop("loop_start", now)
+        flight.close()  # the autopilot the bench started stops here, whatever happened
         try:
-            link.close()
-        except Exception:
-            pass
+            flight.outputs.end(status, reason)
+        except Exception as err:  # an output that fails at its end leaves the folder whole
+            reason += f"; the outputs did not end cleanly ({type(err).__name__}: {err})"
         unwritten = rec.end_steps()
         reason += f"; {unwritten}" if unwritten else ""
-        metrics, summary = _summary(run_dir, rec.rows)
+        try:
+            metrics, summary = _summary(rec.dir, rec.rows, whole=opt.lean)
+        except Exception as err:  # the rows are on disk; a report can compute these again
+            metrics, summary = {}, {}
+            reason += f"; metrics not computed ({type(err).__name__}: {err})"
+        session = flight.session
         timing.update(_timing(summary, rec.rows, wall, loop, session))
+        unsaved = session.save_stamps() if session is not None else None
+        if unsaved:
+            info["link"]["signing_stamps"] = unsaved
         timing["autopilot"] = _autopilot_counts(link, spec.log_file)
-        rec.finish(status, reason, metrics=metrics, timing=timing)
-    return RunResult(run_dir, status, reason, metrics, timing)
+        if stopping.late:
+            exit_status = signal_status(stopping.late)
+            reason += f"; signal {stopping.late} came while the run folder was finished"
+        if flight.plan.n_budget and rec.rows:
+            try:
+                info["firmware"]["budget"] = budget_summary(
+                    read_steps(rec.dir, list(BUDGET_COLUMNS)), flight.plan.rate,
+                    info["firmware"].get("size"))
+            except Exception as err:  # the rows are on disk, fw_budget columns and all
+                reason += f"; the firmware's budget not computed ({type(err).__name__}: {err})"
+        shown = flight.outputs.summary()
+        rec.finish(status, reason, metrics=metrics, timing=timing, exit_status=exit_status,
+                   outputs=shown, firmware=info["firmware"])
+        if rec.unrecorded and exit_status == 0:
+            exit_status = EX_IOERR
+        done.append(RunResult(rec.dir, status, reason, metrics, timing, outputs=shown,
+                              exit_status=exit_status, unrecorded=rec.unrecorded))
 
 
-def _loop(world: World, session: HostSession, rec: Recorder, timing: dict, opt: RunOptions,
-          dt: float, steps: int, n_internals: int) -> tuple[str, str]:
-    p = world.params
-    state = world.state
-    cmd = [0.0, 0.0, 0.0, 0.0]
-    cmd_wrench = [math.nan] * 4
-    armed = 0.0
-    encoder = session.encoder
-    realtime = opt.pace == "realtime"
-    budget = opt.deadline * dt
-    consecutive = 0
-    failsafe = ""
-    t_start = time.perf_counter() + (0.05 if realtime else 0.0)
-    nan_internals = [math.nan] * n_internals
-    progress = opt.progress
-    for k in range(steps):
-        t = k * dt
-        time_usec = int(round(t * 1e6))
-        # Disturbances at t_k, held over the step.
-        if world.wind is not None:
-            wind = world.wind.sample(t, -state[plant.Z])
-        else:
-            wind = (0.0, 0.0, 0.0)
-        v = (state[plant.VX], state[plant.VY], state[plant.VZ])
-        force = disturbances.aero_force(v, wind, world.k_d) if world.k_d else (0.0, 0.0, 0.0)
-        torque = world.torque.at(t)
-        dist = force + torque
-        accel = plant.derivatives(_with_rotors(state, cmd, p), cmd, p, dist)[3:6]
-        m = world.sensors.measure(state, accel, p.g)
-        rp, rv, ra, ryaw, ryaw_rate = world.reference(k)
-        frames = encoder.step(time_usec, m, rp, rv, ra, ryaw, ryaw_rate)
-        late = 0.0
-        missed = 0
-        retries_before = session.retries_used
-        if realtime:
-            send_at = t_start + k * dt
-            _sleep_until(send_at)
-            late = time.perf_counter() - send_at
-            t_send = session.send_step(frames)
-            ans = session.wait_answer(time_usec, send_at + budget)
-            if ans is None:
-                missed = 1
-                timing["misses"] += 1
-                consecutive += 1
-                if consecutive >= opt.max_misses:  # failsafe: this row, the last, shows idle
-                    cmd, armed = [0.0, 0.0, 0.0, 0.0], 0.0
-                    failsafe = (f"failsafe: {consecutive} consecutive deadline misses at "
-                                f"t={t:.2f} s, motors to idle{session.heard()}")
-                    timing["failsafe"] = {"t": t, "step": k, "consecutive_misses": consecutive}
-            else:
-                consecutive = 0
-        else:
-            ans, t_send = session.exchange_lockstep(time_usec, frames)
-        if ans is not None:
-            c = ans.controls
-            cmd = [c[0], c[1], c[2], c[3]]
-            cmd_wrench = [c[4], c[5], c[6], c[7]]
-            armed = 1.0 if ans.mode & ARMED else 0.0
-            t_recv = ans.t_recv
-            vals = ans.internals[:n_internals]
-            internals = vals + nan_internals[len(vals):]
-        else:
-            t_recv = math.nan
-            internals = nan_internals
-        u = plant.rotor_wrench(_clip_speeds(cmd, p), p)[:4]
-        rates = plant.body_rates(state)
-        # Positions, velocities, accelerations, forces and position errors are logged with z
-        # altitude up (the paper's convention); the wind keeps its NED name and sign (wind_d).
-        mp, mv, pe, g = m.position, m.velocity, m.position_error, m.gyro
-        row = [t, k, state[0], state[1], -state[2], state[3], state[4], -state[5],
-               *state[6:9], *rates, mp[0], mp[1], -mp[2], mv[0], mv[1], -mv[2], *state[6:9], *g,
-               rp[0], rp[1], -rp[2], rv[0], rv[1], -rv[2], ra[0], ra[1], -ra[2], ryaw, ryaw_rate,
-               *cmd, *u, *cmd_wrench, armed, *wind, dist[0], dist[1], -dist[2], *dist[3:6],
-               g[0] - m.gyro_true[0], g[1] - m.gyro_true[1], g[2] - m.gyro_true[2],
-               pe[0], pe[1], -pe[2]] + internals \
-            + [t_send - t_start, t_recv - t_start, (t_recv - t_send) * 1e3, late * 1e3,
-               session.retries_used - retries_before, missed]
-        rec.row(row)
-        if failsafe:
-            return "failed", failsafe
-        if progress is not None and (k % 50 == 0 or k == steps - 1):
-            progress(k + 1, steps)
-        off = math.dist((state[plant.X], state[plant.Y], state[plant.Z]), rp)
-        if off > world.lost_distance:
-            return "diverged", (f"the vehicle lost its reference: {off:.0f} m from it at "
-                                f"t={t:.2f} s (lost distance {world.lost_distance:g} m)")
-        airborne, sink = state[plant.Z] < 0.0, state[plant.VZ]
-        state = plant.step(state, cmd, p, dist, dt, world.method, world.substeps)
-        if not _sane(state):
-            return "diverged", f"the vehicle diverged at t={t + dt:.2f} s (state out of bounds)"
-        if state[plant.Z] == 0.0:
-            if airborne and sink > world.crash_speed:
-                return "diverged", (f"the vehicle hit the ground at {sink:.1f} m/s at "
-                                    f"t={t + dt:.2f} s (crash speed {world.crash_speed:g} m/s)")
-            tilt = plant.tilt(state)
-            if tilt > world.crash_tilt:
-                return "diverged", (f"the vehicle is on the ground at {math.degrees(tilt):.0f} deg "
-                                    f"of tilt at t={t + dt:.2f} s: its propellers strike it "
-                                    f"(crash tilt {math.degrees(world.crash_tilt):g} deg)")
-    return "completed", f"all {steps} steps flown"
+def _after(rows: int, why: str) -> str:
+    """Why a run ended early, and how far it flew."""
+    return f"{why} (after {rows} steps)" if rows else f"{NOTHING_FLOWN}: {why}"
 
 
-def _with_rotors(state: list, cmd, p) -> list:
-    if p.motor_tau > 0.0:
-        return state
-    s = list(state)
-    s[12:16] = _clip_speeds(cmd, p)
-    return s
-
-
-def _clip_speeds(cmd, p) -> list:
-    return [(0.0 if c < 0.0 else 1.0 if c > 1.0 else c) * p.omega_max for c in cmd]
-
-
-def _sane(s: list) -> bool:
-    for v in s:
-        if not math.isfinite(v):
-            return False
-    return (abs(s[plant.X]) < 1e4 and abs(s[plant.Y]) < 1e4 and abs(s[plant.Z]) < 1e4
-            and abs(s[plant.DPHI]) < 1e3 and abs(s[plant.DTHETA]) < 1e3
-            and abs(s[plant.DPSI]) < 1e3)
-
-
-def _sleep_until(when: float) -> None:
-    while True:
-        remaining = when - time.perf_counter()
-        if remaining <= 0:
-            return
-        # sleep most of the way, then yield in short slices for a sub-millisecond edge
-        time.sleep(remaining - 0.001 if remaining > 0.002 else 0)
-
-
-def _summary(run_dir: Path, rows: int) -> tuple[dict, dict]:
+def _summary(run_dir: Path, rows: int, whole: bool = False) -> tuple[dict, dict]:
     """The figures of merit and the round-trip and lateness percentiles, from the rows on disk
-    read chunk by chunk."""
+    read chunk by chunk, or (``whole``: a campaign's short flight) each column read once."""
     if not rows:
         return {}, {}
+    if whole:
+        phased = "phase" in step_columns(run_dir)
+        cols = read_steps(run_dir, METRIC_COLUMNS + PERCENTILE_COLUMNS
+                          + (("phase",) if phased else ()))
+        if phased:  # as _flown_rows: the scenario's flight proper
+            keep = cols.pop("phase") == 1.0
+            cols = {n: v[keep] for n, v in cols.items()}
+        return run_metrics(cols), {n: percentiles(cols[n]) for n in PERCENTILE_COLUMNS}
 
     def column(name):
         return lambda: (chunk[name] for chunk in iter_steps(run_dir, [name]))
 
-    return (run_metrics_chunks(iter_steps(run_dir, METRIC_COLUMNS)),
-            {name: percentiles_chunks(column(name), (50, 99)) for name in ("rtt_ms", "late_ms")})
+    return (run_metrics_chunks(_flown_rows(run_dir, METRIC_COLUMNS)),
+            {name: percentiles_chunks(column(name), (50, 99)) for name in PERCENTILE_COLUMNS})
 
 
-def _timing(percent: dict, steps: int, wall: float, loop: float, session: HostSession) -> dict:
+def _flown_rows(run_dir: Path, names):
+    """The rows of the scenario's flight proper: a profile that logs more (px4: the landing
+    after it) marks them in its ``phase`` column, and the figures of merit count phase 1."""
+    phased = "phase" in step_columns(run_dir)
+    for chunk in iter_steps(run_dir, list(names) + (["phase"] if phased else [])):
+        if phased:
+            keep = chunk.pop("phase") == 1.0
+            chunk = {n: v[keep] for n, v in chunk.items()}
+        yield chunk
+
+
+def _timing(percent: dict, steps: int, wall: float, loop: float,
+            session: HostSession | None) -> dict:
     out = {"wall_s": wall, "loop_s": loop, "steps_flown": steps,
-           "steps_per_s": steps / loop if loop > 0 else float("nan"),
-           "retries": session.retries_used, "rejected_frames": session.rejected,
-           "stale_answers": session.stale, "peer_heartbeats": session.peer_heartbeats,
-           "rejected": session.rejections()}
-    if isinstance(session.link, FaultyLink):
-        out["faults"] = session.link.counts()
+           "steps_per_s": steps / loop if loop > 0 else float("nan")}
+    if session is not None:  # None: the run ended before the profile opened its session
+        out |= {"retries": session.retries_used, "rejected_frames": session.rejected,
+                "stale_answers": session.stale, "peer_heartbeats": session.peer_heartbeats,
+                "rejected": session.rejections(), "refused_sources": session.refused_sources(),
+                "flood": session.flood()}
+        if isinstance(session.link, FaultyLink):
+            out["faults"] = session.link.counts()
     out |= percent
     return out
 
@@ -425,28 +478,22 @@ def _autopilot_counts(link, log_file: Path) -> dict | None:
     return None
 
 
-def _flown(reported: dict | str, controller: str, param_set: str | None, rate: float) -> dict:
-    """run.json's controller fields from what the autopilot reports it flies; a LinkError if
-    that is not the controller, set or rate this run asked for."""
-    if not isinstance(reported, dict):
-        return {"reported": reported}
-    said = reported["identity"] or {}
-    flies = said.get("controller")
-    if flies is None and reported["fcs_id"] is not None:
-        names = loopback.controllers()
-        flies = names[reported["fcs_id"]] if 0 <= reported["fcs_id"] < len(names) else "?"
-    if flies is not None and flies != controller:
-        raise LinkError(f"the autopilot reports it flies {flies}, not {controller} (give "
-                        f"--controller {flies}, or start it with {controller})")
-    flown_set = said.get("param_set")
-    if param_set and flown_set and flown_set != param_set:
-        raise LinkError(f"the autopilot reports it flies {controller}'s set {flown_set!r}, not "
-                        f"{param_set!r} (start it with --param-set {param_set})")
-    if reported["rate_hz"] is not None and not math.isclose(reported["rate_hz"], rate,
-                                                             rel_tol=1e-6):
-        raise LinkError(f"the autopilot reports a control rate of {reported['rate_hz']:g} Hz, "
-                        f"not the run's {rate:g} Hz (start it with --rate {rate:g})")
-    return {"param_set": flown_set or param_set, "reported": reported}
+def _link_name(opt: RunOptions) -> str:
+    """The transport: --firmware qemu flies over QEMU's; c needs one to a process of its own."""
+    if opt.firmware not in FIRMWARES:
+        raise ConfigError("--firmware", f"must be one of {', '.join(FIRMWARES)}, got "
+                          f"{opt.firmware!r}")
+    if opt.firmware == "qemu":
+        if opt.link not in ("inproc", "qemu"):
+            raise ConfigError("--firmware", f"qemu flies over QEMU's own channel (--qemu-channel "
+                              f"semihosting or usart), not --link {opt.link}")
+        return "qemu"
+    if opt.link == "qemu":
+        raise ConfigError("--link", "qemu runs the C firmware image: give --firmware qemu")
+    if opt.firmware == "c" and opt.link in ("inproc", "direct") and not opt.external:
+        raise ConfigError("--firmware", f"c runs as a process of its own: give --link udp or "
+                          f"serial ({opt.link} hosts the Python autopilot)")
+    return opt.link
 
 
 def _faults(sc: Scenario, opt: RunOptions) -> Faults:
@@ -464,6 +511,38 @@ def _faults(sc: Scenario, opt: RunOptions) -> Faults:
     return base.merged(**opt.faults)
 
 
+def _check_room(out: Path, steps: int, n_columns: int, key: tuple[str, str | None],
+                flight: str) -> None:
+    """Refuse a run whose rows alone (steps.bin, float64 each) would not fit in the free space
+    of the disk its folder goes to: it would stop there."""
+    need = steps * 8 * n_columns + RESERVE_BYTES
+    where = Path(out).absolute()
+    while not where.exists():
+        where = where.parent
+    free = shutil.disk_usage(where).free
+    if need > free:
+        raise ConfigError(key[0], f"{flight} is {steps} steps, whose rows alone take "
+                                  f"{_size(need)}; {where} has {_size(free)} free", key[1])
+
+
+def _size(n: int) -> str:
+    for unit in ("B", "kB", "MB", "GB"):
+        if n < 1000:
+            return f"{n:.0f} {unit}"
+        n /= 1000
+    return f"{n:.1f} TB"
+
+
+def _signing_stamps(path: Path | None, key: bytes | None):
+    """The host's signing timestamps kept beside the key (mavhil.signing.SigningStamps)."""
+    if key is None:
+        return None
+    from mavhil.contract import HOST_SYSID
+    from mavhil.signing import SigningStamps
+
+    return SigningStamps(str(path), key, HOST_SYSID)
+
+
 def _signing_key(path: Path | None) -> bytes | None:
     if path is None:
         return None
@@ -476,12 +555,13 @@ def _signing_key(path: Path | None) -> bytes | None:
 
 
 def _versions() -> dict:
+    from importlib.metadata import version
+
     import pymavlink
-    import scipy
 
     return {"pil_bench": __version__, "firmware_stub": loopback.version(),
             "python": platform.python_version(), "numpy": np.__version__,
-            "scipy": scipy.__version__,
+            "scipy": version("scipy"),  # without importing scipy, which a run may not need
             "pymavlink": getattr(pymavlink, "__version__", "unknown"),
             "platform": platform.platform()}
 

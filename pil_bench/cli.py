@@ -10,15 +10,16 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
 from pathlib import Path
 
 from . import flights, options
-from .errors import BenchError, ConfigError
+from .errors import BenchError, ConfigError, StorageError
+from .stop import EX_IOERR, signal_status
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .bench import PACES
     from .link import REGISTRY
     from .link.loopback import controllers as names
 
@@ -28,14 +29,20 @@ def build_parser() -> argparse.ArgumentParser:
                    help="scenario name (scenario1, scenario2, ...) or path to a TOML file")
     p.add_argument("--link", choices=list(REGISTRY), default="inproc",
                    help="transport to the controller: inproc (same process, model-in-the-loop), "
-                        "udp (loopback) or serial (pty pair, or --device); default inproc")
+                        "udp (loopback), serial (pty pair, or --device) or tcp (PX4 SITL "
+                        "connects to --bind, 127.0.0.1:4560); default inproc")
+    p.add_argument("--autopilot", choices=options.AUTOPILOTS, default="pil",
+                   help="who is on the other end: pil (our contract: pil-fw, the C firmware) or "
+                        "px4 (stock PX4: HITL over serial, SITL over tcp; docs/pixhawk.md); "
+                        "default pil")
     p.add_argument("--controller", choices=names(), default=None,
                    help="flight control system of Table 2 (default: the scenario's)")
     p.add_argument("--param-set", default=None,
-                   help="named parameter set of the controller (e.g. fcs1: px4, 25hz)")
+                   help="named parameter set of the controller (e.g. fcs1: px4, 25hz), or a "
+                        "parameter-set file FILE.toml (as pil-campaign --search writes one)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="override one controller parameter (repeatable)")
-    p.add_argument("--pace", choices=PACES, default="lockstep",
+    p.add_argument("--pace", choices=options.PACES, default="lockstep",
                    help="lockstep: wait for every answer (deterministic, as fast as possible); "
                         "realtime: wall-clock period, late answers are misses (default lockstep)")
     p.add_argument("--rate", type=float, default=None,
@@ -51,9 +58,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "(a Pixhawk)")
     p.add_argument("--device", default=None,
                    help="serial device for --external (e.g. /dev/ttyACM0)")
-    p.add_argument("--baud", type=int, default=921600, help="serial baud rate (default 921600)")
+    p.add_argument("--baud", type=int, default=None,
+                   help="--link serial: baud rate (default 921600)")
     p.add_argument("--peer", default=None, help="HOST:PORT of an external UDP autopilot")
-    p.add_argument("--bind", default="127.0.0.1", help="local UDP address (default loopback)")
+    p.add_argument("--bind", default=None,
+                   help="--link udp: local address, HOST or HOST:PORT (default 127.0.0.1)")
     p.add_argument("--answer-timeout", type=float, default=0.2,
                    help="lockstep: seconds without an answer before a step is re-sent "
                         "(default 0.2)")
@@ -64,6 +73,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="realtime: answer budget as a fraction of the period (default 0.5)")
     p.add_argument("--max-misses", type=int, default=25,
                    help="realtime: consecutive misses that trip the failsafe (default 25)")
+    p.add_argument("--max-miss-rate", type=float, default=0.5,
+                   help="realtime: the failsafe also trips when this fraction of the answers of "
+                        "the last --miss-window seconds missed their deadline (default 0.5)")
+    p.add_argument("--miss-window", type=float, default=1.0,
+                   help="realtime: seconds over which --max-miss-rate is counted (default 1)")
     p.add_argument("--no-internals", action="store_true",
                    help="do not log the controller's internal signals")
     p.add_argument("--nominal", action="store_true",
@@ -81,46 +95,103 @@ def build_parser() -> argparse.ArgumentParser:
     for name, (_, _, text) in FAULT_FIELDS.items():
         faults.add_argument("--" + name.replace("_", "-"), type=float, default=None,
                             metavar="MS" if name.endswith("_ms") else "P", help=text)
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--handshake", type=float, default=15.0, metavar="S",
+                   help="seconds to wait for the autopilot's first HEARTBEAT (default 15)")
+    p.add_argument("--json", action="store_true",
+                   help="print the summary as JSON on stdout (in place of the table)")
+    p.add_argument("--print-firmware-config", action="store_true",
+                   help="fly nothing: print the pil-fw command the bench would start for this "
+                        "flight (--link udp or serial) and the pil-run line that flies it as "
+                        "--external")
+    px4 = p.add_argument_group("--autopilot px4", "stock PX4 in HITL (--link serial) or SITL "
+                               "(--link tcp); docs/pixhawk.md")
+    px4.add_argument("--plant-rate", type=float, default=None, metavar="HZ",
+                     help="plant step and HIL_SENSOR rate, a whole multiple of the scenario's "
+                          "rate (default 250, PX4's simulator IMU rate)")
+    px4.add_argument("--log-rows", choices=("decimated", "every-step"), default="decimated",
+                     help="decimated: a row per scenario period (default); every-step: a row "
+                          "per plant step")
+    px4.add_argument("--px4-end", choices=("land", "disarm", "none"), default="land",
+                     help="after the scenario: land (AUTO.LAND until PX4 disarms, default), "
+                          "disarm (forced, in the air) or none")
+    px4.add_argument("--thin", action="store_true",
+                     help="over 80 %% of the baud: send HIL_STATE_QUATERNION and HIL_GPS less "
+                          "often instead of refusing to fly")
+    px4.add_argument("--api-bind", default="127.0.0.1:14540", metavar="HOST:PORT",
+                     help="SITL: where PX4's API link sends (default 127.0.0.1:14540)")
+    px4.add_argument("--api-peer", default="127.0.0.1:14580", metavar="HOST:PORT",
+                     help="SITL: where PX4's API link listens (default 127.0.0.1:14580)")
+    px4.add_argument("--px4-ready-timeout", type=float, default=60.0, metavar="S",
+                     help="seconds for PX4's estimator to report a position (default 60)")
+    px4.add_argument("--emulation-gps-check", type=float, default=None, metavar="S",
+                     help="without --external: seconds the PX4 emulation's GPS must pass its "
+                          "checks before its position counts (default 10, EKF2's)")
+    shown = p.add_argument_group(
+        "where the flight is watched (docs/outputs.md); nothing sent back reaches the flight")
+    shown.add_argument("--gcs", action="append", default=[], metavar="URL",
+                       help="a ground station's port, any pymavlink connection string (e.g. "
+                            "udpout:127.0.0.1:14550 for QGroundControl, udpin:0.0.0.0:14551); "
+                            "repeatable")
+    shown.add_argument("--flightgear", default=None, metavar="HOST:PORT",
+                       help="stream the vehicle to FlightGear's native-FDM input (fgfs "
+                            "--fdm=null --native-fdm=socket,in,60,,PORT,udp)")
+    shown.add_argument("--flightgear-version", type=int, choices=(24, 25), default=24,
+                       help="FlightGear's net-FDM version: 24 (FlightGear 2020.3), 25 (2024.1); "
+                            "default 24")
+    p.add_argument("--firmware", choices=("python", "c", "qemu"), default="python",
+                   help="the autopilot the bench starts: python (pil-fw), c (pil-fw in C, with "
+                        "--link udp or serial) or qemu (the C on an emulated Cortex-M4F, "
+                        "qemu-system-arm); default python")
+    p.add_argument("--qemu-channel", choices=("semihosting", "usart"), default="semihosting",
+                   help="--firmware qemu: the guest's link, semihosting (fast, default) or its "
+                        "USART1 (as a Pixhawk's TELEM port; slow under QEMU)")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bar, no live view of a realtime run")
     return p
 
 
 def _check_args(a) -> None:
-    from .scenario import check_rate
+    from .bench import OPTION_FIELDS, check_options
+    from .recorder import check_folder
+    from .schema import check_field
 
-    if a.rate is not None:
-        check_rate(a.rate)
-    if a.duration is not None and not (math.isfinite(a.duration) and a.duration > 0):
-        raise ConfigError("--duration", f"must be a positive number of seconds, got {a.duration!r}")
-    if a.seed is not None and a.seed < 0:
-        raise ConfigError("--seed", f"must be a non-negative integer, got {a.seed}")
-    if not (math.isfinite(a.answer_timeout) and a.answer_timeout > 0):
-        raise ConfigError("--answer-timeout", f"must be positive, got {a.answer_timeout!r}")
-    if a.retries < 0:
-        raise ConfigError("--retries", f"must be 0 or more, got {a.retries}")
-    if not (0.0 < a.deadline <= 1.0):
-        raise ConfigError("--deadline", f"must be in (0, 1], got {a.deadline!r}")
-    if a.max_misses < 1:
-        raise ConfigError("--max-misses", f"must be at least 1, got {a.max_misses}")
-    if not 0 < a.baud <= 20_000_000:
-        raise ConfigError("--baud", f"must be a positive rate up to 20000000, got {a.baud}")
+    check_options(a)  # every number within its range (bench.OPTION_FIELDS)
+    check_field("--handshake", a.handshake, OPTION_FIELDS["handshake_timeout"])
     if a.external and a.link == "serial" and not a.device:
         raise ConfigError("--device", "--external --link serial needs the autopilot's serial "
                           "device, e.g. --device /dev/ttyACM0")
+    if a.plant_rate is not None and not (math.isfinite(a.plant_rate) and a.plant_rate > 0):
+        raise ConfigError("--plant-rate", f"must be a positive rate in Hz, got {a.plant_rate!r}")
+    if a.emulation_gps_check is not None and not 0.0 <= a.emulation_gps_check <= 600.0:
+        raise ConfigError("--emulation-gps-check", f"must be 0 to 600 s, got "
+                          f"{a.emulation_gps_check!r}")
+    if not (math.isfinite(a.px4_ready_timeout) and a.px4_ready_timeout > 0):
+        raise ConfigError("--px4-ready-timeout", f"must be positive, got {a.px4_ready_timeout!r}")
     if a.external and a.link == "udp" and not a.peer:
         raise ConfigError("--peer", "--external --link udp needs the autopilot's HOST:PORT")
     if a.external and a.link == "inproc":
         raise ConfigError("--external", "needs --link udp or serial (inproc runs the loopback "
                           "firmware in this process)")
+    _check_autopilot_args(a)  # a flag of another link refused before its value is read
     from .errors import LinkError
     from .link.udp import _address, bind_address
 
-    for flag, value, parse in (("--peer", a.peer, _address), ("--bind", a.bind, bind_address)):
+    for flag, value, parse in (("--peer", a.peer, _address), ("--bind", a.bind, bind_address),
+                               ("--api-bind", a.api_bind, bind_address),
+                               ("--api-peer", a.api_peer, _address)):
         if value is not None:
             try:
                 parse(value)
             except LinkError as err:
                 raise ConfigError(flag, str(err).split(" ", 1)[1]) from None
+    check_folder(a.out)
+    from .gcs import check_urls
+
+    check_urls(a.gcs)
+    if a.flightgear is not None:
+        from .flightgear import check_address
+
+        check_address(a.flightgear)
     if a.signing_key is not None and not a.signing_key.is_file():
         raise ConfigError("--signing-key", f"no such file {str(a.signing_key)!r}")
     from .link.faults import Faults
@@ -132,6 +203,24 @@ def _check_args(a) -> None:
             raise ConfigError("--" + name.replace("_", "-"), err.reason) from None
 
 
+def _check_autopilot_args(a) -> None:
+    """Options of another link, or of an autopilot the bench does not start, are refused, never
+    ignored: --device and --peer without --external (the bench would fly its own loopback
+    autopilot instead), --baud off serial, --bind off udp."""
+    for flag, value, link in (("--baud", a.baud, "serial"), ("--bind", a.bind, "udp")):
+        if value is not None and a.link != link:
+            raise ConfigError(flag, f"is for --link {link}, not --link {a.link}")
+    for flag, value, link in (("--device", a.device, "serial"), ("--peer", a.peer, "udp")):
+        if value is None:
+            continue
+        if not a.external:
+            raise ConfigError(flag, f"names an external autopilot ({value}); add --external to "
+                              f"fly it (without --external the bench starts its own loopback "
+                              f"autopilot and would ignore {flag})")
+        if a.link != link:
+            raise ConfigError(flag, f"is for --link {link}, not --link {a.link}")
+
+
 def _fault_args(a) -> dict:
     """The fault flags given on the command line, by their [faults] names."""
     from .link.faults import FAULT_FIELDS
@@ -140,10 +229,10 @@ def _fault_args(a) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     from rich.console import Console
 
     console = Console(stderr=True)
-    args = build_parser().parse_args(argv)
     try:
         _check_args(args)
         from .bench import RunOptions
@@ -155,47 +244,141 @@ def main(argv: list[str] | None = None) -> int:
         opt = RunOptions(link=args.link, controller=args.controller, param_set=args.param_set,
                          params=options.params(args.param), pace=args.pace, rate=args.rate,
                          duration=args.duration, seed=args.seed, out=args.out,
-                         external=args.external, device=args.device, baud=args.baud,
-                         peer=args.peer, bind=args.bind, answer_timeout=args.answer_timeout,
+                         external=args.external, device=args.device, peer=args.peer,
+                         **{k: v for k, v in (("baud", args.baud), ("bind", args.bind))
+                            if v is not None},  # else RunOptions' defaults
+                         answer_timeout=args.answer_timeout,
                          retries=args.retries, deadline=args.deadline,
-                         max_misses=args.max_misses, internals=not args.no_internals,
-                         signing_key=args.signing_key, faults=_fault_args(args))
+                         max_misses=args.max_misses, max_miss_rate=args.max_miss_rate,
+                         miss_window=args.miss_window, internals=not args.no_internals,
+                         signing_key=args.signing_key, faults=_fault_args(args),
+                         handshake_timeout=args.handshake,
+                         firmware=args.firmware, qemu_channel=args.qemu_channel,
+                         autopilot=args.autopilot, plant_rate=args.plant_rate,
+                         log_rows=args.log_rows, px4_end=args.px4_end, thin=args.thin,
+                         api_bind=args.api_bind, api_peer=args.api_peer,
+                         ready_timeout=args.px4_ready_timeout,
+                         emulation_gps_check=args.emulation_gps_check,
+                         notify=lambda text: console.print(text, markup=False, highlight=False),
+                         outputs=_outputs(args))
+        if args.print_firmware_config:
+            from .external import firmware_config
+
+            given = list(sys.argv[1:] if argv is None else argv)
+            sys.stdout.write(firmware_config(sc, opt, [a for a in given
+                                                       if a != "--print-firmware-config"]))
+            return 0
         result = _run_with_progress(sc, opt, console, quiet=args.quiet)
+    except StorageError as err:  # the run folder could not even be started
+        options.error(console, f"pil-run: {err}")
+        return EX_IOERR
     except BenchError as err:
         options.error(console, f"pil-run: {err}")
         return 2
-    except KeyboardInterrupt:  # before the run folder exists (a run in flight handles its own)
+    except KeyboardInterrupt as sig:  # before the run folder exists (a run handles its own)
         options.error(console, "pil-run: interrupted before the run started")
-        return 130
-    from .report import summary_table
+        return signal_status(getattr(sig, "signum", signal.SIGINT))
+    try:
+        _print_summary(result, args.json)
+    except OSError:  # the terminal is gone (SIGHUP): run.json says it all
+        pass
+    return result.exit_status
 
-    console.print(summary_table(result))
-    style = "green" if result.ok else "bold red"
-    console.print(f"{result.status}: {result.reason}", style=style, markup=False, highlight=False,
-                  soft_wrap=True)
-    console.print(f"run folder: {result.run_dir}", markup=False, highlight=False)
-    return 0 if result.ok else 1
+
+def _print_summary(result, as_json: bool) -> None:
+    """The run's summary on stdout (progress and refusals go to stderr): from its run.json."""
+    from rich.console import Console
+
+    from .report import autopilot_line, summary, summary_table
+
+    if result.unrecorded:  # a full disk: run.json holds only its end, or nothing
+        options.error(Console(stderr=True), f"{result.status}: {result.reason}")
+        options.error(Console(stderr=True), f"pil-run: {result.unrecorded}")
+        print(f"run folder: {result.run_dir}")
+        return
+    s = summary(json.loads((result.run_dir / "run.json").read_text()), result.run_dir)
+    if as_json:
+        sys.stdout.write(json.dumps(s, indent=2) + "\n")
+        _output_failures(result)
+        if not result.ok:
+            _status(s, False)
+        return
+    out = Console(width=None if sys.stdout.isatty() else 200)  # not cut to 80 in logs
+    table = summary_table(s)
+    if table is not None:
+        out.print(table)
+    out.print(autopilot_line(s), markup=False, highlight=False, soft_wrap=True)
+    _output_failures(result)
+    _status(s, result.ok, out)
+    out.print(f"run folder: {s['run_dir']}", markup=False, highlight=False, soft_wrap=True)
+
+
+def _output_failures(result) -> None:
+    """An output that stopped (a ground station gone, FlightGear's port refused): the flight
+    flew on without it; said on stderr, one line each."""
+    from rich.console import Console
+
+    for name, why in result.outputs.get("failures", {}).items():
+        Console(stderr=True).print(f"pil-run: output {name} stopped: {why}", style="yellow",
+                                   markup=False, highlight=False, soft_wrap=True)
+
+
+def _status(s: dict, ok: bool, out=None) -> None:
+    """How the run ended: with the summary on stdout when it completed, else on stderr (an
+    error, seen when stdout goes to a file), once."""
+    from rich.console import Console
+
+    text = f"{s['status']}: {s['reason']}"
+    if ok:
+        out.print(text, style="green", markup=False, highlight=False, soft_wrap=True)
+    else:
+        options.error(Console(stderr=True), text)
+
+
+def _outputs(a) -> list:
+    """The outputs the command line asks for: ground stations, FlightGear."""
+    out = []
+    if a.gcs:
+        from .gcs import GcsOutput
+
+        out.append(GcsOutput(a.gcs))
+    if a.flightgear:
+        from .flightgear import FlightGearOutput
+
+        out.append(FlightGearOutput(a.flightgear, a.flightgear_version))
+    return out
 
 
 def _run_with_progress(sc, opt, console, quiet: bool):
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
     from .bench import run
 
     if quiet:
         return run(sc, opt)
-    with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
-                  TextColumn("{task.completed}/{task.total} steps"), TimeElapsedColumn(),
-                  console=console, transient=False) as bar:
-        task = bar.add_task(f"{sc.name} {opt.controller or sc.data['controller']} {opt.link}",
-                            total=None, visible=False)  # shown from the first step: a run
-        # refused before it (a bad parameter set) prints its error alone
+    # the live view shows the progress too; px4 HITL is paced by the wall clock whatever --pace
+    if opt.pace == "realtime" or (opt.autopilot == "px4" and opt.link == "serial"):
+        from .live import LiveView
 
-        def progress(done: int, total: int) -> None:
-            bar.update(task, completed=done, total=total, visible=True)
-
-        opt.progress = progress
+        opt.outputs.append(LiveView(console))
         return run(sc, opt)
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(),
+                   TextColumn("{task.completed}/{task.total} steps"), TimeElapsedColumn(),
+                   console=console, transient=False)
+    task = bar.add_task(f"{sc.name} {opt.controller or sc.data['controller']} {opt.link}",
+                        total=None)
+
+    def progress(done: int, total: int) -> None:
+        if not bar.live.is_started:  # from the first step: a run refused before it prints
+            bar.start()  # its error alone
+        bar.update(task, completed=done, total=total)
+
+    opt.progress = progress
+    try:
+        return run(sc, opt)
+    finally:
+        if bar.live.is_started:
+            bar.stop()
 
 
 def sweep_main(argv: list[str] | None = None) -> int:
@@ -242,6 +425,9 @@ def sweep_main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=Path("runs"))
     a = p.parse_args(argv)
     try:
+        from .recorder import check_folder
+
+        check_folder(a.out)
         rates = options.rates(a.rates)
         params = options.params(a.param)
         seeds = options.seeds(a.seeds)
@@ -260,7 +446,11 @@ def sweep_main(argv: list[str] | None = None) -> int:
         return ([f"{ise_.get(k, math.nan):.3g}" for k in "xyz"]
                 + [f"{iadu_.get(u, math.nan):.3g}" for u in WRENCH])
 
-    pool = flights.pool(a.jobs)
+    try:
+        pool = flights.pool(a.jobs, a.scheduler)
+    except BenchError as err:
+        options.error(console, f"pil-sweep: {err}")
+        return 2
 
     def start(sc, rate: float, seed: int | None):
         label = (f"{sc.name} at {rate:g} Hz: flying {a.controller} seed "

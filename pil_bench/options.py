@@ -7,6 +7,12 @@ import argparse
 
 from .errors import ConfigError
 
+# pil-run --pace: bench.run's pacing (docs/link.md, "Pacing"); here, so that --help imports no
+# numerics
+PACES = ("lockstep", "realtime")
+# pil-run --autopilot: the profiles of pil_bench/autopilot/, one module each of that name
+AUTOPILOTS = ("pil", "px4")
+
 
 def error(console, text: str) -> None:
     """A refusal or failure for the user: one line, whatever the terminal's width."""
@@ -33,7 +39,17 @@ def params(items: list[str]) -> dict:
 
 
 def add_jobs_option(p: argparse.ArgumentParser, what: str) -> None:
-    p.add_argument("--jobs", type=jobs, default=1, help=what)
+    p.add_argument("--jobs", type=jobs, default=1,
+                   help=what + "; on a dask LocalCluster of that many worker processes")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                   help="on the workers of this running dask scheduler instead of --jobs "
+                        "(each needs pil-bench installed, the same version)")
+
+
+def add_figures_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--no-figures", action="store_true",
+                   help="tables.json and report.md alone, no figures (drawing them is most of "
+                        "a short comparison's time)")
 
 
 def jobs(text: str) -> int:

@@ -16,18 +16,33 @@ Pacing:
 
 Who is heard: only frames that pymavlink parses as MAVLink 2 of the common dialect, from the
 autopilot's system and component id (and, on UDP, from its address: the link drops the rest);
-with a signing key, only frames signed with it. Everything else is counted in ``rejected`` by
-reason (garbage_bytes, bad_frames, mavlink1, unknown_message, foreign_id, unsigned,
-bad_signature), and when the autopilot falls silent the error says what was heard instead.
+with a signing key, only frames signed with it, newer than any seen in an earlier session
+(mavhil.signing.SigningStamps); and only answers to this session's steps, whose time_usec
+counts from a time base drawn for this run (mavhil.contract.new_time_base). Everything else is
+counted in ``rejected`` by reason (garbage_bytes, bad_frames, mavlink1, unknown_message,
+foreign_id, unsigned, bad_signature, replayed, replayed_session) and in ``refused`` by source,
+and when the autopilot falls silent the error says what was heard instead.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from mavhil import mavlink
-from mavhil.contract import FW_COMPID, FW_SYSID, HANDSHAKE_RESEND_S, HEARTBEAT_PERIOD_S
+from mavhil.codec import parse_buffer
+from mavhil.contract import (
+    BUDGET_ARRAY,
+    FW_COMPID,
+    FW_SYSID,
+    HANDSHAKE_RESEND_S,
+    HEARTBEAT_PERIOD_S,
+    HOST_COMPID,
+    LOCKED_TEXT,
+    new_time_base,
+    step_of,
+    step_usec,
+)
 from mavhil.framing import drop_partial, frame, refusal, repack
 from mavhil.params import (
     FCS_ID,
@@ -37,7 +52,8 @@ from mavhil.params import (
     float32_decimal,
     parse_identity,
 )
-from mavhil.signing import enable
+from mavhil.signing import SigningStamps, enable
+from mavhil.sources import RefusedSources, frame_ids
 
 from .errors import LinkError
 from .hil import HostEncoder, parser
@@ -47,13 +63,19 @@ PARAM_FIRST_S = 0.5  # s to wait for the first answer to a parameter request
 PARAM_QUIET_S = 0.2  # s without a new PARAM_VALUE: what has not come is asked again
 PARAM_TRIES = 4  # rounds of requests before the parameters are taken as they came
 NOT_REPORTED = "not reported"
+# The link is "flooded" when more units (datagrams from other addresses, frames refused) were
+# refused than the autopilot's frames were heard, and at least this many.
+FLOOD_MIN = 100
 
 REASONS = {"garbage_bytes": "bytes of garbage", "bad_frames": "corrupt frames",
            "mavlink1": "MAVLink 1 frames (the bench speaks MAVLink 2)",
            "unknown_message": "frames of an unknown message (another dialect?)",
            "foreign_id": "frames from another system/component id",
            "unsigned": "unsigned frames", "bad_signature": "frames with a wrong signature",
-           "replayed": "signed frames replayed (timestamp not newer)",
+           "replayed": "signed frames replayed (timestamp not newer than one already seen, "
+                       "in this session or an earlier one)",
+           "replayed_session": "answers to steps this session never sent (replayed from "
+                               "another session)",
            "foreign_address": "datagrams from another address"}
 
 
@@ -64,28 +86,42 @@ class Answer:
     flags: int
     internals: list  # floats of DEBUG_FLOAT_ARRAY for this step (may be empty)
     t_recv: float  # perf_counter when the answer was complete
+    budget: list = field(default_factory=list)  # mavhil's BUDGET_ARRAY (link/qemu.py), if sent
 
 
 class HostSession:
     def __init__(self, link: Link, recorder, answer_timeout: float = 0.2, retries: int = 10,
-                 signing_key: bytes | None = None):
+                 signing_key: bytes | None = None, rate: float = 25.0,
+                 signing_stamps: SigningStamps | None = None, component: int = HOST_COMPID,
+                 heartbeat_type: int = mavlink.MAV_TYPE_GENERIC):
         self.link = link
         self.recorder = recorder
-        self.encoder = HostEncoder()
+        self.encoder = HostEncoder(component)
+        self.heartbeat_type = heartbeat_type
+        self.peer_heartbeat = None  # the autopilot's first HEARTBEAT, once shaken hands
+        self._backlog: list = []
         self.mav = parser()
         self.signing = signing_key is not None
         if signing_key is not None:
             enable(self.encoder.mav, signing_key)
             enable(self.mav, signing_key)
+        self.stamps = signing_stamps
+        if signing_stamps is not None:
+            signing_stamps.apply(self.encoder.mav, self.mav)
+        self.rate = rate
+        self.time_base = new_time_base()
+        self.refused = RefusedSources()
         self.answer_timeout = answer_timeout
         self.retries = retries
         self.retries_used = 0
         self.rejected = 0  # frames from anyone but the autopilot, or corrupt
         self.rejected_by: dict[str, int] = {}  # the same, by reason (garbage counted in bytes)
         self.bytes_in = 0
+        self.frames_in = 0  # the autopilot's frames heard
         self.stale = 0  # answers for an earlier step that arrived late
         self.peer_heartbeats = 0
         self._internals: dict[int, list] = {}
+        self._budget: dict[int, list] = {}
         self._last_hb = 0.0
 
     # -- handshake --------------------------------------------------------------------------
@@ -94,14 +130,23 @@ class HostSession:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             # packed afresh each time: a signed frame sent twice is refused as a replay
-            hello = [self.encoder.heartbeat(), self.encoder.origin(*origin)]
+            hello = [self.encoder.heartbeat(self.heartbeat_type), self.encoder.origin(*origin)]
             self.link.send(b"".join(hello))
             self.recorder.tlog(hello)
             end = time.monotonic() + HANDSHAKE_RESEND_S
             while time.monotonic() < end:
-                for msg in self._read(end - time.monotonic()):
+                msgs = self._read(end - time.monotonic())
+                for i, msg in enumerate(msgs):
+                    if (msg.get_type() == "STATUSTEXT"
+                            and char_field(msg.text) == LOCKED_TEXT):
+                        raise LinkError(f"the autopilot on {self.link.describe()} is locked to "
+                                        f"another simulator: it hears only the one it shook "
+                                        f"hands with (or the one pil-fw --peer names); start it "
+                                        f"again for this bench")
                     if msg.get_type() == "HEARTBEAT":
+                        self._backlog = msgs[i + 1:]  # what came with it, for read()
                         self.peer_heartbeats += 1
+                        self.peer_heartbeat = msg
                         # the origin once more, now that the autopilot listens to us
                         again = self.encoder.origin(*origin)
                         self.link.send(again)
@@ -200,6 +245,42 @@ class HostSession:
             out["foreign_address"] = self.link.foreign
         return out
 
+    def refused_sources(self) -> list[dict]:
+        """Every refused source (mavhil.sources), the link's and the session's, most first."""
+        rows = self.refused.as_list() + (self.link.refused.as_list() if self.link.refused
+                                         else [])
+        return sorted(rows, key=lambda r: -r["count"])
+
+    def flood(self) -> dict:
+        """Whether the link is flooded so far (FLOOD_MIN), and by whom: {"flooded", "refused"
+        (units), "heard" (the autopilot's frames), "by" (the three most refused sources)}."""
+        refused = self.rejected + self.link.foreign
+        return {"flooded": refused >= FLOOD_MIN and refused > self.frames_in,
+                "refused": refused, "heard": self.frames_in,
+                "by": self.refused_sources()[:3]}
+
+    def flooded_by(self) -> str:
+        """" (the link was flooded: N units refused, most from ...)" for a reason, or ""."""
+        f = self.flood()
+        if not f["flooded"]:
+            return ""
+        who = ", ".join(f"{r['source']}" + (f" (ids {r['sysid']}/{r['compid']})"
+                                            if r.get("sysid") is not None else "")
+                        + f": {r['count']} {r.get('reason', 'refused')}" for r in f["by"])
+        return (f" (the link was flooded: {f['refused']} units refused against "
+                f"{f['heard']} frames heard; most from {who})")
+
+    def stamp(self, k: int) -> int:
+        """time_usec of step k in this session."""
+        return step_usec(self.time_base, k, self.rate)
+
+    def save_stamps(self) -> str | None:
+        """Persist the signing timestamps; why they could not be, or None."""
+        if self.stamps is None:
+            return None
+        self.stamps.save(self.encoder.mav, self.mav)
+        return self.stamps.error
+
     def heard(self) -> str:
         """What arrived that was not the autopilot's, for an error message ("" if nothing)."""
         rej = self.rejections()
@@ -208,10 +289,19 @@ class HostSession:
         return "; received instead: " + ", ".join(
             f"{n} {REASONS.get(k, k)}" for k, n in sorted(rej.items(), key=lambda kv: -kv[1]))
 
-    def _reject(self, reason: str, n: int = 1) -> None:
+    def _reject(self, reason: str, n: int = 1, ids: tuple | None = None) -> None:
         self.rejected_by[reason] = self.rejected_by.get(reason, 0) + n
+        self.refused.add(reason, self.link.source(), ids, n)
         if reason != "garbage_bytes":
             self.rejected += 1
+
+    def read(self, timeout: float) -> list:
+        """The autopilot's messages that arrived within ``timeout`` s (each frame to the tlog,
+        anything refused counted), those that came with the handshake's HEARTBEAT first."""
+        if self._backlog:
+            msgs, self._backlog = self._backlog, []
+            return msgs
+        return self._read(timeout)
 
     def _read(self, timeout: float):
         data = self.link.recv(timeout)
@@ -219,7 +309,7 @@ class HostSession:
             return []
         self.bytes_in += len(data)
         try:
-            msgs = self.mav.parse_buffer(data)
+            msgs = parse_buffer(self.mav, data)
         except Exception:  # pymavlink raised on a frame robust parsing let through
             self._reject("bad_frames")
             return []
@@ -228,14 +318,15 @@ class HostSession:
         for msg in msgs or ():
             refused = refusal(msg, self.mav.signing.secret_key)
             if refused:
-                self._reject(*refused)
+                self._reject(*refused, frame_ids(msg))
                 continue
             if msg.get_srcSystem() != FW_SYSID or msg.get_srcComponent() != FW_COMPID:
-                self._reject("foreign_id")
+                self._reject("foreign_id", ids=_ids(msg))
                 continue
             good.append(msg)
             frames.append(bytes(msg.get_msgbuf()))
         if frames:
+            self.frames_in += len(frames)
             self.recorder.tlog(frames)
         return good
 
@@ -245,8 +336,10 @@ class HostSession:
         if now - self._last_hb >= HEARTBEAT_PERIOD_S:  # in wall-clock time
             # after the step's frames: packed after them, it must follow them, or with signing
             # its newer timestamp would make the autopilot refuse them as replays
-            frames = frames + [self.encoder.heartbeat()]
+            frames = frames + [self.encoder.heartbeat(self.heartbeat_type)]
             self._last_hb = now
+            if self.stamps is not None and self.stamps.due():
+                self.save_stamps()
         self.link.send(b"".join(frames))
         self.recorder.tlog(frames)
         return time.perf_counter()
@@ -262,8 +355,16 @@ class HostSession:
                 if mtype == "HIL_ACTUATOR_CONTROLS":
                     if msg.time_usec == time_usec:
                         return Answer(tuple(msg.controls), msg.mode, msg.flags,
-                                      self._internals.pop(time_usec, []), time.perf_counter())
-                    self.stale += 1
+                                      self._internals.pop(time_usec, []), time.perf_counter(),
+                                      self._budget.pop(time_usec, []))
+                    if msg.time_usec < time_usec and step_of(self.time_base, msg.time_usec,
+                                                             self.rate) is not None:
+                        self.stale += 1  # an earlier step's, late
+                    else:
+                        self._reject("replayed_session", ids=_ids(msg))
+                elif mtype == "DEBUG_FLOAT_ARRAY" and msg.name == BUDGET_ARRAY:
+                    if msg.time_usec == time_usec:
+                        self._budget[time_usec] = list(msg.data)
                 elif mtype == "DEBUG_FLOAT_ARRAY":
                     if msg.time_usec == time_usec:
                         self._internals.setdefault(time_usec, []).extend(msg.data)
@@ -287,10 +388,15 @@ class HostSession:
             ans = self.wait_answer(time_usec, time.perf_counter() + self.answer_timeout)
             if ans is not None:
                 return ans, t_send
-        raise LinkError(f"the autopilot did not answer step t={time_usec / 1e6:.3f} s within "
+        t = (time_usec - self.time_base) / 1e6  # the step's time in the flight
+        raise LinkError(f"the autopilot did not answer step t={t:.3f} s within "
                         f"{self.answer_timeout:g} s, {self.retries} retries "
                         f"({self.link.describe()}){self.heard()}")
 
     def _repack(self, frames: list[bytes]) -> list[bytes]:
         """The same messages with a fresh sequence number and signature."""
         return [repack(data, self.encoder.mav) for data in frames]
+
+
+def _ids(msg) -> tuple[int, int]:
+    return msg.get_srcSystem(), msg.get_srcComponent()

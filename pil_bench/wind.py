@@ -12,13 +12,13 @@ u, seen from above), w (down) are computed in the mean-wind frame and returned i
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
-import scipy.linalg
 
 from .errors import ConfigError
-from .schema import Field, check_field
+from .schema import TIME_S, Field, check_field
 
 FT = 0.3048  # m per ft; the standard's scale lengths and altitudes are in feet.
 
@@ -64,18 +64,18 @@ FIELDS = {
     "enabled": Field("bool", default=True, doc=(
         "false: no wind (the other keys are still checked). A scenario without a [wind] table "
         "has none.")),
-    "w20": Field("float", minimum=0.0, unit="m/s", doc=(
+    "w20": Field("float", minimum=0.0, maximum=100.0, unit="m/s", doc=(
         "W20, the wind speed at 20 ft (6.1 m) that sets the turbulence intensities: "
         "sigma_w = 0.1 W20.")),
-    "mean_speed": Field("float", minimum=0.0, unit="m/s",
+    "mean_speed": Field("float", minimum=0.0, maximum=100.0, unit="m/s",
                         doc="Mean wind at 20 ft (6.1 m), with the standard's logarithmic profile."),
     "mean_from_deg": Field("float", minimum=0.0, maximum=360.0, unit="deg", doc=(
         "Direction the mean wind blows from, clockwise from north (270: a west wind).")),
-    "t_on": Field("float", minimum=0.0, unit="s",
+    "t_on": Field("float", minimum=0.0, maximum=TIME_S, unit="s",
                   doc="Switch-on time; before it the wind is exactly zero."),
-    "ramp": Field("float", default=0.0, minimum=0.0, unit="s",
+    "ramp": Field("float", default=0.0, minimum=0.0, maximum=TIME_S, unit="s",
                   doc="0: a step at t_on; else a linear ramp over this time."),
-    "v_min": Field("float", default=1.0, positive=True, unit="m/s",
+    "v_min": Field("float", default=1.0, positive=True, maximum=100.0, unit="m/s",
                    doc="Floor on the speed that carries the frozen turbulence past the vehicle."),
     "gusts": Field("bool", default=True, doc="false: the mean wind only."),
 }
@@ -98,6 +98,8 @@ def _sigma_u_over_sigma_w(h_ft: float) -> float:
 def _discretise(a0: np.ndarray, b0: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Exact sampling of x' = (a0/T) x + (b0/sqrt T) n over dt = r T, for each r of a batch:
     Phi[k] and the lower Cholesky factor of the discrete noise covariance Qd[k]."""
+    import scipy.linalg  # for gusts only: a run with mean wind alone, or none, never imports it
+
     n = a0.shape[0]
     # Van Loan's block holds expm(-A dt), which grows as e^(dt/T) and cancels Qd away once
     # dt >> T: build a sub-step of at most T, then double it up exactly.
@@ -151,6 +153,8 @@ class DrydenWind:
         self._noise: list[float] = []
         self._next = 0
         if self.gusts:
+            import scipy.linalg
+
             self._filters = self._filter_table()
             # Start in the stationary distribution, so the gusts have their variance from t = 0.
             p0 = scipy.linalg.solve_continuous_lyapunov(A0_VW, -B0_VW @ B0_VW.T)
@@ -185,29 +189,11 @@ class DrydenWind:
 
     def mean_wind(self, altitude_m: float) -> float:
         """Mean wind speed in m/s at this altitude, once switched on."""
-        h = min(max(altitude_m / FT, H_SHEAR_MIN_FT), H_SHEAR_MAX_FT)
-        return self._shear_gain * math.log(h / Z0_FT)
+        return _mean_wind(self._shear_gain, altitude_m)
 
     def _filter_table(self) -> list[tuple[float, ...]]:
-        """Sampled filters of every altitude band, each from the band's own altitude, so the
-        gusts never depend on which altitude of a band the flight reached first."""
-        bands = np.arange(math.ceil(math.log(H_TURB_MAX_FT / H_TURB_MIN_FT) / ALT_BAND) + 1)
-        h_ft = np.minimum(H_TURB_MIN_FT * np.exp(bands * ALT_BAND), H_TURB_MAX_FT)
-        # L_w = h; L_u = L_v = h / (0.177 + 0.000823 h)^1.2, in ft (MIL-F-8785C, low altitude).
-        L_w = h_ft * FT
-        L_u = L_v = h_ft / (0.177 + 0.000823 * h_ft) ** 1.2 * FT
-        # Frozen turbulence carried past a hovering vehicle by the mean wind (docs: V_min).
-        V = np.maximum([self.mean_wind(h * FT) for h in h_ft], self.v_min)
-        phi_u, lq_u = _discretise(A0_U, B0_U, self.dt * V / L_u)
-        phi_v, lq_v = _discretise(A0_VW, B0_VW, self.dt * V / L_v)
-        phi_w, lq_w = _discretise(A0_VW, B0_VW, self.dt * V / L_w)
-        columns = np.stack([
-            phi_u[:, 0, 0], lq_u[:, 0, 0],
-            phi_v[:, 0, 0], phi_v[:, 0, 1], phi_v[:, 1, 0], phi_v[:, 1, 1],
-            lq_v[:, 0, 0], lq_v[:, 1, 0], lq_v[:, 1, 1],
-            phi_w[:, 0, 0], phi_w[:, 0, 1], phi_w[:, 1, 0], phi_w[:, 1, 1],
-            lq_w[:, 0, 0], lq_w[:, 1, 0], lq_w[:, 1, 1]], axis=1)
-        return [tuple(row) for row in columns.tolist()]
+        """Sampled filters of every altitude band (``filter_table``)."""
+        return filter_table(self.dt, self.mean_speed, self.v_min)
 
     def sample(self, t: float, altitude_m: float) -> tuple[float, float, float]:
         """Wind velocity (north, east, down) in m/s; call once per control step, in order.
@@ -254,3 +240,34 @@ class DrydenWind:
         return (gate * (u * self._cos_to - v * self._sin_to),
                 gate * (u * self._sin_to + v * self._cos_to),
                 gate * w)
+
+
+def _mean_wind(shear_gain: float, altitude_m: float) -> float:
+    h = min(max(altitude_m / FT, H_SHEAR_MIN_FT), H_SHEAR_MAX_FT)
+    return shear_gain * math.log(h / Z0_FT)
+
+
+@functools.lru_cache(maxsize=64)
+def filter_table(dt: float, mean_speed: float, v_min: float) -> list[tuple[float, ...]]:
+    """Sampled filters of every altitude band, each from the band's own altitude, so the
+    gusts never depend on which altitude of a band the flight reached first. They depend on
+    the step, the mean wind and V_min alone: computed once per process for each (the
+    flights of a campaign share them)."""
+    shear_gain = mean_speed / math.log(H20_FT / Z0_FT)  # DrydenWind's
+    bands = np.arange(math.ceil(math.log(H_TURB_MAX_FT / H_TURB_MIN_FT) / ALT_BAND) + 1)
+    h_ft = np.minimum(H_TURB_MIN_FT * np.exp(bands * ALT_BAND), H_TURB_MAX_FT)
+    # L_w = h; L_u = L_v = h / (0.177 + 0.000823 h)^1.2, in ft (MIL-F-8785C, low altitude).
+    L_w = h_ft * FT
+    L_u = L_v = h_ft / (0.177 + 0.000823 * h_ft) ** 1.2 * FT
+    # Frozen turbulence carried past a hovering vehicle by the mean wind (docs: V_min).
+    V = np.maximum([_mean_wind(shear_gain, h * FT) for h in h_ft], v_min)
+    phi_u, lq_u = _discretise(A0_U, B0_U, dt * V / L_u)
+    phi_v, lq_v = _discretise(A0_VW, B0_VW, dt * V / L_v)
+    phi_w, lq_w = _discretise(A0_VW, B0_VW, dt * V / L_w)
+    columns = np.stack([
+        phi_u[:, 0, 0], lq_u[:, 0, 0],
+        phi_v[:, 0, 0], phi_v[:, 0, 1], phi_v[:, 1, 0], phi_v[:, 1, 1],
+        lq_v[:, 0, 0], lq_v[:, 1, 0], lq_v[:, 1, 1],
+        phi_w[:, 0, 0], phi_w[:, 0, 1], phi_w[:, 1, 0], phi_w[:, 1, 1],
+        lq_w[:, 0, 0], lq_w[:, 1, 0], lq_w[:, 1, 1]], axis=1)
+    return [tuple(row) for row in columns.tolist()]

@@ -63,12 +63,19 @@ def test_tlog_holds_every_step_both_ways(flights, link):
         if msg.get_type() == "HIL_ACTUATOR_CONTROLS":
             echoed.append(msg.time_usec)
     steps = result.timing["steps_flown"]
+    # a step whose answer is late on a loaded machine is sent again (run.json counts it), and
+    # the autopilot answers it again from its cache: how many is the machine's, not the bench's
+    resent = result.timing["retries"]
     for mtype in ("HIL_SENSOR", "HIL_GPS", "HIL_STATE_QUATERNION",
-                  "SET_POSITION_TARGET_LOCAL_NED", "HIL_ACTUATOR_CONTROLS"):
-        assert counts.get(mtype) == steps, mtype
+                  "SET_POSITION_TARGET_LOCAL_NED"):
+        assert counts.get(mtype) == steps + resent, mtype
+    assert steps <= counts.get("HIL_ACTUATOR_CONTROLS") <= steps + resent
     assert counts["HEARTBEAT"] >= 2  # both ways, at the handshake at least
     assert counts.get("BAD_DATA", 0) == 0
-    assert echoed == [int(round(k * 0.04 * 1e6)) for k in range(steps)]
+    # the session's time base T0 (docs/link.md): step k is T0 + k * 40 000 us at 25 Hz; a step
+    # sent again is answered again (the answers' distinct stamps, in order)
+    t0 = json.loads((result.run_dir / "run.json").read_text())["link"]["time_base_usec"]
+    assert list(dict.fromkeys(echoed)) == [t0 + 40_000 * k for k in range(steps)]
     assert all(b >= a for a, b in zip(stamps, stamps[1:]))
 
 
@@ -129,13 +136,15 @@ def test_cli_runs_and_exits_zero(tmp_path):
                           "--duration", "2", "--quiet", "--out", str(tmp_path)],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert "ISE x" in out.stderr and "completed" in out.stderr
+    assert "ISE x" in out.stdout and "completed" in out.stdout  # the summary on stdout,
+    assert out.stderr == ""  # progress (off with --quiet) and errors on stderr
 
 
 @pytest.mark.parametrize("args,message", [
     (["nosuch"], "no scenario file 'nosuch'"),
-    (["scenario2", "--rate", "0"], "--rate: must be between 1 and 2000 Hz"),
-    (["scenario2", "--duration", "-1"], "--duration: must be a positive number"),
+    (["scenario2", "--rate", "0"], "--rate: must be at least 1, got 0 (range 1 to 2000 Hz)"),
+    (["scenario2", "--duration", "-1"], "--duration: must be positive, got -1 (range > 0 and "
+                                        "≤ 86400 s)"),
     (["scenario2", "--param", "oops"], "--param: expected NAME=NUMBER"),
     (["scenario2", "--param-set", "nope"], "unknown parameter set 'nope'"),
 ])

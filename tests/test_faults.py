@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 import pytest
-from fake_autopilot import FakeAutopilot, mavlink1_heartbeat
+from fake_autopilot import FakeAutopilot, airframe_file, mavlink1_heartbeat
 
 from pil_bench.bench import COLUMNS_TIMING, RunOptions, run
 from pil_bench.errors import ConfigError
@@ -85,8 +85,9 @@ def test_faults_are_reproducible_from_the_seed():
 
 
 def test_realtime_loss_is_counted_as_misses_and_the_last_command_holds(tmp_path):
+    # the failsafe kept out of it (the rate of misses a loaded machine adds is not the point)
     r = run(SC, RunOptions(link="inproc", pace="realtime", duration=4.0, out=tmp_path,
-                           faults={"loss": 0.2}))
+                           faults={"loss": 0.2}, max_misses=1_000_000, max_miss_rate=1.0))
     assert r.status == "completed", r.reason
     c = read_steps(r.run_dir)
     missed = np.flatnonzero(c["missed"] == 1)
@@ -184,17 +185,8 @@ def test_another_dialect_is_refused_with_a_clear_reason(tmp_path):
     _folder_says(r, "failed", "frames of an unknown message (another dialect?)")
 
 
-def _airframe(tmp_path):
-    from pil_bench.bench import firmware_airframe
-
-    path = tmp_path / "airframe.toml"
-    path.write_text("[airframe]\n" + "".join(f"{k} = {v!r}\n" for k, v in
-                                             firmware_airframe(SC.vehicle).items()))
-    return str(path)
-
-
 def test_udp_port_already_taken(tmp_path):
-    airframe = _airframe(tmp_path)
+    airframe = airframe_file(tmp_path)
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))
     port = s.getsockname()[1]
@@ -220,7 +212,7 @@ def test_udp_port_already_taken(tmp_path):
 def test_serial_port_held_by_another_program(tmp_path):
     import serial
 
-    airframe = _airframe(tmp_path)
+    airframe = airframe_file(tmp_path)
     master, slave = os.openpty()
     device = os.ttyname(slave)
     holder = serial.Serial(device, exclusive=True)
@@ -235,8 +227,9 @@ def test_serial_port_held_by_another_program(tmp_path):
         holder.close()
         os.close(master)
         os.close(slave)
-    assert out.returncode == 1 and "Traceback" not in out.stderr
-    assert f"serial port {device} is held by another program" in out.stderr
+    assert out.returncode == 2 and "Traceback" not in out.stderr  # refused before it flew
+    assert f"cannot open serial port {device}: it is held by another program" in out.stderr
+    assert not any(tmp_path.glob("*-serial*"))  # and no run folder
     assert fw.returncode == 2
     assert fw.stderr.strip() == f"pil-fw: serial port {device} is held by another program " \
                                 f"(it cannot be locked for exclusive use)"
@@ -272,12 +265,12 @@ def test_bad_faults_table_is_refused(write_scenario, table, key, reason):
     (["--loss", "1.5"], "--loss: must be a number from 0 to 1, got 1.5"),
     (["--delay-ms", "-1"], "--delay-ms: must be a number from 0 to 60000"),
     (["--corrupt", "nan"], "--corrupt: must be a number from 0 to 1"),
-    (["--baud", "0"], "--baud: must be a positive rate"),
+    (["--baud", "0"], "--baud: must be at least 1, got 0 (range 1 to 20000000 baud)"),
     (["--link", "serial", "--external"], "--device: --external --link serial needs"),
     (["--link", "udp", "--external"], "--peer: --external --link udp needs"),
     (["--link", "udp", "--external", "--peer", "localhost"], "--peer: must be HOST:PORT"),
-    (["--peer", "127.0.0.1:70000"], "--peer: must be HOST:PORT"),
-    (["--bind", "127.0.0.1:port"], "--bind: must be HOST or HOST:PORT"),
+    (["--link", "udp", "--external", "--peer", "127.0.0.1:70000"], "--peer: must be HOST:PORT"),
+    (["--link", "udp", "--bind", "127.0.0.1:port"], "--bind: must be HOST or HOST:PORT"),
     (["--signing-key", "/no/such/key"], "--signing-key: no such file"),
 ])
 def test_cli_refuses_bad_link_arguments_before_anything_runs(tmp_path, args, message):
@@ -323,7 +316,7 @@ def test_bench_killed_outright_leaves_rows_that_the_report_integrates(tmp_path):
     want = run_metrics({k: v[:n] for k, v in clean.items()})
     assert r.info["metrics"]["ise"] == pytest.approx(want["ise"], rel=1e-12)
     assert r.info["metrics"]["ise"]["x"] > 0
-    build_report([folder], tmp_path / "report")
+    build_report([folder], tmp_path / "report", draw=False)
     row = json.loads((tmp_path / "report" / "tables.json").read_text())["scenario2-25hz"][
         "runs"]["fcs1"]
     # the set the autopilot reported, written to run.json once shaken hands

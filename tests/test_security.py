@@ -6,6 +6,7 @@ import json
 import secrets
 import socket
 import time
+from datetime import datetime
 
 import numpy as np
 import pytest
@@ -52,7 +53,8 @@ def clean(tmp_path_factory):
 
 def test_udp_binds_loopback_unless_told_otherwise():
     assert UdpLink().bind == "127.0.0.1"
-    assert build_parser().parse_args(["scenario1"]).bind == "127.0.0.1"
+    assert build_parser().parse_args(["scenario1"]).bind is None  # RunOptions' default, then
+    assert RunOptions().bind == "127.0.0.1"
     assert fw_parser().parse_args(["--airframe", "x"]).bind == "127.0.0.1"
 
 
@@ -85,8 +87,12 @@ def test_autopilot_refuses_other_system_ids_after_the_handshake():
 
 
 def test_host_drops_datagrams_from_another_address(clean, tmp_path):
-    """A forged answer (motors full) from another socket to the bench's port changes nothing."""
+    """A forged answer (motors full) from another socket to the bench's port changes nothing;
+    run.json names that socket, the ids it claimed, how many and when the first came (the
+    address filter is not authentication: this record is what shows the attempt)."""
     forger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    forger.bind(("127.0.0.1", 0))
+    where = f"127.0.0.1:{forger.getsockname()[1]}"
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     forged = []
 
@@ -105,6 +111,12 @@ def test_host_drops_datagrams_from_another_address(clean, tmp_path):
     assert r.status == "completed", r.reason
     assert r.timing["rejected"]["foreign_address"] > 0 and forged
     assert _same(clean, r) == []
+    info = json.loads((r.run_dir / "run.json").read_text())
+    (row,) = info["timing"]["refused_sources"]
+    assert (row["source"], row["sysid"], row["compid"], row["reason"]) == (
+        where, 1, 1, "foreign_address")
+    assert 0 < row["count"] <= len(forged)
+    assert datetime.fromisoformat(row["first"]) <= datetime.fromisoformat(info["finished"])
 
 
 @pytest.mark.parametrize("link", ["inproc", "udp", "serial"])
@@ -124,11 +136,12 @@ def test_signed_run_flies_like_an_unsigned_one(clean, tmp_path, link):
 def test_signed_realtime_run_refuses_nothing_of_its_own(tmp_path):
     """Over seconds of wall-clock time heartbeats interleave with the steps; every frame either
     side sends is newer than the last, so nothing of the pair's own is taken for a replay (the
-    heartbeat once went first in a bundle packed before it, and the step was refused)."""
+    heartbeat once went first in a bundle packed before it, and the step was refused). What is
+    asserted is what each side refused, never how late the wall clock let an answer be."""
     r = run(SC, RunOptions(link="udp", pace="realtime", duration=3.0, out=tmp_path,
                            signing_key=_key(tmp_path)))
     assert r.status == "completed", r.reason
-    assert r.timing["rejected"] == {} and r.timing["misses"] <= 3
+    assert r.timing["rejected"] == {}
     log = (r.run_dir / "firmware.log").read_text().strip().splitlines()
     assert log[-1].endswith("rejected: none"), log[-1]
     ap = json.loads((r.run_dir / "run.json").read_text())["timing"]["autopilot"]

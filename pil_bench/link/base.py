@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import ClassVar
 
-from ..errors import LinkError
+from ..errors import LinkError, StorageError
 
 
 @dataclass
@@ -19,7 +19,7 @@ class FirmwareSpec:
     """How to start the loopback autopilot, ``pil-fw``."""
 
     airframe: dict  # the firmware's nominal airframe (the fields of pil-fw's [airframe] table)
-    airframe_file: Path  # the same, written as TOML for the pil-fw process
+    airframe_file: Path | str  # pil-fw's --airframe: the same written as TOML, or a vehicle
     controller: str
     rate: float
     param_set: str | None = None
@@ -27,9 +27,13 @@ class FirmwareSpec:
     internals: bool = True
     log_file: Path | None = None  # pil-fw's stderr goes here
     signing_key: Path | None = None  # MAVLink 2 signing key file, the same on both sides
+    program: tuple[str, ...] = ()  # pil-fw in C (link/cfirmware.py); empty: firmware_stub
+    behave: str | None = None  # pil-fw --behave: whose rules it follows (None: our contract)
+    extra: list = field(default_factory=list)  # further pil-fw options (the PX4 emulation's)
 
     def argv(self, *transport_args: str) -> list[str]:
-        cmd = [sys.executable, "-m", "firmware_stub.main", *transport_args,
+        program = self.program or (sys.executable, "-m", "firmware_stub.main")
+        cmd = [*program, *transport_args,
                "--controller", self.controller, "--airframe", str(self.airframe_file),
                "--rate", repr(self.rate)]
         if self.param_set:
@@ -40,13 +44,25 @@ class FirmwareSpec:
             cmd.append("--no-internals")
         if self.signing_key is not None:
             cmd += ["--signing-key", str(self.signing_key)]  # the path, never the key itself
-        return cmd
+        if self.behave is not None:
+            cmd += ["--behave", self.behave]
+        return cmd + list(self.extra)
 
 
 class Link:
     name: ClassVar[str] = ""
     stream: ClassVar[bool] = False  # a byte stream (serial), not datagrams: faults keep order
     foreign: int = 0  # units from anyone but the peer (another address), dropped by the link
+    refused = None  # mavhil.sources.RefusedSources of those units, on a link that has them
+    carries_bytes: ClassVar[bool] = True  # False: values without frames (direct): no faults
+
+    def session(self, recorder, answer_timeout: float, retries: int,
+                signing_key: bytes | None = None, rate: float = 25.0, signing_stamps=None):
+        """The host's MAVLink session over this link (session.HostSession)."""
+        from ..session import HostSession
+
+        return HostSession(self, recorder, answer_timeout, retries, signing_key=signing_key,
+                           rate=rate, signing_stamps=signing_stamps)
 
     def open(self, firmware: FirmwareSpec | None) -> None:
         """Connect; start the loopback firmware from ``firmware`` unless it is None (external)."""
@@ -65,6 +81,10 @@ class Link:
     def describe(self) -> str:
         return self.name
 
+    def source(self) -> str:
+        """Where what this link hands over came from (the peer), for the record of refusals."""
+        return self.describe()
+
     def peer_alive(self) -> bool:
         """False once a firmware process this link started has exited."""
         return True
@@ -74,6 +94,11 @@ class Link:
         fw = getattr(self, "firmware", None)
         return fw.exit_text() if fw is not None else ""
 
+    def autopilot_pid(self) -> int | None:
+        """The process id of the autopilot this link started (None: an external one)."""
+        fw = getattr(self, "firmware", None)
+        return fw.proc.pid if fw is not None else None
+
 
 class FirmwareProcess:
     """A pil-fw child process: started, watched, stopped. Its first stdout line says where it
@@ -82,7 +107,10 @@ class FirmwareProcess:
     START_TIMEOUT = 20.0
 
     def __init__(self, argv: list[str], log_file: Path | None) -> None:
-        self.log = open(log_file, "wb") if log_file else subprocess.DEVNULL
+        try:
+            self.log = open(log_file, "wb") if log_file else subprocess.DEVNULL
+        except OSError as err:
+            raise StorageError(f"cannot write {log_file}: {err.strerror}") from None
         self.log_file = log_file
         try:
             self.proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from mavhil.signing import load_key
+import os
+
+from mavhil.signing import SigningKeyError, SigningStamps, load_key
 
 from ..errors import LinkError
 from .base import FirmwareSpec, Link
@@ -21,17 +23,22 @@ class InprocLink(Link):
                             "--external needs --link udp or serial")
         from firmware_stub.airframe import Airframe
         from firmware_stub.endpoint import Endpoint
+        from mavhil.contract import FW_SYSID  # with pymavlink: when a run starts, not at --help
 
-        key = None
-        if firmware.signing_key is not None:
-            key = load_key(str(firmware.signing_key))
+        key = stamps = None
         try:  # as pil-fw refuses it at start: a value the controller cannot take
+            if firmware.signing_key is not None:
+                key = load_key(str(firmware.signing_key))
+                stamps = SigningStamps(str(firmware.signing_key), key, FW_SYSID)
             self.endpoint = Endpoint(Airframe.from_mapping(firmware.airframe),
                                      firmware.controller, 1.0 / firmware.rate, firmware.param_set,
                                      firmware.overrides, internals=firmware.internals,
-                                     signing_key=key)
-        except ValueError as err:
+                                     signing_key=key, signing_stamps=stamps)
+        except (ValueError, SigningKeyError) as err:
             raise LinkError(f"the loopback firmware refused to start: {err}") from None
+
+    def autopilot_pid(self) -> int:
+        return os.getpid()  # the endpoint is an object of this process
 
     def send(self, data: bytes) -> None:
         reply = self.endpoint.receive(data)
@@ -46,4 +53,5 @@ class InprocLink(Link):
         return out
 
     def close(self) -> None:
-        self.endpoint = None
+        if self.endpoint is not None:  # kept: run.json reads what it counted
+            self.endpoint.save_stamps()

@@ -5,17 +5,19 @@ from __future__ import annotations
 import errno
 import socket
 
-from mavhil.ports import wait_readable
+from mavhil.ports import resolve, wait_readable
+from mavhil.sources import RefusedSources
 
 from ..errors import LinkError
 from .base import FirmwareProcess, FirmwareSpec, Link
 
 
 def _address(text: str) -> tuple[str, int]:
-    host, sep, port = text.rpartition(":")
-    if not sep or not port.isdigit() or not 0 < int(port) < 65536:
-        raise LinkError(f"--peer must be HOST:PORT, got {text!r}")
-    return host or "127.0.0.1", int(port)
+    """--peer's HOST:PORT as the address its datagrams come from: a name resolved once."""
+    try:
+        return resolve(text)
+    except ValueError as err:
+        raise LinkError(f"--peer {err}") from None
 
 
 def bind_address(text: str) -> tuple[str, int]:
@@ -37,27 +39,34 @@ class UdpLink(Link):
         self.sock: socket.socket | None = None
         self.firmware: FirmwareProcess | None = None
         self.foreign = 0  # datagrams from any address but the peer's, dropped
+        self.refused = RefusedSources()  # the same, by address and claimed ids
 
     def open(self, firmware: FirmwareSpec | None) -> None:
+        if firmware is None and self.peer is None:
+            raise LinkError("--external --link udp needs --peer HOST:PORT of the autopilot")
+        # bound before an autopilot is started: an address that cannot be had starts nothing
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        host, port = bind_address(self.bind)
+        try:
+            sock.bind((host, port))
+        except OSError as err:
+            sock.close()
+            taken = " (another program holds that port)" if err.errno == errno.EADDRINUSE else ""
+            raise LinkError(f"cannot bind UDP on {host}:{port}: {err.strerror}{taken}") from None
+        sock.setblocking(False)
+        self.sock = sock
         if firmware is not None:
             self.firmware = FirmwareProcess(
                 firmware.argv("--link", "udp", "--bind", "127.0.0.1", "--port", "0"),
                 firmware.log_file)
             # "pil-fw: listening on udp HOST:PORT"
             self.peer = _address(self.firmware.banner.rsplit(" ", 1)[-1])
-        elif self.peer is None:
-            raise LinkError("--external --link udp needs --peer HOST:PORT of the autopilot")
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        host, port = bind_address(self.bind)
-        try:
-            self.sock.bind((host, port))
-        except OSError as err:
-            taken = " (another program holds that port)" if err.errno == errno.EADDRINUSE else ""
-            raise LinkError(f"cannot bind UDP on {host}:{port}: {err.strerror}{taken}") from None
-        self.sock.setblocking(False)
 
     def describe(self) -> str:
-        return f"udp {self.peer[0]}:{self.peer[1]}" if self.peer else "udp"
+        return f"udp {self.source()}" if self.peer else "udp"
+
+    def source(self) -> str:
+        return f"{self.peer[0]}:{self.peer[1]}" if self.peer else "udp"
 
     def send(self, data: bytes) -> None:
         try:
@@ -79,6 +88,7 @@ class UdpLink(Link):
                     break
                 if addr != self.peer:
                     self.foreign += 1
+                    self.refused.add_datagram("foreign_address", addr, data)
                     continue
                 chunks.append(data)
             return b"".join(chunks)

@@ -15,6 +15,7 @@ def report_main(argv: list[str] | None = None) -> int:
     """pil-report: re-render tables, figures and the report from stored run folders."""
     from rich.console import Console
 
+    from ...recorder import check_folder
     from .report import build_report
 
     console = Console(stderr=True)
@@ -29,6 +30,7 @@ def report_main(argv: list[str] | None = None) -> int:
                    help="folder for report.md and figures (default: the single run's "
                         "report/, the single pil-compare folder itself, or ./report)")
     options.add_jobs_option(p, "processes that read the runs and draw the figures (default 1)")
+    options.add_figures_option(p)
     a = p.parse_args(argv)
     runs = []
     for d in a.runs:
@@ -42,14 +44,21 @@ def report_main(argv: list[str] | None = None) -> int:
     single = len(a.runs) == 1
     out = a.out or (a.runs[0] / "report" if single and runs == a.runs else
                     a.runs[0] if single else Path("report"))
-    pool = flights.pool(a.jobs)
     try:
-        report = build_report(runs, out, pool=pool)
+        check_folder(out)
+    except BenchError as err:
+        options.error(console, f"pil-report: {err}")
+        return 2
+    pool = None
+    try:  # --scheduler: its workers must see the run folders
+        pool = flights.pool(a.jobs, a.scheduler) if a.jobs > 1 or a.scheduler else None
+        report = build_report(runs, out, pool=pool, draw=not a.no_figures)
     except BenchError as err:
         options.error(console, f"pil-report: {err}")
         return 2
     finally:
-        pool.shutdown(wait=True)
+        if pool is not None:
+            pool.shutdown(wait=True)
     console.print(f"report: {report}", markup=False, highlight=False)
     return 0
 
@@ -81,12 +90,21 @@ def _parser(names: list[str]) -> argparse.ArgumentParser:
     p.add_argument("--nominal", action="store_true",
                    help="switch off every disturbance, uncertainty and sensor error")
     options.add_set_option(p)
+    p.add_argument("--no-paper-sets", action="store_true",
+                   help="at the paper's rate (25 Hz), do not also fly FCS1 and FCS4 with the "
+                        "paper's own gains (PX4's defaults, section 4.2's) where other sets are "
+                        "flown (by default they are, into paper-sets/, and the report judges the "
+                        "claims with them too: the paper's literal claim)")
     p.add_argument("--no-explain", action="store_true",
                    help="where a claim about FCS4 is not held, do not fly it (and those the "
                         "claim compares it with) again with each source of error off in turn "
                         "(the report's 'why'; by default they are, into explain/)")
+    p.add_argument("--explain-tlogs", action="store_true",
+                   help="keep the MAVLink tlog of the flights in explain/ too (by default only "
+                        "the comparison's own flights keep theirs: half a comparison's size)")
     options.add_jobs_option(p, "flights at once, each in a process of its own (default 1); the "
                                "flights and the report do not depend on it")
+    options.add_figures_option(p)
     p.add_argument("--out", type=Path, default=Path("runs"))
     return p
 
@@ -137,6 +155,7 @@ def compare_main(argv: list[str] | None = None) -> int:
 
     from ...bench import RunOptions
     from ...link.loopback import controllers as registry
+    from ...recorder import check_folder
     from ...runs import load_run
     from ...scenario import load_scenario, parse_overrides
     from . import plan
@@ -153,12 +172,13 @@ def compare_main(argv: list[str] | None = None) -> int:
         scenarios = [s.nominal() for s in scenarios] if a.nominal else scenarios
         seeds = options.seeds(a.seeds) if a.seeds else [a.seed]
         _check(sets, controllers, names, rates, scenarios, seeds)
+        check_folder(a.out)
         folder = a.out / f"compare-{datetime.now():%Y%m%d-%H%M%S}"
-        pool = flights.pool(a.jobs)
+        pool = flights.pool(a.jobs, a.scheduler)
 
         def fly(f: plan.Flight):
             """Start one flight of the plan; its future gives (run folder, status, reason)."""
-            pset = sets.get((f.controller, f.rate), sets.get((f.controller, None)))
+            pset = f.param_set
             sc = f.scenario
             label = (f"{sc.name} at {f.rate * f.step:g} Hz: flying {f.controller} "
                      f"({pset or 'default'})" + (f" {sc.variant}" if sc.variant else "")
@@ -167,29 +187,35 @@ def compare_main(argv: list[str] | None = None) -> int:
             return flights.start(pool, label, sc, RunOptions(
                 link=a.link, controller=f.controller, param_set=pset, params=f.params,
                 rate=f.rate * f.step, seed=f.seed, duration=a.duration,
-                out=folder / f.folder))
+                out=folder / f.folder,  # explain/<what was switched>/: a tlog if asked
+                tlog=a.explain_tlogs or f.folder.partition("/")[0] != "explain"))
 
         try:
-            groups = plan.comparison(scenarios, rates, controllers, seeds)
+            groups = plan.comparison(scenarios, rates, controllers, seeds, sets,
+                                     not a.no_paper_sets)
             # every group's flights at every seed first, so that all --jobs have work; a
             # group's flights beside it once its first seed is on disk; folders in this order
-            started = [([fly(f) for f in g.main], [fly(f) for f in g.more_seeds])
-                       for g in groups]
+            started = [[fly(f) for f in flights_] for g in groups
+                       for flights_ in (g.main, g.paper_main, g.more_seeds, g.paper_more)]
             beside = []
-            for g, (main, _) in zip(groups, started):
+            for g, main in zip(groups, started[::4]):
                 flown = [] if a.no_explain else [load_run(flights.result(f)) for f in main]
                 beside.append([fly(f) for f in plan.explain(g, flown, a.nominal)])
-            dirs = [flights.result(f) for (main, more), extra in zip(started, beside)
-                    for f in main + extra + more]
-            report = build_report(dirs, folder, "pil-bench comparison: " + ", ".join(
-                s.name for s in scenarios), pool)
+            dirs = [flights.result(f) for i, extra in enumerate(beside)
+                    for f in started[4 * i] + started[4 * i + 1] + extra
+                    + started[4 * i + 2] + started[4 * i + 3]]
+            # the title names the runs' scenarios; a cluster's workers do not see these folders
+            report = build_report(dirs, folder, pool=pool if pool.local else None,
+                                  draw=not a.no_figures)
         except KeyboardInterrupt:
             pool.shutdown(wait=True, cancel_futures=True)
             # what is on disk, not what the futures say: a flight that ended between its run
             # and its future's result is in its folder, as is the one in the air (interrupted)
             dirs = sorted(f.parent for f in folder.glob("**/run.json"))
             if dirs:
-                report = build_report(dirs, folder, "pil-bench comparison (interrupted)")
+                report = build_report(dirs, folder, "pil-bench comparison (interrupted): "
+                                      + ", ".join(s.name for s in scenarios),
+                                      draw=not a.no_figures)
                 console.print(f"interrupted: report of the {len(dirs)} flights flown: {report}",
                               markup=False, highlight=False)
             else:
