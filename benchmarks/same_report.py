@@ -35,8 +35,9 @@ def compare(tree: Path, args: list[str], out: Path) -> Path:
 def folders(report: Path) -> list[Path]:
     """The run folders of one report, comparison flights then explanation flights, each in
     the order they were started (their names begin with their start time)."""
-    return [d.parent for part in ("*", "explain/*")
-            for d in sorted(report.glob(f"{part}/run.json"))]
+    return [*(d.parent for d in sorted(report.glob("*/run.json"))),
+            *(d.parent for d in sorted(report.glob("explain/**/run.json"),
+                                       key=lambda p: p.parent.name))]
 
 
 def leaves(tree, path: str = ""):
