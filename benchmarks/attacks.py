@@ -26,7 +26,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
-from fake_autopilot import FakeAutopilot, Relay, airframe_file, autopilot_frames  # noqa: E402
+from fake_autopilot import (  # noqa: E402
+    FakeAutopilot,
+    Relay,
+    airframe_file,
+    autopilot_frames,
+    autopilots_of,
+    free_udp_port,
+)
 
 from mavhil import mavlink  # noqa: E402
 from mavhil.signing import new_key  # noqa: E402
@@ -46,14 +53,6 @@ def load() -> str:
 
 def _ended(r) -> str:
     return f"{r.status}: {r.reason}"
-
-
-def _free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 def replay(out: Path) -> list[dict]:
@@ -84,20 +83,6 @@ def replay(out: Path) -> list[dict]:
     return rows
 
 
-def _autopilots_of(pid: int) -> list[int]:
-    found = []
-    for d in os.listdir("/proc"):
-        if d.isdigit():
-            try:
-                stat = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()
-                cmd = open(f"/proc/{d}/cmdline").read()
-            except OSError:
-                continue
-            if int(stat[1]) == pid and "firmware_stub.main" in cmd:
-                found.append(int(d))
-    return found
-
-
 def signals(out: Path) -> list[dict]:
     rows = []
     for signum in (signal.SIGTERM, signal.SIGHUP):
@@ -107,7 +92,7 @@ def signals(out: Path) -> list[dict]:
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         children, end = [], time.monotonic() + 60
         while time.monotonic() < end:
-            children = children or _autopilots_of(proc.pid)
+            children = children or autopilots_of(proc.pid)
             binary = list(folder.glob("*/steps.bin"))
             if children and binary and binary[0].stat().st_size > 100_000:
                 break
@@ -210,7 +195,7 @@ def _hello(port: int) -> list[str]:
 
 def pinning(out: Path) -> list[dict]:
     rows = []
-    port = _free_port()
+    port = free_udp_port()
     fw = PilFw(out, "--peer", f"localhost:{port}")
     stranger = _hello(int(fw.address.rsplit(":", 1)[1]))
     r = run(SC, RunOptions(link="udp", external=True, peer=fw.address, bind=f"127.0.0.1:{port}",
@@ -265,7 +250,7 @@ def _flooder(port: int, payload: bytes, stop) -> None:
 
 
 def _flooded(out: Path, name: str, flooders: int, **options):
-    port = _free_port()
+    port = free_udp_port()
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
     payload = mav.hil_actuator_controls_encode(0, [1.0] * 16, 0, 0).pack(mav)
     stop = multiprocessing.Event()

@@ -196,3 +196,25 @@ class Relay:
             if out:
                 self.sock.sendto(out, bench)
                 self.sent += 1
+
+
+def free_udp_port() -> int:
+    """A UDP port on 127.0.0.1 nobody holds now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def autopilots_of(pid: int) -> list[int]:
+    """The pil-fw processes (``python -m firmware_stub.main``) whose parent is ``pid``."""
+    found = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                stat = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()
+                cmd = open(f"/proc/{d}/cmdline").read()
+            except OSError:
+                continue
+            if int(stat[1]) == pid and "firmware_stub.main" in cmd:
+                found.append(int(d))
+    return found

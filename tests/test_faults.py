@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 import pytest
-from fake_autopilot import FakeAutopilot, airframe_file, mavlink1_heartbeat
+from fake_autopilot import FakeAutopilot, airframe_file, autopilots_of, mavlink1_heartbeat
 
 from pil_bench.bench import COLUMNS_TIMING, RunOptions, run
 from pil_bench.errors import ConfigError
@@ -117,25 +117,12 @@ def test_lockstep_silent_peer_ends_after_the_stated_retries(tmp_path):
     assert r.timing["retries"] == 3 and r.timing["steps_flown"] == 20
 
 
-def _children():
-    me = os.getpid()
-    for d in os.listdir("/proc"):
-        if d.isdigit():
-            try:
-                stat = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()
-                cmd = open(f"/proc/{d}/cmdline").read()
-            except OSError:
-                continue
-            if int(stat[1]) == me and "firmware_stub.main" in cmd:
-                yield int(d)
-
-
 @pytest.mark.parametrize("link", ["udp", "serial"])
 @pytest.mark.parametrize("pace", ["lockstep", "realtime"])
 def test_firmware_killed_mid_run_is_reported_and_the_folder_is_complete(tmp_path, link, pace):
     def kill(done, total):
         if done > 50:
-            for pid in _children():
+            for pid in autopilots_of(os.getpid()):
                 os.kill(pid, signal.SIGKILL)
     r = run(SC, RunOptions(link=link, pace=pace, duration=6.0 if pace == "realtime" else 20.0,
                            out=tmp_path, progress=kill))

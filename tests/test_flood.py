@@ -9,7 +9,7 @@ import socket
 
 import numpy as np
 import pytest
-from fake_autopilot import FakeAutopilot
+from fake_autopilot import FakeAutopilot, free_udp_port
 
 from mavhil.contract import ARMED_MODE, LOCKSTEP
 from pil_bench.bench import COLUMNS_TIMING, RunOptions, run
@@ -20,18 +20,10 @@ from pil_bench.scenario import load_scenario
 SC = load_scenario("scenario2")
 
 
-def _free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 def test_a_flooded_run_says_it_was_flooded_and_by_whom(tmp_path):
     """Ten datagrams of random bytes from a stranger to the bench's port for every answer:
     refused, the flight the same as a clean one, and the summary names the stranger."""
-    port = _free_port()
+    port = free_udp_port()
     flooder = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     flooder.bind(("127.0.0.1", 0))
     who = f"127.0.0.1:{flooder.getsockname()[1]}"

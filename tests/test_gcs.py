@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import struct
 import subprocess
 import sys
@@ -17,7 +16,7 @@ import time
 
 import numpy as np
 import pytest
-from fake_autopilot import endpoint
+from fake_autopilot import endpoint, free_udp_port
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
@@ -40,14 +39,6 @@ PX4_HZ = {"HEARTBEAT": 1, "ATTITUDE": 15, "GLOBAL_POSITION_INT": 5, "GPS_RAW_INT
 
 def _f32(x: float) -> float:
     return struct.unpack("<f", struct.pack("<f", x))[0]
-
-
-def _free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 class Gcs:
@@ -111,7 +102,7 @@ def _steer(gcs, m):
 
 
 def test_gcs_port_streams_a_px4_vehicle_at_px4_rates_in_simulated_time(plain, tmp_path):
-    port = _free_port()
+    port = free_udp_port()
     with Gcs(f"udpin:127.0.0.1:{port}", _steer) as gcs:
         r = run(SC, RunOptions(duration=DURATION, out=tmp_path,
                                outputs=[GcsOutput([f"udpout:127.0.0.1:{port}"])]))
@@ -150,7 +141,7 @@ def test_gcs_port_streams_a_px4_vehicle_at_px4_rates_in_simulated_time(plain, tm
 
 
 def test_gcs_port_answers_commands_mission_and_parameters_and_refuses_to_steer(tmp_path):
-    port = _free_port()
+    port = free_udp_port()
     asked = []
 
     def ask(gcs, m):
@@ -246,7 +237,7 @@ def test_pil_fw_gcs_port_sets_a_gain_before_the_flight_and_run_json_records_it(t
     airframe = tmp_path / "fw.toml"
     airframe.write_text("[airframe]\n" + "".join(
         f"{k} = {v!r}\n" for k, v in firmware_airframe(SC.vehicle).items()))
-    gport = _free_port()
+    gport = free_udp_port()
     gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gport}", dialect="common",
                                      source_system=255, source_component=190)
     fw = subprocess.Popen([sys.executable, "-m", "firmware_stub.main", "--port", "0",
@@ -290,7 +281,7 @@ def test_mavsdk_sees_a_px4_multicopter_in_offboard_with_parameters_and_mission(t
     from mavsdk.plugins.param import Param
     from mavsdk.plugins.telemetry import FlightMode, Telemetry
 
-    port = _free_port()
+    port = free_udp_port()
     sdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
     done = {}

@@ -12,7 +12,7 @@ import sys
 from datetime import datetime
 
 import pytest
-from fake_autopilot import FakeAutopilot, airframe_file
+from fake_autopilot import FakeAutopilot, airframe_file, free_udp_port
 
 from mavhil import mavlink
 from mavhil.contract import HOST_SYSID, LOCKED_TEXT
@@ -22,14 +22,6 @@ from pil_bench.hil import HostEncoder
 from pil_bench.scenario import load_scenario
 
 SC = load_scenario("scenario2")
-
-
-def _free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 class PilFw:
@@ -74,7 +66,7 @@ def stranger():
 
 
 def test_a_pinned_pil_fw_hears_only_its_simulator_and_records_the_stranger(tmp_path, stranger):
-    port = _free_port()
+    port = free_udp_port()
     fw = PilFw(tmp_path, "--peer", f"localhost:{port}")  # a name: resolved once, by pil-fw
     try:
         answer = _say_hello(stranger, fw.port)  # the stranger says HEARTBEAT first

@@ -9,7 +9,6 @@ does not, that test is skipped; the file-size limit (RLIMIT_FSIZE, through the s
 runs everywhere."""
 
 import json
-import os
 import re
 import resource
 import signal
@@ -19,6 +18,7 @@ import time
 from pathlib import Path
 
 import pytest
+from fake_autopilot import autopilots_of
 
 from pil_bench.recorder import read_steps
 from pil_bench.stop import EX_IOERR
@@ -29,21 +29,6 @@ ROOT = Path(__file__).resolve().parents[1]
 def _folder(out: Path) -> Path:
     (folder,) = [p for p in out.iterdir() if p.is_dir()]
     return folder
-
-
-def _autopilots_of(pid: int) -> list[int]:
-    """The pil-fw processes whose parent is ``pid``."""
-    found = []
-    for d in os.listdir("/proc"):
-        if d.isdigit():
-            try:
-                stat = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()
-                cmd = open(f"/proc/{d}/cmdline").read()
-            except OSError:
-                continue
-            if int(stat[1]) == pid and "firmware_stub.main" in cmd:
-                found.append(int(d))
-    return found
 
 
 def _gone(pid: int) -> bool:
@@ -63,7 +48,7 @@ def test_sigterm_and_sighup_finish_the_folder_and_stop_the_autopilot(tmp_path, s
     children = []
     while time.monotonic() < deadline:  # until rows are on disk and the autopilot is known
         binary = list(tmp_path.glob("*/steps.bin"))
-        children = children or _autopilots_of(proc.pid)
+        children = children or autopilots_of(proc.pid)
         if binary and binary[0].stat().st_size > 0 and children:
             break
         time.sleep(0.05)
@@ -194,7 +179,7 @@ def test_sigterm_finishes_a_px4_run_folder_and_stops_its_emulation(tmp_path):
     children = []
     while time.monotonic() < deadline:  # until mission rows are on disk
         binary = list(tmp_path.glob("*/steps.bin"))
-        children = children or _autopilots_of(proc.pid)
+        children = children or autopilots_of(proc.pid)
         if binary and binary[0].stat().st_size > 0 and children:
             break
         time.sleep(0.05)
