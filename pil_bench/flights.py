@@ -35,6 +35,10 @@ from .errors import BenchError, ConfigError
 _STOPPED: set[str] = set()  # in a worker: the engines whose flights must stop
 _LOCK = threading.Lock()
 _LANDED: dict = {}  # on the client: future key -> the shipped run folder unpacked here
+# On the client: a Ctrl-C was seen. Its KeyboardInterrupt can land in a callback of dask's
+# (a weakref or GC hook run by the main thread), where Python swallows it ("Exception
+# ignored"); the flag makes the next flight's result raise it again.
+_INTERRUPTED = threading.Event()
 STOP_TIMEOUT_S = 60.0  # Ctrl-C: how long the flights in the air have to end
 NOT_FLOWN = (None, None, "stopped before it started")
 
@@ -94,6 +98,7 @@ class Engine:
         self.local = scheduler is None
         self.cluster = None
         self.futures: list = []  # every flight submitted, for shutdown
+        self._sigint = None  # the SIGINT handler before this engine's, given back at close
         try:
             if self.local:
                 self.cluster = LocalCluster(
@@ -112,6 +117,9 @@ class Engine:
                 self.client = Client(check_scheduler(scheduler), timeout="10s")
         except OSError as err:
             raise BenchError(f"--scheduler {scheduler}: cannot reach it ({err})") from None
+        if threading.current_thread() is threading.main_thread():
+            _INTERRUPTED.clear()
+            self._sigint = signal.signal(signal.SIGINT, _on_sigint)
         if not self.local:
             versions = self.client.run(_version)
             mine = _version()
@@ -172,6 +180,9 @@ class Engine:
         self.close()
 
     def close(self) -> None:
+        if self._sigint is not None:
+            signal.signal(signal.SIGINT, self._sigint)
+            self._sigint = None
         for part in ("client", "cluster"):
             obj = getattr(self, part, None)
             if obj is not None:
@@ -218,6 +229,11 @@ def fly(label: str, scenario, options, token: str | None = None, ship: bool = Fa
     finally:
         if tmp is not None:
             tmp.cleanup()
+
+
+def _on_sigint(_signum, _frame) -> None:
+    _INTERRUPTED.set()
+    raise KeyboardInterrupt
 
 
 def _tick(token: str | None) -> None:
@@ -291,7 +307,11 @@ def start(engine: Engine, label: str, scenario, options):
 def result(future) -> Path:
     """The run folder of a finished flight (unpacked here if it was shipped); a refused flight
     stops the comparison, a flight stopped by Ctrl-C, or not flown for it, stops it too."""
+    if _INTERRUPTED.is_set():
+        raise KeyboardInterrupt
     done = _landed(future)
+    if _INTERRUPTED.is_set():
+        raise KeyboardInterrupt
     if done == NOT_FLOWN or done[1] == "interrupted":
         raise KeyboardInterrupt
     if done[0] is None:

@@ -29,6 +29,18 @@ class Terminated(KeyboardInterrupt):
         self.signum = signum
 
 
+# The signal whose interruption was raised in this run, if one was: where it lands in a
+# __del__, a weakref or a GC callback (a library's), Python swallows it ("Exception ignored")
+# and the flight would fly on; ``check``, once a step, raises it again.
+_raised: list[int] = []
+
+
+def check() -> None:
+    """Raise again an interruption this run's signal handler raised and something swallowed."""
+    if _raised:
+        raise KeyboardInterrupt if _raised[0] == signal.SIGINT else Terminated(_raised[0])
+
+
 class Stopping:
     """The state of a run's signal handling: in flight, a signal interrupts; once ``finishing``,
     it is only remembered in ``late``."""
@@ -42,6 +54,7 @@ class Stopping:
             self.late = self.late or signum
             return
         self.finishing = True  # one interruption: the next signal must not cut the ending short
+        _raised[:] = [signum]
         if signum == signal.SIGINT:
             raise KeyboardInterrupt
         raise Terminated(signum)
@@ -53,6 +66,7 @@ def signals_stop_the_run():
     only: Python delivers signals there; elsewhere the block runs as it is). A signal this
     process ignores stays ignored (``nohup`` ignores SIGHUP)."""
     stopping = Stopping()
+    _raised.clear()
     if threading.current_thread() is not threading.main_thread():
         yield stopping
         return
@@ -61,6 +75,7 @@ def signals_stop_the_run():
     try:
         yield stopping
     finally:
+        _raised.clear()
         for s, handler in old.items():
             signal.signal(s, handler)
 

@@ -218,3 +218,12 @@ def autopilots_of(pid: int) -> list[int]:
             if int(stat[1]) == pid and "firmware_stub.main" in cmd:
                 found.append(int(d))
     return found
+
+
+def pymavlink_tool(name: str) -> str:
+    """One of pymavlink's scripts (mavlogdump.py, mavsummarize.py) as pip installed it for this
+    interpreter: the scripts folder of its environment, not whichever is first on PATH."""
+    import sysconfig
+    from pathlib import Path
+
+    return str(Path(sysconfig.get_path("scripts")) / name)

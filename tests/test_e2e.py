@@ -167,9 +167,9 @@ def test_cli_help_explains_every_option():
 
 def test_mavlogdump_reads_the_tlog(flights):
     """pymavlink's own tool, as a user would run it."""
-    import shutil
-    from pathlib import Path
-    tool = shutil.which("mavlogdump.py") or str(Path(sys.executable).parent / "mavlogdump.py")
+    from fake_autopilot import pymavlink_tool
+
+    tool = pymavlink_tool("mavlogdump.py")
     result = flights["udp"]
     out = subprocess.run([sys.executable, tool, "--types", "HIL_ACTUATOR_CONTROLS",
                           str(result.run_dir / "mavlink.tlog")],

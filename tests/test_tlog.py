@@ -7,13 +7,12 @@ from __future__ import annotations
 import json
 import math
 import re
-import shutil
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from fake_autopilot import pymavlink_tool
 from pymavlink.mavextra import gps_offset
 
 from pil_bench.bench import RunOptions, run
@@ -25,8 +24,6 @@ DURATION = 30.0  # s of scenario 1's spline, flown in lockstep in a fraction of 
 PX4_GPS_HZ = 5.0  # GPS_RAW_INT and GLOBAL_POSITION_INT (PX4's streams_mode_normal)
 
 
-def _tool(name: str) -> str:
-    return shutil.which(name) or str(Path(sys.executable).parent / name)
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +35,7 @@ def flight(tmp_path_factory):
 
 
 def _dump(result, types: str) -> list[dict]:
-    out = subprocess.run([sys.executable, _tool("mavlogdump.py"), "--format", "json",
+    out = subprocess.run([sys.executable, pymavlink_tool("mavlogdump.py"), "--format", "json",
                           "--types", types, str(result.run_dir / "mavlink.tlog")],
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
@@ -46,7 +43,7 @@ def _dump(result, types: str) -> list[dict]:
 
 
 def test_mavsummarize_shows_the_true_duration_path_and_gps(flight):
-    out = subprocess.run([sys.executable, _tool("mavsummarize.py"),
+    out = subprocess.run([sys.executable, pymavlink_tool("mavsummarize.py"),
                           str(flight.run_dir / "mavlink.tlog")],
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 
 from mavhil.contract import ARMED
 
+from .. import stop
 from ..errors import LinkError
 from ..link import loopback
 from ..link.qemu import BUDGET_COLUMNS
@@ -114,6 +115,7 @@ def step_loop(world: World, session: HostSession, rec: Recorder, timing: dict,
     nan_budget = [math.nan] * n_budget
     progress = opt.progress
     for k in range(steps):
+        stop.check()
         t = k * dt
         time_usec = session.stamp(k)
         wind, dist, m = sense(world, state, cmd, t)
