@@ -144,6 +144,7 @@ class RunResult:
     outputs: dict = field(default_factory=dict)  # what run.json says of each output
     exit_status: int = 1  # what pil-run exits with (pil_bench.stop)
     unrecorded: str | None = None  # what run.json could not hold (a full disk), or None
+    record: dict = field(default_factory=dict)  # what run.json was written from, whole
 
     @property
     def ok(self) -> bool:
@@ -398,7 +399,8 @@ def _fly(profile, flight: autopilot.Flight, spec: FirmwareSpec, stopping, done: 
         if rec.unrecorded and exit_status == 0:
             exit_status = EX_IOERR
         done.append(RunResult(rec.dir, status, reason, metrics, timing, outputs=shown,
-                              exit_status=exit_status, unrecorded=rec.unrecorded))
+                              exit_status=exit_status, unrecorded=rec.unrecorded,
+                              record=rec.info))
 
 
 def _after(rows: int, why: str) -> str:

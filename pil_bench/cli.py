@@ -286,17 +286,20 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _print_summary(result, as_json: bool) -> None:
-    """The run's summary on stdout (progress and refusals go to stderr): from its run.json."""
+    """The run's summary on stdout (progress and refusals go to stderr): from its run.json, or,
+    when a full disk kept less of run.json than the run knew, from what it was written from
+    (said on stderr, and as ``unrecorded`` in --json)."""
     from rich.console import Console
 
+    from .recorder import jsonable
     from .report import autopilot_line, summary, summary_table
 
-    if result.unrecorded:  # a full disk: run.json holds only its end, or nothing
-        options.error(Console(stderr=True), f"{result.status}: {result.reason}")
-        options.error(Console(stderr=True), f"pil-run: {result.unrecorded}")
-        print(f"run folder: {result.run_dir}")
-        return
-    s = summary(json.loads((result.run_dir / "run.json").read_text()), result.run_dir)
+    if result.unrecorded:
+        options.error(Console(stderr=True), f"pil-run: {result.unrecorded}; the summary below "
+                                            f"is what the bench knew")
+        s = summary(jsonable(result.record), result.run_dir) | {"unrecorded": result.unrecorded}
+    else:
+        s = summary(json.loads((result.run_dir / "run.json").read_text()), result.run_dir)
     if as_json:
         sys.stdout.write(json.dumps(s, indent=2) + "\n")
         _output_failures(result)
@@ -387,14 +390,8 @@ def sweep_main(argv: list[str] | None = None) -> int:
     from statistics import mean
 
     from rich.console import Console
-    from rich.table import Table
 
-    from .bench import RunOptions
     from .link.loopback import controllers as names
-    from .metrics import WRENCH
-    from .recorder import write_json
-    from .report import markdown_table
-    from .scenario import load_scenario, parse_overrides
 
     console = Console(stderr=True)
     p = argparse.ArgumentParser(
@@ -424,9 +421,15 @@ def sweep_main(argv: list[str] | None = None) -> int:
     options.add_jobs_option(p, "flights at once, each in a process of its own (default 1)")
     p.add_argument("--out", type=Path, default=Path("runs"))
     a = p.parse_args(argv)
-    try:
-        from .recorder import check_folder
+    from rich.table import Table  # after the parser: --help loads no numerics
 
+    from .bench import RunOptions
+    from .metrics import WRENCH
+    from .recorder import check_folder, write_json
+    from .report import markdown_table
+    from .scenario import load_scenario, parse_overrides
+
+    try:
         check_folder(a.out)
         rates = options.rates(a.rates)
         params = options.params(a.param)

@@ -40,13 +40,13 @@ RESERVE_BYTES = 64 * 1024  # twice a run.json (its tmp and itself), refused sour
 NAME_MAX_BYTES = 100  # of a scenario's name: the run folder's name stays far below 255
 
 
-def _jsonable(obj):
+def jsonable(obj):
     if isinstance(obj, float) and not math.isfinite(obj):
         return None
     if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
+        return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
+        return [jsonable(v) for v in obj]
     if isinstance(obj, Path):
         return str(obj)
     return obj
@@ -54,7 +54,7 @@ def _jsonable(obj):
 
 def write_json(path: Path, data: dict) -> None:
     tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(_jsonable(data), indent=2, sort_keys=False) + "\n")
+    tmp.write_text(json.dumps(jsonable(data), indent=2, sort_keys=False) + "\n")
     os.replace(tmp, path)  # never a half-written run.json
 
 
@@ -292,7 +292,7 @@ class Recorder:
         brief["note"] = f"the full run.json did not fit ({why}): this is its end only"
         try:
             with open(path, "r+b") as fh:  # over blocks the disk already holds
-                fh.write(json.dumps(_jsonable(brief)).encode() + b"\n")
+                fh.write(json.dumps(jsonable(brief)).encode() + b"\n")
                 fh.truncate()
             self.unrecorded = f"run.json holds only status, reason and rows ({why})"
         except OSError as err2:

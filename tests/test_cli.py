@@ -189,6 +189,35 @@ def test_inproc_names_the_bench_process_and_json_is_the_whole_stdout(pil_run, tm
     assert s["rtt_ms"] == info["timing"]["rtt_ms"]
 
 
+def test_a_run_json_the_disk_cut_short_still_gets_the_whole_summary(tmp_path, capsys):
+    """A full disk left run.json with its end only (issue 24.3): pil-run's summary still names
+    the autopilot and gives the figures, from what the bench knew, and says what was not
+    recorded; --json carries it as ``unrecorded``."""
+    import dataclasses
+
+    from pil_bench import cli
+
+    r = run(load_scenario("scenario2"), RunOptions(duration=1, out=tmp_path))
+    whole = json.loads((r.run_dir / "run.json").read_text())
+    (r.run_dir / "run.json").write_text(json.dumps(  # what Recorder.finish leaves then
+        {k: whole[k] for k in ("status", "reason", "rows", "started", "finished")}))
+    said = "run.json holds only status, reason and rows (No space left on device)"
+    cut = dataclasses.replace(r, unrecorded=said)
+    cli._print_summary(cut, as_json=True)
+    got = capsys.readouterr()
+    s = json.loads(got.out)
+    assert s["unrecorded"] == said and said in got.err
+    assert s["autopilot"] == {"profile": "pil", "external": False, "pid": os.getpid(),
+                              "where": "inproc", "reports": "pil-fw fcs1 25hz python",
+                              "impl": "python"}
+    assert s["ise"] == whole["metrics"]["ise"] and s["steps_flown"] == whole["rows"] == 25
+    cli._print_summary(cut, as_json=False)
+    text = capsys.readouterr().out
+    assert f"autopilot: loopback, python, inside the bench's process {os.getpid()} (inproc)" \
+        in text
+    assert "ISE x (eq. 86)" in text
+
+
 # -- the pil-fw the bench would start --------------------------------------------------------
 
 def _free_udp_port() -> int:

@@ -6,6 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 # the campaigns' engine and search (dask, distributed, optuna) are only pil-campaign's and the
@@ -59,3 +61,27 @@ def test_a_run_reaches_its_first_step_without_what_only_its_end_or_a_study_needs
         ["numpy", "pymavlink", "scipy.linalg"]
     assert _loaded(got["first_step"], never + ["pyarrow"]) == []
     assert _loaded(got["end"], never) == [] and "pyarrow" in got["end"]
+
+
+def _scripts() -> dict[str, str]:
+    import tomllib
+
+    return tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
+
+
+# What a command's --help may load beyond the standard library and rich: pil-fw is the autopilot
+# and its contract's constants are pymavlink's dialect; pil-campaign's parser sits beside the
+# campaign's flights, draws and report in one module (numpy, pymavlink).
+HELP_MAY_LOAD = {"pil-fw": {"pymavlink"}, "pil-campaign": {"numpy", "pymavlink"}}
+
+
+@pytest.mark.parametrize("script", sorted(_scripts()))
+def test_every_commands_help_loads_only_what_its_parser_needs(script):
+    module, func = _scripts()[script].split(":")
+    out = subprocess.run([sys.executable, "-c", f"import sys, {module} as m\n"
+                          f"try:\n    m.{func}(['--help'])\nexcept SystemExit:\n    pass\n"
+                          "print('MODULES', *sorted(sys.modules))"],
+                         capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert f"usage: {script}" in out.stdout, out.stderr
+    modules = out.stdout.split("MODULES", 1)[1].split()
+    assert set(_loaded(modules, HEAVY)) <= HELP_MAY_LOAD.get(script, set())

@@ -15,9 +15,6 @@ def report_main(argv: list[str] | None = None) -> int:
     """pil-report: re-render tables, figures and the report from stored run folders."""
     from rich.console import Console
 
-    from ...recorder import check_folder
-    from .report import build_report
-
     console = Console(stderr=True)
     p = argparse.ArgumentParser(
         prog="pil-report",
@@ -32,6 +29,9 @@ def report_main(argv: list[str] | None = None) -> int:
     options.add_jobs_option(p, "processes that read the runs and draw the figures (default 1)")
     options.add_figures_option(p)
     a = p.parse_args(argv)
+    from ...recorder import check_folder  # after the parser: --help loads no numerics
+    from .report import build_report
+
     runs = []
     for d in a.runs:
         found = [d] if (d / "run.json").is_file() else sorted(
@@ -153,17 +153,18 @@ def compare_main(argv: list[str] | None = None) -> int:
     then one report over all of them."""
     from rich.console import Console
 
-    from ...bench import RunOptions
     from ...link.loopback import controllers as registry
+
+    console = Console(stderr=True)
+    names = registry()
+    a = _parser(names).parse_args(argv)
+    from ...bench import RunOptions  # after the parser: --help loads no numerics
     from ...recorder import check_folder
     from ...runs import load_run
     from ...scenario import load_scenario, parse_overrides
     from . import plan
     from .report import build_report
 
-    console = Console(stderr=True)
-    names = registry()
-    a = _parser(names).parse_args(argv)
     try:
         rates = options.rates(a.rates) if a.rates else None
         sets = _param_sets(a.param_set)
