@@ -35,6 +35,11 @@ def firmware_config(sc, opt, argv: list[str]) -> str:
     as a shell script with comments."""
     from .bench import firmware_spec
 
+    if opt.firmware == "qemu":
+        raise ConfigError("--print-firmware-config", "--firmware qemu flies the image inside "
+                          "QEMU, which the bench starts and stops itself: there is no pil-fw "
+                          "to start by hand (for the C autopilot by hand: --firmware c --link "
+                          "udp)")
     if opt.link not in ("udp", "serial"):
         raise ConfigError("--print-firmware-config", f"the bench starts pil-fw for --link udp "
                           f"or serial; --link {opt.link} starts none (give --link udp)")

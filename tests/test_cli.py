@@ -278,6 +278,8 @@ def test_print_firmware_config_names_a_vehicle_file_and_refuses_inproc(pil_run):
     assert pil_run("scenario2", "--print-firmware-config") == (2, "", (
         "pil-run: --print-firmware-config: the bench starts pil-fw for --link udp or serial; "
         "--link inproc starts none (give --link udp)\n"))
+    code, stdout, stderr = pil_run("scenario2", "--firmware", "qemu", "--print-firmware-config")
+    assert (code, stdout) == (2, "") and "bench starts and stops itself" in stderr
 
 
 # -- named airframes --------------------------------------------------------------------------
