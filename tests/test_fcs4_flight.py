@@ -16,6 +16,10 @@ FCS2_FIRST_DEFAULT = {"xy_b2": 1.7, "xy_c": 5.0, "xy_h": 0.55, "xy_bl": 0.05, "r
                       "rp_b2": 0.39, "rp_c": 16.0, "rp_h": 0.88, "rp_bl": 0.2, "yaw_b2": 0.78,
                       "yaw_c": 2.3, "yaw_h": 1.3, "yaw_bl": 0.2}
 
+# the slow flights read only metrics: over the direct link (inproc's rows bit for bit,
+# tests/test_direct.py), lean
+LEAN = {"link": "direct", "lean": True}
+
 
 def test_scenario1_over_udp_at_25hz_flies_as_in_process(tmp_path):
     """The loopback autopilot in its own process, over UDP: the same flight, to the bit, as
@@ -37,7 +41,7 @@ def test_scenario2_with_the_papers_disturbances_beats_the_px4_cascade(tmp_path):
     assert sc.data["wind"]["enabled"] and sc.data["attitude_disturbance"]["enabled"]
     for pset, rate in (("25hz", 25.0), ("paper", 50.0)):
         r = {c: run(sc, RunOptions(controller=c, param_set=s, rate=rate, out=tmp_path,
-                                   internals=False))
+                                   internals=False, **LEAN))
              for c, s in (("fcs4", pset), ("fcs1", None))}
         assert r["fcs4"].status == "completed", (pset, r["fcs4"].reason)
         assert all(r["fcs4"].metrics["ise"][a] < r["fcs1"].metrics["ise"][a] for a in "xy"), (
@@ -51,7 +55,8 @@ def test_25hz_set_tracks_nominal_scenario2_closer_than_the_px4_cascade(tmp_path)
     and 50 Hz. What §4.2's gains do there is tests/test_fcs4_paper_gains.py's."""
     sc = load_scenario("scenario2").nominal()
     for rate in (25.0, 50.0):
-        r = {c: run(sc, RunOptions(controller=c, rate=rate, out=tmp_path, internals=False))
+        r = {c: run(sc, RunOptions(controller=c, rate=rate, out=tmp_path, internals=False,
+                                   **LEAN))
              for c in ("fcs4", "fcs1")}
         assert r["fcs4"].status == "completed", (rate, r["fcs4"].reason)
         assert all(r["fcs4"].metrics["ise"][a] < r["fcs1"].metrics["ise"][a] for a in "xy"), (
@@ -89,7 +94,7 @@ def test_25hz_set_tracks_scenario2_at_a_tenth_of_the_readings_ise_within_fcs2s_e
     attitude surface or a ringing FXESO would put it back near the readings set."""
     sc = load_scenario("scenario2")
     r = {name: run(sc, RunOptions(controller=c, param_set=s, params=p, out=tmp_path / name,
-                                  internals=False))
+                                  internals=False, **LEAN))
          for name, c, s, p in (("25hz", "fcs4", None, {}), ("readings", "fcs4", "readings", {}),
                                ("fcs2", "fcs2", None, FCS2_FIRST_DEFAULT))}
     assert all(x.status == "completed" for x in r.values()), {k: x.reason for k, x in r.items()}

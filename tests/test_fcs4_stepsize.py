@@ -20,7 +20,8 @@ outcome depends on which input the observers (FTO, FXESO) integrate over [t_k-1,
 "Explicit Euler everywhere" is the `paper` set with the explicit forms of every block and the
 REDBTD's z0 as eta_d (EXPLICIT below) and the REDBTD L = 12 of the first implementation. "Lost"
 and "flies" are the bench's verdicts (the run ends "diverged", or completes); thirteen flights,
-behind the slow marker.
+behind the slow marker, over the direct link (inproc's rows bit for bit, tests/test_direct.py)
+and lean: only the verdict is read.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ def _fly(tmp_path, scn, nominal, rate, observer_input, takeoff_height=0.0):
         sc = sc.nominal()
     params = dict(EXPLICIT, observer_input=float(observer_input), takeoff_height=takeoff_height)
     r = run(sc, RunOptions(controller="fcs4", param_set="paper", rate=rate, params=params,
-                           out=tmp_path, internals=False))
+                           out=tmp_path, internals=False, link="direct", lean=True))
     return r.status, r.reason
 
 
@@ -80,5 +81,5 @@ def test_applied_input_without_the_ground_guard_tips_over_at_lift_off(tmp_path):
     sc = load_scenario("scenario1")
     r = run(sc, RunOptions(controller="fcs4", param_set="paper", rate=25.0, duration=5.0,
                            params=dict(EXPLICIT, observer_input=2.0), out=tmp_path,
-                           internals=False))
+                           internals=False, link="direct", lean=True))
     assert r.status == "diverged" and "on the ground at" in r.reason, r.reason

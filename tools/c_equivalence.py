@@ -94,9 +94,11 @@ def autopilot(kind: str, arg=None):
 
 def fly(flight: dict, kind: str, arg, out: Path) -> dict:
     """One flight (in a worker): its status, reason, ISE per axis and run folder."""
+    # the C over UDP as a user flies it; the in-process flights over the direct link (inproc's
+    # rows bit for bit without their bytes, tests/test_direct.py) and lean: only ISE is read
+    how = {"link": "udp", "firmware": "c"} if kind == "c" else {"link": "direct", "lean": True}
     opt = RunOptions(controller=flight["controller"], param_set=flight["param_set"],
-                     rate=flight["rate"], out=out, internals=False,
-                     **({"link": "udp", "firmware": "c"} if kind == "c" else {}))
+                     rate=flight["rate"], out=out, internals=False, **how)
     with autopilot(kind, arg):
         r = run(load_scenario(flight["scenario"]), opt)
     return {"status": r.status, "reason": r.reason, "ise": r.metrics.get("ise", {}),
