@@ -465,11 +465,11 @@ def test_a_silent_guest_fails_the_run_and_is_stopped(tmp_path, monkeypatch):
         os.kill(pid, 0)
 
 
-@pytest.mark.slow
 def test_ctrl_c_stops_qemu_and_keeps_the_flight(tmp_path):
-    """Ctrl-C ends a QEMU flight "interrupted", its rows kept and QEMU stopped. Slow (out of the
-    README's suite): in two fresh-clone CI runs under pytest -n 2 the interrupted pil-run did not
-    exit within 30 s (cause not found; alone and in warm runs it ends in ~5 s)."""
+    """Ctrl-C ends a QEMU flight "interrupted", its rows kept and QEMU stopped. How long the
+    ending takes is not asserted (QEMU's stop waits up to 3 s per stage; under load, finishing
+    the folder takes longer): a flight that flew on after Ctrl-C would end "completed" at 60 s
+    of real time, and the status says so."""
     require("arm-none-eabi-gcc", "qemu-system-arm")
     _build("target")
     proc = subprocess.Popen([sys.executable, "-m", "pil_bench.cli", "scenario2", "--firmware",
@@ -486,9 +486,9 @@ def test_ctrl_c_stops_qemu_and_keeps_the_flight(tmp_path):
     info = json.loads(run_json.read_text())
     qemu_pid = _child_named(proc.pid, "qemu-system-arm")
     proc.send_signal(signal.SIGINT)
-    proc.communicate(timeout=30)
+    _, err = proc.communicate(timeout=300)
     info = json.loads(run_json.read_text())
-    assert info["status"] == "interrupted"
+    assert info["status"] == "interrupted", (info["status"], info["reason"], err[-2000:])
     assert info["rows"] > 0 and (run_json.parent / STEPS).exists()
     with pytest.raises(ProcessLookupError):
         os.kill(qemu_pid, 0)
