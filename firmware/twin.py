@@ -11,7 +11,8 @@ twin itself, measured under changes of float32's size:
   flights that differ from the Python flight by one ulp of their inputs;
 - ``rounded_class`` and ``blocks``: the controller with the state of one kind of block alone
   (an observer, a differentiator, a sliding surface, its own) rounded to float32 after every
-  update: which block's rounding moves the flight.
+  update, or (kind ``ESTIMATE``) the estimate it is given rounded to float32, as the C
+  estimator hands it over: which block's rounding moves the flight.
 """
 
 from __future__ import annotations
@@ -25,6 +26,7 @@ from firmware_stub.fcs import lookup
 from firmware_stub.fcs.base import FlightControlSystem
 
 U = 2.0 ** -24  # float32's unit roundoff (half an ulp at 1): 6e-8
+ESTIMATE = "estimate"  # rounded_class's kind for the controller's input, not a block it holds
 
 
 def f32(x: float) -> float:
@@ -96,10 +98,15 @@ def perturbed_class(name: str, seed: int) -> type[FlightControlSystem]:
 
 def rounded_class(name: str, kind: str) -> type[FlightControlSystem]:
     """firmware_stub's controller ``name`` with the blocks of one ``kind`` (a key of
-    ``blocks``) rounded to float32 after every update, their sub-blocks left as they are."""
+    ``blocks``) rounded to float32 after every update, their sub-blocks left as they are; with
+    ``ESTIMATE``, each field of the estimate rounded to float32 before the update."""
     base = lookup(name)
 
     def update(self, est, sp, out):
+        if kind == ESTIMATE:
+            for f in est.__slots__:
+                setattr(est, f, f32(getattr(est, f)))
+            return base.update(self, est, sp, out)
         base.update(self, est, sp, out)
         for block in blocks(self).get(kind, ()):
             to_float32(block, nested=False)

@@ -706,3 +706,31 @@ def test_the_build_names_a_missing_compiler_and_reuses_its_cache(c32, monkeypatc
         build.host_library()
     with pytest.raises(ValueError, match="precision must be one of float, double"):
         build.host_library("half")
+
+
+def test_the_estimate_kind_rounds_what_the_controller_is_given_and_nothing_else():
+    """firmware.twin.rounded_class(..., ESTIMATE): the controller flies the estimate rounded to
+    float32 (numpy's rounding, applied here by hand, gives the same commands from the plain
+    controller), and keeps its own state in float64."""
+    from firmware.twin import ESTIMATE, rounded_class
+    from firmware_stub.fcs import lookup
+    from firmware_stub.signals import Setpoint, StateEstimate, Wrench
+
+    def estimate(k: int, rounded: bool) -> StateEstimate:
+        est = StateEstimate()
+        for i, f in enumerate(est.__slots__):
+            v = 0.1 * k + 0.3 * math.sin(1.7 * i + 0.05 * k)  # no float32 has these values
+            setattr(est, f, float(np.float32(v)) if rounded else v)
+        return est
+
+    sp = Setpoint()
+    sp.z = -1.0
+    got, want = rounded_class("fcs1", ESTIMATE)(AIRFRAME, 0.04), lookup("fcs1")(AIRFRAME, 0.04)
+    for k in range(50):
+        a = got.update(estimate(k, False), sp, Wrench())
+        b = want.update(estimate(k, True), sp, Wrench())
+        assert (a.u_z, a.u_phi, a.u_theta, a.u_psi) == (b.u_z, b.u_phi, b.u_theta, b.u_psi)
+    unrounded = lookup("fcs1")(AIRFRAME, 0.04)
+    for k in range(50):
+        c = unrounded.update(estimate(k, False), sp, Wrench())
+    assert (c.u_z, c.u_phi) != (a.u_z, a.u_phi)  # the rounding is felt

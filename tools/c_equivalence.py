@@ -107,15 +107,15 @@ def fly(flight: dict, kind: str, arg, out: Path) -> dict:
 
 def block_kinds(flight: dict) -> list[str]:
     """The kinds of block of the controller flown (firmware.twin.blocks), in the order it holds
-    them."""
-    from firmware.twin import blocks
+    them, after the estimate it is given (firmware.twin.ESTIMATE)."""
+    from firmware.twin import ESTIMATE, blocks
     from firmware_stub.airframe import Airframe
     from firmware_stub.fcs import lookup
 
     sc = load_scenario(flight["scenario"])
     airframe = Airframe.from_mapping(firmware_airframe(sc.vehicle))
-    return list(blocks(lookup(flight["controller"])(airframe, 1.0 / flight["rate"],
-                                                   flight["param_set"])))
+    return [ESTIMATE, *blocks(lookup(flight["controller"])(airframe, 1.0 / flight["rate"],
+                                                          flight["param_set"]))]
 
 
 def band(python: float, draws: list[float], alpha: float = ALPHA) -> dict:
