@@ -5,9 +5,10 @@ tools/c_equivalence.py flies and judges (docs/firmware.md, "Equivalence", states
 its derivation): per configuration the Python reference, pil-fw in C over UDP (float32), the C
 controllers' double build in place of the Python ones, and the Python flight with its estimate
 moved by +-u (``DRAWS`` seeds, flown only for the configurations where C is more than 1 % off on
-some axis, the one place the judgement reads their band). The ten configurations are flown once,
-behind the "slow" marker (.ci/run runs it); the judgement's arithmetic is tested here on numbers
-worked by hand.
+some axis, the one place the judgement reads their band). The ten configurations are flown once
+per run of the suite, in the README's suite (CI's), the tests that read them in one xdist group
+so that one worker flies them; the judgement's arithmetic is tested here on numbers worked by
+hand.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 import c_equivalence as eq  # noqa: E402
 
 AXES = eq.AXES
+pytestmark = pytest.mark.xdist_group("c_equivalence")  # one worker flies the module's table
 
 
 def _flight(ise, status="completed"):
@@ -81,7 +83,6 @@ def _where(table, failing) -> list:
             if failing(r)]
 
 
-@pytest.mark.slow
 def test_every_flight_completes(table):
     """Python, C over UDP, the double build and every draw flown: none diverges or is lost."""
     assert not _where(table, lambda r: not set(r["statuses"]["draws"]) <= {"completed"}
@@ -89,13 +90,11 @@ def test_every_flight_completes(table):
                       != {"completed"})
 
 
-@pytest.mark.slow
 def test_the_double_build_flies_the_python_flight_exactly(table):
     """The port, operation for operation: the same C in double precision, the same ISE."""
     assert not _where(table, lambda r: not r["exact"])
 
 
-@pytest.mark.slow
 def test_each_axis_within_1_percent_or_inside_the_band_of_float32s_resolution(table):
     """Issue 20's 5b: the float32 C's ISE per axis within 1 % of the Python reference, or, where
     float32 decides, inside the prediction interval of the reference and its +-u draws."""
@@ -105,7 +104,6 @@ def test_each_axis_within_1_percent_or_inside_the_band_of_float32s_resolution(ta
     assert not bad
 
 
-@pytest.mark.slow
 def test_fcs1_is_within_1_percent(table):
     """The PID cascade has no switching law: rounding does not decide its flight."""
     assert not _where(table, lambda r: r["controller"] == "fcs1" and not all(
