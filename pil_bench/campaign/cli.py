@@ -104,9 +104,11 @@ def _ending(got: dict, planned: int, folder: Path, path: Path) -> dict:
 
 
 def fly_all(c: spec.Campaign, engine: Engine, folder: Path, plan: list, console, quiet: bool,
-            keep: bool, tab: Table) -> dict:
+            keep: bool, tab: Table, title: str | None = None) -> dict:
     """The flights of ``plan`` the table ``tab`` lacks, on the engine, each row appended as it
-    ends; Ctrl-C stops them (flights in the air end interrupted and are not rows)."""
+    ends; Ctrl-C stops them (flights in the air end interrupted and are not rows). The progress
+    bar (``title``, default the campaign's name) counts the flights of ``plan`` the table holds,
+    not the table's other rows (a search's earlier trials)."""
     from distributed import as_completed
     from rich.progress import (
         BarColumn,
@@ -127,11 +129,11 @@ def fly_all(c: spec.Campaign, engine: Engine, folder: Path, plan: list, console,
                    TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
                    console=console, disable=quiet)
     with bar:
-        task = bar.add_task(c.name, total=len(plan), completed=len(tab.keys))
+        task = bar.add_task(title or c.name, total=len(plan), completed=len(plan) - len(todo))
         try:
             for future in as_completed(list(futures)):
-                _take(future, tab, got, folder)
-                bar.update(task, completed=len(tab.keys))
+                if _take(future, tab, got, folder):
+                    bar.advance(task)
         except KeyboardInterrupt:
             got["interrupted"] = True
             engine.stop()
@@ -153,24 +155,27 @@ def fly_all(c: spec.Campaign, engine: Engine, folder: Path, plan: list, console,
     return got
 
 
-def _take(future, tab: Table, got: dict, folder: Path) -> None:
-    """A finished flight's row into the table (once); a flight that could not be flown (a
-    worker lost too often, a lost scheduler) is left for --resume."""
+def _take(future, tab: Table, got: dict, folder: Path) -> bool:
+    """A finished flight's row into the table (once; True if it was added); a flight that
+    could not be flown (a worker lost too often, a lost scheduler) is left for --resume."""
     if future.status == "cancelled":
-        return
+        return False
     try:
         row = future.result()
     except Exception as err:  # KilledWorker after dask's retries, the scheduler gone
         got["error"] = got["error"] or f"{type(err).__name__}: {err}"
-        return
+        return False
     if row == NOT_FLOWN or row.get("status") == "interrupted":
-        return
+        return False
     kept = row.pop("_folder")
     if isinstance(kept, tuple):
         kept = str(land(folder / "runs", *kept))
     row["run"] = kept or ""
-    if tab.append(row) and row["status"] != "completed":
+    if not tab.append(row):
+        return False
+    if row["status"] != "completed":
         line(f"  {row['key']}: {row['status']}: {row['reason']}")
+    return True
 
 
 if __name__ == "__main__":

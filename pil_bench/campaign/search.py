@@ -51,10 +51,8 @@ def search(c: spec.Campaign, engine, folder: Path, console, quiet: bool, keep: b
         e = dataclasses.replace(entry, params=entry.params | trial.params,
                                 label=f"{entry.label}-trial{k}")
         _same_suggestion(where, e.label, trial.params)
-        plan = draws.flights(c, entries=[e])
-        got = fly_all(c, engine, where, [dataclasses.replace(f, draws=f.draws | {
-            f"gain:{n}": v for n, v in trial.params.items()}) for f in plan], console, quiet,
-                      keep, tab)
+        got = fly_all(c, engine, where, _gains(draws.flights(c, entries=[e]), trial.params),
+                      console, quiet, keep, tab, f"trial {k}")
         if got["interrupted"] or got["missing"]:
             return _stopped(got, where)
         rows = [r for r in table.read(where) if r["label"] == e.label]
@@ -69,9 +67,10 @@ def search(c: spec.Campaign, engine, folder: Path, console, quiet: bool, keep: b
                                      label=f"{entry.label}-best")
     held = range(c.data["samples"], c.data["samples"] + s["held_back"])
     where_held = folder / "held-back"
-    got = fly_all(c, engine, where_held, draws.flights(c, samples=held,
-                                                       entries=[entry, best_entry]),
-                  console, quiet, keep, Table(where_held))
+    plan = draws.flights(c, samples=held, entries=[entry, best_entry])
+    got = fly_all(c, engine, where_held, [f if f.entry is entry else _gains([f], best.params)[0]
+                                          for f in plan],
+                  console, quiet, keep, Table(where_held), "held-back")
     if got["interrupted"] or got["missing"]:
         return _stopped(got, where_held)
     robust = robustness(table.read(where_held), entry.label, best_entry.label, s)
@@ -94,6 +93,13 @@ def search(c: spec.Campaign, engine, folder: Path, console, quiet: bool, keep: b
         f"against {robust['given']['mean']:.4g} as given (lower in {robust['best_lower_at']} "
         f"of {robust['pairs']}, Wilcoxon p = {robust['p_value']:.2g}); the set: {path} "
         f"(pil-run SCENARIO --param-set {path})")}
+
+
+def _gains(plan: list, params: dict) -> list:
+    """The flights of ``plan`` with the gains they fly among their draws: the table's
+    ``d:gain:NAME`` columns say what each flight flew."""
+    return [dataclasses.replace(f, draws=f.draws | {f"gain:{n}": v for n, v in params.items()})
+            for f in plan]
 
 
 def _same_suggestion(where: Path, label: str, params: dict) -> None:

@@ -44,7 +44,11 @@ class Table:
             self._n += 1
         path = self.dir / PART.format(self._n)
         tmp = path.with_suffix(".tmp")
-        pq.write_table(pa.Table.from_pylist(self.pending), tmp)
+        # every column of every pending row (Table.from_pylist would take the first row's
+        # keys for all, dropping e.g. the cells of flown rows after a refused one), a row
+        # without one null there
+        names = dict.fromkeys(k for r in self.pending for k in r)
+        pq.write_table(pa.table({n: [r.get(n) for r in self.pending] for n in names}), tmp)
         os.replace(tmp, path)
         self._n += 1
         self.pending = []
