@@ -11,7 +11,6 @@ and flies what is missing."""
 from __future__ import annotations
 
 import dataclasses
-import math
 from pathlib import Path
 
 import numpy as np
@@ -106,9 +105,9 @@ def _same_suggestion(where: Path, label: str, params: dict) -> None:
     """A resumed search must ask what it asked before: the gains recorded for this trial."""
     for r in table.read(where):
         if r["label"] == label:
-            had = {k[5:]: v for k, v in r.items() if k.startswith("d:gain:")}
-            if any(not math.isclose(had.get(n, math.nan), v, rel_tol=0, abs_tol=0)
-                   for n, v in params.items()):
+            had = {k.removeprefix("d:gain:"): v for k, v in r.items()
+                   if k.startswith("d:gain:")}
+            if had != params:
                 raise BenchError(f"{where}: {label} was flown with {had}, the sampler now asks "
                                  f"{params}: not the search this folder holds")
             return
