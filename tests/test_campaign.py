@@ -7,8 +7,10 @@ distributions' definitions."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -234,37 +236,46 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.fixture
-def cluster(tmp_path):
-    """`dask scheduler` and two `dask worker` processes (one thread each) on 127.0.0.1."""
+@contextlib.contextmanager
+def _cluster(tmp_path: Path, n: int = 2, name: str = "cluster"):
+    """`dask scheduler` and ``n`` `dask worker` processes (one thread each) on 127.0.0.1: its
+    address, the scheduler's process and the workers'."""
     port = _free_port()
     dask = str(Path(sys.executable).parent / "dask")  # dask's command, installed with it
-    log = open(tmp_path / "cluster.log", "w")
-    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--dashboard-address", ":0"],
-                              stdout=log, stderr=log, cwd=tmp_path, env=ENV)]
+    log = open(tmp_path / f"{name}.log", "w")
+    scheduler = subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                  "--dashboard-address", ":0"],
+                                 stdout=log, stderr=log, cwd=tmp_path, env=ENV)
     address = f"tcp://127.0.0.1:{port}"
     workers = []
     try:
-        for _ in range(2):
+        for _ in range(n):
             workers.append(subprocess.Popen(
                 [dask, "worker", address, "--nthreads", "1", "--host", "127.0.0.1",
-                 "--dashboard-address", ":0", "--local-directory", str(tmp_path / "w")],
+                 "--dashboard-address", ":0", "--local-directory", str(tmp_path / name)],
                 stdout=log, stderr=log, cwd=tmp_path, env=ENV))
         from distributed import Client
 
         with Client(address, timeout="60s") as client:
-            client.wait_for_workers(2, timeout=120)
-        yield address, workers
+            client.wait_for_workers(n, timeout=120)
+        yield address, scheduler, workers
     finally:
-        for p in workers + procs:
-            p.send_signal(signal.SIGTERM)
-        for p in workers + procs:
+        for p in workers + [scheduler]:
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for p in workers + [scheduler]:
             try:
                 p.wait(timeout=20)
             except subprocess.TimeoutExpired:
                 p.kill()
         log.close()
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """`dask scheduler` and two `dask worker` processes (one thread each) on 127.0.0.1."""
+    with _cluster(tmp_path) as (address, _, workers):
+        yield address, workers
 
 
 def test_a_campaign_on_a_running_scheduler_and_two_workers(reference, cluster, tmp_path):
@@ -346,3 +357,56 @@ def test_ctrl_c_keeps_what_ended_and_resume_flies_the_rest(reference, tmp_path):
     again = _cli(path, "--jobs", 1, "--out", tmp_path, "--quiet", "--resume")
     assert again.returncode == 0, again.stderr
     assert _rows(tmp_path / "campaign-small") == _rows(folder)
+
+
+@pytest.mark.slow
+def test_a_lost_scheduler_ends_in_one_line_and_resume_on_another_completes_it(tmp_path):
+    """The scheduler SIGKILLed once the client holds a finished flight: the command ends with a
+    one-line error and a non-zero status, the table holds the flights that finished (each
+    landed run folder's flight is a row); --resume against a new scheduler flies the rest, each
+    flight's key once in the table, the rows held before not flown again."""
+    path = _file(tmp_path, samples=3, duration=10.0, name="lost.toml")
+    folder = tmp_path / "out" / "campaign-small"
+    with _cluster(tmp_path, 1, "first") as (address, scheduler, _):
+        proc = subprocess.Popen([sys.executable, "-c", CLI, str(path), "--scheduler", address,
+                                 "--out", str(tmp_path / "out"), "--quiet", "--keep-runs"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                env=ENV)
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and proc.poll() is None and not any(
+                (folder / "runs").glob("scenario2-*")):  # a flight landed on the client's disk
+            time.sleep(0.05)
+        scheduler.kill()
+        out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 1, err
+    held = table.read(folder)
+    planned = len(draws.flights(spec.load(path)))
+    assert err.strip().count("\n") == 0 and re.fullmatch(
+        rf"pil-campaign: {planned - len(held)} flights not flown \(the scheduler {address} "
+        rf"was lost\); the table holds {len(held)} of {planned}: --resume flies the rest\. "
+        rf"Report: .*report\.md", err.strip()), err
+    landed = {p.name for p in (folder / "runs").iterdir()}
+    assert 1 <= len(held) < planned and all(r["status"] == "completed" for r in held)
+    assert {r["key"].replace("/", "-") for r in held} == landed
+    with _cluster(tmp_path, 1, "second") as (address, _, _):
+        again = _cli(path, "--scheduler", address, "--out", tmp_path / "out", "--quiet",
+                     "--resume")
+    assert again.returncode == 0, again.stderr
+    import pyarrow.parquet as pq
+
+    rows = pq.read_table(folder / "table").to_pylist()  # every part's rows, none merged
+    assert sorted(r["key"] for r in rows) == sorted(f.key for f in draws.flights(spec.load(path)))
+    by_key = {r["key"]: r for r in rows}
+    assert all(_cells(by_key[r["key"]]) == _cells(r) for r in held)
+
+
+def test_progress_with_an_eta_is_on_stderr_unless_quiet(tmp_path):
+    path = _file(tmp_path, samples=1, duration=1.0)
+    shown = _cli(path, "--jobs", 1, "--out", tmp_path / "shown")
+    assert shown.returncode == 0, shown.stderr
+    bars = re.findall(r"^small .*? (\d+)/(\d+) .*ETA", shown.stderr, re.M)
+    assert bars and bars[-1] == ("2", "2"), shown.stderr
+    assert shown.stdout == ""
+    quiet = _cli(path, "--jobs", 1, "--out", tmp_path / "quiet", "--quiet")
+    assert quiet.returncode == 0, quiet.stderr
+    assert not re.search(r"\d+/\d+|ETA", quiet.stderr), quiet.stderr

@@ -151,8 +151,16 @@ def fly_all(c: spec.Campaign, engine: Engine, folder: Path, plan: list, console,
     got["missing"] = sum(1 for f in plan if f.key not in tab.keys) if not got["interrupted"] \
         else 0
     if got["missing"] and not got["error"]:  # their futures cancelled under us
-        got["error"] = "the scheduler or its workers were lost"
+        got["error"] = _lost(engine)
     return got
+
+
+def _lost(engine: Engine) -> str:
+    """Why flights were cancelled under the client: its scheduler gone, else its workers."""
+    client = engine.client
+    if client.status != "running":
+        return f"the scheduler {client.scheduler.address} was lost"
+    return "the scheduler's workers were lost"
 
 
 def _take(future, tab: Table, got: dict, folder: Path) -> bool:
