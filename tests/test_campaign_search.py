@@ -237,3 +237,42 @@ def test_each_trials_progress_counts_its_own_flights(searched):
     assert [b[0] for b in bars] == [f"trial {k}" for k in range(TRIALS)] + ["held-back"]
     assert [(int(b[1]), int(b[2])) for b in bars] == [(SAMPLES, SAMPLES)] * TRIALS + [
         (2 * HELD, 2 * HELD)]
+
+
+@pytest.mark.slow
+def test_ctrl_c_in_a_search_and_resume_give_the_search_flown_whole(searched, tmp_path):
+    """SIGINT to the process group (a terminal's Ctrl-C) once trial 0's flights are in the
+    table: exit 130 with --resume named; --resume then flies what is missing, each flight once,
+    the rows held not flown again, and ends with the uninterrupted search's trials and set."""
+    import os
+    import signal
+    import time
+
+    path, folder, _ = searched
+    proc = subprocess.Popen([sys.executable, "-c", CLI, str(path), "--search", "--jobs", "1",
+                             "--out", str(tmp_path), "--quiet"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=ENV, start_new_session=True)
+    parts = tmp_path / "campaign-gains" / "search" / "table"
+    deadline = time.monotonic() + 240
+    while time.monotonic() < deadline and proc.poll() is None and not any(
+            parts.glob("part-*.parquet")):
+        time.sleep(0.01)
+    os.killpg(proc.pid, signal.SIGINT)
+    out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err
+    assert "--resume replays the trials and flies the rest" in err
+    copy = tmp_path / "campaign-gains"
+    held = table.read(copy / "search") + table.read(copy / "held-back")
+    assert len(held) < TRIALS * SAMPLES + 2 * HELD
+    assert all(r["status"] == "completed" for r in held)
+    again = _cli(path, "--search", "--jobs", 1, "--out", tmp_path, "--quiet", "--resume")
+    assert again.returncode == 0, again.stderr
+    for part, n in (("search", TRIALS * SAMPLES), ("held-back", 2 * HELD)):
+        rows = _raw(copy / part)
+        assert len(rows) == len({r["key"] for r in rows}) == n
+    by_key = {r["key"]: r for r in _raw(copy / "search") + _raw(copy / "held-back")}
+    assert all(_cells(by_key[r["key"]]) == _cells(r) for r in held)
+    assert _flights(copy) == _flights(folder)
+    one, two = (json.loads((f / "search.json").read_text()) for f in (folder, copy))
+    assert one["trials"] == two["trials"] and one["held_back"] == two["held_back"]
+    assert (copy / "found.toml").read_text() == (folder / "found.toml").read_text()

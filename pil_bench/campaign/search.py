@@ -31,6 +31,14 @@ def cost(row: dict, objective: list[str], lost: float) -> float:
 
 
 def search(c: spec.Campaign, engine, folder: Path, console, quiet: bool, keep: bool) -> dict:
+    """The search of the file's [search] table, into ``folder``: what pil-campaign ends with."""
+    try:
+        return _search(c, engine, folder, console, quiet, keep)
+    except KeyboardInterrupt:  # between two trials' flights (during them fly_all takes it)
+        return _stopped({"interrupted": True}, folder)
+
+
+def _search(c: spec.Campaign, engine, folder: Path, console, quiet: bool, keep: bool) -> dict:
     import optuna
 
     from .cli import fly_all
