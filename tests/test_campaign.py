@@ -129,6 +129,15 @@ def test_the_cli_refuses_in_one_line_before_any_folder(tmp_path):
                                   f"outside faults.loss's range (at most 1)")
 
 
+@pytest.mark.parametrize("path", sorted((ROOT / "campaigns").glob("*.toml")),
+                         ids=lambda p: p.name)
+def test_each_campaign_file_of_the_tree_is_accepted(path):
+    c = spec.load(path)
+    draws.check_first(c)
+    if c.data["search"]:
+        assert spec.search(c)["gains"]
+
+
 def test_docs_campaigns_md_is_the_page_the_schema_renders():
     page = (ROOT / "docs" / "campaigns.md").read_text(encoding="utf-8")
     assert page == doc.render(), "stale: python -m pil_bench.campaign.doc > docs/campaigns.md"
