@@ -175,6 +175,26 @@ def test_each_sample_draws_within_its_distribution_whatever_else_is_drawn(tmp_pa
 
 
 # --------------------------------------------------------------- one table, any engine
+def test_a_part_of_the_table_keeps_every_rows_cells(tmp_path):
+    """Rows of one part with different columns (a refused flight has no metrics; a searched
+    set's flight has its gains): each read back with its own cells, None where it had none."""
+    import pyarrow.parquet as pq
+
+    rows = [{"key": "s/0/a", "status": "refused", "reason": "no"},
+            {"key": "s/0/b", "status": "completed", "ise_x": 0.25, "d:gain:k1_x": 0.125},
+            {"key": "s/1/a", "status": "completed", "ise_x": 0.5}]
+    tab = table.Table(tmp_path)
+    for r in rows:
+        assert tab.append(r)
+    assert not tab.append(rows[0])  # a key once
+    tab.flush()
+    assert len(list((tmp_path / "table").glob("part-*.parquet"))) == 1
+    names = ["key", "status", "reason", "ise_x", "d:gain:k1_x"]
+    want = [{n: r.get(n) for n in names} for r in rows]
+    assert pq.read_table(tmp_path / "table").to_pylist() == want
+    assert table.read(tmp_path) == want
+
+
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """A small campaign flown with --jobs 1: its folder."""
