@@ -7,8 +7,10 @@ distributions' definitions."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -127,6 +129,15 @@ def test_the_cli_refuses_in_one_line_before_any_folder(tmp_path):
                                   f"outside faults.loss's range (at most 1)")
 
 
+@pytest.mark.parametrize("path", sorted((ROOT / "campaigns").glob("*.toml")),
+                         ids=lambda p: p.name)
+def test_each_campaign_file_of_the_tree_is_accepted(path):
+    c = spec.load(path)
+    draws.check_first(c)
+    if c.data["search"]:
+        assert spec.search(c)["gains"]
+
+
 def test_docs_campaigns_md_is_the_page_the_schema_renders():
     page = (ROOT / "docs" / "campaigns.md").read_text(encoding="utf-8")
     assert page == doc.render(), "stale: python -m pil_bench.campaign.doc > docs/campaigns.md"
@@ -164,6 +175,26 @@ def test_each_sample_draws_within_its_distribution_whatever_else_is_drawn(tmp_pa
 
 
 # --------------------------------------------------------------- one table, any engine
+def test_a_part_of_the_table_keeps_every_rows_cells(tmp_path):
+    """Rows of one part with different columns (a refused flight has no metrics; a searched
+    set's flight has its gains): each read back with its own cells, None where it had none."""
+    import pyarrow.parquet as pq
+
+    rows = [{"key": "s/0/a", "status": "refused", "reason": "no"},
+            {"key": "s/0/b", "status": "completed", "ise_x": 0.25, "d:gain:k1_x": 0.125},
+            {"key": "s/1/a", "status": "completed", "ise_x": 0.5}]
+    tab = table.Table(tmp_path)
+    for r in rows:
+        assert tab.append(r)
+    assert not tab.append(rows[0])  # a key once
+    tab.flush()
+    assert len(list((tmp_path / "table").glob("part-*.parquet"))) == 1
+    names = ["key", "status", "reason", "ise_x", "d:gain:k1_x"]
+    want = [{n: r.get(n) for n in names} for r in rows]
+    assert pq.read_table(tmp_path / "table").to_pylist() == want
+    assert table.read(tmp_path) == want
+
+
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """A small campaign flown with --jobs 1: its folder."""
@@ -234,37 +265,46 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-@pytest.fixture
-def cluster(tmp_path):
-    """`dask scheduler` and two `dask worker` processes (one thread each) on 127.0.0.1."""
+@contextlib.contextmanager
+def _cluster(tmp_path: Path, n: int = 2, name: str = "cluster"):
+    """`dask scheduler` and ``n`` `dask worker` processes (one thread each) on 127.0.0.1: its
+    address, the scheduler's process and the workers'."""
     port = _free_port()
     dask = str(Path(sys.executable).parent / "dask")  # dask's command, installed with it
-    log = open(tmp_path / "cluster.log", "w")
-    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
-                               "--dashboard-address", ":0"],
-                              stdout=log, stderr=log, cwd=tmp_path, env=ENV)]
+    log = open(tmp_path / f"{name}.log", "w")
+    scheduler = subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", str(port),
+                                  "--dashboard-address", ":0"],
+                                 stdout=log, stderr=log, cwd=tmp_path, env=ENV)
     address = f"tcp://127.0.0.1:{port}"
     workers = []
     try:
-        for _ in range(2):
+        for _ in range(n):
             workers.append(subprocess.Popen(
                 [dask, "worker", address, "--nthreads", "1", "--host", "127.0.0.1",
-                 "--dashboard-address", ":0", "--local-directory", str(tmp_path / "w")],
+                 "--dashboard-address", ":0", "--local-directory", str(tmp_path / name)],
                 stdout=log, stderr=log, cwd=tmp_path, env=ENV))
         from distributed import Client
 
         with Client(address, timeout="60s") as client:
-            client.wait_for_workers(2, timeout=120)
-        yield address, workers
+            client.wait_for_workers(n, timeout=120)
+        yield address, scheduler, workers
     finally:
-        for p in workers + procs:
-            p.send_signal(signal.SIGTERM)
-        for p in workers + procs:
+        for p in workers + [scheduler]:
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for p in workers + [scheduler]:
             try:
                 p.wait(timeout=20)
             except subprocess.TimeoutExpired:
                 p.kill()
         log.close()
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """`dask scheduler` and two `dask worker` processes (one thread each) on 127.0.0.1."""
+    with _cluster(tmp_path) as (address, _, workers):
+        yield address, workers
 
 
 def test_a_campaign_on_a_running_scheduler_and_two_workers(reference, cluster, tmp_path):
@@ -346,3 +386,56 @@ def test_ctrl_c_keeps_what_ended_and_resume_flies_the_rest(reference, tmp_path):
     again = _cli(path, "--jobs", 1, "--out", tmp_path, "--quiet", "--resume")
     assert again.returncode == 0, again.stderr
     assert _rows(tmp_path / "campaign-small") == _rows(folder)
+
+
+@pytest.mark.slow
+def test_a_lost_scheduler_ends_in_one_line_and_resume_on_another_completes_it(tmp_path):
+    """The scheduler SIGKILLed once the client holds a finished flight: the command ends with a
+    one-line error and a non-zero status, the table holds the flights that finished (each
+    landed run folder's flight is a row); --resume against a new scheduler flies the rest, each
+    flight's key once in the table, the rows held before not flown again."""
+    path = _file(tmp_path, samples=3, duration=10.0, name="lost.toml")
+    folder = tmp_path / "out" / "campaign-small"
+    with _cluster(tmp_path, 1, "first") as (address, scheduler, _):
+        proc = subprocess.Popen([sys.executable, "-c", CLI, str(path), "--scheduler", address,
+                                 "--out", str(tmp_path / "out"), "--quiet", "--keep-runs"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                env=ENV)
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and proc.poll() is None and not any(
+                (folder / "runs").glob("scenario2-*")):  # a flight landed on the client's disk
+            time.sleep(0.05)
+        scheduler.kill()
+        out, err = proc.communicate(timeout=300)
+    assert proc.returncode == 1, err
+    held = table.read(folder)
+    planned = len(draws.flights(spec.load(path)))
+    assert err.strip().count("\n") == 0 and re.fullmatch(
+        rf"pil-campaign: {planned - len(held)} flights not flown \(the scheduler {address} "
+        rf"was lost\); the table holds {len(held)} of {planned}: --resume flies the rest\. "
+        rf"Report: .*report\.md", err.strip()), err
+    landed = {p.name for p in (folder / "runs").iterdir()}
+    assert 1 <= len(held) < planned and all(r["status"] == "completed" for r in held)
+    assert {r["key"].replace("/", "-") for r in held} == landed
+    with _cluster(tmp_path, 1, "second") as (address, _, _):
+        again = _cli(path, "--scheduler", address, "--out", tmp_path / "out", "--quiet",
+                     "--resume")
+    assert again.returncode == 0, again.stderr
+    import pyarrow.parquet as pq
+
+    rows = pq.read_table(folder / "table").to_pylist()  # every part's rows, none merged
+    assert sorted(r["key"] for r in rows) == sorted(f.key for f in draws.flights(spec.load(path)))
+    by_key = {r["key"]: r for r in rows}
+    assert all(_cells(by_key[r["key"]]) == _cells(r) for r in held)
+
+
+def test_progress_with_an_eta_is_on_stderr_unless_quiet(tmp_path):
+    path = _file(tmp_path, samples=1, duration=1.0)
+    shown = _cli(path, "--jobs", 1, "--out", tmp_path / "shown")
+    assert shown.returncode == 0, shown.stderr
+    bars = re.findall(r"^small .*? (\d+)/(\d+) .*ETA", shown.stderr, re.M)
+    assert bars and bars[-1] == ("2", "2"), shown.stderr
+    assert shown.stdout == ""
+    quiet = _cli(path, "--jobs", 1, "--out", tmp_path / "quiet", "--quiet")
+    assert quiet.returncode == 0, quiet.stderr
+    assert not re.search(r"\d+/\d+|ETA", quiet.stderr), quiet.stderr

@@ -11,7 +11,6 @@ and flies what is missing."""
 from __future__ import annotations
 
 import dataclasses
-import math
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +31,14 @@ def cost(row: dict, objective: list[str], lost: float) -> float:
 
 
 def search(c: spec.Campaign, engine, folder: Path, console, quiet: bool, keep: bool) -> dict:
+    """The search of the file's [search] table, into ``folder``: what pil-campaign ends with."""
+    try:
+        return _search(c, engine, folder, console, quiet, keep)
+    except KeyboardInterrupt:  # between two trials' flights (during them fly_all takes it)
+        return _stopped({"interrupted": True}, folder)
+
+
+def _search(c: spec.Campaign, engine, folder: Path, console, quiet: bool, keep: bool) -> dict:
     import optuna
 
     from .cli import fly_all
@@ -51,10 +58,8 @@ def search(c: spec.Campaign, engine, folder: Path, console, quiet: bool, keep: b
         e = dataclasses.replace(entry, params=entry.params | trial.params,
                                 label=f"{entry.label}-trial{k}")
         _same_suggestion(where, e.label, trial.params)
-        plan = draws.flights(c, entries=[e])
-        got = fly_all(c, engine, where, [dataclasses.replace(f, draws=f.draws | {
-            f"gain:{n}": v for n, v in trial.params.items()}) for f in plan], console, quiet,
-                      keep, tab)
+        got = fly_all(c, engine, where, _gains(draws.flights(c, entries=[e]), trial.params),
+                      console, quiet, keep, tab, f"trial {k}")
         if got["interrupted"] or got["missing"]:
             return _stopped(got, where)
         rows = [r for r in table.read(where) if r["label"] == e.label]
@@ -69,9 +74,10 @@ def search(c: spec.Campaign, engine, folder: Path, console, quiet: bool, keep: b
                                      label=f"{entry.label}-best")
     held = range(c.data["samples"], c.data["samples"] + s["held_back"])
     where_held = folder / "held-back"
-    got = fly_all(c, engine, where_held, draws.flights(c, samples=held,
-                                                       entries=[entry, best_entry]),
-                  console, quiet, keep, Table(where_held))
+    plan = draws.flights(c, samples=held, entries=[entry, best_entry])
+    got = fly_all(c, engine, where_held, [f if f.entry is entry else _gains([f], best.params)[0]
+                                          for f in plan],
+                  console, quiet, keep, Table(where_held), "held-back")
     if got["interrupted"] or got["missing"]:
         return _stopped(got, where_held)
     robust = robustness(table.read(where_held), entry.label, best_entry.label, s)
@@ -96,13 +102,20 @@ def search(c: spec.Campaign, engine, folder: Path, console, quiet: bool, keep: b
         f"(pil-run SCENARIO --param-set {path})")}
 
 
+def _gains(plan: list, params: dict) -> list:
+    """The flights of ``plan`` with the gains they fly among their draws: the table's
+    ``d:gain:NAME`` columns say what each flight flew."""
+    return [dataclasses.replace(f, draws=f.draws | {f"gain:{n}": v for n, v in params.items()})
+            for f in plan]
+
+
 def _same_suggestion(where: Path, label: str, params: dict) -> None:
     """A resumed search must ask what it asked before: the gains recorded for this trial."""
     for r in table.read(where):
         if r["label"] == label:
-            had = {k[5:]: v for k, v in r.items() if k.startswith("d:gain:")}
-            if any(not math.isclose(had.get(n, math.nan), v, rel_tol=0, abs_tol=0)
-                   for n, v in params.items()):
+            had = {k.removeprefix("d:gain:"): v for k, v in r.items()
+                   if k.startswith("d:gain:")}
+            if had != params:
                 raise BenchError(f"{where}: {label} was flown with {had}, the sampler now asks "
                                  f"{params}: not the search this folder holds")
             return
