@@ -70,9 +70,8 @@ def _scripts() -> dict[str, str]:
 
 
 # What a command's --help may load beyond the standard library and rich: pil-fw is the autopilot
-# and its contract's constants are pymavlink's dialect; pil-campaign's parser sits beside the
-# campaign's flights, draws and report in one module (numpy, pymavlink).
-HELP_MAY_LOAD = {"pil-fw": {"pymavlink"}, "pil-campaign": {"numpy", "pymavlink"}}
+# and its contract's constants are pymavlink's dialect.
+HELP_MAY_LOAD = {"pil-fw": {"pymavlink"}}
 
 
 @pytest.mark.parametrize("script", sorted(_scripts()))

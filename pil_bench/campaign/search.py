@@ -41,7 +41,7 @@ def search(c: spec.Campaign, engine, folder: Path, console, quiet: bool, keep: b
 def _search(c: spec.Campaign, engine, folder: Path, console, quiet: bool, keep: bool) -> dict:
     import optuna
 
-    from .cli import fly_all
+    from .run import fly_all
 
     s = spec.search(c)
     entry = next(e for e in c.entries if e.label == s["controller"])
