@@ -23,17 +23,27 @@ def iadu(u: np.ndarray) -> float:
     return float(np.abs(np.diff(u)).sum()) if u.size > 1 else 0.0
 
 
-# The chattering criterion (chatter): a period-2 switching is a line at the Nyquist frequency, a
-# sensor's noise passed through a controller's gains a continuum there. A line counts as
-# switching when it stands out of the continuum by LINE_RATIO (the line's power at least the
-# continuum's in its own bin; for white or differenced white noise over 2500 samples the ratio
-# is 1.0 with a standard deviation of 0.15) and is at least SWITCHING_FLOOR of the input's
-# authority: a switch below a thousandth of the range is below what an ESC's command resolves
-# (PX4's PWM: 1 us steps over 1000 us), and the floor makes a near-constant control's verdict
-# defined.
-LINE_RATIO = 2.0
+# The chattering criterion (chatter): a switching that repeats itself, the period-2 alternation of
+# a sign() in discrete time or a limit cycle of a few samples' period, is a set of lines in the
+# control's spectrum above fs/20 (its fundamental and harmonics, at k fs / period); a sensor's
+# noise passed through a controller's gains is a continuum there. A spectral bin is a line when
+# it stands out of the continuum around it by LINE_RATIO (for white and differenced white noise
+# of 2500 samples the largest ratio of the 26 bins searched is 1.29 and 1.40 on average, 1.79
+# and 2.03 at most over 1000 draws of each) and the lines' amplitude is at least SWITCHING_FLOOR
+# of the input's authority: a switch below a thousandth of the range is below what an ESC's
+# command resolves (PX4's PWM: 1 us steps over 1000 us), and the floor makes a near-constant
+# control's verdict defined.
+LINE_RATIO = 2.5
 SWITCHING_FLOOR = 1.0e-3
-CHATTER_SEGMENT = 32  # samples per Welch segment: a bin of fs/32 at the Nyquist frequency
+# samples per Welch segment: a multiple of every period from 2 to 6 samples, so that the lines
+# of such a cycle (and all their harmonics) fall on bins; a longer period's lines fall between
+# bins and are summed over the window's main lobe all the same
+CHATTER_SEGMENT = 60
+LINE_LOBE = 2  # bins either side of a line's peak that its Hann main lobe spreads it over
+CONTINUUM = (3, 6)  # the continuum around a bin: the median of the bins this far from it
+CONTINUUM_FROM = 3  # fs/20: below it is the smooth part, which the continuum never reads
+LOWEST_LINE = CONTINUUM_FROM + CONTINUUM[0]  # the first bin searched, fs/10, the first with
+#                                              continuum either side: periods of up to 10 samples
 
 
 def _smooth(u: np.ndarray) -> np.ndarray:
@@ -43,22 +53,51 @@ def _smooth(u: np.ndarray) -> np.ndarray:
     return filtfilt(b, a, u)
 
 
+def _lines(p: np.ndarray) -> tuple[float, float]:
+    """Of a one-sided Welch power spectral density ``p`` (bins of 1/CHATTER_SEGMENT of the
+    sampling rate, the last the Nyquist one): the power in its lines from bin LOWEST_LINE up,
+    each line the excess over its continuum summed over its main lobe, and the largest ratio of
+    a bin to its continuum. The continuum is the larger of the medians either side (CONTINUUM
+    bins away, none below CONTINUUM_FROM): a line stands out of both, a slope out of neither.
+    The Nyquist bin has one side; a one-sided density doubles every bin but that one, so that
+    it integrates to the power at every frequency: the continuum there is half its neighbours'."""
+    df = 1.0 / CHATTER_SEGMENT
+    near, far = CONTINUUM
+    last = p.size - 1
+    halved = np.ones(p.size)
+    halved[last] = 0.5
+
+    def side(lo: int, hi: int) -> float:
+        lo, hi = max(lo, CONTINUUM_FROM), min(hi, last)
+        return float(np.median(p[lo:hi + 1])) if hi >= lo else 0.0
+
+    power, top = 0.0, 0.0
+    for k in range(LOWEST_LINE, p.size):
+        c = halved[k] * max(side(k - far, k - near), side(k + near, k + far))
+        ratio = p[k] / c if c > 0 else (math.inf if p[k] > 0 else 0.0)
+        top = max(top, ratio)
+        lobe = slice(max(CONTINUUM_FROM, k - LINE_LOBE), k + LINE_LOBE + 1)
+        if ratio >= LINE_RATIO and p[k] == p[lobe].max():  # a line's peak, counted once
+            level = c / halved[k] * halved[lobe]  # the continuum across the lobe
+            power += float(np.sum(np.maximum(p[lobe] - level, 0.0))) * df
+    return power, top
+
+
 def chatter(u: np.ndarray, authority: float) -> dict:
     """The control ``u``'s activity above fs/20 in two parts, each as a fraction of the input's
     ``authority`` (what the rotors can produce, in u's unit):
 
-    * ``switching``: the amplitude a of a period-2 alternation +-a, the line at the Nyquist
-      frequency of u's Welch power spectrum (Hann segments of CHATTER_SEGMENT samples, linear
-      trend removed), less the continuum there (the mean of the two bins below the line's
-      neighbour, whose leakage it takes; halved, as a one-sided spectrum doubles every bin
-      but the Nyquist one);
+    * ``switching``: the RMS amplitude of what repeats itself at a period of 2 to 10 samples,
+      the lines of u's Welch power spectrum (Hann segments of CHATTER_SEGMENT samples, linear
+      trend removed) above fs/10, each less the continuum around it (_lines): a period-2
+      alternation +-a has a switching part of a, any limit cycle of a few samples its RMS;
     * ``broadband``: the RMS of the rest of what a 2nd-order Butterworth low-pass at fs/20
       (zero phase) removes: sensor noise through the gains, or any fast response;
 
-    ``line_ratio``: the Nyquist bin's power over the continuum's (about 1 for noise of any
-    smooth spectrum, large for a line); ``chattering``: a line of LINE_RATIO or more, at least
-    SWITCHING_FLOOR of the authority. A constant u has both parts 0, a line ratio of 0, and is
-    not chattering.
+    ``line_ratio``: the largest bin's power over its continuum's above fs/10 (about 1 for noise
+    of any smooth spectrum, large for a line); ``chattering``: a line of LINE_RATIO or more, the
+    lines at least SWITCHING_FLOOR of the authority. A constant u has both parts 0, a line
+    ratio of 0, and is not chattering.
     NaN parts (and not chattering) for a signal too short to have two segments."""
     u = np.asarray(u, float)
     if u.size < 2 * CHATTER_SEGMENT or not np.isfinite(u).all():
@@ -69,12 +108,11 @@ def chatter(u: np.ndarray, authority: float) -> dict:
     from scipy.signal import welch
 
     _, p = welch(u, 1.0, window="hann", nperseg=CHATTER_SEGMENT, detrend="linear",
-                 scaling="spectrum")
-    line, continuum = float(p[-1]), float(np.mean(p[-4:-2])) / 2.0
-    switching = math.sqrt(max(0.0, line - continuum))
+                 scaling="density")
+    power, ratio = _lines(p)
+    switching = math.sqrt(power)
     above = float(np.mean(np.square(u - _smooth(u))))
-    broadband = math.sqrt(max(0.0, above - switching ** 2))
-    ratio = line / continuum if continuum > 0 else (math.inf if line > 0 else 0.0)
+    broadband = math.sqrt(max(0.0, above - power))
     switching, broadband = switching / authority, broadband / authority
     return {"switching": switching, "broadband": broadband, "line_ratio": ratio,
             "chattering": bool(ratio >= LINE_RATIO and switching >= SWITCHING_FLOOR)}

@@ -73,7 +73,8 @@ def test_chatter_criterion_on_signals_of_known_construction():
         for name, u in (("white", smooth + noise),
                         ("through a derivative", smooth + np.diff(noise, prepend=0.0))):
             got = chatter(u, authority)
-            assert not got["chattering"] and got["line_ratio"] < 1.6, (name, sigma, got)
+            # the largest of the bins searched: 2.03 at most over 1000 draws of either noise
+            assert not got["chattering"] and got["line_ratio"] < 2.2, (name, sigma, got)
         got = chatter(smooth + noise, authority)
         assert got["broadband"] * authority == pytest.approx(sigma * _white_broadband(),
                                                              rel=0.05, abs=2e-3)
@@ -94,6 +95,17 @@ def test_chatter_criterion_on_signals_of_known_construction():
     slips = alternation * np.where((np.arange(t.size) // 250) % 2 == 0, 1.0, -1.0)
     assert chatter(smooth + a * slips, authority)["switching"] * authority == pytest.approx(
         a, rel=0.1)
+    # a limit cycle of another period is switching too, its part the cycle's RMS: period 4 as
+    # FCS3's u_psi flies it with the sensors off (+-0.29, +-0.13 N m), period 3, and period 7,
+    # whose lines fall between the spectrum's bins
+    for cycle in ([0.29, 0.13, -0.29, -0.13], [0.2, -0.1, -0.1],
+                  [0.3, -0.1, 0.05, -0.2, 0.1, -0.25, 0.1]):
+        cycle = np.asarray(cycle) - np.mean(cycle)
+        u = smooth + np.resize(cycle, t.size)
+        for noisy in (u, u + 0.05 * rng.standard_normal(t.size)):
+            got = chatter(noisy, authority)
+            assert got["chattering"] and got["switching"] * authority == pytest.approx(
+                np.sqrt(np.mean(cycle ** 2)), rel=0.05), (cycle, got)
     # near-constant
     assert chatter(np.full(t.size, 3.0), authority) == {
         "switching": 0.0, "broadband": 0.0, "line_ratio": 0.0, "chattering": False}

@@ -44,8 +44,8 @@ def authority(r: RunData) -> dict:
 
 def activity(r: RunData) -> tuple[dict, dict]:
     """Per input of one run: IADU (eq. 87), and its chattering in two parts (metrics.chatter:
-    the period-2 switching and the broadband rest, as fractions of the input's authority, and
-    the verdict)."""
+    the switching, what repeats itself at a period of a few samples, and the broadband rest,
+    as fractions of the input's authority, and the verdict)."""
     full = authority(r)
     u = {k: wrench(r.cols, k) for k in WRENCH}
     return {k: iadu(u[k]) for k in WRENCH}, {k: chatter(u[k], full[k]) for k in WRENCH}
@@ -57,7 +57,7 @@ def chattering_on(parts: dict) -> list[str]:
 
 
 def worst_switching(parts: dict) -> str:
-    """The input with the largest period-2 switching, of one run's chatter parts."""
+    """The input with the largest switching, of one run's chatter parts."""
     return max(WRENCH, key=lambda u: _or_zero(parts[u]["switching"]))
 
 

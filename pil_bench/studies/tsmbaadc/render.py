@@ -3,7 +3,7 @@ here, every number in it is the data's."""
 
 from __future__ import annotations
 
-from ...metrics import LINE_RATIO, SWITCHING_FLOOR, WRENCH
+from ...metrics import CHATTER_SEGMENT, LINE_RATIO, SWITCHING_FLOOR, WRENCH
 from ...report import markdown_table
 from ...runs import finer, scaling, sources_off
 from ...scenario import SOURCES
@@ -161,7 +161,7 @@ def group(g: dict) -> str:
             "state; compare orderings, not magnitudes.", ""]
     rows = [[paper.label(c)] + [_chatter_cell(g["chatter"][c][u]) for u in WRENCH]
             for c in order]
-    out += ["### Chattering: period-2 switching and broadband activity, % of authority", "",
+    out += ["### Chattering: switching and broadband activity, % of authority", "",
             markdown_table(["control strategy"] + list(WRENCH), rows), "",
             CHATTER_TEXT, ""]
     at = f" (seed {g['seed']})" if g["seeds_flown"] > 1 else ""
@@ -180,18 +180,19 @@ def group(g: dict) -> str:
 
 
 CHATTER_TEXT = (
-    "Each cell: the period-2 switching, then (after the slash) the broadband rest, both as the "
-    "RMS amplitude in per cent of what the rotors can produce on that input (eqs. 12-13 at the "
-    "rotor limits); **chattering** in bold. The switching is the line at the Nyquist frequency "
-    "of the control's Welch spectrum (32-sample Hann segments) less the continuum there: a "
-    "control that alternates ±a from sample to sample has a switching part of a. The broadband "
-    "part is the rest of what a 2nd-order Butterworth low-pass at fs/20 (zero phase; 1.25 Hz "
-    "at 25 Hz) removes: the gyro and position noise of eqs. (84)-(85) passed through a "
-    "controller's gains, or any fast response; noise of any smooth spectrum has no line. A "
-    f"control chatters when its line has at least {LINE_RATIO:g}× the continuum's power in "
-    f"its bin and an amplitude of at least {100 * SWITCHING_FLOOR:g} % of the authority "
-    "(below what an ESC's command resolves). `pil_bench.metrics.chatter`; a sign() of white "
-    "noise is broadband, not a line.")
+    "Each cell: the switching, then (after the slash) the broadband rest, both as the RMS "
+    "amplitude in per cent of what the rotors can produce on that input (eqs. 12-13 at the "
+    "rotor limits); **chattering** in bold. The switching is what repeats itself at a period "
+    "of 2 to 10 samples: the lines above fs/10 of the control's Welch spectrum "
+    f"({CHATTER_SEGMENT}-sample Hann segments), each less the continuum either side of it: a "
+    "control that alternates ±a from sample to sample has a switching part of a, a limit cycle "
+    "of a few samples its RMS. The broadband part is the rest of what a 2nd-order Butterworth "
+    "low-pass at fs/20 (zero phase; 1.25 Hz at 25 Hz) removes: the gyro and position noise of "
+    "eqs. (84)-(85) passed through a controller's gains, or any fast response; noise of any "
+    "smooth spectrum has no line. A control chatters when a line has at least "
+    f"{LINE_RATIO:g}× the continuum's power in its bin and the lines an amplitude of at least "
+    f"{100 * SWITCHING_FLOOR:g} % of the authority (below what an ESC's command resolves). "
+    "`pil_bench.metrics.chatter`; a sign() of white noise is broadband, not a line.")
 
 
 def _pct(v) -> str:
@@ -530,7 +531,7 @@ def _explain_chatter(d: dict, lost) -> list[str]:
     chat, on = d["fcs4_chatter"], d["chatter_on"]
     rows = [[variant_label(_key(k))] + [_chatter_cell(chat[k][u]) for u in WRENCH]
             + [", ".join(on[k]) or "none", lost(k)] for k in chat]
-    out = ["#### FCS4's chattering: period-2 switching / broadband, % of authority", "",
+    out = ["#### FCS4's chattering: switching / broadband, % of authority", "",
            markdown_table(["switched off"] + list(WRENCH) + ["chattering on", "not completed"],
                           rows), "",
            "The two parts as in the chattering table above: the switching part is the laws' "
