@@ -25,6 +25,14 @@ def _with(cols, derived: dict) -> ChainMap:
     return ChainMap(derived, cols)
 
 
+def _legend_above(ax) -> None:
+    """The panel's legend in one row above it, outside the data: no trace is hidden by it."""
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        ax.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 1.0),
+                  ncol=len(handles), fontsize=7, frameon=False, borderaxespad=0.1)
+
+
 def _save(fig, path: Path) -> Path:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -36,8 +44,8 @@ def _panels(runs: Runs, path: Path, title: str, rows: list, ylabel_unit: str = "
             reference: dict | None = None, truth: dict | None = None) -> Path | None:
     """One row of panels per entry of ``rows`` = [(column, label)], one column per run, the
     panels of a row on one scale: no run's trace hides another's. ``reference`` maps a column
-    to the column drawn dashed under it, ``truth`` to the true signal drawn under it (grey),
-    each from the same run's columns."""
+    to the column drawn dashed over it, ``truth`` to the true signal drawn under it (grey),
+    each from the same run's columns; their legend above the panels, off the data."""
     present = [(c, lab) for c, lab in rows if any(c in cols for _, cols in runs)]
     if not present:
         return None
@@ -52,7 +60,9 @@ def _panels(runs: Runs, path: Path, title: str, rows: list, ylabel_unit: str = "
                 ax.text(0.5, 0.5, "not logged", ha="center", va="center",
                         transform=ax.transAxes, fontsize=8, color="0.4")
                 continue
-            for under, style in ((reference, dict(color="k", ls="--", lw=0.9,
+            # the reference dashed over the flown trace (a close tracker would hide it), the
+            # true signal wide and grey under the estimate (seen wherever the two part)
+            for under, style in ((reference, dict(color="k", ls="--", lw=0.9, zorder=3,
                                                   label="reference")),
                                  (truth, dict(color="0.55", lw=1.8, label="true"))):
                 if under and col in under and under[col] in cols:
@@ -61,25 +71,39 @@ def _panels(runs: Runs, path: Path, title: str, rows: list, ylabel_unit: str = "
             ax.grid(alpha=0.3)
         for i, (_, lab) in enumerate(present):
             axes[i, 0].set_ylabel(f"{lab}{ylabel_unit}")
-        axes[0, j].set_title(name, fontsize=9)
         axes[-1, j].set_xlabel("t, s")
-        if (reference or truth) and axes[0, j].get_legend_handles_labels()[0]:
-            axes[0, j].legend(loc="upper right", fontsize=7)
+        legend = bool(reference or truth) and bool(axes[0, j].get_legend_handles_labels()[0])
+        axes[0, j].set_title(name, fontsize=9, pad=16 if legend else 6)
+        if legend:
+            _legend_above(axes[0, j])
     fig.suptitle(title)
     return _save(fig, path)
 
 
+def _span(runs: Runs, axis: str) -> tuple[float, float]:
+    """The range of ``axis`` flown and referenced over every run (finite samples): one scale
+    for every panel."""
+    values = np.concatenate([np.asarray(c[k], float) for _, c in runs
+                             for k in (axis, f"ref_{axis}")])
+    values = values[np.isfinite(values)]
+    lo, hi = (float(values.min()), float(values.max())) if values.size else (0.0, 1.0)
+    pad = 0.05 * (hi - lo) or 0.5
+    return lo - pad, hi + pad
+
+
 def trajectory_3d(runs: Runs, path: Path, title: str) -> Path:
-    fig = plt.figure(figsize=(4.2 * len(runs) + 0.5, 4.6))
+    fig = plt.figure(figsize=(4.6 * len(runs) + 0.8, 4.8))
+    spans = {a: _span(runs, a) for a in "xyz"}
     for j, (name, c) in enumerate(runs):
         ax = fig.add_subplot(1, len(runs), j + 1, projection="3d")
         ax.plot(c["ref_x"], c["ref_y"], c["ref_z"], "k--", lw=0.9, label="reference")
         ax.plot(c["x"], c["y"], c["z"], lw=0.9, color=f"C{j}", label=name)
+        ax.set(xlim=spans["x"], ylim=spans["y"], zlim=spans["z"])
         ax.set_xlabel("x (north), m")
         ax.set_ylabel("y (east), m")
         ax.set_zlabel("z (altitude), m")
         ax.set_title(name, fontsize=9)
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="upper left")
     fig.suptitle(title)
     return _save(fig, path)
 
@@ -89,12 +113,12 @@ def xy_plane(runs: Runs, path: Path, title: str) -> Path:
                              sharey=True, squeeze=False, subplot_kw={"aspect": "equal"})
     for j, (name, c) in enumerate(runs):
         ax = axes[0, j]
-        ax.plot(c["ref_y"], c["ref_x"], "k--", lw=0.9, label="reference")
+        ax.plot(c["ref_y"], c["ref_x"], "k--", lw=0.9, zorder=3, label="reference")
         ax.plot(c["y"], c["x"], lw=0.9, color=f"C{j}", label=name)
         ax.set_xlabel("y (east), m")
         ax.grid(alpha=0.3)
-        ax.set_title(name, fontsize=9)
-        ax.legend(fontsize=7)
+        ax.set_title(name, fontsize=9, pad=16)
+        _legend_above(ax)
     axes[0, 0].set_ylabel("x (north), m")
     fig.suptitle(title)
     return _save(fig, path)

@@ -827,3 +827,76 @@ def test_pil_compare_stopped_by_ctrl_c_reports_what_was_flown(tmp_path, jobs):
     tables = json.loads(next(tmp_path.glob("compare-*/tables.json")).read_text())
     # each run in some comparison (one flown by every comparison of its rate is in each)
     assert {n for g in tables.values() for n in g["folders"]} == {f.parent.name for f in flown}
+
+
+def test_flights_are_listed_in_the_order_of_the_tables_rows():
+    """The flights table of a comparison lists them as its other tables do: by seed, then by
+    what was switched (as first flown: the 'why' tables' rows), then by controller in the
+    registry's order (the ISE tables' rows), whatever order they were flown in."""
+    from pil_bench.studies.tsmbaadc.report import in_table_order
+
+    flown = [_fake_run("fcs2"), _fake_run("fcs3"), _fake_run("fcs1"), _fake_run("fcs4"),
+             _fake_run("fcs4", seed=11), _fake_run("fcs1", seed=11)]
+    assert [(r.seed, r.controller) for r in in_table_order(flown)] == [
+        (2, "fcs1"), (2, "fcs2"), (2, "fcs3"), (2, "fcs4"), (11, "fcs1"), (11, "fcs4")]
+    beside = [_fake_run("fcs4", variant="-wind"), _fake_run("fcs2", variant="-wind"),
+              _fake_run("fcs4", variant="nominal"), _fake_run("fcs3", variant="-wind"),
+              _fake_run("fcs2", variant="nominal"),
+              _fake_run("fcs4", overrides={"velocity_source": 1.0})]
+    assert [(r.variant, r.controller) for r in in_table_order(beside)] == [
+        ("-wind", "fcs2"), ("-wind", "fcs3"), ("-wind", "fcs4"), ("nominal", "fcs2"),
+        ("nominal", "fcs4"), (None, "fcs4")]
+
+
+def test_the_glance_says_why_a_comparison_has_no_flights_with_sources_off():
+    """Where FCS4 loses on x and y and nothing was flown with sources off, the opening says
+    why: beside the paper's own sets none are flown (plan.explain flies them beside the bench's
+    sets); beside the bench's, `--no-explain` was given."""
+    runs = [_fake_run("fcs2", x=1.0, y=1.0, z=1.0), _fake_run("fcs4", x=2.0, y=2.0, z=2.0)]
+    g = judge.group(runs, [], {2: runs}, [])
+    for sets, said in ((None, "they were not flown (`--no-explain`)"),
+                       ("paper", "they are flown beside the comparison of the bench's sets, "
+                                 "not beside the paper's own")):
+        text = "\n".join(render.glance({"scenario2-25hz": g | {"sets": sets}}))
+        assert f"x and y: not measured with sources off: {said}." in text, text
+        assert ("--no-explain" in text) == (sets is None)
+
+
+def test_figures_hide_no_trace_behind_a_legend_and_share_one_scale(tmp_path, monkeypatch):
+    """Every legend of the comparison's figures sits outside its panel's data area; the
+    reference is drawn over the flown trace, the true signal under the estimate; the 3-D
+    panels share one range per axis."""
+    from pil_bench import figures
+
+    t = np.arange(0.0, 20.0, 0.04)
+    runs = []
+    for j, lift in enumerate((0.0, 0.8)):  # the second flies 0.8 m higher: another z range
+        ref = {"ref_x": np.sin(t), "ref_y": np.cos(t), "ref_z": np.full(t.size, 3.0)}
+        runs.append((f"fcs{j + 1}", {"t": t, **ref, "x": ref["ref_x"] + 0.01,
+                                     "y": ref["ref_y"], "z": ref["ref_z"] + lift,
+                                     "fcs_vhat_x": np.sin(t), "true_v_x_ned": np.sin(t)}))
+    seen = []
+    monkeypatch.setattr(figures, "_save", lambda fig, path: seen.append(fig) or path)
+    figures.positions(runs, tmp_path / "p.png", "p")
+    figures.xy_plane(runs, tmp_path / "xy.png", "xy")
+    figures.internals(runs, tmp_path / "v.png", "v", "vhat_", truth={"vhat_x": "true_v_x_ned"})
+    figures.trajectory_3d(runs, tmp_path / "3d.png", "3d")
+    legends = 0
+    for fig in seen[:3]:
+        fig.canvas.draw()
+        for ax in fig.axes:
+            legend = ax.get_legend()
+            if legend is None:
+                continue
+            legends += 1
+            assert not legend.get_window_extent().overlaps(ax.get_window_extent())
+            # drawn in the order of (zorder, order of plotting)
+            lines = {line.get_label(): (line.get_zorder(), i) for i, line in enumerate(ax.lines)}
+            for label, z in lines.items():
+                if label == "reference":
+                    assert z > max(v for k, v in lines.items() if k != "reference")
+                if label == "true":
+                    assert z < min(v for k, v in lines.items() if k != "true")
+    assert legends == 6  # positions, xy and the estimates: one per run
+    spans = [(ax.get_xlim(), ax.get_ylim(), ax.get_zlim()) for ax in seen[3].axes]
+    assert spans[0] == spans[1] and spans[0][2][1] > 3.8  # both reach the higher flight

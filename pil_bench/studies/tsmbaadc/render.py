@@ -620,8 +620,10 @@ def glance(tables: dict) -> list[str]:
                 if tables[tag]["claims"].get(_smallest_key(a)) is False
                 and a not in off.get("ise_verdict", {})]
         if lost:
-            parts.append(f"{' and '.join(lost)}: not measured, the flights with sources off "
-                         f"were not flown (`--no-explain`)")
+            why_not = ("they are flown beside the comparison of the bench's sets, not beside "
+                       "the paper's own" if tables[tag].get("sets") == "paper"
+                       else "they were not flown (`--no-explain`)")
+            parts.append(f"{' and '.join(lost)}: not measured with sources off: {why_not}")
         if parts:
             why.append(f"- {head(tag)}: " + "; ".join(parts) + ".")
     if why:

@@ -82,8 +82,9 @@ def build_report(run_dirs: list[Path], out: Path, title: str | None = None,
             tables[tag] = judge.group(seeds[first], beside, seeds, aside)
             tables[tag]["sets"] = sets
             tables[tag]["flights"] = [judge.flight(r) | {"folder": _where(r.dir, out)}
-                                      for r in [r for s in seeds.values() for r in s]
-                                      + beside + aside]
+                                      for r in in_table_order(
+                                          [r for s in seeds.values() for r in s])
+                                      + in_table_order(beside) + in_table_order(aside)]
             drawn.append((tag, [(r.label, _truth_over(r)) for r in seeds[first]]))
     jobs = [figure_jobs(runs_, out / f"figures-{tag}") if draw else [] for tag, runs_ in drawn]
     made = iter(list(each(figures.draw, [job for group in jobs for job in group])))
@@ -97,6 +98,18 @@ def build_report(run_dirs: list[Path], out: Path, title: str | None = None,
     # them in its plan's order or pil-report finds them on disk
     report.write_text(render.report(tables, title, sorted(r.dir.name for r in runs)))
     return report
+
+
+def in_table_order(runs: list[RunData]) -> list[RunData]:
+    """Runs as every table of the report lists them: by seed, then by what was switched (in the
+    order the first of each was flown, the rows of the 'why' tables), then by controller in
+    the registry's order, the rows of the ISE and IADU tables."""
+    first: dict = {}
+    for r in runs:
+        first.setdefault((r.seed, r.variant, json.dumps(r.overrides, sort_keys=True), r.rate),
+                         len(first))
+    return sorted(runs, key=lambda r: (first[r.seed, r.variant, json.dumps(
+        r.overrides, sort_keys=True), r.rate], r.controller))
 
 
 def _truth_over(r: RunData):
