@@ -4,7 +4,7 @@ sample, and the peak wind speed of the scenarios' settings over many seeds. Prin
 nothing.
 
     python benchmarks/wind_stats.py               # about a minute on 2 cores
-    python benchmarks/wind_stats.py --seeds 200   # more seeds for the peak-speed figures
+    python benchmarks/wind_stats.py --seeds 200   # the seeds of docs/disturbances.md's table
 """
 
 from __future__ import annotations
@@ -18,11 +18,12 @@ from pathlib import Path
 import numpy as np
 import scipy.signal
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "tests")]  # pil_bench from this tree, installed or not
 import test_wind as tw  # noqa: E402  (the test's records and continuous-time formulas)
 
 from pil_bench.scenario import load_scenario  # noqa: E402
-from pil_bench.wind import DrydenWind  # noqa: E402
+from pil_bench.wind import DrydenWind, filter_table  # noqa: E402
 
 
 def record(fs: float) -> np.ndarray:
@@ -60,7 +61,14 @@ def main() -> None:
           + ", ".join(f"{x:.4f} -> {y:.4f}" for x, y in zip(tw.variance_ratios(n25),
                                                              tw.variance_ratios(n250))))
     cfg = load_scenario("scenario2").data["wind"]
-    wind = DrydenWind.from_config(cfg, 0.04, np.random.default_rng(1))
+    builds = []
+    for seed in range(5):
+        filter_table.cache_clear()  # a process's first wind: the table is computed
+        t0 = time.perf_counter()
+        wind = DrydenWind.from_config(cfg, 0.04, np.random.default_rng(seed))
+        builds.append((time.perf_counter() - t0) * 1e3)
+    print(f"the filter table (a process's first wind), 25 Hz: median "
+          f"{statistics.median(builds):.1f} ms of 5")
     costs = []
     for _ in range(5):
         t0 = time.perf_counter()
@@ -71,14 +79,17 @@ def main() -> None:
           f"of 5 flights of 2500 steps")
     print(f"peak total wind speed between 15 and 100 s over {a.seeds} seeds, the scenarios' "
           f"[wind] (w20 {cfg['w20']}, mean {cfg['mean_speed']} m/s):")
-    for h in (1.0, 3.0, 15.0):
-        peaks = []
+    for h in (1.0, 3.0, 5.0, 15.0):
+        peaks, means = [], []
         for seed in range(a.seeds):
             w = DrydenWind.from_config(cfg, 0.04, np.random.default_rng(seed))
             v = np.array([w.sample(k * 0.04, h) for k in range(2500)])[375:]
-            peaks.append(float(np.sqrt((v ** 2).sum(axis=1)).max()))
+            speed = np.sqrt((v ** 2).sum(axis=1))
+            peaks.append(float(speed.max()))
+            means.append(float(speed.mean()))
         q = np.percentile(peaks, [5, 50, 95])
-        print(f"  at {h:>4g} m: median {q[1]:.1f} m/s (5-95 %: {q[0]:.1f}-{q[2]:.1f})")
+        print(f"  at {h:>4g} m: peak median {q[1]:.1f} m/s (5-95 %: {q[0]:.1f}-{q[2]:.1f}), "
+              f"mean speed {statistics.mean(means):.1f} m/s")
 
 
 if __name__ == "__main__":
