@@ -1,11 +1,12 @@
 """metrics.chatter on real flights: FCS1-FCS4 on both scenarios at the scenario's rate with
 their default sets, as written, with the sensor errors off (gyro and position: what is left is
-switching, not noise passed through) and with every source off, per input the period-2
-switching and the broadband part (fractions of the input's authority), the Nyquist line's
-ratio to the continuum and the verdict. The figures are the report's: judge.activity on each
-run folder. Prints one table; asserts nothing.
+switching, not noise passed through) and with every source off, per input the switching and
+the broadband part (fractions of the input's authority), the largest line ratio and the
+verdict. The figures are the report's: metrics.chatter on the commanded wrench against the
+rotors' authority of the run's vehicle, as the study's judge.activity and the campaign's
+table compute them. Prints one table; asserts nothing.
 
-    python benchmarks/chatter_flights.py                     # 24 flights, ~3 min on a loaded core
+    python benchmarks/chatter_flights.py                     # 24 flights, 1.5 min on 2 shared cores
     python benchmarks/chatter_flights.py --read runs/chatter # the table again from the folders
 
 Each flight is what `pil-run SCENARIO --controller FCS` flies, plus for the variants
@@ -21,9 +22,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from pil_bench.metrics import WRENCH  # noqa: E402
+from pil_bench import plant  # noqa: E402
+from pil_bench.metrics import WRENCH, chatter, wrench  # noqa: E402
 from pil_bench.runs import load_run  # noqa: E402
-from pil_bench.studies.tsmbaadc.judge import activity  # noqa: E402
 
 CONTROLLERS = ("fcs1", "fcs2", "fcs3", "fcs4")
 SCENARIOS = ("scenario1", "scenario2")
@@ -55,7 +56,9 @@ def table(out: Path) -> None:
             for run_json in out.glob("*/*/run.json")]
     runs.sort(key=lambda vr: (vr[1].scenario, list(VARIANTS).index(vr[0]), vr[1].controller))
     for variant, r in runs:
-        _, parts = activity(r)
+        full = dict(zip(WRENCH, plant.authority(plant.PlantParams.from_vehicle(
+            r.info["vehicle"]["resolved"]))))
+        parts = {u: chatter(wrench(r.cols, u), full[u]) for u in WRENCH}
         cells = []
         for u in WRENCH:
             p = parts[u]
