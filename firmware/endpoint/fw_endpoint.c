@@ -1,6 +1,7 @@
 /* firmware_stub/endpoint.py in C, over the MAVLink C library that mavgen generates at build
  * time (framing, CRC-16/MCRF4XX with CRC_EXTRA, MAVLink 2 signing with its SHA-256). */
 #include "fw_endpoint.h"
+#include "fw_contract.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -17,9 +18,9 @@
 #define MAX_ARRAYS ((FW_MAX_INTERNALS + FW_DEBUG_ARRAY_LEN - 1) / FW_DEBUG_ARRAY_LEN + 1)
 
 const char *const fw_reject_names[FW_REJ_COUNT] = {
-    "bad_frames", "bad_signature", "foreign_id", "foreign_target", "garbage_bytes", "mavlink1",
-    "param_read_only", "param_refused", "param_set_in_flight", "replayed", "unknown_message",
-    "unknown_param", "unsigned",
+    "bad_frames", "bad_signature", "foreign_id", "foreign_target", "garbage_bytes",
+    "gcs_heartbeat", "mavlink1", "param_read_only", "param_refused", "param_set_in_flight",
+    "param_set_in_session", "replayed", "unknown_message", "unknown_param", "unsigned",
 };
 
 struct fw_endpoint {
@@ -31,6 +32,10 @@ struct fw_endpoint {
     mavlink_signing_t signing;
     mavlink_signing_streams_t streams;
     int signing_on;
+    /* The ground station's channel (fw_endpoint_gcs_*): a parser and sequence numbers of its
+     * own, unsigned, so that nothing a ground station sends reaches the simulator's. */
+    mavlink_status_t gcs_rx_status, gcs_tx_status;
+    mavlink_message_t gcs_rx_buf, gcs_rx_msg;
     int has_peer;
     uint8_t peer_sys, peer_comp;
     int has_last;
@@ -261,13 +266,15 @@ static void param_entry(const fw_endpoint *ep, int index, char id[16], float *va
     }
 }
 
-static void param_value(fw_endpoint *ep, int index)
+/* PARAM_VALUE of one entry, packed with the channel's sequence numbers (tx: the simulator's or
+ * the ground station's). */
+static void param_value(fw_endpoint *ep, mavlink_status_t *tx, int index)
 {
     char id[16];
     float value;
     mavlink_message_t msg;
     param_entry(ep, index, id, &value);
-    mavlink_msg_param_value_pack_status(FW_SYSID, FW_COMPID, &ep->tx_status, &msg, id, value,
+    mavlink_msg_param_value_pack_status(FW_SYSID, FW_COMPID, tx, &msg, id, value,
                                         MAV_PARAM_TYPE_REAL32, (uint16_t)param_count(ep),
                                         (uint16_t)index);
     emit(ep, &msg);
@@ -287,20 +294,20 @@ static int param_lookup(const fw_endpoint *ep, const char raw[16])
     return -1;
 }
 
-static void param_list(fw_endpoint *ep)
+static void param_list(fw_endpoint *ep, mavlink_status_t *tx)
 {
     char text[50] = {0};
     mavlink_message_t msg;
     snprintf(text, sizeof text, "pil-fw %s %s %s", ep->cfg.controller, ep->cfg.param_set,
              ep->cfg.impl);
-    mavlink_msg_statustext_pack_status(FW_SYSID, FW_COMPID, &ep->tx_status, &msg,
-                                       MAV_SEVERITY_INFO, text, 0, 0);
+    mavlink_msg_statustext_pack_status(FW_SYSID, FW_COMPID, tx, &msg, MAV_SEVERITY_INFO, text,
+                                       0, 0);
     emit(ep, &msg);
     for (int i = 0; i < param_count(ep); i++)
-        param_value(ep, i);
+        param_value(ep, tx, i);
 }
 
-static void param_read(fw_endpoint *ep, int index, const char id[16])
+static void param_read(fw_endpoint *ep, mavlink_status_t *tx, int index, const char id[16])
 {
     if (index < 0)
         index = param_lookup(ep, id);
@@ -308,10 +315,13 @@ static void param_read(fw_endpoint *ep, int index, const char id[16])
         reject(ep, FW_REJ_UNKNOWN_PARAM, 1);
         return;
     }
-    param_value(ep, index);
+    param_value(ep, tx, index);
 }
 
-static void param_set(fw_endpoint *ep, const char id[16], float value)
+/* from_gcs: on the ground station's channel, where PARAM_SET is taken only while no simulator
+ * has shaken hands (once one has, the gains are that session's). */
+static void param_set(fw_endpoint *ep, mavlink_status_t *tx, int from_gcs, const char id[16],
+                      float value)
 {
     int index = param_lookup(ep, id);
     if (index < 0) {
@@ -322,9 +332,11 @@ static void param_set(fw_endpoint *ep, const char id[16], float value)
         reject(ep, FW_REJ_PARAM_READ_ONLY, 1);
     else if (ep->steps) /* the controller is flying: its gains stay as they are */
         reject(ep, FW_REJ_PARAM_SET_IN_FLIGHT, 1);
+    else if (from_gcs && ep->has_peer) /* the simulator has read what it flies */
+        reject(ep, FW_REJ_PARAM_SET_IN_SESSION, 1);
     else if (fw_core_set_param(ep->cfg.core, ep->fcs->param_names[index], value) != 0)
         reject(ep, FW_REJ_PARAM_REFUSED, 1); /* a value the controller refuses: the old stays */
-    param_value(ep, index);
+    param_value(ep, tx, index);
 }
 
 /* ---- one message --------------------------------------------------------------------------- */
@@ -354,6 +366,12 @@ static void handle(fw_endpoint *ep, const mavlink_message_t *m)
     }
     if (m->msgid == MAVLINK_MSG_ID_HEARTBEAT) {
         if (!ep->has_peer) {
+            /* a ground station (QGroundControl, MAVSDK, MAVProxy) never captures the autopilot:
+             * mavhil.contract.may_be_simulator */
+            if (mavlink_msg_heartbeat_get_type(m) == MAV_TYPE_GCS) {
+                reject(ep, FW_REJ_GCS_HEARTBEAT, 1);
+                return;
+            }
             ep->has_peer = 1;
             ep->peer_sys = m->sysid;
             ep->peer_comp = m->compid;
@@ -433,7 +451,7 @@ static void handle(fw_endpoint *ep, const mavlink_message_t *m)
         if (mavlink_msg_param_request_list_get_target_system(m) != FW_SYSID)
             reject(ep, FW_REJ_FOREIGN_TARGET, 1);
         else
-            param_list(ep);
+            param_list(ep, &ep->tx_status);
         return;
     case MAVLINK_MSG_ID_PARAM_REQUEST_READ: {
         mavlink_param_request_read_t r;
@@ -441,7 +459,7 @@ static void handle(fw_endpoint *ep, const mavlink_message_t *m)
         if (r.target_system != FW_SYSID)
             reject(ep, FW_REJ_FOREIGN_TARGET, 1);
         else
-            param_read(ep, r.param_index, r.param_id);
+            param_read(ep, &ep->tx_status, r.param_index, r.param_id);
         return;
     }
     case MAVLINK_MSG_ID_PARAM_SET: {
@@ -450,7 +468,7 @@ static void handle(fw_endpoint *ep, const mavlink_message_t *m)
         if (s.target_system != FW_SYSID)
             reject(ep, FW_REJ_FOREIGN_TARGET, 1);
         else
-            param_set(ep, s.param_id, s.param_value);
+            param_set(ep, &ep->tx_status, 0, s.param_id, s.param_value);
         return;
     }
     default:
@@ -500,6 +518,168 @@ size_t fw_endpoint_receive(fw_endpoint *ep, const uint8_t *data, size_t n, const
     }
     if (ep->partial) /* the frame goes on in the next read */
         ep->pending += ticks_since(ep, ep->seg_start);
+    *out = ep->out;
+    return ep->out_len;
+}
+
+/* ---- the signing state across sessions (mavhil.signing.SigningStamps; the host keeps it) ---- */
+
+uint64_t fw_endpoint_signing_timestamp(const fw_endpoint *ep) { return ep->signing.timestamp; }
+
+int fw_endpoint_signing_stream(const fw_endpoint *ep, int i, uint8_t ids[3], uint64_t *stamp)
+{
+    uint8_t t8[8] = {0};
+    if (!ep->signing_on || i < 0 || i >= ep->streams.num_signing_streams)
+        return 0;
+    ids[0] = ep->streams.stream[i].link_id;
+    ids[1] = ep->streams.stream[i].sysid;
+    ids[2] = ep->streams.stream[i].compid;
+    memcpy(t8, ep->streams.stream[i].timestamp_bytes, 6); /* little-endian, as the library */
+    *stamp = 0;
+    for (int k = 5; k >= 0; k--)
+        *stamp = *stamp << 8 | t8[k];
+    return 1;
+}
+
+int fw_endpoint_signing_restore(fw_endpoint *ep, uint64_t own, int n, const uint8_t (*ids)[3],
+                                const uint64_t *stamps)
+{
+    if (!ep->signing_on)
+        return 0;
+    if (ep->signing.timestamp < own + 1)
+        ep->signing.timestamp = own + 1;
+    for (int j = 0; j < n; j++) {
+        int i = 0;
+        uint64_t held = 0;
+        for (; i < ep->streams.num_signing_streams; i++)
+            if (ep->streams.stream[i].link_id == ids[j][0] &&
+                ep->streams.stream[i].sysid == ids[j][1] && ep->streams.stream[i].compid == ids[j][2])
+                break;
+        if (i == ep->streams.num_signing_streams) {
+            if (i >= MAVLINK_MAX_SIGNING_STREAMS)
+                return -1;
+            ep->streams.num_signing_streams++;
+            ep->streams.stream[i].link_id = ids[j][0];
+            ep->streams.stream[i].sysid = ids[j][1];
+            ep->streams.stream[i].compid = ids[j][2];
+        } else {
+            uint8_t ignored[3];
+            fw_endpoint_signing_stream(ep, i, ignored, &held);
+        }
+        for (int k = 0; k < 6; k++)
+            ep->streams.stream[i].timestamp_bytes[k] =
+                (uint8_t)((stamps[j] > held ? stamps[j] : held) >> (8 * k));
+    }
+    return 0;
+}
+
+void fw_endpoint_stamps_key_id(const uint8_t key[32], char out[17])
+{
+    static const char hex[] = "0123456789abcdef";
+    static const char label[] = "mavhil signing stamps";
+    mavlink_sha256_ctx ctx;
+    uint8_t first6[6];
+    mavlink_sha256_init(&ctx);
+    mavlink_sha256_update(&ctx, label, sizeof label - 1);
+    mavlink_sha256_update(&ctx, key, 32);
+    /* the library gives the first 48 bits; the whole digest is then in its state, word by
+     * word (big-endian): the first 64 bits are words 0 and 1 */
+    mavlink_sha256_final_48(&ctx, first6);
+    for (int k = 0; k < 8; k++) {
+        uint8_t b = (uint8_t)(ctx.counter[k / 4] >> (24 - 8 * (k % 4)));
+        out[2 * k] = hex[b >> 4];
+        out[2 * k + 1] = hex[b & 15];
+    }
+    out[16] = 0;
+}
+
+/* ---- the ground station's channel (firmware_stub/gcs.py) ------------------------------------ */
+
+size_t fw_endpoint_gcs_heartbeat(fw_endpoint *ep, const uint8_t **out)
+{
+    mavlink_message_t msg;
+    int flying = ep->steps > 0;
+    ep->out_len = 0;
+    mavlink_msg_heartbeat_pack_status(FW_SYSID, FW_COMPID, &ep->gcs_tx_status, &msg,
+                                      MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_GENERIC,
+                                      MAV_MODE_FLAG_HIL_ENABLED |
+                                          (flying ? MAV_MODE_FLAG_SAFETY_ARMED : 0),
+                                      0, flying ? MAV_STATE_ACTIVE : MAV_STATE_STANDBY);
+    emit(ep, &msg);
+    *out = ep->out;
+    return ep->out_len;
+}
+
+static int for_us(uint8_t target_system) { return target_system == 0 || target_system == FW_SYSID; }
+
+static void gcs_handle(fw_endpoint *ep, const mavlink_message_t *m)
+{
+    mavlink_status_t *tx = &ep->gcs_tx_status;
+    if (m->magic == MAVLINK_STX_MAVLINK1)
+        return;
+    switch (m->msgid) {
+    case MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
+        if (for_us(mavlink_msg_param_request_list_get_target_system(m)))
+            param_list(ep, tx);
+        return;
+    case MAVLINK_MSG_ID_PARAM_REQUEST_READ: {
+        mavlink_param_request_read_t r;
+        mavlink_msg_param_request_read_decode(m, &r);
+        if (for_us(r.target_system))
+            param_read(ep, tx, r.param_index, r.param_id);
+        return;
+    }
+    case MAVLINK_MSG_ID_PARAM_SET: {
+        mavlink_param_set_t s;
+        mavlink_msg_param_set_decode(m, &s);
+        if (for_us(s.target_system))
+            param_set(ep, tx, 1, s.param_id, s.param_value);
+        return;
+    }
+    case MAVLINK_MSG_ID_COMMAND_LONG:
+    case MAVLINK_MSG_ID_COMMAND_INT: {
+        uint16_t command;
+        uint8_t target;
+        mavlink_message_t ack;
+        if (m->msgid == MAVLINK_MSG_ID_COMMAND_LONG) {
+            command = mavlink_msg_command_long_get_command(m);
+            target = mavlink_msg_command_long_get_target_system(m);
+        } else {
+            command = mavlink_msg_command_int_get_command(m);
+            target = mavlink_msg_command_int_get_target_system(m);
+        }
+        if (!for_us(target))
+            return;
+        mavlink_msg_command_ack_pack_status(FW_SYSID, FW_COMPID, tx, &ack, command,
+                                            MAV_RESULT_UNSUPPORTED, 0, 0, m->sysid, m->compid);
+        emit(ep, &ack);
+        return;
+    }
+    default:
+        return;
+    }
+}
+
+size_t fw_endpoint_gcs_receive(fw_endpoint *ep, const uint8_t *data, size_t n,
+                               const uint8_t **out)
+{
+    ep->out_len = 0;
+    for (size_t i = 0; i < n; i++)
+        if (mavlink_frame_char_buffer(&ep->gcs_rx_buf, &ep->gcs_rx_status, data[i],
+                                      &ep->gcs_rx_msg, NULL) == MAVLINK_FRAMING_OK)
+            gcs_handle(ep, &ep->gcs_rx_msg);
+    *out = ep->out;
+    return ep->out_len;
+}
+
+size_t fw_endpoint_locked_notice(fw_endpoint *ep, const uint8_t **out)
+{
+    static const char text[50] = FW_LOCKED_TEXT; /* char[50], NUL-padded */
+    mavlink_message_t msg;
+    ep->out_len = 0;
+    mavlink_msg_statustext_pack_status(FW_SYSID, FW_COMPID, &ep->tx_status, &msg,
+                                       MAV_SEVERITY_WARNING, text, 0, 0);
+    emit(ep, &msg);
     *out = ep->out;
     return ep->out_len;
 }

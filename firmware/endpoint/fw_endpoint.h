@@ -1,8 +1,9 @@
 /* The autopilot's MAVLink endpoint in C: bytes in, bytes out, transport-free.
  *
  * It behaves as firmware_stub/endpoint.py (docs/link.md): the first HEARTBEAT's sender becomes
- * the peer; SET_GPS_GLOBAL_ORIGIN, HIL_GPS, HIL_STATE_QUATERNION and SET_POSITION_TARGET_LOCAL_NED
- * feed the estimator; HIL_SENSOR runs the controller and is answered by DEBUG_FLOAT_ARRAY (the
+ * the peer, unless it is a ground station's (MAV_TYPE_GCS: refused as gcs_heartbeat);
+ * SET_GPS_GLOBAL_ORIGIN, HIL_GPS, HIL_STATE_QUATERNION and SET_POSITION_TARGET_LOCAL_NED feed
+ * the estimator; HIL_SENSOR runs the controller and is answered by DEBUG_FLOAT_ARRAY (the
  * internals, 58 per array, NaN padding) and HIL_ACTUATOR_CONTROLS with the echoed time_usec. A
  * HIL_SENSOR of the step already answered is answered again from the cache (packed afresh when
  * signing), an older one is dropped as stale. The parameter protocol of docs/link.md
@@ -25,9 +26,10 @@
 /* Why a frame or message was refused; the names are firmware_stub's counters. */
 enum fw_reject {
     FW_REJ_BAD_FRAMES, FW_REJ_BAD_SIGNATURE, FW_REJ_FOREIGN_ID, FW_REJ_FOREIGN_TARGET,
-    FW_REJ_GARBAGE_BYTES, FW_REJ_MAVLINK1, FW_REJ_PARAM_READ_ONLY, FW_REJ_PARAM_REFUSED,
-    FW_REJ_PARAM_SET_IN_FLIGHT, FW_REJ_REPLAYED, FW_REJ_UNKNOWN_MESSAGE, FW_REJ_UNKNOWN_PARAM,
-    FW_REJ_UNSIGNED, FW_REJ_COUNT
+    FW_REJ_GARBAGE_BYTES, FW_REJ_GCS_HEARTBEAT, FW_REJ_MAVLINK1, FW_REJ_PARAM_READ_ONLY,
+    FW_REJ_PARAM_REFUSED, FW_REJ_PARAM_SET_IN_FLIGHT, FW_REJ_PARAM_SET_IN_SESSION,
+    FW_REJ_REPLAYED, FW_REJ_UNKNOWN_MESSAGE, FW_REJ_UNKNOWN_PARAM, FW_REJ_UNSIGNED,
+    FW_REJ_COUNT
 };
 extern const char *const fw_reject_names[FW_REJ_COUNT];   /* sorted by name */
 
@@ -58,6 +60,30 @@ void fw_endpoint_init(fw_endpoint *ep, const fw_endpoint_config *cfg);
 /* Consume bytes from the link; returns the number of bytes to send back, left in *out. */
 size_t fw_endpoint_receive(fw_endpoint *ep, const uint8_t *data, size_t n, const uint8_t **out);
 size_t fw_endpoint_heartbeat(fw_endpoint *ep, const uint8_t **out);
+/* The ground station's channel (pil-fw --gcs; firmware_stub/gcs.py): a parser and sequence
+ * numbers of its own, unsigned, beside the simulator's. Its HEARTBEAT (armed while flying), and
+ * the answer to what a ground station sent: the parameter protocol (PARAM_SET taken only before
+ * a simulator has shaken hands, else refused as param_set_in_session or param_set_in_flight,
+ * answered with the value in force) and COMMAND_ACK unsupported to a command. Nothing received
+ * here reaches the simulator's channel. Each call's answer is valid until the next call. */
+size_t fw_endpoint_gcs_heartbeat(fw_endpoint *ep, const uint8_t **out);
+size_t fw_endpoint_gcs_receive(fw_endpoint *ep, const uint8_t *data, size_t n,
+                               const uint8_t **out);
+/* The STATUSTEXT (WARNING, mavhil.contract.LOCKED_TEXT) telling a simulator this autopilot does
+ * not hear that it is locked to another one, on the simulator's channel (signed when signing). */
+size_t fw_endpoint_locked_notice(fw_endpoint *ep, const uint8_t **out);
+/* The signing state to persist across sessions (mavhil.signing.SigningStamps, kept by the host
+ * beside the key file): the last timestamp this side signed with, and stream i's (link id,
+ * system, component) and last timestamp accepted (0: no stream i). restore starts the signing
+ * after own and refuses in each given stream what is not newer than its stamp; -1 if the
+ * streams do not fit. */
+uint64_t fw_endpoint_signing_timestamp(const fw_endpoint *ep);
+int fw_endpoint_signing_stream(const fw_endpoint *ep, int i, uint8_t ids[3], uint64_t *stamp);
+int fw_endpoint_signing_restore(fw_endpoint *ep, uint64_t own, int n, const uint8_t (*ids)[3],
+                                const uint64_t *stamps);
+/* The stamps file's "key": the first 16 hex digits of SHA-256("mavhil signing stamps" + key),
+ * naming the key without revealing it. */
+void fw_endpoint_stamps_key_id(const uint8_t key[32], char out[17]);
 /* The line has been quiet a while: a frame still half-read is garbage, drop it. */
 void fw_endpoint_line_quiet(fw_endpoint *ep);
 int fw_endpoint_partial(const fw_endpoint *ep);    /* a frame is half-read */
