@@ -227,3 +227,59 @@ def pymavlink_tool(name: str) -> str:
     from pathlib import Path
 
     return str(Path(sysconfig.get_path("scripts")) / name)
+
+
+FIRMWARES = ("python", "c")  # pil-fw as firmware_stub, and pil-fw in C for the host
+
+
+def pil_fw_program(firmware: str) -> list[str]:
+    """The command that starts pil-fw (its flags follow): firmware_stub's, or the C one built
+    (or found in the build cache). Without the C toolchain the test is skipped with the reason,
+    failed under CI=true (where the toolchain is part of the job), as in test_firmware_link."""
+    import sys
+
+    import pytest
+
+    if firmware == "python":
+        return [sys.executable, "-m", "firmware_stub.main"]
+    from firmware.build import BuildError, ToolchainMissing
+    from firmware.build_platform import host_executable
+
+    try:
+        return [str(host_executable())]
+    except ToolchainMissing as exc:
+        if os.environ.get("CI") == "true":
+            pytest.fail(f"C firmware toolchain missing: {exc}")
+        pytest.skip(f"C firmware toolchain missing: {exc}")
+    except BuildError as exc:
+        pytest.fail(f"pil-fw in C does not build: {exc}")
+
+
+class PilFw:
+    """pil-fw (``firmware``: python or c) in a process of its own, on a free UDP port, with the
+    given options; ``stop`` ends it and gives its stderr."""
+
+    def __init__(self, tmp_path, *options: str, firmware: str = "python") -> None:
+        import subprocess
+
+        self.proc = subprocess.Popen(
+            [*pil_fw_program(firmware), "--port", "0", "--idle-timeout", "20",
+             "--airframe", airframe_file(tmp_path), *options],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        banner = self.proc.stdout.readline().strip()  # "pil-fw: listening on udp HOST:PORT"
+        if not banner.startswith("pil-fw: listening on udp "):
+            self.proc.kill()
+            raise AssertionError(banner + self.proc.communicate(timeout=10)[1])
+        self.address = banner.rsplit(" ", 1)[-1]
+        self.port = int(self.address.rsplit(":", 1)[1])
+
+    def stop(self) -> str:
+        self.proc.terminate()
+        _, err = self.proc.communicate(timeout=20)
+        return err
+
+    def sources(self, err: str) -> list[dict]:
+        import json
+
+        line = next(x for x in err.splitlines() if x.startswith("pil-fw: refused sources "))
+        return json.loads(line.split(" ", 3)[3])

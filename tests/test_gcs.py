@@ -8,15 +8,23 @@ from __future__ import annotations
 
 import json
 import os
+import select
+import socket
 import struct
 import subprocess
-import sys
 import threading
 import time
 
 import numpy as np
 import pytest
-from fake_autopilot import endpoint, free_udp_port
+from fake_autopilot import (
+    FIRMWARES,
+    PilFw,
+    airframe_file,
+    endpoint,
+    free_udp_port,
+    pil_fw_program,
+)
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
@@ -25,6 +33,7 @@ from pymavlink.mavextra import gps_offset  # noqa: E402
 from firmware_stub.gcs import GcsChannel  # noqa: E402
 from pil_bench.bench import COLUMNS_TIMING, RunOptions, run  # noqa: E402
 from pil_bench.gcs import GcsOutput  # noqa: E402
+from pil_bench.hil import HostEncoder  # noqa: E402
 from pil_bench.recorder import read_steps  # noqa: E402
 from pil_bench.scenario import load_scenario  # noqa: E402
 from pil_bench.sensors import HOME  # noqa: E402
@@ -229,47 +238,170 @@ def test_pil_fw_gcs_channel_takes_param_set_only_before_a_simulator_shakes_hands
     assert ep.rejected == {"param_set_in_session": 1}
 
 
-def test_pil_fw_gcs_port_sets_a_gain_before_the_flight_and_run_json_records_it(tmp_path):
+class GcsClient:
+    """A ground station on mavutil where pil-fw's --gcs udpout: sends."""
+
+    def __init__(self) -> None:
+        self.port = free_udp_port()
+        self.conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{self.port}", dialect="common",
+                                               source_system=255, source_component=190)
+        self.url = f"udpout:127.0.0.1:{self.port}"
+
+    def wait(self, mtype: str, timeout: float = 10.0):
+        m = self.conn.recv_match(type=mtype, blocking=True, timeout=timeout)
+        assert m is not None, f"no {mtype} from pil-fw's ground-station port"
+        return m
+
+    def param_list(self) -> tuple[str, list]:
+        """PARAM_REQUEST_LIST: the identity STATUSTEXT and the PARAM_VALUEs, in order."""
+        self.conn.mav.param_request_list_send(1, 1)
+        text = self.wait("STATUSTEXT").text
+        values = [self.wait("PARAM_VALUE")]
+        while len(values) < values[0].param_count:
+            values.append(self.wait("PARAM_VALUE"))
+        return text, values
+
+    def set(self, name: str, value: float):
+        self.conn.mav.param_set_send(1, 1, name.encode(), value,
+                                     mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+        return self.wait("PARAM_VALUE")
+
+    def close(self) -> None:
+        self.conn.close()
+
+
+def _expected_params(controller="fcs1", param_set=None) -> list:
+    """What firmware_stub's endpoint reports for scenario 2's airframe at 25 Hz (mavhil.params),
+    as float32: (index, name, value)."""
+    from mavhil.params import param_list
+
+    ep = endpoint(controller=controller, param_set=param_set)
+    table = param_list(ep.fcs.params, ep.fcs_id, 25.0)
+    return [(i, k, _f32(v)) for i, (k, v) in enumerate(table)]
+
+
+@pytest.mark.parametrize("firmware", FIRMWARES)
+def test_pil_fw_gcs_port_serves_the_parameters_and_takes_param_set_only_before_a_handshake(
+        tmp_path, firmware):
+    """pil-fw's --gcs port, driven by mavutil as a ground station: HEARTBEAT (standby, disarmed),
+    the parameter list of firmware_stub's endpoint in its order, a read by name and by index, a
+    PARAM_SET taken before a simulator shakes hands and refused after (answered with the value in
+    force); a HEARTBEAT sent to the ground-station port never reaches the simulator's channel."""
+    gcs = GcsClient()
+    fw = PilFw(tmp_path, "--gcs", gcs.url, firmware=firmware)
+    sim = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sim.bind(("127.0.0.1", 0))
+    try:
+        hb = gcs.wait("HEARTBEAT")
+        assert (hb.type, hb.system_status) == (mavutil.mavlink.MAV_TYPE_QUADROTOR,
+                                               mavutil.mavlink.MAV_STATE_STANDBY)
+        assert not hb.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+        impl = {"python": "python", "c": "c-host"}[firmware]
+        text, values = gcs.param_list()
+        want = _expected_params()
+        assert text == f"pil-fw fcs1 {endpoint().fcs.param_set} {impl}"
+        assert [(m.param_index, m.param_id, m.param_value) for m in values] == want
+        assert {m.param_count for m in values} == {len(want)}
+        gcs.conn.mav.param_request_read_send(1, 1, b"FW_RATE_HZ", -1)  # by name
+        m = gcs.wait("PARAM_VALUE")
+        assert (m.param_index, m.param_id, m.param_value) == want[-1]
+        gcs.conn.mav.param_request_read_send(1, 1, b"", 3)  # by index
+        m = gcs.wait("PARAM_VALUE")
+        assert (m.param_index, m.param_id, m.param_value) == want[3]
+        gcs.conn.mav.param_request_read_send(1, 1, b"NO_SUCH_PARAM", -1)  # counted, unanswered
+        gcs.conn.mav.command_long_send(1, 1, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0,
+                                       1, 0, 0, 0, 0, 0, 0)
+        ack = gcs.wait("COMMAND_ACK")
+        assert ack.result == mavutil.mavlink.MAV_RESULT_UNSUPPORTED
+        name = want[0][1]
+        m = gcs.set(name, 1.25)  # before any simulator: taken
+        assert (m.param_id, m.param_value) == (name, 1.25)
+        # a heartbeat a simulator would send, but on the ground station's port: not a handshake
+        gcs.conn.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GENERIC,
+                                    mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        gcs.wait("HEARTBEAT")  # a turn of pil-fw's loop later
+        sim.sendto(HostEncoder().heartbeat(), ("127.0.0.1", fw.port))  # the simulator's
+        reader = mavutil.mavlink.MAVLink(None)
+        assert select.select([sim], [], [], 10)[0]
+        answer = reader.parse_buffer(sim.recvfrom(65535)[0])
+        assert [a.get_type() for a in answer] == ["HEARTBEAT"]  # the simulator shook hands
+        m = gcs.set(name, 2.5)  # the session's gains now: refused, the value in force
+        assert (m.param_id, m.param_value) == (name, 1.25)
+        _, values = gcs.param_list()
+        assert [(m.param_id, m.param_value) for m in values] == [
+            (k, 1.25 if k == name else v) for _, k, v in want]
+    finally:
+        err = fw.stop()
+        gcs.close()
+        sim.close()
+    summary = err.strip().splitlines()[-1]
+    assert summary.endswith("rejected: param_set_in_session 1, unknown_param 1"), summary
+
+
+def test_pil_fw_in_c_reports_every_set_as_the_python_one(tmp_path):
+    """For every controller and parameter set of the C core, pil-fw in C's --gcs port reports
+    the parameters of firmware_stub's endpoint: names, values (float32), order and count."""
+    from c_core import load
+
+    from firmware_stub.fcs import lookup
+
+    ffi, lib = load()
+    for controller in [ffi.string(lib.fw_fcs_at(i).name).decode()
+                       for i in range(lib.fw_fcs_count())]:
+        for param_set in lookup(controller).parameter_sets:
+            gcs = GcsClient()
+            fw = PilFw(tmp_path, "--gcs", gcs.url, "--controller", controller, "--param-set",
+                       param_set, firmware="c")
+            try:
+                gcs.wait("HEARTBEAT")  # pil-fw's first datagram: now the GCS knows where it is
+                text, values = gcs.param_list()
+            finally:
+                fw.stop()
+                gcs.close()
+            assert text == f"pil-fw {controller} {param_set} c-host"
+            assert [(m.param_index, m.param_id, m.param_value) for m in values] \
+                == _expected_params(controller, param_set), (controller, param_set)
+
+
+@pytest.mark.parametrize("url", ["tcp:127.0.0.1:5760", "udpout:127.0.0.1", "/dev/ttyUSB0",
+                                 "udpin:127.0.0.1:99999"])
+def test_pil_fw_in_c_refuses_a_gcs_url_it_cannot_open_in_one_line(tmp_path, url):
+    out = subprocess.run([*pil_fw_program("c"), "--port", "0", "--airframe",
+                          airframe_file(tmp_path), "--gcs", url], capture_output=True, text=True,
+                         timeout=20)
+    assert out.returncode == 2 and out.stdout == ""
+    assert out.stderr == (f"pil-fw: --gcs: pil-fw in C takes udpout:HOST:PORT, udpin:HOST:PORT "
+                          f"or udp:HOST:PORT, got '{url}'\n")
+
+
+@pytest.mark.parametrize("firmware", FIRMWARES)
+def test_pil_fw_gcs_port_sets_a_gain_before_the_flight_and_run_json_records_it(tmp_path,
+                                                                               firmware):
     """pil-fw started by hand with --gcs, a gain set from a ground station before the bench
     comes, then flown by pil-run --external: run.json records the gain flown."""
-    from pil_bench.bench import firmware_airframe
-
-    airframe = tmp_path / "fw.toml"
-    airframe.write_text("[airframe]\n" + "".join(
-        f"{k} = {v!r}\n" for k, v in firmware_airframe(SC.vehicle).items()))
-    gport = free_udp_port()
-    gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gport}", dialect="common",
-                                     source_system=255, source_component=190)
-    fw = subprocess.Popen([sys.executable, "-m", "firmware_stub.main", "--port", "0",
-                           "--airframe", str(airframe), "--gcs", f"udpout:127.0.0.1:{gport}",
-                           "--idle-timeout", "5"], stdout=subprocess.PIPE,
-                          stderr=subprocess.PIPE, text=True)
+    gcs = GcsClient()
+    fw = PilFw(tmp_path, "--gcs", gcs.url, firmware=firmware)
     try:
-        address = fw.stdout.readline().split()[-1]
-        hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=10)
-        assert hb is not None and hb.type == mavutil.mavlink.MAV_TYPE_QUADROTOR
-        gcs.mav.param_set_send(1, 1, b"MPC_XY_P", 1.125, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
-        answer = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=5)
+        hb = gcs.wait("HEARTBEAT")
+        assert hb.type == mavutil.mavlink.MAV_TYPE_QUADROTOR
+        answer = gcs.set("MPC_XY_P", 1.125)
         assert (answer.param_id, answer.param_value) == ("MPC_XY_P", 1.125)
         # the ground station speaks to the simulator port too: it is not taken for the simulator
-        host, port = address.rsplit(":", 1)
-        other = mavutil.mavlink_connection(f"udpout:{host}:{port}", dialect="common",
+        other = mavutil.mavlink_connection(f"udpout:{fw.address}", dialect="common",
                                            source_system=255, source_component=190)
         other.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS,
                                  mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
         time.sleep(0.3)
-        r = run(SC, RunOptions(link="udp", external=True, peer=address, duration=2.0,
+        r = run(SC, RunOptions(link="udp", external=True, peer=fw.address, duration=2.0,
                                out=tmp_path))
         assert r.status == "completed", r.reason
         flown = json.loads((r.run_dir / "run.json").read_text())["controller"]["reported"]
         assert flown["params"]["MPC_XY_P"] == 1.125
-        gcs.mav.param_set_send(1, 1, b"MPC_XY_P", 3.0, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
-        again = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=5)
+        again = gcs.set("MPC_XY_P", 3.0)
         assert again.param_value == 1.125  # after its flight: refused, the value in force
         other.close()
     finally:
-        fw.terminate()
-        _, err = fw.communicate(timeout=10)
+        err = fw.stop()
         gcs.close()
     assert "gcs_heartbeat 1" in err and "param_set_in_flight 1" in err
 
