@@ -4,7 +4,6 @@ simulator it does not hear is told it is locked, and the bench's error says so; 
 name (resolved once); every refused source is recorded with its address, ids, count and first
 time, on both sides."""
 
-import json
 import select
 import socket
 import subprocess
@@ -12,7 +11,7 @@ import sys
 from datetime import datetime
 
 import pytest
-from fake_autopilot import FakeAutopilot, airframe_file, free_udp_port
+from fake_autopilot import FIRMWARES, FakeAutopilot, PilFw, free_udp_port
 
 from mavhil import mavlink
 from mavhil.contract import HOST_SYSID, LOCKED_TEXT
@@ -22,29 +21,6 @@ from pil_bench.hil import HostEncoder
 from pil_bench.scenario import load_scenario
 
 SC = load_scenario("scenario2")
-
-
-class PilFw:
-    """pil-fw in a process of its own, on a free UDP port, with the given options."""
-
-    def __init__(self, tmp_path, *options: str) -> None:
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "firmware_stub.main", "--port", "0", "--idle-timeout", "20",
-             "--airframe", airframe_file(tmp_path), *options],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        banner = self.proc.stdout.readline().strip()  # "pil-fw: listening on udp HOST:PORT"
-        assert banner.startswith("pil-fw: listening on udp "), banner + self.proc.stderr.read()
-        self.address = banner.rsplit(" ", 1)[-1]
-        self.port = int(self.address.rsplit(":", 1)[1])
-
-    def stop(self) -> str:
-        self.proc.terminate()
-        _, err = self.proc.communicate(timeout=20)
-        return err
-
-    def sources(self, err: str) -> list[dict]:
-        line = next(x for x in err.splitlines() if x.startswith("pil-fw: refused sources "))
-        return json.loads(line.split(" ", 3)[3])
 
 
 def _say_hello(sock, port) -> list:
@@ -65,9 +41,12 @@ def stranger():
     s.close()
 
 
-def test_a_pinned_pil_fw_hears_only_its_simulator_and_records_the_stranger(tmp_path, stranger):
+@pytest.mark.parametrize("firmware", FIRMWARES)
+def test_a_pinned_pil_fw_hears_only_its_simulator_and_records_the_stranger(tmp_path, stranger,
+                                                                          firmware):
     port = free_udp_port()
-    fw = PilFw(tmp_path, "--peer", f"localhost:{port}")  # a name: resolved once, by pil-fw
+    fw = PilFw(tmp_path, "--peer", f"localhost:{port}", firmware=firmware)  # a name: resolved
+    # once, by pil-fw
     try:
         answer = _say_hello(stranger, fw.port)  # the stranger says HEARTBEAT first
         assert [m.get_type() for m in answer] == ["STATUSTEXT"]
@@ -83,9 +62,10 @@ def test_a_pinned_pil_fw_hears_only_its_simulator_and_records_the_stranger(tmp_p
     datetime.fromisoformat(row["first"])
 
 
+@pytest.mark.parametrize("firmware", FIRMWARES)
 def test_the_bench_is_told_when_the_autopilot_is_locked_to_another_simulator(tmp_path,
-                                                                             stranger):
-    fw = PilFw(tmp_path)  # not pinned: the first HEARTBEAT owns it
+                                                                             stranger, firmware):
+    fw = PilFw(tmp_path, firmware=firmware)  # not pinned: the first HEARTBEAT owns it
     try:
         answer = _say_hello(stranger, fw.port)
         assert [m.get_type() for m in answer] == ["HEARTBEAT"]  # the stranger shook hands
@@ -105,6 +85,22 @@ def test_a_peer_given_by_name_is_heard(tmp_path):
                                duration=2.0, out=tmp_path))
     assert r.status == "completed", r.reason
     assert r.timing["rejected"] == {} and r.timing["refused_sources"] == []
+
+
+@pytest.mark.parametrize("firmware", FIRMWARES)
+@pytest.mark.parametrize(("peer", "why"), [
+    ("no-such-host.invalid:14560", "--peer cannot resolve 'no-such-host.invalid' to an IPv4 "
+                                   "address"),
+    ("localhost", "--peer must be HOST:PORT, got 'localhost'"),
+    ("127.0.0.1:0", "--peer must be HOST:PORT, got '127.0.0.1:0'")])
+def test_pil_fw_refuses_a_peer_it_cannot_pin_in_one_line(tmp_path, firmware, peer, why):
+    from fake_autopilot import airframe_file, pil_fw_program
+
+    out = subprocess.run([*pil_fw_program(firmware), "--port", "0", "--airframe",
+                          airframe_file(tmp_path), "--peer", peer], capture_output=True,
+                         text=True, timeout=30)
+    assert out.returncode == 2 and out.stdout == ""
+    assert out.stderr.startswith(f"pil-fw: {why}") and len(out.stderr.splitlines()) == 1
 
 
 def test_an_unknown_peer_name_is_refused_in_one_line(tmp_path):

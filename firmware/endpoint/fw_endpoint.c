@@ -593,6 +593,20 @@ void fw_endpoint_stamps_key_id(const uint8_t key[32], char out[17])
     out[16] = 0;
 }
 
+int fw_frame_ids(const uint8_t *data, size_t n, uint8_t *sysid, uint8_t *compid)
+{
+    static mavlink_status_t status;
+    static mavlink_message_t buf, msg;
+    memset(&status, 0, sizeof status); /* no signing: a signed frame is read without the key */
+    for (size_t i = 0; i < n; i++)
+        if (mavlink_frame_char_buffer(&buf, &status, data[i], &msg, NULL) == MAVLINK_FRAMING_OK) {
+            *sysid = msg.sysid;
+            *compid = msg.compid;
+            return 1;
+        }
+    return 0;
+}
+
 /* ---- the ground station's channel (firmware_stub/gcs.py) ------------------------------------ */
 
 size_t fw_endpoint_gcs_heartbeat(fw_endpoint *ep, const uint8_t **out)

@@ -84,6 +84,9 @@ int fw_endpoint_signing_restore(fw_endpoint *ep, uint64_t own, int n, const uint
 /* The stamps file's "key": the first 16 hex digits of SHA-256("mavhil signing stamps" + key),
  * naming the key without revealing it. */
 void fw_endpoint_stamps_key_id(const uint8_t key[32], char out[17]);
+/* The (system, component) ids the first whole MAVLink frame in data claims (not checked: the
+ * sender may lie), for the record of refused sources; 0 when no frame can be read. */
+int fw_frame_ids(const uint8_t *data, size_t n, uint8_t *sysid, uint8_t *compid);
 /* The line has been quiet a while: a frame still half-read is garbage, drop it. */
 void fw_endpoint_line_quiet(fw_endpoint *ep);
 int fw_endpoint_partial(const fw_endpoint *ep);    /* a frame is half-read */

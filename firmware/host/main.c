@@ -81,8 +81,22 @@ static int wait_readable(int fd, double timeout)
     return select(fd + 1, &set, NULL, NULL, &tv) > 0;
 }
 
+/* Who was refused for where it came from (mavhil.sources.RefusedSources, foreign_address): the
+ * address, the ids its first datagram claimed, how many, when the first came. */
+#define MAX_SOURCES 64
+typedef struct {
+    struct sockaddr_in addr;
+    int has_ids;
+    uint8_t sysid, compid;
+    unsigned long count;
+    struct timespec first;
+} source_t;
+
 typedef struct {
     int fd, udp, locked, has_sender, has_refused;
+    source_t sources[MAX_SOURCES];
+    int n_sources;
+    unsigned long others;
     struct sockaddr_in peer, sender;
     struct sockaddr_in refused; /* the last sender refused since the loop last told one */
     unsigned long foreign;
@@ -224,6 +238,19 @@ static ssize_t port_recv(port_t *p, uint8_t *buf, size_t cap, double timeout)
             return n;
         }
         if (!same_address(&from, &p->peer)) {
+            int i = 0;
+            while (i < p->n_sources && !same_address(&from, &p->sources[i].addr))
+                i++;
+            if (i == p->n_sources && i < MAX_SOURCES) {
+                source_t *s = &p->sources[p->n_sources++];
+                s->addr = from;
+                s->has_ids = fw_frame_ids(buf + total, (size_t)n, &s->sysid, &s->compid);
+                clock_gettime(CLOCK_REALTIME, &s->first);
+            }
+            if (i < MAX_SOURCES)
+                p->sources[i].count++;
+            else
+                p->others++;
             p->foreign++;
             p->refused = from;
             p->has_refused = 1;
@@ -557,6 +584,38 @@ static uint64_t signing_now(void)
     return ((uint64_t)ts.tv_sec - FW_EPOCH_2015) * 100000ull + (uint64_t)ts.tv_nsec / 10000ull;
 }
 
+/* "pil-fw: refused sources " and the JSON list firmware_stub/main.py writes: most refused first. */
+static void print_sources(const port_t *p)
+{
+    int order[MAX_SOURCES];
+    for (int i = 0; i < p->n_sources; i++) { /* stable, by count descending */
+        int j = i;
+        for (; j > 0 && p->sources[order[j - 1]].count < p->sources[i].count; j--)
+            order[j] = order[j - 1];
+        order[j] = i;
+    }
+    fprintf(stderr, "pil-fw: refused sources [");
+    for (int k = 0; k < p->n_sources; k++) {
+        const source_t *s = &p->sources[order[k]];
+        char when[32], ids[48];
+        struct tm tm;
+        gmtime_r(&s->first.tv_sec, &tm);
+        strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%S", &tm);
+        if (s->has_ids)
+            snprintf(ids, sizeof ids, "\"sysid\": %u, \"compid\": %u", s->sysid, s->compid);
+        else
+            snprintf(ids, sizeof ids, "\"sysid\": null, \"compid\": null");
+        fprintf(stderr, "%s{\"source\": \"%s:%u\", %s, \"reason\": \"foreign_address\", "
+                "\"count\": %lu, \"first\": \"%s.%03ld+00:00\"}", k ? ", " : "",
+                inet_ntoa(s->addr.sin_addr), ntohs(s->addr.sin_port), ids, s->count, when,
+                s->first.tv_nsec / 1000000L);
+    }
+    if (p->others)
+        fprintf(stderr, "%s{\"source\": \"others\", \"count\": %lu}", p->n_sources ? ", " : "",
+                p->others);
+    fprintf(stderr, "]\n");
+}
+
 /* How the run ended, for firmware.log (firmware_stub/main.py's finally: the stamps saved, the
  * summary written, the ports closed); returns the exit status. */
 static int finish(int status, fw_endpoint *ep, port_t *p, stamps_t *st, gcs_port_t *gcs,
@@ -565,6 +624,7 @@ static int finish(int status, fw_endpoint *ep, port_t *p, stamps_t *st, gcs_port
     char line[512];
     if (st && stamps_save(st, ep) != 0)
         fprintf(stderr, "pil-fw: %s\n", st->error);
+    print_sources(p);
     fw_endpoint_summary(ep, (uint32_t)p->foreign, line, sizeof line);
     fprintf(stderr, "%s\n", line);
     fflush(stderr);
