@@ -8,10 +8,12 @@ the bench draws per run (an answer to a step this session never sent is refused 
 ``replayed_session``, with or without signing)."""
 
 import json
+import select
 import shutil
+import socket
 
 import pytest
-from fake_autopilot import Relay, autopilot_frames
+from fake_autopilot import FIRMWARES, PilFw, Relay, autopilot_frames, pil_fw_program
 from pymavlink import mavutil
 
 from mavhil.contract import FW_SYSID, HOST_SYSID, TIME_BASE_MAX, TIME_BASE_MIN
@@ -31,12 +33,15 @@ def _key(folder):
     return path
 
 
-@pytest.fixture(scope="module")
-def recorded(tmp_path_factory):
-    """A genuine signed run (the loopback autopilot over UDP) and the key it flew with."""
+@pytest.fixture(scope="module", params=FIRMWARES)
+def recorded(tmp_path_factory, request):
+    """A genuine signed run (the loopback autopilot over UDP: pil-fw in Python, then in C) and
+    the key it flew with."""
+    pil_fw_program(request.param)  # skipped (failed under CI=true) without the C toolchain
     root = tmp_path_factory.mktemp("recorded")
     key = _key(root / "keys")
-    r = run(SC2, RunOptions(link="udp", duration=2.0, out=root / "runs", signing_key=key))
+    r = run(SC2, RunOptions(link="udp", duration=2.0, out=root / "runs", signing_key=key,
+                            firmware=request.param))
     assert r.status == "completed", r.reason
     return r, key
 
@@ -73,6 +78,51 @@ def test_a_recorded_signed_session_replayed_to_a_new_bench_is_refused_as_replaye
     assert info["status"] == "failed" and info["rows"] == 0 == len(read_steps(new.run_dir)["t"])
     refused = [s for s in info["timing"]["refused_sources"] if s["reason"] == "replayed"]
     assert refused and refused[0]["sysid"] == FW_SYSID and refused[0]["count"] > 0
+
+
+def _host_frames_raw(run_dir) -> list[bytes]:
+    """The bench's frames of a run, byte for byte (read without the key)."""
+    log = mavutil.mavlink_connection(str(run_dir / "mavlink.tlog"), dialect="common")
+    out = []
+    while (msg := log.recv_match()) is not None:
+        if msg.get_srcSystem() == HOST_SYSID and msg.get_type() != "BAD_DATA":
+            out.append(bytes(msg.get_msgbuf()))
+    return out
+
+
+@pytest.mark.parametrize("kept", [True, False])
+def test_the_bench_s_recorded_frames_replayed_to_an_autopilot_are_refused_as_replayed(
+        recorded, tmp_path, kept):
+    """The other direction: the bench's signed frames of the recorded run played to a new
+    pil-fw of the same firmware and key. With the timestamps it kept beside the key, every one
+    is refused as replayed and nothing is answered; the same key in a folder without them
+    (kept=False) accepts the recording, which is what the stamps are for."""
+    r, key = recorded
+    if not kept:
+        fresh = tmp_path / "fresh" / "link.key"
+        fresh.parent.mkdir()
+        shutil.copy(key, fresh)
+        key = fresh
+    frames = _host_frames_raw(r.run_dir)
+    firmware = json.loads((r.run_dir / "run.json").read_text())["firmware"]["impl"]
+    fw = PilFw(tmp_path, "--signing-key", str(key),
+               firmware={"python": "python", "c-host": "c"}[firmware])
+    relay = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    relay.bind(("127.0.0.1", 0))
+    answered = []
+    try:
+        for f in frames[:40]:  # the handshake, the parameters, the first steps
+            relay.sendto(f, ("127.0.0.1", fw.port))
+            if select.select([relay], [], [], 0.05)[0]:
+                answered.append(relay.recv(65535))
+    finally:
+        err = fw.stop()
+        relay.close()
+    summary = err.strip().splitlines()[-1]
+    if kept:
+        assert answered == [] and summary.endswith("rejected: replayed 40"), summary
+    else:
+        assert answered and "replayed" not in summary, summary
 
 
 @pytest.mark.parametrize("signed", [True, False])
