@@ -411,6 +411,62 @@ def test_c_refuses_what_pil_fw_refuses(host_exe, tmp_path, args):
     assert "Traceback" not in c.stderr
 
 
+def _external_c(host_exe, tmp, *argv):
+    """Scenario 2 flown by pil-run --external against pil-fw in C started with ``argv``."""
+    proc = subprocess.Popen([host_exe, "--port", "0", *argv], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        banner = proc.stdout.readline().strip()
+        assert banner.startswith("pil-fw: listening on udp "), banner + proc.stderr.read()
+        return _fly(tmp, link="udp", external=True, peer=banner.rsplit(" ", 1)[1])
+    finally:
+        proc.terminate()
+        proc.communicate(timeout=10)
+
+
+def test_c_takes_a_shipped_vehicle_or_a_vehicle_file_as_its_airframe(host_exe, tmp_path):
+    """--airframe as pil-fw takes it (mavhil.airframes.load): a shipped vehicle's name (and it by
+    default), or a vehicle file, read by the C from the shipped TOML itself: the flights equal
+    the one on the [airframe] file the bench writes (the same numbers, from the one source)."""
+    from mavhil.airframes import load
+
+    bench = _fly(tmp_path / "bench", firmware="c", link="udp")
+    for argv in (["--airframe", "paper-quad"], []):
+        r = _external_c(host_exe, tmp_path / "ext", *argv)
+        assert r.status == "completed", r.reason
+        assert _differ(bench, r) == [], argv
+    example = ROOT / "examples" / "vehicles" / "example-quad.toml"
+    table = tmp_path / "example-airframe.toml"
+    table.write_text("[airframe]\n" + "".join(f"{k} = {v!r}\n"
+                                              for k, v in load(str(example)).items()))
+    a, b = (_external_c(host_exe, tmp_path / "ext", "--airframe", str(f))
+            for f in (example, table))
+    assert a.status == b.status == "completed", (a.reason, b.reason)
+    assert _differ(a, b) == [] and _differ(a, bench) != []  # another vehicle, read as pil-fw
+
+
+@pytest.mark.parametrize("airframe", ["no-such-quad", "scenarios/scenario1.toml"])
+def test_c_refuses_an_airframe_with_pil_fw_s_words(host_exe, airframe):
+    argv = ["--port", "0", "--airframe", str(ROOT / airframe) if "/" in airframe else airframe]
+    py = subprocess.run([sys.executable, "-m", "firmware_stub.main", *argv],
+                        capture_output=True, text=True, timeout=30)
+    c = subprocess.run([host_exe, *argv], capture_output=True, text=True, timeout=30)
+    assert c.returncode == py.returncode == 2
+    assert c.stderr == py.stderr and len(c.stderr.splitlines()) == 1, (c.stderr, py.stderr)
+
+
+def test_c_help_names_the_shipped_vehicles_and_the_host_s_flags(host_exe):
+    from mavhil.airframes import DEFAULT, names
+
+    out = subprocess.run([host_exe, "--help"], capture_output=True, text=True, timeout=10)
+    assert out.returncode == 0
+    text = " ".join(out.stdout.split())
+    assert f"a vehicle shipped with the bench ({', '.join(names())})" in text
+    assert f"default {DEFAULT}" in text
+    for flag in ("--peer HOST:PORT", "--gcs URL", "--airframe NAME|FILE", "--signing-key FILE"):
+        assert flag in text
+
+
 def test_c_exits_when_the_simulator_falls_silent(host_exe, tmp_path):
     c = CFirmware(host_exe, tmp_path, "--idle-timeout", "0.3")
     c.exchange(HostEncoder().heartbeat())

@@ -1,5 +1,6 @@
 /* firmware_stub/main.py's argument parsing and start-up checks, with the same one-line errors. */
 #include "fw_app.h"
+#include "fw_contract.h"
 
 #include <ctype.h>
 #include <math.h>
@@ -7,14 +8,23 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* fw_airframe's fields, in its order; the vehicle file's table of each is mavhil.airframes'
+ * (FW_AIRFRAME_FIELDS and FW_AIRFRAME_TABLES of the generated fw_contract.h). */
 static const char *AIRFRAME_KEYS[] = {"mass", "arm", "jxx", "jyy", "jzz", "g", "ct", "cd",
                                       "omega_max"};
 #define N_AIRFRAME ((int)(sizeof AIRFRAME_KEYS / sizeof AIRFRAME_KEYS[0]))
+static const char *const SHIPPED[] = FW_VEHICLES;
+static const char *const FIELD_NAMES[] = FW_AIRFRAME_FIELDS;
+static const char *const FIELD_TABLES[] = FW_AIRFRAME_TABLES;
+#define N_FIELDS ((int)(sizeof FIELD_NAMES / sizeof FIELD_NAMES[0]))
 
-static int fail(char *err, int err_len, const char *text)
+/* The vehicle file's table that holds airframe key k, NULL if mavhil.airframes names none. */
+static const char *table_of(int k)
 {
-    snprintf(err, (size_t)err_len, "%s", text);
-    return FW_EXIT_CONFIG;
+    for (int i = 0; i < N_FIELDS; i++)
+        if (strcmp(FIELD_NAMES[i], AIRFRAME_KEYS[k]) == 0)
+            return FIELD_TABLES[i];
+    return NULL;
 }
 
 static int parse_float(const char *text, float *out)
@@ -52,14 +62,17 @@ static char *trim(char *s)
     return s;
 }
 
-/* The [airframe] table of a TOML file: key = number lines (firmware_stub/airframe.py). Other
- * tables are skipped; a line of [airframe] that is not key = value is refused. */
+/* The airframe of a TOML file (mavhil.airframes.load): its [airframe] table (firmware_stub/
+ * airframe.py's fields), else a vehicle file's tables that hold them (mavhil.airframes.FIELDS).
+ * key = number lines only; other tables are skipped; a line of [airframe] that is not
+ * key = value is refused. */
 static int airframe_from_toml(char *text, const char *path, fw_airframe *af, char *err,
                               int err_len)
 {
-    float vals[N_AIRFRAME];
-    int seen[N_AIRFRAME] = {0}, in_table = 0, line_no = 0;
-    char *line = text;
+    float af_vals[N_AIRFRAME], veh_vals[N_AIRFRAME], *vals = af_vals;
+    int af_seen[N_AIRFRAME] = {0}, veh_seen[N_AIRFRAME] = {0}, line_no = 0;
+    int has_af = 0, tables_seen[N_FIELDS] = {0};
+    char table[64] = "", *line = text;
     while (line && *line) {
         char *next = strchr(line, '\n'), *eq, *key, *value, *hash;
         if (next)
@@ -70,10 +83,18 @@ static int airframe_from_toml(char *text, const char *path, fw_airframe *af, cha
             *hash = 0;
         line = trim(line);
         if (*line == '[') {
-            in_table = strcmp(line, "[airframe]") == 0;
-        } else if (*line && in_table) {
+            char *end = strchr(line, ']'), name[64];
+            snprintf(name, sizeof name, "%.*s", end ? (int)(end - line - 1) : 0, line + 1);
+            snprintf(table, sizeof table, "%s", trim(name));
+            has_af |= strcmp(table, "airframe") == 0;
+            for (int i = 0; i < N_FIELDS; i++)
+                tables_seen[i] |= strcmp(table, FIELD_TABLES[i]) == 0;
+        } else if (*line) {
+            int in_af = strcmp(table, "airframe") == 0;
             eq = strchr(line, '=');
             if (!eq) {
+                if (!in_af)
+                    goto next_line;
                 snprintf(err, (size_t)err_len, "%s: line %d of [airframe] is not key = value",
                          path, line_no);
                 return FW_EXIT_CONFIG;
@@ -82,28 +103,70 @@ static int airframe_from_toml(char *text, const char *path, fw_airframe *af, cha
             key = trim(line);
             value = trim(eq + 1);
             for (int k = 0; k < N_AIRFRAME; k++) {
+                const char *holder = table_of(k);
+                float *dst;
                 if (strcmp(key, AIRFRAME_KEYS[k]) != 0)
                     continue;
-                if (parse_float(value, &vals[k]) || !isfinite(vals[k]) || vals[k] <= 0.0f) {
+                if (in_af)
+                    dst = &af_vals[k];
+                else if (holder && strcmp(table, holder) == 0)
+                    dst = &veh_vals[k];
+                else
+                    continue;
+                if (parse_float(value, dst) || !isfinite(*dst) || *dst <= 0.0f) {
                     snprintf(err, (size_t)err_len,
                              "airframe.%s must be a positive finite number, got '%s'", key, value);
                     return FW_EXIT_CONFIG;
                 }
-                seen[k] = 1;
+                (in_af ? af_seen : veh_seen)[k] = 1;
             }
         }
+    next_line:
         line = next;
     }
     {
-        char missing[128] = "";
+        char missing[160] = "";
+        int *seen = af_seen, all_tables = 1;
+        for (int i = 0; i < N_FIELDS; i++)
+            all_tables &= tables_seen[i];
+        if (!has_af && !all_tables) {
+            char names[96] = "";
+            for (int i = 0; i < N_FIELDS; i++) {
+                int first = 1;
+                for (int j = 0; j < i; j++)
+                    first &= strcmp(FIELD_TABLES[j], FIELD_TABLES[i]) != 0;
+                if (first) {
+                    if (*names)
+                        strncat(names, " and ", sizeof names - strlen(names) - 1);
+                    strncat(names, "[", sizeof names - strlen(names) - 1);
+                    strncat(names, FIELD_TABLES[i], sizeof names - strlen(names) - 1);
+                    strncat(names, "]", sizeof names - strlen(names) - 1);
+                }
+            }
+            snprintf(err, (size_t)err_len, "%s: neither an [airframe] table nor a vehicle's %s",
+                     path, names);
+            return FW_EXIT_CONFIG;
+        }
+        if (!has_af) {
+            seen = veh_seen;
+            vals = veh_vals;
+        }
         for (int k = 0; k < N_AIRFRAME; k++)
             if (!seen[k]) {
                 if (*missing)
                     strncat(missing, ", ", sizeof missing - strlen(missing) - 1);
+                if (!has_af) {
+                    strncat(missing, table_of(k) ? table_of(k) : "?",
+                            sizeof missing - strlen(missing) - 1);
+                    strncat(missing, ".", sizeof missing - strlen(missing) - 1);
+                }
                 strncat(missing, AIRFRAME_KEYS[k], sizeof missing - strlen(missing) - 1);
             }
         if (*missing) {
-            snprintf(err, (size_t)err_len, "airframe is missing %s", missing);
+            if (has_af)
+                snprintf(err, (size_t)err_len, "airframe is missing %s", missing);
+            else
+                snprintf(err, (size_t)err_len, "%s: the vehicle has no %s", path, missing);
             return FW_EXIT_CONFIG;
         }
     }
@@ -117,6 +180,44 @@ static int airframe_from_toml(char *text, const char *path, fw_airframe *af, cha
     af->cd = vals[7];
     af->omega_max = vals[8];
     return 0;
+}
+
+/* The airframe named on the command line (mavhil.airframes.load): a file, else a vehicle
+ * shipped with the bench by its name. */
+static int read_airframe(const char *name, fw_read_file read_file, char *file, int cap,
+                         fw_airframe *af, char *err, int err_len)
+{
+    static char shipped_path[512];
+    char why[FW_ERR_LEN];
+    const char *path = name;
+    int n = read_file(name, file, cap, why, sizeof why);
+    for (int i = 0; n < 0 && i < FW_N_VEHICLES; i++)
+        if (strcmp(name, SHIPPED[i]) == 0) {
+            snprintf(shipped_path, sizeof shipped_path, "%s/%s.toml", FW_VEHICLES_DIR, name);
+            path = shipped_path;
+            n = read_file(path, file, cap, why, sizeof why);
+            if (n < 0) {
+                snprintf(err, (size_t)err_len, "%.120s: cannot be read: %.100s", path, why);
+                return FW_EXIT_CONFIG;
+            }
+        }
+    if (n < 0) {
+        char list[128] = "";
+        for (int i = 0; i < FW_N_VEHICLES; i++) {
+            if (i)
+                strncat(list, ", ", sizeof list - strlen(list) - 1);
+            strncat(list, SHIPPED[i], sizeof list - strlen(list) - 1);
+        }
+        snprintf(err, (size_t)err_len, "--airframe: no file '%.100s' and no vehicle of that "
+                 "name (shipped: %s)", name, list);
+        return FW_EXIT_CONFIG;
+    }
+    if (n >= cap - 1) {
+        snprintf(err, (size_t)err_len, "%.120s: longer than the %d bytes pil-fw in C reads",
+                 path, cap - 1);
+        return FW_EXIT_CONFIG;
+    }
+    return airframe_from_toml(file, path, af, err, err_len);
 }
 
 /* 64 hexadecimal digits, whitespace ignored (mavhil/signing.py's load_key). */
@@ -178,6 +279,7 @@ int fw_app_configure(fw_app_args *a, int argc, char **argv, const char *const *l
     a->rate = 25.0f;
     a->idle_timeout = 10.0f;
     a->internals = 1;
+    a->airframe_file = FW_DEFAULT_VEHICLE;
     for (int i = 0; i < fw_fcs_count() && i < 7; i++)
         fcs_names[i] = fw_fcs_at(i)->name;
     for (int i = 1; i < argc; i++) {
@@ -262,13 +364,8 @@ int fw_app_configure(fw_app_args *a, int argc, char **argv, const char *const *l
             return FW_EXIT_CONFIG;
         }
     }
-    if (!a->airframe_file)
-        return fail(err, err_len, "the following arguments are required: --airframe");
-    if (read_file(a->airframe_file, file, sizeof file, why, sizeof why) < 0) {
-        snprintf(err, (size_t)err_len, "cannot read %s: %s", a->airframe_file, why);
-        return FW_EXIT_CONFIG;
-    }
-    if ((rc = airframe_from_toml(file, a->airframe_file, &a->airframe, err, err_len)))
+    if ((rc = read_airframe(a->airframe_file, read_file, file, (int)sizeof file, &a->airframe,
+                            err, err_len)))
         return rc;
     if (!(a->rate >= 1.0f && a->rate <= 2000.0f)) {
         snprintf(err, (size_t)err_len, "--rate must be between 1 and 2000 Hz, got %g",
