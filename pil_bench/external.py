@@ -15,13 +15,13 @@ from .errors import ConfigError
 
 PIL_FW_PORT = 14560  # pil-fw's default UDP port
 # two pseudo-terminals joined, for a serial flight on one machine (socat is not a dependency)
-C_AIRFRAME = "/tmp/pil-fw-airframe.toml"  # --firmware c: the [airframe] file pil-fw in C reads
 PTY_PAIR = "socat -d -d pty,raw,echo=0,link=/tmp/pil-fw pty,raw,echo=0,link=/tmp/pil-run"
 
 
 def airframe_argument(sc) -> str:
     """What pil-fw's --airframe is given for the scenario's vehicle: its name if it is a vehicle
-    shipped with the bench, else the vehicle file's path (pil-fw reads either)."""
+    shipped with the bench, else the vehicle file's path (pil-fw, in Python or in C, reads
+    either)."""
     name = sc.data["vehicle"]
     shipped = vehicle_file(name)
     if shipped is not None and shipped.resolve() == Path(sc.vehicle_path).resolve():
@@ -39,16 +39,12 @@ def firmware_config(sc, opt, argv: list[str]) -> str:
         raise ConfigError("--print-firmware-config", f"the bench starts pil-fw for --link udp "
                           f"or serial; --link {opt.link} starts none (give --link udp)")
     lines = []
-    if opt.firmware == "c":  # pil-fw in C: pil-fw's flags, its airframe from an [airframe] file
+    program = ("pil-fw",)
+    if opt.firmware == "c":  # pil-fw in C: the same flags, its executable from the build cache
         from .link.cfirmware import host_program
 
-        spec = dataclasses.replace(firmware_spec(sc, opt, C_AIRFRAME), program=host_program())
-        lines += ["# pil-fw in C reads the airframe from a file of its [airframe] table:",
-                  f"cat > {C_AIRFRAME} <<'EOF'", "[airframe]",
-                  *(f"{k} = {v!r}" for k, v in spec.airframe.items()), "EOF"]
-    else:
-        spec = dataclasses.replace(firmware_spec(sc, opt, airframe_argument(sc)),
-                                   program=("pil-fw",))
+        program = host_program()
+    spec = dataclasses.replace(firmware_spec(sc, opt, airframe_argument(sc)), program=program)
     run = ["pil-run", *argv] + ([] if opt.external else ["--external"])
     if opt.link == "udp":
         host, port = (opt.peer.rsplit(":", 1) if opt.peer else ("127.0.0.1", str(PIL_FW_PORT)))

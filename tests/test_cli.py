@@ -199,13 +199,20 @@ def _free_udp_port() -> int:
     return port
 
 
-def test_print_firmware_config_is_one_copy_paste_to_the_same_flight(pil_run, tmp_path):
-    """The printed pil-fw, started by hand, and the printed pil-run line fly the rows the
-    bench's own loopback flight flies."""
+@pytest.mark.parametrize("firmware", ["python", "c"])
+def test_print_firmware_config_is_one_copy_paste_to_the_same_flight(pil_run, tmp_path,
+                                                                     firmware):
+    """The printed pil-fw (in Python, or in C), started by hand, and the printed pil-run line
+    fly the rows the bench's own loopback flight flies."""
     import shlex
 
+    from fake_autopilot import pil_fw_program
+
+    program = pil_fw_program(firmware)  # the C: built (skipped without the toolchain)
+
     port = _free_udp_port()
-    args = ["scenario2", "--link", "udp", "--controller", "fcs4", "--duration", "2",
+    args = ["scenario2", "--link", "udp", "--firmware", firmware, "--controller", "fcs4",
+            "--duration", "2",
             "--peer", f"127.0.0.1:{port}", "--external", "--quiet", "--out",
             str(tmp_path / "by-hand")]
     code, stdout, stderr = pil_run(*args, "--print-firmware-config")
@@ -213,11 +220,12 @@ def test_print_firmware_config_is_one_copy_paste_to_the_same_flight(pil_run, tmp
     commands = [shlex.split(line) for line in stdout.splitlines()
                 if line and not line.startswith("#")]
     fw, again = commands
-    assert fw[:1] == ["pil-fw"] and again == ["pil-run", *args]
+    assert fw[:1] == (["pil-fw"] if firmware == "python" else program)
+    assert again == ["pil-run", *args]
     assert fw[fw.index("--airframe") + 1] == "paper-quad"
     assert fw[fw.index("--port") + 1] == str(port)
     assert not (tmp_path / "by-hand").exists()  # nothing flown
-    autopilot = subprocess.Popen([sys.executable, "-m", "firmware_stub.main", *fw[1:]],
+    autopilot = subprocess.Popen([*program, *fw[1:]],
                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert autopilot.stdout.readline().startswith("pil-fw: listening on udp")
@@ -226,12 +234,13 @@ def test_print_firmware_config_is_one_copy_paste_to_the_same_flight(pil_run, tmp
         autopilot.terminate()
         autopilot.wait(timeout=10)
     assert code == 0, stdout + stderr
+    impl = {"python": "python", "c": "c-host"}[firmware]
     assert f"autopilot: external, on udp 127.0.0.1:{port}; it reports 'pil-fw fcs4 25hz " \
-           f"python'" in stdout
+           f"{impl}'" in stdout
     by_hand = read_steps(next((tmp_path / "by-hand").iterdir()))
     bench = read_steps(run(load_scenario("scenario2"),
                            RunOptions(link="udp", controller="fcs4", duration=2.0,
-                                      out=tmp_path / "bench")).run_dir)
+                                      firmware=firmware, out=tmp_path / "bench")).run_dir)
     names = [n for n in bench if n not in COLUMNS_TIMING]
     assert len(bench["t"]) == 50
     for n in names:
