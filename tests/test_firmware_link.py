@@ -251,13 +251,16 @@ def _parse(data: bytes, key: bytes | None = None) -> list:
 
 
 def _script(enc: HostEncoder) -> list[tuple[bytes, bool]]:
-    """(bytes, answered?) in sending order: the handshake, the origin, steps, a re-sent step, a
-    stale one, and what must be refused."""
+    """(bytes, answered?) in sending order: a ground station's HEARTBEAT, the handshake, the
+    origin, steps, a re-sent step, a stale one, and what must be refused."""
     from pil_bench.sensors import HOME, Sensors
 
     sensors = Sensors(SC.data["sensors"], 7)
     state = [0.0] * 16
-    out = [(enc.heartbeat(), True), (enc.origin(*HOME), False)]
+    gcs = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    gcs_hello = gcs.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                     0).pack(gcs)  # a ground station first: never the peer
+    out = [(gcs_hello, False), (enc.heartbeat(), True), (enc.origin(*HOME), False)]
     steps = []
     for k in range(4):
         m = sensors.measure(state, (0.0, 0.0, -9.81), 9.81)
