@@ -24,6 +24,7 @@ import socket
 import subprocess
 import sys
 import time
+from datetime import datetime
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +34,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from firmware_stub.airframe import Airframe
 from firmware_stub.endpoint import Endpoint
 from firmware_stub.fcs import lookup, names
+from mavhil.contract import HOST_COMPID, HOST_SYSID
 from mavhil.signing import enable
 from pil_bench.bench import COLUMNS_TIMING, RunOptions, firmware_airframe, run
 from pil_bench.errors import ConfigError
@@ -217,7 +219,11 @@ class CFirmware:
         banner = self.proc.stdout.readline().strip()
         self.addr = ("127.0.0.1", int(banner.rsplit(":", 1)[1]))
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        host, port = self.sock.getsockname()
+        self.source = f"{host}:{port}"  # where pil-fw hears it from
         self.sock.settimeout(0.5)
+        self.err = ""
 
     def exchange(self, data: bytes, expect_reply: bool = True) -> bytes:
         self.sock.sendto(data, self.addr)
@@ -237,9 +243,18 @@ class CFirmware:
 
     def stop(self) -> str:
         self.proc.terminate()
-        _, err = self.proc.communicate(timeout=5)
+        _, self.err = self.proc.communicate(timeout=5)
         self.sock.close()
-        return err.strip().splitlines()[-1]
+        return self.err.strip().splitlines()[-1]
+
+    def sources(self) -> list[dict]:
+        """The refused sources pil-fw wrote when it stopped, as firmware_stub's main writes them:
+        without the time of the first (checked to be an ISO 8601 time)."""
+        line = next(x for x in self.err.splitlines() if x.startswith("pil-fw: refused sources "))
+        rows = json.loads(line.split(" ", 3)[3])
+        for r in rows:
+            datetime.fromisoformat(r.pop("first"))
+        return rows
 
 
 def _parse(data: bytes, key: bytes | None = None) -> list:
@@ -304,10 +319,18 @@ def test_c_endpoint_answers_a_script_as_firmware_stub_does(host_exe, tmp_path, f
     c = CFirmware(host_exe, tmp_path, "--controller", fcs)
     py_replies, c_replies = [], []
     for data, answered in _script(HostEncoder()):
-        py_replies.append(py.receive(data))
+        py_replies.append(py.receive(data, c.source))
         c_replies.append(c.exchange(data, answered))
     summary = c.stop()
     assert _answers_of(c_replies) == _answers_of(py_replies)
+    # who was refused: source, claimed ids, reason, count, as firmware_stub records them; but
+    # pymavlink gives a message of an unknown id the ids 0, 0, where the C reads the frame's
+    want = [{k: v for k, v in r.items() if k != "first"} for r in py.refused.as_list()]
+    for r in want:
+        if r["reason"] == "unknown_message":
+            assert (r["sysid"], r["compid"]) == (0, 0)
+            r["sysid"], r["compid"] = HOST_SYSID, HOST_COMPID
+    assert c.sources() == want
     # the numbers: the same to float32 rounding (docs/firmware.md states the core's tolerances)
     for a, b in zip(_controls_of(c_replies), _controls_of(py_replies)):
         np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)

@@ -42,6 +42,11 @@ struct fw_endpoint {
     uint64_t last_usec;            /* time_usec of the last HIL_SENSOR answered */
     uint32_t steps, replayed, stale;
     uint32_t rejected[FW_REJ_COUNT];
+    fw_refused_source sources[FW_MAX_SOURCES];
+    int n_sources;
+    uint32_t other_sources;        /* refusals from sources past FW_MAX_SOURCES */
+    char source[FW_SOURCE_LEN];    /* where the bytes being read came from */
+    uint64_t source_ms;            /* when, ms since 1970 (0: the platform has no clock) */
     uint32_t partial;              /* bytes of the frame being read */
     /* The answer of the last step, kept to answer a re-sent step again. */
     mavlink_message_t answer[MAX_ARRAYS + 1];
@@ -70,7 +75,58 @@ static void char_field(char *dst, const char *src, size_t n)
 
 fw_endpoint *fw_endpoint_instance(void) { return &the_endpoint; }
 
-static void reject(fw_endpoint *ep, enum fw_reject why, uint32_t n) { ep->rejected[why] += n; }
+/* A refusal counted by reason, and by where it came from (the source the host last named) and
+ * the ids it claimed (mavhil.sources.RefusedSources). */
+static void reject_ids(fw_endpoint *ep, enum fw_reject why, uint32_t n, int has_ids,
+                       uint8_t sysid, uint8_t compid)
+{
+    int i = 0;
+    ep->rejected[why] += n;
+    for (; i < ep->n_sources; i++) {
+        const fw_refused_source *r = &ep->sources[i];
+        if (r->reason == why && r->has_ids == has_ids && (!has_ids || (r->sysid == sysid &&
+            r->compid == compid)) && strcmp(r->source, ep->source) == 0)
+            break;
+    }
+    if (i == ep->n_sources) {
+        fw_refused_source *r;
+        if (i >= FW_MAX_SOURCES) {
+            ep->other_sources += n;
+            return;
+        }
+        r = &ep->sources[ep->n_sources++];
+        memcpy(r->source, ep->source, sizeof r->source);
+        r->has_ids = has_ids;
+        r->sysid = has_ids ? sysid : 0;
+        r->compid = has_ids ? compid : 0;
+        r->reason = (uint8_t)why;
+        r->first_ms = ep->source_ms;
+    }
+    ep->sources[i].count += n;
+}
+
+static void reject(fw_endpoint *ep, enum fw_reject why, uint32_t n)
+{
+    reject_ids(ep, why, n, 0, 0, 0);
+}
+
+static void reject_msg(fw_endpoint *ep, enum fw_reject why, const mavlink_message_t *m)
+{
+    reject_ids(ep, why, 1, 1, m->sysid, m->compid);
+}
+
+void fw_endpoint_set_source(fw_endpoint *ep, const char *source, uint64_t unix_ms)
+{
+    snprintf(ep->source, sizeof ep->source, "%s", source);
+    ep->source_ms = unix_ms;
+}
+
+const fw_refused_source *fw_endpoint_refused(const fw_endpoint *ep, int *n, uint32_t *others)
+{
+    *n = ep->n_sources;
+    *others = ep->other_sources;
+    return ep->sources;
+}
 
 static uint32_t ticks_now(const fw_endpoint *ep)
 {
@@ -86,6 +142,7 @@ void fw_endpoint_init(fw_endpoint *ep, const fw_endpoint_config *cfg)
 {
     memset(ep, 0, sizeof *ep);
     ep->cfg = *cfg;
+    snprintf(ep->source, sizeof ep->source, "link");
     ep->fcs = fw_core_fcs(cfg->core);
     for (int i = 0; i < fw_fcs_count(); i++)
         if (fw_fcs_at(i) == ep->fcs)
@@ -361,7 +418,7 @@ static void handle(fw_endpoint *ep, const mavlink_message_t *m)
 {
     fw_core *c = ep->cfg.core;
     if (m->magic == MAVLINK_STX_MAVLINK1) { /* both sides speak MAVLink 2 only */
-        reject(ep, FW_REJ_MAVLINK1, 1);
+        reject_msg(ep, FW_REJ_MAVLINK1, m);
         return;
     }
     if (m->msgid == MAVLINK_MSG_ID_HEARTBEAT) {
@@ -377,13 +434,13 @@ static void handle(fw_endpoint *ep, const mavlink_message_t *m)
             ep->peer_comp = m->compid;
             heartbeat_msg(ep);
         } else if (m->sysid != ep->peer_sys || m->compid != ep->peer_comp) {
-            reject(ep, FW_REJ_FOREIGN_ID, 1);
+            reject_msg(ep, FW_REJ_FOREIGN_ID, m);
         }
         return;
     }
     /* only the simulator we shook hands with steers this autopilot */
     if (!ep->has_peer || m->sysid != ep->peer_sys || m->compid != ep->peer_comp) {
-        reject(ep, FW_REJ_FOREIGN_ID, 1);
+        reject_msg(ep, FW_REJ_FOREIGN_ID, m);
         return;
     }
     switch (m->msgid) {
@@ -428,7 +485,7 @@ static void handle(fw_endpoint *ep, const mavlink_message_t *m)
         mavlink_set_position_target_local_ned_t t;
         mavlink_msg_set_position_target_local_ned_decode(m, &t);
         if (t.target_system != FW_SYSID) {
-            reject(ep, FW_REJ_FOREIGN_TARGET, 1);
+            reject_msg(ep, FW_REJ_FOREIGN_TARGET, m);
             return;
         }
         const float pos[3] = {t.x, t.y, t.z}, vel[3] = {t.vx, t.vy, t.vz};
@@ -441,7 +498,7 @@ static void handle(fw_endpoint *ep, const mavlink_message_t *m)
         mavlink_set_gps_global_origin_t o;
         mavlink_msg_set_gps_global_origin_decode(m, &o);
         if (o.target_system != FW_SYSID) {
-            reject(ep, FW_REJ_FOREIGN_TARGET, 1);
+            reject_msg(ep, FW_REJ_FOREIGN_TARGET, m);
             return;
         }
         fw_est_origin(c, o.latitude, o.longitude, o.altitude);
@@ -449,7 +506,7 @@ static void handle(fw_endpoint *ep, const mavlink_message_t *m)
     }
     case MAVLINK_MSG_ID_PARAM_REQUEST_LIST:
         if (mavlink_msg_param_request_list_get_target_system(m) != FW_SYSID)
-            reject(ep, FW_REJ_FOREIGN_TARGET, 1);
+            reject_msg(ep, FW_REJ_FOREIGN_TARGET, m);
         else
             param_list(ep, &ep->tx_status);
         return;
@@ -457,7 +514,7 @@ static void handle(fw_endpoint *ep, const mavlink_message_t *m)
         mavlink_param_request_read_t r;
         mavlink_msg_param_request_read_decode(m, &r);
         if (r.target_system != FW_SYSID)
-            reject(ep, FW_REJ_FOREIGN_TARGET, 1);
+            reject_msg(ep, FW_REJ_FOREIGN_TARGET, m);
         else
             param_read(ep, &ep->tx_status, r.param_index, r.param_id);
         return;
@@ -466,7 +523,7 @@ static void handle(fw_endpoint *ep, const mavlink_message_t *m)
         mavlink_param_set_t s;
         mavlink_msg_param_set_decode(m, &s);
         if (s.target_system != FW_SYSID)
-            reject(ep, FW_REJ_FOREIGN_TARGET, 1);
+            reject_msg(ep, FW_REJ_FOREIGN_TARGET, m);
         else
             param_set(ep, &ep->tx_status, 0, s.param_id, s.param_value);
         return;
@@ -480,17 +537,18 @@ static void handle(fw_endpoint *ep, const mavlink_message_t *m)
 static void refused(fw_endpoint *ep, uint8_t framing, const mavlink_message_t *m)
 {
     if (m->magic == MAVLINK_STX_MAVLINK1)
-        reject(ep, FW_REJ_MAVLINK1, 1);
+        reject_msg(ep, FW_REJ_MAVLINK1, m);
+    else if (framing == MAVLINK_FRAMING_BAD_CRC && mavlink_get_msg_entry(m->msgid))
+        reject(ep, FW_REJ_BAD_FRAMES, 1); /* no ids: the frame cannot be read */
     else if (framing == MAVLINK_FRAMING_BAD_CRC)
-        reject(ep, mavlink_get_msg_entry(m->msgid) ? FW_REJ_BAD_FRAMES : FW_REJ_UNKNOWN_MESSAGE,
-               1);
+        reject_msg(ep, FW_REJ_UNKNOWN_MESSAGE, m); /* of another dialect: its ids read */
     else if (!(m->incompat_flags & MAVLINK_IFLAG_SIGNED))
-        reject(ep, FW_REJ_UNSIGNED, 1);
+        reject_msg(ep, FW_REJ_UNSIGNED, m);
     else if (ep->signing.last_status == MAVLINK_SIGNING_STATUS_REPLAY ||
              ep->signing.last_status == MAVLINK_SIGNING_STATUS_OLD_TIMESTAMP)
-        reject(ep, FW_REJ_REPLAYED, 1); /* signed with the key, timestamp not newer */
+        reject_msg(ep, FW_REJ_REPLAYED, m); /* signed with the key, timestamp not newer */
     else
-        reject(ep, FW_REJ_BAD_SIGNATURE, 1);
+        reject_msg(ep, FW_REJ_BAD_SIGNATURE, m);
 }
 
 size_t fw_endpoint_receive(fw_endpoint *ep, const uint8_t *data, size_t n, const uint8_t **out)

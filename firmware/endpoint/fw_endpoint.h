@@ -33,6 +33,19 @@ enum fw_reject {
 };
 extern const char *const fw_reject_names[FW_REJ_COUNT];   /* sorted by name */
 
+/* Who was refused (mavhil.sources.RefusedSources): the source the host named when the bytes
+ * came, the ids they claimed (has_ids 0: none could be read), the reason, how many, when the
+ * first came. Past FW_MAX_SOURCES distinct rows the rest are counted together. */
+#define FW_MAX_SOURCES 32
+#define FW_SOURCE_LEN 48
+typedef struct {
+    char source[FW_SOURCE_LEN];
+    int has_ids;
+    uint8_t sysid, compid, reason; /* reason: an enum fw_reject */
+    uint32_t count;
+    uint64_t first_ms;
+} fw_refused_source;
+
 /* A free-running counter for the instruction budget: ticks() & mask, and how many ticks one
  * guest instruction advances it. Without one (host), no budget is reported. */
 typedef struct {
@@ -57,6 +70,10 @@ typedef struct {
 
 fw_endpoint *fw_endpoint_instance(void);   /* the one statically allocated endpoint */
 void fw_endpoint_init(fw_endpoint *ep, const fw_endpoint_config *cfg);
+/* Where the bytes of the next fw_endpoint_receive come from ("HOST:PORT", a device), and when
+ * (ms since 1970), for the record of refusals; "link" until named. */
+void fw_endpoint_set_source(fw_endpoint *ep, const char *source, uint64_t unix_ms);
+const fw_refused_source *fw_endpoint_refused(const fw_endpoint *ep, int *n, uint32_t *others);
 /* Consume bytes from the link; returns the number of bytes to send back, left in *out. */
 size_t fw_endpoint_receive(fw_endpoint *ep, const uint8_t *data, size_t n, const uint8_t **out);
 size_t fw_endpoint_heartbeat(fw_endpoint *ep, const uint8_t **out);

@@ -584,36 +584,101 @@ static uint64_t signing_now(void)
     return ((uint64_t)ts.tv_sec - FW_EPOCH_2015) * 100000ull + (uint64_t)ts.tv_nsec / 10000ull;
 }
 
-/* "pil-fw: refused sources " and the JSON list firmware_stub/main.py writes: most refused first. */
-static void print_sources(const port_t *p)
+/* One row of the refused sources: the port's (foreign_address) or the endpoint's. */
+typedef struct {
+    char source[FW_SOURCE_LEN];
+    int has_ids, others;
+    unsigned sysid, compid;
+    const char *reason;
+    unsigned long count;
+    uint64_t first_ms;
+} source_row;
+
+static void print_row(const source_row *r, int first)
 {
-    int order[MAX_SOURCES];
-    for (int i = 0; i < p->n_sources; i++) { /* stable, by count descending */
-        int j = i;
-        for (; j > 0 && p->sources[order[j - 1]].count < p->sources[i].count; j--)
-            order[j] = order[j - 1];
-        order[j] = i;
+    char when[32], ids[48];
+    time_t sec = (time_t)(r->first_ms / 1000u);
+    struct tm tm;
+    if (r->others) {
+        fprintf(stderr, "%s{\"source\": \"others\", \"count\": %lu}", first ? "" : ", ",
+                r->count);
+        return;
     }
+    gmtime_r(&sec, &tm);
+    strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%S", &tm);
+    if (r->has_ids)
+        snprintf(ids, sizeof ids, "\"sysid\": %u, \"compid\": %u", r->sysid, r->compid);
+    else
+        snprintf(ids, sizeof ids, "\"sysid\": null, \"compid\": null");
+    fprintf(stderr, "%s{\"source\": \"%s\", %s, \"reason\": \"%s\", \"count\": %lu, \"first\": "
+            "\"%s.%03u+00:00\"}", first ? "" : ", ", r->source, ids, r->reason, r->count, when,
+            (unsigned)(r->first_ms % 1000u));
+}
+
+/* "pil-fw: refused sources " and the JSON list firmware_stub/main.py writes: the port's rows and
+ * the endpoint's, most refused first (a stable sort: the Python's order among equals). */
+static void print_sources(const port_t *p, const fw_endpoint *ep)
+{
+    static source_row rows[MAX_SOURCES + FW_MAX_SOURCES + 2];
+    int n = 0, n_ep;
+    uint32_t ep_others;
+    const fw_refused_source *refused = fw_endpoint_refused(ep, &n_ep, &ep_others);
+    for (int i = 0; i < p->n_sources; i++, n++) {
+        const source_t *s = &p->sources[i];
+        memset(&rows[n], 0, sizeof rows[n]);
+        snprintf(rows[n].source, sizeof rows[n].source, "%s:%u", inet_ntoa(s->addr.sin_addr),
+                 ntohs(s->addr.sin_port));
+        rows[n].has_ids = s->has_ids;
+        rows[n].sysid = s->sysid;
+        rows[n].compid = s->compid;
+        rows[n].reason = "foreign_address";
+        rows[n].count = s->count;
+        rows[n].first_ms = (uint64_t)s->first.tv_sec * 1000u + (uint64_t)s->first.tv_nsec / 1000000u;
+    }
+    if (p->others) {
+        memset(&rows[n], 0, sizeof rows[n]);
+        rows[n].others = 1;
+        rows[n++].count = p->others;
+    }
+    for (int i = 0; i < n_ep; i++, n++) {
+        memset(&rows[n], 0, sizeof rows[n]);
+        memcpy(rows[n].source, refused[i].source, sizeof rows[n].source);
+        rows[n].has_ids = refused[i].has_ids;
+        rows[n].sysid = refused[i].sysid;
+        rows[n].compid = refused[i].compid;
+        rows[n].reason = fw_reject_names[refused[i].reason];
+        rows[n].count = refused[i].count;
+        rows[n].first_ms = refused[i].first_ms;
+    }
+    if (ep_others) {
+        memset(&rows[n], 0, sizeof rows[n]);
+        rows[n].others = 1;
+        rows[n++].count = ep_others;
+    }
+    for (int i = 1; i < n; i++) /* insertion sort: stable */
+        for (int j = i; j > 0 && rows[j - 1].count < rows[j].count; j--) {
+            source_row t = rows[j];
+            rows[j] = rows[j - 1];
+            rows[j - 1] = t;
+        }
     fprintf(stderr, "pil-fw: refused sources [");
-    for (int k = 0; k < p->n_sources; k++) {
-        const source_t *s = &p->sources[order[k]];
-        char when[32], ids[48];
-        struct tm tm;
-        gmtime_r(&s->first.tv_sec, &tm);
-        strftime(when, sizeof when, "%Y-%m-%dT%H:%M:%S", &tm);
-        if (s->has_ids)
-            snprintf(ids, sizeof ids, "\"sysid\": %u, \"compid\": %u", s->sysid, s->compid);
-        else
-            snprintf(ids, sizeof ids, "\"sysid\": null, \"compid\": null");
-        fprintf(stderr, "%s{\"source\": \"%s:%u\", %s, \"reason\": \"foreign_address\", "
-                "\"count\": %lu, \"first\": \"%s.%03ld+00:00\"}", k ? ", " : "",
-                inet_ntoa(s->addr.sin_addr), ntohs(s->addr.sin_port), ids, s->count, when,
-                s->first.tv_nsec / 1000000L);
-    }
-    if (p->others)
-        fprintf(stderr, "%s{\"source\": \"others\", \"count\": %lu}", p->n_sources ? ", " : "",
-                p->others);
+    for (int i = 0; i < n; i++)
+        print_row(&rows[i], i == 0);
     fprintf(stderr, "]\n");
+}
+
+/* Where the bytes just read came from (firmware_stub/main.py's _source), and when. */
+static void name_source(fw_endpoint *ep, const port_t *p)
+{
+    char text[FW_SOURCE_LEN];
+    struct timespec ts;
+    const struct sockaddr_in *from = p->locked ? &p->peer : p->has_sender ? &p->sender : NULL;
+    clock_gettime(CLOCK_REALTIME, &ts);
+    if (p->udp && from)
+        snprintf(text, sizeof text, "%s:%u", inet_ntoa(from->sin_addr), ntohs(from->sin_port));
+    else
+        snprintf(text, sizeof text, "%.*s", (int)sizeof text - 1, p->describe);
+    fw_endpoint_set_source(ep, text, (uint64_t)ts.tv_sec * 1000u + (uint64_t)ts.tv_nsec / 1000000u);
 }
 
 /* How the run ended, for firmware.log (firmware_stub/main.py's finally: the stamps saved, the
@@ -624,7 +689,7 @@ static int finish(int status, fw_endpoint *ep, port_t *p, stamps_t *st, gcs_port
     char line[512];
     if (st && stamps_save(st, ep) != 0)
         fprintf(stderr, "pil-fw: %s\n", st->error);
-    print_sources(p);
+    print_sources(p, ep);
     fw_endpoint_summary(ep, (uint32_t)p->foreign, line, sizeof line);
     fprintf(stderr, "%s\n", line);
     fflush(stderr);
@@ -782,6 +847,7 @@ int main(int argc, char **argv)
             fw_endpoint_line_quiet(ep);
         if (n > 0) {
             last_rx = now;
+            name_source(ep, &port);
             n_reply = fw_endpoint_receive(ep, buf, (size_t)n, &reply);
             if (fw_endpoint_has_peer(ep) && port.udp && !port.locked && port.has_sender) {
                 port.peer = port.sender; /* from now on only the simulator that shook hands */
