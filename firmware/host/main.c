@@ -789,7 +789,7 @@ int main(int argc, char **argv)
                     "keeps\n", st->path);
             return FW_EXIT_CONFIG;
         }
-        st->saved_at = monotonic();
+        st->saved_at = -SAVE_PERIOD_S; /* saved at the first heartbeat, as pil-fw */
     }
     if (strcmp(args.link, "udp") == 0) {
         rc = 0;
