@@ -4,7 +4,11 @@ the default set), its set names and values (the Python values' repr), its defaul
 set and its internal-signal names, with an enum of indices for each. Never committed: the build
 writes it beside the compiled core (firmware/build.py).
 
-    python -m firmware.gen_params OUT_DIR     # writes fw_params.h and fw_params.c there
+Beside it, fw_contract.h: what pil-fw in C shares with the Python one from mavhil (the locked
+notice's text and period, the heartbeat period, the shipped vehicles and which vehicle-file table
+holds each airframe field), so none of it is typed into C either.
+
+    python -m firmware.gen_params OUT_DIR     # writes fw_params.h, fw_params.c, fw_contract.h
 """
 
 from __future__ import annotations
