@@ -24,6 +24,7 @@ import socket
 import subprocess
 import sys
 import time
+from datetime import datetime
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +34,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from firmware_stub.airframe import Airframe
 from firmware_stub.endpoint import Endpoint
 from firmware_stub.fcs import lookup, names
+from mavhil.contract import HOST_COMPID, HOST_SYSID
 from mavhil.signing import enable
 from pil_bench.bench import COLUMNS_TIMING, RunOptions, firmware_airframe, run
 from pil_bench.errors import ConfigError
@@ -217,7 +219,11 @@ class CFirmware:
         banner = self.proc.stdout.readline().strip()
         self.addr = ("127.0.0.1", int(banner.rsplit(":", 1)[1]))
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        host, port = self.sock.getsockname()
+        self.source = f"{host}:{port}"  # where pil-fw hears it from
         self.sock.settimeout(0.5)
+        self.err = ""
 
     def exchange(self, data: bytes, expect_reply: bool = True) -> bytes:
         self.sock.sendto(data, self.addr)
@@ -237,9 +243,18 @@ class CFirmware:
 
     def stop(self) -> str:
         self.proc.terminate()
-        _, err = self.proc.communicate(timeout=5)
+        _, self.err = self.proc.communicate(timeout=5)
         self.sock.close()
-        return err.strip().splitlines()[-1]
+        return self.err.strip().splitlines()[-1]
+
+    def sources(self) -> list[dict]:
+        """The refused sources pil-fw wrote when it stopped, as firmware_stub's main writes them:
+        without the time of the first (checked to be an ISO 8601 time)."""
+        line = next(x for x in self.err.splitlines() if x.startswith("pil-fw: refused sources "))
+        rows = json.loads(line.split(" ", 3)[3])
+        for r in rows:
+            datetime.fromisoformat(r.pop("first"))
+        return rows
 
 
 def _parse(data: bytes, key: bytes | None = None) -> list:
@@ -251,13 +266,16 @@ def _parse(data: bytes, key: bytes | None = None) -> list:
 
 
 def _script(enc: HostEncoder) -> list[tuple[bytes, bool]]:
-    """(bytes, answered?) in sending order: the handshake, the origin, steps, a re-sent step, a
-    stale one, and what must be refused."""
+    """(bytes, answered?) in sending order: a ground station's HEARTBEAT, the handshake, the
+    origin, steps, a re-sent step, a stale one, and what must be refused."""
     from pil_bench.sensors import HOME, Sensors
 
     sensors = Sensors(SC.data["sensors"], 7)
     state = [0.0] * 16
-    out = [(enc.heartbeat(), True), (enc.origin(*HOME), False)]
+    gcs = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+    gcs_hello = gcs.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                     0).pack(gcs)  # a ground station first: never the peer
+    out = [(gcs_hello, False), (enc.heartbeat(), True), (enc.origin(*HOME), False)]
     steps = []
     for k in range(4):
         m = sensors.measure(state, (0.0, 0.0, -9.81), 9.81)
@@ -301,10 +319,18 @@ def test_c_endpoint_answers_a_script_as_firmware_stub_does(host_exe, tmp_path, f
     c = CFirmware(host_exe, tmp_path, "--controller", fcs)
     py_replies, c_replies = [], []
     for data, answered in _script(HostEncoder()):
-        py_replies.append(py.receive(data))
+        py_replies.append(py.receive(data, c.source))
         c_replies.append(c.exchange(data, answered))
     summary = c.stop()
     assert _answers_of(c_replies) == _answers_of(py_replies)
+    # who was refused: source, claimed ids, reason, count, as firmware_stub records them; but
+    # pymavlink gives a message of an unknown id the ids 0, 0, where the C reads the frame's
+    want = [{k: v for k, v in r.items() if k != "first"} for r in py.refused.as_list()]
+    for r in want:
+        if r["reason"] == "unknown_message":
+            assert (r["sysid"], r["compid"]) == (0, 0)
+            r["sysid"], r["compid"] = HOST_SYSID, HOST_COMPID
+    assert c.sources() == want
     # the numbers: the same to float32 rounding (docs/firmware.md states the core's tolerances)
     for a, b in zip(_controls_of(c_replies), _controls_of(py_replies)):
         np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5)
@@ -409,6 +435,62 @@ def test_c_refuses_what_pil_fw_refuses(host_exe, tmp_path, args):
     lines = c.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("pil-fw: "), c.stderr
     assert "Traceback" not in c.stderr
+
+
+def _external_c(host_exe, tmp, *argv):
+    """Scenario 2 flown by pil-run --external against pil-fw in C started with ``argv``."""
+    proc = subprocess.Popen([host_exe, "--port", "0", *argv], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        banner = proc.stdout.readline().strip()
+        assert banner.startswith("pil-fw: listening on udp "), banner + proc.stderr.read()
+        return _fly(tmp, link="udp", external=True, peer=banner.rsplit(" ", 1)[1])
+    finally:
+        proc.terminate()
+        proc.communicate(timeout=10)
+
+
+def test_c_takes_a_shipped_vehicle_or_a_vehicle_file_as_its_airframe(host_exe, tmp_path):
+    """--airframe as pil-fw takes it (mavhil.airframes.load): a shipped vehicle's name (and it by
+    default), or a vehicle file, read by the C from the shipped TOML itself: the flights equal
+    the one on the [airframe] file the bench writes (the same numbers, from the one source)."""
+    from mavhil.airframes import load
+
+    bench = _fly(tmp_path / "bench", firmware="c", link="udp")
+    for argv in (["--airframe", "paper-quad"], []):
+        r = _external_c(host_exe, tmp_path / "ext", *argv)
+        assert r.status == "completed", r.reason
+        assert _differ(bench, r) == [], argv
+    example = ROOT / "examples" / "vehicles" / "example-quad.toml"
+    table = tmp_path / "example-airframe.toml"
+    table.write_text("[airframe]\n" + "".join(f"{k} = {v!r}\n"
+                                              for k, v in load(str(example)).items()))
+    a, b = (_external_c(host_exe, tmp_path / "ext", "--airframe", str(f))
+            for f in (example, table))
+    assert a.status == b.status == "completed", (a.reason, b.reason)
+    assert _differ(a, b) == [] and _differ(a, bench) != []  # another vehicle, read as pil-fw
+
+
+@pytest.mark.parametrize("airframe", ["no-such-quad", "scenarios/scenario1.toml"])
+def test_c_refuses_an_airframe_with_pil_fw_s_words(host_exe, airframe):
+    argv = ["--port", "0", "--airframe", str(ROOT / airframe) if "/" in airframe else airframe]
+    py = subprocess.run([sys.executable, "-m", "firmware_stub.main", *argv],
+                        capture_output=True, text=True, timeout=30)
+    c = subprocess.run([host_exe, *argv], capture_output=True, text=True, timeout=30)
+    assert c.returncode == py.returncode == 2
+    assert c.stderr == py.stderr and len(c.stderr.splitlines()) == 1, (c.stderr, py.stderr)
+
+
+def test_c_help_names_the_shipped_vehicles_and_the_host_s_flags(host_exe):
+    from mavhil.airframes import DEFAULT, names
+
+    out = subprocess.run([host_exe, "--help"], capture_output=True, text=True, timeout=10)
+    assert out.returncode == 0
+    text = " ".join(out.stdout.split())
+    assert f"a vehicle shipped with the bench ({', '.join(names())})" in text
+    assert f"default {DEFAULT}" in text
+    for flag in ("--peer HOST:PORT", "--gcs URL", "--airframe NAME|FILE", "--signing-key FILE"):
+        assert flag in text
 
 
 def test_c_exits_when_the_simulator_falls_silent(host_exe, tmp_path):

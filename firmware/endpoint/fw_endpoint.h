@@ -1,8 +1,9 @@
 /* The autopilot's MAVLink endpoint in C: bytes in, bytes out, transport-free.
  *
  * It behaves as firmware_stub/endpoint.py (docs/link.md): the first HEARTBEAT's sender becomes
- * the peer; SET_GPS_GLOBAL_ORIGIN, HIL_GPS, HIL_STATE_QUATERNION and SET_POSITION_TARGET_LOCAL_NED
- * feed the estimator; HIL_SENSOR runs the controller and is answered by DEBUG_FLOAT_ARRAY (the
+ * the peer, unless it is a ground station's (MAV_TYPE_GCS: refused as gcs_heartbeat);
+ * SET_GPS_GLOBAL_ORIGIN, HIL_GPS, HIL_STATE_QUATERNION and SET_POSITION_TARGET_LOCAL_NED feed
+ * the estimator; HIL_SENSOR runs the controller and is answered by DEBUG_FLOAT_ARRAY (the
  * internals, 58 per array, NaN padding) and HIL_ACTUATOR_CONTROLS with the echoed time_usec. A
  * HIL_SENSOR of the step already answered is answered again from the cache (packed afresh when
  * signing), an older one is dropped as stale. The parameter protocol of docs/link.md
@@ -25,11 +26,25 @@
 /* Why a frame or message was refused; the names are firmware_stub's counters. */
 enum fw_reject {
     FW_REJ_BAD_FRAMES, FW_REJ_BAD_SIGNATURE, FW_REJ_FOREIGN_ID, FW_REJ_FOREIGN_TARGET,
-    FW_REJ_GARBAGE_BYTES, FW_REJ_MAVLINK1, FW_REJ_PARAM_READ_ONLY, FW_REJ_PARAM_REFUSED,
-    FW_REJ_PARAM_SET_IN_FLIGHT, FW_REJ_REPLAYED, FW_REJ_UNKNOWN_MESSAGE, FW_REJ_UNKNOWN_PARAM,
-    FW_REJ_UNSIGNED, FW_REJ_COUNT
+    FW_REJ_GARBAGE_BYTES, FW_REJ_GCS_HEARTBEAT, FW_REJ_MAVLINK1, FW_REJ_PARAM_READ_ONLY,
+    FW_REJ_PARAM_REFUSED, FW_REJ_PARAM_SET_IN_FLIGHT, FW_REJ_PARAM_SET_IN_SESSION,
+    FW_REJ_REPLAYED, FW_REJ_UNKNOWN_MESSAGE, FW_REJ_UNKNOWN_PARAM, FW_REJ_UNSIGNED,
+    FW_REJ_COUNT
 };
 extern const char *const fw_reject_names[FW_REJ_COUNT];   /* sorted by name */
+
+/* Who was refused (mavhil.sources.RefusedSources): the source the host named when the bytes
+ * came, the ids they claimed (has_ids 0: none could be read), the reason, how many, when the
+ * first came. Past FW_MAX_SOURCES distinct rows the rest are counted together. */
+#define FW_MAX_SOURCES 32
+#define FW_SOURCE_LEN 48
+typedef struct {
+    char source[FW_SOURCE_LEN];
+    int has_ids;
+    uint8_t sysid, compid, reason; /* reason: an enum fw_reject */
+    uint32_t count;
+    uint64_t first_ms;
+} fw_refused_source;
 
 /* A free-running counter for the instruction budget: ticks() & mask, and how many ticks one
  * guest instruction advances it. Without one (host), no budget is reported. */
@@ -55,9 +70,40 @@ typedef struct {
 
 fw_endpoint *fw_endpoint_instance(void);   /* the one statically allocated endpoint */
 void fw_endpoint_init(fw_endpoint *ep, const fw_endpoint_config *cfg);
+/* Where the bytes of the next fw_endpoint_receive come from ("HOST:PORT", a device), and when
+ * (ms since 1970), for the record of refusals; "link" until named. */
+void fw_endpoint_set_source(fw_endpoint *ep, const char *source, uint64_t unix_ms);
+const fw_refused_source *fw_endpoint_refused(const fw_endpoint *ep, int *n, uint32_t *others);
 /* Consume bytes from the link; returns the number of bytes to send back, left in *out. */
 size_t fw_endpoint_receive(fw_endpoint *ep, const uint8_t *data, size_t n, const uint8_t **out);
 size_t fw_endpoint_heartbeat(fw_endpoint *ep, const uint8_t **out);
+/* The ground station's channel (pil-fw --gcs; firmware_stub/gcs.py): a parser and sequence
+ * numbers of its own, unsigned, beside the simulator's. Its HEARTBEAT (armed while flying), and
+ * the answer to what a ground station sent: the parameter protocol (PARAM_SET taken only before
+ * a simulator has shaken hands, else refused as param_set_in_session or param_set_in_flight,
+ * answered with the value in force) and COMMAND_ACK unsupported to a command. Nothing received
+ * here reaches the simulator's channel. Each call's answer is valid until the next call. */
+size_t fw_endpoint_gcs_heartbeat(fw_endpoint *ep, const uint8_t **out);
+size_t fw_endpoint_gcs_receive(fw_endpoint *ep, const uint8_t *data, size_t n,
+                               const uint8_t **out);
+/* The STATUSTEXT (WARNING, mavhil.contract.LOCKED_TEXT) telling a simulator this autopilot does
+ * not hear that it is locked to another one, on the simulator's channel (signed when signing). */
+size_t fw_endpoint_locked_notice(fw_endpoint *ep, const uint8_t **out);
+/* The signing state to persist across sessions (mavhil.signing.SigningStamps, kept by the host
+ * beside the key file): the last timestamp this side signed with, and stream i's (link id,
+ * system, component) and last timestamp accepted (0: no stream i). restore starts the signing
+ * after own and refuses in each given stream what is not newer than its stamp; -1 if the
+ * streams do not fit. */
+uint64_t fw_endpoint_signing_timestamp(const fw_endpoint *ep);
+int fw_endpoint_signing_stream(const fw_endpoint *ep, int i, uint8_t ids[3], uint64_t *stamp);
+int fw_endpoint_signing_restore(fw_endpoint *ep, uint64_t own, int n, const uint8_t (*ids)[3],
+                                const uint64_t *stamps);
+/* The stamps file's "key": the first 16 hex digits of SHA-256("mavhil signing stamps" + key),
+ * naming the key without revealing it. */
+void fw_endpoint_stamps_key_id(const uint8_t key[32], char out[17]);
+/* The (system, component) ids the first whole MAVLink frame in data claims (not checked: the
+ * sender may lie), for the record of refused sources; 0 when no frame can be read. */
+int fw_frame_ids(const uint8_t *data, size_t n, uint8_t *sysid, uint8_t *compid);
 /* The line has been quiet a while: a frame still half-read is garbage, drop it. */
 void fw_endpoint_line_quiet(fw_endpoint *ep);
 int fw_endpoint_partial(const fw_endpoint *ep);    /* a frame is half-read */
