@@ -87,6 +87,7 @@ class Answer:
     internals: list  # floats of DEBUG_FLOAT_ARRAY for this step (may be empty)
     t_recv: float  # perf_counter when the answer was complete
     budget: list = field(default_factory=list)  # mavhil's BUDGET_ARRAY (link/qemu.py), if sent
+    whole: bool = True  # False: the link lost some of the DEBUG_FLOAT_ARRAYs sent before it
 
 
 class HostSession:
@@ -120,8 +121,12 @@ class HostSession:
         self.frames_in = 0  # the autopilot's frames heard
         self.stale = 0  # answers for an earlier step that arrived late
         self.peer_heartbeats = 0
-        self._internals: dict[int, list] = {}
+        self._internals: dict[int, dict[int, list]] = {}  # time_usec -> array_id -> floats
         self._budget: dict[int, list] = {}
+        # the most DEBUG_FLOAT_ARRAYs (internals; budget) an answer has come with: an answer
+        # with fewer lost some on the link, and lockstep asks for it again (exchange_lockstep)
+        self._arrays = 0
+        self._budgeted = False
         self._last_hb = 0.0
 
     # -- handshake --------------------------------------------------------------------------
@@ -344,21 +349,23 @@ class HostSession:
         self.recorder.tlog(frames)
         return time.perf_counter()
 
-    def wait_answer(self, time_usec: int, deadline: float) -> Answer | None:
-        """Read until the answer to ``time_usec`` is complete or perf_counter passes deadline."""
+    def wait_answer(self, time_usec: int, deadline: float, whole: bool = False) -> Answer | None:
+        """Read until the answer to ``time_usec`` is complete or perf_counter passes deadline.
+        With ``whole``, an answer whose HIL_ACTUATOR_CONTROLS came without all the
+        DEBUG_FLOAT_ARRAYs an answer has carried is held until they come or the deadline passes
+        (then returned with ``whole`` False)."""
+        held = None
         while True:
             remaining = deadline - time.perf_counter()
             if remaining <= 0.0:
-                return None
+                return self._answer(held) if held is not None else None
             for msg in self._read(remaining):
                 mtype = msg.get_type()
                 if mtype == "HIL_ACTUATOR_CONTROLS":
                     if msg.time_usec == time_usec:
-                        return Answer(tuple(msg.controls), msg.mode, msg.flags,
-                                      self._internals.pop(time_usec, []), time.perf_counter(),
-                                      self._budget.pop(time_usec, []))
-                    if msg.time_usec < time_usec and step_of(self.time_base, msg.time_usec,
-                                                             self.rate) is not None:
+                        held = msg
+                    elif msg.time_usec < time_usec and step_of(self.time_base, msg.time_usec,
+                                                               self.rate) is not None:
                         self.stale += 1  # an earlier step's, late
                     else:
                         self._reject("replayed_session", ids=_ids(msg))
@@ -366,16 +373,37 @@ class HostSession:
                     if msg.time_usec == time_usec:
                         self._budget[time_usec] = list(msg.data)
                 elif mtype == "DEBUG_FLOAT_ARRAY":
-                    if msg.time_usec == time_usec:
-                        self._internals.setdefault(time_usec, []).extend(msg.data)
+                    if msg.time_usec == time_usec:  # a resent array replaces its first copy
+                        self._internals.setdefault(time_usec, {})[msg.array_id] = msg.data
                 elif mtype == "HEARTBEAT":
                     self.peer_heartbeats += 1
+            if held is not None and (not whole or self._whole(time_usec)):
+                return self._answer(held)
             if not self.link.peer_alive():
                 raise LinkError(f"the loopback firmware exited during the run "
                                 f"({self.link.peer_exit()})")
 
+    def _whole(self, time_usec: int) -> bool:
+        return (len(self._internals.get(time_usec, ())) >= self._arrays
+                and (time_usec in self._budget or not self._budgeted))
+
+    def _answer(self, msg) -> Answer:
+        whole = self._whole(msg.time_usec)
+        arrays = self._internals.pop(msg.time_usec, {})
+        budget = self._budget.pop(msg.time_usec, [])
+        self._arrays = max(self._arrays, len(arrays))
+        self._budgeted = self._budgeted or bool(budget)
+        internals = [v for _, data in sorted(arrays.items()) for v in data]
+        return Answer(tuple(msg.controls), msg.mode, msg.flags, internals, time.perf_counter(),
+                      budget, whole)
+
     def exchange_lockstep(self, time_usec: int, frames: list[bytes]) -> tuple[Answer, float]:
+        """The step's answer, whole: sent again after ``answer_timeout`` without it (the
+        autopilot answers a step it has seen from its cache), up to ``retries`` times; an
+        answer whose internals the link cut short is asked for again as well, and taken as
+        it is once the retries are spent."""
         t_send = self.send_step(frames)
+        partial = None
         for attempt in range(self.retries + 1):
             if attempt:
                 self.retries_used += 1
@@ -385,9 +413,13 @@ class HostSession:
                 if self.signing:  # a signed frame sent twice would be refused as a replay
                     frames = self._repack(frames)
                 self.send_step(frames)
-            ans = self.wait_answer(time_usec, time.perf_counter() + self.answer_timeout)
-            if ans is not None:
+            ans = self.wait_answer(time_usec, time.perf_counter() + self.answer_timeout,
+                                   whole=True)
+            if ans is not None and ans.whole:
                 return ans, t_send
+            partial = ans or partial
+        if partial is not None:
+            return partial, t_send
         t = (time_usec - self.time_base) / 1e6  # the step's time in the flight
         raise LinkError(f"the autopilot did not answer step t={t:.3f} s within "
                         f"{self.answer_timeout:g} s, {self.retries} retries "

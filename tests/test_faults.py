@@ -60,6 +60,40 @@ def test_lockstep_survives_loss_duplication_reordering_delay_with_the_same_rows(
     assert info["link"]["faults"]["loss"] == 0.15
 
 
+def test_an_answer_whose_internals_the_link_lost_is_asked_for_again(clean, tmp_path,
+                                                                     monkeypatch):
+    """A link that splits an answer and loses its DEBUG_FLOAT_ARRAY (a serial read cut between
+    two frames, the first part lost) but delivers its HIL_ACTUATOR_CONTROLS: lockstep asks for
+    the step again and logs the internals the autopilot computed, so the rows are the clean
+    run's, internals included; a step asked for again is counted as a retry."""
+    from mavhil import mavlink
+    from pil_bench.link.inproc import InprocLink
+
+    recv = InprocLink.recv
+    seen: list = []  # the steps whose answer was delivered, in order
+    cut: list = []
+
+    def lossy(self, timeout):
+        data = recv(self, timeout)
+        msgs = mavlink.MAVLink(None).parse_buffer(data) or []
+        step = next((m.time_usec for m in msgs if m.get_type() == "HIL_ACTUATOR_CONTROLS"), None)
+        if step is None:
+            return data
+        seen.append(step)
+        if len(seen) % 20 or len(cut) == 3:
+            return data
+        cut.append(step)  # every 20th answer until three: its internals lost
+        return b"".join(bytes(m.get_msgbuf()) for m in msgs
+                        if m.get_type() != "DEBUG_FLOAT_ARRAY")
+
+    monkeypatch.setattr(InprocLink, "recv", lossy)
+    r = run(SC, RunOptions(link="inproc", duration=6.0, out=tmp_path, answer_timeout=0.02))
+    assert r.status == "completed", r.reason
+    assert len(cut) == 3 and r.timing["retries"] == 3
+    assert _same_rows(clean, r) == []
+    assert np.isfinite(read_steps(r.run_dir)["fcs_vel_sp_x"]).all()
+
+
 def test_serial_corruption_is_caught_by_the_crc_and_the_vehicle_still_tracks(tmp_path):
     r = run(SC, RunOptions(link="serial", duration=20.0, out=tmp_path, faults={"corrupt": 2e-4},
                            **FAST))
