@@ -37,10 +37,11 @@ CHATTER_SEGMENT = 32  # samples per Welch segment: a bin of fs/32 at the Nyquist
 
 
 def _smooth(u: np.ndarray) -> np.ndarray:
+    """Each row of ``u`` through the zero-phase low-pass (one filtfilt along the last axis)."""
     from scipy.signal import butter, filtfilt
 
     b, a = butter(2, 0.1)  # cut-off at 0.1 of the Nyquist frequency: fs/20 (1.25 Hz at 25 Hz)
-    return filtfilt(b, a, u)
+    return filtfilt(b, a, u, axis=-1)
 
 
 def chatter(u: np.ndarray, authority: float) -> dict:
@@ -60,24 +61,43 @@ def chatter(u: np.ndarray, authority: float) -> dict:
     SWITCHING_FLOOR of the authority. A constant u has both parts 0, a line ratio of 0, and is
     not chattering.
     NaN parts (and not chattering) for a signal too short to have two segments."""
-    u = np.asarray(u, float)
-    if u.size < 2 * CHATTER_SEGMENT or not np.isfinite(u).all():
-        return {"switching": math.nan, "broadband": math.nan, "line_ratio": math.nan,
-                "chattering": False}
-    if not np.ptp(u) > 0.0:  # constant: nothing moves, nothing switches
-        return {"switching": 0.0, "broadband": 0.0, "line_ratio": 0.0, "chattering": False}
+    return chatters(np.asarray(u, float)[np.newaxis], (authority,))[0]
+
+
+def chatters(us: np.ndarray, authorities) -> list[dict]:
+    """chatter() of each row of ``us`` (signals of one length, e.g. a run's four inputs) with
+    its own authority: the rows' Welch spectra in one call of scipy's welch and their low-passes
+    in one filtfilt, along the last axis (a row's figures are those of chatter on it alone up
+    to rounding: a segment's linear trend is fitted for all rows at once)."""
+    us = np.asarray(us, float)
+    out: list = [None] * len(us)
+    live = []
+    for i, u in enumerate(us):
+        if u.size < 2 * CHATTER_SEGMENT or not np.isfinite(u).all():
+            out[i] = {"switching": math.nan, "broadband": math.nan, "line_ratio": math.nan,
+                      "chattering": False}
+        elif not np.ptp(u) > 0.0:  # constant: nothing moves, nothing switches
+            out[i] = {"switching": 0.0, "broadband": 0.0, "line_ratio": 0.0,
+                      "chattering": False}
+        else:
+            live.append(i)
+    if not live:
+        return out
     from scipy.signal import welch
 
-    _, p = welch(u, 1.0, window="hann", nperseg=CHATTER_SEGMENT, detrend="linear",
-                 scaling="spectrum")
-    line, continuum = float(p[-1]), float(np.mean(p[-4:-2])) / 2.0
-    switching = math.sqrt(max(0.0, line - continuum))
-    above = float(np.mean(np.square(u - _smooth(u))))
-    broadband = math.sqrt(max(0.0, above - switching ** 2))
-    ratio = line / continuum if continuum > 0 else (math.inf if line > 0 else 0.0)
-    switching, broadband = switching / authority, broadband / authority
-    return {"switching": switching, "broadband": broadband, "line_ratio": ratio,
-            "chattering": bool(ratio >= LINE_RATIO and switching >= SWITCHING_FLOOR)}
+    x = us[live]
+    _, p = welch(x, 1.0, window="hann", nperseg=CHATTER_SEGMENT, detrend="linear",
+                 scaling="spectrum", axis=-1)
+    above = np.mean(np.square(x - _smooth(x)), axis=-1)
+    for j, i in enumerate(live):
+        line, continuum = float(p[j, -1]), float(np.mean(p[j, -4:-2])) / 2.0
+        switching = math.sqrt(max(0.0, line - continuum))
+        broadband = math.sqrt(max(0.0, float(above[j]) - switching ** 2))
+        ratio = line / continuum if continuum > 0 else (math.inf if line > 0 else 0.0)
+        switching, broadband = switching / authorities[i], broadband / authorities[i]
+        out[i] = {"switching": switching, "broadband": broadband, "line_ratio": ratio,
+                  "chattering": bool(ratio >= LINE_RATIO and switching >= SWITCHING_FLOOR)}
+    return out
 
 
 def percentiles(x: np.ndarray, qs=(50, 99)) -> dict[str, float]:

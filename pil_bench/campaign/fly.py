@@ -10,11 +10,13 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from .. import plant
 from ..bench import RunOptions, run
 from ..errors import BenchError
 from ..flights import NOT_FLOWN, _tick, pack, stopped
-from ..metrics import AXES, WRENCH, chatter, wrench
+from ..metrics import AXES, WRENCH, chatters, wrench
 from ..recorder import read_steps, write_parquet
 from .draws import Flight
 
@@ -70,8 +72,10 @@ def cells(r, vehicle: dict) -> dict:
     cols = read_steps(r.run_dir, list(WRENCH) + [f"cmd_{u}" for u in WRENCH]) \
         if t.get("steps_flown") else {}
     full = dict(zip(WRENCH, plant.authority(plant.PlantParams.from_vehicle(vehicle))))
-    for u in WRENCH:
-        parts = chatter(wrench(cols, u), full[u]) if cols else {
+    flown = chatters(np.stack([wrench(cols, u) for u in WRENCH]),
+                     [full[u] for u in WRENCH]) if cols else None
+    for k, u in enumerate(WRENCH):
+        parts = flown[k] if flown else {
             "switching": float("nan"), "broadband": float("nan"), "chattering": False}
         out |= {f"switching_{u}": parts["switching"], f"broadband_{u}": parts["broadband"],
                 f"chattering_{u}": parts["chattering"]}
