@@ -38,10 +38,11 @@ for name, fcs, link, pset in FLIGHTS:
     rate = float(pset[:-2]) if pset and pset.endswith("hz") else None
     r = run(load_scenario(name), RunOptions(link=link, controller=fcs, param_set=pset,
                                             rate=rate, out=runs, duration=duration))
-    assert r.status == "completed", r.reason
+    flight = f"{name}-{fcs}-{pset or ''}-{link}"
+    data[f"{flight}/status"] = np.array(f"{r.status}: {r.reason}")  # some sets crash: compared
     for c, v in read_steps(r.run_dir).items():
         if c not in COLUMNS_TIMING:
-            data[f"{name}-{fcs}-{pset or ''}-{link}/{c}"] = v
+            data[f"{flight}/{c}"] = v
 np.savez(out, **data)
 """
 

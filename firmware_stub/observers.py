@@ -147,7 +147,7 @@ class FXESO:
 
     __slots__ = ("dt", "r1", "r2", "r3", "rb1", "rb2", "rb3", "a1", "a2", "a3", "b1", "b2", "b3",
                  "lp", "h", "delta", "fal_delta", "current", "innov_max", "v_max", "d_max",
-                 "g1", "g2", "g3", "c1", "c2", "c3", "started")
+                 "g1", "g2", "g3", "c1", "c2", "c3", "started", "k1", "k2", "k3")
 
     def __init__(self, dt: float, rho: tuple[float, float, float], rhobar: float, a_bar: float,
                  b_bar: float, l_p: float, h: float, innov_max: float = 2.0, v_max: float = 50.0,
@@ -174,6 +174,9 @@ class FXESO:
         self.h = h
         self.delta = 1.0 / h if delta is None else delta  # (49)'s delta
         self.fal_delta = fal_delta  # m: linear zone of the powers a_i < 1 (0 = as printed)
+        # fal's slope delta^(a_i - 1) inside that zone, as fal computes it (none at delta = 0)
+        self.k1, self.k2, self.k3 = (math.pow(fal_delta, e - 1.0) if fal_delta > 0.0 else 0.0
+                                     for e in (self.a1, self.a2, self.a3))
         self.current = int(current)  # 0 explicit, 1 predictor-corrector, 2 linearly implicit
         self.innov_max = innov_max  # m: innovation gate (firmware guard; inactive in flight)
         self.v_max = v_max
@@ -261,25 +264,43 @@ class FXESO:
         dt2 = dt * dt
         dt3 = dt2 * dt
         d = self.fal_delta
-        u = math.log(a)
+        # the gains and exponents of (48), (49) as locals: this loop is the FCS4 update's
+        # largest cost (about 4.5 iterations a call, 3 axes a step)
+        r1, r2, r3, rb1, rb2, rb3 = self.r1, self.r2, self.r3, self.rb1, self.rb2, self.rb3
+        a1, a2, a3, b1, b2, b3 = self.a1, self.a2, self.a3, self.b1, self.b2, self.b3
+        k1, k2, k3 = self.k1, self.k2, self.k3
+        lp, h, delta = self.lp, self.h, self.delta
+        half_h = 0.5 * h
+        exp, log, pow_ = math.exp, math.log, math.pow
+        u = log(a)
         lo = -math.inf
         hi = u
         for _ in range(IMPLICIT_ITERATIONS):
-            x = math.exp(u)
-            p1 = self.r1 * fal(x, self.a1, d)
-            q1 = self.rb1 * math.pow(x, self.b1)
-            p2 = self.r2 * fal(x, self.a2, d)
-            q2 = self.rb2 * math.pow(x, self.b2)
-            p3 = self.r3 * fal(x, self.a3, d)
-            q3 = self.rb3 * math.pow(x, self.b3)
-            sg = sgmf(x, self.h, self.delta)
-            f = x + dt * (p1 + q1) + dt2 * (p2 + q2) + dt3 * (p3 + q3 + self.lp * sg) - a
+            x = exp(u)  # > 0 (or 0 below the smallest float)
+            # (48)'s powers at l = x: fal(x, a_i, d) (scalar.fal, for x >= 0) and [x]^b_i
+            if x > d:
+                p1 = r1 * pow_(x, a1)
+                p2 = r2 * pow_(x, a2)
+                p3 = r3 * pow_(x, a3)
+                e1, e2, e3 = a1, a2, a3
+            else:  # fal's linear zone
+                p1 = r1 * (x * k1)
+                p2 = r2 * (x * k2)
+                p3 = r3 * (x * k3)
+                e1 = e2 = e3 = 1.0
+            q1 = rb1 * pow_(x, b1)
+            q2 = rb2 * pow_(x, b2)
+            q3 = rb3 * pow_(x, b3)
+            if x > delta or x < -delta:  # (49): sgmf(x, h, delta), sign outside
+                sg = 1.0 if x > 0.0 else 0.0
+            else:  # (49): the logistic part
+                sg = 2.0 / (1.0 + exp(-h * x)) - 1.0
+            f = x + dt * (p1 + q1) + dt2 * (p2 + q2) + dt3 * (p3 + q3 + lp * sg) - a
             # d/du of each term: its exponent times the term (1 inside fal's linear zone); of
             # (49)'s logistic part x (h/2)(1 - sgmf^2), of its sign part 0
-            e1, e2, e3 = (self.a1, self.a2, self.a3) if x > d else (1.0, 1.0, 1.0)
-            ds = 0.5 * self.h * (1.0 - sg * sg) * x if x <= self.delta else 0.0
-            fp = (x + dt * (e1 * p1 + self.b1 * q1) + dt2 * (e2 * p2 + self.b2 * q2)
-                  + dt3 * (e3 * p3 + self.b3 * q3 + self.lp * ds))
+            ds = half_h * (1.0 - sg * sg) * x if x <= delta else 0.0
+            fp = (x + dt * (e1 * p1 + b1 * q1) + dt2 * (e2 * p2 + b2 * q2)
+                  + dt3 * (e3 * p3 + b3 * q3 + lp * ds))
             if f == 0.0 or fp == 0.0:  # the root, or l below the smallest float (a ~ 1e-300)
                 return x
             if f > 0.0:
@@ -290,11 +311,11 @@ class FXESO:
             # as inside fal's zone), else in ln l (always inside while lo is -inf), else
             # bisection of the bracket
             q = f / fp
-            un = u + math.log(1.0 - q) if q < 1.0 else -math.inf
+            un = u + log(1.0 - q) if q < 1.0 else -math.inf
             if not lo < un < hi:
                 un = u - q
             if abs(un - u) <= IMPLICIT_TOLERANCE:
-                return math.exp(un)
+                return exp(un)
             if not lo < un < hi:
                 un = 0.5 * (lo + hi)
             u = un
