@@ -44,6 +44,21 @@ def _smooth(u: np.ndarray) -> np.ndarray:
     return filtfilt(b, a, u, axis=-1)
 
 
+def _spectrum(x: np.ndarray) -> np.ndarray:
+    """Each row's Welch power spectrum, as scipy.signal.welch(x, 1.0, window="hann",
+    nperseg=CHATTER_SEGMENT, detrend="linear", scaling="spectrum") gives it (its default half
+    overlap, the mean of the segments' periodograms), with every segment of every row detrended
+    by one scipy.signal.detrend and transformed by one scipy.signal.periodogram, where welch
+    takes them one by one (the same spectrum to rounding: 1e-14 relative)."""
+    from numpy.lib.stride_tricks import sliding_window_view
+    from scipy.signal import detrend, periodogram
+
+    segments = sliding_window_view(x, CHATTER_SEGMENT, axis=-1)[..., ::CHATTER_SEGMENT // 2, :]
+    _, p = periodogram(detrend(segments, axis=-1), 1.0, window="hann", detrend=False,
+                       scaling="spectrum", axis=-1)
+    return p.mean(axis=-2)
+
+
 def chatter(u: np.ndarray, authority: float) -> dict:
     """The control ``u``'s activity above fs/20 in two parts, each as a fraction of the input's
     ``authority`` (what the rotors can produce, in u's unit):
@@ -66,9 +81,8 @@ def chatter(u: np.ndarray, authority: float) -> dict:
 
 def chatters(us: np.ndarray, authorities) -> list[dict]:
     """chatter() of each row of ``us`` (signals of one length, e.g. a run's four inputs) with
-    its own authority: the rows' Welch spectra in one call of scipy's welch and their low-passes
-    in one filtfilt, along the last axis (a row's figures are those of chatter on it alone up
-    to rounding: a segment's linear trend is fitted for all rows at once)."""
+    its own authority: the rows' Welch spectra at once (_spectrum) and their low-passes in one
+    filtfilt, along the last axis."""
     us = np.asarray(us, float)
     out: list = [None] * len(us)
     live = []
@@ -83,11 +97,8 @@ def chatters(us: np.ndarray, authorities) -> list[dict]:
             live.append(i)
     if not live:
         return out
-    from scipy.signal import welch
-
     x = us[live]
-    _, p = welch(x, 1.0, window="hann", nperseg=CHATTER_SEGMENT, detrend="linear",
-                 scaling="spectrum", axis=-1)
+    p = _spectrum(x)
     above = np.mean(np.square(x - _smooth(x)), axis=-1)
     for j, i in enumerate(live):
         line, continuum = float(p[j, -1]), float(np.mean(p[j, -4:-2])) / 2.0

@@ -104,6 +104,34 @@ def test_chatter_criterion_on_signals_of_known_construction():
     assert all(np.isnan(chatter(smooth[:40], authority)[k]) for k in ("switching", "broadband"))
 
 
+def test_chatter_spectrum_is_scipys_welch_and_rows_are_chatter_each():
+    """chatter's spectrum, its segments taken all at once, is scipy.signal.welch's with chatter's
+    settings, for any length (segments that end short of the signal included); chatters of a
+    stack of signals gives chatter of each (the short, non-finite and constant ones too)."""
+    from scipy.signal import welch
+
+    from pil_bench.metrics import CHATTER_SEGMENT, _spectrum, chatter, chatters
+
+    rng = np.random.default_rng(11)
+    for n in (64, 65, 80, 81, 100, 1500, 1517):
+        x = rng.standard_normal((3, n)).cumsum(axis=1)
+        _, p = welch(x, 1.0, window="hann", nperseg=CHATTER_SEGMENT, detrend="linear",
+                     scaling="spectrum", axis=-1)
+        assert _spectrum(x) == pytest.approx(p, rel=1e-12, abs=0.0)
+        assert _spectrum(x[0]) == pytest.approx(p[0], rel=1e-12, abs=0.0)
+    t = np.arange(1500) * 0.04
+    us = np.stack([np.sin(t) + 0.1 * rng.standard_normal(t.size),
+                   np.where(np.arange(t.size) % 2 == 0, 0.3, -0.3) + np.cos(0.3 * t),
+                   np.full(t.size, 2.0), np.where(t > 30.0, np.nan, t)])
+    got = chatters(us, [1.0, 2.0, 3.0, 4.0])
+    for u, a, parts in zip(us, [1.0, 2.0, 3.0, 4.0], got):
+        want = chatter(u, a)
+        assert parts.keys() == want.keys()
+        assert parts == pytest.approx(want, rel=1e-12, nan_ok=True)
+    short = chatters(us[:, :40], [1.0] * 4)
+    assert all(np.isnan(p["switching"]) and not p["chattering"] for p in short)
+
+
 def test_a_sign_of_noise_is_broadband_not_a_line():
     """A sign() of white noise switches at random, not every other sample: its spectrum is flat,
     so all of it is in the broadband part (sign(x) has unit RMS)."""
