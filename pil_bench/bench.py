@@ -5,6 +5,7 @@ folder and the link around it and says how the run ended."""
 
 from __future__ import annotations
 
+import functools
 import math
 import platform
 import re
@@ -555,6 +556,13 @@ def _signing_key(path: Path | None) -> bytes | None:
 
 
 def _versions() -> dict:
+    """The versions run.json names: the same for every run of a process (a campaign worker's
+    flights), looked up once (importlib.metadata reads and parses scipy's metadata file)."""
+    return dict(_versions_of_process())
+
+
+@functools.cache
+def _versions_of_process() -> dict:
     from importlib.metadata import version
 
     import pymavlink
