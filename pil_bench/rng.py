@@ -20,19 +20,22 @@ def stream(seed: int, source: str) -> np.random.Generator:
 class NormalTriples:
     """Standard-normal 3-vectors from one stream, drawn in blocks so a step costs no numpy call.
 
-    The block size is fixed, so the sequence of triples depends only on the stream."""
+    The block size is fixed, so the sequence of triples depends only on the stream. A block is
+    held as one flat list of its BLOCK x 3 numbers in the stream's order (a triple at 3 i): no
+    list per triple to allocate."""
 
     BLOCK = 4096
 
     def __init__(self, rng: np.random.Generator) -> None:
         self.rng = rng
         self.block: list = []
-        self.i = self.BLOCK
+        self.i = 3 * self.BLOCK  # the next triple's first number in the block
 
     def next(self) -> tuple[float, float, float]:
-        if self.i >= self.BLOCK:
-            self.block = self.rng.standard_normal((self.BLOCK, 3)).tolist()
-            self.i = 0
-        v = self.block[self.i]
-        self.i += 1
-        return v[0], v[1], v[2]
+        i = self.i
+        if i >= 3 * self.BLOCK:
+            self.block = self.rng.standard_normal(3 * self.BLOCK).tolist()
+            i = 0
+        b = self.block
+        self.i = i + 3
+        return b[i], b[i + 1], b[i + 2]
