@@ -19,16 +19,17 @@ from .direct import DirectLink
 CONTROLS = struct.Struct("<16f")  # HIL_ACTUATOR_CONTROLS.controls: float[16]
 
 
-def wire(msg) -> None:
-    """``msg``'s fields as its frame carries them, in place: packed by its payload struct in the
-    wire order (``ordered_fieldnames``) and unpacked again, arrays regrouped by their lengths."""
+def wire(msg, fields: tuple) -> None:
+    """``msg`` holds ``fields`` (in the order of its class's fields) as its frame carries them:
+    packed by its payload struct in the wire order (``ordered_fieldnames``) and unpacked again,
+    arrays regrouped by their lengths."""
     names, get, arrays = _LAYOUTS.get(type(msg)) or _layout(type(msg))
     struct_ = msg.unpacker
     if not arrays:
-        msg.__dict__.update(zip(names, struct_.unpack(struct_.pack(*get(msg)))))
+        msg.__dict__.update(zip(names, struct_.unpack(struct_.pack(*get(fields)))))
         return
     flat = []
-    for v, n in zip(get(msg), arrays):
+    for v, n in zip(get(fields), arrays):
         if n:
             flat.extend(v)
         else:
@@ -48,10 +49,12 @@ _LAYOUTS: dict = {}
 
 
 def _layout(cls) -> tuple:
-    """(wire-order field names, a getter of them all, their array lengths or () if none)."""
+    """(wire-order field names, a getter of them from the fields in the class's order, their
+    array lengths or () if none)."""
     names = tuple(cls.ordered_fieldnames)
     lengths = tuple(cls.array_lengths)
-    _LAYOUTS[cls] = (names, operator.attrgetter(*names), lengths if any(lengths) else ())
+    order = [cls.fieldnames.index(n) for n in names]
+    _LAYOUTS[cls] = (names, operator.itemgetter(*order), lengths if any(lengths) else ())
     return _LAYOUTS[cls]
 
 
@@ -107,8 +110,6 @@ class DirectSession:
         t_send = time.perf_counter()
         ep = self.link.endpoint
         gps, state, target, sensor = msgs
-        for m in msgs:
-            wire(m)
         est = ep.estimator
         est.on_gps(gps)
         est.on_attitude(state)
@@ -151,7 +152,7 @@ class DirectSession:
 
 class DirectEncoder(HostEncoder):
     """The host's messages as pymavlink's message objects, one per type refilled each step with
-    the fields HostEncoder packs, never packed."""
+    the fields HostEncoder packs as their frames carry them (wire), never framed."""
 
     def __init__(self) -> None:
         super().__init__()
@@ -162,5 +163,5 @@ class DirectEncoder(HostEncoder):
         msgs = self.msgs
         for msg, fields in zip(msgs, self.fill(time_usec, m, ref_pos, ref_vel, ref_acc, ref_yaw,
                                                ref_yaw_rate)):
-            msg.__dict__.update(zip(msg.fieldnames, fields))
+            wire(msg, fields)
         return msgs
