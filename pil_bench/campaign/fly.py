@@ -5,6 +5,7 @@ back as bytes from a cluster's worker."""
 
 from __future__ import annotations
 
+import gc
 import shutil
 import tempfile
 import time
@@ -21,6 +22,20 @@ from ..recorder import read_steps, write_parquet
 from .draws import Flight
 
 NOT_A_ROW = ("interrupted",)  # a flight stopped by Ctrl-C is flown again by --resume
+_flights_here = 0  # flights this process has started
+
+
+def _settle() -> None:
+    """At the second flight of a process (a worker's: its first flight has imported the
+    bench, numpy and scipy and filled the caches), every object alive is moved out of the
+    cyclic collector's reach (gc.freeze): the full collections that hundreds of flights
+    trigger then walk the objects of the flight in hand, not the worker's whole heap
+    (measured, 40 flights in one process with dask imported: 0.43 to 0.66 s of full
+    collections in all, 0.12 to 0.14 s with it)."""
+    global _flights_here
+    _flights_here += 1
+    if _flights_here == 2:
+        gc.freeze()
 
 
 def fly(flight: Flight, link: str, duration, rate, keep: bool, runs: Path | None,
@@ -30,6 +45,7 @@ def fly(flight: Flight, link: str, duration, rate, keep: bool, runs: Path | None
     campaign was stopped before it started."""
     if stopped(token):
         return NOT_FLOWN
+    _settle()
     t0 = time.perf_counter()
     e = flight.entry
     row = {"key": flight.key, "scenario": flight.scenario.name, "sample": flight.sample,
