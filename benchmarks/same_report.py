@@ -3,7 +3,8 @@ folder's rows compared value by value as benchmarks/same_numbers.py compares one
 wall-clock timing columns left out, a column only one side has named), folders paired in the
 order the plan flew them, and tables.json compared leaf by leaf (a leaf is a number, a string,
 a boolean or null; a key only one side has is counted, not compared; a run folder's name is
-taken as its pair's). Prints what differs; asserts nothing.
+taken as its pair's). Prints what differs (of the numbers that differ, how many and the largest
+relative difference); asserts nothing.
 
     python benchmarks/same_report.py --other /path/to/old/checkout
     python benchmarks/same_report.py --other OLD -- scenario2 --controllers fcs1,fcs4 --no-explain
@@ -90,7 +91,14 @@ def main() -> None:
     print(f"  tables.json: {len(common)} leaves in both, {len(changed)} changed, "
           f"{len(tables[0].keys() - common)} only in {a.other}, "
           f"{len(tables[1].keys() - common)} only here")
-    for k in changed[:20]:
+    numeric = [k for k in changed if all(isinstance(tables[i][k], (int, float))
+                                         and not isinstance(tables[i][k], bool) for i in (0, 1))]
+    if numeric:
+        rel = max((abs(tables[1][k] - tables[0][k]) / abs(tables[0][k]) if tables[0][k]
+                   else abs(tables[1][k]), k) for k in numeric)
+        print(f"    numbers among them: {len(numeric)}, the largest relative difference "
+              f"{rel[0]:.1e} ({rel[1]}); the other {len(changed) - len(numeric)}:")
+    for k in [k for k in changed if k not in numeric][:20]:
         print(f"    {k}: {tables[0][k]!r} / {tables[1][k]!r}")
 
 
