@@ -47,10 +47,26 @@ LOWEST_LINE = CONTINUUM_FROM + CONTINUUM[0]  # the first bin searched, fs/10, th
 
 
 def _smooth(u: np.ndarray) -> np.ndarray:
+    """Each row of ``u`` through the zero-phase low-pass (one filtfilt along the last axis)."""
     from scipy.signal import butter, filtfilt
 
     b, a = butter(2, 0.1)  # cut-off at 0.1 of the Nyquist frequency: fs/20 (1.25 Hz at 25 Hz)
-    return filtfilt(b, a, u)
+    return filtfilt(b, a, u, axis=-1)
+
+
+def _spectrum(x: np.ndarray) -> np.ndarray:
+    """Each row's Welch power spectral density, as scipy.signal.welch(x, 1.0, window="hann",
+    nperseg=CHATTER_SEGMENT, detrend="linear", scaling="density") gives it (its default half
+    overlap, the mean of the segments' periodograms), with every segment of every row detrended
+    by one scipy.signal.detrend and transformed by one scipy.signal.periodogram, where welch
+    takes them one by one (the same spectrum to rounding: 1e-14 relative)."""
+    from numpy.lib.stride_tricks import sliding_window_view
+    from scipy.signal import detrend, periodogram
+
+    segments = sliding_window_view(x, CHATTER_SEGMENT, axis=-1)[..., ::CHATTER_SEGMENT // 2, :]
+    _, p = periodogram(detrend(segments, axis=-1), 1.0, window="hann", detrend=False,
+                       scaling="density", axis=-1)
+    return p.mean(axis=-2)
 
 
 def _lines(p: np.ndarray) -> tuple[float, float]:
@@ -99,23 +115,38 @@ def chatter(u: np.ndarray, authority: float) -> dict:
     lines at least SWITCHING_FLOOR of the authority. A constant u has both parts 0, a line
     ratio of 0, and is not chattering.
     NaN parts (and not chattering) for a signal too short to have two segments."""
-    u = np.asarray(u, float)
-    if u.size < 2 * CHATTER_SEGMENT or not np.isfinite(u).all():
-        return {"switching": math.nan, "broadband": math.nan, "line_ratio": math.nan,
-                "chattering": False}
-    if not np.ptp(u) > 0.0:  # constant: nothing moves, nothing switches
-        return {"switching": 0.0, "broadband": 0.0, "line_ratio": 0.0, "chattering": False}
-    from scipy.signal import welch
+    return chatters(np.asarray(u, float)[np.newaxis], (authority,))[0]
 
-    _, p = welch(u, 1.0, window="hann", nperseg=CHATTER_SEGMENT, detrend="linear",
-                 scaling="density")
-    power, ratio = _lines(p)
-    switching = math.sqrt(power)
-    above = float(np.mean(np.square(u - _smooth(u))))
-    broadband = math.sqrt(max(0.0, above - power))
-    switching, broadband = switching / authority, broadband / authority
-    return {"switching": switching, "broadband": broadband, "line_ratio": ratio,
-            "chattering": bool(ratio >= LINE_RATIO and switching >= SWITCHING_FLOOR)}
+
+def chatters(us: np.ndarray, authorities) -> list[dict]:
+    """chatter() of each row of ``us`` (signals of one length, e.g. a run's four inputs) with
+    its own authority: the rows' Welch spectra at once (_spectrum) and their low-passes in one
+    filtfilt, along the last axis."""
+    us = np.asarray(us, float)
+    out: list = [None] * len(us)
+    live = []
+    for i, u in enumerate(us):
+        if u.size < 2 * CHATTER_SEGMENT or not np.isfinite(u).all():
+            out[i] = {"switching": math.nan, "broadband": math.nan, "line_ratio": math.nan,
+                      "chattering": False}
+        elif not np.ptp(u) > 0.0:  # constant: nothing moves, nothing switches
+            out[i] = {"switching": 0.0, "broadband": 0.0, "line_ratio": 0.0,
+                      "chattering": False}
+        else:
+            live.append(i)
+    if not live:
+        return out
+    x = us[live]
+    p = _spectrum(x)
+    above = np.mean(np.square(x - _smooth(x)), axis=-1)
+    for j, i in enumerate(live):
+        power, ratio = _lines(p[j])
+        switching = math.sqrt(power)
+        broadband = math.sqrt(max(0.0, float(above[j]) - power))
+        switching, broadband = switching / authorities[i], broadband / authorities[i]
+        out[i] = {"switching": switching, "broadband": broadband, "line_ratio": ratio,
+                  "chattering": bool(ratio >= LINE_RATIO and switching >= SWITCHING_FLOOR)}
+    return out
 
 
 def percentiles(x: np.ndarray, qs=(50, 99)) -> dict[str, float]:

@@ -5,20 +5,37 @@ back as bytes from a cluster's worker."""
 
 from __future__ import annotations
 
+import gc
 import shutil
 import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from .. import plant
 from ..bench import RunOptions, run
 from ..errors import BenchError
 from ..flights import NOT_FLOWN, _tick, pack, stopped
-from ..metrics import AXES, WRENCH, chatter, wrench
+from ..metrics import AXES, WRENCH, chatters, wrench
 from ..recorder import read_steps, write_parquet
 from .draws import Flight
 
 NOT_A_ROW = ("interrupted",)  # a flight stopped by Ctrl-C is flown again by --resume
+_flights_here = 0  # flights this process has started
+
+
+def _settle() -> None:
+    """At the second flight of a process (a worker's: its first flight has imported the
+    bench, numpy and scipy and filled the caches), every object alive is moved out of the
+    cyclic collector's reach (gc.freeze): the full collections that hundreds of flights
+    trigger then walk the objects of the flight in hand, not the worker's whole heap
+    (measured, 40 flights in one process with dask imported: 0.43 to 0.66 s of full
+    collections in all, 0.12 to 0.14 s with it)."""
+    global _flights_here
+    _flights_here += 1
+    if _flights_here == 2:
+        gc.freeze()
 
 
 def fly(flight: Flight, link: str, duration, rate, keep: bool, runs: Path | None,
@@ -28,6 +45,7 @@ def fly(flight: Flight, link: str, duration, rate, keep: bool, runs: Path | None
     campaign was stopped before it started."""
     if stopped(token):
         return NOT_FLOWN
+    _settle()
     t0 = time.perf_counter()
     e = flight.entry
     row = {"key": flight.key, "scenario": flight.scenario.name, "sample": flight.sample,
@@ -70,8 +88,10 @@ def cells(r, vehicle: dict) -> dict:
     cols = read_steps(r.run_dir, list(WRENCH) + [f"cmd_{u}" for u in WRENCH]) \
         if t.get("steps_flown") else {}
     full = dict(zip(WRENCH, plant.authority(plant.PlantParams.from_vehicle(vehicle))))
-    for u in WRENCH:
-        parts = chatter(wrench(cols, u), full[u]) if cols else {
+    flown = chatters(np.stack([wrench(cols, u) for u in WRENCH]),
+                     [full[u] for u in WRENCH]) if cols else None
+    for k, u in enumerate(WRENCH):
+        parts = flown[k] if flown else {
             "switching": float("nan"), "broadband": float("nan"), "chattering": False}
         out |= {f"switching_{u}": parts["switching"], f"broadband_{u}": parts["broadband"],
                 f"chattering_{u}": parts["chattering"]}
