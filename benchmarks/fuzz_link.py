@@ -33,7 +33,7 @@ def fuzz(examples: int) -> dict:
         m = re.search(r"test_(?:fuzz|codec)\.py::(\w+)", line)
         if m:
             test = m.group(1)
-        m = re.search(r"(\d+) passing, (\d+) failing", line)
+        m = re.search(r"(\d+) passing examples, (\d+) failing examples", line)
         if m and test:
             counts[test] = int(m.group(1)) + int(m.group(2))
     return {"ok": out.returncode == 0, "inputs": counts, "total": sum(counts.values()),
