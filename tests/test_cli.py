@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fake_autopilot import free_udp_port
 
 from pil_bench.bench import COLUMNS_TIMING, RunOptions, run
 from pil_bench.errors import LinkError
@@ -220,14 +221,6 @@ def test_a_run_json_the_disk_cut_short_still_gets_the_whole_summary(tmp_path, ca
 
 # -- the pil-fw the bench would start --------------------------------------------------------
 
-def _free_udp_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
-
-
 @pytest.mark.parametrize("firmware", ["python", "c"])
 def test_print_firmware_config_is_one_copy_paste_to_the_same_flight(pil_run, tmp_path,
                                                                      firmware):
@@ -239,7 +232,7 @@ def test_print_firmware_config_is_one_copy_paste_to_the_same_flight(pil_run, tmp
 
     program = pil_fw_program(firmware)  # the C: built (skipped without the toolchain)
 
-    port = _free_udp_port()
+    port = free_udp_port()
     args = ["scenario2", "--link", "udp", "--firmware", firmware, "--controller", "fcs4",
             "--duration", "2",
             "--peer", f"127.0.0.1:{port}", "--external", "--quiet", "--out",
