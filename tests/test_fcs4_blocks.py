@@ -623,7 +623,8 @@ def test_fxeso_fal_zone_cuts_noise_and_keeps_the_disturbance_estimate():
     amplified most where the innovation is smallest; fal with delta = the noise's std caps it.
     Noise-free, the estimate still converges (to within the lag of a varying d, a little more
     for v^ as the gain near 0 is now finite: 0.012 against 0.006 m/s); with the noise, the d^
-    and v^ errors fall by at least a quarter (measured: 0.18 -> 0.11 m/s^2, 0.056 -> 0.037 m/s)."""
+    and v^ errors fall by at least a quarter (measured, with its command:
+    docs/notebooks/2026-12-17-fcs4-refly.md)."""
     ev0, ed0 = _fxeso_on_noisy_double_integrator(0.02, 0.0)
     assert ev0 < 0.015 and ed0 < 0.06, (ev0, ed0)
     ev_print, ed_print = _fxeso_on_noisy_double_integrator(0.0, 0.02)
