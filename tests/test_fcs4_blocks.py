@@ -323,7 +323,7 @@ def test_registry_and_interface():
     cls = lookup("fcs4")
     assert cls is TSMBAADC and cls.default_set == "25hz"
     assert set(cls.parameter_sets) == {"paper", "readings", "25hz", "matched"}
-    assert len(cls.internals) == len(set(cls.internals)) == 27
+    assert len(cls.internals) == len(set(cls.internals)) == 32
 
 
 def test_velocity_free_position_loop():
@@ -359,6 +359,56 @@ def test_velocity_source_gps_puts_the_measured_velocity_in_61():
     assert abs(fcs.eso[0].g2 - est.vx) > 0.1  # the observer still runs, on position only
     with pytest.raises(ValueError, match="velocity_source"):
         TSMBAADC(AIRFRAME, 0.04, overrides={"velocity_source": 2.0})
+
+
+class _Fed:
+    """A differentiator that records every sample it is given, then steps the real one."""
+
+    def __init__(self, block) -> None:
+        self.block, self.fed = block, []
+
+    def update(self, signal: float) -> float:
+        self.fed.append(signal)
+        return self.block.update(signal)
+
+    def __getattr__(self, name: str):
+        return getattr(self.block, name)
+
+
+@pytest.mark.parametrize("pset", ["paper", "25hz"])
+def test_the_logged_filter_inputs_are_what_the_filters_were_fed(pset):
+    """td_phi_in, td_theta_in log the (80) angle each REDBTD (19) was given at the step and
+    smbf_*_in the phi_1 = s2^d of (67) each SMBF (68) was given, read from the blocks' own calls.
+    On a smooth flight (the vehicle on a slow circle at constant height, 0.1 m off a setpoint
+    that oscillates round it) both implicit filters are on their sliding set after 20 s, where
+    z0 = kappa_d + l with l = 0 (REDBTD) and z0 + dt z1 = phi_1 with z_-1 = 0 (SMBF): z0 is the
+    logged input, to rounding."""
+    dt = 0.04
+    fcs = TSMBAADC(AIRFRAME, dt, pset)
+    fcs.td_phi, fcs.td_theta = _Fed(fcs.td_phi), _Fed(fcs.td_theta)
+    for axis in fcs.pos:
+        axis.smbf = _Fed(axis.smbf)
+    fed = {"td_phi_in": fcs.td_phi, "td_theta_in": fcs.td_theta,
+           **{f"smbf_{a}_in": fcs.pos[i].smbf for i, a in enumerate("xyz")}}
+    est, sp, w = StateEstimate(), Setpoint(), Wrench()
+    iv = [0.0] * len(fcs.internals)
+    for k in range(750):
+        t = k * dt
+        est.x, est.y, est.z = math.sin(0.3 * t), math.cos(0.3 * t) - 1.0, -1.0
+        sp.x, sp.y, sp.z = est.x + 0.1 * math.sin(0.2 * t), est.y + 0.1 * math.cos(0.25 * t), -1.0
+        est.t = sp.t = t
+        fcs.update(est, sp, w)
+        fcs.internal_values(iv)
+        v = dict(zip(fcs.internals, iv))
+        for name, block in fed.items():
+            assert len(block.fed) == k + 1 and v[name] == block.fed[-1], (name, k)
+        if t >= 20.0:
+            for a in ("phi", "theta"):
+                assert abs(v[f"td_{a}_d0"] - v[f"td_{a}_in"]) <= 1e-12, (a, t)
+            for a in "xyz":
+                assert abs(v[f"smbf_{a}_z0"] - v[f"smbf_{a}_in"]) <= 1e-12, (a, t)
+    assert np.ptp(fcs.td_phi.fed[500:]) > 1e-3 and np.ptp(fcs.td_theta.fed[500:]) > 1e-3
+    assert min(np.ptp(fcs.pos[i].smbf.fed[500:]) for i in range(2)) > 1e-3  # x, y move
 
 
 def test_update_does_not_grow_memory():

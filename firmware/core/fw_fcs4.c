@@ -564,6 +564,11 @@ static void fcs4_internal_values(const void *state, float *out)
     out[FCS4_INT_s1_x] = s->pos[0].s1; /* ITSM surface (54) */
     out[FCS4_INT_s1_y] = s->pos[1].s1;
     out[FCS4_INT_s1_z] = s->pos[2].s1;
+    out[FCS4_INT_td_phi_in] = s->phi_d_raw; /* the REDBTD's input: phi_d, theta_d of (80) */
+    out[FCS4_INT_td_theta_in] = s->theta_d_raw;
+    out[FCS4_INT_smbf_x_in] = s->pos[0].phi1; /* the SMBF's input: phi_1 = s2^d of (67) */
+    out[FCS4_INT_smbf_y_in] = s->pos[1].phi1;
+    out[FCS4_INT_smbf_z_in] = s->pos[2].phi1;
 }
 
 const fw_fcs fw_fcs4 = {

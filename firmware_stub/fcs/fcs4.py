@@ -419,6 +419,8 @@ class TSMBAADC(FlightControlSystem):
         "smbf_z_z0", "smbf_z_z1",
         "s_phi", "s_theta", "s_psi",  # CNTSMC surface (28)
         "s1_x", "s1_y", "s1_z",  # ITSM surface (54)
+        "td_phi_in", "td_theta_in",  # the REDBTD's input kappa_d: phi_d, theta_d of (80), rad
+        "smbf_x_in", "smbf_y_in", "smbf_z_in",  # the SMBF's input phi_1 = s2^d of (67), m/s
     )
 
     def __init__(self, airframe: Airframe, dt: float, param_set: str | None = None,
@@ -658,3 +660,7 @@ class TSMBAADC(FlightControlSystem):
         out[23] = att.s[2]
         for i in range(3):
             out[24 + i] = self.pos[i].s1
+        out[27] = self.phi_d_raw
+        out[28] = self.theta_d_raw
+        for i in range(3):
+            out[29 + i] = self.pos[i].phi1
