@@ -188,16 +188,18 @@ def internals(runs: Runs, path: Path, title: str, prefix: str, units: dict | Non
               truth: dict | None = None) -> Path | None:
     """Controller signals whose logged name starts with ``fcs_<prefix>`` (e.g. dhat_, vhat_,
     td_, smbf_), one panel each; ``units`` {signal name: unit} labels them, ``truth`` {signal
-    name: column} names the true signal each estimates, drawn under it where the runs have it.
+    name: column} names the true signal each estimates, drawn under it where the runs have it
+    (a logged signal that is another's true signal, a filter's input, has no panel of its own).
     Only the runs that log them are drawn."""
+    units, truth = units or {}, truth or {}
     names = []
     for _, c in runs:
         for col in c:
-            if col.startswith(f"fcs_{prefix}") and col not in names:
+            if (col.startswith(f"fcs_{prefix}") and col not in names
+                    and col not in truth.values()):
                 names.append(col)
     if not names:
         return None
-    units, truth = units or {}, truth or {}
     runs = [(name, c) for name, c in runs if any(n in c for n in names)]  # those that log them
     return _panels(runs, path, title,
                    [(n, n[4:] + (f", {units[n[4:]]}" if n[4:] in units else "")) for n in names],

@@ -30,7 +30,8 @@ FIGURES = [("trajectory_3d.png", figures.trajectory_3d, None),
 
 # The units of FCS4's internals (firmware_stub/fcs/fcs4.py): the FTO's Gamma_1 = g_eta d_eta,
 # the FXESO's Gamma_3 and Gamma_2 (NED), the REDBTD's phi_d and its derivatives, the SMBF's
-# phi_1 of (67) (a velocity: e1 = s2 - phi_1 of (69), s2 of (61)) and its derivative.
+# phi_1 of (67) (a velocity: e1 = s2 - phi_1 of (69), s2 of (61)) and its derivative. The
+# differentiators' inputs (td_*_in, smbf_*_in) are drawn as the true signal under z0 (truth.py).
 UNITS = ({f"dhat_{a}": "rad/s²" for a in ("phi", "theta", "psi")}
          | {f"dhat_{a}": "m/s² NED" for a in "xyz"} | {f"vhat_{a}": "m/s NED" for a in "xyz"}
          | {f"td_{a}_d{k}": u for a in ("phi", "theta") for k, u in enumerate(
@@ -38,13 +39,20 @@ UNITS = ({f"dhat_{a}": "rad/s²" for a in ("phi", "theta", "psi")}
          | {f"smbf_{a}_z{k}": u for a in "xyz" for k, u in enumerate(("m/s", "m/s²"))})
 
 
+# What the grey line under each estimate is (truth.py), said under the figure's title.
+TRUE_SIGNALS = {"td_": "grey: the (80) angle fed in (d0), its backward differences (d1, d2)",
+                "smbf_": "grey: φ1 of (67) fed in (z0), its backward difference (z1)",
+                "dhat_": "grey: from the plant's state on the nominal model",
+                "vhat_": "grey: the plant's velocity, NED"}
+
+
 def figure_jobs(runs: list, out: Path) -> list[tuple]:
     """Every figure of these runs as (function, arguments), drawn by figures.draw here or in
     worker processes; a controller's estimates with their true signals under them."""
     out.mkdir(parents=True, exist_ok=True)
     titles = paper.data()["figures"]
-    return [(fn, (runs, out / name, titles[name]) + ((prefix, UNITS, truth.TRUTH) if prefix
-                                                     else ()))
+    return [(fn, (runs, out / name, titles[name] + (f"\n{TRUE_SIGNALS[prefix]}" if prefix else ""))
+             + ((prefix, UNITS, truth.TRUTH) if prefix else ()))
             for name, fn, prefix in FIGURES]
 
 
@@ -112,11 +120,11 @@ def in_table_order(runs: list[RunData]) -> list[RunData]:
         r.overrides, sort_keys=True), r.rate], r.controller))
 
 
-def _truth_over(r: RunData):
-    """A run's columns, with the true signals of its controller's estimates where its run.json
-    gives the controller's nominal airframe."""
-    airframe = r.info.get("vehicle", {}).get("firmware_airframe")
-    return truth.WithTruth(r.cols, airframe) if airframe else r.cols
+def _truth_over(r: RunData) -> truth.WithTruth:
+    """A run's columns, with the true signals of its controller's estimates: the observers'
+    where its run.json gives the controller's nominal airframe, the differentiators' where it
+    logs their inputs."""
+    return truth.WithTruth(r.cols, r.info.get("vehicle", {}).get("firmware_airframe"))
 
 
 def _where(run_dir: Path, out: Path) -> str:

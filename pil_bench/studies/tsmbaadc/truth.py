@@ -1,7 +1,8 @@
-"""The true signals FCS4's observers estimate, from a run's rows: what the report draws under each
-estimate. The rows log the plant's true state (positions, velocities and accelerations with z
-altitude up, Euler angles, body rates) and the wrench the rotors produced; the observers
-estimate against the controller's nominal model (run.json's ``vehicle.firmware_airframe``):
+"""The true signals FCS4's observers and differentiators estimate, from a run's rows: what the
+report draws under each estimate. The rows log the plant's true state (positions, velocities and
+accelerations with z altitude up, Euler angles, body rates) and the wrench the rotors produced;
+the observers estimate against the controller's nominal model (run.json's
+``vehicle.firmware_airframe``):
 
 * the FXESO (48): Gamma_2 the velocity, NED; Gamma_3 the lumped disturbance d of P'' = F_p + d,
   with F_p of (47) on the nominal mass: d = P'' - F_p (m/s^2, NED);
@@ -11,6 +12,21 @@ estimate against the controller's nominal model (run.json's ``vehicle.firmware_a
 Each acceleration is the mean over the control period that ends at the row, the backward
 difference of the logged rates (the plant holds the wrench over the period): what an estimate
 at t_k can know. The first row has none (NaN).
+
+The differentiators estimate signals the controller itself makes, logged beside their outputs
+(firmware_stub/fcs/fcs4.py's internals), so their truth comes from those fcs_ columns, not from
+the plant's state, and needs no airframe:
+
+* the REDBTD (19): z0 -> kappa_d, the (80) angle it is fed (``td_phi_in``, ``td_theta_in``,
+  rad); z1, z2 -> its first and second derivatives;
+* the SMBF (68): z0 -> phi_1 = s2^d of (67) it is fed (``smbf_x_in`` ..., m/s); z1 -> phi_1'.
+
+z0's truth is the logged input itself. A derivative's truth is the backward difference of the
+logged input over the logged t (``backward_difference``): the derivative of the sampled input,
+what a filter at t_k given the samples up to t_k can know. It is the derivative at t_k to O(dt):
+the first lags it by (dt/2) x'' and the second by dt x''' on a uniform grid. A REDBTD or SMBF
+that has converged agrees with it to that order, and noise in the input, which the filter
+smooths, is in it as the differences make it (over dt, over dt^2).
 """
 
 from __future__ import annotations
@@ -19,12 +35,20 @@ from collections.abc import Mapping
 
 import numpy as np
 
-# Each estimate, by its logged name without the fcs_ prefix, -> the column of its true signal.
-TRUTH = {**{f"vhat_{a}": f"true_v_{a}_ned" for a in "xyz"},
+# The observers' estimates -> their true signals from the plant's state (signals()).
+PLANT = {**{f"vhat_{a}": f"true_v_{a}_ned" for a in "xyz"},
          **{f"dhat_{a}": f"true_d_{a}_ned" for a in "xyz"},
          **{f"dhat_{a}": f"true_gd_{a}" for a in ("phi", "theta", "psi")}}
 NEEDS = ("t", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r", "u_z", "u_phi",
          "u_theta", "u_psi")
+# The differentiators' estimates -> (the logged input of their filter, the derivative's order).
+FILTERS = {**{f"td_{a}_d{k}": (f"fcs_td_{a}_in", k) for a in ("phi", "theta") for k in range(3)},
+           **{f"smbf_{a}_z{k}": (f"fcs_smbf_{a}_in", k) for a in "xyz" for k in range(2)}}
+# The derivatives' true columns -> (the input column, the order).
+DERIVED = {f"true_{name}": how for name, how in FILTERS.items() if how[1]}
+# Each estimate, by its logged name without the fcs_ prefix, -> the column of its true signal
+# (z0's is its filter's input column itself).
+TRUTH = PLANT | {name: col if k == 0 else f"true_{name}" for name, (col, k) in FILTERS.items()}
 
 
 def euler_rates(phi, theta, p, q, r) -> tuple:
@@ -42,6 +66,24 @@ def _backward(x: np.ndarray, t: np.ndarray) -> np.ndarray:
     return out
 
 
+def backward_difference(x, t, order: int) -> np.ndarray:
+    """The ``order``-th (1 or 2) backward difference of the samples x at the times t: the
+    ``order``-th derivative of the polynomial through the samples t_k-order .. t_k, from those
+    samples alone; NaN on the first ``order`` rows.
+
+    order 1: (x_k - x_k-1) / (t_k - t_k-1) = x'(t_k) - (h/2) x''(t_k) + O(h^2);
+    order 2: twice the divided difference x[t_k-2, t_k-1, t_k], on a uniform grid
+    (x_k - 2 x_k-1 + x_k-2) / h^2 = x''(t_k) - h x'''(t_k) + O(h^2)."""
+    x, t = np.asarray(x, float), np.asarray(t, float)
+    if order == 1:
+        return _backward(x, t)
+    if order != 2:
+        raise ValueError("backward_difference: order must be 1 or 2")
+    out = np.full(x.shape, np.nan)
+    out[2:] = 2.0 * np.diff(_backward(x, t)[1:]) / (t[2:] - t[:-2])
+    return out
+
+
 def _shifted(x: np.ndarray) -> np.ndarray:
     """x of the row before (the interval that ends at the row began there)."""
     out = np.full(x.shape, np.nan)
@@ -50,7 +92,7 @@ def _shifted(x: np.ndarray) -> np.ndarray:
 
 
 def signals(cols: Mapping, airframe: Mapping) -> dict[str, np.ndarray]:
-    """The true signals of TRUTH's columns from a run's columns and its nominal airframe
+    """The true signals of PLANT's columns from a run's columns and its nominal airframe
     (mass, jxx, jyy, jzz, g)."""
     c = {k: np.asarray(cols[k], float) for k in NEEDS}
     t = c["t"]
@@ -79,31 +121,46 @@ def signals(cols: Mapping, airframe: Mapping) -> dict[str, np.ndarray]:
 
 
 class WithTruth(Mapping):
-    """A run's columns with TRUTH's true signals over them, computed when first asked for (a
-    figure's worker reads the columns it draws and no other)."""
+    """A run's columns with TRUTH's true signals over them, each computed when first asked for
+    (a figure's worker reads the columns it draws and no other): the observers' from the plant's
+    state and the nominal airframe (none without one), the differentiators' from their filter's
+    input column."""
 
-    def __init__(self, cols: Mapping, airframe: Mapping) -> None:
-        self.cols, self.airframe, self._truth = cols, dict(airframe), None
+    def __init__(self, cols: Mapping, airframe: Mapping | None) -> None:
+        self.cols = cols
+        self.airframe = dict(airframe) if airframe else None
+        self._plant, self._derived = None, {}
 
-    def _true(self) -> dict:
-        if self._truth is None:
-            self._truth = signals(self.cols, self.airframe)
-        return self._truth
+    def _has_plant(self) -> bool:
+        return self.airframe is not None and all(k in self.cols for k in NEEDS)
+
+    def _has_input(self, key: str) -> bool:
+        return DERIVED[key][0] in self.cols and "t" in self.cols
 
     def __getitem__(self, key: str):
-        if key.startswith("true_") and key in TRUTH.values():
-            return self._true()[key]
+        if key in DERIVED and self._has_input(key):
+            if key not in self._derived:
+                col, order = DERIVED[key]
+                self._derived[key] = backward_difference(self.cols[col], self.cols["t"], order)
+            return self._derived[key]
+        if key in PLANT.values() and self._has_plant():
+            if self._plant is None:
+                self._plant = signals(self.cols, self.airframe)
+            return self._plant[key]
         return self.cols[key]
 
     def __iter__(self):
         yield from self.cols
-        if all(k in self.cols for k in NEEDS):
-            yield from TRUTH.values()
+        if self._has_plant():
+            yield from dict.fromkeys(PLANT.values())
+        yield from (k for k in DERIVED if self._has_input(k))
 
     def __len__(self) -> int:
         return sum(1 for _ in self)
 
     def __contains__(self, key: object) -> bool:
-        if key in TRUTH.values():
-            return all(k in self.cols for k in NEEDS)
+        if key in DERIVED:
+            return self._has_input(key)
+        if key in PLANT.values():
+            return self._has_plant()
         return key in self.cols
