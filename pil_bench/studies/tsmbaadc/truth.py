@@ -26,7 +26,9 @@ logged input over the logged t (``backward_difference``): the derivative of the 
 what a filter at t_k given the samples up to t_k can know. It is the derivative at t_k to O(dt):
 the first lags it by (dt/2) x'' and the second by dt x''' on a uniform grid. A REDBTD or SMBF
 that has converged agrees with it to that order, and noise in the input, which the filter
-smooths, is in it as the differences make it (over dt, over dt^2).
+smooths, is in it as the differences make it (over dt, over dt^2). The truths are drawn at the
+row's t, where the implicit forms (td_disc = smbf_disc = 1, every set) put their estimate; the
+explicit forms log the state after the step from t_k, an estimate at t_k+1 one period ahead.
 """
 
 from __future__ import annotations
