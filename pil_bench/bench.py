@@ -193,9 +193,12 @@ class World:
 
 class ReferenceChunks:
     """The reference at step k, sampled ``chunk`` steps at a time (the samples of the whole run
-    would grow with the flight): t_k = k dt as one arange over the run would give it."""
+    would grow with the flight): t_k = k dt as one arange over the run would give it. 256 steps
+    cost ~0.3 ms, within a realtime step's slack at 250 Hz; 4096 at once cost 4-6 ms, a
+    deadline missed each time (docs/notebooks/2026-12-17-realtime-stalls.md), at the same cost
+    per step."""
 
-    def __init__(self, trajectory, dt: float, steps: int, chunk: int = 4096) -> None:
+    def __init__(self, trajectory, dt: float, steps: int, chunk: int = 256) -> None:
         self.trajectory, self.dt, self.steps, self.chunk = trajectory, dt, steps, chunk
         self._from, self._to = 0, 0
         self._pos = self._vel = self._acc = self._yaw = self._yaw_rate = []

@@ -20,11 +20,15 @@ def stream(seed: int, source: str) -> np.random.Generator:
 class NormalTriples:
     """Standard-normal 3-vectors from one stream, drawn in blocks so a step costs no numpy call.
 
-    The block size is fixed, so the sequence of triples depends only on the stream. A block is
-    held as one flat list of its BLOCK x 3 numbers in the stream's order (a triple at 3 i): no
-    list per triple to allocate."""
+    numpy draws a stream's normals one after another whatever the size of each call, so the
+    triples are the stream's in order for any block size (tests/test_steps.py). A block is held
+    as one flat list of its BLOCK x 3 numbers in the stream's order (a triple at 3 i): no list per
+    triple to allocate. BLOCK is small so that no step waits long for its refill: at 4096 the
+    three sensor streams' refills cost ~1.7 ms, in the step that also sampled 4096 steps of the
+    reference, a deadline missed every 4096 steps at 250 Hz
+    (docs/notebooks/2026-12-17-realtime-stalls.md); at 256 a refill costs ~35 us."""
 
-    BLOCK = 4096
+    BLOCK = 256
 
     def __init__(self, rng: np.random.Generator) -> None:
         self.rng = rng

@@ -410,7 +410,8 @@ def test_explanation_flights_keep_a_tlog_only_when_asked(capsys, tmp_path, monke
         return [plan.Flight(group.scenario.nominal(), "fcs1", group.rate, "explain")]
 
     monkeypatch.setattr(plan, "explain", one_beside)
-    args = ["scenario2", "--controllers", "fcs1", "--duration", "1", "--out", str(tmp_path)]
+    args = ["scenario2", "--controllers", "fcs1", "--duration", "1", "--no-figures", "--out",
+            str(tmp_path)]  # figures: test_metrics_report's; what is kept does not depend on them
     code, _, stderr = command(capsys, cli.compare_main, *args, *(["--explain-tlogs"] * keep))
     assert code == 0, stderr
     folder = next(tmp_path.glob("compare-*"))

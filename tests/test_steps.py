@@ -19,6 +19,7 @@ from pil_bench import figures
 from pil_bench.bench import ReferenceChunks
 from pil_bench.metrics import COLUMNS, percentiles_chunks, run_metrics_chunks
 from pil_bench.recorder import Recorder, Steps, export_csv, iter_steps, read_steps
+from pil_bench.rng import NormalTriples, stream
 from pil_bench.studies.tsmbaadc.report import figure_jobs
 from pil_bench.trajectory import check, from_config
 
@@ -179,6 +180,16 @@ def test_the_reference_sampled_in_chunks_is_the_whole_runs_sampling(trajectory):
     assert [g[2] for g in got] == whole.acc.tolist()
     assert [g[3] for g in got] == whole.yaw.tolist()
     assert [g[4] for g in got] == whole.yaw_rate.tolist()
+
+
+@pytest.mark.parametrize("block", [1, 7, NormalTriples.BLOCK, 4096])
+def test_normal_triples_are_the_streams_normals_in_order_whatever_the_block(monkeypatch, block):
+    """Drawn block by block, the triples are the stream's normals as one numpy call over the
+    whole run draws them: the block size changes when a step pays for a refill, not a number."""
+    monkeypatch.setattr(NormalTriples, "BLOCK", block)
+    triples = NormalTriples(stream(11, "sensors.gyro"))
+    got = [v for _ in range(3 * 4096 + 5) for v in triples.next()]
+    assert got == stream(11, "sensors.gyro").standard_normal(3 * (3 * 4096 + 5)).tolist()
 
 
 def _flight_folder(tmp_path, n=2000):
