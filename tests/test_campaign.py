@@ -232,6 +232,7 @@ def test_two_workers_fill_the_same_table(reference, tmp_path):
     assert len(kept) == 4 and all((two / "runs" / k / "steps.parquet").is_file() for k in kept)
 
 
+@pytest.mark.slow
 def test_resume_flies_only_what_the_table_lacks(reference, tmp_path):
     import shutil
 
@@ -429,6 +430,7 @@ def test_a_lost_scheduler_ends_in_one_line_and_resume_on_another_completes_it(tm
     assert all(_cells(by_key[r["key"]]) == _cells(r) for r in held)
 
 
+@pytest.mark.slow
 def test_progress_with_an_eta_is_on_stderr_unless_quiet(tmp_path):
     path = _file(tmp_path, samples=1, duration=1.0)
     shown = _cli(path, "--jobs", 1, "--out", tmp_path / "shown")

@@ -338,6 +338,7 @@ def test_pil_fw_gcs_port_serves_the_parameters_and_takes_param_set_only_before_a
     assert summary.endswith("rejected: param_set_in_session 1, unknown_param 1"), summary
 
 
+@pytest.mark.slow
 def test_pil_fw_in_c_reports_every_set_as_the_python_one(tmp_path):
     """For every controller and parameter set of the C core, pil-fw in C's --gcs port reports
     the parameters of firmware_stub's endpoint: names, values (float32), order and count."""
