@@ -22,9 +22,14 @@ CPU; realtime at 250 Hz for 10 min with no miss and lateness p99 < 0.5 ms on a q
   reference, plant), control (estimator, controller, mixer) and the codec (the host's four
   frames packed and parsed, the answer's packed and parsed): no session, no endpoint dispatch,
   no row, no tlog. Checked to fly the bench's flight (the last step's position, bit for bit).
+  Beside it, the step the lockstep target asks for (the base's in-process step over the
+  target ratio) against this floor.
 - startup: `pil-run --help` (wall and CPU), and the CPU from the process's start to the first
-  step of `pil-run scenario2 --quiet` (in-process and UDP; pil-fw's own start-up apart).
-- realtime: this tree over UDP, paced, --rate Hz for --realtime seconds.
+  step of `pil-run SCENARIO --quiet` (--scenario; in-process and UDP; pil-fw's own start-up
+  apart); beside them, the CPU of a process that only imports the libraries that flight had
+  imported by its first step (numpy, scipy's subpackages, pymavlink's dialect).
+- realtime: this tree over UDP, paced, --rate Hz for --realtime seconds; beside each flight,
+  the CPU time the hypervisor stole meanwhile (/proc/stat), which no scheduling of ours wins back.
 """
 
 from __future__ import annotations
@@ -41,6 +46,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parents[1]
 PARTS = ("lockstep", "controller", "floor", "startup", "realtime")
+TARGET = {"fcs1": 1.6, "fcs4": 1.5}  # issue 19: lockstep steps/s against the base
 
 COMMON = """if True:
     import json, os, sys, tempfile, time
@@ -205,14 +211,20 @@ START = COMMON + """
 
     def first(self, *a):
         if not seen:
-            seen.append((time.process_time(), child_cpu()))
+            # the libraries the flight has imported by now: numpy, scipy's public subpackages,
+            # pymavlink's dialect, for the floor of a start-up (a process importing only them)
+            libs = [m for m in ("numpy", "pymavlink.dialects.v20.common") if m in sys.modules]
+            libs += sorted(m for m in sys.modules if m.startswith("scipy.") and m.count(".") == 1
+                           and not m.split(".")[1].startswith("_"))
+            seen.append((time.process_time(), child_cpu(), libs))
         return exchange(self, *a)
 
     session.HostSession.exchange_lockstep = first
     with tempfile.TemporaryDirectory() as out:
         code = cli.main([args["scenario"], "--link", args["link"], "--duration", "0.04",
                          "--quiet", "--out", out])
-    print(json.dumps({"code": code, "cpu_s": seen[0][0], "fw_cpu_s": seen[0][1]}))
+    print(json.dumps({"code": code, "cpu_s": seen[0][0], "fw_cpu_s": seen[0][1],
+                      "libs": seen[0][2]}))
 """
 
 
@@ -232,6 +244,18 @@ def in_tree(tree: Path, code: str, args: dict, timeout: float = 3600) -> dict:
 
 def load() -> str:
     return "load average {:.2f} {:.2f} {:.2f}".format(*os.getloadavg())
+
+
+def steal() -> float | None:
+    """CPU seconds the hypervisor has taken from this machine's CPUs since boot (/proc/stat's
+    steal column, all CPUs), or None where there is none: time no priority of ours can win back.
+    """
+    try:
+        with open("/proc/stat") as fh:
+            fields = fh.readline().split()
+        return int(fields[8]) / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
 
 
 def med(values) -> float:
@@ -314,6 +338,12 @@ def floor(trees, a, steps: dict) -> None:
               f"{'the same' if runs[0]['same_flight'] else 'NOT the same'}"
               + (f"; the in-process step {bench:.1f} us = {bench / cpu:.2f}x the floor"
                  if bench else ""))
+        base = steps.get((ctrl, "inproc"), {}).get("cpu_us", {}).get("base")
+        if base and ctrl in TARGET:  # the step the ratio asks for, beside what no step can beat
+            goal = base / TARGET[ctrl]
+            print(f"  {TARGET[ctrl]:g}x the base's {base:.1f} us asks for a step of "
+                  f"{goal:.1f} us: {goal / cpu:.2f}x this floor, {goal - cpu:+.1f} us for "
+                  f"everything else a step does (session, dispatch, row, tlog, outputs)")
 
 
 def startup(trees, a) -> None:
@@ -329,10 +359,17 @@ def startup(trees, a) -> None:
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
+    def imports(tree, libs):  # measured as the flight's is: process_time once they are in
+        code = f"import time, {', '.join(libs)}; print(time.process_time())"
+        done = subprocess.run([python_of(tree), "-c", code], cwd=tree, capture_output=True,
+                              text=True, check=True)
+        return float(done.stdout)
+
     got = alternated(trees, a.repeat, helps)
     for n, rs in got.items():
         print(f"{n}: pil-run --help {med(w for w, _ in rs):.3f} s wall, "
               f"{med(c for _, c in rs):.3f} s CPU")
+    libs = None
     for link in ("inproc", "udp"):
         args = {"scenario": a.scenario, "link": link}
         got = alternated(trees, a.repeat, lambda tree, args=args: in_tree(tree, START, args))
@@ -340,19 +377,29 @@ def startup(trees, a) -> None:
             print(f"{n}: pil-run {a.scenario} --link {link}: {med(r['cpu_s'] for r in rs):.3f} s "
                   f"CPU to the first step" + (f" (pil-fw's own {med(r['fw_cpu_s'] for r in rs):.2f}"
                                               f" s)" if link == "udp" else ""))
+        libs = libs or got["here"][0].get("libs")
+    if libs:  # what no start-up of this flight can go below, in this tree's Python
+        cpu = med(imports(HERE, libs) for _ in range(a.repeat))
+        print(f"here: a process importing only {', '.join(libs)}: {cpu:.3f} s CPU")
 
 
 def realtime(a) -> None:
     print(f"\n## realtime, this tree, UDP, {a.rate:g} Hz for {a.realtime:g} s, "
           f"{', '.join(a.controllers)} ({load()})")
     for ctrl in a.controllers:
+        s0, t0 = steal(), time.perf_counter()
         r = in_tree(HERE, FLIGHT, {"scenario": a.scenario, "controller": ctrl, "link": "udp",
                                    "duration": a.realtime, "rate": a.rate, "pace": "realtime"},
                     timeout=a.realtime * 3 + 600)
+        s1, wall = steal(), time.perf_counter() - t0
         late, rtt = r["late_ms"], r["rtt_ms"]
         print(f"{ctrl}: {r['status']}, {r['steps']} steps, misses {r['misses']}; lateness ms "
               f"p50 {late['p50']:.3f} p99 {late['p99']:.3f} max {late['max']:.3f}; round trip ms "
               f"p50 {rtt['p50']:.3f} p99 {rtt['p99']:.3f} max {rtt['max']:.3f} ({load()})")
+        if s0 is not None and s1 is not None:
+            print(f"  stolen by the hypervisor while it flew: {s1 - s0:.2f} CPU s in "
+                  f"{wall:.0f} s on {os.cpu_count()} CPUs "
+                  f"({100 * (s1 - s0) / (wall * os.cpu_count()):.2f} %)")
 
 
 def main() -> None:
