@@ -248,8 +248,8 @@ def load() -> str:
 
 def steal() -> float | None:
     """CPU seconds the hypervisor has taken from this machine's CPUs since boot (/proc/stat's
-    steal column, all CPUs), or None where there is none: time no priority of ours can win back.
-    """
+    steal column, all CPUs; 0 on bare metal), or None without a /proc/stat to read: time no
+    priority inside the machine can win back."""
     try:
         with open("/proc/stat") as fh:
             fields = fh.readline().split()
