@@ -18,6 +18,7 @@ import sys
 import time
 from pathlib import Path
 
+import default_signals
 import pytest
 
 from pil_bench.bench import RunOptions, run
@@ -365,9 +366,10 @@ def test_ctrl_c_keeps_what_ended_and_resume_flies_the_rest(reference, tmp_path):
     import psutil
 
     path, folder = reference
-    proc = subprocess.Popen([sys.executable, "-c", CLI, str(path), "--jobs", "1", "--out",
-                             str(tmp_path), "--quiet"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    proc = subprocess.Popen(default_signals.argv([sys.executable, "-c", CLI, str(path), "--jobs",
+                                                  "1", "--out", str(tmp_path), "--quiet"]),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
     me = psutil.Process(proc.pid)
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline:

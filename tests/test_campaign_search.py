@@ -14,6 +14,7 @@ import sys
 import tomllib
 from pathlib import Path
 
+import default_signals
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
@@ -249,9 +250,11 @@ def test_ctrl_c_in_a_search_and_resume_give_the_search_flown_whole(searched, tmp
     import time
 
     path, folder, _ = searched
-    proc = subprocess.Popen([sys.executable, "-c", CLI, str(path), "--search", "--jobs", "1",
-                             "--out", str(tmp_path), "--quiet"], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=ENV, start_new_session=True)
+    proc = subprocess.Popen(default_signals.argv([sys.executable, "-c", CLI, str(path),
+                                                  "--search", "--jobs", "1", "--out",
+                                                  str(tmp_path), "--quiet"]),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV,
+                            start_new_session=True)
     parts = tmp_path / "campaign-gains" / "search" / "table"
     deadline = time.monotonic() + 240
     while time.monotonic() < deadline and proc.poll() is None and not any(

@@ -27,6 +27,7 @@ import time
 from datetime import datetime
 from pathlib import Path
 
+import default_signals
 import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
@@ -554,9 +555,10 @@ def test_ctrl_c_stops_qemu_and_keeps_the_flight(tmp_path):
     of real time, and the status says so."""
     require("arm-none-eabi-gcc", "qemu-system-arm")
     _build("target")
-    proc = subprocess.Popen([sys.executable, "-m", "pil_bench.cli", "scenario2", "--firmware",
-                             "qemu", "--out", str(tmp_path), "--quiet", "--pace", "realtime"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+    proc = subprocess.Popen(default_signals.argv(
+        [sys.executable, "-m", "pil_bench.cli", "scenario2", "--firmware", "qemu", "--out",
+         str(tmp_path), "--quiet", "--pace", "realtime"]),
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
     run_json = None
     deadline = time.monotonic() + 60
     while time.monotonic() < deadline and run_json is None:

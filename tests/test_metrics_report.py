@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import default_signals
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -833,13 +834,11 @@ def test_pil_compare_stopped_by_ctrl_c_reports_what_was_flown(tmp_path, jobs):
     exit status is 130."""
     import signal
 
-    proc = subprocess.Popen([sys.executable, "-c", "import sys; from pil_bench.cli import "
-                             "compare_main; sys.exit(compare_main(sys.argv[1:]))", "scenario2",
-                             "--seeds", "scenario,11,12", "--duration", "20", "--jobs", jobs,
-                             "--no-figures",
-                             "--out",
-                             str(tmp_path)],
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(default_signals.argv(
+        [sys.executable, "-c", "import sys; from pil_bench.cli import compare_main; "
+         "sys.exit(compare_main(sys.argv[1:]))", "scenario2", "--seeds", "scenario,11,12",
+         "--duration", "20", "--jobs", jobs, "--no-figures", "--out", str(tmp_path)]),
+        stderr=subprocess.PIPE, text=True)
     lines = [proc.stderr.readline()]
     while ": completed" not in lines[-1] and lines[-1]:  # with --jobs 2, two start at once
         lines.append(proc.stderr.readline())

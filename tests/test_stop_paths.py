@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+import default_signals
 import pytest
 from fake_autopilot import autopilots_of
 
@@ -39,11 +40,31 @@ def _gone(pid: int) -> bool:
     return state == "Z"
 
 
+def test_the_signalled_flights_start_with_the_signals_the_shell_ignored_at_their_defaults():
+    """A child keeps ignoring what its parent ignored: pytest started under nohup (SIGHUP) or
+    as a background job (SIGINT) would hand that on, pil-bench would keep ignoring it as it
+    should, and a test that signals a flight would see it fly on. default_signals.argv, which
+    those tests start their flights with, sets both back to their defaults."""
+    code = ("import signal; print(signal.getsignal(signal.SIGHUP) is signal.SIG_DFL, "
+            "signal.getsignal(signal.SIGINT) is signal.default_int_handler)")
+    before = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGHUP)}
+    try:
+        plain = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                               check=True, timeout=60)
+        reset = subprocess.run(default_signals.argv([sys.executable, "-c", code]),
+                               capture_output=True, text=True, check=True, timeout=60)
+    finally:
+        for s, handler in before.items():
+            signal.signal(s, handler)
+    assert plain.stdout.split() == ["False", "False"]  # the premise: inherited, still ignored
+    assert reset.stdout.split() == ["True", "True"]
+
+
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP])
 def test_sigterm_and_sighup_finish_the_folder_and_stop_the_autopilot(tmp_path, signum):
-    proc = subprocess.Popen([sys.executable, "-m", "pil_bench.cli", "scenario2", "--link", "udp",
-                             "--quiet", "--out", str(tmp_path)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(default_signals.argv(
+        [sys.executable, "-m", "pil_bench.cli", "scenario2", "--link", "udp", "--quiet", "--out",
+         str(tmp_path)]), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 60
     children = []
     while time.monotonic() < deadline:  # until rows are on disk and the autopilot is known
@@ -173,7 +194,8 @@ def test_sigterm_finishes_a_px4_run_folder_and_stops_its_emulation(tmp_path):
     """The px4 profile's loop (autopilot/px4.py) is stopped as the pil one is: SIGTERM in the
     mission ends it, the PX4 emulation the bench started is stopped, run.json says interrupted
     with the rows flown, events.jsonl and the tlog are kept."""
-    proc = subprocess.Popen(PX4_RUN + ["--duration", "60", "--out", str(tmp_path)],
+    proc = subprocess.Popen(default_signals.argv(PX4_RUN + ["--duration", "60", "--out",
+                                                            str(tmp_path)]),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     children = []
