@@ -117,7 +117,10 @@ class Engine:
                 self.client = Client(check_scheduler(scheduler), timeout="10s")
         except OSError as err:
             raise BenchError(f"--scheduler {scheduler}: cannot reach it ({err})") from None
-        if threading.current_thread() is threading.main_thread():
+        # Ctrl-C is this command's to handle, unless it started ignoring it (a background job
+        # of a script): then it stays ignored, as pil-run leaves it (stop.signals_stop_the_run)
+        if (threading.current_thread() is threading.main_thread()
+                and signal.getsignal(signal.SIGINT) is not signal.SIG_IGN):
             _INTERRUPTED.clear()
             self._sigint = signal.signal(signal.SIGINT, _on_sigint)
         if not self.local:

@@ -60,6 +60,37 @@ def test_the_signalled_flights_start_with_the_signals_the_shell_ignored_at_their
     assert reset.stdout.split() == ["True", "True"]
 
 
+def test_a_dask_engine_takes_ctrl_c_unless_its_command_started_ignoring_it():
+    """pil-compare/pil-sweep/pil-campaign --jobs handle Ctrl-C themselves while their engine is
+    open, and give the handler back at close; a command started with SIGINT ignored (a
+    background job of a script) keeps ignoring it, as pil-run does."""
+    import threading
+
+    from pil_bench.flights import Engine
+
+    if threading.current_thread() is not threading.main_thread():
+        pytest.skip("signal handlers are set in the main thread only")
+    before = signal.getsignal(signal.SIGINT)
+    try:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        engine = Engine(1)
+        try:
+            taken = signal.getsignal(signal.SIGINT)
+        finally:
+            engine.close()
+        assert taken is not signal.default_int_handler and callable(taken)
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        engine = Engine(1)
+        try:
+            assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+        finally:
+            engine.close()
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, before)
+
+
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGHUP])
 def test_sigterm_and_sighup_finish_the_folder_and_stop_the_autopilot(tmp_path, signum):
     proc = subprocess.Popen(default_signals.argv(
