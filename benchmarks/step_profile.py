@@ -41,6 +41,7 @@ PARTS = (
     ("pil_bench/outputs.py", "step"),
     ("pil_bench/autopilot/base.py", "advance"),
 )
+LOOP = ("pil_bench/autopilot/pil.py", "step_loop")  # what the shares are of
 
 
 def main() -> None:
@@ -59,14 +60,15 @@ def main() -> None:
                                      out=Path(out)))
         prof.disable()
     stats = pstats.Stats(prof).stats  # (file, line, name) -> (cc, nc, tottime, cumtime, callers)
+    wanted = {(str((ROOT / rel).resolve()), fn): (rel, fn) for rel, fn in PARTS + (LOOP,)}
     by_part = {}
     for (path, _, name), (_, calls, _, cum, _) in stats.items():
-        for rel, fn in PARTS + (("pil_bench/autopilot/pil.py", "step_loop"),):
-            if name == fn and Path(path).resolve() == (ROOT / rel).resolve():
-                got = by_part.setdefault((rel, fn), [0, 0.0])
-                got[0] += calls
-                got[1] += cum
-    loop = by_part.get(("pil_bench/autopilot/pil.py", "step_loop"))
+        part = wanted.get((str(Path(path).resolve()), name))
+        if part is not None:
+            got = by_part.setdefault(part, [0, 0.0])
+            got[0] += calls
+            got[1] += cum
+    loop = by_part.get(LOOP)
     if not loop:
         sys.exit("the step loop did not run: nothing to profile")
     steps = r.timing["steps_flown"]
