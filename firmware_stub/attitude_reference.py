@@ -1,9 +1,64 @@
 """From a desired acceleration to thrust and desired attitude, and the desired attitude's rate and
-acceleration: the outer-to-inner-loop interface that FCS 2 and FCS 3 share."""
+acceleration: the outer-to-inner-loop interface that FCS 2 and FCS 3 share, with what their
+parameter sets and state have in common."""
 
 from __future__ import annotations
 
 import math
+
+from .fcs.base import Range, span
+
+GROUPS = ("xy", "z", "rp", "yaw")  # a cascade's parameter groups: x and y, z, roll and pitch, yaw
+CHANNEL_GROUPS = ("xy", "xy", "z", "rp", "rp", "yaw")  # the group of channels x, y, z, phi, ...
+
+# The cascade's own parameters, in every set of FCS 2 and FCS 3 alike, and their ranges.
+CASCADE_PARAMS = {
+    "tilt_max_deg": 35.0,   # deg: largest thrust-vector tilt eq. (80) may ask for
+    "w_min": 2.0,           # m/s^2: least upward specific force eq. (80) may ask for
+    "td_omega": 12.0,       # rad/s: bandwidth of the desired-angle rate/acceleration filter
+}
+CASCADE_RANGES = {"tilt_max_deg": span(0.0, 89.0), "w_min": span(0.0, 30.0),
+                  "td_omega": span(0.1, 1e4)}
+
+
+def cascade_params(group_ranges: dict[str, Range], xy: dict, z: dict, rp: dict,
+                   yaw: dict) -> dict[str, float]:
+    """A parameter set: each group's gains (named as ``group_ranges`` names them, every one
+    given) as ``<group>_<gain>``, then the cascade's own parameters."""
+    p = {}
+    for group, gains in zip(GROUPS, (xy, z, rp, yaw)):
+        if set(gains) != set(group_ranges):
+            raise ValueError(f"group {group}: gains {sorted(gains)}, need {sorted(group_ranges)}")
+        p.update({f"{group}_{k}": gains[k] for k in group_ranges})
+    p.update(CASCADE_PARAMS)
+    return p
+
+
+def cascade_ranges(group_ranges: dict[str, Range]) -> dict[str, Range]:
+    """Every parameter's range: each group's gains, then the cascade's own."""
+    return {f"{g}_{k}": r for g in GROUPS for k, r in group_ranges.items()} | CASCADE_RANGES
+
+
+def per_channel(params: dict[str, float], gain: str) -> list[float]:
+    """One gain for each channel x, y, z, phi, theta, psi, from its group (firmware: a const
+    array)."""
+    return [params[f"{g}_{gain}"] for g in CHANNEL_GROUPS]
+
+
+def cascade_init(fcs, airframe, dt: float) -> None:
+    """The state and constants every cascade keeps: eq. (80)'s limits and vehicle, its output
+    (u_z, phi_d, theta_d), the desired-angle filter and the last desired angles."""
+    p = fcs.params
+    fcs.tilt_max = math.radians(p["tilt_max_deg"])
+    fcs.w_min = p["w_min"]
+    fcs.m = airframe.mass
+    fcs.g = airframe.g
+    fcs.jxx, fcs.jyy, fcs.jzz = airframe.jxx, airframe.jyy, airframe.jzz
+    fcs.uz_max = 4.0 * airframe.rotor_thrust_max
+    fcs.att_ref = [0.0, 0.0, 0.0]  # u_z, phi_d, theta_d from eq. (80)
+    fcs.angle_ref = AngleReferenceFilter(p["td_omega"], dt)
+    fcs.phi_d = 0.0
+    fcs.theta_d = 0.0
 
 
 def thrust_and_attitude(fx: float, fy: float, fz: float, psi_d: float, m: float, g: float,

@@ -125,13 +125,19 @@ PARTS = {"scenario": scenario_keys, "trajectory": trajectory_keys, "wind": wind_
          "controllers": controller_keys, "csv": csv_columns, "vehicle": vehicle_keys}
 
 
-def render() -> str:
-    template = resources.files("pil_bench").joinpath("schema_doc.md").read_text(encoding="utf-8")
+def render_template(package: str, template: str, parts: dict) -> str:
+    """The prose file ``template`` of ``package`` with each line ``@@NAME@@`` replaced by
+    ``parts[NAME]()``."""
+    text = resources.files(package).joinpath(template).read_text(encoding="utf-8")
     lines = []
-    for line in template.splitlines():
+    for line in text.splitlines():
         name = line[2:-2] if line.startswith("@@") and line.endswith("@@") else None
-        lines.append(PARTS[name]() if name else line)
+        lines.append(parts[name]() if name else line)
     return "\n".join(lines) + "\n"
+
+
+def render() -> str:
+    return render_template("pil_bench", "schema_doc.md", PARTS)
 
 
 if __name__ == "__main__":

@@ -38,7 +38,13 @@ from __future__ import annotations
 
 import math
 
-from ..attitude_reference import AngleReferenceFilter, cascade_update
+from ..attitude_reference import (
+    cascade_init,
+    cascade_params,
+    cascade_ranges,
+    cascade_update,
+    per_channel,
+)
 from ..scalar import sign, spow, wrap_pi
 from ..signals import Setpoint, StateEstimate, Wrench
 from .base import FlightControlSystem, span
@@ -60,15 +66,6 @@ def switch(x: float, bl: float) -> float:
 # or rad^(1-alpha) (attitude); b2 in s^beta m^(1-beta) or s^beta rad^(1-beta); c in 1/s^2 * (s^beta
 # ...), h and a_i^ in m/s^2 or rad/s^2 (acceleration units: the source's laws are written after
 # division by g_q); mu in the units that make a_i^' come out in m/s^3 or rad/s^3.
-def _group(prefix: str, b1, b2, c, alpha, beta, h, mu0, mu1, mu2, a_max, sigma_dz, bl) -> dict:
-    return {
-        f"{prefix}_b1": b1, f"{prefix}_b2": b2, f"{prefix}_c": c,
-        f"{prefix}_alpha": alpha, f"{prefix}_beta": beta, f"{prefix}_h": h,
-        f"{prefix}_mu0": mu0, f"{prefix}_mu1": mu1, f"{prefix}_mu2": mu2,
-        f"{prefix}_a_max": a_max, f"{prefix}_sigma_dz": sigma_dz, f"{prefix}_bl": bl,
-    }
-
-
 # The ranges: the source's exponents, 1 < beta < 2 and alpha > beta (checked strictly where the
 # controller is built); gains and boundary layers non-negative, each bounded far above any set
 # (acceleration units: m/s^2 or rad/s^2).
@@ -76,30 +73,11 @@ _GROUP_RANGES = dict(b1=span(0.0, 1e3), b2=span(1e-6, 1e2), c=span(0.0, 1e3), al
                      beta=span(1.0, 2.0), h=span(0.0, 1e3), mu0=span(0.0, 1e3),
                      mu1=span(0.0, 1e3), mu2=span(0.0, 1e3), a_max=span(0.0, 1e4),
                      sigma_dz=span(0.0, 10.0), bl=span(0.0, 1e2))
-_COMMON_RANGES = {"tilt_max_deg": span(0.0, 89.0), "w_min": span(0.0, 30.0),
-                  "td_omega": span(0.1, 1e4)}
-
-
-def _params(xy, z, rp, yaw, common) -> dict:
-    p = {}
-    p.update(_group("xy", **xy))
-    p.update(_group("z", **z))
-    p.update(_group("rp", **rp))
-    p.update(_group("yaw", **yaw))
-    p.update(common)
-    return p
-
-
 # The source's Table 2 values (as reconstructed), for its 0.74 kg vehicle; kept as "source".
 _SRC_POS = dict(b1=0.03, b2=0.8, c=1.21, alpha=2.0, beta=5.0 / 3.0, h=1.5,
                 mu0=0.5, mu1=0.001, mu2=0.01, a_max=50.0, sigma_dz=0.0, bl=0.0)
 _SRC_ATT = dict(b1=8.7406, b2=0.4838, c=11.718, alpha=1.2, beta=1.0885, h=1.5,
                 mu0=0.0118, mu1=6.2942e-4, mu2=0.01, a_max=200.0, sigma_dz=0.0, bl=0.0)
-_COMMON = {
-    "tilt_max_deg": 35.0,   # deg: largest thrust-vector tilt eq. (80) may ask for
-    "w_min": 2.0,           # m/s^2: least upward specific force eq. (80) may ask for
-    "td_omega": 12.0,       # rad/s: bandwidth of the desired-angle rate/acceleration filter
-}
 
 # Exponents are the source's. Position uses a boundary layer, because h_z must exceed the +30 %
 # mass (0.3 g = 2.9 m/s^2) and sign() with that gain switches the thrust by +-2 h_z m = +-10 N at
@@ -132,13 +110,12 @@ _MAT_YAW = dict(_DEF_YAW, bl=0.6)
 class ANFTSMC(FlightControlSystem):
     name = "fcs2"
     parameter_sets = {
-        "default": _params(_DEF_XY, _DEF_Z, _DEF_RP, _DEF_YAW, _COMMON),
-        "50hz": _params(_DEF_XY, _DEF_Z, _DEF_RP, _DEF_YAW, _COMMON),
-        "source": _params(_SRC_POS, _SRC_POS, _SRC_ATT, _SRC_ATT, _COMMON),
-        "matched": _params(_DEF_XY, _MAT_Z, _DEF_RP, _MAT_YAW, _COMMON),
+        "default": cascade_params(_GROUP_RANGES, _DEF_XY, _DEF_Z, _DEF_RP, _DEF_YAW),
+        "50hz": cascade_params(_GROUP_RANGES, _DEF_XY, _DEF_Z, _DEF_RP, _DEF_YAW),
+        "source": cascade_params(_GROUP_RANGES, _SRC_POS, _SRC_POS, _SRC_ATT, _SRC_ATT),
+        "matched": cascade_params(_GROUP_RANGES, _DEF_XY, _MAT_Z, _DEF_RP, _MAT_YAW),
     }
-    ranges = {f"{g}_{k}": r for g in ("xy", "z", "rp", "yaw") for k, r in _GROUP_RANGES.items()}
-    ranges |= _COMMON_RANGES
+    ranges = cascade_ranges(_GROUP_RANGES)
     internals = (
         "sigma_x", "sigma_y", "sigma_z", "sigma_phi", "sigma_theta", "sigma_psi",
         "K_x", "K_y", "K_z", "K_phi", "K_theta", "K_psi",
@@ -152,41 +129,30 @@ class ANFTSMC(FlightControlSystem):
         super().__init__(airframe, dt, param_set, overrides)
         p = self.params
         # Per-channel gains, flattened once into fixed-size lists (firmware: const arrays).
-        groups = ("xy", "xy", "z", "rp", "rp", "yaw")
-        self.b1 = [p[g + "_b1"] for g in groups]
-        self.b2 = [p[g + "_b2"] for g in groups]
-        self.c = [p[g + "_c"] for g in groups]
-        self.alpha = [p[g + "_alpha"] for g in groups]
-        self.beta = [p[g + "_beta"] for g in groups]
-        self.h = [p[g + "_h"] for g in groups]
-        self.mu0 = [p[g + "_mu0"] for g in groups]
-        self.mu1 = [p[g + "_mu1"] for g in groups]
-        self.mu2 = [p[g + "_mu2"] for g in groups]
-        self.a_max = [p[g + "_a_max"] for g in groups]
-        self.sigma_dz = [p[g + "_sigma_dz"] for g in groups]
-        self.bl = [p[g + "_bl"] for g in groups]
+        self.b1 = per_channel(p, "b1")
+        self.b2 = per_channel(p, "b2")
+        self.c = per_channel(p, "c")
+        self.alpha = per_channel(p, "alpha")
+        self.beta = per_channel(p, "beta")
+        self.h = per_channel(p, "h")
+        self.mu0 = per_channel(p, "mu0")
+        self.mu1 = per_channel(p, "mu1")
+        self.mu2 = per_channel(p, "mu2")
+        self.a_max = per_channel(p, "a_max")
+        self.sigma_dz = per_channel(p, "sigma_dz")
+        self.bl = per_channel(p, "bl")
         for i in range(6):
             if not (1.0 < self.beta[i] < 2.0 and self.alpha[i] > self.beta[i]):
                 raise ValueError(f"{self.name}: need 1 < beta < 2 and alpha > beta (channel {i})")
             if self.b2[i] <= 0.0 or self.c[i] < 0.0:
                 raise ValueError(f"{self.name}: b2 must be > 0 and c >= 0 (channel {i})")
-        self.tilt_max = math.radians(p["tilt_max_deg"])
-        self.w_min = p["w_min"]
-        af = airframe
-        self.m = af.mass
-        self.g = af.g
-        self.jxx, self.jyy, self.jzz = af.jxx, af.jyy, af.jzz
-        self.uz_max = 4.0 * af.rotor_thrust_max
+        cascade_init(self, airframe, dt)
         # State (allocated once)
         self.a0 = [0.0] * 6
         self.a1 = [0.0] * 6
         self.a2 = [0.0] * 6
         self.sigma = [0.0] * 6
         self.K = [0.0] * 6
-        self.att_ref = [0.0, 0.0, 0.0]  # u_z, phi_d, theta_d from eq. (80)
-        self.angle_ref = AngleReferenceFilter(p["td_omega"], dt)
-        self.phi_d = 0.0
-        self.theta_d = 0.0
         self.reset()
 
     def reset(self) -> None:

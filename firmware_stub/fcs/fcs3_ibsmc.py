@@ -32,43 +32,22 @@ Firmware form: fixed state allocated in __init__; update() allocates nothing; ex
 
 from __future__ import annotations
 
-import math
-
-from ..attitude_reference import AngleReferenceFilter, cascade_update
+from ..attitude_reference import (
+    cascade_init,
+    cascade_params,
+    cascade_ranges,
+    cascade_update,
+    per_channel,
+)
 from ..scalar import sign, wrap_pi
 from ..signals import Setpoint, StateEstimate, Wrench
 from .base import FlightControlSystem, span
-
-
-def _group(prefix: str, c1, lam, k1, k2, chi_max) -> dict:
-    return {f"{prefix}_c1": c1, f"{prefix}_lam": lam, f"{prefix}_k1": k1,
-            f"{prefix}_k2": k2, f"{prefix}_chi_max": chi_max}
-
 
 # The ranges: c1 > 0 (checked strictly where the controller is built), the other gains and the
 # integral bound non-negative, each far above any set.
 _GROUP_RANGES = dict(c1=span(1e-6, 1e3), lam=span(0.0, 1e3), k1=span(0.0, 1e3),
                      k2=span(0.0, 1e3), chi_max=span(0.0, 1e3))
-_COMMON_RANGES = {"tilt_max_deg": span(0.0, 89.0), "w_min": span(0.0, 30.0),
-                  "td_omega": span(0.1, 1e4)}
-
-
-def _params(xy, z, rp, yaw, common) -> dict:
-    p = {}
-    p.update(_group("xy", **xy))
-    p.update(_group("z", **z))
-    p.update(_group("rp", **rp))
-    p.update(_group("yaw", **yaw))
-    p.update(common)
-    return p
-
-
 # Units: c1 1/s, lam 1/s^2, k2 1/s, k1 m/s^2 (position) or rad/s^2 (attitude), chi_max m s or rad s.
-_COMMON = {
-    "tilt_max_deg": 35.0,   # deg: largest thrust-vector tilt eq. (80) may ask for
-    "w_min": 2.0,           # m/s^2: least upward specific force eq. (80) may ask for
-    "td_omega": 12.0,       # rad/s: bandwidth of the desired-angle rate/acceleration filter
-}
 # Tuned on a model (10)-(11) plant with the scenario's uncertainties (docs/fcs2_fcs3.md, "Tuning").
 # Equivalent PID gains (e2 = e1' + c1 e1 + lam chi): P = 1 + lam + c1 k2, D = c1 + k2, I = lam k2.
 _DEF_XY = dict(c1=1.2, lam=1.0, k1=0.5, k2=4.0, chi_max=0.5)
@@ -92,13 +71,12 @@ _MAT_YAW = dict(c1=29.0, lam=2.0, k1=0.550, k2=3.53, chi_max=10.0)
 class IBSMC(FlightControlSystem):
     name = "fcs3"
     parameter_sets = {
-        "default": _params(_DEF_XY, _DEF_Z, _DEF_RP, _DEF_YAW, _COMMON),
-        "50hz": _params(_DEF_XY, _DEF_Z, _DEF_RP, _DEF_YAW, _COMMON),
-        "bound": _params(_DEF_XY, _BND_Z, _BND_RP, _BND_YAW, _COMMON),
-        "matched": _params(_MAT_XY, _MAT_Z, _MAT_RP, _MAT_YAW, _COMMON),
+        "default": cascade_params(_GROUP_RANGES, _DEF_XY, _DEF_Z, _DEF_RP, _DEF_YAW),
+        "50hz": cascade_params(_GROUP_RANGES, _DEF_XY, _DEF_Z, _DEF_RP, _DEF_YAW),
+        "bound": cascade_params(_GROUP_RANGES, _DEF_XY, _BND_Z, _BND_RP, _BND_YAW),
+        "matched": cascade_params(_GROUP_RANGES, _MAT_XY, _MAT_Z, _MAT_RP, _MAT_YAW),
     }
-    ranges = {f"{g}_{k}": r for g in ("xy", "z", "rp", "yaw") for k, r in _GROUP_RANGES.items()}
-    ranges |= _COMMON_RANGES
+    ranges = cascade_ranges(_GROUP_RANGES)
     internals = ("s_x", "s_y", "s_z", "s_phi", "s_theta", "s_psi",
                  "chi_x", "chi_y", "chi_z", "chi_phi", "chi_theta", "chi_psi",
                  "phi_d", "theta_d")
@@ -108,30 +86,19 @@ class IBSMC(FlightControlSystem):
     def __init__(self, airframe, dt, param_set=None, overrides=None):
         super().__init__(airframe, dt, param_set, overrides)
         p = self.params
-        groups = ("xy", "xy", "z", "rp", "rp", "yaw")
-        self.c1 = [p[g + "_c1"] for g in groups]
-        self.lam = [p[g + "_lam"] for g in groups]
-        self.k1 = [p[g + "_k1"] for g in groups]
-        self.k2 = [p[g + "_k2"] for g in groups]
-        self.chi_max = [p[g + "_chi_max"] for g in groups]
+        self.c1 = per_channel(p, "c1")
+        self.lam = per_channel(p, "lam")
+        self.k1 = per_channel(p, "k1")
+        self.k2 = per_channel(p, "k2")
+        self.chi_max = per_channel(p, "chi_max")
         for i in range(6):
             if self.c1[i] <= 0.0 or self.lam[i] < 0.0 or self.k1[i] < 0.0 or self.k2[i] < 0.0:
                 raise ValueError(f"{self.name}: need c1 > 0 and lam, k1, k2 >= 0 (channel {i})")
-        self.tilt_max = math.radians(p["tilt_max_deg"])
-        self.w_min = p["w_min"]
-        af = airframe
-        self.m = af.mass
-        self.g = af.g
-        self.jxx, self.jyy, self.jzz = af.jxx, af.jyy, af.jzz
-        self.uz_max = 4.0 * af.rotor_thrust_max
+        cascade_init(self, airframe, dt)
         # State (allocated once)
         self.chi = [0.0] * 6
         self.s = [0.0] * 6
         self.u_sw = [0.0] * 6   # the switching part k1 sign(s) of the last step (accel units)
-        self.att_ref = [0.0, 0.0, 0.0]
-        self.angle_ref = AngleReferenceFilter(p["td_omega"], dt)
-        self.phi_d = 0.0
-        self.theta_d = 0.0
         self.reset()
 
     def reset(self) -> None:

@@ -5,9 +5,8 @@ tests/test_campaign.py checks the committed page is current."""
 from __future__ import annotations
 
 import sys
-from importlib import resources
 
-from ..schema_doc import _table
+from ..schema_doc import _table, render_template
 from . import spec
 
 PARTS = {"top": lambda: _table(spec.SCHEMA),
@@ -19,13 +18,7 @@ PARTS = {"top": lambda: _table(spec.SCHEMA),
 
 
 def render() -> str:
-    template = resources.files("pil_bench.campaign").joinpath("doc.md").read_text(
-        encoding="utf-8")
-    lines = []
-    for line in template.splitlines():
-        name = line[2:-2] if line.startswith("@@") and line.endswith("@@") else None
-        lines.append(PARTS[name]() if name else line)
-    return "\n".join(lines) + "\n"
+    return render_template("pil_bench.campaign", "doc.md", PARTS)
 
 
 if __name__ == "__main__":
