@@ -41,7 +41,7 @@ import struct
 from mavhil import mavlink
 from mavhil import px4 as P
 from mavhil.contract import ARMED, FW_COMPID, FW_SYSID, HIL_MODE, LOCKSTEP
-from mavhil.framing import frame, refusal
+from mavhil.framing import frame, refusal, statustext
 
 from .airframe import Airframe
 from .fcs import lookup
@@ -444,10 +444,8 @@ class Px4Emulator:
         ``id`` (counting from 0) and rising ``chunk_seq``, the last shorter than 50."""
         if self.clock - self.gcs_at > GCS_TIMEOUT_S:
             return  # STATUSTEXT goes out only while a GCS is connected
-        raw = text.encode()
-        for seq, at in enumerate(range(0, max(len(raw), 1), 50)):
-            self._send("api", mavlink.MAVLink_statustext_message(severity, raw[at:at + 50],
-                                                                 self.text_id, seq))
+        for msg in statustext(severity, text, self.text_id):
+            self._send("api", msg)
         self.text_id = (self.text_id + 1) & 0xFFFF
 
     def _param(self, name: str, index: int) -> None:

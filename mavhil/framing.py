@@ -6,6 +6,18 @@ from __future__ import annotations
 from . import mavlink
 from .signing import signed_with
 
+STATUSTEXT_LEN = 50  # STATUSTEXT.text is char[50]
+
+
+def statustext(severity: int, text: str, text_id: int) -> list:
+    """``text`` as STATUSTEXT messages, as PX4 sends one (src/modules/mavlink/streams/
+    STATUSTEXT.hpp): up to 50 bytes in one message, a longer text in chunks of 50 bytes of one
+    ``id`` and rising ``chunk_seq``, the last shorter (MAVLink's STATUSTEXT id and chunk_seq: a
+    receiver joins a chunk of 50 with the next of its id)."""
+    raw = text.encode()
+    return [mavlink.MAVLink_statustext_message(severity, raw[at:at + STATUSTEXT_LEN], text_id, seq)
+            for seq, at in enumerate(range(0, max(len(raw), 1), STATUSTEXT_LEN))]
+
 
 def classify_bad(msg, key: bytes | None = None) -> str:
     """Why pymavlink refused a frame (a BAD_DATA message): the name of a rejection counter.

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from mavhil import mavlink
 from mavhil.contract import FW_COMPID, FW_SYSID
-from mavhil.framing import frame, refusal
+from mavhil.framing import frame, refusal, statustext
 from mavhil.params import FCS_ID, PARAM_ID_LEN, PARAM_TYPE, RATE_HZ, char_field
 from mavhil.ports import MavlinkPort, check_gcs_url
 
@@ -163,8 +163,7 @@ class GcsLink:
         if kind in self.told:
             return []
         self.told.add(kind)
-        return [mavlink.MAVLink_statustext_message(mavlink.MAV_SEVERITY_WARNING,
-                                                   READ_ONLY.format(what=what)[:50].encode())]
+        return self.out.text(mavlink.MAV_SEVERITY_WARNING, READ_ONLY.format(what=what))
 
     def command(self, msg, src: tuple, v: dict) -> list:
         cmd, p1, p2 = msg.command, msg.param1, msg.param2
@@ -218,6 +217,7 @@ class GcsOutput(Output):
         self.received: dict[str, int] = {}  # by message type, over every port
         self.refused = 0  # commands and messages that would have steered the vehicle
         self.ids = (FW_SYSID, FW_COMPID)  # the vehicle is the autopilot's system
+        self.text_id = 0  # STATUSTEXT.id of the last text (0 would say "the only chunk")
 
     def start(self, flight: Flight) -> None:
         self.flight = flight
@@ -226,11 +226,15 @@ class GcsOutput(Output):
         self.params = param_table(flight.reported)
         self.t_index = flight.columns.index("t")
         self.links = [GcsLink(url, self) for url in self.urls]
-        hello = mavlink.MAVLink_statustext_message(
-            mavlink.MAV_SEVERITY_INFO, f"pil-bench: {flight.title}, {flight.pace}: following "
-            f"the scenario (Offboard)"[:50].encode())
+        hello = self.text(mavlink.MAV_SEVERITY_INFO, f"pil-bench: {flight.title}, "
+                          f"{flight.pace}: following the scenario (Offboard)")
         for link in self.links:
-            link.send([hello])
+            link.send(hello)
+
+    def text(self, severity: int, text: str) -> list:
+        """STATUSTEXTs of ``text``, whole: in chunks of a new id when longer than 50 bytes."""
+        self.text_id = self.text_id % 0xFFFF + 1
+        return statustext(severity, text, self.text_id)
 
     def step(self, row: list) -> None:
         vehicle = self.vehicle
@@ -247,8 +251,9 @@ class GcsOutput(Output):
         severity = END_SEVERITY.get(status, mavlink.MAV_SEVERITY_CRITICAL)
         last = self.vehicle.heartbeat(False, OFFBOARD, END_STATE.get(status,
                                                                      mavlink.MAV_STATE_CRITICAL))
+        bye = self.text(severity, text)
         for link in self.links:
-            link.send([mavlink.MAVLink_statustext_message(severity, text[:50].encode()), last])
+            link.send(bye + [last])
             link.port.close()
 
     def summary(self) -> dict:

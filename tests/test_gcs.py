@@ -142,6 +142,19 @@ def test_gcs_port_streams_a_px4_vehicle_at_px4_rates_in_simulated_time(plain, tm
         i = int(round(m.time_boot_ms / 40.0))
         assert (m.x, m.y, -m.z) == pytest.approx((rows["ref_x"][i], rows["ref_y"][i],
                                                   rows["ref_z"][i]), abs=1e-5)
+    # what the flight is and how it ended, whole: a text over STATUSTEXT's 50 characters in
+    # chunks of one id, joined in chunk_seq order (MAVLink's STATUSTEXT id and chunk_seq)
+    chunks: dict = {}
+    for m in gcs.of("STATUSTEXT"):
+        assert len(m.text.encode()) <= 50
+        chunks.setdefault(m.id, []).append((m.chunk_seq, m.text))
+    assert all([seq for seq, _ in c] == list(range(len(c))) for c in chunks.values())
+    assert 0 not in chunks  # id 0 would say "the only chunk"
+    texts = ["".join(t for _, t in c) for _, c in sorted(chunks.items())]
+    assert texts[0] == ("pil-bench: scenario1 fcs1 inproc, lockstep: following the scenario "
+                        "(Offboard)")
+    assert texts[-1] == f"pil-bench: completed: {r.reason}"
+    assert "pil-bench: the scenario flies this vehicle; commands are refused" in texts[1]
     # and the flight is the flight without a ground station, whatever it sent
     out = json.loads((r.run_dir / "run.json").read_text())["outputs"]["gcs"]
     assert out["refused"] == 104 and out["received"]["MANUAL_CONTROL"] == 50

@@ -38,6 +38,7 @@ from typing import TYPE_CHECKING
 from mavhil import mavlink
 from mavhil import px4 as P
 from mavhil.contract import ARMED, FW_COMPID, FW_SYSID, HANDSHAKE_RESEND_S, LOCKSTEP
+from mavhil.framing import STATUSTEXT_LEN
 
 from ..errors import ConfigError, LinkError
 from ..link.udp import UdpLink
@@ -65,7 +66,6 @@ PHASES = {"preflight": 0, "mission": 1, "end": 2}
 PREFLIGHT_SAY = {"estimator": "PX4's API link answers; waiting for its estimator",
                  "setpoints": "PX4's estimator is ready; streaming setpoints",
                  "offboard": "asking PX4 for OFFBOARD", "arm": "PX4 in OFFBOARD; arming"}
-STATUSTEXT_CHARS = 50  # STATUSTEXT.text is char[50]
 ACTUATOR_RATE_LOW = 0.5  # of PX4's 200 Hz: below it the bench says the link is saturated
 TEXT_GRACE_S = 0.5  # s after a refusing ACK for the STATUSTEXT that says why
 
@@ -286,7 +286,7 @@ class Px4State:
         else:
             self._flush()
             self._chunk = (msg.id, msg.chunk_seq, msg.severity, text)
-        if len(text) < STATUSTEXT_CHARS:
+        if len(text) < STATUSTEXT_LEN:
             self._flush()
 
     def _flush(self) -> None:
