@@ -369,6 +369,8 @@ def _fly(profile, flight: autopilot.Flight, spec: FirmwareSpec, stopping, done: 
         now = time.perf_counter()
         wall = now - t_wall0
         loop = now - timing.pop("loop_start", now)
+        if "where" in info["autopilot"]:  # as the flight left it: whom a TCP link accepted
+            info["autopilot"]["where"] = info["link"]["endpoint"] = link.describe()
         flight.close()  # the autopilot the bench started stops here, whatever happened
         try:
             flight.outputs.end(status, reason)

@@ -30,7 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--link", choices=list(REGISTRY), default="inproc",
                    help="transport to the controller: inproc (same process, model-in-the-loop), "
                         "udp (loopback), serial (pty pair, or --device) or tcp (PX4 SITL "
-                        "connects to --bind, 127.0.0.1:4560); default inproc")
+                        "connects to 127.0.0.1:4560, or to --bind); default inproc")
     p.add_argument("--autopilot", choices=options.AUTOPILOTS, default="pil",
                    help="who is on the other end: pil (our contract: pil-fw, the C firmware) or "
                         "px4 (stock PX4: HITL over serial, SITL over tcp; docs/pixhawk.md); "
@@ -62,7 +62,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="--link serial: baud rate (default 921600)")
     p.add_argument("--peer", default=None, help="HOST:PORT of an external UDP autopilot")
     p.add_argument("--bind", default=None,
-                   help="--link udp: local address, HOST or HOST:PORT (default 127.0.0.1)")
+                   help="--link udp or tcp: local address, HOST or HOST:PORT (default "
+                        "127.0.0.1; tcp --external: port 4560, PX4 SITL instance 0's)")
     p.add_argument("--answer-timeout", type=float, default=0.2,
                    help="lockstep: seconds without an answer before a step is re-sent "
                         "(default 0.2)")
@@ -206,10 +207,10 @@ def _check_args(a) -> None:
 def _check_autopilot_args(a) -> None:
     """Options of another link, or of an autopilot the bench does not start, are refused, never
     ignored: --device and --peer without --external (the bench would fly its own loopback
-    autopilot instead), --baud off serial, --bind off udp."""
-    for flag, value, link in (("--baud", a.baud, "serial"), ("--bind", a.bind, "udp")):
-        if value is not None and a.link != link:
-            raise ConfigError(flag, f"is for --link {link}, not --link {a.link}")
+    autopilot instead), --baud off serial, --bind off udp and tcp."""
+    for flag, value, links in (("--baud", a.baud, ("serial",)), ("--bind", a.bind, ("udp", "tcp"))):
+        if value is not None and a.link not in links:
+            raise ConfigError(flag, f"is for --link {' or '.join(links)}, not --link {a.link}")
     for flag, value, link in (("--device", a.device, "serial"), ("--peer", a.peer, "udp")):
         if value is None:
             continue

@@ -64,7 +64,7 @@ def tree(folder: Path) -> list:
      "pil-run: --handshake: must be positive, got 0 (range > 0 and ≤ 3600 s)"),
     (["--link", "udp", "--baud", "57600"], "pil-run: --baud: is for --link serial, not --link udp"),
     (["--link", "serial", "--bind", "0.0.0.0"],
-     "pil-run: --bind: is for --link udp, not --link serial"),
+     "pil-run: --bind: is for --link udp or tcp, not --link serial"),
 ])
 def test_an_autopilot_the_bench_would_not_fly_is_refused_in_one_line(pil_run, tmp_path, args,
                                                                     line):

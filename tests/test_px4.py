@@ -217,6 +217,19 @@ def test_the_bench_starts_pil_fw_behaving_as_px4(tmp_path, link):
     assert summary.startswith(f"pil-fw: {behave}: {sent} HIL_SENSOR,"), summary
 
 
+def test_pil_run_listens_for_sitl_where_bind_says(tmp_path):
+    """--bind picks the TCP port PX4 SITL connects to (instance N's 4560 + N); run.json and the
+    summary name it and the client that connected."""
+    port = free_tcp_port()
+    assert pil_run(["scenario1", "--autopilot", "px4", "--link", "tcp", "--bind",
+                    f"127.0.0.1:{port}", "--duration", "1", "--emulation-gps-check", "0.3",
+                    "--px4-end", "disarm", "--quiet", "--out", str(tmp_path)]) == 0
+    info = json.loads(next(tmp_path.glob("*/run.json")).read_text())
+    where, _, client = info["autopilot"]["where"].partition(", client 127.0.0.1:")
+    assert where == f"tcp 127.0.0.1:{port}" and client.isdigit()
+    assert info["link"]["endpoint"] == info["autopilot"]["where"]
+
+
 # -- failure paths: a one-line reason, a complete run folder ---------------------------------
 def _complete_folder(r) -> dict:
     info = json.loads((r.run_dir / "run.json").read_text())

@@ -13,6 +13,7 @@ from mavhil.ports import wait_readable
 
 from ..errors import LinkError
 from .base import FirmwareProcess, FirmwareSpec, Link
+from .udp import bind_address
 
 
 def listen_address(text: str, external: bool) -> tuple[str, int]:
@@ -20,12 +21,10 @@ def listen_address(text: str, external: bool) -> tuple[str, int]:
     for the emulation the bench starts."""
     from mavhil.px4 import SIM_TCP_PORT  # with pymavlink: when a run starts, not at --help
 
-    host, sep, port = text.rpartition(":")
-    if not sep:
-        return text, SIM_TCP_PORT if external else 0
-    if not port.isdigit() or not 0 <= int(port) < 65536 or not host:
-        raise LinkError(f"--bind must be HOST or HOST:PORT, got {text!r}")
-    return host, int(port)
+    host, port = bind_address(text)
+    if ":" not in text:
+        return host, SIM_TCP_PORT if external else 0
+    return host, port
 
 
 class TcpLink(Link):
@@ -66,7 +65,9 @@ class TcpLink(Link):
 
     def describe(self) -> str:
         where = f"tcp {self.address[0]}:{self.address[1]}" if self.address else "tcp"
-        return where if self.sock is not None else f"{where} (listening, nobody connected)"
+        if self.client is None:
+            return f"{where} (listening, nobody connected)"
+        return f"{where}, client {self.client[0]}:{self.client[1]}"  # also once closed
 
     def _accept(self, timeout: float) -> bool:
         if not wait_readable(self.server, max(timeout, 0.0)):
