@@ -336,7 +336,9 @@ def write_parquet(run_dir: Path, columns: list) -> None:
 
 def _form(run_dir: Path) -> tuple[str, Path]:
     run_dir = Path(run_dir)
-    for form, name in (("parquet", STEPS), ("csv", "steps.csv"), ("bin", "steps.bin")):
+    # steps.bin is a killed run's record; a steps.csv beside it is an export, maybe of a few
+    # columns (pil-export --columns); only a folder from before steps.parquet has steps.csv alone
+    for form, name in (("parquet", STEPS), ("bin", "steps.bin"), ("csv", "steps.csv")):
         if (run_dir / name).is_file():
             return form, run_dir / name
     raise FileNotFoundError(f"{run_dir}: no {STEPS}, steps.csv or steps.bin")

@@ -90,6 +90,16 @@ def test_a_csv_of_an_earlier_run_folder_reads_as_pythons_csv_module_reads_it(tmp
     assert _same_bits(np.concatenate([c["a"] for c in chunks]), data[:, 1])
 
 
+def test_a_killed_run_exported_in_part_still_reads_whole_from_its_steps_bin(tmp_path):
+    """pil-export --columns on a killed run writes a steps.csv of those columns beside steps.bin:
+    the readers (pil-report, pil-plot) still get every column, from the flight's own record."""
+    _record(tmp_path, [(0.0, 1.0, 2.0), (0.04, 3.0, 4.0)], end=False)
+    export_csv(tmp_path, columns=["t", "a"])
+    assert (tmp_path / "steps.csv").read_text() == "t,a\n0,1\n0.04,3\n"
+    got = read_steps(tmp_path)
+    assert list(got) == NAMES and got["b"].tolist() == [2.0, 4.0]
+
+
 def test_a_killed_runs_last_record_cut_short_is_dropped(tmp_path):
     _record(tmp_path, [(0.0, 1.0, 2.0), (0.04, 3.0, 4.0)], end=False)
     with open(tmp_path / "steps.bin", "ab") as fh:
