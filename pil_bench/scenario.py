@@ -38,8 +38,8 @@ SCENARIO_SCHEMA = {
         "every link. `--seed` overrides it; `pil-compare --seeds scenario,11,12` names it "
         "`scenario`.")),
     "vehicle": Field("str", doc=(
-        "The vehicle file: a path, or NAME for `vehicles/NAME.toml` beside the scenario, or a "
-        "vehicle installed with the bench (`paper-quad`).")),
+        "The vehicle file: a path, or NAME for `vehicles/NAME.toml` or `NAME.toml` beside the "
+        "scenario, or a vehicle installed with the bench (`paper-quad`).")),
     "controller": Field("str", default="fcs1", doc=(
         "The flight control system flown unless `--controller` says another: fcs1 (PX4 "
         "cascade), fcs2 (ANFTSMC), fcs3 (IBSMC) or fcs4 (the paper's TSMBAADC).")),
@@ -379,16 +379,19 @@ def _toml(raw: bytes, key: str = "file") -> dict:
 
 
 def _find_vehicle(name: str, scenario_path: Path) -> Path:
-    for candidate in (Path(name), scenario_path.parent / "vehicles" / f"{name}.toml"):
+    here = scenario_path.parent
+    candidates = (Path(name), here / "vehicles" / f"{name}.toml", here / f"{name}.toml")
+    for candidate in candidates:
         if candidate.is_file():
             return candidate
-    from mavhil.airframes import vehicle_file
+    from mavhil.airframes import names, vehicle_file
 
     shipped = vehicle_file(name)
     if shipped is not None:
         return shipped
-    raise ConfigError("vehicle", f"no vehicle file {name!r} beside the scenario or installed",
-                      str(scenario_path))
+    looked = ", ".join(str(c) for c in candidates)
+    raise ConfigError("vehicle", f"no vehicle file {name!r}: not {looked}, nor a vehicle "
+                      f"installed with the bench ({', '.join(names())})", str(scenario_path))
 
 
 def parse_overrides(items: list[str]) -> dict[str, object]:

@@ -1,6 +1,8 @@
 """The scenario loader finds files by name or path and refuses malformed ones before anything
 runs, naming the file, the key and what is wrong."""
 
+from pathlib import Path
+
 import pytest
 
 from pil_bench.errors import ConfigError
@@ -67,10 +69,24 @@ def test_negative_mass_in_vehicle_is_refused(write_scenario, tmp_path):
     assert info.value.key == "table1.mass" and str(vehicle) in str(info.value)
 
 
-def test_unknown_vehicle_is_refused(write_scenario):
+def test_unknown_vehicle_is_refused_naming_where_it_was_looked_for(write_scenario, tmp_path):
     path = write_scenario("scenario2", lambda t: t.replace('"paper-quad"', '"no-such-quad"'))
-    with pytest.raises(ConfigError, match="no vehicle file 'no-such-quad'"):
+    with pytest.raises(ConfigError, match="no vehicle file 'no-such-quad'") as info:
         load_scenario(str(path))
+    for place in (tmp_path / "vehicles" / "no-such-quad.toml", tmp_path / "no-such-quad.toml"):
+        assert str(place) in info.value.reason
+    assert "paper-quad" in info.value.reason  # the one installed with the bench
+
+
+def test_a_vehicle_file_beside_the_scenario_is_found(tmp_path):
+    """examples/circle.toml copied with its vehicle into one folder, as a user copies them."""
+    root = Path(__file__).resolve().parents[1] / "examples"
+    (tmp_path / "circle.toml").write_text((root / "circle.toml").read_text())
+    (tmp_path / "example-quad.toml").write_text(
+        (root / "vehicles" / "example-quad.toml").read_text())
+    sc = load_scenario(str(tmp_path / "circle.toml"))
+    assert sc.name == "example-circle"
+    assert sc.vehicle == load_scenario(str(root / "circle.toml")).vehicle
 
 
 def test_without_switches_off_exactly_the_named_sources():
