@@ -8,6 +8,12 @@
 `pil-run SCENARIO --link udp --print-firmware-config` prints the pil-fw line the bench would
 start for that flight, and the pil-run line that flies it as an external autopilot.
 --behave px4-hitl / px4-sitl: the PX4 emulation (firmware_stub/px4.py) in place of our contract.
+
+Exit status: 0 stopped by Ctrl-C, SIGTERM or SIGHUP; 2 refused at start (an option, a file, a
+port); 3 the simulator fell silent for --idle-timeout s after the handshake (how a session ends
+when nothing stops pil-fw: the flight itself is the simulator's to judge); 4 the link failed;
+5 an internal error. pil-fw in C (pil-run --firmware c) exits with the same 0, 2, 3 and 4
+(firmware/endpoint/fw_app.h).
 """
 
 from __future__ import annotations
@@ -80,7 +86,8 @@ def build_parser() -> argparse.ArgumentParser:
                         f"{airframes.DEFAULT}")
     p.add_argument("--rate", type=float, default=25.0, help="control rate, Hz")
     p.add_argument("--idle-timeout", type=float, default=10.0,
-                   help="exit when the simulator has been silent this long, s (0: never)")
+                   help="exit (status 3) when the simulator has been silent this long after the "
+                        "handshake, s (default 10; 0: never)")
     p.add_argument("--no-internals", action="store_true",
                    help="do not send the controller's internal signals (DEBUG_FLOAT_ARRAY)")
     p.add_argument("--gcs", action="append", default=[], metavar="URL",
