@@ -12,6 +12,7 @@ key or a wider mode.
 from __future__ import annotations
 
 import argparse
+import errno
 import os
 import sys
 from pathlib import Path
@@ -22,8 +23,11 @@ MODE = 0o600
 
 
 def write_key(path: Path, force: bool = False) -> Path:
-    """A new random key written to ``path``; FileExistsError if it exists and not ``force``."""
+    """A new random key written to ``path``; FileExistsError if it exists and not ``force``,
+    IsADirectoryError if it is a folder (nothing written either way)."""
     path = Path(path)
+    if path.is_dir():  # checked first: --force would leave its .new file beside it, unrenamed
+        raise IsADirectoryError(errno.EISDIR, os.strerror(errno.EISDIR), str(path))
     target = path.with_name(f".{path.name}.new") if force else path
     if force and target.exists():  # left by a write that was cut short
         target.unlink()
@@ -48,6 +52,10 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     try:
         write_key(a.file, a.force)
+    except IsADirectoryError:
+        print(f"pil-keygen: {a.file} is a folder; name the key file to write, e.g. "
+              f"{a.file / 'link.key'}", file=sys.stderr)
+        return 2
     except FileExistsError:
         print(f"pil-keygen: {a.file} exists; give --force to replace it with a new key",
               file=sys.stderr)

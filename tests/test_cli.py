@@ -344,6 +344,18 @@ def test_pil_keygen_writes_a_fresh_key_only_its_owner_reads(capsys, tmp_path):
     assert r.status == "completed", r.reason
 
 
+def test_pil_keygen_refuses_a_folder_and_writes_nothing_beside_it(capsys, tmp_path):
+    from mavhil.keygen import main
+
+    folder = tmp_path / "keys"
+    folder.mkdir()
+    for extra in ((), ("--force",)):
+        assert command(capsys, main, str(folder), *extra) == (
+            2, "", f"pil-keygen: {folder} is a folder; name the key file to write, e.g. "
+                   f"{folder / 'link.key'}\n")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keys"] and not any(folder.iterdir())
+
+
 # -- one run's figures ------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
