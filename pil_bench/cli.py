@@ -29,8 +29,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="scenario name (scenario1, scenario2, ...) or path to a TOML file")
     p.add_argument("--link", choices=list(REGISTRY), default="inproc",
                    help="transport to the controller: inproc (same process, model-in-the-loop), "
-                        "udp (loopback), serial (pty pair, or --device) or tcp (PX4 SITL "
-                        "connects to 127.0.0.1:4560, or to --bind); default inproc")
+                        "direct (the same, handed the messages' values without their bytes: "
+                        "the same rows, faster), udp (loopback), serial (pty pair, or "
+                        "--device), tcp (PX4 SITL connects to 127.0.0.1:4560, or to --bind) or "
+                        "qemu (the one --firmware qemu flies on, set by it); default inproc")
     p.add_argument("--autopilot", choices=options.AUTOPILOTS, default="pil",
                    help="who is on the other end: pil (our contract: pil-fw, the C firmware) or "
                         "px4 (stock PX4: HITL over serial, SITL over tcp; docs/pixhawk.md); "
