@@ -407,8 +407,8 @@ def parse_overrides(items: list[str]) -> dict[str, object]:
         try:
             out[key] = tomllib.loads(f"v = {text.strip()}")["v"]
         except tomllib.TOMLDecodeError:
-            raise ConfigError("--set", f"{key}: {text[:60]!r} is not a TOML value (strings "
-                                       f"need quotes)") from None
+            raise ConfigError("--set", f"{key}: {text[:60]!r} is not a TOML value (a number, "
+                                       f"true or false, a [list] or a \"quoted string\")") from None
         except RecursionError:
             raise ConfigError("--set", f"{key}: the value is nested too deeply to be "
                                        f"read") from None
