@@ -134,6 +134,27 @@ def _clamp_ground(s: list) -> list:
     return s
 
 
+def _held(s: list, p: PlantParams, dist) -> bool:
+    """Whether the ground holds the vehicle: derivatives()' resting test, eq. (11)'s az written
+    as it does so that the two agree to the bit."""
+    if s[Z] < 0.0 or s[VZ] < 0.0:
+        return False
+    w0, w1, w2, w3 = s[12], s[13], s[14], s[15]
+    u_z = p.ct * (w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3)
+    az = (-(math.cos(s[PHI]) * math.cos(s[THETA])) * u_z - p.k_z * s[VZ] + dist[2]) \
+        * (1.0 / p.mass) + p.g
+    return az >= 0.0
+
+
+def _hold(s: list, p: PlantParams, dist) -> None:
+    # Held still, the vehicle has no velocity and no body rates: derivatives() only stops them
+    # changing, and the gyro and GPS would go on reading the motion it touched down with (the
+    # estimator of an autopilot left armed on the ground integrating a spin that is not there).
+    if s[Z] >= 0.0 and _held(s, p, dist):
+        s[VX] = s[VY] = s[VZ] = 0.0
+        s[DPHI] = s[DTHETA] = s[DPSI] = 0.0
+
+
 def _set_instant_rotors(s: list, cmd, p: PlantParams) -> None:
     if p.motor_tau <= 0.0:
         for i in range(4):
@@ -159,6 +180,7 @@ def step(s: list, cmd, p: PlantParams, dist, dt: float, method: str = "euler",
             s = [a + h / 6.0 * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
                  for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
         _clamp_ground(s)
+        _hold(s, p, dist)
     return s
 
 

@@ -84,6 +84,29 @@ def test_cannot_sink_below_ground(params):
     assert s[plant.Z] == 0.0
 
 
+@pytest.mark.parametrize("method,substeps", [("euler", 1), ("rk4", 4)])
+def test_the_ground_holds_a_touchdown_still(params, method, substeps):
+    """Touching down drifting, spinning and tilted, with thrust short of the weight: held still,
+    its velocity and body rates are zero (what GPS and gyro read), its attitude the one it
+    touched down at."""
+    c = 0.5 * math.sqrt(params.mass * params.g / 4 / params.ct) / params.omega_max
+    s = _rotors(airborne(-0.01), c, params)
+    s[plant.VX], s[plant.VY], s[plant.VZ] = 0.3, -0.2, 0.7
+    s[plant.PHI], s[plant.THETA] = 0.03, -0.04
+    s[plant.DPHI], s[plant.DTHETA], s[plant.DPSI] = 0.2, -0.1, 0.4
+    landed = None
+    for _ in range(50):
+        s = plant.step(s, [c] * 4, params, NO_DIST, 0.004, method, substeps)
+        if s[plant.Z] == 0.0 and landed is None:
+            landed = s[plant.PHI], s[plant.THETA], s[plant.PSI]
+            assert s[plant.VX:plant.VZ + 1] == [0.0, 0.0, 0.0]
+            assert plant.body_rates(s) == (0.0, 0.0, 0.0)
+    assert landed is not None
+    assert (s[plant.PHI], s[plant.THETA], s[plant.PSI]) == landed
+    assert s[plant.VX:plant.VZ + 1] == [0.0, 0.0, 0.0]
+    assert plant.body_rates(s) == (0.0, 0.0, 0.0)
+
+
 @settings(max_examples=200, deadline=None)
 @given(u_z=st.floats(5.0, 40.0), u_phi=st.floats(-0.5, 0.5), u_theta=st.floats(-0.5, 0.5),
        u_psi=st.floats(-0.2, 0.2))

@@ -217,6 +217,32 @@ def test_the_bench_starts_pil_fw_behaving_as_px4(tmp_path, link):
     assert summary.startswith(f"pil-fw: {behave}: {sent} HIL_SENSOR,"), summary
 
 
+def test_a_shortened_sitl_flight_lands_and_stays_upright_until_disarmed(tmp_path):
+    """A scenario cut short ends in AUTO.LAND from wherever it is, drifting and turning, in the
+    scenario's wind with its gyro bias: PX4 lands, and on the ground the vehicle is held still
+    (no velocity and no body rates for the gyro and GPS to read) and upright (under the
+    vehicle's crash tilt) until PX4 disarms by landing, motors at zero."""
+    sc = load_scenario("scenario1")
+    r = run(sc, RunOptions(link="tcp", autopilot="px4", duration=3.0, out=tmp_path,
+                           emulation_gps_check=0.3))
+    assert r.status == "completed", r.reason
+    texts = [e.get("text") for e in _events(r.run_dir) if e["kind"] == "statustext"]
+    assert "Disarmed by landing" in texts
+    c = read_steps(r.run_dir)
+    flew = np.flatnonzero(c["z"] > 0.0)
+    assert flew.size and flew[-1] < len(c["z"]) - 1, "never took off, or never came down"
+    ground = slice(flew[-1] + 1, None)
+    assert np.all(c["phase"][ground] == 2)  # the touchdown is AUTO.LAND's, after the mission
+    assert np.all(c["z"][ground] == 0.0)
+    for k in ("p", "q", "r", "vx", "vy", "vz"):
+        assert np.all(c[k][ground] == 0.0), k
+    tilt = np.degrees(np.arccos(np.cos(c["phi"][ground]) * np.cos(c["theta"][ground])))
+    assert np.all(tilt < sc.vehicle["limits"]["crash_tilt_deg"])
+    assert c["armed"][-1] == 0.0
+    for m in ("m0", "m1", "m2", "m3"):
+        assert c[m][-1] == 0.0
+
+
 def test_pil_run_listens_for_sitl_where_bind_says(tmp_path):
     """--bind picks the TCP port PX4 SITL connects to (instance N's 4560 + N); run.json and the
     summary name it and the client that connected."""
