@@ -146,7 +146,11 @@ def test_cli_runs_and_exits_zero(tmp_path):
     (["scenario2", "--duration", "-1"], "--duration: must be positive, got -1 (range > 0 and "
                                         "≤ 86400 s)"),
     (["scenario2", "--param", "oops"], "--param: expected NAME=NUMBER"),
-    (["scenario2", "--param-set", "nope"], "unknown parameter set 'nope'"),
+    # the option named, not the scenario file (which asked for no such set)
+    (["scenario2", "--param-set", "nope"], "pil-run: --param-set: fcs1: unknown parameter set "
+                                           "'nope'; known: 25hz, px4"),
+    (["scenario2", "--set", "controllers.fcs1.param_set='nope'"],
+     "pil-run: scenarios/scenario2.toml with --set: controller: fcs1: unknown parameter set"),
 ])
 def test_cli_refuses_bad_input_in_one_line(tmp_path, args, message):
     out = subprocess.run([sys.executable, "-m", "pil_bench.cli", *args, "--quiet",

@@ -55,6 +55,9 @@ def plan(sc: Scenario, opt: RunOptions, duration: float) -> Plan:
                                              f"not of {opt.controller}")
         controller, param_set, file_params = got["controller"], got["base"], got["params"]
     sc_set, sc_params = sc.controller_choice(controller)
+    if opt.param_set and param_set == opt.param_set:
+        # the command line's set, not the scenario's: the error names the option, not the file
+        loopback.check_set(controller, param_set, "--param-set")
     param_set = param_set or sc_set
     overrides = dict(sc_params) | file_params | dict(opt.params)
     # a typo or a value out of range is refused before anything starts, naming where it is

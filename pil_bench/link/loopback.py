@@ -46,9 +46,7 @@ def check(controller: str, param_set: str | None, params: dict, key_prefix: str 
     fcs = _fcs(controller)
     sets = fcs.parameter_sets
     chosen = param_set or fcs.default_set
-    if chosen not in sets:
-        raise ConfigError("controller", f"{controller}: unknown parameter set {chosen!r}; "
-                          f"known: {', '.join(sorted(sets))}", file)
+    check_set(controller, chosen, "controller", file)
     unknown = sorted(k for k in params if k not in sets[chosen])
     if unknown:
         raise ConfigError("controller", f"{controller}: unknown parameter {unknown[0]!r}; "
@@ -57,6 +55,15 @@ def check(controller: str, param_set: str | None, params: dict, key_prefix: str 
         problem = fcs.param_problem(name, value)
         if problem:
             raise ConfigError(f"{key_prefix}{name}", f"{controller}'s parameter {problem}", file)
+
+
+def check_set(controller: str, param_set: str, key: str, file: str | None = None) -> None:
+    """Refuse a parameter set the controller does not have (ConfigError ``key``, in ``file``):
+    the key names where the set was asked for, the scenario's table or ``--param-set``."""
+    sets = _fcs(controller).parameter_sets
+    if param_set not in sets:
+        raise ConfigError(key, f"{controller}: unknown parameter set {param_set!r}; "
+                          f"known: {', '.join(sorted(sets))}", file)
 
 
 def param_set_file(path: str) -> dict:
