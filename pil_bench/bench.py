@@ -45,7 +45,7 @@ from .scenario import SCENARIO_SCHEMA, Scenario
 from .schema import Field, check_field
 from .sensors import Sensors
 from .session import HostSession
-from .stop import EX_IOERR, Terminated, signal_status, signals_stop_the_run
+from .stop import EX_IOERR, Cancelled, Terminated, signal_status, signals_stop_the_run
 from .trajectory import from_config as trajectory_from_config
 from .vehicle import TlogStream
 from .wind import DrydenWind
@@ -351,6 +351,9 @@ def _fly(profile, flight: autopilot.Flight, spec: FirmwareSpec, stopping, done: 
         rec.note(autopilot=info["autopilot"])
         status, reason = profile.fly(flight)
         exit_status = 0 if status == "completed" else 1
+    except Cancelled as stop:
+        status, reason = "interrupted", _after(rec.rows, stop.why)
+        exit_status = signal_status(stop.signum) if stop.signum else 1
     except Terminated as sig:
         status, exit_status = "interrupted", signal_status(sig.signum)
         reason = _after(rec.rows, f"terminated by signal {sig.signum} "

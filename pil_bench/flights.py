@@ -31,8 +31,9 @@ from dataclasses import replace
 from pathlib import Path
 
 from .errors import BenchError, ConfigError
+from .stop import Cancelled
 
-_STOPPED: set[str] = set()  # in a worker: the engines whose flights must stop
+_STOPPED: dict[str, tuple] = {}  # in a worker: the engines whose flights must stop, and why
 _LOCK = threading.Lock()
 _LANDED: dict = {}  # on the client: future key -> the shipped run folder unpacked here
 # On the client: a Ctrl-C was seen. Its KeyboardInterrupt can land in a callback of dask's
@@ -41,6 +42,8 @@ _LANDED: dict = {}  # on the client: future key -> the shipped run folder unpack
 _INTERRUPTED = threading.Event()
 STOP_TIMEOUT_S = 60.0  # Ctrl-C: how long the flights in the air have to end
 NOT_FLOWN = (None, None, "stopped before it started")
+CTRL_C = ("stopped by the user (Ctrl-C)", signal.SIGINT)  # why a flight stops, by default
+REFUSED = ("cancelled: another flight of the command was refused", None)
 
 
 def dask_setup(worker) -> None:
@@ -61,9 +64,9 @@ def _quiet() -> None:
         logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
-def _stop(token: str) -> None:
+def _stop(token: str, why: tuple = CTRL_C) -> None:
     with _LOCK:
-        _STOPPED.add(token)
+        _STOPPED.setdefault(token, tuple(why))
 
 
 def stopped(token: str | None) -> bool:
@@ -153,21 +156,23 @@ class Engine:
             return []
         return self.client.gather(self.client.map(fn, items, pure=False))
 
-    def stop(self) -> None:
-        """Every flight of this engine in the air ends "interrupted" at its next tick."""
+    def stop(self, why: tuple = CTRL_C) -> None:
+        """Every flight of this engine in the air ends "interrupted" at its next tick, its reason
+        ``why`` (text, and the signal it stands for or None)."""
         try:
-            self.client.run(_stop, self.token)
+            self.client.run(_stop, self.token, why)
         except Exception:  # a lost worker or scheduler: nothing of ours flies there any more
             pass
 
-    def shutdown(self, wait: bool = True, cancel_futures: bool = False) -> None:
+    def shutdown(self, wait: bool = True, cancel_futures: bool = False,
+                 why: tuple = CTRL_C) -> None:
         """concurrent.futures' call, on the cluster. ``cancel_futures``: every flight of this
-        engine in the air is told to stop and ends "interrupted", every one not started ends
-        unflown (``fly``); ``wait``: until they have, their folders landed."""
+        engine in the air is told to stop and ends "interrupted" (its reason ``why``), every one
+        not started ends unflown (``fly``); ``wait``: until they have, their folders landed."""
         if self.client is None:
             return
         if cancel_futures:
-            self.stop()
+            self.stop(why)
             futures = self.futures
             if wait and futures:
                 from distributed import wait as wait_for
@@ -240,8 +245,8 @@ def _on_sigint(_signum, _frame) -> None:
 
 
 def _tick(token: str | None) -> None:
-    if stopped(token):
-        raise KeyboardInterrupt  # bench.run: the flight ends "interrupted", its folder kept
+    if stopped(token):  # bench.run: the flight ends "interrupted", its folder kept
+        raise Cancelled(*_STOPPED[token])
 
 
 def pack(folder: Path) -> bytes:

@@ -29,6 +29,18 @@ class Terminated(KeyboardInterrupt):
         self.signum = signum
 
 
+class Cancelled(KeyboardInterrupt):
+    """A flight of many stopped by its command (pil-compare, pil-sweep, pil-campaign), raised at
+    the flight's next progress tick: for a Ctrl-C at the command (``signum`` SIGINT), or because
+    another flight was refused (``signum`` None). ``why`` is the run's reason: a flight stopped
+    for another's refusal must not say the user pressed Ctrl-C."""
+
+    def __init__(self, why: str, signum: int | None = None) -> None:
+        super().__init__(why)
+        self.why = why
+        self.signum = signum
+
+
 # The signal whose interruption was raised in this run, if one was: where it lands in a
 # __del__, a weakref or a GC callback (a library's), Python swallows it ("Exception ignored")
 # and the flight would fly on; ``check``, once a step, raises it again.

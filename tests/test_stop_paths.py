@@ -266,3 +266,29 @@ def test_a_file_size_limit_stops_a_px4_flight_with_its_folder_finished(tmp_path)
                      r"\(File too large\)", info["reason"]), info["reason"]
     rows = len(read_steps(folder)["t"]) if info["rows"] else 0
     assert info["rows"] == rows < info["steps"]
+
+
+@pytest.mark.parametrize("why,said,status", [
+    ("refused", "cancelled: another flight of the command was refused", 1),
+    ("ctrl_c", "stopped by the user (Ctrl-C)", 130)])
+def test_a_flight_its_command_stops_says_why(tmp_path, why, said, status):
+    """A flight of pil-compare or pil-sweep stopped at its progress tick: for a Ctrl-C at the
+    command, run.json says Ctrl-C; because another flight was refused, it says that, not a
+    Ctrl-C no one pressed (the audit's pil-compare --param-set fcs4=nosuch)."""
+    import uuid
+
+    from pil_bench import flights
+    from pil_bench.bench import RunOptions, run
+    from pil_bench.scenario import load_scenario
+
+    token = uuid.uuid4().hex
+    flights._stop(token, flights.REFUSED if why == "refused" else flights.CTRL_C)
+    try:
+        r = run(load_scenario("scenario2"), RunOptions(
+            duration=2.0, out=tmp_path, progress=lambda done, total: flights._tick(token)))
+    finally:
+        flights._STOPPED.pop(token, None)
+    info = json.loads((r.run_dir / "run.json").read_text())
+    assert info["status"] == "interrupted"
+    assert info["reason"].startswith(said), info["reason"]
+    assert r.exit_status == status
