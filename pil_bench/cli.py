@@ -405,16 +405,24 @@ def sweep_main(argv: list[str] | None = None) -> int:
                     "--param-set paper; pil-sweep scenario2 --controller fcs2 --rates 25 "
                     "--seeds scenario,11,12,13,14,15 --without uncertainty")
     p.add_argument("scenarios", nargs="+")
-    p.add_argument("--controller", required=True, choices=names())
-    p.add_argument("--param-set", default=None)
+    p.add_argument("--controller", required=True, choices=names(),
+                   help="flight control system of Table 2 to fly")
+    p.add_argument("--param-set", default=None,
+                   help="named parameter set of the controller (e.g. fcs4: paper), or a "
+                        "parameter-set file FILE.toml (default: the scenario's, else the "
+                        "controller's default)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="override one controller parameter (repeatable)")
-    p.add_argument("--rates", default="25,33,40,50,100", help="comma-separated Hz")
-    p.add_argument("--link", default="inproc")
+    p.add_argument("--rates", default="25,33,40,50,100",
+                   help="comma-separated control rates, Hz (default 25,33,40,50,100)")
+    p.add_argument("--link", choices=options.FLEET_LINKS, default="inproc",
+                   help="transport to the loopback autopilot the bench starts for each flight: "
+                        "inproc, direct, udp or serial, as pil-run's (default inproc)")
     p.add_argument("--seeds", default="scenario",
                    help="comma-separated run seeds; 'scenario' is each scenario's own "
                         "(default: scenario)")
-    p.add_argument("--duration", type=float, default=None)
+    p.add_argument("--duration", type=float, default=None,
+                   help="seconds each flight flies (default: the scenario's)")
     p.add_argument("--nominal", action="store_true",
                    help="switch off every disturbance, uncertainty and sensor error")
     options.add_set_option(p)
@@ -422,11 +430,13 @@ def sweep_main(argv: list[str] | None = None) -> int:
                    help="switch these sources of error off (e.g. uncertainty, wind, "
                         "sensors.position)")
     options.add_jobs_option(p, "flights at once, each in a process of its own (default 1)")
-    p.add_argument("--out", type=Path, default=Path("runs"))
+    p.add_argument("--out", type=Path, default=Path("runs"),
+                   help="folder for the sweep's folder sweep-<time>-<controller>/ (default "
+                        "./runs)")
     a = p.parse_args(argv)
     from rich.table import Table  # after the parser: --help loads no numerics
 
-    from .bench import RunOptions
+    from .bench import RunOptions, resolve
     from .metrics import WRENCH
     from .recorder import check_folder, write_json
     from .report import markdown_table
@@ -440,6 +450,13 @@ def sweep_main(argv: list[str] | None = None) -> int:
         off = [k for k in a.without.split(",") if k]
         scenarios = [load_scenario(s, parse_overrides(a.set)).without(*off) for s in a.scenarios]
         scenarios = [s.nominal() for s in scenarios] if a.nominal else scenarios
+        # each flight as its run would resolve it (a set the controller lacks, a duration of no
+        # step), before the cluster starts: a refusal flies nothing
+        for sc in scenarios:
+            for rate in rates:
+                resolve(sc, RunOptions(link=a.link, controller=a.controller,
+                                       param_set=a.param_set, params=params, rate=rate,
+                                       duration=a.duration))
     except BenchError as err:
         options.error(console, f"pil-sweep: {err}")
         return 2
@@ -469,8 +486,10 @@ def sweep_main(argv: list[str] | None = None) -> int:
         started = [(sc, rate, [start(sc, rate, s) for s in seeds])
                    for sc in scenarios for rate in rates]
         done = [(sc, rate, [flights.result(f) for f in futures]) for sc, rate, futures in started]
-    except BenchError as err:
-        options.error(console, f"pil-sweep: {err}")
+    except BenchError as err:  # a flight refused as it started: those in the air stop, kept
+        pool.shutdown(wait=True, cancel_futures=True, why=flights.REFUSED)
+        kept = f"; the flights flown before it are in {folder}" if folder.is_dir() else ""
+        options.error(console, f"pil-sweep: {err}{kept}")
         return 2
     except KeyboardInterrupt:  # the flights in the air end as interrupted, their data kept
         pool.shutdown(wait=True, cancel_futures=True)

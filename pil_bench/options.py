@@ -12,6 +12,9 @@ from .errors import ConfigError
 PACES = ("lockstep", "realtime")
 # pil-run --autopilot: the profiles of pil_bench/autopilot/, one module each of that name
 AUTOPILOTS = ("pil", "px4")
+# pil-compare and pil-sweep --link: the links on which the bench flies its own loopback autopilot
+# with no option more; tcp needs --autopilot px4 and qemu --firmware qemu, which they do not have
+FLEET_LINKS = ("inproc", "direct", "udp", "serial")
 
 
 def error(console, text: str) -> None:

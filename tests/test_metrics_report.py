@@ -726,6 +726,20 @@ def test_pil_compare_refuses_what_no_flight_would_use(tmp_path):
                        "--out", str(tmp_path / "no"), timeout=120)
         assert bad.returncode == 2 and said in bad.stderr, bad.stderr
         assert not (tmp_path / "no").exists()  # refused before anything is flown
+    # a set the controller lacks: refused by its option before the cluster starts, nothing
+    # flown (no flight's line), nothing written
+    bad = _compare("scenario2", "--controllers", "fcs1,fcs4", "--param-set", "fcs4=nosuch",
+                   "--duration", "2", "--out", str(tmp_path / "no"), timeout=300)
+    assert bad.returncode == 2, bad.stderr
+    assert bad.stderr.startswith("pil-compare: --param-set: fcs4: unknown parameter set "
+                                 "'nosuch'; known:"), bad.stderr
+    assert "flying" not in bad.stderr and "Ctrl-C" not in bad.stderr
+    assert not (tmp_path / "no").exists()
+    # a link it cannot fly (PX4 SITL's tcp, QEMU's), refused by argparse before anything else
+    for link in ("tcp", "qemu", "nosuch"):
+        bad = _compare("scenario2", "--link", link, "--out", str(tmp_path / "no"), timeout=120)
+        assert bad.returncode == 2 and f"argument --link: invalid choice: '{link}'" in bad.stderr
+        assert "refused" not in bad.stderr and not (tmp_path / "no").exists()
     bad = _compare("scenario2", "--seeds", "scenario,2", timeout=120)
     assert bad.returncode == 2 and "--seeds: seed 2 given twice for scenario2" in bad.stderr
     bad = _compare("scenario2", "--jobs", "0", timeout=120)
@@ -825,6 +839,21 @@ def test_pil_sweep_flies_each_rate_and_seed_and_means_them(tmp_path):
                           "--seeds", "1,x"],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "--seeds: expected integers or 'scenario', got 'x'" in bad.stderr
+
+
+def test_pil_sweep_refuses_a_set_or_link_before_it_flies(tmp_path):
+    """As pil-compare: a set the controller lacks names --param-set, and no flight starts; a
+    link it cannot fly is refused by argparse."""
+    code = "import sys; from pil_bench.cli import sweep_main; sys.exit(sweep_main(sys.argv[1:]))"
+    for args, said in ((["--param-set", "nosuch"], "pil-sweep: --param-set: fcs4: unknown "
+                                                   "parameter set 'nosuch'; known:"),
+                       (["--link", "tcp"], "argument --link: invalid choice: 'tcp'")):
+        bad = subprocess.run([sys.executable, "-c", code, "scenario2", "--controller", "fcs4",
+                              "--rates", "25", "--duration", "2", *args,
+                              "--out", str(tmp_path / "no")],
+                             capture_output=True, text=True, timeout=300)
+        assert bad.returncode == 2 and said in bad.stderr, bad.stderr
+        assert "flying" not in bad.stderr and not (tmp_path / "no").exists()
 
 
 @pytest.mark.parametrize("jobs", ["1", pytest.param("2", marks=pytest.mark.slow)])

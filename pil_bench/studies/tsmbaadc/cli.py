@@ -74,16 +74,20 @@ def _parser(names: list[str]) -> argparse.ArgumentParser:
     p.add_argument("scenarios", nargs="+")
     p.add_argument("--controllers", default=",".join(names),
                    help=f"comma-separated (default: {','.join(names)})")
-    p.add_argument("--link", default="inproc", help="inproc, udp or serial (default inproc)")
+    p.add_argument("--link", choices=options.FLEET_LINKS, default="inproc",
+                   help="transport to the loopback autopilot the bench starts for each flight: "
+                        "inproc, direct, udp or serial, as pil-run's (default inproc)")
     p.add_argument("--rates", default=None,
                    help="comma-separated control rates, Hz (default: each scenario's)")
     seed = p.add_mutually_exclusive_group()
-    seed.add_argument("--seed", type=int, default=None)
+    seed.add_argument("--seed", type=int, default=None,
+                      help="run seed of every flight (default: each scenario's own)")
     seed.add_argument("--seeds", default=None,
                       help="comma-separated run seeds, 'scenario' for each scenario's own: the "
                            "first seed's flights make the tables, figures and 'why'; the claims "
                            "are also counted over every seed (e.g. scenario,11,12,13,14,15)")
-    p.add_argument("--duration", type=float, default=None)
+    p.add_argument("--duration", type=float, default=None,
+                   help="seconds each flight flies (default: the scenario's)")
     p.add_argument("--param-set", action="append", default=[], metavar="FCS[@RATE]=SET",
                    help="parameter set for one controller, at every rate or at one "
                         "(e.g. fcs4@50=paper); repeatable")
@@ -105,7 +109,8 @@ def _parser(names: list[str]) -> argparse.ArgumentParser:
     options.add_jobs_option(p, "flights at once, each in a process of its own (default 1); the "
                                "flights and the report do not depend on it")
     options.add_figures_option(p)
-    p.add_argument("--out", type=Path, default=Path("runs"))
+    p.add_argument("--out", type=Path, default=Path("runs"),
+                   help="folder for the comparison's folder compare-<time>/ (default ./runs)")
     return p
 
 
@@ -158,7 +163,7 @@ def compare_main(argv: list[str] | None = None) -> int:
     console = Console(stderr=True)
     names = registry()
     a = _parser(names).parse_args(argv)
-    from ...bench import RunOptions  # after the parser: --help loads no numerics
+    from ...bench import RunOptions, resolve  # after the parser: --help loads no numerics
     from ...recorder import check_folder
     from ...runs import load_run
     from ...scenario import load_scenario, parse_overrides
@@ -175,25 +180,33 @@ def compare_main(argv: list[str] | None = None) -> int:
         _check(sets, controllers, names, rates, scenarios, seeds)
         check_folder(a.out)
         folder = a.out / f"compare-{datetime.now():%Y%m%d-%H%M%S}"
+
+        def run_options(f: plan.Flight) -> RunOptions:
+            return RunOptions(
+                link=a.link, controller=f.controller, param_set=f.param_set, params=f.params,
+                rate=f.rate * f.step, seed=f.seed, duration=a.duration,
+                out=folder / f.folder,  # explain/<what was switched>/: a tlog if asked
+                tlog=a.explain_tlogs or f.folder.partition("/")[0] != "explain")
+
+        groups = plan.comparison(scenarios, rates, controllers, seeds, sets,
+                                 not a.no_paper_sets)
+        # every flight of the plan as its run would resolve it (a set the controller lacks, a
+        # duration of no step), before the cluster starts: a refusal flies nothing, writes nothing
+        for g in groups:
+            for f in g.main + g.paper_main + g.more_seeds + g.paper_more:
+                resolve(f.scenario, run_options(f))
         pool = flights.pool(a.jobs, a.scheduler)
 
         def fly(f: plan.Flight):
             """Start one flight of the plan; its future gives (run folder, status, reason)."""
-            pset = f.param_set
             sc = f.scenario
             label = (f"{sc.name} at {f.rate * f.step:g} Hz: flying {f.controller} "
-                     f"({pset or 'default'})" + (f" {sc.variant}" if sc.variant else "")
+                     f"({f.param_set or 'default'})" + (f" {sc.variant}" if sc.variant else "")
                      + "".join(f" {k}={v:g}" for k, v in f.params.items())
                      + (f" seed {f.seed}" if f.seed is not None else ""))
-            return flights.start(pool, label, sc, RunOptions(
-                link=a.link, controller=f.controller, param_set=pset, params=f.params,
-                rate=f.rate * f.step, seed=f.seed, duration=a.duration,
-                out=folder / f.folder,  # explain/<what was switched>/: a tlog if asked
-                tlog=a.explain_tlogs or f.folder.partition("/")[0] != "explain"))
+            return flights.start(pool, label, sc, run_options(f))
 
         try:
-            groups = plan.comparison(scenarios, rates, controllers, seeds, sets,
-                                     not a.no_paper_sets)
             # every group's flights at every seed first, so that all --jobs have work; a
             # group's flights beside it once its first seed is on disk; folders in this order
             started = [[fly(f) for f in flights_] for g in groups
@@ -208,6 +221,13 @@ def compare_main(argv: list[str] | None = None) -> int:
             # the title names the runs' scenarios; a cluster's workers do not see these folders
             report = build_report(dirs, folder, pool=pool if pool.local else None,
                                   draw=not a.no_figures)
+        except BenchError:  # a flight refused as it started: those in the air stop, kept
+            pool.shutdown(wait=True, cancel_futures=True, why=flights.REFUSED)
+            flown = sorted(f.parent for f in folder.glob("**/run.json"))
+            if flown:
+                console.print(f"pil-compare: the {len(flown)} flights flown before it are in "
+                              f"{folder}", markup=False, highlight=False, soft_wrap=True)
+            raise
         except KeyboardInterrupt:
             pool.shutdown(wait=True, cancel_futures=True)
             # what is on disk, not what the futures say: a flight that ended between its run
