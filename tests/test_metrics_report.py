@@ -655,6 +655,31 @@ def test_report_of_flights_beside_the_scenario_alone_is_their_own_comparison(tmp
     assert list(tables["scenario2-50hz"]["runs"]) == ["fcs4"]
 
 
+def test_report_leaves_out_a_run_that_flew_nothing(tmp_path):
+    """A run refused by its link ("failed: nothing flown", the audit's pil-run --link udp --bind
+    on an address not this host's) has no metrics: beside a flown run of the same controller it
+    is left out, said in one line and named in report.md; alone, pil-report refuses in one line,
+    exit 2, nothing written (it gave an IndexError, and beside a flown run "sets 25hz, None")."""
+    sc = load_scenario("scenario2")
+    bad = run(sc, RunOptions(link="udp", bind="192.0.2.1", duration=2.0, out=tmp_path)).run_dir
+    info = json.loads((bad / "run.json").read_text())
+    assert (info["status"], info["rows"]) == ("failed", 0) and info["reason"].startswith(
+        "nothing flown: ")
+    code = "import sys; from pil_bench.cli import report_main; sys.exit(report_main(sys.argv[1:]))"
+    alone = subprocess.run([sys.executable, "-c", code, str(bad), "--no-figures"],
+                           capture_output=True, text=True, timeout=300)
+    assert alone.returncode == 2 and alone.stdout == "", alone.stderr
+    assert alone.stderr == (f"pil-report: nothing to report: {bad} flew no step (failed: "
+                            f"{info['reason']})\n")
+    assert not (bad / "report").exists()
+    good = run(sc, RunOptions(duration=2.0, out=tmp_path)).run_dir
+    said = []
+    report = build_report([bad, good], tmp_path / "both", draw=False, note=said.append)
+    assert said == [f"left out {bad}: it flew no step (failed: {info['reason']})"]
+    assert _tables(tmp_path / "both")["scenario2-25hz"]["folders"] == [good.name]
+    assert f"`{bad.name}` ({info['reason']})" in report.read_text()
+
+
 COMPARE = ("import sys; from pil_bench.cli import compare_main; "
            "sys.exit(compare_main(sys.argv[1:]))")
 

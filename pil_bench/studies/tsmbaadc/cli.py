@@ -52,7 +52,10 @@ def report_main(argv: list[str] | None = None) -> int:
     pool = None
     try:  # --scheduler: its workers must see the run folders
         pool = flights.pool(a.jobs, a.scheduler) if a.jobs > 1 or a.scheduler else None
-        report = build_report(runs, out, pool=pool, draw=not a.no_figures)
+        report = build_report(runs, out, pool=pool, draw=not a.no_figures,
+                              note=lambda text: console.print(
+                                  f"pil-report: {text}", markup=False, highlight=False,
+                                  soft_wrap=True))
     except BenchError as err:
         options.error(console, f"pil-report: {err}")
         return 2

@@ -194,8 +194,9 @@ def split_sets(runs: list[RunData]) -> list[tuple[str | None, list[RunData]]]:
     for c, s in twice.items():
         if len(s) > 2 or own.get(c) not in s:
             raise BenchError(f"{runs[0].scenario} at {runs[0].rate:g} Hz: {c} flown with the "
-                             f"sets {', '.join(map(str, s))}; the report sets one set beside "
-                             f"the paper's own ({own.get(c, 'none for ' + c)}) at most")
+                             f"sets {', '.join(x or '(none reported)' for x in s)}; the report "
+                             f"sets one set beside the paper's own "
+                             f"({own.get(c, 'none for ' + c)}) at most")
     return [(None, [r for r in runs if r.controller not in twice
                     or r.param_set != own[r.controller]]),
             ("paper", [r for r in runs if r.controller not in twice

@@ -83,11 +83,17 @@ def _beside_label(b: dict) -> str:
     return ", ".join(parts)
 
 
-def report(tables: dict, title: str, folders: list[str]) -> str:
-    """The whole of report.md: the opening over every group, then each group's section."""
+def report(tables: dict, title: str, folders: list[str], left_out: dict | None = None) -> str:
+    """The whole of report.md: the opening over every group, then each group's section.
+    ``left_out``: {run folder: its reason} of the runs that flew no step, named so that the
+    report does not seem to have lost them."""
     parts = ([f"# {title}", ""] + glance(tables)
              + [f"<details><summary>{len(folders)} run folders</summary>", "",
                 ", ".join(f"`{name}`" for name in folders), "", "</details>", ""])
+    if left_out:
+        parts += ["Left out, having flown no step: "
+                  + "; ".join(f"`{name}` ({why})" if why else f"`{name}`"
+                              for name, why in sorted(left_out.items())), ""]
     for tag, g in tables.items():
         parts += [group(g), flights(g), "### Figures\n"] + [
             f"![{name.rsplit('.', 1)[0]}](figures-{tag}/{name})\n" for name in g["figures"]]

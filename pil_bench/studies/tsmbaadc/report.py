@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 from ... import figures
+from ...errors import BenchError
 from ...recorder import write_json
 from ...runs import RunData, load_run
 from . import judge, paper, render, truth
@@ -57,19 +58,33 @@ def figure_jobs(runs: list, out: Path) -> list[tuple]:
 
 
 def build_report(run_dirs: list[Path], out: Path, title: str | None = None,
-                 pool=None, draw: bool = True) -> Path:
+                 pool=None, draw: bool = True, note=None) -> Path:
     """Write ``out/report.md``, ``out/tables.json`` and ``out/figures-*/`` (not with ``draw``
     False: the tables alone); return the report. Its title, unless given, names the scenarios of
     the runs in the order they were flown. ``pool``, an executor, reads the runs and draws each
     group's figures in its workers. A run's columns are read where they are used: a figure's
-    worker reads the columns it draws."""
+    worker reads the columns it draws.
+
+    A run that flew no step (refused by its link, killed before its first) has no metric to
+    judge: it is left out, said to ``note`` (one line each) and named in report.md, so that the
+    flights beside it are still reported; when no run flew a step, BenchError, nothing
+    written."""
     each = map if pool is None else pool.map
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     # in the order they were flown (run.json's start): the same tables and rows whether
     # pil-compare gives the folders in its plan's order or pil-report finds them on disk
     # (explain/<what was switched>/ sorts by what, not by when)
     runs = sorted(each(load_run, run_dirs), key=lambda r: (r.info.get("started", ""), str(r.dir)))
+    unflown = [r for r in runs if not flew(r)]
+    if len(unflown) == len(runs):
+        raise BenchError(f"nothing to report: {runs[0].dir} {_no_step(runs[0])}"
+                         if len(runs) == 1 else
+                         f"nothing to report: none of the {len(runs)} runs flew a step")
+    for r in unflown:
+        if note is not None:
+            note(f"left out {r.dir}: it {_no_step(r)}")
+    runs = [r for r in runs if flew(r)]
+    out.mkdir(parents=True, exist_ok=True)
     groups: dict[tuple, list[RunData]] = {}
     variants: dict[tuple, list[RunData]] = {}
     for r in runs:
@@ -104,8 +119,19 @@ def build_report(run_dirs: list[Path], out: Path, title: str | None = None,
     title = title or "pil-bench comparison: " + ", ".join(dict.fromkeys(r.scenario for r in runs))
     # the folders by name (their start time first): the same list whether pil-compare gives
     # them in its plan's order or pil-report finds them on disk
-    report.write_text(render.report(tables, title, sorted(r.dir.name for r in runs)))
+    report.write_text(render.report(tables, title, sorted(r.dir.name for r in runs),
+                                    {r.dir.name: r.info.get("reason", "") for r in unflown}))
     return report
+
+
+def flew(r: RunData) -> bool:
+    """Whether the run has a step on disk."""
+    return "t" in r.cols and len(r.cols["t"]) > 0
+
+
+def _no_step(r: RunData) -> str:
+    reason = r.info.get("reason") or ""
+    return f"flew no step ({r.status}{': ' + reason if reason else ''})"
 
 
 def in_table_order(runs: list[RunData]) -> list[RunData]:
