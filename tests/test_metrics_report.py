@@ -3,6 +3,7 @@ judged from stored runs into tables.json, checked as data against the runs' own 
 computations; report.md is that data rendered, and nothing else."""
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -678,6 +679,13 @@ def test_report_leaves_out_a_run_that_flew_nothing(tmp_path):
     assert said == [f"left out {bad}: it flew no step (failed: {info['reason']})"]
     assert _tables(tmp_path / "both")["scenario2-25hz"]["folders"] == [good.name]
     assert f"`{bad.name}` ({info['reason']})" in report.read_text()
+    # as a command: the report's path, its result, on stdout; what was left out on stderr
+    both = subprocess.run([sys.executable, "-c", code, str(bad), str(good), "--no-figures",
+                           "--out", str(tmp_path / "cli")], capture_output=True, text=True,
+                          timeout=300)
+    assert both.returncode == 0, both.stderr
+    assert both.stdout == f"report: {tmp_path / 'cli' / 'report.md'}\n"
+    assert both.stderr == f"pil-report: {said[0]}\n"
 
 
 COMPARE = ("import sys; from pil_bench.cli import compare_main; "
@@ -790,6 +798,8 @@ def test_pil_compare_counts_the_claims_over_seeds(tmp_path):
     assert [f["seed"] for f in g["flights"]] == [2, 2, 11, 11]
     assert g["figures"] == [] and not list(folder.glob("figures-*/*.png"))
     assert (folder / "report.md").is_file()
+    # the result on stdout (pil-compare ... > out keeps it), the flights' progress on stderr
+    assert out.stdout == f"report: {folder / 'report.md'}\n" and "report:" not in out.stderr
 
 
 @pytest.mark.slow
@@ -892,7 +902,7 @@ def test_pil_compare_stopped_by_ctrl_c_reports_what_was_flown(tmp_path, jobs):
         [sys.executable, "-c", "import sys; from pil_bench.cli import compare_main; "
          "sys.exit(compare_main(sys.argv[1:]))", "scenario2", "--seeds", "scenario,11,12",
          "--duration", "20", "--jobs", jobs, "--no-figures", "--out", str(tmp_path)]),
-        stderr=subprocess.PIPE, text=True)
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines = [proc.stderr.readline()]
     while ": completed" not in lines[-1] and lines[-1]:  # with --jobs 2, two start at once
         lines.append(proc.stderr.readline())
@@ -902,7 +912,11 @@ def test_pil_compare_stopped_by_ctrl_c_reports_what_was_flown(tmp_path, jobs):
     proc.send_signal(signal.SIGINT)
     rest = proc.stderr.read()
     assert proc.wait(timeout=120) == 130, rest
-    assert "interrupted: report of the" in rest
+    # one line, however long the path (it broke at the terminal's width), the path on stdout
+    said = re.search(r"^interrupted: report of the \d+ flights flown: (\S+report\.md)$", rest,
+                     re.MULTILINE)
+    assert said, rest
+    assert proc.stdout.read() == f"report: {said[1]}\n"
     flown = list(tmp_path.glob("compare-*/**/run.json"))
     assert 1 <= len(flown) < 12  # twelve flights at least were asked for
     tables = json.loads(next(tmp_path.glob("compare-*/tables.json")).read_text())

@@ -62,7 +62,7 @@ def report_main(argv: list[str] | None = None) -> int:
     finally:
         if pool is not None:
             pool.shutdown(wait=True)
-    console.print(f"report: {report}", markup=False, highlight=False)
+    _result(report)
     return 0
 
 
@@ -191,6 +191,10 @@ def compare_main(argv: list[str] | None = None) -> int:
                 out=folder / f.folder,  # explain/<what was switched>/: a tlog if asked
                 tlog=a.explain_tlogs or f.folder.partition("/")[0] != "explain")
 
+        def note(text: str) -> None:  # a flight left out of the report
+            console.print(f"pil-compare: {text}", markup=False, highlight=False,
+                          soft_wrap=True)
+
         groups = plan.comparison(scenarios, rates, controllers, seeds, sets,
                                  not a.no_paper_sets)
         # every flight of the plan as its run would resolve it (a set the controller lacks, a
@@ -223,7 +227,7 @@ def compare_main(argv: list[str] | None = None) -> int:
                     + started[4 * i + 2] + started[4 * i + 3]]
             # the title names the runs' scenarios; a cluster's workers do not see these folders
             report = build_report(dirs, folder, pool=pool if pool.local else None,
-                                  draw=not a.no_figures)
+                                  draw=not a.no_figures, note=note)
         except BenchError:  # a flight refused as it started: those in the air stop, kept
             pool.shutdown(wait=True, cancel_futures=True, why=flights.REFUSED)
             flown = sorted(f.parent for f in folder.glob("**/run.json"))
@@ -236,12 +240,21 @@ def compare_main(argv: list[str] | None = None) -> int:
             # what is on disk, not what the futures say: a flight that ended between its run
             # and its future's result is in its folder, as is the one in the air (interrupted)
             dirs = sorted(f.parent for f in folder.glob("**/run.json"))
+            report = None
             if dirs:
-                report = build_report(dirs, folder, "pil-bench comparison (interrupted): "
-                                      + ", ".join(s.name for s in scenarios),
-                                      draw=not a.no_figures)
+                try:
+                    report = build_report(dirs, folder, "pil-bench comparison (interrupted): "
+                                          + ", ".join(s.name for s in scenarios),
+                                          draw=not a.no_figures, note=note)
+                except BenchError:  # every flight on disk flew no step: nothing to report
+                    pass
+            if report is not None:
                 console.print(f"interrupted: report of the {len(dirs)} flights flown: {report}",
-                              markup=False, highlight=False)
+                              markup=False, highlight=False, soft_wrap=True)
+                _result(report)
+            elif dirs:
+                console.print(f"interrupted before any flight flew a step: their folders are in "
+                              f"{folder}", markup=False, highlight=False, soft_wrap=True)
             else:
                 console.print("interrupted before any flight was flown", markup=False,
                               highlight=False)
@@ -251,5 +264,11 @@ def compare_main(argv: list[str] | None = None) -> int:
     except BenchError as err:
         options.error(console, f"pil-compare: {err}")
         return 2
-    console.print(f"report: {report}", markup=False, highlight=False)
+    _result(report)
     return 0
+
+
+def _result(report: Path) -> None:
+    """The command's result on stdout, progress and refusals being on stderr (as pil-run's
+    summary): ``pil-compare ... > out`` keeps where the report is."""
+    print(f"report: {report}", flush=True)
