@@ -9,6 +9,7 @@ round trips and misses over time (pil_bench.figures; a study's report draws its 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 from pathlib import Path
 
@@ -28,15 +29,22 @@ FIGURES = [("trajectory_3d.png", "trajectory_3d", "trajectory against the refere
 def plot_run(run_dir: Path, out: Path) -> list[Path]:
     """Draw every figure of one run into ``out``; the paths drawn (a figure whose columns the
     run lacks is not drawn)."""
+    return list(each_figure(run_dir, out))
+
+
+def each_figure(run_dir: Path, out: Path):
+    """plot_run's figures, each path given once it is drawn: an interrupted pil-plot says
+    which it drew."""
     from . import figures
     from .runs import load_run
 
     r = load_run(run_dir)
     runs = [(r.label, r.cols)]
     name = f"{r.scenario} {r.label} {r.rate:g} Hz"
-    drawn = [getattr(figures, fn)(runs, out / file, f"{name}: {title}")
-             for file, fn, title in FIGURES]
-    return [p for p in drawn if p is not None]
+    for file, fn, title in FIGURES:
+        path = getattr(figures, fn)(runs, out / file, f"{name}: {title}")
+        if path is not None:
+            yield path
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -45,6 +53,7 @@ def main(argv: list[str] | None = None) -> int:
     from . import options
     from .errors import BenchError
     from .recorder import make_folder
+    from .stop import signal_status, signals_stop_the_run
 
     console = Console(stderr=True)
     p = argparse.ArgumentParser(prog="pil-plot", description=__doc__,
@@ -53,17 +62,26 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=None,
                    help="folder for the figures (default: the run folder's figures/)")
     a = p.parse_args(argv)
+    drawn = []
+    out = a.out or a.run / "figures"
     try:
-        if not (a.run / "run.json").is_file():
-            raise BenchError(f"{a.run}: not a run folder (no run.json)")
-        if not _rows(a.run):
-            raise BenchError(f"{a.run}: nothing to draw, the run flew no step")
-        out = make_folder(a.out or a.run / "figures")
-        for path in plot_run(a.run, out):
-            print(path)
+        # Ctrl-C, SIGTERM, SIGHUP: one line and 128 + N, as pil-run (one ignored stays ignored)
+        with signals_stop_the_run():
+            if not (a.run / "run.json").is_file():
+                raise BenchError(f"{a.run}: not a run folder (no run.json)")
+            if not _rows(a.run):
+                raise BenchError(f"{a.run}: nothing to draw, the run flew no step")
+            make_folder(out)
+            for path in each_figure(a.run, out):
+                drawn.append(path)  # before it is printed: a Ctrl-C between counts it
+                print(path, flush=True)
     except BenchError as err:
         options.error(console, f"pil-plot: {err}")
         return 2
+    except KeyboardInterrupt as sig:
+        options.error(console, f"pil-plot: interrupted; {len(drawn)} figures drawn"
+                               + (f" in {out} (listed above)" if drawn else ""))
+        return signal_status(getattr(sig, "signum", None) or signal.SIGINT)
     return 0
 
 

@@ -688,6 +688,40 @@ def test_report_leaves_out_a_run_that_flew_nothing(tmp_path):
     assert both.stderr == f"pil-report: {said[0]}\n"
 
 
+@pytest.mark.parametrize("command", ["report", "plot"])
+def test_report_and_plot_stopped_by_ctrl_c_say_so_in_one_line(small_runs, tmp_path, command):
+    """SIGINT once a figure is on disk: one line saying it was interrupted and what was written,
+    exit 130 (as pil-run), no KeyboardInterrupt traceback from inside matplotlib."""
+    import signal
+    import time
+
+    code = {"report": "from pil_bench.cli import report_main as main",
+            "plot": "from pil_bench.plot import main"}[command]
+    out = tmp_path / "out"
+    proc = subprocess.Popen(default_signals.argv(
+        [sys.executable, "-c", f"import sys; {code}; sys.exit(main(sys.argv[1:]))",
+         str(small_runs[0]), "--out", str(out)]),
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = ""
+    if command == "plot":  # pil-plot prints each figure once drawn
+        first = proc.stdout.readline()
+    while not list(out.glob("**/*.png")) and proc.poll() is None:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=120)
+    stdout = first + stdout
+    assert proc.returncode == 130, stderr
+    if command == "report":
+        assert re.fullmatch(r"pil-report: interrupted; no report written(; \d+ figures drawn "
+                            r"in \S+)?\n", stderr), stderr
+        assert stdout == "" and not (out / "report.md").exists()
+    else:
+        drawn = stdout.splitlines()
+        assert drawn and all(Path(p).is_file() for p in drawn), stdout
+        assert stderr == f"pil-plot: interrupted; {len(drawn)} figures drawn in {out} (listed " \
+                         f"above)\n"
+
+
 COMPARE = ("import sys; from pil_bench.cli import compare_main; "
            "sys.exit(compare_main(sys.argv[1:]))")
 

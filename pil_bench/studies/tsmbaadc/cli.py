@@ -4,11 +4,14 @@
 from __future__ import annotations
 
 import argparse
+import signal
+import time
 from datetime import datetime
 from pathlib import Path
 
 from ... import flights, options
 from ...errors import BenchError, ConfigError
+from ...stop import signal_status, signals_stop_the_run
 
 
 def report_main(argv: list[str] | None = None) -> int:
@@ -29,8 +32,7 @@ def report_main(argv: list[str] | None = None) -> int:
     options.add_jobs_option(p, "processes that read the runs and draw the figures (default 1)")
     options.add_figures_option(p)
     a = p.parse_args(argv)
-    from ...recorder import check_folder  # after the parser: --help loads no numerics
-    from .report import build_report
+    from ...recorder import check_folder
 
     runs = []
     for d in a.runs:
@@ -50,20 +52,39 @@ def report_main(argv: list[str] | None = None) -> int:
         options.error(console, f"pil-report: {err}")
         return 2
     pool = None
-    try:  # --scheduler: its workers must see the run folders
-        pool = flights.pool(a.jobs, a.scheduler) if a.jobs > 1 or a.scheduler else None
-        report = build_report(runs, out, pool=pool, draw=not a.no_figures,
-                              note=lambda text: console.print(
-                                  f"pil-report: {text}", markup=False, highlight=False,
-                                  soft_wrap=True))
+    began = time.time() - 0.1  # file times come from the kernel's coarse clock, a tick behind
+    try:
+        # Ctrl-C, SIGTERM, SIGHUP: one line and 128 + N, as pil-run (one ignored stays ignored)
+        with signals_stop_the_run():
+            from .report import build_report  # numerics and matplotlib: seconds to load
+
+            try:  # --scheduler: its workers must see the run folders
+                pool = flights.pool(a.jobs, a.scheduler) if a.jobs > 1 or a.scheduler else None
+                report = build_report(runs, out, pool=pool, draw=not a.no_figures,
+                                      note=lambda text: console.print(
+                                          f"pil-report: {text}", markup=False,
+                                          highlight=False, soft_wrap=True))
+            finally:
+                if pool is not None:
+                    pool.shutdown(wait=True)
     except BenchError as err:
         options.error(console, f"pil-report: {err}")
         return 2
-    finally:
-        if pool is not None:
-            pool.shutdown(wait=True)
+    except KeyboardInterrupt as sig:
+        options.error(console, f"pil-report: interrupted; {_written(out, began)}")
+        return signal_status(getattr(sig, "signum", None) or signal.SIGINT)
     _result(report)
     return 0
+
+
+def _written(out: Path, since: float) -> str:
+    """What an interrupted pil-report left in ``out``: report.md is written last, after the
+    figures and tables.json."""
+    report = out / "report.md"
+    if report.is_file() and report.stat().st_mtime >= since:
+        return f"{report} was being written: it may be incomplete"
+    drawn = [p for p in out.glob("figures-*/*.png") if p.stat().st_mtime >= since]
+    return ("no report written" + (f"; {len(drawn)} figures drawn in {out}" if drawn else ""))
 
 
 def _parser(names: list[str]) -> argparse.ArgumentParser:
