@@ -1029,3 +1029,29 @@ def test_figures_hide_no_trace_behind_a_legend_and_share_one_scale(tmp_path, mon
     assert legends == 6  # positions, xy and the estimates: one per run
     spans = [(ax.get_xlim(), ax.get_ylim(), ax.get_zlim()) for ax in seen[3].axes]
     assert spans[0] == spans[1] and spans[0][2][1] > 3.8  # both reach the higher flight
+
+
+def test_compare_and_sweep_explain_every_option():
+    """Each option of pil-compare says what it does (--seed, --duration, --out had nothing),
+    and pil-sweep's said ones, --rates with its default (the README's 25, 33, 40, 50, 100 Hz)."""
+    from pil_bench.link.loopback import controllers
+    from pil_bench.studies.tsmbaadc.cli import _parser
+
+    bare = [a.option_strings for a in _parser(controllers())._actions
+            if a.option_strings and not a.help]
+    assert bare == []
+    code = "import sys; from pil_bench.cli import sweep_main; sys.exit(sweep_main(sys.argv[1:]))"
+    out = subprocess.run([sys.executable, "-c", code, "--help"], capture_output=True, text=True,
+                         timeout=60, env={**__import__("os").environ, "COLUMNS": "1000"})
+    assert out.returncode == 0
+    helps, opt = {}, None  # each option's text after it, its help on the next lines or not
+    for line in out.stdout.splitlines():
+        if line.strip().startswith("-"):
+            opt, *rest = line.split()
+            metavar = rest and (rest[0].isupper() or rest[0].startswith("{"))
+            helps[opt] = rest[1:] if metavar else rest
+        elif opt:
+            helps[opt] += line.split()
+    for opt in ("--controller", "--param-set", "--link", "--duration", "--out", "--rates"):
+        assert helps[opt], opt
+    assert "(default 25,33,40,50,100)" in " ".join(helps["--rates"])
