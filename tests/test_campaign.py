@@ -233,6 +233,69 @@ def test_two_workers_fill_the_same_table(reference, tmp_path):
     assert len(kept) == 4 and all((two / "runs" / k / "steps.parquet").is_file() for k in kept)
 
 
+JUDGED = """
+name = "judged"
+seed = 3
+samples = 2
+scenarios = ["scenario2"]
+duration = 12.0
+study = "tsmbaadc"
+
+[[controllers]]
+name = "fcs2"
+
+[[controllers]]
+name = "fcs3"
+
+[[controllers]]
+name = "fcs4"
+param_set = "25hz"
+
+[dispersions."wind.w20"]
+distribution = "uniform"
+low = 0.0
+high = 25.0
+"""
+INPUTS = ("u_z", "u_phi", "u_theta", "u_psi")  # the table's columns as docs/campaigns.md names them
+
+
+def test_the_studys_claims_are_judged_on_the_table_the_flights_fill(tmp_path):
+    """Every controller each claim of the paper names, flown long enough for the chatter parts
+    (12 s: 300 steps): each claim's count in report.json is the one judged here by hand, sample
+    by sample, from the table's columns as docs/campaigns.md names them. (The campaign above
+    flies no FCS3, and there FCS4's chatter verdict held of no column at all.)"""
+    path = tmp_path / "judged.toml"
+    path.write_text(JUDGED)
+    out = _cli(path, "--jobs", 2, "--out", tmp_path, "--quiet")
+    assert out.returncode == 0, out.stderr
+    folder = tmp_path / "campaign-judged"
+    rows = table.read(folder)
+    assert all(m in rows[0] for m in spec.METRICS)  # what a search's objective may sum
+    cells = {s: {r["controller"]: r for r in rows if r["sample"] == s} for s in (0, 1)}
+    assert all(r["status"] == "completed" for r in rows)
+    # the seeded flights chatter on some inputs and not others: the verdicts are not vacuous
+    assert {r[f"chattering_{u}"] for r in rows for u in INPUTS} == {True, False}
+    want = {}
+    for a in "xyz":
+        want[f"smallest_ise_{a}"] = sum(c["fcs4"][f"ise_{a}"] < min(c["fcs2"][f"ise_{a}"],
+                                                                     c["fcs3"][f"ise_{a}"])
+                                        for c in cells.values())
+    for u in INPUTS:
+        want[f"iadu_order_{u}"] = sum(c["fcs4"][f"iadu_{u}"] < c["fcs2"][f"iadu_{u}"]
+                                      < c["fcs3"][f"iadu_{u}"] for c in cells.values())
+    want["chattering_free"] = sum(not any(c["fcs4"][f"chattering_{u}"] for u in INPUTS)
+                                  for c in cells.values())
+    want["fcs3_chatters"] = sum(any(c["fcs3"][f"chattering_{u}"] for u in INPUTS)
+                                for c in cells.values())
+    import json
+
+    judged = json.loads((folder / "report.json").read_text())["scenarios"]["scenario2"]["claims"]
+    assert {c["claim"]: (c["held"], c["judged"]) for c in judged} == {
+        k: (n, 2) for k, n in want.items()}
+    report = (folder / "report.md").read_text()
+    assert f"| FCS3 (IBSMC) chatters (section 4.2.1) | {want['fcs3_chatters']} of 2 |" in report
+
+
 @pytest.mark.slow
 def test_resume_flies_only_what_the_table_lacks(reference, tmp_path):
     import shutil

@@ -78,6 +78,24 @@ def _columns(run_dir: Path) -> list[str]:
     return json.loads((run_dir / "columns.json").read_text())
 
 
+CHATTER_PARTS = ("switching", "broadband", "chattering")  # metrics.chatter's, per input
+
+
+def measures(row: dict) -> dict:
+    """A table row's metrics as one flight's report holds them, read under the names ``cells``
+    writes them with (a study judging a campaign reads no column by name): {"ise": {axis: m^2
+    s}, "iadu": {input: ...}, "chatter": {input: metrics.chatter's parts}}. A cell the row lacks
+    (a refused flight has none) is NaN, its chattering verdict False."""
+    def value(name: str) -> float:
+        v = row.get(name)
+        return float("nan") if v is None else float(v)
+
+    return {"ise": {a: value(f"ise_{a}") for a in AXES},
+            "iadu": {u: value(f"iadu_{u}") for u in WRENCH},
+            "chatter": {u: {p: bool(row.get(f"{p}_{u}")) if p == "chattering"
+                            else value(f"{p}_{u}") for p in CHATTER_PARTS} for u in WRENCH}}
+
+
 def cells(r, vehicle: dict) -> dict:
     """ISE per axis, IADU and chattering per input (on the commanded wrench when the autopilot
     reports it, as run.json's IADU; metrics.chatter's two parts as fractions of what the
@@ -93,8 +111,7 @@ def cells(r, vehicle: dict) -> dict:
     for k, u in enumerate(WRENCH):
         parts = flown[k] if flown else {
             "switching": float("nan"), "broadband": float("nan"), "chattering": False}
-        out |= {f"switching_{u}": parts["switching"], f"broadband_{u}": parts["broadband"],
-                f"chattering_{u}": parts["chattering"]}
+        out |= {f"{part}_{u}": parts[part] for part in CHATTER_PARTS}
     rtt = t.get("rtt_ms", {})
     out |= {"rtt_p50_ms": rtt.get("p50", float("nan")), "rtt_p99_ms": rtt.get("p99", float("nan")),
             "rtt_max_ms": rtt.get("max", float("nan")), "steps": t.get("steps_flown", 0),

@@ -1,23 +1,26 @@
 """The paper's claims counted over a campaign (pil-campaign with ``study = "tsmbaadc"``): each
-claim of paper.toml judged at every sample from the table's row of each controller, as the
-single-flight report judges it (judge.claims' rules on the row's ISE, IADU and chatter index),
-and the proposed controller's ISE against its nearest rival's paired sample by sample (the same
-draws and seed: judge._paired's one-sided Wilcoxon signed-rank test)."""
+claim of paper.toml judged at every sample from the table's row of each controller by the
+single-flight report's own rules (judge.claims, on the row's ISE, IADU and chatter parts read
+back through campaign.fly.measures), and the proposed controller's ISE against its nearest
+rival's paired sample by sample (the same draws and seed: judge._paired's one-sided Wilcoxon
+signed-rank test)."""
 
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 
+from ...campaign.fly import measures
 from . import judge, paper
 
 
 def claims(rows: list[dict]) -> list[dict]:
     """One scenario's rows judged: per claim its text, the samples where it holds and where it
-    does not (samples missing a controller it names are left out), and for a claim of the
-    smallest ISE the paired test. A controller flown by several entries is judged by its
-    first."""
+    does not (samples missing a controller it names are left out, and a claim of the smallest
+    ISE where its controller has no rival), and for a claim of the smallest ISE the paired
+    test. A controller flown by several entries is judged by its first."""
     first: dict[str, str] = {}
     for r in rows:
         first.setdefault(r["controller"], r["label"])
@@ -25,13 +28,11 @@ def claims(rows: list[dict]) -> list[dict]:
     for r in rows:
         if r["label"] == first[r["controller"]]:
             by.setdefault(r["sample"], {})[r["controller"]] = r
+    verdicts = {s: _judge(cell) for s, cell in by.items()}
     out = []
     for key, claim in paper.claims().items():
-        held, not_held = set(), set()
-        for s, cell in by.items():
-            verdict = _judge(claim, cell)
-            if verdict is not None:
-                (held if verdict else not_held).add(s)
+        held = {s for s, v in verdicts.items() if v.get(key) is True}
+        not_held = {s for s, v in verdicts.items() if v.get(key) is False}
         paired = _paired(claim, by) if claim["kind"] == "smallest" else None
         out.append({"claim": key, "text": claim["text"], "held_at": held,
                     "not_held_at": not_held, "paired": paired})
@@ -42,40 +43,34 @@ def _ok(r: dict) -> bool:
     return r["status"] == "completed"
 
 
-def _judge(claim: dict, cell: dict) -> bool | None:
-    kind = claim["kind"]
-    if kind == "smallest":
-        me, a = claim["who"], f"ise_{claim['axis']}"
-        if me not in cell or len(cell) < 2:
-            return None
-        return _ok(cell[me]) and all(cell[me][a] < r[a] for c, r in cell.items()
-                                     if c != me and _ok(r))
-    if kind == "order":
-        order, u = claim["order"], claim["input"]
-        if not all(c in cell for c in order):
-            return None
-        iadu_of = {c: {u: cell[c][f"iadu_{u}"]} for c in order}
-        return all(_ok(cell[c]) for c in order) and judge.iadu_ordered(iadu_of, u, order)
-    who = claim["who"]
-    if who not in cell:
-        return None
-    chatter = [cell[who][k] for k in cell[who] if k.startswith("chatter_")]
-    if kind == "free_of_chattering":
-        return _ok(cell[who]) and all(x < judge.CHATTER_LIMIT for x in chatter)
-    return max(chatter) >= judge.CHATTER_LIMIT  # "chatters"
+def _judge(cell: dict) -> dict:
+    """{claim key: held} of one sample's rows, the claims it can judge."""
+    order = judge._order(cell)
+    m = {c: measures(cell[c]) for c in order}
+    by = {c: SimpleNamespace(ise=m[c]["ise"]) for c in order}
+    held, _ = judge.claims(cell[order[0]]["scenario"], order, by,
+                           {c: _ok(cell[c]) for c in order},
+                           {c: m[c]["iadu"] for c in order}, {c: m[c]["chatter"] for c in order})
+    if len(order) < 2:  # the smallest of one: no claim
+        held = {k: v for k, v in held.items() if paper.claims()[k]["kind"] != "smallest"}
+    return held
 
 
 def _paired(claim: dict, by: dict) -> dict | None:
     """The proposed one against the other controller of smallest median ISE on the claim's
     axis, over the samples where both completed."""
-    me, a = claim["who"], f"ise_{claim['axis']}"
+    me, axis = claim["who"], claim["axis"]
+
+    def ise(r: dict) -> float:
+        return measures(r)["ise"][axis]
+
     others = {c for cell in by.values() for c in cell if c != me}
-    medians = {c: np.median([cell[c][a] for cell in by.values() if c in cell and _ok(cell[c])]
+    medians = {c: np.median([ise(cell[c]) for cell in by.values() if c in cell and _ok(cell[c])]
                             or [math.inf]) for c in others}
     if not medians:
         return None
     rival = min(sorted(medians), key=medians.get)
-    pairs = [(cell[me][a], cell[rival][a]) for cell in by.values()
+    pairs = [(ise(cell[me]), ise(cell[rival])) for cell in by.values()
              if me in cell and rival in cell and _ok(cell[me]) and _ok(cell[rival])]
     if len(pairs) < 2:
         return None
