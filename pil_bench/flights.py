@@ -156,6 +156,13 @@ class Engine:
             return []
         return self.client.gather(self.client.map(fn, items, pure=False))
 
+    def hush(self) -> None:
+        """Ctrl-C unheeded from now until ``close``: the command is stopping (or writing what
+        its flights left), and a second SIGINT must not cut that short: one Ctrl-C can reach the
+        process twice (`timeout -s INT` signals its child, then the child's process group)."""
+        if self._sigint is not None:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+
     def stop(self, why: tuple = CTRL_C) -> None:
         """Every flight of this engine in the air ends "interrupted" at its next tick, its reason
         ``why`` (text, and the signal it stands for or None)."""

@@ -454,6 +454,40 @@ def test_ctrl_c_keeps_what_ended_and_resume_flies_the_rest(reference, tmp_path):
     assert _rows(tmp_path / "campaign-small") == _rows(folder)
 
 
+def test_a_second_ctrl_c_while_the_flights_stop_still_ends_with_the_table_and_report(
+        tmp_path, monkeypatch, capsys):
+    """One Ctrl-C can reach the command twice (`timeout -s INT` signals the process, then its
+    group): a SIGINT once the first row is taken, and another while the flights are being
+    stopped, to this very process. It ends as after one: exit 130 naming what the table holds,
+    and report.md counts those rows."""
+    from pil_bench.campaign import cli, run
+    from pil_bench.flights import Engine
+
+    take, stop = run._take, Engine.stop
+
+    def take_then_ctrl_c(*args):
+        added = take(*args)
+        if added:
+            os.kill(os.getpid(), signal.SIGINT)
+        return added
+
+    def stop_and_ctrl_c_again(self, *why):
+        os.kill(os.getpid(), signal.SIGINT)
+        stop(self, *why)
+
+    monkeypatch.setattr(run, "_take", take_then_ctrl_c)
+    monkeypatch.setattr(Engine, "stop", stop_and_ctrl_c_again)
+    path = _file(tmp_path, samples=3, duration=2.0)
+    code = cli.main([str(path), "--jobs", "1", "--out", str(tmp_path), "--quiet"])
+    folder = tmp_path / "campaign-small"
+    rows = table.read(folder)
+    assert code == 130 and 1 <= len(rows) < 6
+    assert capsys.readouterr().err.strip().splitlines()[-1] == (
+        f"pil-campaign: interrupted; the table holds {len(rows)} of 6: --resume flies the rest. "
+        f"Report: {folder / 'report.md'}")
+    assert f"{len(rows)} flights in the table of the 6" in (folder / "report.md").read_text()
+
+
 @pytest.mark.slow
 def test_a_lost_scheduler_ends_in_one_line_and_resume_on_another_completes_it(tmp_path):
     """The scheduler SIGKILLed once the client holds a finished flight: the command ends with a

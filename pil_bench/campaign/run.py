@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..flights import NOT_FLOWN, Engine, land, line
+from ..flights import _INTERRUPTED, NOT_FLOWN, STOP_TIMEOUT_S, Engine, land, line
 from . import draws, report, spec
 from .fly import fly
 from .table import Table
@@ -17,6 +17,7 @@ def campaign(c: spec.Campaign, engine: Engine, folder: Path, console, quiet: boo
     """Every flight of the file the table lacks, flown; the report written."""
     plan = draws.flights(c)
     got = fly_all(c, engine, folder, plan, console, quiet, keep, Table(folder))
+    engine.hush()  # the flights are over: a Ctrl-C now would leave the table without a report
     path = report.build(folder, f"Campaign {c.name}: {c.data['description']}",
                         c.data["study"], len(plan))
     return _ending(got, len(plan), folder, path)
@@ -39,7 +40,7 @@ def fly_all(c: spec.Campaign, engine: Engine, folder: Path, plan: list, console,
     ends; Ctrl-C stops them (flights in the air end interrupted and are not rows). The progress
     bar (``title``, default the campaign's name) counts the flights of ``plan`` the table holds,
     not the table's other rows (a search's earlier trials)."""
-    from distributed import as_completed
+    from distributed import as_completed, wait
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -52,8 +53,7 @@ def fly_all(c: spec.Campaign, engine: Engine, folder: Path, plan: list, console,
     todo = [f for f in plan if f.key not in tab.keys]
     runs = folder / "runs" if engine.local else None
     d = c.data
-    futures = {engine.submit(fly, f, c.link, d["duration"], d["rate"], keep, runs,
-                             engine.token): f for f in todo}
+    futures: dict = {}
     got = {"interrupted": False, "missing": 0, "error": "", "rows": len(tab.keys)}
     bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                    TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
@@ -61,18 +61,23 @@ def fly_all(c: spec.Campaign, engine: Engine, folder: Path, plan: list, console,
     with bar:
         task = bar.add_task(title or c.name, total=len(plan), completed=len(plan) - len(todo))
         try:
+            for f in todo:  # a Ctrl-C while submitting stops the flights submitted so far
+                futures[engine.submit(fly, f, c.link, d["duration"], d["rate"], keep, runs,
+                                      engine.token)] = f
             for future in as_completed(list(futures)):
                 if _take(future, tab, got, folder):
                     bar.advance(task)
+                if _INTERRUPTED.is_set():  # its KeyboardInterrupt swallowed in a dask callback
+                    raise KeyboardInterrupt
         except KeyboardInterrupt:
             got["interrupted"] = True
+            engine.hush()
             engine.stop()
-            for future in list(futures):
-                if not future.done():
-                    try:
-                        future.result(timeout=60)
-                    except Exception:
-                        pass
+            try:  # the flights in the air end interrupted at their next tick
+                wait(list(futures), timeout=STOP_TIMEOUT_S)
+            except Exception:  # a lost worker or scheduler: what came back is taken
+                pass
+            for future in futures:
                 if future.done():
                     _take(future, tab, got, folder)
         finally:
