@@ -130,6 +130,22 @@ def test_the_cli_refuses_in_one_line_before_any_folder(tmp_path):
                                   f"outside faults.loss's range (at most 1)")
 
 
+@pytest.mark.parametrize("where, why", [
+    (["--scheduler", "tcp://127.0.0.1:1", "--out", "{tmp}/out"],
+     "pil-campaign: --scheduler tcp://127.0.0.1:1: cannot reach it"),
+    (["--out", "{tmp}/a-file"], "pil-campaign: --out: {tmp}/a-file is a file, not a folder"),
+    (["--out", "/proc/pil-campaign-test"], "pil-campaign: --out: cannot make a folder in /proc"),
+])
+def test_a_refusal_writes_no_folder(tmp_path, where, why):
+    path = _file(tmp_path)
+    (tmp_path / "a-file").write_text("not a folder\n")
+    before = sorted(tmp_path.rglob("*"))
+    out = _cli(path, *[w.format(tmp=tmp_path) for w in where], timeout=120)
+    assert out.returncode == 2 and out.stderr.count("\n") == 1, out.stderr
+    assert out.stderr.startswith(why.format(tmp=tmp_path)), out.stderr
+    assert sorted(tmp_path.rglob("*")) == before  # nothing written: the next attempt is free
+
+
 @pytest.mark.parametrize("path", sorted((ROOT / "campaigns").glob("*.toml")),
                          ids=lambda p: p.name)
 def test_each_campaign_file_of_the_tree_is_accepted(path):

@@ -40,6 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     console = Console(stderr=True)
     a = build_parser().parse_args(argv)
     from ..flights import Engine  # after the parser: --help loads no numerics, no MAVLink
+    from ..recorder import check_folder
     from . import draws, spec
     from .run import campaign
 
@@ -50,8 +51,13 @@ def main(argv: list[str] | None = None) -> int:
             raise ConfigError("search", "--search needs a [search] table in the campaign file",
                               str(a.campaign))
         folder = a.out / f"campaign-{c.name}"
-        _folder(folder, a.campaign, a.resume)
+        check_folder(folder)
+        text = _folder(folder, a.campaign, a.resume)
         with Engine(a.jobs, a.scheduler) as engine:
+            # written once the engine is up: a refused --scheduler leaves no folder to block
+            # the next attempt
+            folder.mkdir(parents=True, exist_ok=True)
+            (folder / "campaign.toml").write_bytes(text)
             if a.search:
                 from .search import search
 
@@ -68,8 +74,9 @@ def main(argv: list[str] | None = None) -> int:
     return done["code"]
 
 
-def _folder(folder: Path, path: Path, resume: bool) -> None:
-    """The campaign's folder: new, or with --resume the one of this very file."""
+def _folder(folder: Path, path: Path, resume: bool) -> bytes:
+    """The campaign file's bytes, refused unless its folder is new or, with --resume, the one of
+    this very file. Writes nothing."""
     text = path.read_bytes()
     saved = folder / "campaign.toml"
     if saved.is_file() and not resume:
@@ -78,8 +85,7 @@ def _folder(folder: Path, path: Path, resume: bool) -> None:
     if saved.is_file() and saved.read_bytes() != text:
         raise ConfigError("--resume", f"{path} is not the file {folder} was flown from "
                                       f"({saved}): a changed file is a new campaign")
-    folder.mkdir(parents=True, exist_ok=True)
-    saved.write_bytes(text)
+    return text
 
 
 if __name__ == "__main__":
