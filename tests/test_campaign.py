@@ -556,3 +556,32 @@ def test_progress_with_an_eta_is_on_stderr_unless_quiet(tmp_path):
     quiet = _cli(path, "--jobs", 1, "--out", tmp_path / "quiet", "--quiet")
     assert quiet.returncode == 0, quiet.stderr
     assert not re.search(r"\d+/\d+|ETA", quiet.stderr), quiet.stderr
+
+
+def test_a_search_may_follow_its_campaign_and_each_mode_resumes_its_own_table(tmp_path):
+    """The README's order, the campaign then --search, needs no --resume: the two fill tables
+    of their own. Without --resume a mode whose table has rows is refused with the command that
+    flies what it is missing; a changed file is refused either way."""
+    from pil_bench.campaign.cli import _folder
+
+    path = tmp_path / "c.toml"
+    path.write_text("# a campaign\n")
+    folder = tmp_path / "campaign-c"
+    (folder / "table").mkdir(parents=True)
+    (folder / "campaign.toml").write_text("# a campaign\n")
+    (folder / "table" / "part-000000.parquet").write_bytes(b"")
+    assert _folder(folder, path, resume=False, search=True) == b"# a campaign\n"
+    with pytest.raises(ConfigError) as refused:
+        _folder(folder, path, resume=False, search=False)
+    assert refused.value.reason == (f"{folder} holds this campaign already: pil-campaign {path} "
+                                    f"--resume flies what it is missing, or remove the folder")
+    (folder / "held-back" / "table").mkdir(parents=True)
+    (folder / "held-back" / "table" / "part-000000.parquet").write_bytes(b"")
+    with pytest.raises(ConfigError) as refused:
+        _folder(folder, path, resume=False, search=True)
+    assert f"pil-campaign {path} --search --resume" in refused.value.reason
+    assert _folder(folder, path, resume=True, search=True) == b"# a campaign\n"
+    path.write_text("# another\n")
+    for resume in (False, True):
+        with pytest.raises(ConfigError, match="is not the file"):
+            _folder(folder, path, resume=resume, search=False)

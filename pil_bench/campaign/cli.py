@@ -52,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
                               str(a.campaign))
         folder = a.out / f"campaign-{c.name}"
         check_folder(folder)
-        text = _folder(folder, a.campaign, a.resume)
+        text = _folder(folder, a.campaign, a.resume, a.search)
         with Engine(a.jobs, a.scheduler) as engine:
             # written once the engine is up: a refused --scheduler leaves no folder to block
             # the next attempt
@@ -74,17 +74,23 @@ def main(argv: list[str] | None = None) -> int:
     return done["code"]
 
 
-def _folder(folder: Path, path: Path, resume: bool) -> bytes:
-    """The campaign file's bytes, refused unless its folder is new or, with --resume, the one of
-    this very file. Writes nothing."""
+def _folder(folder: Path, path: Path, resume: bool, search: bool) -> bytes:
+    """The campaign file's bytes, refused if its folder was flown from another file, or if this
+    mode (the campaign, or its --search) has rows there already and --resume is not given: the
+    campaign's table and the search's are apart, so either may follow the other. Writes
+    nothing."""
     text = path.read_bytes()
     saved = folder / "campaign.toml"
-    if saved.is_file() and not resume:
-        raise ConfigError("--resume", f"{folder} holds this campaign already: --resume flies "
-                                      f"what its table is missing, or remove the folder")
     if saved.is_file() and saved.read_bytes() != text:
         raise ConfigError("--resume", f"{path} is not the file {folder} was flown from "
                                       f"({saved}): a changed file is a new campaign")
+    tables = (folder / "search" / "table", folder / "held-back" / "table") if search \
+        else (folder / "table",)
+    if not resume and any(any(t.glob("part-*.parquet")) for t in tables):
+        mode = "--search " if search else ""
+        raise ConfigError("--resume", f"{folder} holds this {'search' if search else 'campaign'}"
+                                      f" already: pil-campaign {path} {mode}--resume flies what "
+                                      f"it is missing, or remove the folder")
     return text
 
 
