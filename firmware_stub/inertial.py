@@ -5,7 +5,14 @@ read). It stands where PX4's EKF2 stands; it is not EKF2.
 - attitude: a complementary filter on the quaternion (Mahony's passive filter): the gyro
   integrated, corrected towards the specific force the estimated motion predicts (so that the
   thrust of accelerated flight is not taken for gravity) and towards the magnetometer's
-  horizontal direction; an integral term learns the gyro bias;
+  horizontal direction; an integral term learns the gyro bias. The motion is the GPS's, not the
+  accelerometer's: over each interval between two fixes, the specific force the GPS velocity's
+  change implies (dv/T minus gravity, NED) is compared with the accelerometer's over the same IMU
+  samples, rotated to NED by the estimated attitude (the "GPS-aided AHRS" form); at rest it is
+  gravity. The angle between the two is the tilt error, held until the next fix. This is how
+  EKF2 sees tilt: through its velocity fusion. Without a usable fix for GPS_TIMEOUT_S the
+  reference is gravity alone over REF_S windows (a still vehicle assumed, as EKF2's fake
+  position fusion assumes when it has no aiding);
 - position and velocity: the specific force rotated to NED plus gravity, integrated at the IMU
   rate, pulled towards each GPS fix by fixed gains (a steady-state Kalman filter's form);
 - validity as PX4's checks state it: a GPS fix counts once it has passed GnssChecks' thresholds
@@ -29,9 +36,17 @@ G = 9.80665  # m/s^2
 # a real PX4's model and the bench's field may differ by a degree, a heading offset the emulation
 # cannot show.
 MAG_DECLINATION = math.atan2(0.0094, 0.2144)
-KP_TILT, KP_YAW, KI_GYRO = 1.0, 0.5, 0.05  # 1/s, 1/s, 1/s^2: attitude correction gains
+# 1/s, 1/s, 1/s^2. Per axis the error obeys e'' + KP e' + KI e = 0: for tilt, poles at 0.28 and
+# 0.72 1/s (a 0.1 rad error under 0.01 rad within 10 s, the bias learned within a few tens of
+# seconds); for yaw, damping 0.56. A 1/s tilt gain averages the GPS velocity's cm/s steps over
+# ten fixes (under 1 mrad) and the bench's gyro noise (0.005 rad/s at 250 Hz, 0.2 mrad).
+KP_TILT, KP_YAW, KI_GYRO = 1.0, 0.5, 0.2
 KP_POS, KP_VEL = 0.25, 0.25  # share of the GPS innovation taken per fix
 ALIGN_S = 0.2  # s of IMU samples before the attitude counts as aligned
+# Beyond this without a passing fix the tilt reference falls back to gravity; longer than the 5 Hz
+# floor of thinned HIL_GPS and a few lost fixes.
+GPS_TIMEOUT_S = 0.5
+REF_S = 0.1  # s: the gravity-only reference's window, a GPS interval's length
 
 
 class InertialEstimator:
@@ -42,6 +57,11 @@ class InertialEstimator:
         self.pos = [0.0, 0.0, 0.0]  # NED m from the origin
         self.vel = [0.0, 0.0, 0.0]
         self.acc = [0.0, 0.0, 0.0]  # NED acceleration of the last IMU step
+        self.dv = [0.0, 0.0, 0.0]  # NED specific force integrated since the last reference
+        self.dv_time = 0.0  # s of IMU samples in dv
+        self.gps_vel = [0.0, 0.0, 0.0]  # the last passing fix's velocity, NED m/s
+        self.has_gps_vel = False  # gps_vel opens the current dv interval
+        self.tilt_err = [0.0, 0.0, 0.0]  # NED rotation vector, rad, from the last reference
         self.gps_check_s = gps_check_s
         self.lat0 = self.lon0 = self.alt0 = 0.0
         self.cos_lat0 = 1.0
@@ -74,13 +94,10 @@ class InertialEstimator:
             return
         q = self.q
         r = _rotation(q)
-        # Specific force the estimated motion predicts, in body axes: R^T (a - g).
-        a = self.acc
-        fn, fe, fd = a[0], a[1], a[2] - G
-        pred = (r[0][0] * fn + r[1][0] * fe + r[2][0] * fd,
-                r[0][1] * fn + r[1][1] * fe + r[2][1] * fd,
-                r[0][2] * fn + r[1][2] * fe + r[2][2] * fd)
-        e = _cross_unit(accel, pred)
+        t = self.tilt_err
+        e = (r[0][0] * t[0] + r[1][0] * t[1] + r[2][0] * t[2],
+             r[0][1] * t[0] + r[1][1] * t[1] + r[2][1] * t[2],
+             r[0][2] * t[0] + r[1][2] * t[1] + r[2][2] * t[2])
         ex, ey, ez = KP_TILT * e[0], KP_TILT * e[1], KP_TILT * e[2]
         # Heading: the measured field's horizontal direction against the declination.
         mn = r[0][0] * mag[0] + r[0][1] * mag[1] + r[0][2] * mag[2]
@@ -91,10 +108,13 @@ class InertialEstimator:
             ex += KP_YAW * yaw_err * r[2][0]
             ey += KP_YAW * yaw_err * r[2][1]
             ez += KP_YAW * yaw_err * r[2][2]
+        else:
+            yaw_err = 0.0
+        # the yaw error too: gravity cannot show the bias about the down axis, the field can
         b = self.bias
-        b[0] -= KI_GYRO * e[0] * dt
-        b[1] -= KI_GYRO * e[1] * dt
-        b[2] -= KI_GYRO * e[2] * dt
+        b[0] -= KI_GYRO * (e[0] + yaw_err * r[2][0]) * dt
+        b[1] -= KI_GYRO * (e[1] + yaw_err * r[2][1]) * dt
+        b[2] -= KI_GYRO * (e[2] + yaw_err * r[2][2]) * dt
         wx, wy, wz = gyro[0] - b[0] + ex, gyro[1] - b[1] + ey, gyro[2] - b[2] + ez
         w0, x0, y0, z0 = q
         h = 0.5 * dt
@@ -106,13 +126,23 @@ class InertialEstimator:
         q[0], q[1], q[2], q[3] = q[0] / n, q[1] / n, q[2] / n, q[3] / n
         # Position and velocity: the specific force in NED plus gravity, integrated.
         r = _rotation(q)
+        a = self.acc
         a[0] = r[0][0] * accel[0] + r[0][1] * accel[1] + r[0][2] * accel[2]
         a[1] = r[1][0] * accel[0] + r[1][1] * accel[1] + r[1][2] * accel[2]
         a[2] = r[2][0] * accel[0] + r[2][1] * accel[1] + r[2][2] * accel[2] + G
+        dv = self.dv
         for i in range(3):
             self.pos[i] += (self.vel[i] + 0.5 * a[i] * dt) * dt
             self.vel[i] += a[i] * dt
+        dv[0] += a[0] * dt
+        dv[1] += a[1] * dt
+        dv[2] += (a[2] - G) * dt
+        self.dv_time += dt
         self.imu_time += dt
+        if self.dv_time >= GPS_TIMEOUT_S or (not self.has_gps_vel and self.dv_time >= REF_S):
+            # no fix to say how the vehicle moved: taken as still
+            self._reference(0.0, 0.0, 0.0)
+            self.has_gps_vel = False
         self._publish(gyro)
 
     def _align(self, accel, mag) -> None:
@@ -149,6 +179,15 @@ class InertialEstimator:
         east = math.radians(msg.lon * 1e-7 - self.lon0) * EARTH_RADIUS * self.cos_lat0
         down = self.alt0 - msg.alt * 1e-3
         gp, gv = (north, east, down), (msg.vn * 0.01, msg.ve * 0.01, msg.vd * 0.01)
+        if self.has_gps_vel and self.dv_time > 0.0:
+            # the mean acceleration over the same samples as dv, so that no lag separates them
+            k = 1.0 / self.dv_time
+            self._reference((gv[0] - self.gps_vel[0]) * k, (gv[1] - self.gps_vel[1]) * k,
+                            (gv[2] - self.gps_vel[2]) * k)
+        else:
+            self._reset_dv()
+        self.gps_vel[0], self.gps_vel[1], self.gps_vel[2] = gv
+        self.has_gps_vel = True
         if not self.has_fix:  # the first fix sets the state outright
             for i in range(3):
                 self.pos[i], self.vel[i] = gp[i], gv[i]
@@ -159,6 +198,19 @@ class InertialEstimator:
                 self.vel[i] += KP_VEL * (gv[i] - self.vel[i])
         if now - self.gps_ok_since >= self.gps_check_s:
             self.position_valid = True
+
+    def _reference(self, an: float, ae: float, ad: float) -> None:
+        """The tilt error from the interval dv spans, given the NED acceleration over it: the
+        rotation taking the measured specific force onto the one that acceleration implies."""
+        k = 1.0 / self.dv_time
+        dv = self.dv
+        e = _cross_unit((dv[0] * k, dv[1] * k, dv[2] * k), (an, ae, ad - G))
+        self.tilt_err[0], self.tilt_err[1], self.tilt_err[2] = e
+        self._reset_dv()
+
+    def _reset_dv(self) -> None:
+        self.dv[0] = self.dv[1] = self.dv[2] = 0.0
+        self.dv_time = 0.0
 
     def _publish(self, gyro) -> None:
         e, q = self.est, self.q
