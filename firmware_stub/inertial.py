@@ -9,10 +9,11 @@ read). It stands where PX4's EKF2 stands; it is not EKF2.
   accelerometer's: over each interval between two fixes, the specific force the GPS velocity's
   change implies (dv/T minus gravity, NED) is compared with the accelerometer's over the same IMU
   samples, rotated to NED by the estimated attitude (the "GPS-aided AHRS" form); at rest it is
-  gravity. The angle between the two is the tilt error, held until the next fix. This is how
-  EKF2 sees tilt: through its velocity fusion. Without a usable fix for GPS_TIMEOUT_S the
-  reference is gravity alone over REF_S windows (a still vehicle assumed, as EKF2's fake
-  position fusion assumes when it has no aiding);
+  gravity. The angle between the two is the tilt error, held until the next fix; two that differ
+  in length by more than REF_GATE (which no attitude error does: a touchdown) correct nothing, as
+  EKF2 gates its innovations. This is how EKF2 sees tilt: through its velocity fusion. Without
+  a usable fix for GPS_TIMEOUT_S the reference is gravity alone over REF_S windows (a still
+  vehicle assumed, as EKF2's fake position fusion assumes when it has no aiding);
 - position and velocity: the specific force rotated to NED plus gravity, integrated at the IMU
   rate, pulled towards each GPS fix by fixed gains (a steady-state Kalman filter's form);
 - validity as PX4's checks state it: a GPS fix counts once it has passed GnssChecks' thresholds
@@ -47,6 +48,9 @@ ALIGN_S = 0.2  # s of IMU samples before the attitude counts as aligned
 # floor of thinned HIL_GPS and a few lost fixes.
 GPS_TIMEOUT_S = 0.5
 REF_S = 0.1  # s: the gravity-only reference's window, a GPS interval's length
+# m/s^2: beyond the GPS velocity's cm/s rounding over a fix interval (0.1 m/s^2 at 5 Hz) and
+# under a touchdown's stop (0.8 m/s of descent in 0.1 s)
+REF_GATE = 1.0
 
 
 class InertialEstimator:
@@ -203,10 +207,22 @@ class InertialEstimator:
         """The tilt error from the interval dv spans, given the NED acceleration over it: the
         rotation taking the measured specific force onto the one that acceleration implies."""
         k = 1.0 / self.dv_time
-        dv = self.dv
-        e = _cross_unit((dv[0] * k, dv[1] * k, dv[2] * k), (an, ae, ad - G))
-        self.tilt_err[0], self.tilt_err[1], self.tilt_err[2] = e
+        dv, t = self.dv, self.tilt_err
+        mx, my, mz = dv[0] * k, dv[1] * k, dv[2] * k
+        rx, ry, rz = an, ae, ad - G
+        nm = math.sqrt(mx * mx + my * my + mz * mz)
+        nr = math.sqrt(rx * rx + ry * ry + rz * rz)
         self._reset_dv()
+        # An attitude error only turns the measured specific force; a difference in length is
+        # one no attitude explains (a touchdown stopping the vehicle within a fix interval that
+        # the accelerometer's samples do not show), and the interval says nothing of the tilt.
+        if nm < 1e-9 or nr < 1e-9 or abs(nm - nr) > REF_GATE:
+            t[0] = t[1] = t[2] = 0.0
+            return
+        k = 1.0 / (nm * nr)
+        t[0] = (my * rz - mz * ry) * k
+        t[1] = (mz * rx - mx * rz) * k
+        t[2] = (mx * ry - my * rx) * k
 
     def _reset_dv(self) -> None:
         self.dv[0] = self.dv[1] = self.dv[2] = 0.0
@@ -230,17 +246,6 @@ def _rotation(q):
     return ((1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
             (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
             (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)))
-
-
-def _cross_unit(a, b):
-    """a x b of the two vectors made unit (zero if either is zero)."""
-    na = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
-    nb = math.sqrt(b[0] * b[0] + b[1] * b[1] + b[2] * b[2])
-    if na < 1e-9 or nb < 1e-9:
-        return 0.0, 0.0, 0.0
-    ax, ay, az = a[0] / na, a[1] / na, a[2] / na
-    bx, by, bz = b[0] / nb, b[1] / nb, b[2] / nb
-    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
 def _wrap(a: float) -> float:
