@@ -371,3 +371,24 @@ def test_refused_on_the_command_line(tmp_path, capsys, argv, says):
     assert pil_run(["scenario1", "--out", str(tmp_path), "--quiet", *argv]) == 2
     err = capsys.readouterr().err
     assert says in err and err.count("\n") == 1
+
+
+def test_the_emulations_tilt_stays_within_its_noise_under_the_gyro_bias(tmp_path):
+    """Scenario1 with its gyro bias (0.002, -0.002, 0.001) rad/s flown short through the PX4
+    emulation, takeoff to landing: PX4's roll and pitch stay within 0.01 rad of the truth. The
+    bound: the estimator's attitude noise is about 1 mrad rms (the gyro's 0.005 rad/s at 250 Hz
+    through a 1 1/s tilt gain, 0.2 mrad; the GPS velocity's cm/s rounding, 4 mrad per fix
+    averaged over ten, 1 mrad), and ATTITUDE is one IMU step (4 ms) from the row's truth, 4 mrad
+    at 1 rad/s; 0.01 rad is a few times both. An estimator that only integrated the gyro would
+    drift 0.002 rad/s in each of roll and pitch, past 0.01 rad within the flight."""
+    sc = load_scenario("scenario1")
+    gyro = sc.data["sensors"]["gyro"]
+    assert gyro["enabled"] and gyro["bias"][:2] == [0.002, -0.002]
+    r = run(sc, RunOptions(link="tcp", autopilot="px4", duration=6.0, out=tmp_path,
+                           emulation_gps_check=0.3))
+    assert r.status == "completed", r.reason
+    c = read_steps(r.run_dir)
+    assert c["t"][-1] > 6.0  # the landing is in the rows too
+    for k in ("px4_err_roll", "px4_err_pitch"):
+        assert np.all(np.isfinite(c[k])), k
+        assert np.abs(c[k]).max() < 0.01, (k, np.abs(c[k]).max())

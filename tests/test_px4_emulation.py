@@ -17,10 +17,14 @@ source, not read from the emulation or from mavhil.px4:
 
 from __future__ import annotations
 
+import math
+
+import pytest
 from fake_autopilot import _airframe
 from pymavlink.dialects.v20 import common as mavlink
 
 from firmware_stub.airframe import Airframe
+from firmware_stub.inertial import InertialEstimator
 from firmware_stub.px4 import Px4Emulator
 
 G = 9.80665
@@ -240,3 +244,121 @@ def test_sys_hitl_is_reported_bytewise():
         (value,) = host.of("PARAM_VALUE")
         assert value.param_type == mavlink.MAV_PARAM_TYPE_INT32
         assert struct.unpack("<i", struct.pack("<f", value.param_value))[0] == want
+
+
+# -- the estimator (firmware_stub/inertial.py) on synthetic IMU samples ----------------------------
+# Expected values from the filter's and the motion's mathematics, not from the estimator's output.
+# The bench's field (pil_bench/sensors.MAG_NED) and scenario1's gyro bias, typed here.
+MAG_NED = (0.2144, 0.0094, 0.4294)
+BIAS = (0.002, -0.002, 0.001)  # rad/s
+IMU_HZ, GPS_EVERY = 250, 25  # the bench's sensor rate and HIL_GPS at 10 Hz
+EARTH_RADIUS = 6378137.0
+
+
+def _dcm(roll: float, pitch: float, yaw: float):
+    """Body FRD to NED (ZYX Euler), as rows."""
+    cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    return ((cp * cy, sr * sp * cy - cr * sy, cr * sp * cy + sr * sy),
+            (cp * sy, sr * sp * sy + cr * cy, cr * sp * sy - sr * cy),
+            (-sp, sr * cp, cr * cp))
+
+
+def _to_body(r, v):
+    return tuple(r[0][i] * v[0] + r[1][i] * v[1] + r[2][i] * v[2] for i in range(3))
+
+
+def _tilt_error(est: InertialEstimator, r) -> float:
+    """The angle between the estimated and the true body down axis, in NED: what gravity and
+    the GPS can show (yaw is the magnetometer's)."""
+    w, x, y, z = est.q
+    d = (2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y))
+    t = (r[0][2], r[1][2], r[2][2])
+    c = (d[1] * t[2] - d[2] * t[1], d[2] * t[0] - d[0] * t[2], d[0] * t[1] - d[1] * t[0])
+    return math.atan2(math.sqrt(sum(v * v for v in c)), sum(a * b for a, b in zip(d, t)))
+
+
+def _fly_estimator(est: InertialEstimator, seconds: float, r, accel, acc_ned=(0.0, 0.0, 0.0),
+                   vel0=(0.0, 0.0, 0.0), gps: bool = True):
+    """IMU samples of a vehicle at the constant attitude ``r`` with the constant specific force
+    ``accel`` (body), gyro = BIAS, the field rotated into body; with ``gps``, a fix every 10th of
+    a second (before that step's IMU sample, as the bench sends them) of the motion
+    v = vel0 + acc_ned t from HOME. Yields (t, tilt error) once per fix interval."""
+    mag = _to_body(r, MAG_NED)
+    lat0, lon0 = HOME[0] * 1e-7, HOME[1] * 1e-7
+    for k in range(int(seconds * IMU_HZ)):
+        t = k / IMU_HZ
+        if gps and k % GPS_EVERY == 0:
+            v = [vel0[i] + acc_ned[i] * t for i in range(3)]
+            p = [vel0[i] * t + 0.5 * acc_ned[i] * t * t for i in range(3)]
+            lat = lat0 + math.degrees(p[0] / EARTH_RADIUS)
+            lon = lon0 + math.degrees(p[1] / (EARTH_RADIUS * math.cos(math.radians(lat0))))
+            est.on_gps(t, mavlink.MAVLink_hil_gps_message(
+                int(t * 1e6), 3, round(lat * 1e7), round(lon * 1e7),
+                round(HOME[2] - p[2] * 1000), 100, 100, 0, round(v[0] * 100),
+                round(v[1] * 100), round(v[2] * 100), 65535, 12))
+        est.on_imu(1.0 / IMU_HZ, BIAS, accel, mag)
+        if k % GPS_EVERY == 0:
+            yield t, _tilt_error(est, r)
+
+
+def _set_attitude(est: InertialEstimator, roll: float, pitch: float, yaw: float) -> None:
+    cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
+    cp, sp = math.cos(0.5 * pitch), math.sin(0.5 * pitch)
+    cy, sy = math.cos(0.5 * yaw), math.sin(0.5 * yaw)
+    est.q[:] = [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
+
+
+@pytest.mark.parametrize("gps", [True, False], ids=["gps-at-rest", "no-gps"])
+def test_at_rest_the_tilt_error_dies_out_and_the_gyro_bias_is_learned(gps):
+    """Level and still, facing north (specific force (0, 0, -g), gyro = the bias), the estimate
+    started 0.1 rad off in roll and -0.05 in pitch: with GPS fixes of no motion, or with none
+    (gravity alone), the tilt error falls under 0.01 rad within 10 s and stays there, and the
+    learned bias is the true one.
+
+    Why these bounds: per axis the error of a proportional-integral complementary filter obeys
+    e'' + KP e' + KI e = 0; with KP = 1 1/s, KI = 0.2 1/s^2 its poles are 0.28 and 0.72 1/s, and
+    from e(0) = 0.112 rad (the two errors together), e'(0) = -KP e(0) it is 0.112 (1.62 e^-0.72t
+    - 0.62 e^-0.28t): 0.004 rad at 10 s; the unlearned bias adds at most 0.002/(0.72 - 0.28)
+    e^-0.28t, 0.0003 rad at 10 s. After 60 s both modes have decayed by e^-16 or more, the yaw
+    loop's (KP_YAW = 0.5: decay 0.25 1/s) by e^-15: the bias is learned to within 5 % of its
+    smallest axis. A filter that never corrects the tilt keeps 0.1 rad and drifts with the bias."""
+    est = InertialEstimator(0.3)
+    level = _dcm(0.0, 0.0, 0.0)
+    est.on_imu(1.0 / IMU_HZ, BIAS, (0.0, 0.0, -G), MAG_NED)  # the alignment, from gravity
+    _set_attitude(est, 0.1, -0.05, 0.0)
+    errors = list(_fly_estimator(est, 60.0, level, (0.0, 0.0, -G), gps=gps))
+    late = [e for t, e in errors if t >= 10.0]
+    assert max(late) < 0.01, max(late)
+    for learned, true in zip(est.bias, BIAS):
+        assert abs(learned - true) < 5e-5, (est.bias, BIAS)
+
+
+def test_in_constant_acceleration_the_tilt_stays_the_true_one():
+    """A straight line at a constant acceleration (1.2, -0.6, -0.3) m/s^2 NED from 1 m/s north,
+    GPS fixes consistent with it: the vehicle holds the attitude whose thrust makes that
+    acceleration, specific force f = a - g along its body z axis, a tilt of 0.13 rad from level.
+    Started at the true attitude with the gyro bias unlearned, the estimate stays within 0.01
+    rad of the true tilt for 40 s, where a filter taking the specific force for gravity would
+    settle 0.13 rad off (atan(|a_h| / (g - a_d))) and one integrating the gyro alone would drift
+    0.11 rad (0.0028 rad/s of horizontal bias). The bound: the unlearned bias's transient is
+    under |b_h| / KP = 2.8 mrad (KP = 1 1/s), the GPS velocity's cm/s rounding over a 0.1 s
+    interval 0.04 m/s^2, 4 mrad per fix and about 1 mrad once the filter's 1 s averages it. The
+    bias is learned as at rest."""
+    a = (1.2, -0.6, -0.3)
+    f = (a[0], a[1], a[2] - G)
+    fn = math.sqrt(sum(v * v for v in f))
+    roll, pitch = math.asin(a[1] / fn), math.atan2(-a[0], G - a[2])
+    r = _dcm(roll, pitch, 0.0)
+    # the attitude's thrust axis carries exactly f: the scene is consistent
+    assert [r[i][2] * -fn for i in range(3)] == pytest.approx(f, abs=1e-12)
+    est = InertialEstimator(0.3)
+    est.on_imu(1.0 / IMU_HZ, BIAS, (0.0, 0.0, -fn), _to_body(r, MAG_NED))
+    _set_attitude(est, roll, pitch, 0.0)
+    assert _tilt_error(est, r) < 1e-9
+    errors = [e for _, e in _fly_estimator(est, 40.0, r, (0.0, 0.0, -fn), acc_ned=a,
+                                           vel0=(1.0, 0.0, 0.0))]
+    assert max(errors) < 0.01, max(errors)
+    for learned, true in zip(est.bias, BIAS):
+        assert abs(learned - true) < 1e-4, (est.bias, BIAS)
