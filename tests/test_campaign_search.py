@@ -147,6 +147,12 @@ def test_the_best_set_and_the_entry_as_given_fly_the_held_back_samples(searched)
     assert held["best"]["mean"] == pytest.approx(a.mean(), rel=1e-12)
     assert held["given"]["mean"] == pytest.approx(b.mean(), rel=1e-12)
     assert held["p_value"] == pytest.approx(wilcoxon(a, b, alternative="less").pvalue)
+    # recommended only if it holds on the held-back samples: lower mean, one-sided p < 0.05
+    p = wilcoxon(a, b, alternative="less").pvalue if np.any(a != b) else 1.0
+    assert held["beats_given"] == bool(a.mean() < b.mean() and p < 0.05)
+    said = [ln for ln in searched[2].stderr.splitlines() if ln.startswith("search: best of")]
+    assert len(said) == 1
+    assert (f"--param-set {folder / 'found.toml'})" in said[0]) == held["beats_given"], said
 
 
 def test_pil_run_flies_the_written_set_to_the_ise_the_search_recorded(searched, tmp_path):

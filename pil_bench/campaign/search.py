@@ -21,6 +21,9 @@ from ..recorder import write_json
 from . import draws, spec, table
 from .table import Table
 
+# the held-back test's level: the best set is recommended only if it is lower at p < ALPHA
+ALPHA = 0.05
+
 
 def cost(row: dict, objective: list[str], lost: float) -> float:
     """One flight's share of the objective: the sum of its ``objective`` columns, ``lost`` for
@@ -99,7 +102,9 @@ def _search(c: spec.Campaign, engine, folder: Path, console, quiet: bool, keep: 
         + f"); on {robust['samples']} held-back samples J = {robust['best']['mean']:.4g} "
         f"against {robust['given']['mean']:.4g} as given (lower in {robust['best_lower_at']} "
         f"of {robust['pairs']}, Wilcoxon p = {robust['p_value']:.2g}); the set: {path} "
-        f"(pil-run SCENARIO --param-set {path})")}
+        + (f"(pil-run SCENARIO --param-set {path})" if robust["beats_given"] else
+           f"(not lower than the set as given on the held-back samples at p < "
+           f"{robust['alpha']:g}: the search found nothing that holds)"))}
 
 
 def _gains(plan: list, params: dict) -> list:
@@ -123,8 +128,9 @@ def _same_suggestion(where: Path, label: str, params: dict) -> None:
 
 def robustness(rows: list[dict], given: str, best: str, s: dict) -> dict:
     """The best set against the entry as given on the held-back samples: each one's objective
-    (mean, median, lost), and sample by sample the one-sided Wilcoxon signed-rank p-value that
-    the best set is lower."""
+    (mean, median, lost), sample by sample the one-sided Wilcoxon signed-rank p-value that the
+    best set is lower, and the verdict: it beats the set as given if its mean is lower and
+    p < ``ALPHA``."""
     from scipy.stats import wilcoxon
 
     by = {lb: {(r["scenario"], r["sample"]): cost(r, s["objective"], s["lost_cost"])
@@ -136,7 +142,7 @@ def robustness(rows: list[dict], given: str, best: str, s: dict) -> dict:
     lost = {lb: sum(r["status"] != "completed" for r in rows if r["label"] == lb)
             for lb in (given, best)}
     return {"samples": len(keys), "pairs": len(keys), "best_lower_at": int(np.sum(a < b)),
-            "p_value": p,
+            "p_value": p, "alpha": ALPHA, "beats_given": bool(a.mean() < b.mean() and p < ALPHA),
             "best": {"mean": float(a.mean()), "median": float(np.median(a)), "lost": lost[best]},
             "given": {"mean": float(b.mean()), "median": float(np.median(b)),
                       "lost": lost[given]}}
