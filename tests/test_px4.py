@@ -286,14 +286,18 @@ def test_refused_arm_ends_with_px4s_words(tmp_path):
     assert acks[-1]["result"] == "MAV_RESULT_TEMPORARILY_REJECTED"
 
 
-@pytest.mark.parametrize("kind,how,says", [
-    ("hitl", "silent", "lost the link to PX4: nothing received for 2 s"),
-    ("sitl", "silent", "PX4 stopped answering: no HIL_ACTUATOR_CONTROLS"),
-    ("sitl", "cut", "the autopilot closed the TCP connection"),
+@pytest.mark.parametrize("kind,how,says,opts", [
+    # HITL holds PX4's last command while it waits (as a real HITL link does): 0.2 s of it, not
+    # the default 2 s, so that a vehicle taking off is not flipped by a stale command first
+    # (on a loaded machine it was: "diverged", the test's subject never reached)
+    ("hitl", "silent", "lost the link to PX4: nothing received for 0.2 s",
+     dict(answer_timeout=0.05, retries=4)),
+    ("sitl", "silent", "PX4 stopped answering: no HIL_ACTUATOR_CONTROLS", {}),
+    ("sitl", "cut", "the autopilot closed the TCP connection", {}),
 ])
-def test_link_lost_mid_flight(tmp_path, kind, how, says):
+def test_link_lost_mid_flight(tmp_path, kind, how, says, opts):
     r, _ = _fly(tmp_path, kind, dict(fail_when=lambda e: e.armed and e.clock - e.armed_at > 0.5,
-                                     how=how), duration=6.0)
+                                     how=how), duration=6.0, **opts)
     assert r.status == "failed"
     assert says in r.reason, r.reason
     _complete_folder(r)
