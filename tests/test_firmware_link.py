@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import secrets
 import shutil
 import signal
@@ -470,6 +471,59 @@ def test_c_takes_a_shipped_vehicle_or_a_vehicle_file_as_its_airframe(host_exe, t
             for f in (example, table))
     assert a.status == b.status == "completed", (a.reason, b.reason)
     assert _differ(a, b) == [] and _differ(a, bench) != []  # another vehicle, read as pil-fw
+
+
+EXAMPLE_VEHICLE = ROOT / "examples" / "vehicles" / "example-quad.toml"
+# A key pil-fw does not know, in a table it reads: the refused key -> (the file the key is added
+# to, "airframe" for an [airframe] file of the example's airframe; its table; the line added).
+UNKNOWN_KEYS = {
+    "table1.masss": (EXAMPLE_VEHICLE, "table1", "masss = 1.0"),
+    "rotor.omega_maxx": (ROOT / "mavhil" / "vehicles" / "paper-quad.toml", "rotor",
+                         "omega_maxx = 1100.0"),
+    "rotor.blade": (EXAMPLE_VEHICLE, "rotor", "blade.count = 2.0"),  # a dotted key
+    "table1.extra": (EXAMPLE_VEHICLE, "table1.extra", "mass = 2.0"),  # a table inside [table1]
+    "airframe.masss": ("airframe", "airframe", "masss = 1.0"),
+}
+
+
+def _unknown_key_file(tmp_path: Path, key: str) -> Path:
+    from mavhil.airframes import load
+
+    source, table, line = UNKNOWN_KEYS[key]
+    if source == "airframe":
+        text = "[airframe]\n" + "".join(f"{k} = {v!r}\n" for k, v in load(str(EXAMPLE_VEHICLE))
+                                        .items())
+    else:
+        text = source.read_text()
+    header = re.compile(rf"^\[{re.escape(table)}\].*$", re.M)  # not a comment naming it
+    text = (header.sub(lambda m: f"{m[0]}\n{line}", text, count=1) if header.search(text)
+            else f"{text}\n[{table}]\n{line}\n")
+    path = tmp_path / "typo.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("key", UNKNOWN_KEYS)
+def test_pil_fw_refuses_a_key_it_does_not_know_as_pil_run_does(tmp_path, key):
+    """A misspelt airframe field left unread would fly another vehicle than the file says; the
+    host-only keys of [rotor] (inertia, time_constant) are known (the example holds both)."""
+    import tomllib
+
+    from pil_bench.scenario import VEHICLE_SCHEMA
+    from pil_bench.schema import validate
+
+    path = _unknown_key_file(tmp_path, key)
+    py = subprocess.run([sys.executable, "-m", "firmware_stub.main", "--port", "0",
+                         "--airframe", str(path)], capture_output=True, text=True, timeout=30)
+    known = ", ".join({"table1": ("mass", "arm", "jxx", "jyy", "jzz", "g"),
+                       "rotor": ("ct", "cd", "omega_max", "inertia", "time_constant"),
+                       "airframe": ("mass", "arm", "jxx", "jyy", "jzz", "g", "ct", "cd",
+                                    "omega_max")}[key.split(".")[0]])
+    assert py.returncode == 2, py.stdout
+    assert py.stderr == f"pil-fw: {path}: {key}: unknown key (known here: {known})\n"
+    if not key.startswith("airframe."):  # pil-run refuses the same key of the vehicle file
+        with pytest.raises(ConfigError, match=rf"^{key}: unknown key"):
+            validate(tomllib.loads(path.read_text()), VEHICLE_SCHEMA)
 
 
 @pytest.mark.parametrize("airframe", ["no-such-quad", "scenarios/scenario1.toml"])

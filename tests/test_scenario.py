@@ -156,3 +156,18 @@ def test_finer_step_keeps_the_sensor_noise_density():
     assert s1["gyro"]["sigma"] == pytest.approx(2.0 * s0["gyro"]["sigma"])
     assert s1["gyro"]["bias"] == s0["gyro"]["bias"]
     assert s0["position"]["sigma"] == [0.02, 0.02, 0.02]  # the original kept
+
+
+def test_pil_fw_knows_the_keys_pil_run_knows_in_the_tables_it_reads():
+    """pil-fw (mavhil.airframes.KNOWN, in C too) refuses an unknown key of [table1] and [rotor]:
+    it must refuse no key there that pil-run takes, and take none that pil-run refuses."""
+    from dataclasses import fields
+
+    from firmware_stub.airframe import Airframe
+    from mavhil.airframes import FIELDS, KNOWN
+    from pil_bench.scenario import VEHICLE_SCHEMA
+
+    assert set(KNOWN) == {"airframe", *FIELDS.values()}
+    for table in set(FIELDS.values()):
+        assert set(KNOWN[table]) == set(VEHICLE_SCHEMA[table]), table
+    assert set(KNOWN["airframe"]) == {f.name for f in fields(Airframe)} == set(FIELDS)
