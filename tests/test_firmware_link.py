@@ -526,14 +526,32 @@ def test_pil_fw_refuses_a_key_it_does_not_know_as_pil_run_does(tmp_path, key):
             validate(tomllib.loads(path.read_text()), VEHICLE_SCHEMA)
 
 
-@pytest.mark.parametrize("airframe", ["no-such-quad", "scenarios/scenario1.toml"])
-def test_c_refuses_an_airframe_with_pil_fw_s_words(host_exe, airframe):
-    argv = ["--port", "0", "--airframe", str(ROOT / airframe) if "/" in airframe else airframe]
+@pytest.mark.parametrize("airframe", ["no-such-quad", "scenarios/scenario1.toml", *UNKNOWN_KEYS])
+def test_c_refuses_an_airframe_with_pil_fw_s_words(host_exe, tmp_path, airframe):
+    if airframe in UNKNOWN_KEYS:
+        where = str(_unknown_key_file(tmp_path, airframe))
+    else:
+        where = str(ROOT / airframe) if "/" in airframe else airframe
+    argv = ["--port", "0", "--airframe", where]
     py = subprocess.run([sys.executable, "-m", "firmware_stub.main", *argv],
                         capture_output=True, text=True, timeout=30)
     c = subprocess.run([host_exe, *argv], capture_output=True, text=True, timeout=30)
-    assert c.returncode == py.returncode == 2
+    assert c.returncode == py.returncode == 2, (c.stdout, py.stdout)
     assert c.stderr == py.stderr and len(c.stderr.splitlines()) == 1, (c.stderr, py.stderr)
+
+
+@pytest.mark.parametrize("airframe", ["paper-quad", str(EXAMPLE_VEHICLE)])
+def test_python_and_c_fly_a_shipped_vehicle_and_the_example(host_exe, airframe):
+    """Both know every key of the vehicle files the bench ships (the host-only ones too)."""
+    for cmd in ([sys.executable, "-m", "firmware_stub.main"], [host_exe]):
+        proc = subprocess.Popen([*cmd, "--port", "0", "--airframe", airframe],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            banner = proc.stdout.readline()
+        finally:
+            proc.terminate()
+            _, err = proc.communicate(timeout=10)
+        assert banner.startswith("pil-fw: listening on udp "), (cmd, err)
 
 
 def test_c_help_names_the_shipped_vehicles_and_the_host_s_flags(host_exe):

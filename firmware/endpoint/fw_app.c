@@ -17,6 +17,9 @@ static const char *const SHIPPED[] = FW_VEHICLES;
 static const char *const FIELD_NAMES[] = FW_AIRFRAME_FIELDS;
 static const char *const FIELD_TABLES[] = FW_AIRFRAME_TABLES;
 #define N_FIELDS ((int)(sizeof FIELD_NAMES / sizeof FIELD_NAMES[0]))
+static const char *const KNOWN_KEYS[] = FW_KNOWN_KEYS;
+static const char *const KNOWN_TABLES[] = FW_KNOWN_TABLES;
+#define N_KNOWN ((int)(sizeof KNOWN_KEYS / sizeof KNOWN_KEYS[0]))
 
 /* The vehicle file's table that holds airframe key k, NULL if mavhil.airframes names none. */
 static const char *table_of(int k)
@@ -25,6 +28,38 @@ static const char *table_of(int k)
         if (strcmp(FIELD_NAMES[i], AIRFRAME_KEYS[k]) == 0)
             return FIELD_TABLES[i];
     return NULL;
+}
+
+/* Whether pil-fw reads table (mavhil.airframes.KNOWN), and if it knows key there. */
+static int reads_table(const char *table)
+{
+    for (int i = 0; i < N_KNOWN; i++)
+        if (strcmp(KNOWN_TABLES[i], table) == 0)
+            return 1;
+    return 0;
+}
+
+static int knows_key(const char *table, const char *key)
+{
+    for (int i = 0; i < N_KNOWN; i++)
+        if (strcmp(KNOWN_TABLES[i], table) == 0 && strcmp(KNOWN_KEYS[i], key) == 0)
+            return 1;
+    return 0;
+}
+
+/* mavhil.airframes' refusal of an unknown key, with the keys known in its table. */
+static void unknown_key_error(const char *path, const char *table, const char *key, char *err,
+                              int err_len)
+{
+    char known[160] = "";
+    for (int i = 0; i < N_KNOWN; i++)
+        if (strcmp(KNOWN_TABLES[i], table) == 0) {
+            if (*known)
+                strncat(known, ", ", sizeof known - strlen(known) - 1);
+            strncat(known, KNOWN_KEYS[i], sizeof known - strlen(known) - 1);
+        }
+    snprintf(err, (size_t)err_len, "%.120s: %s.%s: unknown key (known here: %s)", path, table,
+             key, known);
 }
 
 static int parse_float(const char *text, float *out)
@@ -62,17 +97,43 @@ static char *trim(char *s)
     return s;
 }
 
+/* The first unknown key and the first bad value of the [airframe] table, or of the vehicle's
+ * tables: kept, not refused at their line, because which of the two the file is read by is
+ * known only at its end ([airframe] if it has one), and mavhil.airframes.load refuses an unknown
+ * key before a missing field before a bad value. */
+typedef struct {
+    char table[32], key[64];
+    const char *bad_value;
+    int bad_field;
+} toml_fault;
+
+/* Keeps the first unknown key; a dotted one (a.b = 1) by its first part, a key of the table. */
+static void note_unknown(toml_fault *f, const char *table, const char *key)
+{
+    char part[64], *dot;
+    if (*f->key)
+        return;
+    snprintf(part, sizeof part, "%s", key);
+    dot = strchr(part, '.');
+    if (dot)
+        *dot = 0;
+    snprintf(f->table, sizeof f->table, "%s", table);
+    snprintf(f->key, sizeof f->key, "%s", trim(part));
+}
+
 /* The airframe of a TOML file (mavhil.airframes.load): its [airframe] table (firmware_stub/
  * airframe.py's fields), else a vehicle file's tables that hold them (mavhil.airframes.FIELDS).
  * key = number lines only; other tables are skipped; a line of [airframe] that is not
- * key = value is refused. */
+ * key = value is refused, and so is a key the table it is in does not know. A dotted key or a
+ * sub-table ([rotor.x]) is, as tomllib reads it, its first part as a key of the table. */
 static int airframe_from_toml(char *text, const char *path, fw_airframe *af, char *err,
                               int err_len)
 {
     float af_vals[N_AIRFRAME], veh_vals[N_AIRFRAME], *vals = af_vals;
     int af_seen[N_AIRFRAME] = {0}, veh_seen[N_AIRFRAME] = {0}, line_no = 0;
     int has_af = 0, tables_seen[N_FIELDS] = {0};
-    char table[64] = "", *line = text;
+    toml_fault faults[2] = {{"", "", NULL, 0}, {"", "", NULL, 0}};
+    char table[64] = "", base[64], *dot, *line = text;
     while (line && *line) {
         char *next = strchr(line, '\n'), *eq, *key, *value, *hash;
         if (next)
@@ -86,9 +147,18 @@ static int airframe_from_toml(char *text, const char *path, fw_airframe *af, cha
             char *end = strchr(line, ']'), name[64];
             snprintf(name, sizeof name, "%.*s", end ? (int)(end - line - 1) : 0, line + 1);
             snprintf(table, sizeof table, "%s", trim(name));
-            has_af |= strcmp(table, "airframe") == 0;
+            /* [rotor.x]: a table inside [rotor], so rotor.x is its key; its own keys are not
+             * rotor's, and table keeps the whole name so that none is read as one */
+            snprintf(base, sizeof base, "%s", table);
+            dot = strchr(base, '.');
+            if (dot)
+                *dot++ = 0;
+            trim(base);
+            has_af |= strcmp(base, "airframe") == 0;
             for (int i = 0; i < N_FIELDS; i++)
-                tables_seen[i] |= strcmp(table, FIELD_TABLES[i]) == 0;
+                tables_seen[i] |= strcmp(base, FIELD_TABLES[i]) == 0;
+            if (dot && reads_table(base))
+                note_unknown(&faults[strcmp(base, "airframe") != 0], base, dot);
         } else if (*line) {
             int in_af = strcmp(table, "airframe") == 0;
             eq = strchr(line, '=');
@@ -102,6 +172,8 @@ static int airframe_from_toml(char *text, const char *path, fw_airframe *af, cha
             *eq = 0;
             key = trim(line);
             value = trim(eq + 1);
+            if (reads_table(table) && !knows_key(table, key))
+                note_unknown(&faults[!in_af], table, key);
             for (int k = 0; k < N_AIRFRAME; k++) {
                 const char *holder = table_of(k);
                 float *dst;
@@ -113,10 +185,10 @@ static int airframe_from_toml(char *text, const char *path, fw_airframe *af, cha
                     dst = &veh_vals[k];
                 else
                     continue;
-                if (parse_float(value, dst) || !isfinite(*dst) || *dst <= 0.0f) {
-                    snprintf(err, (size_t)err_len,
-                             "airframe.%s must be a positive finite number, got '%s'", key, value);
-                    return FW_EXIT_CONFIG;
+                if ((parse_float(value, dst) || !isfinite(*dst) || *dst <= 0.0f) &&
+                    !faults[!in_af].bad_value) {
+                    faults[!in_af].bad_value = value;
+                    faults[!in_af].bad_field = k;
                 }
                 (in_af ? af_seen : veh_seen)[k] = 1;
             }
@@ -127,6 +199,7 @@ static int airframe_from_toml(char *text, const char *path, fw_airframe *af, cha
     {
         char missing[160] = "";
         int *seen = af_seen, all_tables = 1;
+        const toml_fault *fault = &faults[!has_af];
         for (int i = 0; i < N_FIELDS; i++)
             all_tables &= tables_seen[i];
         if (!has_af && !all_tables) {
@@ -151,6 +224,10 @@ static int airframe_from_toml(char *text, const char *path, fw_airframe *af, cha
             seen = veh_seen;
             vals = veh_vals;
         }
+        if (*fault->key) {
+            unknown_key_error(path, fault->table, fault->key, err, err_len);
+            return FW_EXIT_CONFIG;
+        }
         for (int k = 0; k < N_AIRFRAME; k++)
             if (!seen[k]) {
                 if (*missing)
@@ -167,6 +244,11 @@ static int airframe_from_toml(char *text, const char *path, fw_airframe *af, cha
                 snprintf(err, (size_t)err_len, "airframe is missing %s", missing);
             else
                 snprintf(err, (size_t)err_len, "%s: the vehicle has no %s", path, missing);
+            return FW_EXIT_CONFIG;
+        }
+        if (fault->bad_value) {
+            snprintf(err, (size_t)err_len, "airframe.%s must be a positive finite number, got "
+                     "'%s'", AIRFRAME_KEYS[fault->bad_field], fault->bad_value);
             return FW_EXIT_CONFIG;
         }
     }
