@@ -11,8 +11,9 @@ outcome depends on which input the observers (FTO, FXESO) integrate over [t_k-1,
   vehicle limits, flies on with errors of hundreds of metres), and all four fly at 50 Hz:
   the ERRATA's finding, confirmed for this reading.
 * ``observer_input = 2`` (the input really applied over the interval, as the mixer reports it) ->
-  all four fly at 25 Hz (poorly, but flown: the run completes within the vehicle's loss limits,
-  docs/plant.md): the finding refuted. This needs
+  three of the four fly at 25 Hz (poorly, but flown: the run completes within the vehicle's loss
+  limits, docs/plant.md), the finding refuted for them; the disturbed scenario 1 is lost after a
+  hop at lift-off. This needs
   the ground guard ``takeoff_height`` (0.15 m; the paper's model has no ground): without it the
   FTO winds up on the ground and the disturbed scenario 1 tips over at lift-off (34 deg of tilt
   on the ground at t = 1.44 s), which ends the run since the bench has a crash tilt.
@@ -68,11 +69,17 @@ def test_previous_input_flies_at_50hz(tmp_path, scn, nominal):
 
 
 @pytest.mark.parametrize("scn,nominal", FLIGHTS)
-def test_applied_input_flies_at_25hz(tmp_path, scn, nominal):
-    """The applied-input reading with the ground guard: each of the four flights completes at
-    25 Hz, the ERRATA's finding refuted for it."""
+def test_applied_input_flies_at_25hz_but_the_disturbed_scenario1(tmp_path, scn, nominal):
+    """The applied-input reading with the ground guard at 25 Hz: three of the four flights
+    complete, the ERRATA's finding refuted for them; the disturbed scenario 1 hops at lift-off
+    (1.52 s), and after it hits the ground faster than the crash speed (6.32 s). It flew while
+    the ground kept a touched-down vehicle's velocity and body rates (docs/plant.md: the ground
+    holds it still); the finding is not refuted for that flight."""
     status, reason = _fly(tmp_path, scn, nominal, 25.0, 2, takeoff_height=0.15)
-    assert status == "completed", reason
+    if (scn, nominal) == ("scenario1", False):
+        assert status == "diverged" and "hit the ground" in reason, reason
+    else:
+        assert status == "completed", reason
 
 
 def test_applied_input_without_the_ground_guard_tips_over_at_lift_off(tmp_path):
