@@ -678,7 +678,7 @@ def test_report_leaves_out_a_run_that_flew_nothing(tmp_path):
     report = build_report([bad, good], tmp_path / "both", draw=False, note=said.append)
     assert said == [f"left out {bad}: it flew no step (failed: {info['reason']})"]
     assert _tables(tmp_path / "both")["scenario2-25hz"]["folders"] == [good.name]
-    assert f"`{bad.name}` ({info['reason']})" in report.read_text()
+    assert f"`{bad}` ({info['reason']})" in report.read_text()  # outside the report: its path
     # as a command: the report's path, its result, on stdout; what was left out on stderr
     both = subprocess.run([sys.executable, "-c", code, str(bad), str(good), "--no-figures",
                            "--out", str(tmp_path / "cli")], capture_output=True, text=True,
@@ -762,6 +762,10 @@ def test_pil_compare_flies_each_rate_with_the_papers_sets_and_explains(tmp_path)
                            timeout=300)
     assert again.returncode == 0, again.stderr
     assert (folder / "report.md").read_text() == first
+    # its list of run folders names each where it is (explain/<what>/..., paper-sets/...)
+    listed = first.split("run folders</summary>\n\n", 1)[1].split("\n", 1)[0]
+    assert sorted(n.strip("`") for n in listed.split(", ")) == sorted(
+        str(p.parent.relative_to(folder)) for p in folder.rglob("run.json"))
     assert [tables[t]["param_sets"] for t in tables] == [{"fcs1": "25hz", "fcs4": "25hz"},
                                                          {"fcs1": "px4", "fcs4": "paper"},
                                                          {"fcs1": "25hz", "fcs4": "paper"}]

@@ -117,10 +117,12 @@ def build_report(run_dirs: list[Path], out: Path, title: str | None = None,
     tables = json.loads((out / "tables.json").read_text())  # what the report says is this data
     report = out / "report.md"
     title = title or "pil-bench comparison: " + ", ".join(dict.fromkeys(r.scenario for r in runs))
-    # the folders by name (their start time first): the same list whether pil-compare gives
-    # them in its plan's order or pil-report finds them on disk
-    report.write_text(render.report(tables, title, sorted(r.dir.name for r in runs),
-                                    {r.dir.name: r.info.get("reason", "") for r in unflown}))
+    # the folders where they are (explain/..., seeds/...: the bare names of flights flown again
+    # repeat), sorted: the same list whether pil-compare gives them in its plan's order or
+    # pil-report finds them on disk
+    report.write_text(render.report(tables, title, sorted(_where(r.dir, out) for r in runs),
+                                    {_where(r.dir, out): r.info.get("reason", "")
+                                     for r in unflown}))
     return report
 
 
