@@ -529,8 +529,9 @@ def sweep_main(argv: list[str] | None = None) -> int:
         table.add_column(col, justify="right")
     for line in lines:
         table.add_row(*line)
-    Console(width=None if sys.stdout.isatty() else 200).print(table)  # not cut to 80 in logs
-    console.print(f"sweep folder: {folder}", markup=False, highlight=False)
+    out = Console(width=None if sys.stdout.isatty() else 200)  # not cut to 80 in logs
+    out.print(table)
+    out.print(f"sweep folder: {folder}", markup=False, highlight=False, soft_wrap=True)
     return 0
 
 

@@ -889,6 +889,7 @@ def test_pil_sweep_flies_each_rate_and_seed_and_means_them(tmp_path):
                           "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     folder = next(tmp_path.glob("sweep-*"))
+    assert out.stdout.splitlines()[-1] == f"sweep folder: {folder}"  # its result, on stdout
     rows = json.loads((folder / "sweep.json").read_text())["rows"]
     assert [(r["rate"], r["seed"]) for r in rows] == [(25.0, 2), (25.0, 11), (50.0, 2), (50.0, 11)]
     assert all(r["variant"] == "-uncertainty" for r in rows)
