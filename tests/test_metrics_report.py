@@ -678,7 +678,7 @@ def test_report_leaves_out_a_run_that_flew_nothing(tmp_path):
     report = build_report([bad, good], tmp_path / "both", draw=False, note=said.append)
     assert said == [f"left out {bad}: it flew no step (failed: {info['reason']})"]
     assert _tables(tmp_path / "both")["scenario2-25hz"]["folders"] == [good.name]
-    assert f"`{bad}` ({info['reason']})" in report.read_text()  # outside the report: its path
+    assert f"`{bad.name}` ({info['reason']})" in report.read_text()
     # as a command: the report's path, its result, on stdout; what was left out on stderr
     both = subprocess.run([sys.executable, "-c", code, str(bad), str(good), "--no-figures",
                            "--out", str(tmp_path / "cli")], capture_output=True, text=True,

@@ -5,6 +5,7 @@ alone (render.py)."""
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
 from ... import figures
@@ -117,12 +118,13 @@ def build_report(run_dirs: list[Path], out: Path, title: str | None = None,
     tables = json.loads((out / "tables.json").read_text())  # what the report says is this data
     report = out / "report.md"
     title = title or "pil-bench comparison: " + ", ".join(dict.fromkeys(r.scenario for r in runs))
-    # the folders where they are (explain/..., seeds/...: the bare names of flights flown again
-    # repeat), sorted: the same list whether pil-compare gives them in its plan's order or
-    # pil-report finds them on disk
-    report.write_text(render.report(tables, title, sorted(_where(r.dir, out) for r in runs),
-                                    {_where(r.dir, out): r.info.get("reason", "")
-                                     for r in unflown}))
+    # the folders where they are among themselves (explain/..., seeds/...: the bare names of
+    # flights flown again repeat), sorted: the same list whether pil-compare gives them in its
+    # plan's order or pil-report finds them on disk, whatever its --out
+    base = Path(os.path.commonpath([r.dir.resolve().parent for r in runs + unflown]))
+    named = {r.dir: str(r.dir.resolve().relative_to(base)) for r in runs + unflown}
+    report.write_text(render.report(tables, title, sorted(named[r.dir] for r in runs),
+                                    {named[r.dir]: r.info.get("reason", "") for r in unflown}))
     return report
 
 
