@@ -107,7 +107,7 @@ def derivatives(s, cmd, p: PlantParams, dist) -> list:
     # eq. (11), NED: thrust along body -z, physical drag -K_a v, external force d_P.
     ax = (-(cph * sth * cps + sph * sps) * u_z - p.k_x * vx + dist[0]) * inv_m
     ay = (-(cph * sth * sps - sph * cps) * u_z - p.k_y * vy + dist[1]) * inv_m
-    az = (-(cph * cth) * u_z - p.k_z * vz + dist[2]) * inv_m + p.g
+    az = _az(cph * cth, u_z, vz, p, dist)
     # eq. (10): Euler-rate form with gyroscopic (J_r omega_bar) and friction (c |w| w) moments.
     jr = p.rotor_inertia
     ddphi = ((p.jyy - p.jzz) * dth * dpsi - p.c_phi * dphi * abs(dphi) - jr * wbar * dth
@@ -134,23 +134,21 @@ def _clamp_ground(s: list) -> list:
     return s
 
 
-def _held(s: list, p: PlantParams, dist) -> bool:
-    """Whether the ground holds the vehicle: derivatives()' resting test, eq. (11)'s az written
-    as it does so that the two agree to the bit."""
-    if s[Z] < 0.0 or s[VZ] < 0.0:
-        return False
-    w0, w1, w2, w3 = s[12], s[13], s[14], s[15]
-    u_z = p.ct * (w0 * w0 + w1 * w1 + w2 * w2 + w3 * w3)
-    az = (-(math.cos(s[PHI]) * math.cos(s[THETA])) * u_z - p.k_z * s[VZ] + dist[2]) \
-        * (1.0 / p.mass) + p.g
-    return az >= 0.0
+def _az(cphi_cth: float, u_z: float, vz: float, p: PlantParams, dist) -> float:
+    """Eq. (11)'s vertical acceleration (NED), for derivatives() and the ground's resting test
+    alike: the two agree to the bit."""
+    return (-cphi_cth * u_z - p.k_z * vz + dist[2]) * (1.0 / p.mass) + p.g
 
 
 def _hold(s: list, p: PlantParams, dist) -> None:
     # Held still, the vehicle has no velocity and no body rates: derivatives() only stops them
     # changing, and the gyro and GPS would go on reading the motion it touched down with (the
     # estimator of an autopilot left armed on the ground integrating a spin that is not there).
-    if s[Z] >= 0.0 and _held(s, p, dist):
+    # The resting test is derivatives()'s, at the state the step ends in.
+    if s[Z] < 0.0 or s[VZ] < 0.0:
+        return
+    if _az(math.cos(s[PHI]) * math.cos(s[THETA]), rotor_wrench(s[12:16], p)[0], s[VZ], p,
+           dist) >= 0.0:
         s[VX] = s[VY] = s[VZ] = 0.0
         s[DPHI] = s[DTHETA] = s[DPSI] = 0.0
 
