@@ -251,6 +251,13 @@ def _on_sigint(_signum, _frame) -> None:
     raise KeyboardInterrupt
 
 
+def raise_if_interrupted() -> None:
+    """The Ctrl-C seen on the client raised again here, where a dask callback may have swallowed
+    its KeyboardInterrupt."""
+    if _INTERRUPTED.is_set():
+        raise KeyboardInterrupt
+
+
 def _tick(token: str | None) -> None:
     if stopped(token):  # bench.run: the flight ends "interrupted", its folder kept
         raise Cancelled(*_STOPPED[token])
@@ -322,11 +329,9 @@ def start(engine: Engine, label: str, scenario, options):
 def result(future) -> Path:
     """The run folder of a finished flight (unpacked here if it was shipped); a refused flight
     stops the comparison, a flight stopped by Ctrl-C, or not flown for it, stops it too."""
-    if _INTERRUPTED.is_set():
-        raise KeyboardInterrupt
+    raise_if_interrupted()
     done = _landed(future)
-    if _INTERRUPTED.is_set():
-        raise KeyboardInterrupt
+    raise_if_interrupted()
     if done == NOT_FLOWN or done[1] == "interrupted":
         raise KeyboardInterrupt
     if done[0] is None:

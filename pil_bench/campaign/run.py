@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..flights import _INTERRUPTED, NOT_FLOWN, STOP_TIMEOUT_S, Engine, land, line
+from ..flights import NOT_FLOWN, STOP_TIMEOUT_S, Engine, land, line, raise_if_interrupted
 from . import draws, report, spec
 from .fly import fly
 from .table import Table
@@ -67,8 +67,7 @@ def fly_all(c: spec.Campaign, engine: Engine, folder: Path, plan: list, console,
             for future in as_completed(list(futures)):
                 if _take(future, tab, got, folder):
                     bar.advance(task)
-                if _INTERRUPTED.is_set():  # its KeyboardInterrupt swallowed in a dask callback
-                    raise KeyboardInterrupt
+                raise_if_interrupted()  # its KeyboardInterrupt swallowed in a dask callback
         except KeyboardInterrupt:
             got["interrupted"] = True
             engine.hush()
