@@ -28,12 +28,14 @@ def claims(rows: list[dict]) -> list[dict]:
     for r in rows:
         if r["label"] == first[r["controller"]]:
             by.setdefault(r["sample"], {})[r["controller"]] = r
-    verdicts = {s: _judge(cell) for s, cell in by.items()}
+    # each row's metrics read back once, for the verdicts and the paired tests alike
+    m = {s: {c: measures(r) for c, r in cell.items()} for s, cell in by.items()}
+    verdicts = {s: _judge(cell, m[s]) for s, cell in by.items()}
     out = []
     for key, claim in paper.claims().items():
         held = {s for s, v in verdicts.items() if v.get(key) is True}
         not_held = {s for s, v in verdicts.items() if v.get(key) is False}
-        paired = _paired(claim, by) if claim["kind"] == "smallest" else None
+        paired = _paired(claim, by, m) if claim["kind"] == "smallest" else None
         out.append({"claim": key, "text": claim["text"], "held_at": held,
                     "not_held_at": not_held, "paired": paired})
     return out
@@ -43,10 +45,10 @@ def _ok(r: dict) -> bool:
     return r["status"] == "completed"
 
 
-def _judge(cell: dict) -> dict:
-    """{claim key: held} of one sample's rows, the claims it can judge."""
+def _judge(cell: dict, m: dict) -> dict:
+    """{claim key: held} of one sample's rows (``m``: their measures), the claims it can
+    judge."""
     order = judge._order(cell)
-    m = {c: measures(cell[c]) for c in order}
     by = {c: SimpleNamespace(ise=m[c]["ise"]) for c in order}
     held, _ = judge.claims(cell[order[0]]["scenario"], order, by,
                            {c: _ok(cell[c]) for c in order},
@@ -56,21 +58,17 @@ def _judge(cell: dict) -> dict:
     return held
 
 
-def _paired(claim: dict, by: dict) -> dict | None:
+def _paired(claim: dict, by: dict, m: dict) -> dict | None:
     """The proposed one against the other controller of smallest median ISE on the claim's
-    axis, over the samples where both completed."""
+    axis, over the samples where both completed (``m``: each row's measures, as ``by``)."""
     me, axis = claim["who"], claim["axis"]
-
-    def ise(r: dict) -> float:
-        return measures(r)["ise"][axis]
-
     others = {c for cell in by.values() for c in cell if c != me}
-    medians = {c: np.median([ise(cell[c]) for cell in by.values() if c in cell and _ok(cell[c])]
-                            or [math.inf]) for c in others}
+    medians = {c: np.median([m[s][c]["ise"][axis] for s, cell in by.items()
+                             if c in cell and _ok(cell[c])] or [math.inf]) for c in others}
     if not medians:
         return None
     rival = min(sorted(medians), key=medians.get)
-    pairs = [(ise(cell[me]), ise(cell[rival])) for cell in by.values()
+    pairs = [(m[s][me]["ise"][axis], m[s][rival]["ise"][axis]) for s, cell in by.items()
              if me in cell and rival in cell and _ok(cell[me]) and _ok(cell[rival])]
     if len(pairs) < 2:
         return None
