@@ -8,13 +8,14 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import signal
 import sys
 from pathlib import Path
 
-from . import flights, options
+from . import options
 from .errors import BenchError, ConfigError, StorageError
 from .stop import EX_IOERR, signal_status
 
@@ -231,11 +232,17 @@ def _fault_args(a) -> dict:
     return {n: getattr(a, n) for n in FAULT_FIELDS if getattr(a, n) is not None}
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+@functools.cache
+def _stderr():
+    """pil-run's console for progress and refusals, made when first needed: rich's import is
+    ~0.05 s of CPU that a --quiet run that completes never needs before its first step."""
     from rich.console import Console
 
-    console = Console(stderr=True)
+    return Console(stderr=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     try:
         _check_args(args)
         from .bench import RunOptions
@@ -262,7 +269,8 @@ def main(argv: list[str] | None = None) -> int:
                          api_bind=args.api_bind, api_peer=args.api_peer,
                          ready_timeout=args.px4_ready_timeout,
                          emulation_gps_check=args.emulation_gps_check,
-                         notify=lambda text: console.print(text, markup=False, highlight=False),
+                         notify=lambda text: _stderr().print(text, markup=False,
+                                                             highlight=False),
                          outputs=_outputs(args))
         if args.print_firmware_config:
             from .external import firmware_config
@@ -271,15 +279,15 @@ def main(argv: list[str] | None = None) -> int:
             sys.stdout.write(firmware_config(sc, opt, [a for a in given
                                                        if a != "--print-firmware-config"]))
             return 0
-        result = _run_with_progress(sc, opt, console, quiet=args.quiet)
+        result = _run_with_progress(sc, opt, quiet=args.quiet)
     except StorageError as err:  # the run folder could not even be started
-        options.error(console, f"pil-run: {err}")
+        options.error(_stderr(), f"pil-run: {err}")
         return EX_IOERR
     except BenchError as err:
-        options.error(console, f"pil-run: {err}")
+        options.error(_stderr(), f"pil-run: {err}")
         return 2
     except KeyboardInterrupt as sig:  # before the run folder exists (a run handles its own)
-        options.error(console, "pil-run: interrupted before the run started")
+        options.error(_stderr(), "pil-run: interrupted before the run started")
         return signal_status(getattr(sig, "signum", signal.SIGINT))
     try:
         _print_summary(result, args.json)
@@ -355,11 +363,12 @@ def _outputs(a) -> list:
     return out
 
 
-def _run_with_progress(sc, opt, console, quiet: bool):
+def _run_with_progress(sc, opt, quiet: bool):
     from .bench import run
 
     if quiet:
         return run(sc, opt)
+    console = _stderr()
     # the live view shows the progress too; px4 HITL is paced by the wall clock whatever --pace
     if opt.pace == "realtime" or (opt.autopilot == "px4" and opt.link == "serial"):
         from .live import LiveView
@@ -394,6 +403,7 @@ def sweep_main(argv: list[str] | None = None) -> int:
 
     from rich.console import Console
 
+    from . import flights
     from .link.loopback import controllers as names
 
     console = Console(stderr=True)

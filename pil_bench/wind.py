@@ -2,8 +2,9 @@
 
 The gusts are the outputs of the standard's shaping filters driven by continuous white noise. Each
 filter is sampled exactly: the discrete state transition is the matrix exponential and the
-discrete process-noise covariance comes from Van Loan's method, so the sampled gusts are samples
-of the continuous process and their variance and spectrum do not depend on the step size.
+discrete process-noise covariance its integral, both in closed form for the standard's first- and
+second-order filters, so the sampled gusts are samples of the continuous process and their
+variance and spectrum do not depend on the step size.
 
 Units: the standard's altitude formulas are in feet; everything in and out of this module is SI.
 Frames: gusts u (along the horizontal direction the mean wind blows to), v (90 deg to the right of
@@ -95,30 +96,48 @@ def _sigma_u_over_sigma_w(h_ft: float) -> float:
     return (0.177 + 0.000823 * h_ft) ** -0.4
 
 
-def _discretise(a0: np.ndarray, b0: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Exact sampling of x' = (a0/T) x + (b0/sqrt T) n over dt = r T, for each r of a batch:
-    Phi[k] and the lower Cholesky factor of the discrete noise covariance Qd[k]."""
-    import scipy.linalg  # for gusts only: a run with mean wind alone, or none, never imports it
+def _gamma_p3(x: np.ndarray) -> np.ndarray:
+    """P(3, x) = 1 - e^-x (1 + x + x^2/2), the regularized lower incomplete gamma function, for
+    x >= 0. Below x = 4 the subtraction would cancel (P ~ x^3/6 for small x), so there it is its
+    series e^-x x^3/3! sum_m x^m 3!/(3+m)!: 40 terms leave less than 1e-28 of it."""
+    p = np.empty_like(x)
+    small = x < 4.0
+    xs, xl = x[small], x[~small]
+    term = tail = np.ones_like(xs)
+    for m in range(1, 41):
+        term = term * xs / (3 + m)
+        tail = tail + term
+    p[small] = np.exp(-xs) * xs**3 / 6.0 * tail
+    p[~small] = 1.0 - np.exp(-xl) * (1.0 + xl + xl * xl / 2.0)
+    return p
 
-    n = a0.shape[0]
-    # Van Loan's block holds expm(-A dt), which grows as e^(dt/T) and cancels Qd away once
-    # dt >> T: build a sub-step of at most T, then double it up exactly.
-    doublings = max(0, math.ceil(math.log2(r.max())))
-    r_sub = (r / 2**doublings)[:, None, None]
-    # Van Loan (1978): expm([[-A, Q], [0, A^T]] dt) = [[., Phi^-1 Qd], [0, Phi^T]], with
-    # A dt = a0 r and Q dt = b0 b0^T r, so the result depends on dt/T alone.
-    m = np.zeros((r.size, 2 * n, 2 * n))
-    m[:, :n, :n] = -a0 * r_sub
-    m[:, :n, n:] = (b0 @ b0.T) * r_sub
-    m[:, n:, n:] = a0.T * r_sub
-    f = scipy.linalg.expm(m)
-    phi = f[:, n:, n:].transpose(0, 2, 1)
-    qd = phi @ f[:, :n, n:]
-    for _ in range(doublings):
-        # Two sub-steps in a row: Phi(2h) = Phi^2, Qd(2h) = Phi Qd Phi^T + Qd.
-        qd = phi @ qd @ phi.transpose(0, 2, 1) + qd
-        phi = phi @ phi
-    return phi, np.linalg.cholesky(0.5 * (qd + qd.transpose(0, 2, 1)))
+
+def _sampled_u(r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact sampling of x' = -x/T + sqrt(2/T) n (A0_U, B0_U) over dt = r T, for each r of a
+    batch: Phi = e^-r and chol(Qd) = sqrt(1 - e^-2r) (docs/disturbances.md)."""
+    return np.exp(-r), np.sqrt(-np.expm1(-2.0 * r))
+
+
+def _sampled_vw(r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Exact sampling of x' = (A0_VW/T) x + (B0_VW/sqrt T) n over dt = r T, for each r of a
+    batch: Phi[k] and the lower Cholesky factor of Qd[k], in closed form (docs/disturbances.md).
+
+    A0_VW = -I + N with N^2 = 0 (the double pole at -1), so e^{A0 s} = e^-s (I + N s) and
+    e^{A0 s} B0 = e^-s (s, 1 - s). Qd = int_0^r e^-2s (s, 1 - s)(s, 1 - s)^T ds, each entry a
+    sum of I_k = int_0^r s^k e^-2s ds = k!/2^(k+1) P(k+1, 2r), written with
+    P(k, x) - P(k+1, x) = e^-x x^k/k! so that no entry is a difference of near-equal terms."""
+    e, x = np.exp(-r), 2.0 * r
+    phi = np.empty((r.size, 2, 2))
+    phi[:, 0, 0] = e * (1.0 + r)
+    phi[:, 0, 1] = e * r
+    phi[:, 1, 0] = -e * r
+    phi[:, 1, 1] = e * (1.0 - r)
+    i2 = _gamma_p3(x) / 4.0
+    qd = np.empty((r.size, 2, 2))
+    qd[:, 0, 0] = i2                                 # I2
+    qd[:, 0, 1] = qd[:, 1, 0] = e * e * r * r / 2.0  # I1 - I2
+    qd[:, 1, 1] = e * e * r + i2                     # I0 - 2 I1 + I2
+    return phi, np.linalg.cholesky(qd)
 
 
 class DrydenWind:
@@ -153,16 +172,14 @@ class DrydenWind:
         self._noise: list[float] = []
         self._next = 0
         if self.gusts:
-            import scipy.linalg
-
             self._filters = self._filter_table()
-            # Start in the stationary distribution, so the gusts have their variance from t = 0.
-            p0 = scipy.linalg.solve_continuous_lyapunov(A0_VW, -B0_VW @ B0_VW.T)
-            chol_p0 = scipy.linalg.cholesky(p0, lower=True)
+            # Start in the stationary distribution, so the gusts have their variance from t = 0:
+            # P0 = 1 for u, and P0 = I/4 for v and w (A0_VW P0 + P0 A0_VW^T + B0 B0^T = 0 has
+            # b = 0, a = c, 1 - 4c = 0 for P0 = [[a, b], [b, c]]), so chol(P0) = I/2.
             x0 = rng.standard_normal(NOISE_PER_CALL)
-            self._xu = float(x0[0])  # stationary variance of the u state is 1 for any T
-            self._xv1, self._xv2 = (float(c) for c in chol_p0 @ x0[1:3])
-            self._xw1, self._xw2 = (float(c) for c in chol_p0 @ x0[3:5])
+            self._xu = float(x0[0])
+            self._xv1, self._xv2 = (0.5 * float(c) for c in x0[1:3])
+            self._xw1, self._xw2 = (0.5 * float(c) for c in x0[3:5])
 
     @classmethod
     def from_config(cls, cfg: dict, dt: float, rng) -> DrydenWind | None:
@@ -261,11 +278,11 @@ def filter_table(dt: float, mean_speed: float, v_min: float) -> list[tuple[float
     L_u = L_v = h_ft / (0.177 + 0.000823 * h_ft) ** 1.2 * FT
     # Frozen turbulence carried past a hovering vehicle by the mean wind (docs: V_min).
     V = np.maximum([_mean_wind(shear_gain, h * FT) for h in h_ft], v_min)
-    phi_u, lq_u = _discretise(A0_U, B0_U, dt * V / L_u)
-    phi_v, lq_v = _discretise(A0_VW, B0_VW, dt * V / L_v)
-    phi_w, lq_w = _discretise(A0_VW, B0_VW, dt * V / L_w)
+    phi_u, lq_u = _sampled_u(dt * V / L_u)
+    phi_v, lq_v = _sampled_vw(dt * V / L_v)
+    phi_w, lq_w = _sampled_vw(dt * V / L_w)
     columns = np.stack([
-        phi_u[:, 0, 0], lq_u[:, 0, 0],
+        phi_u, lq_u,
         phi_v[:, 0, 0], phi_v[:, 0, 1], phi_v[:, 1, 0], phi_v[:, 1, 1],
         lq_v[:, 0, 0], lq_v[:, 1, 0], lq_v[:, 1, 1],
         phi_w[:, 0, 0], phi_w[:, 0, 1], phi_w[:, 1, 0], phi_w[:, 1, 1],

@@ -48,18 +48,17 @@ def test_pil_run_help_imports_no_numerics_and_no_mavlink():
 
 
 def test_a_run_reaches_its_first_step_without_what_only_its_end_or_a_study_needs(tmp_path):
-    """Scenario 2 (gusts, a closed-form trajectory) loads numpy, pymavlink and scipy.linalg for
-    the gusts' filters; the step file's pyarrow only after the flight, the figures' matplotlib,
-    the metrics' filters (scipy.signal), scipy.integrate and the splines never."""
+    """Scenario 2 (gusts, a closed-form trajectory) loads numpy and pymavlink by its first step:
+    no scipy (the gusts' filters are sampled in closed form, its metrics filter nothing), no rich
+    (a --quiet run prints nothing before its summary); the step file's pyarrow only after the
+    flight, the figures' matplotlib and the multi-flight engine never."""
     out = subprocess.run([sys.executable, "-c", FIRST_STEP, str(tmp_path)], capture_output=True,
                          text=True, cwd=ROOT, timeout=120)
     got = json.loads(out.stdout.strip().splitlines()[-1])
     assert got["code"] == 0
-    never = ["matplotlib", "scipy.signal", "scipy.integrate", "scipy.interpolate",
-             "rich.progress", "dask", "distributed", "optuna", "cffi"]
-    assert _loaded(got["first_step"], ["numpy", "pymavlink", "scipy.linalg"]) == \
-        ["numpy", "pymavlink", "scipy.linalg"]
-    assert _loaded(got["first_step"], never + ["pyarrow"]) == []
+    never = ["matplotlib", "scipy", "rich.progress", "dask", "distributed", "optuna", "cffi"]
+    assert _loaded(got["first_step"], ["numpy", "pymavlink"]) == ["numpy", "pymavlink"]
+    assert _loaded(got["first_step"], never + ["pyarrow", "rich"]) == []
     assert _loaded(got["end"], never) == [] and "pyarrow" in got["end"]
 
 

@@ -14,8 +14,10 @@ import math
 
 import numpy as np
 import pytest
+import scipy.linalg
 import scipy.signal
 
+from pil_bench import wind as wind_module
 from pil_bench.errors import ConfigError
 from pil_bench.wind import DrydenWind
 
@@ -161,6 +163,42 @@ def test_spectrum_is_the_dryden_psd(records, fs):
                       for lo, hi in zip(PSD_BANDS[:-1], PSD_BANDS[1:])]).T
     assert np.all(np.abs(10.0**bands - 1.0) <= TOL_PSD_BAND), 10.0**bands
     assert np.all(np.abs(10.0 ** bands.mean(axis=1) - 1.0) <= TOL_PSD_MEAN), bands.mean(axis=1)
+
+
+def van_loan(a0: np.ndarray, b0: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """Phi and Qd of x' = a0 x + b0 n over r, from scipy's matrix exponential (Van Loan 1978):
+    expm([[-A, B B^T], [0, A^T]] r) = [[., Phi^-1 Qd], [0, Phi^T]]."""
+    n = a0.shape[0]
+    m = np.zeros((2 * n, 2 * n))
+    m[:n, :n], m[:n, n:], m[n:, n:] = -a0 * r, b0 @ b0.T * r, a0.T * r
+    f = scipy.linalg.expm(m)
+    phi = f[n:, n:].T
+    return phi, phi @ f[:n, n:]
+
+
+# Van Loan's block e^{-A r} grows as e^r and cancels Qd away for large r: up to r = 1 it holds
+# Qd to ~1e-15; beyond, Qd = P0 - Phi P0 Phi^T (P0 stationary) has nothing left to cancel.
+@pytest.mark.parametrize("r", np.logspace(-6, 0, 13).tolist())
+def test_sampled_filters_are_van_loans(r):
+    phi_u, lq_u = wind_module._sampled_u(np.array([r]))
+    want_phi, want_qd = van_loan(wind_module.A0_U, wind_module.B0_U, r)
+    assert phi_u[0] == pytest.approx(want_phi[0, 0], rel=1e-14)
+    assert lq_u[0] ** 2 == pytest.approx(want_qd[0, 0], rel=1e-12)
+    phi, lq = wind_module._sampled_vw(np.array([r]))
+    want_phi, want_qd = van_loan(wind_module.A0_VW, wind_module.B0_VW, r)
+    np.testing.assert_allclose(phi[0], want_phi, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(lq[0] @ lq[0].T, want_qd, rtol=1e-13, atol=0)
+
+
+@pytest.mark.parametrize("r", [1.0, 3.0, 10.0, 30.0])
+def test_sampled_filters_keep_the_stationary_covariance(r):
+    p0 = scipy.linalg.solve_continuous_lyapunov(wind_module.A0_VW,
+                                                -wind_module.B0_VW @ wind_module.B0_VW.T)
+    phi, lq = wind_module._sampled_vw(np.array([r]))
+    np.testing.assert_allclose(lq[0] @ lq[0].T, p0 - phi[0] @ p0 @ phi[0].T, rtol=1e-12,
+                               atol=1e-16)
+    _, lq_u = wind_module._sampled_u(np.array([r]))
+    assert lq_u[0] ** 2 == pytest.approx(1.0 - math.exp(-2.0 * r), rel=1e-14)
 
 
 def fly(wind: DrydenWind, n: int, fs: float = 25.0) -> list[tuple[float, float, float]]:
