@@ -1,7 +1,8 @@
 """The same flight flown by this tree and by a checkout of main beside it, with `pil-run`: their
 run.json metrics and their step rows compared value by value (float64 bit patterns, NaN equal
-to NaN), the wall-clock timing columns left out. Main's steps.csv is read with Python's csv
-module and float(); this tree's steps.parquet with pyarrow. Prints what differs; asserts nothing.
+to NaN), the wall-clock timing columns left out, and for each column that differs its largest
+difference. Main's steps.csv is read with Python's csv module and float(); this tree's
+steps.parquet with pyarrow. Prints what differs; asserts nothing.
 
     python benchmarks/same_numbers.py                          # pil-run scenario2 --controller fcs4
     python benchmarks/same_numbers.py --main /work/main -- scenario1 --controller fcs2 --rate 50
@@ -50,6 +51,18 @@ def same(a: np.ndarray, b: np.ndarray) -> bool:
                                               | (np.isnan(a) & np.isnan(b))))
 
 
+def largest_difference(a: np.ndarray, b: np.ndarray) -> str:
+    """The largest |a - b| of a column, and relative to the column's largest |a| (NaNs apart)."""
+    if a.shape != b.shape:
+        return f"{a.shape} / {b.shape} rows"
+    d = np.abs(a - b)
+    d = d[~np.isnan(d)]
+    scale = np.nanmax(np.abs(a)) if np.any(~np.isnan(a)) else 0.0
+    if not d.size:
+        return "NaNs apart"
+    return f"{d.max():.1e}" + (f" ({d.max() / scale:.1e} of its largest)" if scale > 0 else "")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -88,6 +101,8 @@ def main() -> None:
     print(f"  rows: {n_rows} / {len(cols[1]['t'])}; columns compared {len(names)} "
           f"(left out: {', '.join(TIMING)}); in one only: {missing or 'none'}; "
           f"differing: {differ or 'none'}")
+    for n in differ:
+        print(f"    {n}: largest difference {largest_difference(cols[0][n], cols[1][n])}")
 
 
 if __name__ == "__main__":

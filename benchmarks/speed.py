@@ -359,10 +359,12 @@ def startup(trees, a) -> None:
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
-    def imports(tree, libs):  # measured as the flight's is: process_time once they are in
+    def imports(tree, libs):  # measured as the flight's is: process_time once they are in,
+        # with the one BLAS thread pil_bench/__init__.py asks for (a pool's start is CPU too)
         code = f"import time, {', '.join(libs)}; print(time.process_time())"
         done = subprocess.run([python_of(tree), "-c", code], cwd=tree, capture_output=True,
-                              text=True, check=True)
+                              text=True, check=True,
+                              env=dict(os.environ, OPENBLAS_NUM_THREADS="1"))
         return float(done.stdout)
 
     got = alternated(trees, a.repeat, helps)

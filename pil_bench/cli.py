@@ -234,8 +234,8 @@ def _fault_args(a) -> dict:
 
 @functools.cache
 def _stderr():
-    """pil-run's console for progress and refusals, made when first needed: rich's import is
-    ~0.05 s of CPU that a --quiet run that completes never needs before its first step."""
+    """pil-run's console for progress and refusals, made when first needed: a --quiet run needs
+    rich for its summary only, after the flight (docs/notebooks/2026-12-17-startup.md)."""
     from rich.console import Console
 
     return Console(stderr=True)
