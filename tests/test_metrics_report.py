@@ -424,6 +424,10 @@ def test_each_group_judges_the_claims_it_can_and_counts_them_over_seeds():
     assert not lost["claims"]["smallest_ise_x"]  # a lost run beats no one
     assert lost["evidence"]["smallest_ise_x"]["status"] == "diverged"
     assert lost["best_ise"] == {"x": "fcs2", "y": "fcs2", "z": "fcs2"}
+    # FCS4 flown alone is the smallest of one: no "smallest ISE" claim, held or not
+    alone = judge.group([_fake_run("fcs4", x=1.0, y=1.0, z=1.0)])
+    assert alone["claims"] == {"chattering_free": True}
+    assert not any(k.startswith("smallest") for k in alone["evidence"])
 
 
 def test_sources_off_plan_flies_fcs4_and_whoever_beat_it():
@@ -994,6 +998,20 @@ def test_the_glance_says_why_a_comparison_has_no_flights_with_sources_off():
         text = "\n".join(render.glance({"scenario2-25hz": g | {"sets": sets}}))
         assert f"x and y: not measured with sources off: {said}." in text, text
         assert ("--no-explain" in text) == (sets is None)
+
+
+def test_the_glance_counts_the_smallest_ise_over_the_comparisons_that_judge_it():
+    """FCS4 ahead on x and y in one comparison of two; a third flies FCS4 alone and judges no
+    smallest ISE: 1 of 2, and with FCS4 alone only, no count at all."""
+    ahead = judge.group([_fake_run("fcs2", x=2.0, y=2.0, z=1.0),
+                         _fake_run("fcs4", x=1.0, y=1.0, z=2.0)])
+    behind = judge.group([_fake_run("fcs2", x=1.0, y=1.0, z=1.0, rate=50.0),
+                          _fake_run("fcs4", x=2.0, y=0.5, z=2.0, rate=50.0)])
+    alone = judge.group([_fake_run("fcs4", x=1.0, y=1.0, z=1.0, rate=100.0)])
+    text = "\n".join(render.glance({"scenario2-25hz": ahead, "scenario2-50hz": behind,
+                                    "scenario2-100hz": alone}))
+    assert "FCS4 has the smallest ISE on both x and y in 1 of 2 comparisons: " in text, text
+    assert "smallest ISE on both" not in "\n".join(render.glance({"scenario2-100hz": alone}))
 
 
 def test_figures_hide_no_trace_behind_a_legend_and_share_one_scale(tmp_path, monkeypatch):

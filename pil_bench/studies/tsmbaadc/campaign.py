@@ -53,8 +53,6 @@ def _judge(cell: dict, m: dict) -> dict:
     held, _ = judge.claims(cell[order[0]]["scenario"], order, by,
                            {c: _ok(cell[c]) for c in order},
                            {c: m[c]["iadu"] for c in order}, {c: m[c]["chatter"] for c in order})
-    if len(order) < 2:  # the smallest of one: no claim
-        held = {k: v for k, v in held.items() if paper.claims()[k]["kind"] != "smallest"}
     return held
 
 

@@ -209,7 +209,8 @@ def claims(scenario, order, by, flown, iadu_of, chatter_of) -> tuple[dict, dict]
     held, evidence = {}, {}
     for key, claim in paper.claims().items():
         kind = claim["kind"]
-        if kind == "smallest" and claim["who"] in order:
+        if kind == "smallest" and claim["who"] in order and len(order) > 1:
+            # the smallest of one is no claim: judged only against another controller
             me, a = claim["who"], claim["axis"]
             vals = {c: by[c].ise.get(a, math.inf) for c in order}
             # a lost run's ISE stops where it stopped: it beats no one

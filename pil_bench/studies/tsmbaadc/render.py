@@ -588,8 +588,11 @@ def glance(tables: dict) -> list[str]:
             cells.append(("held" if held else "not held") + count + ours)
         if any(c != "—" for c in cells):
             rows.append([claim["text"]] + cells)
-    both = [t for t in tags if all(tables[t]["claims"].get(_smallest_key(a))
-                                   for a in EXPLAIN_AXES)]
+    # counted over the comparisons that judge it: FCS4 flown with another controller
+    judged = [t for t in tags if all(_smallest_key(a) in tables[t]["claims"]
+                                     for a in EXPLAIN_AXES)]
+    both = [t for t in judged if all(tables[t]["claims"][_smallest_key(a)]
+                                     for a in EXPLAIN_AXES)]
     out = ["## The paper's claims at a glance", "",
            "Each comparison's verdict at the seed of its tables (and, where it was flown at "
            "more seeds, at how many of them the claim holds); the numbers, and why a claim is "
@@ -598,9 +601,11 @@ def glance(tables: dict) -> list[str]:
            "PX4's defaults, FCS4 section 4.2's) are judged beside the sets the bench flies by "
            "default, the paper's literal claim beside ours. '(our extension)': a claim the "
            "paper makes for another flight scenario, judged here as well.", "",
-           markdown_table(["claim"] + [head(t) for t in tags], rows), "",
-           f"FCS4 has the smallest ISE on both x and y in {len(both)} of {len(tags)} "
-           f"comparisons" + (f": {', '.join(head(t) for t in both)}." if both else "."), ""]
+           markdown_table(["claim"] + [head(t) for t in tags], rows), ""]
+    if judged:
+        out += [f"FCS4 has the smallest ISE on both x and y in {len(both)} of {len(judged)} "
+                f"comparisons" + (f": {', '.join(head(t) for t in both)}." if both else "."),
+                ""]
     why = []
     for tag in tags:
         off = tables[tag]["with_sources_off"]
