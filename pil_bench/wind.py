@@ -52,7 +52,9 @@ SQRT3 = math.sqrt(3.0)
 # i.e. sigma * sqrt(T) * H0(sT) with H0 fixed: 1 unit of variance when sigma = 1.
 # In a state-space form x' = (A0/T) x + (B0/sqrt(T)) n the stationary state covariance solves
 # A0 P + P A0^T + B0 B0^T = 0 whatever T is, so switching T with altitude leaves the state in its
-# stationary distribution; sigma multiplies the output.
+# stationary distribution; sigma multiplies the output. These matrices define the filters; the
+# code samples them in closed form (_sampled_u, _sampled_vw), which tests/test_wind.py checks
+# against Van Loan's method on them.
 A0_U = np.array([[-1.0]])
 B0_U = np.array([[math.sqrt(2.0)]])
 # Controllable canonical form of (1 + sqrt(3) s) / (s + 1)^2; output y = x1 + sqrt(3) x2.
