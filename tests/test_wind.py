@@ -201,6 +201,18 @@ def test_sampled_filters_keep_the_stationary_covariance(r):
     assert lq_u[0] ** 2 == pytest.approx(1.0 - math.exp(-2.0 * r), rel=1e-14)
 
 
+@pytest.mark.parametrize("dt", [1e-4, 0.04, 10.0])
+@pytest.mark.parametrize("mean_speed, v_min", [(0.0, 1e-6), (6.0, 1.0), (100.0, 100.0)])
+def test_filter_table_holds_at_the_ends_of_the_keys_ranges(dt, mean_speed, v_min):
+    """Every band sampled, dt/T from 3e-13 to 330: finite, a stable Phi (|Phi| < 1) and a
+    noise gain whose variance is between 0 and the stationary one (1 for u, 1/4 per state)."""
+    table = np.array(wind_module.filter_table(dt, mean_speed, v_min))
+    assert np.all(np.isfinite(table))
+    phi_u, lq_u, lq_v11 = table[:, 0], table[:, 1], table[:, 6]
+    assert np.all((0.0 <= phi_u) & (phi_u < 1.0)) and np.all((0.0 < lq_u) & (lq_u <= 1.0))
+    assert np.all((0.0 < lq_v11) & (lq_v11 <= 0.5))
+
+
 def fly(wind: DrydenWind, n: int, fs: float = 25.0) -> list[tuple[float, float, float]]:
     return [wind.sample(k / fs, 1.0 + 0.01 * k) for k in range(n)]  # climbing through bands
 
