@@ -502,6 +502,7 @@ def sweep_main(argv: list[str] | None = None) -> int:
         options.error(console, f"pil-sweep: {err}{kept}")
         return 2
     except KeyboardInterrupt:  # the flights in the air end as interrupted, their data kept
+        pool.hush()  # a second SIGINT of the same Ctrl-C must not cut the stopping short
         pool.shutdown(wait=True, cancel_futures=True)
         console.print(f"pil-sweep: interrupted; the flights flown are in {folder}",
                       markup=False, highlight=False)

@@ -967,6 +967,49 @@ def test_pil_compare_stopped_by_ctrl_c_reports_what_was_flown(tmp_path, jobs):
     assert {n for g in tables.values() for n in g["folders"]} == {f.parent.name for f in flown}
 
 
+def test_a_second_ctrl_c_while_pil_compares_flights_stop_still_ends_with_a_report(
+        tmp_path, monkeypatch, capsys):
+    """One Ctrl-C can reach the command twice (`timeout -s INT` signals the process, then its
+    group): a SIGINT once the first flight's result is in, and another while the flights are
+    being stopped. It ends as after one: exit 130 and the report of what was flown (before, the
+    second raised out of the stopping: a traceback and no report)."""
+    import os
+    import signal
+
+    from pil_bench import flights
+    from pil_bench.cli import compare_main
+
+    result, stop = flights.result, flights.Engine.stop
+
+    def result_then_ctrl_c(future):
+        got = result(future)
+        os.kill(os.getpid(), signal.SIGINT)
+        return got
+
+    def stop_and_ctrl_c_again(self, *why):
+        os.kill(os.getpid(), signal.SIGINT)
+        stop(self, *why)
+
+    monkeypatch.setattr(flights, "result", result_then_ctrl_c)
+    monkeypatch.setattr(flights.Engine, "stop", stop_and_ctrl_c_again)
+    code = compare_main(["scenario2", "--controllers", "fcs2,fcs4", "--link", "direct",
+                         "--duration", "2", "--no-figures", "--no-explain", "--jobs", "1",
+                         "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 130, err
+    said = re.search(r"^interrupted: report of the \d+ flights flown: (\S+report\.md)$", err,
+                     re.MULTILINE)
+    assert said and Path(said[1]).is_file(), err
+    # pil-sweep's stopping alike: exit 130 and its one line
+    from pil_bench.cli import sweep_main
+
+    code = sweep_main(["scenario2", "--controller", "fcs4", "--rates", "25", "--seeds",
+                       "scenario,11", "--duration", "2", "--link", "direct", "--jobs", "1",
+                       "--out", str(tmp_path / "sweep")])
+    assert code == 130
+    assert "pil-sweep: interrupted; the flights flown are in" in capsys.readouterr().err
+
+
 def test_flights_are_listed_in_the_order_of_the_tables_rows():
     """The flights table of a comparison lists them as its other tables do: by seed, then by
     what was switched (as first flown: the 'why' tables' rows), then by controller in the

@@ -257,6 +257,7 @@ def compare_main(argv: list[str] | None = None) -> int:
                               f"{folder}", markup=False, highlight=False, soft_wrap=True)
             raise
         except KeyboardInterrupt:
+            pool.hush()  # a second SIGINT of the same Ctrl-C must not cut the stopping short
             pool.shutdown(wait=True, cancel_futures=True)
             # what is on disk, not what the futures say: a flight that ended between its run
             # and its future's result is in its folder, as is the one in the air (interrupted)
