@@ -343,13 +343,13 @@ def test_pil_report_cli(small_runs, tmp_path):
 
 
 def _fake_run(controller, status="completed", variant=None, effort=1.0, chatter=0.0,
-              overrides=None, seed=2, rate=25.0, **ise):
+              overrides=None, seed=2, rate=25.0, duration=20.0, **ise):
     """A stored run as the report sees it: ISE as given, a smooth wrench of total variation
     proportional to ``effort`` on every input, plus a period-2 alternation of ``chatter``."""
     import tomllib
 
     vehicle = tomllib.loads(load_scenario("scenario2").vehicle_path.read_text())
-    t = np.arange(0, 20, 0.04)
+    t = np.arange(0, duration, 0.04)
     u = effort * np.sin(0.5 * t) + chatter * np.where(np.arange(t.size) % 2 == 0, 1.0, -1.0)
     return RunData(Path(f"{controller}-{seed}-{variant}"), {
         "controller": {"name": controller, "param_set": "default", "overrides": overrides or {}},
@@ -428,6 +428,37 @@ def test_each_group_judges_the_claims_it_can_and_counts_them_over_seeds():
     alone = judge.group([_fake_run("fcs4", x=1.0, y=1.0, z=1.0)])
     assert alone["claims"] == {"chattering_free": True}
     assert not any(k.startswith("smallest") for k in alone["evidence"])
+
+
+def test_a_claim_is_judged_only_on_flights_that_say_something_of_their_controllers():
+    """An interrupted (or failed, or crashed) flight judges nothing: FCS4 beside an FCS2 stopped
+    by Ctrl-C after a few steps has no smallest-ISE verdict (before: held, against those few
+    steps' ISE); beside a diverged FCS2 it holds (a lost run beats no one). The IADU ordering
+    needs FCS4, FCS2 and FCS3 completed; a chattering claim, a signal long enough for
+    metrics.chatter's two segments (2 x 60 samples). Over seeds, a claim counts at the seeds
+    that judge it."""
+    fcs4 = _fake_run("fcs4", x=1.0, y=1.0, z=1.0)
+    beside_stopped = judge.group([fcs4, _fake_run("fcs2", "interrupted", x=0.1, y=0.1, z=0.1)])
+    assert beside_stopped["claims"] == {"chattering_free": True}
+    beside_lost = judge.group([fcs4, _fake_run("fcs2", "diverged", x=0.1, y=0.1, z=0.1)])
+    assert [beside_lost["claims"][f"smallest_ise_{a}"] for a in "xyz"] == [True] * 3
+    three = judge.group([fcs4, _fake_run("fcs2", x=2.0, y=2.0, z=2.0, effort=2.0),
+                         _fake_run("fcs3", "failed", x=3.0, y=3.0, z=3.0, effort=3.0)])
+    assert not any(k.startswith("iadu_order") or k == "fcs3_chatters" for k in three["claims"])
+    assert three["claims"]["smallest_ise_x"] is True
+    short = judge.group([_fake_run("fcs4", x=1.0, y=1.0, z=1.0, duration=4.0),
+                         _fake_run("fcs3", x=2.0, y=2.0, z=2.0, duration=4.0, chatter=0.5)])
+    assert set(short["claims"]) == {"smallest_ise_x", "smallest_ise_y", "smallest_ise_z"}
+    seeds = judge.split_seeds([fcs4, _fake_run("fcs2", x=2.0, y=2.0, z=2.0),
+                               _fake_run("fcs4", x=1.0, y=1.0, z=1.0, seed=11),
+                               _fake_run("fcs2", "interrupted", x=0.1, y=0.1, z=0.1, seed=11)])
+    over = judge.over_seeds(seeds)
+    assert over["judged_at"]["smallest_ise_x"] == over["held_at"]["smallest_ise_x"] == [2]
+    assert over["judged_at"]["chattering_free"] == [2, 11]
+    # nothing to judge (no FCS4, no FCS3): the section says so, not an empty table
+    none = judge.group([_fake_run("fcs1", x=1.0, y=1.0, z=1.0),
+                        _fake_run("fcs2", x=1.0, y=1.0, z=1.0)])
+    assert none["claims"] == {} and "None can be judged from these flights" in render.group(none)
 
 
 def test_sources_off_plan_flies_fcs4_and_whoever_beat_it():

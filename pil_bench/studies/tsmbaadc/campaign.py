@@ -51,7 +51,7 @@ def _judge(cell: dict, m: dict) -> dict:
     order = judge._order(cell)
     by = {c: SimpleNamespace(ise=m[c]["ise"]) for c in order}
     held, _ = judge.claims(cell[order[0]]["scenario"], order, by,
-                           {c: _ok(cell[c]) for c in order},
+                           {c: cell[c]["status"] for c in order},
                            {c: m[c]["iadu"] for c in order}, {c: m[c]["chatter"] for c in order})
     return held
 

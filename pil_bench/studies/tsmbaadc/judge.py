@@ -135,7 +135,8 @@ def group(runs: list[RunData], variants: list[RunData] = (), seeds: dict | None 
     for c in order:
         iadu_of[c], chatter_of[c] = activity(by[c])
     duration = {c: float(by[c].cols["t"][-1] - by[c].cols["t"][0]) for c in order}
-    held, evidence = claims(sc, order, by, flown, iadu_of, chatter_of)
+    held, evidence = claims(sc, order, by, {c: by[c].status for c in order}, iadu_of,
+                            chatter_of)
     over = over_seeds(seeds, held) if seeds and len(seeds) > 1 else {}
     me = paper.proposed()
     explained = explain(runs, list(variants)) if variants and me in by else {}
@@ -203,41 +204,51 @@ def split_sets(runs: list[RunData]) -> list[tuple[str | None, list[RunData]]]:
                        or r.param_set == own[r.controller]])]
 
 
-def claims(scenario, order, by, flown, iadu_of, chatter_of) -> tuple[dict, dict]:
+# A flight a claim can be judged on: one that completed, or one its own control lost. One
+# interrupted (Ctrl-C), failed (the link, the disk) or crashed says nothing of its controller.
+JUDGED_STATUSES = ("completed", "diverged")
+
+
+def _measured(parts: dict) -> bool:
+    """Whether a run's chatter parts were measured (metrics.chatter: NaN when too short)."""
+    return all(math.isfinite(parts[u]["switching"]) for u in WRENCH)
+
+
+def claims(scenario, order, by, status, iadu_of, chatter_of) -> tuple[dict, dict]:
     """Each of the paper's claims this group can judge: held or not, and the numbers; each
-    judged outside the scenarios the paper makes it for says so (``extension``)."""
+    judged outside the scenarios the paper makes it for says so (``extension``). ``status``:
+    each controller's run.json status. A claim is judged only on flights of JUDGED_STATUSES:
+    the smallest ISE against at least one other controller's, the IADU ordering on completed
+    flights of all it names, the chattering on a measured one."""
     held, evidence = {}, {}
+    flown = {c: status[c] == "completed" for c in order}
+    judged = {c: status[c] in JUDGED_STATUSES for c in order}
     for key, claim in paper.claims().items():
         kind = claim["kind"]
-        if kind == "smallest" and claim["who"] in order and len(order) > 1:
-            # the smallest of one is no claim: judged only against another controller
-            me, a = claim["who"], claim["axis"]
-            vals = {c: by[c].ise.get(a, math.inf) for c in order}
+        who = claim.get("who")
+        if kind == "smallest" and who in order and judged[who] \
+                and any(judged[c] for c in order if c != who):
+            me, a = who, claim["axis"]
+            vals = {c: by[c].ise.get(a, math.inf) for c in order if judged[c]}
             # a lost run's ISE stops where it stopped: it beats no one
             held[key] = flown[me] and all(vals[me] < v for c, v in vals.items()
                                           if c != me and flown[c])
             rival = min((c for c in vals if flown[c]), key=vals.get, default=me)
             evidence[key] = {"values": vals, "best": rival,
-                             "status": None if flown[me] else by[me].status}
+                             "status": None if flown[me] else status[me]}
             if not held[key] and rival != me and flown[me]:
                 # what the better one pays for it: its control activity against the proposed's
                 evidence[key]["rival_iadu_ratio"] = {
                     u: iadu_of[rival][u] / iadu_of[me][u] for u in WRENCH if iadu_of[me][u] > 0}
-        elif kind == "order" and all(c in order for c in claim["order"]):
+        elif kind == "order" and all(c in order and flown[c] for c in claim["order"]):
             u = claim["input"]
-            held[key] = (all(flown[c] for c in claim["order"])
-                         and iadu_ordered(iadu_of, u, claim["order"]))
+            held[key] = iadu_ordered(iadu_of, u, claim["order"])
             evidence[key] = {"values": {c: iadu_of[c][u] for c in claim["order"]}}
-        elif kind == "free_of_chattering" and claim["who"] in order:
-            on = chattering_on(chatter_of[claim["who"]])
-            held[key] = flown[claim["who"]] and not on
-            evidence[key] = {"chattering_on": on,
-                             "worst": worst_switching(chatter_of[claim["who"]])}
-        elif kind == "chatters" and claim["who"] in order:
-            on = chattering_on(chatter_of[claim["who"]])
-            held[key] = bool(on)
-            evidence[key] = {"chattering_on": on,
-                             "worst": worst_switching(chatter_of[claim["who"]])}
+        elif kind in ("free_of_chattering", "chatters") and who in order and judged[who] \
+                and _measured(chatter_of[who]):
+            on = chattering_on(chatter_of[who])
+            held[key] = (flown[who] and not on) if kind == "free_of_chattering" else bool(on)
+            evidence[key] = {"chattering_on": on, "worst": worst_switching(chatter_of[who])}
         else:
             continue
         evidence[key]["extension"] = paper.extension(claim, scenario)
@@ -261,14 +272,16 @@ def over_seeds(seeds: dict, judged_first: dict | None = None) -> dict:
             judged[s] = judged_first
         else:
             act = {c: activity(by[c]) for c in order}
-            judged[s] = claims(runs[0].scenario, order, by, flown,
+            judged[s] = claims(runs[0].scenario, order, by, {c: by[c].status for c in order},
                                {c: act[c][0] for c in order}, {c: act[c][1] for c in order})[0]
         for c in order:
             ise_of.setdefault(c, {a: [] for a in AXES})
             for a in AXES:
                 ise_of[c][a].append(by[c].ise.get(a, math.nan))
             lost.setdefault(c, []).extend([] if flown[c] else [s])
-    held_at = {key: [s for s in full if judged[s][key]] for key in judged[first]}
+    # a claim counts at the seeds that judge it (a rival interrupted at one judges nothing there)
+    judged_at = {key: [s for s in full if key in judged[s]] for key in judged[first]}
+    held_at = {key: [s for s in at if judged[s][key]] for key, at in judged_at.items()}
     order = _order(ise_of)
     means = {c: {a: float(np.mean(ise_of[c][a])) for a in AXES} for c in order}
     # a mean over a lost flight is not a mean over flights: it ranks no one
@@ -281,7 +294,7 @@ def over_seeds(seeds: dict, judged_first: dict | None = None) -> dict:
             rival = min((c for c in whole if c != me), key=lambda c: means[c][a], default=None)
             if rival is not None and len(full) >= 2:
                 paired[a] = _paired(ise_of[me][a], ise_of[rival][a], rival)
-    return {"seeds": list(full), "held_at": held_at,
+    return {"seeds": list(full), "held_at": held_at, "judged_at": judged_at,
             "ise": {c: {a: dict(zip(map(str, full), ise_of[c][a])) for a in AXES}
                     for c in order},
             "paired": paired, "not_completed": lost, "left_out": partial,

@@ -171,8 +171,11 @@ def group(g: dict) -> str:
             markdown_table(["control strategy"] + list(WRENCH), rows), "",
             CHATTER_TEXT, ""]
     at = f" (seed {g['seed']})" if g["seeds_flown"] > 1 else ""
+    rows = _claim_rows(g)
     out += [f"### The paper's claims on this bench{at}", "",
-            markdown_table(["claim", "verdict", "numbers"], _claim_rows(g)), ""]
+            markdown_table(["claim", "verdict", "numbers"], rows) if rows else
+            "None can be judged from these flights: each needs completed (or diverged) flights "
+            "of the controllers it names, FCS4's smallest ISE at least one other beside it.", ""]
     if g["over_seeds"]:
         out += over_seeds(g)
     if g["with_sources_off"]:
@@ -253,8 +256,9 @@ def over_seeds(g: dict) -> list[str]:
            f"above.", ""]
     rows = [[claim_text(paper.claims()[key], g["param_sets"])
              + (" (our extension)" if g["evidence"][key].get("extension") else ""),
-             f"{len(seeds)} of {n}", ", ".join(str(s) for s in d["seeds"] if s not in seeds)
-             or "—"] for key, seeds in d["held_at"].items()]
+             f"{len(seeds)} of {len(d['judged_at'][key])}",
+             ", ".join(str(s) for s in d["judged_at"][key] if s not in seeds) or "—"]
+            for key, seeds in d["held_at"].items()]
     out += [markdown_table(["claim", "held at", "not held at seeds"], rows), ""]
     rows = []
     for c in d["mean"]:
@@ -582,7 +586,8 @@ def glance(tables: dict) -> list[str]:
                 cells.append("—")
                 continue
             seeds = tables[tag]["over_seeds"]
-            count = (f" (holds at {len(seeds['held_at'][key])} of {len(seeds['seeds'])} seeds)"
+            count = (f" (holds at {len(seeds['held_at'][key])} of {len(seeds['judged_at'][key])}"
+                     f" seeds)"
                      if seeds else "")
             ours = " (our extension)" if tables[tag]["evidence"][key].get("extension") else ""
             cells.append(("held" if held else "not held") + count + ours)
