@@ -379,9 +379,9 @@ def test_claims_over_seeds_are_counted_seed_by_seed():
     assert data["mean"]["fcs4"]["x"] == pytest.approx(5 / 3)
     assert data["mean"]["fcs2"]["y"] == pytest.approx(2.6 / 3)
     assert data["range"]["fcs2"]["x"] == [0.1, 2.0]
-    # FCS2 lost a flight: its mean is there and ranks no one
+    # FCS2 lost a flight: its mean is there and ranks no one, so FCS4's has none to beat
     assert data["not_completed"] == {"fcs2": [11], "fcs4": []}
-    assert data["best_mean"] == {"x": "fcs4", "y": "fcs4", "z": "fcs4"}
+    assert data["best_mean"] == {"x": None, "y": None, "z": None}
     assert data["left_out"] == [13]
     assert data["paired"] == {}  # FCS2 lost a flight: no paired comparison with it
     # paired over seeds: lower at every one of six seeds is the exact one-sided p of 1/2^6
@@ -455,6 +455,18 @@ def test_a_claim_is_judged_only_on_flights_that_say_something_of_their_controlle
     over = judge.over_seeds(seeds)
     assert over["judged_at"]["smallest_ise_x"] == over["held_at"]["smallest_ise_x"] == [2]
     assert over["judged_at"]["chattering_free"] == [2, 11]
+    # FCS2 interrupted at seed 11: no mean of another to rank FCS4's against
+    text = render.group(judge.group(seeds[2], (), seeds))
+    assert "The claims over 2 seeds" in text and "On the means" not in text
+    # one seed of two with every controller: no counts over seeds, the other named
+    one = judge.split_seeds([fcs4, _fake_run("fcs2", x=2.0, y=2.0, z=2.0),
+                             _fake_run("fcs4", x=1.0, y=1.0, z=1.0, seed=11)])
+    text = render.group(judge.group(one[2], (), one))
+    assert "The claims over" not in text and "left out: 11." in text
+    # FCS4 alone: nothing in bold, no best
+    alone = judge.group([fcs4])
+    assert alone["best_ise"] == {"x": None, "y": None, "z": None}
+    assert not re.search(r"\*\*[0-9]", render.group(alone))
     # nothing to judge (no FCS4, no FCS3): the section says so, not an empty table
     none = judge.group([_fake_run("fcs1", x=1.0, y=1.0, z=1.0),
                         _fake_run("fcs2", x=1.0, y=1.0, z=1.0)])

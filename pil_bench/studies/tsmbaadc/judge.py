@@ -129,8 +129,9 @@ def group(runs: list[RunData], variants: list[RunData] = (), seeds: dict | None 
     sc, rate, first = runs[0].scenario, runs[0].rate, runs[0].seed
     printed = paper.printed(sc)
     flown = {c: by[c].completed for c in order}
+    # the best of one controller is no best
     best = {a: min((c for c in order if flown[c]), key=lambda c: by[c].ise.get(a, math.inf),
-                   default=None) for a in AXES}
+                   default=None) if len(order) > 1 else None for a in AXES}
     iadu_of, chatter_of = {}, {}
     for c in order:
         iadu_of[c], chatter_of[c] = activity(by[c])
@@ -286,7 +287,8 @@ def over_seeds(seeds: dict, judged_first: dict | None = None) -> dict:
     means = {c: {a: float(np.mean(ise_of[c][a])) for a in AXES} for c in order}
     # a mean over a lost flight is not a mean over flights: it ranks no one
     whole = [c for c in order if not lost[c]]
-    best = {a: min(whole, key=lambda c: means[c][a], default=None) for a in AXES}
+    best = {a: min(whole, key=lambda c: means[c][a]) if len(whole) > 1 else None
+            for a in AXES}
     me = paper.proposed()
     paired = {}
     if me in whole:

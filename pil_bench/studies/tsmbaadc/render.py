@@ -250,6 +250,10 @@ def claim_text(claim: dict, sets: dict) -> str:
 def over_seeds(g: dict) -> list[str]:
     d, first = g["over_seeds"], g["seed"]
     n, me = len(d["seeds"]), _me()
+    left_out = ([f"- Seeds without every controller of seed {first}'s comparison, left out: "
+                 f"{', '.join(map(str, d['left_out']))}.", ""] if d["left_out"] else [])
+    if n < 2:  # counts and means over one seed are the tables above
+        return left_out
     out = [f"### The claims over {n} seeds ({', '.join(str(s) for s in d['seeds'])})", "",
            f"The same controllers, sets, link and rate flown at each seed; the tables above are "
            f"seed {first}'s. A claim counts as held at a seed when it holds there as in the table "
@@ -273,7 +277,8 @@ def over_seeds(g: dict) -> list[str]:
             f"those that completed every flight.", "",
             markdown_table(["control strategy", "x", "y", "z", "not completed at seeds"], rows),
             ""]
-    if me in d["not_completed"] and not d["not_completed"][me]:
+    if me in d["not_completed"] and not d["not_completed"][me] \
+            and d["best_mean"]["x"] is not None:  # another completed every seed
         best = d["best_mean"]
         won = [a for a in AXES if best[a] == me]
         text = "- On the means FCS4 has the smallest ISE on " + (", ".join(won) or "no axis")
@@ -283,10 +288,7 @@ def over_seeds(g: dict) -> list[str]:
         for a, p in d["paired"].items():
             out += [f"- {a}, seed by seed against {p['rival']}, the lowest mean of the others: "
                     + paired_text(p), ""]
-    if d["left_out"]:
-        out += [f"- Seeds without every controller of seed {first}'s comparison, left out: "
-                f"{', '.join(map(str, d['left_out']))}.", ""]
-    return out
+    return out + left_out
 
 
 def paired_text(p: dict) -> str:
