@@ -268,6 +268,24 @@ def small_runs(tmp_path_factory):
             for c in ("fcs1", "fcs2", "fcs3")]
 
 
+def test_report_refuses_one_comparison_of_runs_flown_differently(small_runs, tmp_path):
+    """FCS4 flown 3 s with a --set beside the 20 s runs is another flight, not a rival: the
+    report names both kinds and their folders, one line, and writes no report (before, it judged
+    FCS4's 3 s ISE against the others' 20 s)."""
+    sc = load_scenario("scenario2", {"wind.w20": 20.0})
+    short = run(sc, RunOptions(controller="fcs4", duration=3.0, out=tmp_path / "runs",
+                               link="direct")).run_dir
+    code = "import sys; from pil_bench.cli import report_main; sys.exit(report_main(sys.argv[1:]))"
+    done = subprocess.run([sys.executable, "-c", code, *map(str, small_runs), str(short),
+                           "--out", str(tmp_path / "report"), "--no-figures"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 2, done.stderr
+    line = done.stderr.strip().splitlines()[-1]
+    assert line.startswith("pil-report: scenario2 at 25 Hz: runs flown differently (20 s: ")
+    assert f"3 s, --set wind.w20=20.0: {short.name}); give the report runs flown alike" in line
+    assert not (tmp_path / "report" / "report.md").exists()
+
+
 def _tables(folder: Path) -> dict:
     return json.loads((folder / "tables.json").read_text())
 

@@ -94,6 +94,13 @@ def split_seeds(runs: list[RunData]) -> dict:
     """{seed: runs} of one (scenario, rate) group, in the order first met (pil-compare flies the
     seed of the report's tables first). Two runs of one controller at one seed is an error: the
     report could only keep one of them."""
+    alike: dict = {}
+    for r in runs:  # one comparison is one flight: flown as long, with the same --set values
+        alike.setdefault(_flown_as(r), []).append(r.dir.name)
+    if len(alike) > 1:
+        raise BenchError(f"{runs[0].scenario} at {runs[0].rate:g} Hz: runs flown differently ("
+                         + "; ".join(f"{how}: {', '.join(names)}" for how, names in alike.items())
+                         + "); give the report runs flown alike")
     out: dict = {}
     for r in runs:
         cell = out.setdefault(r.seed, {})
@@ -103,6 +110,15 @@ def split_seeds(runs: list[RunData]) -> dict:
                              f"report one of them")
         cell[r.controller] = r
     return {seed: list(cell.values()) for seed, cell in out.items()}
+
+
+def _flown_as(r: RunData) -> str:
+    """What makes two runs of a scenario at a rate different flights: the duration asked for
+    and the scenario values given on the command line (--set)."""
+    sets = r.info["scenario"].get("overrides") or {}
+    return (f"{r.info.get('duration_s', math.nan):g} s"
+            + (", --set " + " ".join(f"{k}={v!r}" for k, v in sorted(sets.items()))
+               if sets else ""))
 
 
 def group_key(r: RunData) -> tuple[str, float]:
