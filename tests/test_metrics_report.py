@@ -3,6 +3,7 @@ judged from stored runs into tables.json, checked as data against the runs' own 
 computations; report.md is that data rendered, and nothing else."""
 
 import json
+import math
 import re
 import subprocess
 import sys
@@ -640,6 +641,33 @@ def test_explain_finer_step_says_whether_the_step_or_the_gains_make_the_gap():
     assert data["finer_step"]["4"] == pytest.approx({"x": 0.9, "y": 0.5})
     assert data["finer_verdict"] == {"x": "step_decides"}  # FCS4 is ahead on y as flown
     assert data["finer_gap_stays"] == {"x": False, "y": False}
+
+
+def test_explain_counts_no_row_whose_rival_or_fcs4_is_missing():
+    """An interrupted comparison, or a report on part of its folder: a row with no rival
+    completed compares nothing (before, FCS4 over no one was 0x, a win), and a missing flight
+    with every source off decides no cause (before, an infinite or NaN ratio was 'the gains' or
+    'the sources')."""
+    f4, f2 = _fake_run("fcs4", x=2.0, y=2.0), _fake_run("fcs2", x=1.0, y=1.0)
+    scaled = [_fake_run("fcs4", variant="sensors.position*0.5", x=0.5, y=0.5),
+              _fake_run("fcs2", "interrupted", variant="sensors.position*0.5", x=0.1, y=0.1),
+              _fake_run("fcs4", variant="-sensors.position", x=0.5, y=3.0),
+              _fake_run("fcs2", variant="-sensors.position", x=1.0, y=1.0)]
+    data = judge.explain([f4, f2], scaled)
+    assert math.isnan(data["scaled"]["sensors.position"]["0.5"]["x"])
+    assert data["scaled_verdict"]["sensors.position"] == {
+        "x": {"kind": "at_and_below", "smallest_at": [0.0]},
+        "y": {"kind": "none", "smallest_at": []}}
+    fine = [_fake_run("fcs4", variant="step/4", rate=100.0, x=0.9, y=1.0),
+            _fake_run("fcs2", "interrupted", variant="step/4", rate=100.0, x=1.0, y=1.0)]
+    data = judge.explain([f4, f2], fine)
+    assert data["finer_verdict"] == {} and data["finer_gap_stays"] == {"x": None, "y": None}
+    wind = [_fake_run("fcs4", variant="-wind", x=2.0, y=2.0),
+            _fake_run("fcs2", variant="-wind", x=1.0, y=1.0)]
+    for nominal in (_fake_run("fcs4", variant="nominal", x=3.0, y=3.0),  # FCS2's missing
+                    _fake_run("fcs2", variant="nominal", x=1.0, y=1.0)):  # FCS4's missing
+        data = judge.explain([f4, f2], wind + [nominal])
+        assert {a: v["cause"] for a, v in data["ise_verdict"].items()} == {"x": None, "y": None}
 
 
 @pytest.mark.slow

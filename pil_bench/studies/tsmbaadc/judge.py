@@ -479,7 +479,8 @@ def _explain_ise(main, rows_by, order, who) -> dict:
             narrowest[a] = {"variant": k, "ratio": singles[k]}
         closes = k if k is not None and singles[k] < 1.0 else None
         verdict = verdicts[a] = {"ratio": r0, "closes_with": closes, "cause": None}
-        if "nominal" in ratio:
+        # a ratio that is not finite is a flight missing from the row: not flown, no cause
+        if "nominal" in ratio and math.isfinite(ratio["nominal"][a]):
             rn = ratio["nominal"][a]
             if rn >= 1.1 and closes:
                 verdict["cause"] = closes
@@ -559,7 +560,9 @@ def _against_best(cell: dict, rivals: list[str]) -> tuple[dict, dict]:
     ratio = {}
     for a in EXPLAIN_AXES:
         best = min((ise_of[c].get(a, math.inf) for c in rivals if c in ise_of), default=math.inf)
-        ratio[a] = ise_of.get(me, {}).get(a, math.inf) / best if best > 0 else math.nan
+        # no rival completed this row: nothing compared (not FCS4 ahead by 0x)
+        ratio[a] = (ise_of.get(me, {}).get(a, math.inf) / best
+                    if 0 < best < math.inf else math.nan)
     return ise_of, ratio
 
 
@@ -582,9 +585,10 @@ def _explain_scaled(main, rows_by, scaled, rivals) -> dict:
                 ise_at[f"{f:g}"], ratio[f] = _against_best(cells[f], rivals)
         verdicts[source] = {}
         for a in EXPLAIN_AXES:
-            wins = [f for f in sorted(ratio) if ratio[f][a] < 1.0]
-            kind = ("none" if not wins else "every" if len(wins) == len(ratio) else
-                    "at_and_below" if all(f in wins for f in sorted(ratio) if f <= max(wins))
+            compared = [f for f in sorted(ratio) if math.isfinite(ratio[f][a])]
+            wins = [f for f in compared if ratio[f][a] < 1.0]
+            kind = ("none" if not wins else "every" if len(wins) == len(compared) else
+                    "at_and_below" if all(f in wins for f in compared if f <= max(wins))
                     else "only")
             verdicts[source][a] = {"kind": kind, "smallest_at": wins}
         ratios[source] = {f"{f:g}": r for f, r in ratio.items()}
@@ -605,12 +609,13 @@ def _explain_finer(main, fine, rivals) -> dict:
     verdict = {}
     for a in EXPLAIN_AXES:
         r1, rk = ratio[1][a], ratio[k][a]
-        if r1 >= 1.0:
+        if r1 >= 1.0 and math.isfinite(rk):  # rk NaN: no rival completed at the finer step
             verdict[a] = ("step_decides" if rk < 1.0 else "step_part" if rk <= r1 / 1.5
                           else "not_the_step")
     return {"finer_step": {str(step): r for step, r in ratio.items()}, "finer_ise": ise_at,
             "finer_rate": rates, "finer_verdict": verdict, "finer_who": rivals,
-            "finer_gap_stays": {a: ratio[k][a] >= 1.0 for a in EXPLAIN_AXES}}
+            "finer_gap_stays": {a: ratio[k][a] >= 1.0 if math.isfinite(ratio[k][a]) else None
+                                for a in EXPLAIN_AXES}}
 
 
 def _explain_readings(main, readings, rivals) -> dict:
