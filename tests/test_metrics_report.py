@@ -668,6 +668,12 @@ def test_explain_counts_no_row_whose_rival_or_fcs4_is_missing():
                     _fake_run("fcs2", variant="nominal", x=1.0, y=1.0)):  # FCS4's missing
         data = judge.explain([f4, f2], wind + [nominal])
         assert {a: v["cause"] for a, v in data["ise_verdict"].items()} == {"x": None, "y": None}
+    # FCS2 stopped by Ctrl-C with the wind off: not a finding about FCS2 ('worse'), not a row
+    stopped = [_fake_run("fcs4", variant="-wind", x=0.5, y=0.5),
+               _fake_run("fcs2", "interrupted", variant="-wind", x=5.0, y=5.0)]
+    data = judge.explain([f4, f2], stopped)
+    assert data["worse"] == [] and data["ise"]["-wind"] == {"fcs4": {"x": 0.5, "y": 0.5}}
+    assert data["ise_narrowest"] == {} and data["ise_verdict"]["x"]["closes_with"] is None
 
 
 @pytest.mark.slow
@@ -1121,15 +1127,26 @@ def test_flights_are_listed_in_the_order_of_the_tables_rows():
 def test_the_glance_says_why_a_comparison_has_no_flights_with_sources_off():
     """Where FCS4 loses on x and y and nothing was flown with sources off, the opening says
     why: beside the paper's own sets none are flown (plan.explain flies them beside the bench's
-    sets); beside the bench's, `--no-explain` was given."""
+    sets); beside the bench's, none are among the runs (pil-run's folders, or `--no-explain`).
+    A comparison of runs that are themselves flown with every source off is not sent to look
+    for flights with sources off."""
     runs = [_fake_run("fcs2", x=1.0, y=1.0, z=1.0), _fake_run("fcs4", x=2.0, y=2.0, z=2.0)]
     g = judge.group(runs, [], {2: runs}, [])
-    for sets, said in ((None, "they were not flown (`--no-explain`)"),
+    for sets, said in ((None, "none are among the runs reported (pil-compare flies them, "
+                              "unless `--no-explain`)"),
                        ("paper", "they are flown beside the comparison of the bench's sets, "
                                  "not beside the paper's own")):
         text = "\n".join(render.glance({"scenario2-25hz": g | {"sets": sets}}))
         assert f"x and y: not measured with sources off: {said}." in text, text
         assert ("--no-explain" in text) == (sets is None)
+    nominal = [_fake_run("fcs2", variant="nominal", x=1.0, y=1.0, z=1.0),
+               _fake_run("fcs4", variant="nominal", x=2.0, y=2.0, z=2.0)]
+    g = judge.group(nominal, [], {2: nominal}, [])
+    text = "\n".join(render.glance({"scenario2-25hz": g | {"sets": None}}))
+    assert "not measured with sources off" not in text
+    assert "scenario2 at 25 Hz (every controller's default), everything (`--nominal`) off" in text
+    # no paper's-own-sets comparison: the opening does not speak of one
+    assert "the paper's own gains (FCS1" not in text
 
 
 def test_the_glance_counts_the_smallest_ise_over_the_comparisons_that_judge_it():

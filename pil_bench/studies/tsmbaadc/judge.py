@@ -458,12 +458,16 @@ def _explain_ise(main, rows_by, order, who) -> dict:
     row; and per axis it loses on, the verdict: the source whose removal puts it ahead
     (``closes_with``) and what the gap is (``cause``: that source, the gains, or the sources
     together; None without a flight with every source off)."""
-    ise_rows = {k: {c: rows_by[k][c].ise for c in who if c in rows_by[k]} for k in order}
+    # a flight interrupted, failed or crashed is not in its row: it says nothing of its
+    # controller (JUDGED_STATUSES), and its row compares without it
+    said = {k: [c for c in who if c in rows_by[k] and rows_by[k][c].status in JUDGED_STATUSES]
+            for k in order}
+    ise_rows = {k: {c: rows_by[k][c].ise for c in said[k]} for k in order}
     ratio = {k: _ratios(ise_rows[k], who) for k in order}
     # A source switched off should make a flight easier. Where a controller does more than
     # WORSE times worse without one (or is lost), that row says nothing about the gap's cause;
     # it is reported as a finding of its own.
-    worse = {k: [c for c in who if c in rows_by[k] and (
+    worse = {k: [c for c in said[k] if (
         not rows_by[k][c].completed
         or any(rows_by[k][c].ise.get(a, math.inf) > WORSE * main[c].ise.get(a, math.inf)
                for a in EXPLAIN_AXES))] for k in order if k is not None}

@@ -127,11 +127,17 @@ def heading(g: dict) -> str:
     return f"{g['scenario']} at {g['rate_hz']:g} Hz{whose} ({sets_text(g)})"
 
 
+def title(g: dict) -> str:
+    """A comparison's name with what sets its flights beside the scenario as written (a
+    comparison of --nominal runs, say)."""
+    labels = sorted({_beside_label(b) for b in g["beside"]})
+    return heading(g) + (f", {'; '.join(labels)}" if labels else "")
+
+
 def group(g: dict) -> str:
     """One comparison's section."""
     order = list(g["runs"])
-    labels = sorted({_beside_label(b) for b in g["beside"]})
-    out = [f"## {heading(g)}" + (f", {'; '.join(labels)}" if labels else ""), ""]
+    out = [f"## {title(g)}", ""]
     out.append(markdown_table(["run", "parameter set", "seed", "link", "pacing", "rate Hz",
                                "status", "why it stopped"],
                               [[paper.label(c), r["param_set"], str(r["seed"]), r["link"],
@@ -577,7 +583,7 @@ def glance(tables: dict) -> list[str]:
         return []
 
     def head(tag):
-        return heading(tables[tag])
+        return title(tables[tag])
 
     rows = []
     for key, claim in paper.claims().items():
@@ -603,11 +609,14 @@ def glance(tables: dict) -> list[str]:
     out = ["## The paper's claims at a glance", "",
            "Each comparison's verdict at the seed of its tables (and, where it was flown at "
            "more seeds, at how many of them the claim holds); the numbers, and why a claim is "
-           "not held, are in its section. Each comparison names the parameter set of every "
-           "controller that has more than one: at the paper's rate the paper's own gains (FCS1 "
-           "PX4's defaults, FCS4 section 4.2's) are judged beside the sets the bench flies by "
-           "default, the paper's literal claim beside ours. '(our extension)': a claim the "
-           "paper makes for another flight scenario, judged here as well.", "",
+           "not held, are in its section. "
+           + ("Each comparison names the parameter set of every controller that has more "
+              "than one: at the paper's rate the paper's own gains (FCS1 PX4's defaults, FCS4 "
+              "section 4.2's) are judged beside the sets the bench flies by default, the "
+              "paper's literal claim beside ours. "
+              if any(tables[t].get("sets") == "paper" for t in tables) else "")
+           + "'(our extension)': a claim the paper makes for another flight scenario, judged "
+             "here as well.", "",
            markdown_table(["claim"] + [head(t) for t in tags], rows), ""]
     if judged:
         out += [f"FCS4 has the smallest ISE on both x and y in {len(both)} of {len(judged)} "
@@ -637,10 +646,12 @@ def glance(tables: dict) -> list[str]:
         lost = [a for a in EXPLAIN_AXES
                 if tables[tag]["claims"].get(_smallest_key(a)) is False
                 and a not in off.get("ise_verdict", {})]
-        if lost:
+        if lost and not tables[tag]["beside"]:  # (a comparison flown beside the scenario, e.g.
+            #                                      --nominal, is not explained by sources off)
             why_not = ("they are flown beside the comparison of the bench's sets, not beside "
                        "the paper's own" if tables[tag].get("sets") == "paper"
-                       else "they were not flown (`--no-explain`)")
+                       else "none are among the runs reported (pil-compare flies them, unless "
+                            "`--no-explain`)")
             parts.append(f"{' and '.join(lost)}: not measured with sources off: {why_not}")
         if parts:
             why.append(f"- {head(tag)}: " + "; ".join(parts) + ".")
