@@ -20,7 +20,7 @@ from pil_bench.errors import BenchError
 from pil_bench.metrics import band_gain, iadu, ise
 from pil_bench.runs import RunData, load_run
 from pil_bench.scenario import load_scenario
-from pil_bench.studies.tsmbaadc import judge, plan, render
+from pil_bench.studies.tsmbaadc import judge, paper, plan, render
 from pil_bench.studies.tsmbaadc.report import build_report
 
 
@@ -313,13 +313,12 @@ def test_report_judges_stored_runs_into_data(small_runs, tmp_path):
     assert g["best_ise"]["x"] == min(info, key=lambda c: info[c]["metrics"]["ise"]["x"])
     assert g["paper"]["ise_table"] == 5
     assert g["paper"]["ise"]["fcs1"] == [50.41, 15.20, 10.83]  # Table 5
-    # far below the paper's 8.12, FCS2's x ISE: it reads the GPS velocity the scenarios leave
-    # exact; FCS1's x, also far below, for the same reason
+    # far below the paper's 8.12, FCS2's x ISE: these runs flew 20 s of scenario 2's 100
     beyond = {(r["controller"], r["figure"]): r for r in g["beyond_paper"]}
     ratio = info["fcs2"]["metrics"]["ise"]["x"] / 8.12
     assert ratio < 1 / 3 and beyond["fcs2", "ISE x"]["ratio"] == pytest.approx(ratio)
-    assert beyond["fcs2", "ISE x"]["reason"] == beyond["fcs1", "ISE x"]["reason"] == (
-        "unstated_floor_gps")
+    assert beyond["fcs2", "ISE x"]["reason"] == beyond["fcs1", "ISE x"]["reason"] == "shortened"
+    assert "the run was flown for 20 s, less than its scenario's" in report.read_text()
     assert not g["claims"].get("smallest_ise_x") and "smallest_ise_x" not in g["claims"]  # no FCS4
     assert g["figures"] == [name for name in g["figures"]
                             if (tmp_path / "report" / "figures-scenario2-25hz" / name).is_file()]
@@ -376,6 +375,18 @@ def _fake_run(controller, status="completed", variant=None, effort=1.0, chatter=
         "scenario": {"name": "scenario2", "variant": variant},
         "vehicle": {"resolved": vehicle}, "rate_hz": rate, "seed": seed},
         {"t": t, **{n: u for n in ("u_z", "u_phi", "u_theta", "u_psi")}})
+
+
+def test_a_figure_far_from_the_papers_has_its_reason():
+    """Scenario 2's printed ISE (Table 5: FCS2's x 8.12): FCS2 at 1.0 over the whole flight is
+    the GPS-velocity floor; the same run flown 20 s of the scenario's 100 is shortened."""
+    printed = paper.printed("scenario2")
+    whole = _fake_run("fcs2", x=1.0, y=1.0, z=1.0)
+    short = _fake_run("fcs2", x=1.0, y=1.0, z=1.0)
+    short.info["duration_s"], short.info["scenario"]["resolved"] = 20.0, {"duration": 100.0}
+    reasons = [{r["figure"]: r["reason"] for r in judge.beyond_paper(
+        ["fcs2"], {"fcs2": run}, printed, {})} for run in (whole, short)]
+    assert reasons[0]["ISE x"] == "unstated_floor_gps" and reasons[1]["ISE x"] == "shortened"
 
 
 def test_claims_over_seeds_are_counted_seed_by_seed():

@@ -338,6 +338,13 @@ def _paired(mine: list, other: list, name: str) -> dict:
             "lower": "FCS4" if side == "less" else name, "p_value": p}
 
 
+def _shortened(r: RunData) -> bool:
+    """Flown for less than its scenario's duration (pil-run --duration)."""
+    written = r.info["scenario"].get("resolved", {}).get("duration")
+    flown = r.info.get("duration_s")
+    return written is not None and flown is not None and flown < written
+
+
 def beyond_paper(order, by, printed: dict, iadu_of: dict) -> list[dict]:
     """Our figures more than BEYOND times from the paper's, each with the key of its reason
     (render.BEYOND_REASONS)."""
@@ -353,6 +360,8 @@ def beyond_paper(order, by, printed: dict, iadu_of: dict) -> list[dict]:
                 continue
             if not by[c].completed:
                 why = "not_completed"
+            elif _shortened(by[c]):  # the paper's figure is of the whole flight
+                why = "shortened"
             elif a == "z":
                 why = printed.get("z_reason", "time_law")
             elif c == me and ratio > BEYOND:
@@ -364,7 +373,8 @@ def beyond_paper(order, by, printed: dict, iadu_of: dict) -> list[dict]:
             else:
                 why = "unprinted_gains"
             rows.append({"controller": c, "figure": f"ISE {a}", "ours": ov, "paper": pv,
-                         "ratio": ratio, "reason": why, "status": by[c].status})
+                         "ratio": ratio, "reason": why, "status": by[c].status,
+                         "duration_s": by[c].info.get("duration_s")})
         for u, pv in zip(WRENCH, printed.get("iadu", {}).get(c, [])):
             ov = iadu_of.get(c, {}).get(u)
             if ov is None or not pv:
@@ -373,8 +383,9 @@ def beyond_paper(order, by, printed: dict, iadu_of: dict) -> list[dict]:
             if 1 / BEYOND <= ratio <= BEYOND:
                 continue
             rows.append({"controller": c, "figure": f"IADU {u}", "ours": ov, "paper": pv,
-                         "ratio": ratio, "reason": "iadu_normalisation",
-                         "status": by[c].status})
+                         "ratio": ratio, "reason": "shortened" if _shortened(by[c])
+                         else "iadu_normalisation", "status": by[c].status,
+                         "duration_s": by[c].info.get("duration_s")})
     return rows
 
 

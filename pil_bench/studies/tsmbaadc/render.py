@@ -13,6 +13,8 @@ from .judge import AXES, EXPLAIN_AXES, PATH_BANDS
 # Why our figure is more than judge.BEYOND times the paper's, by judge.beyond_paper's keys.
 BEYOND_REASONS = {
     "not_completed": "the run did not complete ({status}).",
+    "shortened": "the run was flown for {duration_s:g} s, less than its scenario's (--duration): "
+                 "the paper's figure is of the whole flight.",
     "takeoff": "z is dominated by the take-off from the ground to 3 m at t = 0 (eq. 88 starts at "
                "3 m); how the paper's vehicle left the ground is not stated.",
     "time_law": "the altitude profile depends on the B-spline's time law, which the paper does "
@@ -311,7 +313,8 @@ def beyond_paper(rows: list[dict]) -> list[str]:
         return []
     table, reasons = [], {}
     for r in rows:
-        why = BEYOND_REASONS[r["reason"]].format(status=r["status"])
+        why = BEYOND_REASONS[r["reason"]].format(status=r["status"],
+                                                 duration_s=r.get("duration_s") or 0.0)
         letter = reasons.setdefault(why, "abcdefghijklmnopqrstuvwxyz"[len(reasons)])
         table.append([paper.label(r["controller"]), r["figure"], _fmt(r["ours"]),
                       _fmt(r["paper"]), _fmt(r["ratio"], 2), f"({letter})"])
