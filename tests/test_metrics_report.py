@@ -1172,6 +1172,11 @@ def test_the_glance_counts_the_smallest_ise_over_the_comparisons_that_judge_it()
                                     "scenario2-100hz": alone}))
     assert "FCS4 has the smallest ISE on both x and y in 1 of 2 comparisons: " in text, text
     assert "smallest ISE on both" not in "\n".join(render.glance({"scenario2-100hz": alone}))
+    # FCS4 beside FCS2 alone: the verdict says against whom, not as if against Table 2's three
+    assert "| held (against FCS2 only) |" in text
+    four = judge.group([_fake_run(c, x=x, y=x, z=x) for c, x in (
+        ("fcs1", 4.0), ("fcs2", 3.0), ("fcs3", 2.0), ("fcs4", 1.0))])
+    assert "only)" not in "\n".join(render.glance({"scenario2-25hz": four}))
 
 
 def test_figures_hide_no_trace_behind_a_legend_and_share_one_scale(tmp_path, monkeypatch):

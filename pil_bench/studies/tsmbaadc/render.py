@@ -576,6 +576,16 @@ def _smallest_key(axis: str) -> str:
                 if c["kind"] == "smallest" and c["axis"] == axis)
 
 
+def _against(claim: dict, evidence: dict) -> str:
+    """A smallest-ISE verdict judged against fewer than Table 2's other three: whom."""
+    if claim["kind"] != "smallest":
+        return ""
+    rivals = [c for c in evidence["values"] if c != claim["who"]]
+    others = [c for c in paper.data()["labels"] if c != claim["who"]]
+    return "" if set(rivals) >= set(others) else (
+        f" (against {', '.join(c.upper() for c in rivals)} only)")
+
+
 def glance(tables: dict) -> list[str]:
     """Every group's verdict on each claim in one table, the report's opening: the claim, and per
     group held or not at the seed of its tables (with the count over seeds where there are
@@ -601,7 +611,9 @@ def glance(tables: dict) -> list[str]:
                      f" seeds)"
                      if seeds else "")
             ours = " (our extension)" if tables[tag]["evidence"][key].get("extension") else ""
-            cells.append(("held" if held else "not held") + count + ours)
+            cells.append(("held" if held else "not held") + count + _against(claim, tables[tag]
+                                                                             ["evidence"][key])
+                         + ours)
         if any(c != "—" for c in cells):
             rows.append([claim["text"]] + cells)
     # counted over the comparisons that judge it: FCS4 flown with another controller
