@@ -497,6 +497,10 @@ def test_a_claim_is_judged_only_on_flights_that_say_something_of_their_controlle
     alone = judge.group([fcs4])
     assert alone["best_ise"] == {"x": None, "y": None, "z": None}
     assert not re.search(r"\*\*[0-9]", render.group(alone))
+    # FCS4 flown only with everything off, beside FCS2 as written: said, not silently dropped
+    g = judge.group([_fake_run("fcs2", x=2.0, y=2.0, z=2.0)],
+                    [_fake_run("fcs4", variant="nominal", x=1.0, y=1.0, z=1.0)])
+    assert "does not use: FCS 4 (proposed) (everything (`--nominal`) off)." in render.group(g)
     # nothing to judge (no FCS4, no FCS3): the section says so, not an empty table
     none = judge.group([_fake_run("fcs1", x=1.0, y=1.0, z=1.0),
                         _fake_run("fcs2", x=1.0, y=1.0, z=1.0)])

@@ -157,6 +157,9 @@ def group(runs: list[RunData], variants: list[RunData] = (), seeds: dict | None 
     over = over_seeds(seeds, held) if seeds and len(seeds) > 1 else {}
     me = paper.proposed()
     explained = explain(runs, list(variants)) if variants and me in by else {}
+    # flights beside the comparison that it cannot use: beside what? (FCS4 --nominal beside an
+    # FCS2 as written, with no FCS4 as written)
+    unused = [flight(v) for v in variants if v.controller not in by or me not in by]
     bounds = {c: theory.settling_bounds(by[c].params) for c in order if c == me}
     sets = {c: by[c].param_set for c in order}
     own = paper.paper_sets()
@@ -166,7 +169,7 @@ def group(runs: list[RunData], variants: list[RunData] = (), seeds: dict | None 
             "paper_sets": {c: sets[c] == own[c] for c in order if c in own},
             "iadu": iadu_of, "chatter": chatter_of,
             "ise": {c: by[c].ise for c in order},
-            "with_sources_off": explained, "over_seeds": over,
+            "with_sources_off": explained, "over_seeds": over, "unused": unused,
             # what the report shows beside them
             "seed": runs[0].seed, "seeds_flown": len(seeds or {}),
             "beside": [json.loads(t) for t in dict.fromkeys(

@@ -188,6 +188,13 @@ def group(g: dict) -> str:
         out += over_seeds(g)
     if g["with_sources_off"]:
         out += explain(g["with_sources_off"])
+    if g.get("unused"):
+        names = sorted({f"{paper.label(f['controller'])} ({_beside_label(f)})"
+                        for f in g["unused"]})
+        out += [f"Flights beside this comparison that it does not use: {'; '.join(names)}. "
+                f"Each is read beside its controller's flight as written, and "
+                f"{paper.label(_me())}'s, and one of them is not among the runs. They are in "
+                f"the flights list.", ""]
     out += beyond_paper(g["beyond_paper"])
     text = "\n".join(out)
     if g["aside"]:
