@@ -287,6 +287,21 @@ def test_report_refuses_one_comparison_of_runs_flown_differently(small_runs, tmp
     assert not (tmp_path / "report" / "report.md").exists()
 
 
+def test_the_tables_seed_is_the_one_with_the_most_controllers(tmp_path):
+    """FCS2 alone at seed 11, flown first, then FCS1 and FCS2 at the scenario's seed: the tables
+    are the two's, and seed 11 is the one left out (before, the tables were FCS2's alone, the
+    first seed flown, and the report said the two's seed lacked a controller of seed 11's)."""
+    sc = load_scenario("scenario2")
+    fly = [(c, s) for c, s in (("fcs2", 11), ("fcs1", None), ("fcs2", None))]
+    dirs = [run(sc, RunOptions(controller=c, duration=20.0, seed=s, out=tmp_path / "runs",
+                               link="direct")).run_dir for c, s in fly]
+    build_report(dirs, tmp_path / "report", draw=False)
+    g = _tables(tmp_path / "report")["scenario2-25hz"]
+    assert g["seed"] == sc.data["seed"] != 11 and sorted(g["runs"]) == ["fcs1", "fcs2"]
+    assert g["over_seeds"]["left_out"] == [11]
+    assert "left out: 11." in (tmp_path / "report" / "report.md").read_text()
+
+
 def _tables(folder: Path) -> dict:
     return json.loads((folder / "tables.json").read_text())
 

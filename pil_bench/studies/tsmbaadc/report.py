@@ -98,7 +98,10 @@ def build_report(run_dirs: list[Path], out: Path, title: str | None = None,
         for sets, runs_ in judge.split_sets(bucket):
             tag = f"{sc}-{rate:g}hz" + (f"-{sets}-sets" if sets else "")
             seeds = judge.split_seeds(runs_)
-            first = next(iter(seeds))
+            # the tables' seed: the one with the most controllers, the first flown of those
+            # (pil-compare flies it first); the other seeds are counted against it
+            first = max(seeds, key=lambda s: len(seeds[s]))
+            seeds = {first: seeds[first]} | {s: r for s, r in seeds.items() if s != first}
             # the flights beside a comparison are flown with the sets it was asked for
             near = variants.get((sc, rate), []) if sets is None else []
             beside = [v for v in near if v.seed == first]
