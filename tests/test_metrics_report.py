@@ -704,6 +704,11 @@ def test_explain_counts_no_row_whose_rival_or_fcs4_is_missing():
     data = judge.explain([f4, f2], stopped)
     assert data["worse"] == [] and data["ise"]["-wind"] == {"fcs4": {"x": 0.5, "y": 0.5}}
     assert data["ise_narrowest"] == {} and data["ise_verdict"]["x"]["closes_with"] is None
+    # the section names the sources flown off, and no flight with every source off
+    assert ("with each of Dryden wind (82) (`wind`) off in turn; not with every source off."
+            in "\n".join(render.explain(data)))
+    assert render.verdict_text(data["ise_verdict"]["x"], None) == (
+        "none of the sources flown off puts FCS4 ahead")
 
 
 @pytest.mark.slow

@@ -338,9 +338,12 @@ def explain(d: dict) -> list[str]:
     def lost(k: str) -> str:
         return ", ".join(f"{c} {s}" for c, s in d["not_completed"][k].items()) or "—"
 
+    singles = [variant_label(v) for v in d["variants"] if v not in ("None", "nominal")]
     out = ["### Why a claim is not held: each source of error switched off in turn", "",
-           f"{', '.join(flown)} flown again (same seed, parameter sets and rate) with one source "
-           "of error off, then with all of them off." if flown else
+           f"{', '.join(flown)} flown again (same seed, parameter sets and rate) with "
+           + (f"each of {', '.join(singles)} off in turn" if singles else "no single source off")
+           + ("; then with every source off." if "nominal" in d["variants"] else
+              "; not with every source off.") if flown else
            "No flight with a source of error off (a --nominal comparison has none on); the "
            "flights below are FCS4's and its rivals' at other settings.", ""]
     if "ise_verdict" in d:
@@ -708,7 +711,7 @@ def verdict_text(v: dict, gap_stays: bool | None) -> str:
         return ("the disturbances and sensor errors together: with every source off FCS4 is "
                 "not behind")
     if closes is None:
-        return "no single source off puts FCS4 ahead"
+        return "none of the sources flown off puts FCS4 ahead"
     open_ = paper.unstated(closes.removeprefix("-"))
     return (f"{variant_label(closes)} decides it (FCS4 is ahead with it off)"
             + (f", and the paper does not state its size ({open_})" if open_ else ""))
