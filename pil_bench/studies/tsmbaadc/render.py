@@ -270,7 +270,8 @@ def over_seeds(g: dict) -> list[str]:
     if n < 2:  # counts and means over one seed are the tables above
         return left_out
     out = [f"### The claims over {n} seeds ({', '.join(str(s) for s in d['seeds'])})", "",
-           f"The same controllers, sets, link and rate flown at each seed; the tables above are "
+           f"The same controllers, sets, duration, --set values and rate flown at each seed (the "
+           f"link of each flight is in the flights list); the tables above are "
            f"seed {first}'s. A claim counts as held at a seed when it holds there as in the table "
            f"above.", ""]
     rows = [[claim_text(paper.claims()[key], g["param_sets"])
