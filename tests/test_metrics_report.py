@@ -685,6 +685,7 @@ def test_explain_counts_no_row_whose_rival_or_fcs4_is_missing():
               _fake_run("fcs2", variant="-sensors.position", x=1.0, y=1.0)]
     data = judge.explain([f4, f2], scaled)
     assert math.isnan(data["scaled"]["sensors.position"]["0.5"]["x"])
+    assert "| ×0.5 |" in "\n".join(render.explain(data))  # the row rendered, with dashes
     assert data["scaled_verdict"]["sensors.position"] == {
         "x": {"kind": "at_and_below", "smallest_at": [0.0]},
         "y": {"kind": "none", "smallest_at": []}}

@@ -587,7 +587,7 @@ def _smallest_key(axis: str) -> str:
                 if c["kind"] == "smallest" and c["axis"] == axis)
 
 
-def _against(claim: dict, evidence: dict) -> str:
+def _rivals_named(claim: dict, evidence: dict) -> str:
     """A smallest-ISE verdict judged against fewer than Table 2's other three: whom."""
     if claim["kind"] != "smallest":
         return ""
@@ -622,9 +622,8 @@ def glance(tables: dict) -> list[str]:
                      f" seeds)"
                      if seeds else "")
             ours = " (our extension)" if tables[tag]["evidence"][key].get("extension") else ""
-            cells.append(("held" if held else "not held") + count + _against(claim, tables[tag]
-                                                                             ["evidence"][key])
-                         + ours)
+            cells.append(("held" if held else "not held") + count
+                         + _rivals_named(claim, tables[tag]["evidence"][key]) + ours)
         if any(c != "—" for c in cells):
             rows.append([claim["text"]] + cells)
     # counted over the comparisons that judge it: FCS4 flown with another controller
