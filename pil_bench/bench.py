@@ -352,21 +352,21 @@ def _fly(profile, flight: autopilot.Flight, spec: FirmwareSpec, stopping, done: 
         status, reason = profile.fly(flight)
         exit_status = 0 if status == "completed" else 1
     except Cancelled as stop:
-        status, reason = "interrupted", _after(rec.rows, stop.why)
+        status, reason = "interrupted", _after(rec.settled_rows(), stop.why)
         exit_status = signal_status(stop.signum) if stop.signum else 1
     except Terminated as sig:
         status, exit_status = "interrupted", signal_status(sig.signum)
-        reason = _after(rec.rows, f"terminated by signal {sig.signum} "
-                                  f"({signal.Signals(sig.signum).name})")
+        reason = _after(rec.settled_rows(), f"terminated by signal {sig.signum} "
+                                            f"({signal.Signals(sig.signum).name})")
     except KeyboardInterrupt:
         status, exit_status = "interrupted", signal_status(signal.SIGINT)
-        reason = _after(rec.rows, "stopped by the user (Ctrl-C)")
+        reason = _after(rec.settled_rows(), "stopped by the user (Ctrl-C)")
     except StorageError as err:
-        status, reason, exit_status = "failed", _after(rec.rows, str(err)), EX_IOERR
+        status, reason, exit_status = "failed", _after(rec.settled_rows(), str(err)), EX_IOERR
     except BenchError as err:
-        status, reason = "failed", _after(rec.rows, str(err))
+        status, reason = "failed", _after(rec.settled_rows(), str(err))
     except Exception as err:  # a bug: still leave the folder, say what happened
-        status, reason = "crashed", _after(rec.rows, f"{type(err).__name__}: {err}")
+        status, reason = "crashed", _after(rec.settled_rows(), f"{type(err).__name__}: {err}")
     finally:
         stopping.finishing = True
         now = time.perf_counter()

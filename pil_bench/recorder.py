@@ -192,6 +192,18 @@ class Recorder:
             self.flush()
             self._last_flush = now
 
+    def settled_rows(self) -> int:
+        """The rows on disk, counted from the step file, once the flight has stopped: a signal
+        that stops it between a row's write and its count, or inside a write, would leave the
+        count one short, or a row cut short on disk (cut off here)."""
+        if self._fd >= 0:
+            size = os.fstat(self._fd).st_size
+            whole = size // self._row_bytes
+            if size != whole * self._row_bytes:
+                os.ftruncate(self._fd, whole * self._row_bytes)
+            self.rows = whole
+        return self.rows
+
     def tlog(self, frames, t: float | None = None) -> None:
         """Append MAVLink frames (bytes as pymavlink packed or received them) in tlog form: each
         frame preceded by its 64-bit big-endian time in Unix microseconds, the simulated time

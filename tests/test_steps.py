@@ -46,6 +46,23 @@ def _same_bits(a, b) -> bool:
                                               | (np.isnan(a) & np.isnan(b))))
 
 
+def test_a_flight_stopped_between_a_rows_write_and_its_count_records_the_rows_on_disk(
+        tmp_path):
+    """A signal can stop the flight after a row's bytes are written and before it is counted,
+    or inside a write: run.json once said 84 rows of the 85 on disk (a fresh clone's CI).
+    settled_rows counts the step file's whole rows (3 x 8 bytes each here) and cuts off a row
+    cut short."""
+    import os
+
+    rec = _record(tmp_path, [(0.0, 1.0, 2.0), (0.04, 1.0, 2.0)], end=False)
+    os.write(rec._fd, np.array([0.08, 1.0, 2.0]).tobytes())  # written, not yet counted
+    assert rec.rows == 2 and rec.settled_rows() == 3
+    os.write(rec._fd, np.array([0.12, 1.0]).tobytes())  # two of a row's three floats
+    assert rec.settled_rows() == 3 and (tmp_path / "steps.bin").stat().st_size == 3 * 24
+    rec.finish("interrupted", "test")
+    assert rec.info["rows"] == 3 == len(read_steps(tmp_path)["t"])
+
+
 @settings(max_examples=40, deadline=None)
 @given(rows=st.lists(st.tuples(ANY_FLOAT, ANY_FLOAT, ANY_FLOAT), min_size=0, max_size=40))
 def test_rows_read_back_bit_for_bit_from_parquet_bin_and_csv(tmp_path_factory, rows):
