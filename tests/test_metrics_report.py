@@ -503,6 +503,7 @@ def test_a_claim_is_judged_only_on_flights_that_say_something_of_their_controlle
     # FCS2 interrupted at seed 11: no mean of another to rank FCS4's against
     text = render.group(judge.group(seeds[2], (), seeds))
     assert "The claims over 2 seeds" in text and "On the means" not in text
+    assert "The same controllers, sets, duration, --set values and rate flown at each seed" in text
     # one seed of two with every controller: no counts over seeds, the other named
     one = judge.split_seeds([fcs4, _fake_run("fcs2", x=2.0, y=2.0, z=2.0),
                              _fake_run("fcs4", x=1.0, y=1.0, z=1.0, seed=11)])
