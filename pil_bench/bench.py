@@ -352,21 +352,21 @@ def _fly(profile, flight: autopilot.Flight, spec: FirmwareSpec, stopping, done: 
         status, reason = profile.fly(flight)
         exit_status = 0 if status == "completed" else 1
     except Cancelled as stop:
-        status, reason = "interrupted", _after(rec.settled_rows(), stop.why)
+        status, reason = "interrupted", _after(rec, stop.why)
         exit_status = signal_status(stop.signum) if stop.signum else 1
     except Terminated as sig:
         status, exit_status = "interrupted", signal_status(sig.signum)
-        reason = _after(rec.settled_rows(), f"terminated by signal {sig.signum} "
-                                            f"({signal.Signals(sig.signum).name})")
+        reason = _after(rec, f"terminated by signal {sig.signum} "
+                             f"({signal.Signals(sig.signum).name})")
     except KeyboardInterrupt:
         status, exit_status = "interrupted", signal_status(signal.SIGINT)
-        reason = _after(rec.settled_rows(), "stopped by the user (Ctrl-C)")
+        reason = _after(rec, "stopped by the user (Ctrl-C)")
     except StorageError as err:
-        status, reason, exit_status = "failed", _after(rec.settled_rows(), str(err)), EX_IOERR
+        status, reason, exit_status = "failed", _after(rec, str(err)), EX_IOERR
     except BenchError as err:
-        status, reason = "failed", _after(rec.settled_rows(), str(err))
+        status, reason = "failed", _after(rec, str(err))
     except Exception as err:  # a bug: still leave the folder, say what happened
-        status, reason = "crashed", _after(rec.settled_rows(), f"{type(err).__name__}: {err}")
+        status, reason = "crashed", _after(rec, f"{type(err).__name__}: {err}")
     finally:
         stopping.finishing = True
         now = time.perf_counter()
@@ -412,8 +412,9 @@ def _fly(profile, flight: autopilot.Flight, spec: FirmwareSpec, stopping, done: 
                               record=rec.info))
 
 
-def _after(rows: int, why: str) -> str:
-    """Why a run ended early, and how far it flew."""
+def _after(rec: Recorder, why: str) -> str:
+    """Why a run ended early, and how far it flew: the rows on disk (Recorder.settled_rows)."""
+    rows = rec.settled_rows()
     return f"{why} (after {rows} steps)" if rows else f"{NOTHING_FLOWN}: {why}"
 
 
