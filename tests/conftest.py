@@ -1,4 +1,5 @@
 import os
+import signal
 from pathlib import Path
 
 import pytest
@@ -26,3 +27,29 @@ def write_scenario(tmp_path):
         out.write_text(edit(text))
         return out
     return _write
+
+
+@pytest.fixture
+def ctrl_c_twice(monkeypatch):
+    """One Ctrl-C delivered twice (`timeout -s INT` signals the process, then its group):
+    ``arm(owner, name, when)`` makes ``owner.name`` send this process a SIGINT once it returns a
+    result ``when`` accepts, and the dask engine's ``stop`` send another while the flights are
+    being stopped."""
+    from pil_bench.flights import Engine
+
+    def arm(owner, name: str, when=lambda got: True) -> None:
+        call, stop = getattr(owner, name), Engine.stop
+
+        def then_ctrl_c(*args):
+            got = call(*args)
+            if when(got):
+                os.kill(os.getpid(), signal.SIGINT)
+            return got
+
+        def stop_and_ctrl_c_again(self, *why):
+            os.kill(os.getpid(), signal.SIGINT)
+            stop(self, *why)
+
+        monkeypatch.setattr(owner, name, then_ctrl_c)
+        monkeypatch.setattr(Engine, "stop", stop_and_ctrl_c_again)
+    return arm

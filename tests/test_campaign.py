@@ -471,28 +471,14 @@ def test_ctrl_c_keeps_what_ended_and_resume_flies_the_rest(reference, tmp_path):
 
 
 def test_a_second_ctrl_c_while_the_flights_stop_still_ends_with_the_table_and_report(
-        tmp_path, monkeypatch, capsys):
+        tmp_path, ctrl_c_twice, capsys):
     """One Ctrl-C can reach the command twice (`timeout -s INT` signals the process, then its
     group): a SIGINT once the first row is taken, and another while the flights are being
     stopped, to this very process. It ends as after one: exit 130 naming what the table holds,
     and report.md counts those rows."""
     from pil_bench.campaign import cli, run
-    from pil_bench.flights import Engine
 
-    take, stop = run._take, Engine.stop
-
-    def take_then_ctrl_c(*args):
-        added = take(*args)
-        if added:
-            os.kill(os.getpid(), signal.SIGINT)
-        return added
-
-    def stop_and_ctrl_c_again(self, *why):
-        os.kill(os.getpid(), signal.SIGINT)
-        stop(self, *why)
-
-    monkeypatch.setattr(run, "_take", take_then_ctrl_c)
-    monkeypatch.setattr(Engine, "stop", stop_and_ctrl_c_again)
+    ctrl_c_twice(run, "_take", when=bool)  # once a row is added to the table
     path = _file(tmp_path, samples=3, duration=2.0)
     code = cli.main([str(path), "--jobs", "1", "--out", str(tmp_path), "--quiet"])
     folder = tmp_path / "campaign-small"

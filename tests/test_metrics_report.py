@@ -1100,30 +1100,15 @@ def test_pil_compare_stopped_by_ctrl_c_reports_what_was_flown(tmp_path, jobs):
 
 
 def test_a_second_ctrl_c_while_pil_compares_flights_stop_still_ends_with_a_report(
-        tmp_path, monkeypatch, capsys):
+        tmp_path, ctrl_c_twice, capsys):
     """One Ctrl-C can reach the command twice (`timeout -s INT` signals the process, then its
     group): a SIGINT once the first flight's result is in, and another while the flights are
     being stopped. It ends as after one: exit 130 and the report of what was flown (before, the
     second raised out of the stopping: a traceback and no report)."""
-    import os
-    import signal
-
     from pil_bench import flights
     from pil_bench.cli import compare_main
 
-    result, stop = flights.result, flights.Engine.stop
-
-    def result_then_ctrl_c(future):
-        got = result(future)
-        os.kill(os.getpid(), signal.SIGINT)
-        return got
-
-    def stop_and_ctrl_c_again(self, *why):
-        os.kill(os.getpid(), signal.SIGINT)
-        stop(self, *why)
-
-    monkeypatch.setattr(flights, "result", result_then_ctrl_c)
-    monkeypatch.setattr(flights.Engine, "stop", stop_and_ctrl_c_again)
+    ctrl_c_twice(flights, "result")
     code = compare_main(["scenario2", "--controllers", "fcs2,fcs4", "--link", "direct",
                          "--duration", "2", "--no-figures", "--no-explain", "--jobs", "1",
                          "--out", str(tmp_path)])
