@@ -10,6 +10,8 @@ SHA-256 (hashlib), the way pymavlink signs.
   as sequences of their length), packed with ``mav``'s sequence number, which then advances, and
   signed when ``mav`` signs: ``mavhil.framing.frame(cls(*fields), mav)``'s bytes. An array of
   another length goes through pymavlink.
+- ``pack_message(msg, mav)``: a message object packed the same way, for a stream that builds
+  pymavlink's objects (the vehicle's).
 - ``parse_buffer(mav, data)``: ``mav.parse_buffer(data)``'s messages and ``mav``'s state after it
   (receive buffer, counters, signing state) for whole MAVLink 2 frames of ``STEP_MESSAGES``; from
   the first byte that is anything else (garbage, a frame cut short, a CRC or another id, MAVLink 1,
@@ -45,6 +47,7 @@ def _crc(data) -> int:
 _SIGN_BLOCK = struct.Struct("<BQ")  # link id and the 48-bit timestamp: the first 7 bytes
 _HEADER = struct.Struct("<BBBBBBBHB")
 _NUL = b"\x00"
+_Header = mavlink.MAVLink_header
 
 
 class Packer:
@@ -100,6 +103,22 @@ class Packer:
         return buf
 
 
+_PACKERS: dict = {}  # message class -> its Packer, or None for one with char fields
+
+
+def pack_message(msg, mav) -> bytes:
+    """``mavhil.framing.frame(msg, mav)``'s bytes, for a message object of pymavlink's, through
+    its type's Packer (made once per type). A type with a char field goes through pymavlink: a
+    message parsed from a frame holds that field as str, pymavlink's encoder as bytes."""
+    cls = type(msg)
+    packer = _PACKERS.get(cls, False)
+    if packer is False:
+        packer = _PACKERS[cls] = None if "char" in cls.fieldtypes else Packer(cls)
+    if packer is None:
+        return frame(msg, mav)
+    return packer.pack(mav, *[getattr(msg, name) for name in cls.fieldnames])
+
+
 class _Reader:
     """One message type, parsed as pymavlink's decode() does: its fields, the bytes it kept
     (_msgbuf, _payload, _crc), its header, and the attributes its class sets for every message
@@ -125,31 +144,32 @@ class _Reader:
         self.common = {k: v for k, v in vars(sample).items()
                        if k.startswith("_") and k not in per_frame
                        and k not in {f"_{c}_raw" for c in self.chars}}
+        self.zeros = tuple(bytes(self.size - n) for n in range(self.size + 1))  # by length
 
     def message(self, msgbuf: bytearray, mlen: int, flags: int, compat: int, seq: int, src: int,
                 comp: int, sig_len: int, signed: bool):
-        payload = msgbuf[HEADER_LEN:HEADER_LEN + mlen]
-        if mlen < self.size:
-            payload += bytes(self.size - mlen)  # MAVLink 2 payloads lose their trailing zeros
-        t = self.struct.unpack(payload)
+        body = HEADER_LEN + mlen
+        if mlen == self.size:
+            t = self.struct.unpack_from(msgbuf, HEADER_LEN)
+        else:  # MAVLink 2 payloads lose their trailing zeros
+            t = self.struct.unpack(msgbuf[HEADER_LEN:body] + self.zeros[mlen])
+        fields = self.common.copy()
         if self.scalars is not None:
-            fields = dict(zip(self.names, self.scalars(t)))
+            fields.update(zip(self.names, self.scalars(t)))
         else:
-            fields = {name: t[tip] if not n else list(t[tip:tip + n])
-                      for name, (tip, n) in zip(self.names, self.plan)}
+            for name, (tip, n) in zip(self.names, self.plan):
+                fields[name] = t[tip] if not n else list(t[tip:tip + n])
         for c in self.chars:  # as pymavlink's decode and the class's __init__ leave a char[N]
             raw = fields[c].rstrip(_NUL)
             fields[f"_{c}_raw"] = raw
             fields[c] = raw.split(_NUL, 1)[0].decode("ascii", errors="replace")
-        msg = self.cls.__new__(self.cls)
-        fields.update(self.common)
         fields["_signed"] = signed
         fields["_link_id"] = msgbuf[-13] if signed else None
         fields["_msgbuf"] = msgbuf
         fields["_payload"] = msgbuf[6:-(2 + sig_len)]  # pymavlink's slice, kept as it is
-        fields["_crc"] = int.from_bytes(msgbuf[HEADER_LEN + mlen:HEADER_LEN + mlen + 2], "little")
-        fields["_header"] = mavlink.MAVLink_header(self.cls.id, flags, compat, mlen, seq, src,
-                                                   comp)
+        fields["_crc"] = msgbuf[body] | msgbuf[body + 1] << 8
+        fields["_header"] = _Header(self.cls.id, flags, compat, mlen, seq, src, comp)
+        msg = self.cls.__new__(self.cls)
         msg.__dict__ = fields
         return msg
 
@@ -168,22 +188,22 @@ def parse_buffer(mav, data: bytes) -> list | None:
     out = []
     i, n = 0, len(data)
     signing = mav.signing
+    header = _HEADER.unpack_from
     while n - i >= HEADER_LEN + 2 and data[i] == MAGIC:
-        mlen, flags = data[i + 1], data[i + 2]
-        reader = _READERS.get(data[i + 7] | data[i + 8] << 8 | data[i + 9] << 16)
+        _, mlen, flags, compat, seq, src, comp, id_low, id_high = header(data, i)
+        reader = _READERS.get(id_high << 16 | id_low)
         if reader is None or flags & ~SIGNED or mlen > reader.size:
             break
         signed = flags & SIGNED
         sig_len = SIGNATURE_LEN if signed else 0
-        end = i + HEADER_LEN + mlen + 2 + sig_len
         body = i + HEADER_LEN + mlen
+        end = body + 2 + sig_len
         if end > n or (_crc(data[i + 1:body] + reader.crc_extra)
                        != data[body] | data[body + 1] << 8):
             break
         if (signing.secret_key is None) == bool(signed):  # signed without a key, or unsigned
             break  # with one
         msgbuf = bytearray(data[i:end])
-        src, comp = data[i + 5], data[i + 6]
         sig_ok = False
         if signed:
             signing.sig_count += 1
@@ -199,8 +219,7 @@ def parse_buffer(mav, data: bytes) -> list | None:
                 out.append(mavlink.MAVLink_bad_data(msgbuf, "Invalid signature"))
                 i = end
                 continue
-        out.append(reader.message(msgbuf, mlen, flags, data[i + 3], data[i + 4], src, comp,
-                                  sig_len, sig_ok))
+        out.append(reader.message(msgbuf, mlen, flags, compat, seq, src, comp, sig_len, sig_ok))
         i = end
     _parsed(mav, i, len(out))
     if i == n:

@@ -16,8 +16,9 @@ flying on.
 from __future__ import annotations
 
 from mavhil import mavlink
+from mavhil.codec import pack_message
 from mavhil.contract import FW_COMPID, FW_SYSID
-from mavhil.framing import frame, refusal, statustext
+from mavhil.framing import refusal, statustext
 from mavhil.params import FCS_ID, PARAM_ID_LEN, PARAM_TYPE, RATE_HZ, char_field
 from mavhil.ports import MavlinkPort, check_gcs_url
 
@@ -103,7 +104,7 @@ class GcsLink:
 
     def send(self, msgs: list) -> None:
         if msgs:
-            self.port.send(b"".join(frame(m, self.mav) for m in msgs))
+            self.port.send(b"".join(pack_message(m, self.mav) for m in msgs))
 
     def poll(self, v: dict) -> None:
         """Answer whatever the ground station sent since the last step."""

@@ -208,7 +208,7 @@ class Recorder:
         """Append MAVLink frames (bytes as pymavlink packed or received them) in tlog form: each
         frame preceded by its 64-bit big-endian time in Unix microseconds, the simulated time
         ``t`` (s) or, without it, the step's in flight (without a ``dt``: wall-clock time)."""
-        if self._tlog is None:
+        if self._tlog is None or not frames:
             return
         if t is not None:
             us = self.epoch_us + int(round(t * 1e6))
@@ -218,7 +218,7 @@ class Recorder:
             us = int(time.time() * 1e6)
         head = struct.pack(">Q", us)
         try:
-            self._tlog.write(b"".join(head + f for f in frames))
+            self._tlog.write(head + head.join(frames))  # each frame after its time
         except OSError as err:
             raise self.refused("mavlink.tlog", err) from None
 

@@ -20,8 +20,8 @@ import math
 
 from mavhil import mavlink
 from mavhil import px4 as P
+from mavhil.codec import pack_message
 from mavhil.contract import FW_COMPID, FW_SYSID, TARGET_TYPEMASK
-from mavhil.framing import frame
 
 from .hil import GPS_EPH, GPS_EPV, GPS_FIX, GPS_NO_COG, GPS_SATELLITES
 from .outputs import Flight, Output
@@ -264,4 +264,4 @@ class TlogStream(Output):
         due = self.schedule.due(t)
         if due:
             v = self.vehicle.values(row)
-            self.flight.tlog([frame(self.vehicle.message(n, v), self.mav) for n in due], t)
+            self.flight.tlog([pack_message(self.vehicle.message(n, v), self.mav) for n in due], t)

@@ -147,6 +147,28 @@ def test_an_array_of_another_length_is_what_pymavlink_makes_of_it(length):
             == outcome(lambda: frame(cls(*values), sender())))
 
 
+# every message the vehicle streams (pil_bench.vehicle), and two with char fields (pymavlink's)
+STREAMED = tuple(getattr(mavlink, f"MAVLink_{name.lower()}_message") for name in (
+    "HEARTBEAT", "SYS_STATUS", "EXTENDED_SYS_STATE", "ATTITUDE", "LOCAL_POSITION_NED",
+    "GLOBAL_POSITION_INT", "GPS_RAW_INT", "VFR_HUD", "POSITION_TARGET_LOCAL_NED",
+    "HOME_POSITION", "MISSION_CURRENT", "STATUSTEXT", "PARAM_VALUE"))
+
+
+@SETTINGS
+@given(st.one_of(*(st.tuples(st.just(cls), fields(cls, wide=True)) for cls in STREAMED)),
+       st.integers(0, 255), st.sampled_from([None, KEY]), st.integers(1, 3))
+def test_a_message_object_packs_as_pymavlink_packs_it(spec, seq, key, times):
+    """pack_message: a message object of any of these types, extension fields and all, gives
+    pymavlink's frame (or its refusal) and leaves the sender as pymavlink's leaves it."""
+    cls, values = spec
+    ours, theirs = sender(seq=seq, key=key), sender(seq=seq, key=key)
+    for _ in range(times):
+        got = outcome(lambda: codec.pack_message(cls(*values), ours))
+        want = outcome(lambda: frame(cls(*values), theirs))
+        assert got == want
+        assert state(ours) == state(theirs)
+
+
 # -- parsing -----------------------------------------------------------------------------------
 STEP_FIELDS = any_fields()
 OTHERS = [  # outside the fast path: they go through pymavlink

@@ -98,3 +98,28 @@ def test_mavlogdump_reads_simulated_time_stamps_and_the_gcs_position(flight):
         assert m["data"]["relative_alt"] == pytest.approx(rows["z"][k] * 1e3, abs=1)
     assert math.isclose(by["GPS_RAW_INT"][-1]["meta"]["timestamp"] - t0,
                         DURATION - 1 / PX4_GPS_HZ, abs_tol=1e-5)
+
+
+def test_each_frame_is_stamped_with_its_time_and_nothing_is_written_for_no_frame(tmp_path):
+    """Recorder.tlog's bytes as pymavlink's tlog reader reads them: every frame after its own
+    64-bit time, the frames of one call at the same time, an empty call leaving no bytes."""
+    from pymavlink import mavutil
+
+    from mavhil import mavlink
+    from mavhil.framing import frame
+    from pil_bench.recorder import Recorder
+
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    frames = [frame(mav.heartbeat_encode(2, 12, 0, n, 4), mav) for n in range(3)]
+    rec = Recorder(tmp_path, ["t"], {"what": "test"}, dt=0.04)
+    rec.tlog(frames[:2], t=1.0)
+    rec.tlog([], t=2.0)
+    rec.tlog(frames[2:], t=3.0)
+    rec.flush()
+    data = (tmp_path / "mavlink.tlog").read_bytes()
+    assert len(data) == sum(8 + len(f) for f in frames)
+    log = mavutil.mavlink_connection(str(tmp_path / "mavlink.tlog"))
+    got = []
+    while (m := log.recv_match(type="HEARTBEAT")) is not None:
+        got.append((m.custom_mode, round(m._timestamp * 1e6) - rec.epoch_us))
+    assert got == [(0, 1_000_000), (1, 1_000_000), (2, 3_000_000)]
