@@ -282,9 +282,30 @@ def test_report_refuses_one_comparison_of_runs_flown_differently(small_runs, tmp
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 2, done.stderr
     line = done.stderr.strip().splitlines()[-1]
-    assert line.startswith("pil-report: scenario2 at 25 Hz: runs flown differently (20 s: ")
-    assert f"3 s, --set wind.w20=20.0: {short.name}); give the report runs flown alike" in line
+    assert line.startswith("pil-report: scenario2 at 25 Hz: runs flown differently (20 s, "
+                           "firmware python: ")
+    assert (f"3 s, --set wind.w20=20.0, firmware python: {short.name}); give the report runs "
+            f"flown alike") in line
     assert not (tmp_path / "report" / "report.md").exists()
+
+
+def test_report_refuses_one_comparison_flown_on_two_firmwares(small_runs, tmp_path):
+    """FCS4 flown by the C firmware on this host (float32, over UDP) beside FCS1-FCS3 flown by
+    pil-fw's Python is a comparison of firmwares as well as of controllers: refused, each
+    firmware named with its folders, as run.json's firmware.impl names it."""
+    from test_firmware_link import require
+
+    require("gcc")
+    c_run = run(load_scenario("scenario2"), RunOptions(controller="fcs4", duration=20.0,
+                                                       firmware="c", link="udp",
+                                                       out=tmp_path / "runs")).run_dir
+    assert json.loads((c_run / "run.json").read_text())["firmware"]["impl"] == "c-host"
+    names = ", ".join(d.name for d in small_runs)
+    with pytest.raises(BenchError) as err:
+        build_report([*small_runs, c_run], tmp_path / "report", draw=False)
+    assert str(err.value) == (f"scenario2 at 25 Hz: runs flown differently (20 s, firmware "
+                              f"python: {names}; 20 s, firmware c-host: {c_run.name}); give "
+                              f"the report runs flown alike")
 
 
 def test_the_tables_seed_is_the_one_with_the_most_controllers(tmp_path):
@@ -325,6 +346,7 @@ def test_report_judges_stored_runs_into_data(small_runs, tmp_path):
         assert [g["runs"][c][k] for k in ("seed", "link", "pace", "rate_hz")] == [
             info[c]["seed"], info[c]["link"]["transport"], info[c]["link"]["pace"],
             info[c]["rate_hz"]] == [2, "inproc", "lockstep", 25.0]
+        assert g["runs"][c]["firmware"] == info[c]["firmware"]["impl"] == "python"
     assert g["best_ise"]["x"] == min(info, key=lambda c: info[c]["metrics"]["ise"]["x"])
     assert g["paper"]["ise_table"] == 5
     assert g["paper"]["ise"]["fcs1"] == [50.41, 15.20, 10.83]  # Table 5
@@ -503,7 +525,8 @@ def test_a_claim_is_judged_only_on_flights_that_say_something_of_their_controlle
     # FCS2 interrupted at seed 11: no mean of another to rank FCS4's against
     text = render.group(judge.group(seeds[2], (), seeds))
     assert "The claims over 2 seeds" in text and "On the means" not in text
-    assert "The same controllers, sets, duration, --set values and rate flown at each seed" in text
+    assert ("The same controllers, sets, duration, --set values, firmware and rate flown at "
+            "each seed") in text
     # one seed of two with every controller: no counts over seeds, the other named
     one = judge.split_seeds([fcs4, _fake_run("fcs2", x=2.0, y=2.0, z=2.0),
                              _fake_run("fcs4", x=1.0, y=1.0, z=1.0, seed=11)])

@@ -113,12 +113,20 @@ def split_seeds(runs: list[RunData]) -> dict:
 
 
 def _flown_as(r: RunData) -> str:
-    """What makes two runs of a scenario at a rate different flights: the duration asked for
-    and the scenario values given on the command line (--set)."""
+    """What makes two runs of a scenario at a rate different flights: the duration asked for,
+    the scenario values given on the command line (--set) and the firmware that flew them (a
+    comparison of Python against float32 C on a Cortex-M4F would compare the firmware too)."""
     sets = r.info["scenario"].get("overrides") or {}
     return (f"{r.info.get('duration_s', math.nan):g} s"
             + (", --set " + " ".join(f"{k}={v!r}" for k, v in sorted(sets.items()))
-               if sets else ""))
+               if sets else "")
+            + f", firmware {firmware(r)}")
+
+
+def firmware(r: RunData) -> str:
+    """Who flew a run, as run.json's firmware.impl says it (bench.py): python, c-host, c-qemu
+    or external; "unknown" in a run.json older than that field."""
+    return r.info.get("firmware", {}).get("impl") or "unknown"
 
 
 def group_key(r: RunData) -> tuple[str, float]:
@@ -192,7 +200,8 @@ def flight(r: RunData) -> dict:
     """How one flight was flown, as its run.json says: what the report states of every flight."""
     link = r.info.get("link", {})
     return {"controller": r.controller, "param_set": r.param_set, "overrides": r.overrides,
-            "variant": r.variant, "seed": r.seed, "link": link.get("transport"),
+            "variant": r.variant, "seed": r.seed, "firmware": firmware(r),
+            "link": link.get("transport"),
             "pace": link.get("pace"), "rate_hz": r.rate, "status": r.status,
             "reason": r.info.get("reason", ""), "folder": r.dir.name}
 

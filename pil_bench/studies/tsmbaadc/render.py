@@ -107,13 +107,14 @@ def flights(g: dict) -> str:
     rows = [[f["folder"], f["controller"], str(f["param_set"]),
              ", ".join(filter(None, [variant_label(f["variant"]) if f["variant"] else "",
                                      _overrides_text(f["overrides"])])) or "as written",
-             str(f["seed"]), str(f["link"]), str(f["pace"]), f"{f['rate_hz']:g}", f["status"]]
+             str(f["seed"]), f["firmware"], str(f["link"]), str(f["pace"]),
+             f"{f['rate_hz']:g}", f["status"]]
             for f in g.get("flights", [])]
     return "\n".join([f"<details><summary>The {len(rows)} flights of this comparison: seed, "
-                      f"link, pacing and rate of each</summary>", "",
+                      f"firmware, link, pacing and rate of each</summary>", "",
                       markdown_table(["run folder", "controller", "parameter set",
-                                      "flown as", "seed", "link", "pacing", "rate Hz",
-                                      "status"], rows), "", "</details>", ""])
+                                      "flown as", "seed", "firmware", "link", "pacing",
+                                      "rate Hz", "status"], rows), "", "</details>", ""])
 
 
 def sets_text(g: dict) -> str:
@@ -140,10 +141,11 @@ def group(g: dict) -> str:
     """One comparison's section."""
     order = list(g["runs"])
     out = [f"## {title(g)}", ""]
-    out.append(markdown_table(["run", "parameter set", "seed", "link", "pacing", "rate Hz",
-                               "status", "why it stopped"],
-                              [[paper.label(c), r["param_set"], str(r["seed"]), r["link"],
-                                r["pace"], f"{r['rate_hz']:g}", r["status"], r["reason"]]
+    out.append(markdown_table(["run", "parameter set", "seed", "firmware", "link", "pacing",
+                               "rate Hz", "status", "why it stopped"],
+                              [[paper.label(c), r["param_set"], str(r["seed"]),
+                                r["firmware"], r["link"], r["pace"],
+                                f"{r['rate_hz']:g}", r["status"], r["reason"]]
                                for c, r in g["runs"].items()]))
     out.append("")
     printed = g["paper"]
@@ -270,9 +272,9 @@ def over_seeds(g: dict) -> list[str]:
     if n < 2:  # counts and means over one seed are the tables above
         return left_out
     out = [f"### The claims over {n} seeds ({', '.join(str(s) for s in d['seeds'])})", "",
-           f"The same controllers, sets, duration, --set values and rate flown at each seed (the "
-           f"link of each flight is in the flights list); the tables above are "
-           f"seed {first}'s. A claim counts as held at a seed when it holds there as in the table "
+           f"The same controllers, sets, duration, --set values, firmware and rate flown at each "
+           f"seed (the link of each flight is in the flights list); the tables above are seed "
+           f"{first}'s. A claim counts as held at a seed when it holds there as in the table "
            f"above.", ""]
     rows = [[claim_text(paper.claims()[key], g["param_sets"])
              + (" (our extension)" if g["evidence"][key].get("extension") else ""),
