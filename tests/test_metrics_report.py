@@ -624,6 +624,25 @@ def test_explain_with_only_the_nominal_flight_says_whether_the_gap_stays():
     assert data["ise_narrowest"]["x"] == {"variant": "-sensors.position", "ratio": 0.5}
 
 
+def test_the_flights_with_sources_off_are_why_a_claim_is_lost_only_when_one_is():
+    """Part of a pil-compare folder: FCS4 and FCS2 flown again with the wind off (pil-compare
+    flew them as FCS3 beat FCS4), reported without FCS3. Every claim judged holds: the section
+    is the flights with a source off, not why a claim is lost. With FCS4 behind FCS2 on x, it
+    is why."""
+    def section(fcs4_x):
+        runs = [_fake_run("fcs4", x=fcs4_x, y=1.0, z=1.0), _fake_run("fcs2", x=2.0, y=2.0, z=2.0)]
+        off = [_fake_run(c, variant="-wind", x=x, y=1.0, z=1.0)
+               for c, x in (("fcs4", fcs4_x), ("fcs2", 2.0))]
+        g = judge.group(runs, off)
+        text = render.group(g)
+        assert "### Each source of error switched off in turn" in text or \
+            "### Why a claim is not held" in text
+        return all(g["claims"].values()), "### Why a claim is not held" in text
+
+    assert section(fcs4_x=1.0) == (True, False)
+    assert section(fcs4_x=3.0) == (False, True)
+
+
 def test_explain_tells_each_row_its_chattering_and_iadu_ordering():
     """Runs built with a known effort and a known period-2 switching: FCS4 switching by 0.02 N m
     as flown and not with the position error off, still by 0.005 N m with everything off. Each
@@ -709,7 +728,7 @@ def test_explain_counts_no_row_whose_rival_or_fcs4_is_missing():
               _fake_run("fcs2", variant="-sensors.position", x=1.0, y=1.0)]
     data = judge.explain([f4, f2], scaled)
     assert math.isnan(data["scaled"]["sensors.position"]["0.5"]["x"])
-    assert "| ×0.5 |" in "\n".join(render.explain(data))  # the row rendered, with dashes
+    assert "| ×0.5 |" in "\n".join(render.explain(data, True))  # the row rendered, with dashes
     assert data["scaled_verdict"]["sensors.position"] == {
         "x": {"kind": "at_and_below", "smallest_at": [0.0]},
         "y": {"kind": "none", "smallest_at": []}}
@@ -731,7 +750,7 @@ def test_explain_counts_no_row_whose_rival_or_fcs4_is_missing():
     assert data["ise_narrowest"] == {} and data["ise_verdict"]["x"]["closes_with"] is None
     # the section names the sources flown off, and no flight with every source off
     assert ("with each of Dryden wind (82) (`wind`) off in turn; not with every source off."
-            in "\n".join(render.explain(data)))
+            in "\n".join(render.explain(data, True)))
     assert render.verdict_text(data["ise_verdict"]["x"], None) == (
         "none of the sources flown off puts FCS4 ahead")
 

@@ -189,7 +189,7 @@ def group(g: dict) -> str:
     if g["over_seeds"]:
         out += over_seeds(g)
     if g["with_sources_off"]:
-        out += explain(g["with_sources_off"])
+        out += explain(g["with_sources_off"], not all(g["claims"].values()))
     if g.get("unused"):
         names = sorted({f"{paper.label(f['controller'])} ({_beside_label(f)})"
                         for f in g["unused"]})
@@ -335,14 +335,17 @@ def beyond_paper(rows: list[dict]) -> list[str]:
 
 
 # ---------------------------------------------------------------- the flights beside it
-def explain(d: dict) -> list[str]:
+def explain(d: dict, lost_one: bool) -> list[str]:
+    """The flights with sources of error off; ``lost_one``: a claim judged beside them is not
+    held (with part of a comparison's runs, every claim the rest judge may hold)."""
     flown = d["flown_again"]
 
     def lost(k: str) -> str:
         return ", ".join(f"{c} {s}" for c, s in d["not_completed"][k].items()) or "—"
 
     singles = [variant_label(v) for v in d["variants"] if v not in ("None", "nominal")]
-    out = ["### Why a claim is not held: each source of error switched off in turn", "",
+    out = ["### Why a claim is not held: each source of error switched off in turn" if lost_one
+           else "### Each source of error switched off in turn", "",
            f"{', '.join(flown)} flown again (same seed, parameter sets and rate) with "
            + (f"each of {', '.join(singles)} off in turn" if singles else "no single source off")
            + ("; then with every source off." if "nominal" in d["variants"] else
