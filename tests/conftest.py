@@ -1,5 +1,6 @@
 import os
 import signal
+import threading
 from pathlib import Path
 
 import pytest
@@ -34,22 +35,35 @@ def ctrl_c_twice(monkeypatch):
     """One Ctrl-C delivered twice (`timeout -s INT` signals the process, then its group):
     ``arm(owner, name, when)`` makes ``owner.name`` send this process a SIGINT once it returns a
     result ``when`` accepts, and the dask engine's ``stop`` send another while the flights are
-    being stopped."""
+    being stopped. ``arm`` returns what each SIGINT met as it was sent (the handler, whether the
+    sending thread is the main one, and whether SIGINT was then blocked or left pending there),
+    for a failing test to say why a Ctrl-C went unheeded (it did so once, on a fresh clone)."""
     from pil_bench.flights import Engine
 
-    def arm(owner, name: str, when=lambda got: True) -> None:
+    def arm(owner, name: str, when=lambda got: True) -> list:
         call, stop = getattr(owner, name), Engine.stop
+        seen = []
+
+        def ctrl_c() -> None:
+            met = {"handler": repr(signal.getsignal(signal.SIGINT)),
+                   "main_thread": threading.current_thread() is threading.main_thread(),
+                   "blocked": signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, [])}
+            try:
+                os.kill(os.getpid(), signal.SIGINT)
+            finally:
+                seen.append(met | {"left_pending": signal.SIGINT in signal.sigpending()})
 
         def then_ctrl_c(*args):
             got = call(*args)
             if when(got):
-                os.kill(os.getpid(), signal.SIGINT)
+                ctrl_c()
             return got
 
         def stop_and_ctrl_c_again(self, *why):
-            os.kill(os.getpid(), signal.SIGINT)
+            ctrl_c()
             stop(self, *why)
 
         monkeypatch.setattr(owner, name, then_ctrl_c)
         monkeypatch.setattr(Engine, "stop", stop_and_ctrl_c_again)
+        return seen
     return arm

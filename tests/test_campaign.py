@@ -478,12 +478,12 @@ def test_a_second_ctrl_c_while_the_flights_stop_still_ends_with_the_table_and_re
     and report.md counts those rows."""
     from pil_bench.campaign import cli, run
 
-    ctrl_c_twice(run, "_take", when=bool)  # once a row is added to the table
+    seen = ctrl_c_twice(run, "_take", when=bool)  # once a row is added to the table
     path = _file(tmp_path, samples=3, duration=2.0)
     code = cli.main([str(path), "--jobs", "1", "--out", str(tmp_path), "--quiet"])
     folder = tmp_path / "campaign-small"
     rows = table.read(folder)
-    assert code == 130 and 1 <= len(rows) < 6
+    assert code == 130 and 1 <= len(rows) < 6, seen
     assert capsys.readouterr().err.strip().splitlines()[-1] == (
         f"pil-campaign: interrupted; the table holds {len(rows)} of 6: --resume flies the rest. "
         f"Report: {folder / 'report.md'}")

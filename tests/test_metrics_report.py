@@ -1150,12 +1150,12 @@ def test_a_second_ctrl_c_while_pil_compares_flights_stop_still_ends_with_a_repor
     from pil_bench import flights
     from pil_bench.cli import compare_main
 
-    ctrl_c_twice(flights, "result")
+    seen = ctrl_c_twice(flights, "result")
     code = compare_main(["scenario2", "--controllers", "fcs2,fcs4", "--link", "direct",
                          "--duration", "2", "--no-figures", "--no-explain", "--jobs", "1",
                          "--out", str(tmp_path)])
     err = capsys.readouterr().err
-    assert code == 130, err
+    assert code == 130, (err, seen)
     said = re.search(r"^interrupted: report of the \d+ flights flown: (\S+report\.md)$", err,
                      re.MULTILINE)
     assert said and Path(said[1]).is_file(), err
@@ -1165,7 +1165,7 @@ def test_a_second_ctrl_c_while_pil_compares_flights_stop_still_ends_with_a_repor
     code = sweep_main(["scenario2", "--controller", "fcs4", "--rates", "25", "--seeds",
                        "scenario,11", "--duration", "2", "--link", "direct", "--jobs", "1",
                        "--out", str(tmp_path / "sweep")])
-    assert code == 130
+    assert code == 130, seen
     assert "pil-sweep: interrupted; the flights flown are in" in capsys.readouterr().err
 
 
