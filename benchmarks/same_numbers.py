@@ -2,7 +2,10 @@
 run.json metrics and their step rows compared value by value (float64 bit patterns, NaN equal
 to NaN), the wall-clock timing columns left out, and for each column that differs its largest
 difference. Main's steps.csv is read with Python's csv module and float(); this tree's
-steps.parquet with pyarrow. Prints what differs; asserts nothing.
+steps.parquet with pyarrow. Their mavlink.tlog messages too, as pymavlink's tlog reader decodes
+them (sender and fields), less what follows the wall clock: the fields that carry the run's
+time base (time_usec, time_boot_ms), the bench's 1 Hz HEARTBEATs (sent by wall-clock time) and
+so the sequence numbers, which they advance. Prints what differs; asserts nothing.
 
     python benchmarks/same_numbers.py                          # pil-run scenario2 --controller fcs4
     python benchmarks/same_numbers.py --main /work/main -- scenario1 --controller fcs2 --rate 50
@@ -23,6 +26,7 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parents[1]
 TIMING = ("t_send", "t_recv", "rtt_ms", "late_ms")  # wall-clock; retries and missed are not
+WALL_CLOCK = ("time_usec", "time_boot_ms")  # tlog fields from the session's time base
 
 
 def fly(tree: Path, args: list[str], out: Path) -> Path:
@@ -44,6 +48,25 @@ def rows(folder: Path) -> dict:
     from pil_bench.recorder import read_steps
 
     return read_steps(folder)
+
+
+def tlog_messages(folder: Path) -> tuple[list[str], int]:
+    """Each message of the run's tlog as text (repr: a NaN is the same text as a NaN), and how
+    many of the bench's HEARTBEATs were left out."""
+    from pymavlink import mavutil
+
+    sys.path.insert(0, str(HERE))
+    from mavhil.contract import HOST_SYSID
+
+    log = mavutil.mavlink_connection(str(folder / "mavlink.tlog"))
+    out, beats = [], 0
+    while (m := log.recv_msg()) is not None:
+        if m.get_type() == "HEARTBEAT" and m.get_srcSystem() == HOST_SYSID:
+            beats += 1
+            continue
+        fields = {k: v for k, v in m.to_dict().items() if k not in WALL_CLOCK}
+        out.append(repr((m.get_srcSystem(), m.get_srcComponent(), fields)))
+    return out, beats
 
 
 def same(a: np.ndarray, b: np.ndarray) -> bool:
@@ -76,6 +99,8 @@ def main() -> None:
         info = [json.loads((d / "run.json").read_text()) for d in (before, after)]
         cols = [rows(d) for d in (before, after)]
         files = [sorted(f.name for f in d.iterdir()) for d in (before, after)]
+        tlogs = [tlog_messages(d) if (d / "mavlink.tlog").is_file() else None
+                 for d in (before, after)]
     print(f"pil-run {' '.join(a.args)}: main {a.main} against {HERE}")
     print(f"  run folder: main {files[0]}, here {files[1]}")
     for k in ("status", "reason", "steps", "seed", "rate_hz"):
@@ -103,6 +128,15 @@ def main() -> None:
           f"differing: {differ or 'none'}")
     for n in differ:
         print(f"    {n}: largest difference {largest_difference(cols[0][n], cols[1][n])}")
+    if None in tlogs:
+        print(f"  tlog: {'main' if tlogs[0] is None else 'here'} has none")
+    else:
+        (m0, b0), (m1, b1) = tlogs
+        off = [i for i, (x, y) in enumerate(zip(m0, m1)) if x != y]
+        print(f"  tlog: {len(m0)} / {len(m1)} messages (less {b0} / {b1} of the bench's "
+              f"HEARTBEATs, and {', '.join(WALL_CLOCK)}); "
+              + (f"differing: {len(off)}, the first at message {off[0]}: {m0[off[0]]} / "
+                 f"{m1[off[0]]}" if off else "differing: none"))
 
 
 if __name__ == "__main__":
