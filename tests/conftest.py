@@ -37,8 +37,13 @@ def ctrl_c_twice(monkeypatch):
     result ``when`` accepts, and the dask engine's ``stop`` send another while the flights are
     being stopped. ``arm`` returns what each SIGINT met as it was sent (the handler, whether the
     sending thread is the main one, and whether SIGINT was then blocked or left pending there),
-    for a failing test to say why a Ctrl-C went unheeded (it did so once, on a fresh clone)."""
+    for a failing test to say why a Ctrl-C went unheeded. SIGINT is a terminal's Ctrl-C for the
+    test's length: pytest started as a background job of a script inherits it ignored, and
+    pil-bench rightly keeps ignoring it then (test_stop_paths); these tests failed so, both, on a
+    fresh clone run as a background job."""
     from pil_bench.flights import Engine
+
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
 
     def arm(owner, name: str, when=lambda got: True) -> list:
         call, stop = getattr(owner, name), Engine.stop
@@ -66,4 +71,5 @@ def ctrl_c_twice(monkeypatch):
         monkeypatch.setattr(owner, name, then_ctrl_c)
         monkeypatch.setattr(Engine, "stop", stop_and_ctrl_c_again)
         return seen
-    return arm
+    yield arm
+    signal.signal(signal.SIGINT, before)
