@@ -441,24 +441,24 @@ def test_a_worker_killed_mid_campaign_has_its_flight_flown_again(reference, clus
 def test_ctrl_c_keeps_what_ended_and_resume_flies_the_rest(reference, tmp_path):
     """SIGINT to the whole process group (as a terminal's Ctrl-C) while a flight is in the air:
     exit 130, every row in the table is of a flight that ended, none interrupted; --resume then
-    fills the table as the reference campaign's."""
-    import psutil
-
+    fills the table as the reference campaign's. A flight is in the air while its folder is in
+    the worker's temporary directory (campaign/fly.py), here the command's own TMPDIR: polled,
+    it is seen within milliseconds of its start (its 2 s fly in a few tens of them; watching the
+    processes' open files with psutil missed all four on a fresh clone, and the SIGINT, sent at
+    the deadline, met a command that had finished)."""
     path, folder = reference
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
     proc = subprocess.Popen(default_signals.argv([sys.executable, "-c", CLI, str(path), "--jobs",
                                                   "1", "--out", str(tmp_path), "--quiet"]),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
-    me = psutil.Process(proc.pid)
+                            env=ENV | {"TMPDIR": str(tmp)}, start_new_session=True)
     deadline = time.monotonic() + 240
-    while time.monotonic() < deadline:
-        try:
-            if any(f.path.endswith("steps.bin") for c in me.children(recursive=True)
-                   for f in c.open_files()):
-                break
-        except psutil.Error:
-            pass
-        time.sleep(0.02)
+    while not any(tmp.glob("pil-campaign-*/*/steps.bin")):
+        ended = proc.poll() is not None
+        assert not ended and time.monotonic() < deadline, (
+            "no flight was seen in the air" + (f": {proc.communicate()[1]}" if ended else ""))
+        time.sleep(0.002)
     os.killpg(proc.pid, signal.SIGINT)
     out, err = proc.communicate(timeout=300)
     assert proc.returncode == 130, err
