@@ -201,9 +201,8 @@ def flight(r: RunData) -> dict:
     link = r.info.get("link", {})
     return {"controller": r.controller, "param_set": r.param_set, "overrides": r.overrides,
             "variant": r.variant, "seed": r.seed, "firmware": firmware(r),
-            "link": link.get("transport"),
-            "pace": link.get("pace"), "rate_hz": r.rate, "status": r.status,
-            "reason": r.info.get("reason", ""), "folder": r.dir.name}
+            "link": link.get("transport"), "pace": link.get("pace"), "rate_hz": r.rate,
+            "status": r.status, "reason": r.info.get("reason", ""), "folder": r.dir.name}
 
 
 def split_sets(runs: list[RunData]) -> list[tuple[str | None, list[RunData]]]:
