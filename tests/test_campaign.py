@@ -490,6 +490,28 @@ def test_a_second_ctrl_c_while_the_flights_stop_still_ends_with_the_table_and_re
     assert f"{len(rows)} flights in the table of the 6" in (folder / "report.md").read_text()
 
 
+def test_a_lost_scheduler_is_the_reason_whatever_a_future_raised_as_it_went():
+    """The scheduler killed while a flight's result was being gathered: that future raised
+    dask's CommClosedError, and pil-campaign gave its text as the reason in place of the lost
+    scheduler (a fresh clone's slow suite, the test below). Once the client has lost its
+    scheduler, that is the reason; with the scheduler up, what a future raised (KilledWorker
+    after dask's retries); with nothing raised, the futures were cancelled with the workers."""
+    from types import SimpleNamespace
+
+    from pil_bench.campaign.run import _lost
+
+    def engine(status):
+        return SimpleNamespace(client=SimpleNamespace(
+            status=status, scheduler=SimpleNamespace(address="tcp://10.0.0.1:8786")))
+
+    gathered = "CommClosedError: in <TCP (closed) ConnectionPool.gather local=... remote=...>"
+    for status in ("connecting", "closed"):
+        assert _lost(engine(status), gathered) == "the scheduler tcp://10.0.0.1:8786 was lost"
+    assert _lost(engine("running"), "KilledWorker: ('fly-1', ...)") == (
+        "KilledWorker: ('fly-1', ...)")
+    assert _lost(engine("running"), "") == "the scheduler's workers were lost"
+
+
 @pytest.mark.slow
 def test_a_lost_scheduler_ends_in_one_line_and_resume_on_another_completes_it(tmp_path):
     """The scheduler SIGKILLed once the client holds a finished flight: the command ends with a

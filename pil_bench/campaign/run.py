@@ -84,17 +84,19 @@ def fly_all(c: spec.Campaign, engine: Engine, folder: Path, plan: list, console,
     got["rows"] = len(tab.keys)
     got["missing"] = sum(1 for f in plan if f.key not in tab.keys) if not got["interrupted"] \
         else 0
-    if got["missing"] and not got["error"]:  # their futures cancelled under us
-        got["error"] = _lost(engine)
+    if got["missing"]:
+        got["error"] = _lost(engine, got["error"])
     return got
 
 
-def _lost(engine: Engine) -> str:
-    """Why flights were cancelled under the client: its scheduler gone, else its workers."""
+def _lost(engine: Engine, raised: str) -> str:
+    """Why flights were not flown: the scheduler gone (whatever a future raised as it went: a
+    CommClosedError of dask's connection pool, say), else what a future raised (KilledWorker
+    after dask's retries), else their futures were cancelled with the workers lost."""
     client = engine.client
     if client.status != "running":
         return f"the scheduler {client.scheduler.address} was lost"
-    return "the scheduler's workers were lost"
+    return raised or "the scheduler's workers were lost"
 
 
 def _take(future, tab: Table, got: dict, folder: Path) -> bool:
