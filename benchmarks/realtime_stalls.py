@@ -1,7 +1,9 @@
 """Where a realtime flight's deadline misses fall: one pil-run flight over UDP at wall-clock pace,
 then every step sent more than 1 ms late and every missed answer, by step; beside it the same
-pace with no flight at all (sleep_until alone, as the step loop sleeps), and a loop that never
-sleeps, to tell the bench's own stalls from the machine's. Prints; asserts nothing.
+pace with no flight at all (sleep_until alone, as the step loop sleeps), a loop that never
+sleeps, and one that sleeps 1 ms at a time (each wake-up more than 2.5 ms after the last, and the
+seconds between those: a stall of the machine's that comes at a period shows as one interval
+repeated), to tell the bench's own stalls from the machine's. Prints; asserts nothing.
 
     python benchmarks/realtime_stalls.py                       # scenario2, fcs1, 250 Hz, 90 s
     python benchmarks/realtime_stalls.py --controller fcs4 --rate 400 --duration 60
@@ -69,6 +71,20 @@ def spin(a) -> None:
     print(f"a loop that never sleeps, {a.duration:g} s: gaps > 0.5 ms (t s, ms): {gaps}")
 
 
+def naps(a) -> None:
+    gaps, last = [], time.perf_counter()
+    start, end = last, last + a.duration
+    while last < end:
+        time.sleep(0.001)
+        now = time.perf_counter()
+        if now - last > 0.0025:
+            gaps.append((round(now - start, 3), round((now - last) * 1e3, 2)))
+        last = now
+    between = [round(b[0] - g[0], 3) for g, b in zip(gaps, gaps[1:])]
+    print(f"a loop that sleeps 1 ms, {a.duration:g} s: wake-ups > 2.5 ms apart (t s, ms): {gaps}")
+    print(f"  seconds between them: {between}")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -81,6 +97,7 @@ def main() -> None:
     flight(a)
     bare_pace(a)
     spin(a)
+    naps(a)
     print(f"load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
