@@ -107,7 +107,11 @@ class Engine:
                 self.cluster = LocalCluster(
                     n_workers=jobs, threads_per_worker=1, processes=True,
                     dashboard_address=None, silence_logs=logging.CRITICAL,
-                    preload=["pil_bench.flights"], worker_class="distributed.Nanny")
+                    preload=["pil_bench.flights"], worker_class="distributed.Nanny",
+                    # The scheduler serves its HTTP routes even without a dashboard, on
+                    # dask's port 8787 when it is free: a second command at once (or a user's
+                    # own dashboard) then met a three-line warning. Any free port of loopback.
+                    scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
                 self.client = Client(self.cluster)
                 # The LocalCluster's scheduler runs in this process and hooks distributed's GC
                 # diagnosis into gc.callbacks: a Ctrl-C whose KeyboardInterrupt lands in that

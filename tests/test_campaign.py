@@ -490,6 +490,31 @@ def test_a_second_ctrl_c_while_the_flights_stop_still_ends_with_the_table_and_re
     assert f"{len(rows)} flights in the table of the 6" in (folder / "report.md").read_text()
 
 
+def test_a_second_command_at_once_starts_its_cluster_without_a_word_about_dask_s_port():
+    """Two --jobs commands at once (or a user's own dask dashboard): dask's scheduler serves its
+    HTTP routes on port 8787 when nothing says otherwise, and the second one printed a
+    three-line UserWarning that the port was taken. With 8787 held here, an engine starts
+    without a warning, its scheduler's HTTP server on loopback."""
+    import warnings
+
+    from pil_bench.flights import Engine
+
+    held = socket.socket()
+    with contextlib.closing(held):
+        try:
+            held.bind(("127.0.0.1", 8787))
+            held.listen()
+        except OSError:
+            pass  # taken already: by something else, which is the case this test is about
+        with warnings.catch_warnings(record=True) as seen:
+            warnings.simplefilter("always")
+            with Engine(1) as engine:
+                http = engine.cluster.scheduler.http_server
+                port = http.port
+    assert [str(w.message) for w in seen if issubclass(w.category, UserWarning)] == []
+    assert port != 8787 and http.address == "127.0.0.1"
+
+
 def test_a_lost_scheduler_is_the_reason_whatever_a_future_raised_as_it_went():
     """The scheduler killed while a flight's result was being gathered: that future raised
     dask's CommClosedError, and pil-campaign gave its text as the reason in place of the lost
