@@ -149,6 +149,10 @@ def test_cli_runs_and_exits_zero(tmp_path):
     # the option named, not the scenario file (which asked for no such set)
     (["scenario2", "--param-set", "nope"], "pil-run: --param-set: fcs1: unknown parameter set "
                                            "'nope'; known: 25hz, px4"),
+    # pil-compare's CONTROLLER=SET form, given to a flight of one controller
+    (["scenario2", "--param-set", "fcs4=paper"],
+     "pil-run: --param-set: fcs1: unknown parameter set 'fcs4=paper'; known: 25hz, px4 (one "
+     "controller's set is named alone: --controller fcs4 --param-set paper)"),
     (["scenario2", "--set", "controllers.fcs1.param_set='nope'"],
      "pil-run: scenarios/scenario2.toml with --set: controller: fcs1: unknown parameter set"),
 ])

@@ -62,8 +62,13 @@ def check_set(controller: str, param_set: str, key: str, file: str | None = None
     the key names where the set was asked for, the scenario's table or ``--param-set``."""
     sets = _fcs(controller).parameter_sets
     if param_set not in sets:
+        # CONTROLLER=SET is pil-compare's form, for one of its four; a flight of one names its
+        # controller apart
+        named, eq, name = param_set.partition("=")
+        hint = (f" (one controller's set is named alone: --controller {named} --param-set "
+                f"{name})" if eq and named and name else "")
         raise ConfigError(key, f"{controller}: unknown parameter set {param_set!r}; "
-                          f"known: {', '.join(sorted(sets))}", file)
+                          f"known: {', '.join(sorted(sets))}{hint}", file)
 
 
 def param_set_file(path: str) -> dict:
