@@ -2,10 +2,11 @@
 tests/test_fuzz.py and of the fast codec against pymavlink (tests/test_codec.py) with many more
 examples (PIL_FUZZ_EXAMPLES), and the count of inputs each ran.
 
-    python benchmarks/fuzz_link.py --examples 100000      # about 1.5 ms per input on 2 cores
+    python benchmarks/fuzz_link.py --examples 100000      # one pytest process; it prints the inputs run
     python benchmarks/fuzz_link.py --examples 20000 --json
 
-Exits non-zero if any test fails (hypothesis prints the smallest failing input).
+Exits non-zero if any test fails (hypothesis prints the smallest failing input), or if
+hypothesis's statistics name no input run.
 """
 
 from __future__ import annotations
@@ -33,11 +34,17 @@ def fuzz(examples: int) -> dict:
         m = re.search(r"test_(?:fuzz|codec)\.py::(\w+)", line)
         if m:
             test = m.group(1)
-        m = re.search(r"(\d+) passing examples, (\d+) failing examples", line)
+        # one line per phase (explicit, reuse, generate, shrink): hypothesis 6.x writes "N
+        # passing, M failing, and K invalid test cases", earlier ones "N passing examples, M
+        # failing examples"
+        m = re.search(r"(\d+) passing(?: examples)?, (\d+) failing", line)
         if m and test:
-            counts[test] = int(m.group(1)) + int(m.group(2))
-    return {"ok": out.returncode == 0, "inputs": counts, "total": sum(counts.values()),
-            "output": out.stdout[-4000:] if out.returncode else ""}
+            counts[test] = counts.get(test, 0) + int(m.group(1)) + int(m.group(2))
+    # a passing run whose statistics name no input ran nothing this script can vouch for
+    ok = out.returncode == 0 and bool(counts)
+    return {"ok": ok, "inputs": counts, "total": sum(counts.values()),
+            "output": "" if ok else (out.stdout[-4000:] if out.returncode else
+                                     "no hypothesis statistics found in pytest's output")}
 
 
 def main() -> int:
