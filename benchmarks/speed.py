@@ -233,6 +233,17 @@ def python_of(tree: Path) -> str:
     return str(venv) if venv.is_file() else sys.executable
 
 
+def compile_tree(tree: Path) -> None:
+    """Bytecode for every module of the tree's packages, as an installed pil-bench has it (pip
+    compiles at install): a process that imports a file newer than its bytecode compiles it
+    again, and, where the machine sets PYTHONDONTWRITEBYTECODE, at every start, which a start-up
+    figure would count."""
+    packages = [str(tree / name) for name in ("mavhil", "pil_bench", "firmware_stub", "firmware",
+                                              "scenarios") if (tree / name).is_dir()]
+    subprocess.run([python_of(tree), "-m", "compileall", "-q", *packages], cwd=tree,
+                   capture_output=True, check=True)
+
+
 def in_tree(tree: Path, code: str, args: dict, timeout: float = 3600) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree))
     done = subprocess.run([python_of(tree), "-c", code, json.dumps(args)], env=env, cwd=tree,
@@ -424,6 +435,8 @@ def main() -> None:
     head = subprocess.run(["git", "-C", str(trees["base"]), "log", "--oneline", "-1"],
                           capture_output=True, text=True).stdout.strip()
     print(f"base {trees['base']} ({head}) against {HERE}; {os.cpu_count()} CPUs")
+    for tree in trees.values():
+        compile_tree(tree)
     steps = lockstep(trees, a) if "lockstep" in parts else {}
     if "controller" in parts:
         controller(trees, a, steps)
