@@ -2,7 +2,7 @@
 tests/test_fuzz.py and of the fast codec against pymavlink (tests/test_codec.py) with many more
 examples (PIL_FUZZ_EXAMPLES), and the count of inputs each ran.
 
-    python benchmarks/fuzz_link.py --examples 100000      # one pytest process; it prints the inputs run
+    python benchmarks/fuzz_link.py --examples 100000      # one pytest process, its inputs counted
     python benchmarks/fuzz_link.py --examples 20000 --json
 
 Exits non-zero if any test fails (hypothesis prints the smallest failing input), or if
