@@ -175,9 +175,10 @@ def test_endpoint_is_not_moved_by_frames_that_fail_the_crc(which, changes):
 
 @settings(max_examples=40, deadline=None)
 @given(st.lists(st.floats(-50.0, 50.0), min_size=24, max_size=24), st.integers(0, 2**40))
-def test_refilled_messages_are_the_bytes_of_freshly_encoded_ones(x, t):
-    """HostEncoder refills one message object per type each step; its frames must equal, byte for
-    byte, those of pymavlink's *_encode with every field given (a field left stale would not)."""
+def test_the_host_s_step_frames_are_the_bytes_of_freshly_encoded_ones(x, t):
+    """HostEncoder packs each step's fields through the codec's Packers; its frames must equal,
+    byte for byte, those of pymavlink's *_encode with every field given (a field left out or
+    packed in another place would not), sequence numbers included."""
     from types import SimpleNamespace
 
     from mavhil.contract import FIELDS_ALL, FW_COMPID, FW_SYSID, TARGET_TYPEMASK
