@@ -240,8 +240,10 @@ def compile_tree(tree: Path) -> None:
     figure would count."""
     packages = [str(tree / name) for name in ("mavhil", "pil_bench", "firmware_stub", "firmware",
                                               "scenarios") if (tree / name).is_dir()]
-    subprocess.run([python_of(tree), "-m", "compileall", "-q", *packages], cwd=tree,
-                   capture_output=True, check=True)
+    done = subprocess.run([python_of(tree), "-m", "compileall", "-q", *packages], cwd=tree,
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        raise SystemExit(f"{tree}: compileall failed:\n{(done.stdout + done.stderr)[-3000:]}")
 
 
 def in_tree(tree: Path, code: str, args: dict, timeout: float = 3600) -> dict:
