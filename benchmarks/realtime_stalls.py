@@ -60,28 +60,30 @@ def bare_pace(a) -> None:
           f"{stalls(late)}")
 
 
-def spin(a) -> None:
-    gaps, last = [], time.perf_counter()
-    end = last + a.duration
+def gaps(duration: float, nap: float, over: float) -> list:
+    """(t s, ms) of each pass of a loop that sleeps ``nap`` s (0: never) and took more than
+    ``over`` s since the one before, for ``duration`` s."""
+    out, last = [], time.perf_counter()
+    start, end = last, last + duration
     while last < end:
+        if nap:
+            time.sleep(nap)
         now = time.perf_counter()
-        if now - last > 0.0005:
-            gaps.append((round(now - end + a.duration, 2), round((now - last) * 1e3, 2)))
+        if now - last > over:
+            out.append((round(now - start, 3), round((now - last) * 1e3, 2)))
         last = now
-    print(f"a loop that never sleeps, {a.duration:g} s: gaps > 0.5 ms (t s, ms): {gaps}")
+    return out
+
+
+def spin(a) -> None:
+    print(f"a loop that never sleeps, {a.duration:g} s: gaps > 0.5 ms (t s, ms): "
+          f"{gaps(a.duration, 0.0, 0.0005)}")
 
 
 def naps(a) -> None:
-    gaps, last = [], time.perf_counter()
-    start, end = last, last + a.duration
-    while last < end:
-        time.sleep(0.001)
-        now = time.perf_counter()
-        if now - last > 0.0025:
-            gaps.append((round(now - start, 3), round((now - last) * 1e3, 2)))
-        last = now
-    between = [round(b[0] - g[0], 3) for g, b in zip(gaps, gaps[1:])]
-    print(f"a loop that sleeps 1 ms, {a.duration:g} s: wake-ups > 2.5 ms apart (t s, ms): {gaps}")
+    woke = gaps(a.duration, 0.001, 0.0025)
+    between = [round(b[0] - g[0], 3) for g, b in zip(woke, woke[1:])]
+    print(f"a loop that sleeps 1 ms, {a.duration:g} s: wake-ups > 2.5 ms apart (t s, ms): {woke}")
     print(f"  seconds between them: {between}")
 
 

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(HERE))  # this tree's readers (step file, contract), imported where used
 TIMING = ("t_send", "t_recv", "rtt_ms", "late_ms")  # wall-clock; retries and missed are not
 WALL_CLOCK = ("time_usec", "time_boot_ms")  # tlog fields from the session's time base
 
@@ -44,7 +45,6 @@ def rows(folder: Path) -> dict:
             lines = list(csv.reader(fh))
         data = np.array([[float(v) for v in line] for line in lines[1:]])
         return {name: data[:, i] for i, name in enumerate(lines[0])}
-    sys.path.insert(0, str(HERE))
     from pil_bench.recorder import read_steps
 
     return read_steps(folder)
@@ -55,7 +55,6 @@ def tlog_messages(folder: Path) -> tuple[list[str], int]:
     many of the bench's HEARTBEATs were left out."""
     from pymavlink import mavutil
 
-    sys.path.insert(0, str(HERE))
     from mavhil.contract import HOST_SYSID
 
     log = mavutil.mavlink_connection(str(folder / "mavlink.tlog"))
