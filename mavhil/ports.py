@@ -20,16 +20,18 @@ SPIN_S = 0.0005
 
 
 def wait_readable(fd, timeout: float) -> bool:
-    """True once ``fd`` (a socket or file descriptor) has data, False after ``timeout`` s."""
+    """True once ``fd`` (a socket or file descriptor, or a list of them: any one) has data,
+    False after ``timeout`` s."""
+    fds = fd if isinstance(fd, list) else [fd]
     end = time.perf_counter() + min(timeout, SPIN_S)
     while True:
-        if select.select([fd], [], [], 0)[0]:
+        if select.select(fds, [], [], 0)[0]:
             return True
         if time.perf_counter() >= end:
             break
         os.sched_yield()
     rest = timeout - SPIN_S
-    return rest > 0 and bool(select.select([fd], [], [], rest)[0])
+    return rest > 0 and bool(select.select(fds, [], [], rest)[0])
 
 
 def resolve(text: str) -> tuple[str, int]:
@@ -48,11 +50,125 @@ def resolve(text: str) -> tuple[str, int]:
     return info[0][4][0], info[0][4][1]
 
 
+FOREIGN_READS = 64  # datagrams of other senders read at a time: what a flood costs a step
+FLOOD_PAUSE_S = 0.002  # after a full batch of them, how long only the peer's socket is watched
+
+
+def read_datagrams(sock: socket.socket, peer: tuple, on_foreign, limit: int | None = None
+                   ) -> list[bytes]:
+    """The datagrams from ``peer`` waiting on the non-blocking ``sock``, each other sender's
+    handed to ``on_foreign(address, data)``; at most ``limit`` read (None: until none waits).
+    An ICMP refusal reported on a connected socket ends the read: the datagrams read so far are
+    kept, the refusal is consumed."""
+    chunks = []
+    n = 0
+    while limit is None or n < limit:
+        try:
+            data, addr = sock.recvfrom(65535)
+        except (BlockingIOError, ConnectionRefusedError):
+            break
+        n += 1
+        if addr == peer:
+            chunks.append(data)
+        else:
+            on_foreign(addr, data)
+    return chunks
+
+
+class PeerSocket:
+    """A bound UDP socket heard as one peer's. Where the system lets two sockets of one user
+    share a port (SO_REUSEPORT), a second socket on the same address is connected to the peer:
+    the kernel delivers the peer's datagrams to it and nobody else's, and every other sender's
+    to the first. A flood from another address then fills the first socket's buffer, never the
+    peer's (with one socket, a full buffer made the kernel drop the peer's datagrams with the
+    flood's), and each ``recv`` reads at most FOREIGN_READS of it, so a flood costs a bounded
+    amount; what it brings is counted in ``foreign`` and by source in ``refused``, what the
+    kernel dropped of it is not. Without SO_REUSEPORT the one socket is read to the end at each
+    receive. The peer's datagrams are taken from either socket (a datagram queued before the
+    connection, or a kernel that hands the peer's to the first socket)."""
+
+    def __init__(self, sock: socket.socket, peer: tuple, refused: RefusedSources) -> None:
+        sock.setblocking(False)
+        self.sock = sock
+        self.peer = peer
+        self.refused = refused
+        self.foreign = 0  # datagrams from other addresses, dropped
+        self.refused_sender: tuple | None = None  # the last of them since the owner cleared it
+        self.conn = _connected_twin(sock, peer)
+
+    def _foreign(self, addr: tuple, data: bytes) -> None:
+        self.foreign += 1
+        self.refused.add_datagram("foreign_address", addr, data)
+        self.refused_sender = addr
+
+    def recv(self, timeout: float) -> bytes:
+        """The peer's datagrams that arrived within ``timeout`` s, joined (b"" if none)."""
+        if self.conn is None:
+            if not wait_readable(self.sock, timeout):
+                return b""
+            return b"".join(read_datagrams(self.sock, self.peer, self._foreign))
+        end = time.perf_counter() + timeout
+        flooded = False
+        while True:
+            left = end - time.perf_counter()
+            if flooded:  # more waits on the first socket: the peer's alone, a while, then both
+                wait_readable(self.conn, min(left, FLOOD_PAUSE_S))
+            else:
+                wait_readable([self.sock, self.conn], left)
+            before = self.foreign
+            chunks = read_datagrams(self.sock, self.peer, self._foreign, FOREIGN_READS)
+            flooded = self.foreign - before + len(chunks) >= FOREIGN_READS
+            chunks += read_datagrams(self.conn, self.peer, self._foreign)
+            if chunks or time.perf_counter() >= end:
+                return b"".join(chunks)
+
+    def send(self, data: bytes) -> None:
+        """One datagram to the peer; lost, as any datagram may be, while nobody listens there."""
+        try:
+            if self.conn is None:
+                self.sock.sendto(data, self.peer)
+            else:
+                self.conn.send(data)
+        except ConnectionRefusedError:  # an ICMP refusal of an earlier datagram, now reported
+            pass
+
+    def close(self) -> None:
+        if self.conn is not None:
+            self.conn.close()
+            self.conn = None
+
+
+def _connected_twin(sock: socket.socket, peer: tuple) -> socket.socket | None:
+    """A socket on ``sock``'s address connected to ``peer``, or None where the system cannot
+    share the port. ``sock`` was bound without SO_REUSEPORT, so the port was its alone (a second
+    bench on it was refused); it is set now, for the twin, and only a process of the same user
+    could join the port after it."""
+    reuse = getattr(socket, "SO_REUSEPORT", None)
+    if reuse is None:
+        return None
+    twin = socket.socket(sock.family, socket.SOCK_DGRAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, reuse, 1)
+        twin.setsockopt(socket.SOL_SOCKET, reuse, 1)
+        twin.bind(sock.getsockname())
+        twin.connect(peer)
+    except OSError:
+        twin.close()
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, reuse, 0)
+        except OSError:
+            pass
+        return None
+    twin.setblocking(False)
+    return twin
+
+
 class UdpPort:
     """Bound to ``host:port`` (loopback by default). Until the handshake it reads one datagram at
     a time and answers its sender; ``lock()`` (called once the endpoint has shaken hands) fixes
-    the peer to the sender of the handshake, and after that datagrams from any other address are
-    dropped and counted in ``foreign`` and, by source, in ``refused``. Given ``peer`` (pil-fw
+    the peer to the sender of the handshake, and after that the port is a PeerSocket: datagrams
+    from any other address are dropped and counted in ``foreign`` and, by source, in
+    ``refused``, and a flood of them cannot crowd the peer's out. Given ``peer`` (pil-fw
     --peer), it is locked to that address from the start: nobody else can shake hands.
     ``refused_sender`` is the last address refused since the caller last cleared it (whom to
     tell that this autopilot is locked)."""
@@ -71,39 +187,43 @@ class UdpPort:
         self.address = self.sock.getsockname()
         self.peer: tuple | None = peer
         self.sender: tuple | None = peer  # before the lock: the sender of the last datagram
-        self.foreign = 0  # datagrams from other addresses, dropped
         self.refused = RefusedSources()
         self.refused_sender: tuple | None = None
+        self.io = PeerSocket(self.sock, peer, self.refused) if peer is not None else None
+
+    @property
+    def foreign(self) -> int:
+        """Datagrams from other addresses since the lock, dropped."""
+        return self.io.foreign if self.io is not None else 0
 
     def lock(self) -> None:
-        if self.peer is None and self.sender is not None:
+        if self.io is None and self.sender is not None:
             self.peer = self.sender
+            self.io = PeerSocket(self.sock, self.peer, self.refused)
 
     def describe(self) -> str:
         return f"udp {self.address[0]}:{self.address[1]}"
 
     def recv(self, timeout: float) -> bytes:
-        if not wait_readable(self.sock, timeout):
+        if self.io is not None:
+            data = self.io.recv(timeout)
+            if self.io.refused_sender is not None:
+                self.refused_sender, self.io.refused_sender = self.io.refused_sender, None
+            return data
+        if not wait_readable(self.sock, timeout):  # not yet shaken hands: one sender's
+            return b""  # datagram at a time, its sender the one answered
+        try:
+            data, self.sender = self.sock.recvfrom(65535)
+        except (BlockingIOError, ConnectionRefusedError):
             return b""
-        chunks = []
-        while True:
-            try:
-                data, addr = self.sock.recvfrom(65535)
-            except (BlockingIOError, ConnectionRefusedError):
-                break
-            if self.peer is None:  # not yet shaken hands: one sender's datagram at a time
-                self.sender = addr
-                return data
-            if addr != self.peer:
-                self.foreign += 1
-                self.refused.add_datagram("foreign_address", addr, data)
-                self.refused_sender = addr
-                continue
-            chunks.append(data)
-        return b"".join(chunks)
+        return data
 
     def send(self, data: bytes) -> None:
-        self.send_to(self.peer or self.sender, data)
+        if self.io is not None:
+            if data:
+                self.io.send(data)
+        else:
+            self.send_to(self.sender, data)
 
     def send_to(self, to: tuple | None, data: bytes) -> None:
         if to is not None and data:
@@ -113,6 +233,8 @@ class UdpPort:
                 pass
 
     def close(self) -> None:
+        if self.io is not None:
+            self.io.close()
         self.sock.close()
 
 

@@ -1,17 +1,25 @@
-"""Floods and late links (issue 24.8): a flooded run says so and names who flooded it; in
-realtime the failsafe trips on a rate of missed deadlines as well as on consecutive ones, and a
-vehicle lost while the link is late ends with the link as its reason, never as a plant
-divergence. Short runs of scenario 2 with FCS1 at 25 Hz."""
+"""Floods and late links (issue 24.8): a flooded run says so and names who flooded it; a flood
+from another address at full speed, even from before the handshake, does not crowd the
+autopilot's datagrams out (mavhil.ports.PeerSocket); in realtime the failsafe trips on a rate of
+missed deadlines as well as on consecutive ones, and a vehicle lost while the link is late ends
+with the link as its reason, never as a plant divergence. Short runs of scenario 2 with FCS1 at
+25 Hz."""
 
+import errno
 import json
 import os
 import socket
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
 from fake_autopilot import FakeAutopilot, free_udp_port
 
 from mavhil.contract import ARMED_MODE, LOCKSTEP
+from mavhil.ports import FOREIGN_READS, PeerSocket, UdpPort
+from mavhil.sources import RefusedSources
 from pil_bench.bench import COLUMNS_TIMING, RunOptions, run
 from pil_bench.recorder import read_steps
 from pil_bench.report import summary, summary_table
@@ -49,6 +57,136 @@ def test_a_flooded_run_says_it_was_flooded_and_by_whom(tmp_path):
     rows = {row[0]: row[1] for row in _cells(summary_table(summary(info, r.run_dir)))}
     assert rows["  most from"].startswith(who)
     assert "link flooded: units refused / heard" in rows
+
+
+# a stranger sending to 127.0.0.1:PORT as fast as Python can, from its own process; it prints
+# the port it sends from, then floods until killed
+FLOODER = """if True:
+    import socket, sys
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    print(s.getsockname()[1], flush=True)
+    to, data = ("127.0.0.1", int(sys.argv[1])), bytes(range(64))
+    while True:
+        try:
+            s.sendto(data, to)
+        except OSError:
+            pass
+"""
+
+
+def test_a_flood_at_full_speed_from_before_the_start_does_not_crowd_out_the_autopilot(tmp_path):
+    """A stranger floods the bench's port from before the autopilot starts until the run is
+    over: the run flies every step, its rows those of a clean run, and run.json names the
+    stranger. With one socket, read until empty, the flood kept its buffer full and the reader
+    busy: "nothing flown: no HEARTBEAT from the autopilot within 15 s"."""
+    port = free_udp_port()
+    flooder = subprocess.Popen([sys.executable, "-c", FLOODER, str(port)],
+                               stdout=subprocess.PIPE, text=True)
+    try:
+        who = f"127.0.0.1:{flooder.stdout.readline().strip()}"
+        time.sleep(0.2)  # flooding before the bench binds its port and after
+        with FakeAutopilot("udp") as ap:
+            r = run(SC, RunOptions(link="udp", external=True, peer=ap.address,
+                                   bind=f"127.0.0.1:{port}", duration=2.0,
+                                   out=tmp_path / "flooded"))
+    finally:
+        flooder.kill()
+        flooder.wait()
+    assert r.status == "completed", r.reason
+    clean = run(SC, RunOptions(link="inproc", duration=2.0, out=tmp_path / "clean"))
+    a, b = read_steps(clean.run_dir), read_steps(r.run_dir)
+    assert all(np.array_equal(a[c], b[c], equal_nan=True) for c in a if c not in COLUMNS_TIMING)
+    info = json.loads((r.run_dir / "run.json").read_text())
+    assert info["timing"]["rejected"]["foreign_address"] > 0
+    assert info["timing"]["refused_sources"][0]["source"] == who
+
+
+STRANGERS = 100
+
+
+def _pair():
+    """A bound socket, a peer and a stranger, all on loopback."""
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(3)]
+    for s in socks:
+        s.bind(("127.0.0.1", 0))
+    return socks
+
+
+@pytest.mark.parametrize("shared", [True, False])
+def test_the_peer_is_heard_past_a_queue_of_strangers(monkeypatch, shared):
+    """100 strangers' datagrams queued before the peer's one (fewer than a socket's default
+    buffer holds, more than FOREIGN_READS): the first receive gives the peer's bytes and nothing
+    else. With a port of its own for the peer (SO_REUSEPORT), it has read at most FOREIGN_READS
+    of the strangers'; without (the option taken away), all of them. Every stranger's datagram
+    read is counted and recorded by address."""
+    if not shared:
+        monkeypatch.delattr(socket, "SO_REUSEPORT", raising=False)
+    bound, peer, stranger = _pair()
+    io = PeerSocket(bound, peer.getsockname(), RefusedSources())
+    try:
+        assert (io.conn is not None) == shared
+        for i in range(STRANGERS):
+            stranger.sendto(b"stranger %d" % i, bound.getsockname())
+        peer.sendto(b"the peer", bound.getsockname())
+        time.sleep(0.05)
+        assert io.recv(1.0) == b"the peer"
+        if shared:
+            assert 0 < io.foreign <= FOREIGN_READS
+        else:
+            assert io.foreign == STRANGERS
+        for _ in range(STRANGERS):
+            if io.foreign == STRANGERS or io.recv(0.05) != b"":
+                break
+        assert io.foreign == STRANGERS
+        (row,) = io.refused.as_list()
+        assert (row["source"], row["count"], row["reason"]) == (
+            f"127.0.0.1:{stranger.getsockname()[1]}", STRANGERS, "foreign_address")
+        io.send(b"answer")
+        assert peer.recvfrom(100) == (b"answer", bound.getsockname())
+    finally:
+        io.close()
+        for s in (bound, peer, stranger):
+            s.close()
+
+
+def test_the_port_stays_the_bench_s_alone():
+    """The peer's socket shares the port; nobody else binds it (a second bench is refused)."""
+    bound, peer, _ = _pair()
+    io = PeerSocket(bound, peer.getsockname(), RefusedSources())
+    other = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        assert io.conn is not None and io.conn.getsockname() == bound.getsockname()
+        with pytest.raises(OSError) as err:
+            other.bind(bound.getsockname())
+        assert err.value.errno == errno.EADDRINUSE
+    finally:
+        io.close()
+        for s in (bound, peer, other):
+            s.close()
+
+
+def test_the_autopilot_s_port_hears_its_simulator_past_a_stranger_s_flood():
+    """pil-fw's side: once locked to the simulator that shook hands, a stranger's queue of
+    datagrams does not come before the simulator's next one."""
+    port = UdpPort("127.0.0.1", 0)
+    host, _, stranger = _pair()
+    try:
+        host.sendto(b"handshake", port.address)
+        assert port.recv(1.0) == b"handshake"
+        port.lock()
+        for i in range(STRANGERS):
+            stranger.sendto(b"stranger %d" % i, port.address)
+        host.sendto(b"step", port.address)
+        time.sleep(0.05)
+        assert port.recv(1.0) == b"step"
+        assert port.refused_sender == stranger.getsockname() and port.foreign > 0
+        port.send(b"answer")
+        assert host.recvfrom(100) == (b"answer", port.address)
+    finally:
+        port.close()
+        for s in (host, stranger):
+            s.close()
 
 
 def _cells(table):

@@ -1,11 +1,14 @@
-"""udp: MAVLink over UDP datagrams, loopback unless told otherwise; one datagram per write."""
+"""udp: MAVLink over UDP datagrams, loopback unless told otherwise; one datagram per write. The
+bench's port is a ``mavhil.ports.PeerSocket``: the autopilot's datagrams come on a socket of
+their own, so a flood from another address cannot crowd them out (docs/reliability.md, "Who is
+heard")."""
 
 from __future__ import annotations
 
 import errno
 import socket
 
-from mavhil.ports import resolve, wait_readable
+from mavhil.ports import PeerSocket, resolve
 from mavhil.sources import RefusedSources
 
 from ..errors import LinkError
@@ -37,9 +40,14 @@ class UdpLink(Link):
         self.bind = bind
         self.peer = _address(peer) if peer else None
         self.sock: socket.socket | None = None
+        self.io: PeerSocket | None = None  # the bound socket heard as the peer's
         self.firmware: FirmwareProcess | None = None
-        self.foreign = 0  # datagrams from any address but the peer's, dropped
-        self.refused = RefusedSources()  # the same, by address and claimed ids
+        self.refused = RefusedSources()  # datagrams from any address but the peer's, by source
+
+    @property
+    def foreign(self) -> int:
+        """Datagrams from any address but the peer's, dropped."""
+        return self.io.foreign if self.io is not None else 0
 
     def open(self, firmware: FirmwareSpec | None) -> None:
         if firmware is None and self.peer is None:
@@ -61,6 +69,7 @@ class UdpLink(Link):
                 firmware.log_file)
             # "pil-fw: listening on udp HOST:PORT"
             self.peer = _address(self.firmware.banner.rsplit(" ", 1)[-1])
+        self.io = PeerSocket(sock, self.peer, self.refused)
 
     def describe(self) -> str:
         return f"udp {self.source()}" if self.peer else "udp"
@@ -70,30 +79,14 @@ class UdpLink(Link):
 
     def send(self, data: bytes) -> None:
         try:
-            self.sock.sendto(data, self.peer)
+            self.io.send(data)
         except OSError as err:
             raise LinkError(f"UDP send to {self.peer[0]}:{self.peer[1]} failed: "
                             f"{err.strerror}") from None
 
     def recv(self, timeout: float) -> bytes:
-        sock = self.sock
         try:
-            if not wait_readable(sock, max(timeout, 0.0)):
-                return b""
-            chunks = []
-            while True:
-                try:
-                    data, addr = sock.recvfrom(65535)
-                except BlockingIOError:
-                    break
-                if addr != self.peer:
-                    self.foreign += 1
-                    self.refused.add_datagram("foreign_address", addr, data)
-                    continue
-                chunks.append(data)
-            return b"".join(chunks)
-        except ConnectionRefusedError:
-            return b""  # ICMP port unreachable: the peer is not (yet) listening
+            return self.io.recv(max(timeout, 0.0))
         except OSError as err:
             raise LinkError(f"UDP receive failed: {err.strerror}") from None
 
@@ -101,6 +94,8 @@ class UdpLink(Link):
         return self.firmware is None or self.firmware.alive()
 
     def close(self) -> None:
+        if self.io is not None:  # kept: its counts are read for run.json after the close
+            self.io.close()
         if self.sock is not None:
             self.sock.close()
             self.sock = None
