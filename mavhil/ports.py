@@ -54,27 +54,6 @@ FOREIGN_READS = 64  # datagrams of other senders read at a time: what a flood co
 FLOOD_PAUSE_S = 0.002  # after a full batch of them, how long only the peer's socket is watched
 
 
-def read_datagrams(sock: socket.socket, peer: tuple, on_foreign, limit: int | None = None
-                   ) -> list[bytes]:
-    """The datagrams from ``peer`` waiting on the non-blocking ``sock``, each other sender's
-    handed to ``on_foreign(address, data)``; at most ``limit`` read (None: until none waits).
-    An ICMP refusal reported on a connected socket ends the read: the datagrams read so far are
-    kept, the refusal is consumed."""
-    chunks = []
-    n = 0
-    while limit is None or n < limit:
-        try:
-            data, addr = sock.recvfrom(65535)
-        except (BlockingIOError, ConnectionRefusedError):
-            break
-        n += 1
-        if addr == peer:
-            chunks.append(data)
-        else:
-            on_foreign(addr, data)
-    return chunks
-
-
 class PeerSocket:
     """A bound UDP socket heard as one peer's. Where the system lets two sockets of one user
     share a port (SO_REUSEPORT), a second socket on the same address is connected to the peer:
@@ -94,7 +73,30 @@ class PeerSocket:
         self.refused = refused
         self.foreign = 0  # datagrams from other addresses, dropped
         self.refused_sender: tuple | None = None  # the last of them since the owner cleared it
+        self.unreachable = 0  # ICMP refusals: "port unreachable", nothing listened at the peer
         self.conn = _connected_twin(sock, peer)
+
+    def _read(self, sock: socket.socket, limit: int | None = None) -> list[bytes]:
+        """The peer's datagrams waiting on ``sock``, each other sender's counted and recorded;
+        at most ``limit`` read (None: until none waits). An ICMP refusal of an earlier datagram
+        (reported on a connected socket once its queue is empty) ends the read, counted."""
+        chunks = []
+        n = 0
+        peer = self.peer
+        while limit is None or n < limit:
+            try:
+                data, addr = sock.recvfrom(65535)
+            except BlockingIOError:
+                break
+            except ConnectionRefusedError:
+                self.unreachable += 1
+                break
+            n += 1
+            if addr == peer:
+                chunks.append(data)
+            else:
+                self._foreign(addr, data)
+        return chunks
 
     def _foreign(self, addr: tuple, data: bytes) -> None:
         self.foreign += 1
@@ -106,7 +108,7 @@ class PeerSocket:
         if self.conn is None:
             if not wait_readable(self.sock, timeout):
                 return b""
-            return b"".join(read_datagrams(self.sock, self.peer, self._foreign))
+            return b"".join(self._read(self.sock))
         end = time.perf_counter() + timeout
         flooded = False
         while True:
@@ -116,9 +118,9 @@ class PeerSocket:
             else:
                 wait_readable([self.sock, self.conn], left)
             before = self.foreign
-            chunks = read_datagrams(self.sock, self.peer, self._foreign, FOREIGN_READS)
+            chunks = self._read(self.sock, FOREIGN_READS)
             flooded = self.foreign - before + len(chunks) >= FOREIGN_READS
-            chunks += read_datagrams(self.conn, self.peer, self._foreign)
+            chunks += self._read(self.conn)
             if chunks or time.perf_counter() >= end:
                 return b"".join(chunks)
 
@@ -130,7 +132,7 @@ class PeerSocket:
             else:
                 self.conn.send(data)
         except ConnectionRefusedError:  # an ICMP refusal of an earlier datagram, now reported
-            pass
+            self.unreachable += 1
 
     def close(self) -> None:
         if self.conn is not None:

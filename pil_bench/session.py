@@ -287,12 +287,15 @@ class HostSession:
         return self.stamps.error
 
     def heard(self) -> str:
-        """What arrived that was not the autopilot's, for an error message ("" if nothing)."""
+        """What arrived that was not the autopilot's, and what the link was told of the
+        autopilot's address, for an error message ("" if nothing)."""
         rej = self.rejections()
         if not rej:
-            return "" if self.bytes_in else "; nothing at all was received"
-        return "; received instead: " + ", ".join(
-            f"{n} {REASONS.get(k, k)}" for k, n in sorted(rej.items(), key=lambda kv: -kv[1]))
+            got = "" if self.bytes_in else "; nothing at all was received"
+        else:
+            got = "; received instead: " + ", ".join(
+                f"{n} {REASONS.get(k, k)}" for k, n in sorted(rej.items(), key=lambda kv: -kv[1]))
+        return got + self.link.unreachable()
 
     def _reject(self, reason: str, n: int = 1, ids: tuple | None = None) -> None:
         self.rejected_by[reason] = self.rejected_by.get(reason, 0) + n

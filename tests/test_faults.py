@@ -4,6 +4,7 @@ a non-zero exit and a complete run folder. Short runs of scenario 2 with FCS1 at
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -11,7 +12,13 @@ import sys
 
 import numpy as np
 import pytest
-from fake_autopilot import FakeAutopilot, airframe_file, autopilots_of, mavlink1_heartbeat
+from fake_autopilot import (
+    FakeAutopilot,
+    airframe_file,
+    autopilots_of,
+    free_udp_port,
+    mavlink1_heartbeat,
+)
 
 from pil_bench.bench import COLUMNS_TIMING, RunOptions, run
 from pil_bench.errors import ConfigError
@@ -204,6 +211,18 @@ def test_another_dialect_is_refused_with_a_clear_reason(tmp_path):
         r = run(SC, RunOptions(link="udp", external=True, peer=ap.address, out=tmp_path,
                                handshake_timeout=1.0))
     _folder_says(r, "failed", "frames of an unknown message (another dialect?)")
+
+
+def test_an_external_udp_peer_where_nothing_listens_is_named_so(tmp_path):
+    """--peer names a port nobody holds: the kernel answers the bench's datagrams with ICMP port
+    unreachable, and the reason says so, not only that nothing was received."""
+    port = free_udp_port()
+    r = run(SC, RunOptions(link="udp", external=True, peer=f"127.0.0.1:{port}", out=tmp_path,
+                           handshake_timeout=1.0))
+    _folder_says(r, "failed", "nothing at all was received")
+    said = re.search(rf"; 127\.0\.0\.1:{port} refused the bench's datagrams \((\d+)x ICMP port "
+                     rf"unreachable: no program listens on that port\)$", r.reason)
+    assert said and int(said[1]) > 0, r.reason
 
 
 def test_udp_port_already_taken(tmp_path):

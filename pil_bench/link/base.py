@@ -89,6 +89,11 @@ class Link:
         """False once a firmware process this link started has exited."""
         return True
 
+    def unreachable(self) -> str:
+        """What the link was told of the peer's address, for an error message ("" if nothing):
+        over UDP, that it refused the bench's datagrams."""
+        return ""
+
     def peer_exit(self) -> str:
         """How the firmware process this link started ended, in a few words ("" if it runs)."""
         fw = getattr(self, "firmware", None)

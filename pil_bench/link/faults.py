@@ -187,6 +187,9 @@ class FaultyLink(Link):
     def peer_exit(self) -> str:
         return self.inner.peer_exit()
 
+    def unreachable(self) -> str:
+        return self.inner.unreachable()
+
     def autopilot_pid(self) -> int | None:
         return self.inner.autopilot_pid()
 

@@ -93,6 +93,13 @@ class UdpLink(Link):
     def peer_alive(self) -> bool:
         return self.firmware is None or self.firmware.alive()
 
+    def unreachable(self) -> str:
+        n = self.io.unreachable if self.io is not None else 0
+        if not n:
+            return ""
+        return (f"; {self.source()} refused the bench's datagrams ({n}x ICMP port unreachable: "
+                f"no program listens on that port)")
+
     def close(self) -> None:
         if self.io is not None:  # kept: its counts are read for run.json after the close
             self.io.close()
