@@ -11,13 +11,22 @@ import sys
 from datetime import datetime
 
 import pytest
-from fake_autopilot import FIRMWARES, FakeAutopilot, PilFw, free_udp_port
+from fake_autopilot import (
+    FIRMWARES,
+    FakeAutopilot,
+    PilFw,
+    airframe_file,
+    free_udp_port,
+    pil_fw_program,
+)
 
 from mavhil import mavlink
 from mavhil.contract import HOST_SYSID, LOCKED_TEXT
 from mavhil.params import char_field
 from pil_bench.bench import RunOptions, run
 from pil_bench.hil import HostEncoder
+from pil_bench.link.base import FirmwareSpec
+from pil_bench.link.udp import UdpLink
 from pil_bench.scenario import load_scenario
 
 SC = load_scenario("scenario2")
@@ -76,6 +85,23 @@ def test_the_bench_is_told_when_the_autopilot_is_locked_to_another_simulator(tmp
     assert r.status == "failed"
     assert f"the autopilot on udp {fw.address} is locked to another simulator" in r.reason
     assert "nothing at all was received" not in r.reason
+
+
+@pytest.mark.parametrize("firmware", FIRMWARES)
+def test_the_pil_fw_the_bench_starts_is_pinned_to_the_bench_from_the_start(tmp_path, stranger,
+                                                                         firmware):
+    """The bench starts pil-fw over UDP on a port a stranger can find (/proc/net/udp): a
+    stranger saying HEARTBEAT to it before the bench does is told it is locked, and has not
+    shaken hands (an unpinned pil-fw would answer it with its HEARTBEAT and be its own)."""
+    link = UdpLink()
+    link.open(FirmwareSpec(airframe={}, airframe_file=airframe_file(tmp_path),
+                           controller="fcs1", rate=25.0, program=tuple(pil_fw_program(firmware))))
+    try:
+        answer = _say_hello(stranger, link.peer[1])
+    finally:
+        link.close()
+    assert [m.get_type() for m in answer] == ["STATUSTEXT"]
+    assert char_field(answer[0].text) == LOCKED_TEXT
 
 
 def test_a_peer_given_by_name_is_heard(tmp_path):

@@ -64,8 +64,13 @@ class UdpLink(Link):
         sock.setblocking(False)
         self.sock = sock
         if firmware is not None:
+            # pinned to this socket from the start (pil-fw --peer): a stranger who found its
+            # port can neither shake hands before the bench nor crowd it out with a flood
+            me = sock.getsockname()
+            me_host = "127.0.0.1" if me[0] == "0.0.0.0" else me[0]
             self.firmware = FirmwareProcess(
-                firmware.argv("--link", "udp", "--bind", "127.0.0.1", "--port", "0"),
+                firmware.argv("--link", "udp", "--bind", "127.0.0.1", "--port", "0",
+                              "--peer", f"{me_host}:{me[1]}"),
                 firmware.log_file)
             # "pil-fw: listening on udp HOST:PORT"
             self.peer = _address(self.firmware.banner.rsplit(" ", 1)[-1])
