@@ -28,8 +28,8 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from fake_autopilot import (  # noqa: E402
     FakeAutopilot,
+    PilFw,
     Relay,
-    airframe_file,
     autopilot_frames,
     autopilots_of,
     free_udp_port,
@@ -167,19 +167,6 @@ def bad_input(out: Path) -> list[dict]:
     return rows
 
 
-class PilFw:
-    def __init__(self, out: Path, *options: str) -> None:
-        self.proc = subprocess.Popen(
-            [sys.executable, "-m", "firmware_stub.main", "--port", "0", "--idle-timeout", "20",
-             "--airframe", airframe_file(out), *options], stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE, text=True)
-        self.address = self.proc.stdout.readline().strip().rsplit(" ", 1)[-1]
-
-    def stop(self) -> str:
-        self.proc.terminate()
-        return self.proc.communicate(timeout=20)[1]
-
-
 def _hello(port: int) -> list[str]:
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))
@@ -197,14 +184,14 @@ def pinning(out: Path) -> list[dict]:
     rows = []
     port = free_udp_port()
     fw = PilFw(out, "--peer", f"localhost:{port}")
-    stranger = _hello(int(fw.address.rsplit(":", 1)[1]))
+    stranger = _hello(fw.port)
     r = run(SC, RunOptions(link="udp", external=True, peer=fw.address, bind=f"127.0.0.1:{port}",
                            duration=2.0, out=out / "pinned"))
     fw.stop()
     rows.append({"attack": "a stranger says HEARTBEAT first to `pil-fw --peer localhost:PORT`",
                  "outcome": _ended(r), "figure": f"the stranger got {stranger}"})
     fw = PilFw(out)
-    stranger = _hello(int(fw.address.rsplit(":", 1)[1]))
+    stranger = _hello(fw.port)
     r = run(SC, RunOptions(link="udp", external=True, peer=fw.address, duration=2.0,
                            out=out / "locked", handshake_timeout=5.0))
     fw.stop()
@@ -287,7 +274,45 @@ def flood(out: Path) -> list[dict]:
         rows.append({"attack": f"{flooders} flooding process(es), realtime 25 Hz, 10 s",
                      "outcome": _ended(rt)[:240],
                      "figure": f"misses {rt.timing['misses']} of {rt.timing['steps_flown']}"})
+    for firmware in ("python", "c"):
+        r, refused = _flooded_pil_fw(out, firmware, 3)
+        c = read_steps(r.run_dir)
+        same = len(a["t"]) == len(c["t"]) and all(
+            (a[k] == c[k]).all() or ((a[k] != a[k]) == (c[k] != c[k])).all()
+            for k in a if k not in COLUMNS_TIMING)
+        speed = r.timing["steps_per_s"]
+        slower = f"{clean.timing['steps_per_s'] / speed:.1f}x slower" if speed else "no step"
+        rows.append({"attack": f"3 processes flooding pil-fw's port ({firmware}, pinned with "
+                               f"--peer) with the simulator's HEARTBEAT, lockstep, 10 s",
+                     "outcome": _ended(r)[:240],
+                     "figure": f"{slower}; rows identical: {same}; pil-fw refused "
+                               f"{sum(x['count'] for x in refused)} datagrams"})
     return rows
+
+
+def _flooded_pil_fw(out: Path, firmware: str, flooders: int):
+    """pil-fw (``firmware``) pinned to the bench's port, its own port flooded from before the
+    handshake to the end by ``flooders`` processes; the run, and what pil-fw refused by
+    address (its last stderr line)."""
+    folder = out / f"pil-fw-{firmware}"
+    folder.mkdir()
+    bench_port = free_udp_port()
+    fw = PilFw(folder, "--peer", f"127.0.0.1:{bench_port}", firmware=firmware)
+    stop = multiprocessing.Event()
+    procs = [multiprocessing.Process(target=_flooder,
+                                     args=(fw.port, HostEncoder().heartbeat(), stop), daemon=True)
+             for _ in range(flooders)]
+    for p in procs:
+        p.start()
+    try:
+        r = run(SC, RunOptions(link="udp", external=True, peer=fw.address,
+                               bind=f"127.0.0.1:{bench_port}", duration=10.0, out=folder))
+    finally:
+        stop.set()
+        for p in procs:
+            p.join(timeout=5)
+        err = fw.stop()
+    return r, [x for x in fw.sources(err) if x["reason"] == "foreign_address"]
 
 
 ATTACKS = {"replay": replay, "signals": signals, "full_disk": full_disk,

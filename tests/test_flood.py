@@ -8,6 +8,8 @@ with the link as its reason, never as a plant divergence. Short runs of scenario
 import errno
 import json
 import os
+import select
+import signal
 import socket
 import subprocess
 import sys
@@ -15,12 +17,15 @@ import time
 
 import numpy as np
 import pytest
-from fake_autopilot import FakeAutopilot, free_udp_port
+from fake_autopilot import FIRMWARES, FakeAutopilot, PilFw, free_udp_port
 
-from mavhil.contract import ARMED_MODE, LOCKSTEP
+from mavhil import mavlink
+from mavhil.contract import ARMED_MODE, FW_COMPID, FW_SYSID, LOCKSTEP
+from mavhil.framing import frame
 from mavhil.ports import FOREIGN_READS, PeerSocket, UdpPort
 from mavhil.sources import RefusedSources
 from pil_bench.bench import COLUMNS_TIMING, RunOptions, run
+from pil_bench.hil import HostEncoder
 from pil_bench.recorder import read_steps
 from pil_bench.report import summary, summary_table
 from pil_bench.scenario import load_scenario
@@ -93,6 +98,7 @@ def test_a_flood_at_full_speed_from_before_the_start_does_not_crowd_out_the_auto
     finally:
         flooder.kill()
         flooder.wait()
+        flooder.stdout.close()
     assert r.status == "completed", r.reason
     clean = run(SC, RunOptions(link="inproc", duration=2.0, out=tmp_path / "clean"))
     a, b = read_steps(clean.run_dir), read_steps(r.run_dir)
@@ -102,12 +108,81 @@ def test_a_flood_at_full_speed_from_before_the_start_does_not_crowd_out_the_auto
     assert info["timing"]["refused_sources"][0]["source"] == who
 
 
+@pytest.mark.parametrize("firmware", FIRMWARES)
+def test_a_flood_of_pil_fw_s_port_does_not_crowd_out_its_simulator(tmp_path, firmware):
+    """pil-fw (Python, C) pinned to the bench's port, its own port flooded by three processes
+    from before the handshake to the end: every step flown, the rows of a clean run with the
+    same firmware, and pil-fw's record names the strangers. (With one socket read until empty,
+    c4992fb's C pil-fw failed one of three such flights and both flew them about 10x slower; the
+    test below tells the two apart every time.)"""
+    bench_port = free_udp_port()
+    fw = PilFw(tmp_path, "--peer", f"127.0.0.1:{bench_port}", firmware=firmware)
+    flooders = [subprocess.Popen([sys.executable, "-c", FLOODER, str(fw.port)],
+                                 stdout=subprocess.PIPE, text=True) for _ in range(3)]
+    try:
+        who = {f"127.0.0.1:{f.stdout.readline().strip()}" for f in flooders}
+        time.sleep(0.2)
+        r = run(SC, RunOptions(link="udp", external=True, peer=fw.address,
+                               bind=f"127.0.0.1:{bench_port}", duration=6.0,
+                               out=tmp_path / "flooded"))
+    finally:
+        for f in flooders:
+            f.kill()
+            f.wait()
+            f.stdout.close()
+        err = fw.stop()
+    assert r.status == "completed", r.reason
+    clean = run(SC, RunOptions(link="udp", firmware=firmware, duration=6.0,
+                               out=tmp_path / "clean"))  # the same firmware, started by the bench
+    a, b = read_steps(clean.run_dir), read_steps(r.run_dir)
+    assert all(np.array_equal(a[c], b[c], equal_nan=True) for c in a if c not in COLUMNS_TIMING)
+    refused = [s for s in fw.sources(err) if s["reason"] == "foreign_address"]
+    assert {s["source"] for s in refused} == who and all(s["count"] > 0 for s in refused)
+
+
+@pytest.mark.parametrize("firmware", FIRMWARES)
+def test_pil_fw_hears_its_simulator_when_a_stranger_has_filled_its_port(tmp_path, firmware):
+    """pil-fw (Python, C) pinned to a simulator, stopped (SIGSTOP) while a stranger sends it
+    2000 datagrams, more than its socket's buffer holds, then the simulator's PARAM_REQUEST_READ;
+    continued (SIGCONT), it answers with PARAM_VALUE. With one socket the full buffer made the
+    kernel drop the request: no answer."""
+    sim, stranger = _sockets(2)
+    fw = PilFw(tmp_path, "--peer", f"127.0.0.1:{sim.getsockname()[1]}", firmware=firmware)
+    enc = HostEncoder()
+    try:
+        sim.sendto(enc.heartbeat(), ("127.0.0.1", fw.port))
+        assert "HEARTBEAT" in _types_within(sim, 2.0, "HEARTBEAT")  # shaken hands
+        os.kill(fw.proc.pid, signal.SIGSTOP)
+        for _ in range(2000):
+            stranger.sendto(bytes(64), ("127.0.0.1", fw.port))
+        sim.sendto(frame(enc.mav.param_request_read_encode(FW_SYSID, FW_COMPID, b"", 0),
+                         enc.mav), ("127.0.0.1", fw.port))
+        os.kill(fw.proc.pid, signal.SIGCONT)
+        assert "PARAM_VALUE" in _types_within(sim, 2.0, "PARAM_VALUE")
+    finally:
+        os.kill(fw.proc.pid, signal.SIGCONT)
+        fw.stop()
+        sim.close()
+        stranger.close()
+
+
+def _types_within(sock, seconds: float, wanted: str) -> list[str]:
+    """The types of the messages that reach ``sock`` until one is ``wanted`` or ``seconds``
+    have passed."""
+    reader, got = mavlink.MAVLink(None), []
+    end = time.monotonic() + seconds
+    while wanted not in got and time.monotonic() < end:
+        if select.select([sock], [], [], 0.1)[0]:
+            got += [m.get_type() for m in reader.parse_buffer(sock.recv(65535)) or ()]
+    return got
+
+
 STRANGERS = 100
 
 
-def _pair():
-    """A bound socket, a peer and a stranger, all on loopback."""
-    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(3)]
+def _sockets(n: int = 3):
+    """Sockets bound on loopback: for a port, a peer and a stranger."""
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
     for s in socks:
         s.bind(("127.0.0.1", 0))
     return socks
@@ -122,7 +197,7 @@ def test_the_peer_is_heard_past_a_queue_of_strangers(monkeypatch, shared):
     read is counted and recorded by address."""
     if not shared:
         monkeypatch.delattr(socket, "SO_REUSEPORT", raising=False)
-    bound, peer, stranger = _pair()
+    bound, peer, stranger = _sockets()
     io = PeerSocket(bound, peer.getsockname(), RefusedSources())
     try:
         assert (io.conn is not None) == shared
@@ -150,9 +225,26 @@ def test_the_peer_is_heard_past_a_queue_of_strangers(monkeypatch, shared):
             s.close()
 
 
+def test_the_peer_is_heard_when_strangers_have_filled_the_port():
+    """2000 strangers' datagrams, more than a socket's buffer holds, then the peer's one: with
+    its own socket the peer's datagram is not among those the kernel drops."""
+    bound, peer, stranger = _sockets()
+    io = PeerSocket(bound, peer.getsockname(), RefusedSources())
+    try:
+        assert io.conn is not None
+        for _ in range(2000):
+            stranger.sendto(bytes(64), bound.getsockname())
+        peer.sendto(b"the peer", bound.getsockname())
+        assert io.recv(1.0) == b"the peer"
+    finally:
+        io.close()
+        for s in (bound, peer, stranger):
+            s.close()
+
+
 def test_the_port_stays_the_bench_s_alone():
     """The peer's socket shares the port; nobody else binds it (a second bench is refused)."""
-    bound, peer, _ = _pair()
+    bound, peer = _sockets(2)
     io = PeerSocket(bound, peer.getsockname(), RefusedSources())
     other = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
@@ -170,7 +262,7 @@ def test_the_autopilot_s_port_hears_its_simulator_past_a_stranger_s_flood():
     """pil-fw's side: once locked to the simulator that shook hands, a stranger's queue of
     datagrams does not come before the simulator's next one."""
     port = UdpPort("127.0.0.1", 0)
-    host, _, stranger = _pair()
+    host, stranger = _sockets(2)
     try:
         host.sendto(b"handshake", port.address)
         assert port.recv(1.0) == b"handshake"
@@ -180,7 +272,8 @@ def test_the_autopilot_s_port_hears_its_simulator_past_a_stranger_s_flood():
         host.sendto(b"step", port.address)
         time.sleep(0.05)
         assert port.recv(1.0) == b"step"
-        assert port.refused_sender == stranger.getsockname() and port.foreign > 0
+        assert port.refused_sender == stranger.getsockname()
+        assert 0 < port.foreign <= FOREIGN_READS
         port.send(b"answer")
         assert host.recvfrom(100) == (b"answer", port.address)
     finally:

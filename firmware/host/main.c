@@ -56,16 +56,20 @@ static int read_file(const char *path, char *buf, int cap, char *err, int err_le
     return (int)n;
 }
 
-/* mavhil/ports.py's wait_readable: a short poll, then select(). */
-static int wait_readable(int fd, double timeout)
+/* mavhil/ports.py's wait_readable: a short poll, then select(); on fd, or on either of fd and
+ * also (also < 0: fd alone). */
+static int wait_readable(int fd, int also, double timeout)
 {
     fd_set set;
     struct timeval tv = {0, 0};
     double end = monotonic() + (timeout < SPIN_S ? timeout : SPIN_S), rest;
+    int top = (also > fd ? also : fd) + 1;
     for (;;) {
         FD_ZERO(&set);
         FD_SET(fd, &set);
-        if (select(fd + 1, &set, NULL, NULL, &tv) > 0)
+        if (also >= 0)
+            FD_SET(also, &set);
+        if (select(top, &set, NULL, NULL, &tv) > 0)
             return 1;
         if (monotonic() >= end)
             break;
@@ -78,7 +82,9 @@ static int wait_readable(int fd, double timeout)
     tv.tv_usec = (suseconds_t)((rest - (double)tv.tv_sec) * 1e6);
     FD_ZERO(&set);
     FD_SET(fd, &set);
-    return select(fd + 1, &set, NULL, NULL, &tv) > 0;
+    if (also >= 0)
+        FD_SET(also, &set);
+    return select(top, &set, NULL, NULL, &tv) > 0;
 }
 
 /* Who was refused for where it came from (mavhil.sources.RefusedSources, foreign_address): the
@@ -94,6 +100,7 @@ typedef struct {
 
 typedef struct {
     int fd, udp, locked, has_sender, has_refused;
+    int conn; /* UDP, once locked: a socket on fd's address connected to the peer, or -1 */
     source_t sources[MAX_SOURCES];
     int n_sources;
     unsigned long others;
@@ -213,52 +220,132 @@ static int serial_open(port_t *p, const char *device, long baud, char *err, int 
     return 0;
 }
 
+#define FOREIGN_READS 64     /* others' datagrams read at a time (mavhil.ports.FOREIGN_READS) */
+#define FLOOD_PAUSE_S 0.002 /* after a full batch of them, the peer's socket alone this long */
+
+/* Once the peer is known (mavhil.ports.PeerSocket): a second socket on the port, SO_REUSEPORT,
+ * connected to the peer. The kernel hands it the peer's datagrams and nobody else's, so a flood
+ * from another address fills fd's buffer, never the peer's. fd was bound without SO_REUSEPORT
+ * (the port was its alone); without the option, or if the kernel refuses, conn stays -1 and fd
+ * is read to the end at each receive. */
+static void port_lock(port_t *p)
+{
+    struct sockaddr_in me;
+    socklen_t len = sizeof me;
+    int one = 1, zero = 0;
+    p->locked = 1;
+    p->conn = -1;
+#ifdef SO_REUSEPORT
+    if (getsockname(p->fd, (struct sockaddr *)&me, &len) != 0)
+        return;
+    p->conn = socket(AF_INET, SOCK_DGRAM, 0);
+    if (p->conn < 0)
+        return;
+    if (setsockopt(p->fd, SOL_SOCKET, SO_REUSEPORT, &one, sizeof one) != 0
+        || setsockopt(p->conn, SOL_SOCKET, SO_REUSEPORT, &one, sizeof one) != 0
+        || bind(p->conn, (struct sockaddr *)&me, sizeof me) != 0
+        || connect(p->conn, (const struct sockaddr *)&p->peer, sizeof p->peer) != 0) {
+        close(p->conn);
+        p->conn = -1;
+        setsockopt(p->fd, SOL_SOCKET, SO_REUSEPORT, &zero, sizeof zero);
+        return;
+    }
+    fcntl(p->conn, F_SETFL, O_NONBLOCK);
+#else
+    (void)me; (void)len; (void)one; (void)zero;
+#endif
+}
+
+/* A datagram from anyone but the peer: counted in foreign, by source in sources, the last of
+ * them in refused. */
+static void port_refuse(port_t *p, const struct sockaddr_in *from, const uint8_t *data,
+                        size_t n)
+{
+    int i = 0;
+    while (i < p->n_sources && !same_address(from, &p->sources[i].addr))
+        i++;
+    if (i == p->n_sources && i < MAX_SOURCES) {
+        source_t *s = &p->sources[p->n_sources++];
+        s->addr = *from;
+        s->has_ids = fw_frame_ids(data, n, &s->sysid, &s->compid);
+        clock_gettime(CLOCK_REALTIME, &s->first);
+    }
+    if (i < MAX_SOURCES)
+        p->sources[i].count++;
+    else
+        p->others++;
+    p->foreign++;
+    p->refused = *from;
+    p->has_refused = 1;
+}
+
+/* The peer's datagrams waiting on fd, appended to buf at total (the new total); others' refused;
+ * at most limit read (0: until none waits), how many in *n_read. */
+static ssize_t read_datagrams(port_t *p, int fd, uint8_t *buf, ssize_t total, size_t cap,
+                              int limit, int *n_read)
+{
+    int count = 0;
+    while ((size_t)total < cap && (!limit || count < limit)) {
+        struct sockaddr_in from;
+        socklen_t len = sizeof from;
+        ssize_t n = recvfrom(fd, buf + total, cap - (size_t)total, 0, (struct sockaddr *)&from,
+                             &len);
+        if (n < 0) /* none waits, or an ICMP refusal of an earlier datagram */
+            break;
+        count++;
+        if (!same_address(&from, &p->peer)) {
+            port_refuse(p, &from, buf + total, (size_t)n);
+            continue;
+        }
+        total += n;
+    }
+    if (n_read)
+        *n_read = count;
+    return total;
+}
+
 /* Bytes that arrived within timeout: on UDP before the handshake one sender's datagram at a
  * time, after it (or from the start, given --peer) every datagram of the peer (others counted
  * in foreign, the last of them in refused). -1: the link failed. */
 static ssize_t port_recv(port_t *p, uint8_t *buf, size_t cap, double timeout)
 {
-    ssize_t total = 0;
-    if (!wait_readable(p->fd, timeout))
-        return 0;
-    if (!p->udp) {
-        ssize_t n = read(p->fd, buf, cap);
-        return n < 0 && (errno == EAGAIN || errno == EINTR) ? 0 : n;
-    }
-    while ((size_t)total < cap) {
+    double end;
+    int flooded = 0;
+    if (!p->udp || !p->locked) {
+        ssize_t n;
         struct sockaddr_in from;
         socklen_t len = sizeof from;
-        ssize_t n = recvfrom(p->fd, buf + total, cap - (size_t)total, 0,
-                             (struct sockaddr *)&from, &len);
+        if (!wait_readable(p->fd, -1, timeout))
+            return 0;
+        if (!p->udp) {
+            n = read(p->fd, buf, cap);
+            return n < 0 && (errno == EAGAIN || errno == EINTR) ? 0 : n;
+        }
+        n = recvfrom(p->fd, buf, cap, 0, (struct sockaddr *)&from, &len);
         if (n < 0)
-            break;
-        if (!p->locked) {
-            p->sender = from;
-            p->has_sender = 1;
-            return n;
-        }
-        if (!same_address(&from, &p->peer)) {
-            int i = 0;
-            while (i < p->n_sources && !same_address(&from, &p->sources[i].addr))
-                i++;
-            if (i == p->n_sources && i < MAX_SOURCES) {
-                source_t *s = &p->sources[p->n_sources++];
-                s->addr = from;
-                s->has_ids = fw_frame_ids(buf + total, (size_t)n, &s->sysid, &s->compid);
-                clock_gettime(CLOCK_REALTIME, &s->first);
-            }
-            if (i < MAX_SOURCES)
-                p->sources[i].count++;
-            else
-                p->others++;
-            p->foreign++;
-            p->refused = from;
-            p->has_refused = 1;
-            continue;
-        }
-        total += n;
+            return 0;
+        p->sender = from;
+        p->has_sender = 1;
+        return n;
     }
-    return total;
+    if (p->conn < 0)
+        return wait_readable(p->fd, -1, timeout) ? read_datagrams(p, p->fd, buf, 0, cap, 0, NULL)
+                                                 : 0;
+    end = monotonic() + timeout;
+    for (;;) {
+        double left = end - monotonic();
+        ssize_t total;
+        int n_read;
+        if (flooded) /* more waits on fd: the peer's socket alone, a while, then both */
+            wait_readable(p->conn, -1, left < FLOOD_PAUSE_S ? left : FLOOD_PAUSE_S);
+        else
+            wait_readable(p->fd, p->conn, left);
+        total = read_datagrams(p, p->fd, buf, 0, cap, FOREIGN_READS, &n_read);
+        flooded = n_read >= FOREIGN_READS;
+        total = read_datagrams(p, p->conn, buf, total, cap, 0, NULL);
+        if (total > 0 || monotonic() >= end)
+            return total;
+    }
 }
 
 static int port_send(port_t *p, const uint8_t *data, size_t n)
@@ -267,7 +354,9 @@ static int port_send(port_t *p, const uint8_t *data, size_t n)
         return 0;
     if (p->udp) {
         const struct sockaddr_in *to = p->locked ? &p->peer : p->has_sender ? &p->sender : NULL;
-        if (to) /* an unreachable simulator is gone: its silence ends the run */
+        if (p->conn >= 0) /* an unreachable simulator is gone: its silence ends the run */
+            send(p->conn, data, n, 0);
+        else if (to)
             sendto(p->fd, data, n, 0, (const struct sockaddr *)to, sizeof *to);
         return 0;
     }
@@ -693,6 +782,8 @@ static int finish(int status, fw_endpoint *ep, port_t *p, stamps_t *st, gcs_port
     fw_endpoint_summary(ep, (uint32_t)p->foreign, line, sizeof line);
     fprintf(stderr, "%s\n", line);
     fflush(stderr);
+    if (p->udp && p->conn >= 0)
+        close(p->conn);
     close(p->fd);
     for (int i = 0; i < n_gcs; i++)
         close(gcs[i].fd);
@@ -797,12 +888,13 @@ int main(int argc, char **argv)
             snprintf(err, sizeof err, "--peer %.240s", why);
             rc = -1;
         }
+        port.conn = -1; /* until the peer is known (port_lock) */
         if (!rc)
             rc = udp_open(&port, args.bind, args.port, err, sizeof err);
         if (!rc && peer) { /* nobody else can shake hands */
-            port.locked = 1;
             port.sender = port.peer;
             port.has_sender = 1;
+            port_lock(&port);
         }
     } else if (!args.device) {
         snprintf(err, sizeof err, "--link serial needs --device");
@@ -851,7 +943,7 @@ int main(int argc, char **argv)
             n_reply = fw_endpoint_receive(ep, buf, (size_t)n, &reply);
             if (fw_endpoint_has_peer(ep) && port.udp && !port.locked && port.has_sender) {
                 port.peer = port.sender; /* from now on only the simulator that shook hands */
-                port.locked = 1;
+                port_lock(&port);
             }
             if (port_send(&port, reply, n_reply)) {
                 fprintf(stderr, "pil-fw: link failed: %s\n", strerror(errno));
