@@ -347,6 +347,7 @@ def _fly(profile, flight: autopilot.Flight, spec: FirmwareSpec, stopping, done: 
             link.open(spec)
         info["firmware"].update(getattr(link, "firmware_info", dict)())
         info["link"]["endpoint"] = link.describe()
+        info["link"].update(getattr(link, "link_info", dict)())
         info["autopilot"].update(pid=link.autopilot_pid(), where=link.describe())
         rec.note(autopilot=info["autopilot"])
         status, reason = profile.fly(flight)

@@ -106,6 +106,19 @@ def test_a_flood_at_full_speed_from_before_the_start_does_not_crowd_out_the_auto
     info = json.loads((r.run_dir / "run.json").read_text())
     assert info["timing"]["rejected"]["foreign_address"] > 0
     assert info["timing"]["refused_sources"][0]["source"] == who
+    assert info["link"]["udp_autopilot_socket"] == "own"
+
+
+def test_without_so_reuseport_the_link_is_one_socket_and_says_so(tmp_path, monkeypatch):
+    """The option taken away (as on Windows): the run flies on the one socket, and run.json's
+    link says the autopilot's datagrams shared it."""
+    monkeypatch.delattr(socket, "SO_REUSEPORT", raising=False)
+    with FakeAutopilot("udp") as ap:
+        r = run(SC, RunOptions(link="udp", external=True, peer=ap.address, duration=1.0,
+                               out=tmp_path))
+    assert r.status == "completed", r.reason
+    info = json.loads((r.run_dir / "run.json").read_text())
+    assert info["link"]["udp_autopilot_socket"] == "shared"
 
 
 @pytest.mark.parametrize("firmware", FIRMWARES)

@@ -190,6 +190,9 @@ class FaultyLink(Link):
     def unreachable(self) -> str:
         return self.inner.unreachable()
 
+    def link_info(self) -> dict:
+        return getattr(self.inner, "link_info", dict)()
+
     def autopilot_pid(self) -> int | None:
         return self.inner.autopilot_pid()
 

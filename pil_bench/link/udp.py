@@ -98,6 +98,13 @@ class UdpLink(Link):
     def peer_alive(self) -> bool:
         return self.firmware is None or self.firmware.alive()
 
+    def link_info(self) -> dict:
+        """For run.json's link: whether the autopilot's datagrams had a socket of their own
+        ("own") or shared the bench's one with every other sender's ("shared": no SO_REUSEPORT,
+        or the kernel refused the second socket)."""
+        own = self.io is not None and self.io.conn is not None
+        return {"udp_autopilot_socket": "own" if own else "shared"}
+
     def unreachable(self) -> str:
         n = self.io.unreachable if self.io is not None else 0
         if not n:
