@@ -11,6 +11,7 @@ Asserts nothing. The realtime rows depend on the machine's load, which is printe
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import multiprocessing
 import os
@@ -236,39 +237,54 @@ def _flooder(port: int, payload: bytes, stop) -> None:
                 pass
 
 
-def _flooded(out: Path, name: str, flooders: int, **options):
-    port = free_udp_port()
-    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-    payload = mav.hil_actuator_controls_encode(0, [1.0] * 16, 0, 0).pack(mav)
+@contextlib.contextmanager
+def _flooding(port: int, payload: bytes, flooders: int):
+    """``flooders`` processes sending ``payload`` to 127.0.0.1:``port`` while the block runs."""
     stop = multiprocessing.Event()
     procs = [multiprocessing.Process(target=_flooder, args=(port, payload, stop), daemon=True)
              for _ in range(flooders)]
     for p in procs:
         p.start()
     try:
-        with FakeAutopilot("udp") as ap:
-            return run(SC, RunOptions(link="udp", external=True, peer=ap.address,
-                                      bind=f"127.0.0.1:{port}", out=out / name, **options))
+        yield
     finally:
         stop.set()
         for p in procs:
             p.join(timeout=5)
 
 
+def _flooded(out: Path, name: str, flooders: int, **options):
+    port = free_udp_port()
+    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    payload = mav.hil_actuator_controls_encode(0, [1.0] * 16, 0, 0).pack(mav)
+    with _flooding(port, payload, flooders), FakeAutopilot("udp") as ap:
+        return run(SC, RunOptions(link="udp", external=True, peer=ap.address,
+                                  bind=f"127.0.0.1:{port}", out=out / name, **options))
+
+
+def _same_rows(a: dict, b: dict) -> bool:
+    """Whether two runs' step columns (timing apart) hold the same values, NaN where NaN."""
+    return len(a["t"]) == len(b["t"]) and all(
+        (a[c] == b[c]).all() or ((a[c] != a[c]) == (b[c] != b[c])).all()
+        for c in a if c not in COLUMNS_TIMING)
+
+
+def _slower(clean, r) -> str:
+    speed = r.timing["steps_per_s"]
+    return f"{clean.timing['steps_per_s'] / speed:.1f}x slower" if speed else "no step"
+
+
 def flood(out: Path) -> list[dict]:
     rows = []
     clean = _flooded(out, "clean", 0, duration=10.0)
     hit = _flooded(out, "lockstep", 3, duration=10.0)
-    a, b = read_steps(clean.run_dir), read_steps(hit.run_dir)
-    same = len(a["t"]) == len(b["t"]) and all(
-        (a[c] == b[c]).all() or ((a[c] != a[c]) == (b[c] != b[c])).all()
-        for c in a if c not in COLUMNS_TIMING)
+    a = read_steps(clean.run_dir)
+    same = _same_rows(a, read_steps(hit.run_dir))
     f = hit.timing["flood"]
     rows.append({"attack": "3 processes flooding forged answers, lockstep, 10 s",
                  "outcome": _ended(hit),
-                 "figure": f"{clean.timing['steps_per_s'] / hit.timing['steps_per_s']:.1f}x "
-                           f"slower; rows identical: {same}; flooded {f['flooded']}: "
-                           f"{f['refused']} refused / {f['heard']} heard"})
+                 "figure": f"{_slower(clean, hit)}; rows identical: {same}; flooded "
+                           f"{f['flooded']}: {f['refused']} refused / {f['heard']} heard"})
     for flooders in (1, 3):
         rt = _flooded(out, f"realtime{flooders}", flooders, duration=10.0, pace="realtime")
         rows.append({"attack": f"{flooders} flooding process(es), realtime 25 Hz, 10 s",
@@ -276,16 +292,11 @@ def flood(out: Path) -> list[dict]:
                      "figure": f"misses {rt.timing['misses']} of {rt.timing['steps_flown']}"})
     for firmware in ("python", "c"):
         r, refused = _flooded_pil_fw(out, firmware, 3)
-        c = read_steps(r.run_dir)
-        same = len(a["t"]) == len(c["t"]) and all(
-            (a[k] == c[k]).all() or ((a[k] != a[k]) == (c[k] != c[k])).all()
-            for k in a if k not in COLUMNS_TIMING)
-        speed = r.timing["steps_per_s"]
-        slower = f"{clean.timing['steps_per_s'] / speed:.1f}x slower" if speed else "no step"
+        same = _same_rows(a, read_steps(r.run_dir))
         rows.append({"attack": f"3 processes flooding pil-fw's port ({firmware}, pinned with "
                                f"--peer) with the simulator's HEARTBEAT, lockstep, 10 s",
                      "outcome": _ended(r)[:240],
-                     "figure": f"{slower}; rows identical: {same}; pil-fw refused "
+                     "figure": f"{_slower(clean, r)}; rows identical: {same}; pil-fw refused "
                                f"{sum(x['count'] for x in refused)} datagrams"})
     return rows
 
@@ -298,19 +309,11 @@ def _flooded_pil_fw(out: Path, firmware: str, flooders: int):
     folder.mkdir()
     bench_port = free_udp_port()
     fw = PilFw(folder, "--peer", f"127.0.0.1:{bench_port}", firmware=firmware)
-    stop = multiprocessing.Event()
-    procs = [multiprocessing.Process(target=_flooder,
-                                     args=(fw.port, HostEncoder().heartbeat(), stop), daemon=True)
-             for _ in range(flooders)]
-    for p in procs:
-        p.start()
     try:
-        r = run(SC, RunOptions(link="udp", external=True, peer=fw.address,
-                               bind=f"127.0.0.1:{bench_port}", duration=10.0, out=folder))
+        with _flooding(fw.port, HostEncoder().heartbeat(), flooders):
+            r = run(SC, RunOptions(link="udp", external=True, peer=fw.address,
+                                   bind=f"127.0.0.1:{bench_port}", duration=10.0, out=folder))
     finally:
-        stop.set()
-        for p in procs:
-            p.join(timeout=5)
         err = fw.stop()
     return r, [x for x in fw.sources(err) if x["reason"] == "foreign_address"]
 

@@ -5,6 +5,7 @@ missed deadlines as well as on consecutive ones, and a vehicle lost while the li
 with the link as its reason, never as a plant divergence. Short runs of scenario 2 with FCS1 at
 25 Hz."""
 
+import contextlib
 import errno
 import json
 import os
@@ -52,8 +53,7 @@ def test_a_flooded_run_says_it_was_flooded_and_by_whom(tmp_path):
     finally:
         flooder.close()
     assert r.status == "completed", r.reason
-    a, b = read_steps(clean.run_dir), read_steps(r.run_dir)
-    assert all(np.array_equal(a[c], b[c], equal_nan=True) for c in a if c not in COLUMNS_TIMING)
+    assert _same_rows(clean, r)
     info = json.loads((r.run_dir / "run.json").read_text())
     flood_info = info["timing"]["flood"]
     assert flood_info["flooded"] and flood_info["refused"] > flood_info["heard"]
@@ -80,32 +80,45 @@ FLOODER = """if True:
 """
 
 
+@contextlib.contextmanager
+def _flooding(port: int, n: int = 1):
+    """``n`` FLOODER processes sending to 127.0.0.1:``port`` while the block runs; yields the
+    addresses they send from."""
+    flooders = [subprocess.Popen([sys.executable, "-c", FLOODER, str(port)],
+                                 stdout=subprocess.PIPE, text=True) for _ in range(n)]
+    try:
+        yield {f"127.0.0.1:{f.stdout.readline().strip()}" for f in flooders}
+    finally:
+        for f in flooders:
+            f.kill()
+            f.wait()
+            f.stdout.close()
+
+
+def _same_rows(clean, r) -> bool:
+    """Whether two runs' step columns (timing apart) are equal, NaN where NaN."""
+    a, b = read_steps(clean.run_dir), read_steps(r.run_dir)
+    return all(np.array_equal(a[c], b[c], equal_nan=True) for c in a if c not in COLUMNS_TIMING)
+
+
 def test_a_flood_at_full_speed_from_before_the_start_does_not_crowd_out_the_autopilot(tmp_path):
     """A stranger floods the bench's port from before the autopilot starts until the run is
     over: the run flies every step, its rows those of a clean run, and run.json names the
     stranger. With one socket, read until empty, the flood kept its buffer full and the reader
     busy: "nothing flown: no HEARTBEAT from the autopilot within 15 s"."""
     port = free_udp_port()
-    flooder = subprocess.Popen([sys.executable, "-c", FLOODER, str(port)],
-                               stdout=subprocess.PIPE, text=True)
-    try:
-        who = f"127.0.0.1:{flooder.stdout.readline().strip()}"
+    with _flooding(port) as who:
         time.sleep(0.2)  # flooding before the bench binds its port and after
         with FakeAutopilot("udp") as ap:
             r = run(SC, RunOptions(link="udp", external=True, peer=ap.address,
                                    bind=f"127.0.0.1:{port}", duration=2.0,
                                    out=tmp_path / "flooded"))
-    finally:
-        flooder.kill()
-        flooder.wait()
-        flooder.stdout.close()
     assert r.status == "completed", r.reason
     clean = run(SC, RunOptions(link="inproc", duration=2.0, out=tmp_path / "clean"))
-    a, b = read_steps(clean.run_dir), read_steps(r.run_dir)
-    assert all(np.array_equal(a[c], b[c], equal_nan=True) for c in a if c not in COLUMNS_TIMING)
+    assert _same_rows(clean, r)
     info = json.loads((r.run_dir / "run.json").read_text())
     assert info["timing"]["rejected"]["foreign_address"] > 0
-    assert info["timing"]["refused_sources"][0]["source"] == who
+    assert {info["timing"]["refused_sources"][0]["source"]} == who
     assert info["link"]["udp_autopilot_socket"] == "own"
 
 
@@ -130,25 +143,18 @@ def test_a_flood_of_pil_fw_s_port_does_not_crowd_out_its_simulator(tmp_path, fir
     test below tells the two apart every time.)"""
     bench_port = free_udp_port()
     fw = PilFw(tmp_path, "--peer", f"127.0.0.1:{bench_port}", firmware=firmware)
-    flooders = [subprocess.Popen([sys.executable, "-c", FLOODER, str(fw.port)],
-                                 stdout=subprocess.PIPE, text=True) for _ in range(3)]
     try:
-        who = {f"127.0.0.1:{f.stdout.readline().strip()}" for f in flooders}
-        time.sleep(0.2)
-        r = run(SC, RunOptions(link="udp", external=True, peer=fw.address,
-                               bind=f"127.0.0.1:{bench_port}", duration=6.0,
-                               out=tmp_path / "flooded"))
+        with _flooding(fw.port, 3) as who:
+            time.sleep(0.2)
+            r = run(SC, RunOptions(link="udp", external=True, peer=fw.address,
+                                   bind=f"127.0.0.1:{bench_port}", duration=6.0,
+                                   out=tmp_path / "flooded"))
     finally:
-        for f in flooders:
-            f.kill()
-            f.wait()
-            f.stdout.close()
         err = fw.stop()
     assert r.status == "completed", r.reason
     clean = run(SC, RunOptions(link="udp", firmware=firmware, duration=6.0,
                                out=tmp_path / "clean"))  # the same firmware, started by the bench
-    a, b = read_steps(clean.run_dir), read_steps(r.run_dir)
-    assert all(np.array_equal(a[c], b[c], equal_nan=True) for c in a if c not in COLUMNS_TIMING)
+    assert _same_rows(clean, r)
     refused = [s for s in fw.sources(err) if s["reason"] == "foreign_address"]
     assert {s["source"] for s in refused} == who and all(s["count"] > 0 for s in refused)
 
