@@ -190,13 +190,23 @@ class UdpPort:
         self.peer: tuple | None = peer
         self.sender: tuple | None = peer  # before the lock: the sender of the last datagram
         self.refused = RefusedSources()
-        self.refused_sender: tuple | None = None
         self.io = PeerSocket(self.sock, peer, self.refused) if peer is not None else None
 
     @property
     def foreign(self) -> int:
         """Datagrams from other addresses since the lock, dropped."""
         return self.io.foreign if self.io is not None else 0
+
+    @property
+    def refused_sender(self) -> tuple | None:
+        """The last address refused since the caller cleared it (None before the lock: nobody
+        is refused then)."""
+        return self.io.refused_sender if self.io is not None else None
+
+    @refused_sender.setter
+    def refused_sender(self, address: tuple | None) -> None:
+        if self.io is not None:
+            self.io.refused_sender = address
 
     def lock(self) -> None:
         if self.io is None and self.sender is not None:
@@ -208,10 +218,7 @@ class UdpPort:
 
     def recv(self, timeout: float) -> bytes:
         if self.io is not None:
-            data = self.io.recv(timeout)
-            if self.io.refused_sender is not None:
-                self.refused_sender, self.io.refused_sender = self.io.refused_sender, None
-            return data
+            return self.io.recv(timeout)
         if not wait_readable(self.sock, timeout):  # not yet shaken hands: one sender's
             return b""  # datagram at a time, its sender the one answered
         try:
