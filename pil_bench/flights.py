@@ -22,6 +22,7 @@ import io
 import logging
 import os
 import signal
+import socket
 import sys
 import tarfile
 import tempfile
@@ -44,6 +45,8 @@ STOP_TIMEOUT_S = 60.0  # Ctrl-C: how long the flights in the air have to end
 NOT_FLOWN = (None, None, "stopped before it started")
 CTRL_C = ("stopped by the user (Ctrl-C)", signal.SIGINT)  # why a flight stops, by default
 REFUSED = ("cancelled: another flight of the command was refused", None)
+SCHEDULER_QUICK_S = 1.0  # s: a running scheduler answers a Client within this
+SCHEDULER_TIMEOUT_S = 10.0  # s: dask's wait for one that does not (a refused port: _connect)
 
 
 def dask_setup(worker) -> None:
@@ -89,6 +92,31 @@ def check_scheduler(address: str) -> str:
     return address
 
 
+def _connect(client_class, address: str):
+    """A dask Client of the scheduler at ``address``. dask keeps retrying a refused connection
+    until its timeout (a scheduler may still be starting), so a port where nothing listens was
+    named only after SCHEDULER_TIMEOUT_S. A scheduler answers within SCHEDULER_QUICK_S; past
+    that, one plain TCP connect tells a refused port or an unknown host at once, and a host
+    that never answers after SCHEDULER_TIMEOUT_S; a port that accepts (a slow scheduler, or
+    some other server) gets dask's full wait. The plain connect is made only then: a scheduler
+    logs a connection closed before dask's handshake."""
+    try:
+        return client_class(address, timeout=f"{SCHEDULER_QUICK_S}s")
+    except OSError:
+        host, _, port = address.removeprefix("tcp://").rpartition(":")
+        try:
+            socket.create_connection((host.strip("[]"), int(port)),
+                                     timeout=SCHEDULER_TIMEOUT_S).close()
+        except ConnectionRefusedError:
+            raise OSError(f"connection refused: nothing listens on {host}:{port}") from None
+        except socket.gaierror as err:
+            raise OSError(f"unknown host {host!r}: {err.strerror}") from None
+        except TimeoutError:
+            raise OSError(f"no answer from {host}:{port} within {SCHEDULER_TIMEOUT_S:g} s") \
+                from None
+    return client_class(address, timeout=f"{SCHEDULER_TIMEOUT_S}s")
+
+
 class Engine:
     """The dask client of one command. ``local``: a LocalCluster this process started (its
     workers share this disk)."""
@@ -121,7 +149,7 @@ class Engine:
 
                 disable_gc_diagnosis(force=True)
             else:
-                self.client = Client(check_scheduler(scheduler), timeout="10s")
+                self.client = _connect(Client, check_scheduler(scheduler))
         except OSError as err:
             raise BenchError(f"--scheduler {scheduler}: cannot reach it ({err})") from None
         # Ctrl-C is this command's to handle, unless it started ignoring it (a background job

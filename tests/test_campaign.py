@@ -132,7 +132,8 @@ def test_the_cli_refuses_in_one_line_before_any_folder(tmp_path):
 
 @pytest.mark.parametrize("where, why", [
     (["--scheduler", "tcp://127.0.0.1:1", "--out", "{tmp}/out"],
-     "pil-campaign: --scheduler tcp://127.0.0.1:1: cannot reach it"),
+     "pil-campaign: --scheduler tcp://127.0.0.1:1: cannot reach it (connection refused: "
+     "nothing listens on 127.0.0.1:1)"),
     (["--out", "{tmp}/a-file"], "pil-campaign: --out: {tmp}/a-file is a file, not a folder"),
     (["--out", "/proc/pil-campaign-test"], "pil-campaign: --out: cannot make a folder in /proc"),
 ])
