@@ -7,7 +7,8 @@ and a frame costs one struct call, one CRC call (pymavlink's fastcrc) and, when 
 SHA-256 (hashlib), the way pymavlink signs.
 
 - ``Packer(cls).pack(mav, *fields)``: the fields in the order of pymavlink's ``*_encode`` (arrays
-  as sequences of their length), packed with ``mav``'s sequence number, which then advances, and
+  as sequences of their length; the MAVLink 2 extension fields at the end may be left out, for
+  pymavlink's defaults), packed with ``mav``'s sequence number, which then advances, and
   signed when ``mav`` signs: ``mavhil.framing.frame(cls(*fields), mav)``'s bytes. An array of
   another length goes through pymavlink.
 - ``pack_message(msg, mav)``: a message object packed the same way, for a stream that builds
@@ -66,6 +67,10 @@ class Packer:
         self.plan = tuple((i, n) for _, i, n in sorted(wire))
         self.arrays = any(n for _, n in self.plan)
         self.scalars = itemgetter(*(i for i, _ in self.plan)) if not self.arrays else None
+        # what a field left out takes: the class's defaults, for its last fields (extensions)
+        self.n_fields = len(cls.fieldnames)
+        self.defaults = cls.__init__.__defaults__ or ()
+        self.n_required = self.n_fields - len(self.defaults)
 
     def _flat(self, fields: tuple) -> list | None:
         flat = []
@@ -80,6 +85,8 @@ class Packer:
         return flat
 
     def pack(self, mav, *fields) -> bytes:
+        if len(fields) < self.n_fields and len(fields) >= self.n_required:
+            fields += self.defaults[len(fields) - self.n_required:]
         if self.scalars is not None:
             payload = self.struct.pack(*self.scalars(fields))
         else:

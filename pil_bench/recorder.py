@@ -26,7 +26,6 @@ import math
 import os
 import struct
 import time
-from array import array
 from collections.abc import Iterator, Mapping
 from datetime import UTC, datetime
 from pathlib import Path
@@ -38,6 +37,7 @@ CHUNK_ROWS = 16384  # rows per Parquet row group, and per chunk read or computed
 RESERVE = ".reserve"  # space held for the end of the run: run.json with its reason
 RESERVE_BYTES = 64 * 1024  # twice a run.json (its tmp and itself), refused sources and all
 NAME_MAX_BYTES = 100  # of a scenario's name: the run folder's name stays far below 255
+_STAMP = struct.Struct(">Q").pack  # a tlog frame's time: big-endian Unix microseconds
 
 
 def jsonable(obj):
@@ -148,6 +148,8 @@ class Recorder:
         self.rows = 0
         self.unrecorded: str | None = None  # what the disk kept from run.json, if not all
         self._row_bytes = 8 * len(columns)
+        # a row as array("d", values).tobytes() makes it (native float64s), in one call
+        self._row = struct.Struct(f"={len(columns)}d").pack
         self._fd = -1
         self._tlog = None
         try:
@@ -176,7 +178,7 @@ class Recorder:
     def row(self, values: list) -> None:
         """One step's row, its time t first, written now: a flown step is a step on disk. The
         tlog's frames that follow are the next step's."""
-        data = array("d", values).tobytes()
+        data = self._row(*values)
         try:
             done = os.write(self._fd, data)
             while done < len(data):  # a write the disk cut short: the rest, or its error
@@ -216,7 +218,7 @@ class Recorder:
             us = self._tlog_us
         else:
             us = int(time.time() * 1e6)
-        head = struct.pack(">Q", us)
+        head = _STAMP(us)
         try:
             self._tlog.write(head + head.join(frames))  # each frame after its time
         except OSError as err:

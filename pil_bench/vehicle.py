@@ -20,7 +20,7 @@ import math
 
 from mavhil import mavlink
 from mavhil import px4 as P
-from mavhil.codec import pack_message
+from mavhil.codec import Packer
 from mavhil.contract import FW_COMPID, FW_SYSID, TARGET_TYPEMASK
 
 from .hil import GPS_EPH, GPS_EPV, GPS_FIX, GPS_NO_COG, GPS_SATELLITES
@@ -33,6 +33,8 @@ STREAM_HZ = {
     "POSITION_TARGET_LOCAL_NED": 1.5, "HOME_POSITION": 0.5, "MISSION_CURRENT": 1.0,
 }
 TLOG_STREAMS = ("GPS_RAW_INT", "GLOBAL_POSITION_INT")  # what every run's tlog carries
+STREAM_CLASSES = {name: getattr(mavlink, f"MAVLink_{name.lower()}_message") for name in STREAM_HZ}
+STREAM_PACKERS = {name: Packer(cls) for name, cls in STREAM_CLASSES.items()}
 
 # PX4's custom mode (mavhil.px4, from src/modules/commander/px4_custom_mode.h). The bench streams
 # the reference as setpoints: PX4 calls that Offboard.
@@ -82,17 +84,23 @@ class Schedule:
     def __init__(self, rates: dict[str, float]) -> None:
         self.rates = dict(rates)
         self.next = {name: 0.0 for name in rates}
+        self.soonest = 0.0  # no stream is due before this (most steps have none due)
 
     def set_rate(self, name: str, hz: float) -> None:
         self.rates[name] = hz
         self.next[name] = 0.0
+        self.soonest = 0.0
 
     def due(self, t: float) -> list[str]:
+        if t < self.soonest - 1e-9:
+            return []
         out = []
         for name, hz in self.rates.items():
             if hz > 0.0 and t >= self.next[name] - 1e-9:
                 out.append(name)
                 self.next[name] = max(self.next[name] + 1.0 / hz, t)
+        self.soonest = min((self.next[n] for n, hz in self.rates.items() if hz > 0.0),
+                           default=math.inf)
         return out
 
 
@@ -131,19 +139,26 @@ class Vehicle:
             self.state["custom_mode"] = int(row[self.i_mode])
         return self.state
 
-    def message(self, name: str, v: dict):
+    def fields(self, name: str, v: dict) -> tuple:
+        """Stream ``name``'s message of the values ``v``, as its *_encode arguments."""
         return getattr(self, "_" + name.lower())(v)
 
-    # -- the streams -----------------------------------------------------------------------
-    def heartbeat(self, armed: bool, custom_mode: int, state: int):
-        base = BASE_MODE | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
-        return mavlink.MAVLink_heartbeat_message(
-            mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base, custom_mode, state, 3)
+    def message(self, name: str, v: dict):
+        return STREAM_CLASSES[name](*self.fields(name, v))
 
+    def frame(self, name: str, v: dict, mav) -> bytes:
+        """``mavhil.framing.frame(self.message(name, v), mav)``'s bytes, packed from the fields
+        (mavhil.codec.Packer) without building pymavlink's message object."""
+        return STREAM_PACKERS[name].pack(mav, *self.fields(name, v))
+
+    def heartbeat(self, armed: bool, custom_mode: int, state: int):
+        return mavlink.MAVLink_heartbeat_message(*_heartbeat_fields(armed, custom_mode, state))
+
+    # -- the streams: each message's *_encode arguments -------------------------------------
     def _heartbeat(self, v):
         armed = v["armed"] > 0.5
-        return self.heartbeat(armed, v.get("custom_mode", OFFBOARD),
-                              mavlink.MAV_STATE_ACTIVE if armed else mavlink.MAV_STATE_STANDBY)
+        return _heartbeat_fields(armed, v.get("custom_mode", OFFBOARD),
+                                 mavlink.MAV_STATE_ACTIVE if armed else mavlink.MAV_STATE_STANDBY)
 
     def _sys_status(self, v):
         # load: the autopilot's round trip as a share of the control period, in 0.1 %
@@ -151,58 +166,50 @@ class Vehicle:
         load = 0 if not math.isfinite(rtt) else min(1000, int(rtt * 1e-3 * self.flight.rate
                                                                 * 1000))
         drop = min(10000, int(round(1e4 * self.errors / self.steps))) if self.steps else 0
-        return mavlink.MAVLink_sys_status_message(
-            _SENSORS, _SENSORS, _SENSORS, load, UNKNOWN_U16, -1, -1, drop,
-            min(self.errors, UNKNOWN_U16), 0, 0, 0, 0)
+        return (_SENSORS, _SENSORS, _SENSORS, load, UNKNOWN_U16, -1, -1, drop,
+                min(self.errors, UNKNOWN_U16), 0, 0, 0, 0)
 
     def _extended_sys_state(self, v):
         landed = (mavlink.MAV_LANDED_STATE_IN_AIR if v["z"] > 0.0
                   else mavlink.MAV_LANDED_STATE_ON_GROUND)
-        return mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_UNDEFINED,
-                                                          landed)
+        return (mavlink.MAV_VTOL_STATE_UNDEFINED, landed)
 
     def _ms(self, v) -> int:
         return int(round(v["t"] * 1e3)) & 0xFFFFFFFF
 
     def _attitude(self, v):
-        return mavlink.MAVLink_attitude_message(self._ms(v), v["phi"], v["theta"], v["psi"],
-                                                v["p"], v["q"], v["r"])
+        return (self._ms(v), v["phi"], v["theta"], v["psi"], v["p"], v["q"], v["r"])
 
     def _local_position_ned(self, v):  # rows give z and vz altitude up
-        return mavlink.MAVLink_local_position_ned_message(self._ms(v), v["x"], v["y"], -v["z"],
-                                                          v["vx"], v["vy"], -v["vz"])
+        return (self._ms(v), v["x"], v["y"], -v["z"], v["vx"], v["vy"], -v["vz"])
 
     def _global_position_int(self, v):
         lat, lon, alt = ned_to_geodetic(v["x"], v["y"], -v["z"], self.home)
-        return mavlink.MAVLink_global_position_int_message(
-            self._ms(v), _e7(lat), _e7(lon), int(round(alt * 1e3)), int(round(v["z"] * 1e3)),
-            _cm(v["vx"]), _cm(v["vy"]), _cm(-v["vz"]), _cdeg(v["psi"]))
+        return (self._ms(v), _e7(lat), _e7(lon), int(round(alt * 1e3)),
+                int(round(v["z"] * 1e3)), _cm(v["vx"]), _cm(v["vy"]), _cm(-v["vz"]),
+                _cdeg(v["psi"]))
 
     def _gps_raw_int(self, v):
         lat, lon, alt = ned_to_geodetic(v["meas_x"], v["meas_y"], -v["meas_z"], self.home)
         vel = int(round(math.hypot(v["meas_vx"], v["meas_vy"]) * 100.0))
-        return mavlink.MAVLink_gps_raw_int_message(
-            int(round(v["t"] * 1e6)), GPS_FIX, _e7(lat), _e7(lon), int(round(alt * 1e3)),
-            GPS_EPH, GPS_EPV, vel, GPS_NO_COG, GPS_SATELLITES)
+        return (int(round(v["t"] * 1e6)), GPS_FIX, _e7(lat), _e7(lon), int(round(alt * 1e3)),
+                GPS_EPH, GPS_EPV, vel, GPS_NO_COG, GPS_SATELLITES)
 
     def _vfr_hud(self, v):
         air = math.dist((v["vx"], v["vy"], -v["vz"]), (v["wind_n"], v["wind_e"], v["wind_d"]))
         throttle = int(round(100.0 * (v["m0"] + v["m1"] + v["m2"] + v["m3"]) / 4.0))
-        return mavlink.MAVLink_vfr_hud_message(
-            air, math.hypot(v["vx"], v["vy"]), _cdeg(v["psi"]) // 100,
-            max(0, min(100, throttle)), self.home[2] + v["z"], v["vz"])
+        return (air, math.hypot(v["vx"], v["vy"]), _cdeg(v["psi"]) // 100,
+                max(0, min(100, throttle)), self.home[2] + v["z"], v["vz"])
 
     def _position_target_local_ned(self, v):
-        return mavlink.MAVLink_position_target_local_ned_message(
-            self._ms(v), mavlink.MAV_FRAME_LOCAL_NED, TARGET_TYPEMASK, v["ref_x"], v["ref_y"],
-            -v["ref_z"], v["ref_vx"], v["ref_vy"], -v["ref_vz"], v["ref_ax"], v["ref_ay"],
-            -v["ref_az"], v["ref_yaw"], v["ref_yaw_rate"])
+        return (self._ms(v), mavlink.MAV_FRAME_LOCAL_NED, TARGET_TYPEMASK, v["ref_x"],
+                v["ref_y"], -v["ref_z"], v["ref_vx"], v["ref_vy"], -v["ref_vz"], v["ref_ax"],
+                v["ref_ay"], -v["ref_az"], v["ref_yaw"], v["ref_yaw_rate"])
 
     def _home_position(self, v):
         lat, lon, alt = self.home
-        return mavlink.MAVLink_home_position_message(
-            _e7(lat), _e7(lon), int(round(alt * 1e3)), 0.0, 0.0, 0.0, (1.0, 0.0, 0.0, 0.0),
-            0.0, 0.0, 0.0, int(round(v["t"] * 1e6)))
+        return (_e7(lat), _e7(lon), int(round(alt * 1e3)), 0.0, 0.0, 0.0, (1.0, 0.0, 0.0, 0.0),
+                0.0, 0.0, 0.0, int(round(v["t"] * 1e6)))
 
     def _mission_current(self, v):
         n = len(self.mission)
@@ -210,8 +217,12 @@ class Vehicle:
         for i, item in enumerate(self.mission):
             if item[0] <= v["t"] + 1e-9:
                 seq = i
-        return mavlink.MAVLink_mission_current_message(
-            seq, n, mavlink.MISSION_STATE_ACTIVE if n else mavlink.MISSION_STATE_NO_MISSION)
+        return (seq, n, mavlink.MISSION_STATE_ACTIVE if n else mavlink.MISSION_STATE_NO_MISSION)
+
+
+def _heartbeat_fields(armed: bool, custom_mode: int, state: int) -> tuple:
+    base = BASE_MODE | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+    return (mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base, custom_mode, state, 3)
 
 
 def _cm(v: float) -> int:
@@ -264,4 +275,4 @@ class TlogStream(Output):
         due = self.schedule.due(t)
         if due:
             v = self.vehicle.values(row)
-            self.flight.tlog([pack_message(self.vehicle.message(n, v), self.mav) for n in due], t)
+            self.flight.tlog([self.vehicle.frame(n, v, self.mav) for n in due], t)

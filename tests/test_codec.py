@@ -169,6 +169,22 @@ def test_a_message_object_packs_as_pymavlink_packs_it(spec, seq, key, times):
         assert state(ours) == state(theirs)
 
 
+@SETTINGS
+@given(st.one_of(*(st.tuples(st.just(cls), fields(cls, wide=True)) for cls in STREAMED
+                   if cls.__init__.__defaults__)),
+       st.integers(0, 6), st.integers(0, 255), st.sampled_from([None, KEY]))
+def test_extension_fields_left_out_pack_as_pymavlinks_defaults(spec, left_out, seq, key):
+    """Packer given only the first fields of a type with defaulted (extension) fields: the frame
+    pymavlink's constructor makes of the same arguments, its defaults filling the rest."""
+    cls, values = spec
+    values = values[:len(values) - min(left_out, len(cls.__init__.__defaults__))]
+    ours, theirs = sender(seq=seq, key=key), sender(seq=seq, key=key)
+    got = outcome(lambda: codec.Packer(cls).pack(ours, *values))
+    want = outcome(lambda: frame(cls(*values), theirs))
+    assert got == want
+    assert state(ours) == state(theirs)
+
+
 # -- parsing -----------------------------------------------------------------------------------
 STEP_FIELDS = any_fields()
 OTHERS = [  # outside the fast path: they go through pymavlink
