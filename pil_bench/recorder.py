@@ -38,6 +38,10 @@ RESERVE = ".reserve"  # space held for the end of the run: run.json with its rea
 RESERVE_BYTES = 64 * 1024  # twice a run.json (its tmp and itself), refused sources and all
 NAME_MAX_BYTES = 100  # of a scenario's name: the run folder's name stays far below 255
 _STAMP = struct.Struct(">Q").pack  # a tlog frame's time: big-endian Unix microseconds
+# bytes the tlog holds before a write: a step's frames are written in two or three pieces, and
+# io's default 8 KiB buffer cost each of them twice this one's (benchmarks/step_parts.py); the
+# tlog is flushed every second whatever the size
+TLOG_BUFFER = 64 * 1024
 
 
 def jsonable(obj):
@@ -158,7 +162,8 @@ class Recorder:
             (self.dir / "columns.json").write_text(json.dumps(columns) + "\n")
             self._fd = os.open(self.dir / "steps.bin", os.O_WRONLY | os.O_CREAT | os.O_TRUNC,
                                0o644)
-            self._tlog = open(self.dir / "mavlink.tlog", "wb") if tlog and not lean else None
+            self._tlog = (open(self.dir / "mavlink.tlog", "wb", buffering=TLOG_BUFFER)
+                          if tlog and not lean else None)
             with open(self.dir / RESERVE, "wb") as fh:  # incompressible, so really held
                 fh.write(os.urandom(RESERVE_BYTES))
         except OSError as err:
