@@ -61,10 +61,11 @@ class PeerSocket:
     to the first. A flood from another address then fills the first socket's buffer, never the
     peer's (with one socket, a full buffer made the kernel drop the peer's datagrams with the
     flood's), and each ``recv`` reads at most FOREIGN_READS of it, so a flood costs a bounded
-    amount; what it brings is counted in ``foreign`` and by source in ``refused``, what the
-    kernel dropped of it is not. Without SO_REUSEPORT the one socket is read to the end at each
-    receive. The peer's datagrams are taken from either socket (a datagram queued before the
-    connection, or a kernel that hands the peer's to the first socket)."""
+    amount; what it brings is counted in ``foreign`` and by source in ``refused``, and what the
+    kernel dropped unread for a full buffer, by socket, in ``drops()``. Without SO_REUSEPORT the
+    one socket is read to the end at each receive. The peer's datagrams are taken from either
+    socket (a datagram queued before the connection, or a kernel that hands the peer's to the
+    first socket)."""
 
     def __init__(self, sock: socket.socket, peer: tuple, refused: RefusedSources) -> None:
         sock.setblocking(False)
@@ -75,6 +76,7 @@ class PeerSocket:
         self.refused_sender: tuple | None = None  # the last of them since the owner cleared it
         self.unreachable = 0  # ICMP refusals: "port unreachable", nothing listened at the peer
         self.conn = _connected_twin(sock, peer)
+        self.dropped: dict | None = None  # drops() as the sockets left it, once closed
 
     def _read(self, sock: socket.socket, limit: int | None = None) -> list[bytes]:
         """The peer's datagrams waiting on ``sock``, each other sender's counted and recorded;
@@ -134,10 +136,47 @@ class PeerSocket:
         except ConnectionRefusedError:  # an ICMP refusal of an earlier datagram, now reported
             self.unreachable += 1
 
+    def drops(self) -> dict:
+        """The datagrams the kernel dropped unread, its buffer full, by socket: {"others": n,
+        "peer": n} where the peer has a socket of its own, {"shared": n} where not; a count is
+        None where the system does not say (``kernel_drops``). After ``close``, as they were."""
+        if self.dropped is not None:
+            return self.dropped
+        if self.conn is None:
+            return {"shared": kernel_drops(self.sock)}
+        return {"others": kernel_drops(self.sock), "peer": kernel_drops(self.conn)}
+
     def close(self) -> None:
+        """The peer's socket closed, the counts of both kept: call it before the bound socket
+        is closed."""
+        if self.dropped is None:
+            self.dropped = self.drops()
         if self.conn is not None:
             self.conn.close()
             self.conn = None
+
+
+def kernel_drops(sock: socket.socket) -> int | None:
+    """How many datagrams the kernel dropped for ``sock`` because its receive buffer was full
+    (Linux: the ``drops`` column of /proc/net/udp or udp6, the socket found by its inode), None
+    where the system does not say. A flood's datagrams beyond what the buffer held are counted
+    only here: no receive ever sees them."""
+    try:
+        inode = str(os.fstat(sock.fileno()).st_ino)
+    except (OSError, ValueError):
+        return None
+    for table in ("/proc/net/udp", "/proc/net/udp6"):
+        try:
+            with open(table, encoding="ascii") as fh:
+                rows = fh.read().splitlines()[1:]
+        except OSError:
+            continue
+        for row in rows:
+            # sl local rem st tx:rx tr:when retrnsmt uid timeout inode ref pointer drops
+            f = row.split()
+            if len(f) >= 13 and f[9] == inode:
+                return int(f[12])
+    return None
 
 
 def _connected_twin(sock: socket.socket, peer: tuple) -> socket.socket | None:

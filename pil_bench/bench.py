@@ -460,6 +460,9 @@ def _timing(percent: dict, steps: int, wall: float, loop: float,
                 "stale_answers": session.stale, "peer_heartbeats": session.peer_heartbeats,
                 "rejected": session.rejections(), "refused_sources": session.refused_sources(),
                 "flood": session.flood()}
+        dropped = session.link.dropped()
+        if dropped:  # over UDP: by socket, what the kernel dropped unread (None: not said)
+            out["kernel_dropped"] = dropped
         if isinstance(session.link, FaultyLink):
             out["faults"] = session.link.counts()
     out |= percent

@@ -76,7 +76,9 @@ REASONS = {"garbage_bytes": "bytes of garbage", "bad_frames": "corrupt frames",
                        "in this session or an earlier one)",
            "replayed_session": "answers to steps this session never sent (replayed from "
                                "another session)",
-           "foreign_address": "datagrams from another address"}
+           "foreign_address": "datagrams from another address",
+           "foreign_dropped": "datagrams from another address the system dropped unread (the "
+                              "bench's socket for them was full)"}
 
 
 @dataclass
@@ -248,6 +250,9 @@ class HostSession:
         out = dict(self.rejected_by)
         if self.link.foreign:
             out["foreign_address"] = self.link.foreign
+        others = self.link.dropped().get("others")
+        if others:
+            out["foreign_dropped"] = others
         return out
 
     def refused_sources(self) -> list[dict]:
@@ -259,7 +264,7 @@ class HostSession:
     def flood(self) -> dict:
         """Whether the link is flooded so far (FLOOD_MIN), and by whom: {"flooded", "refused"
         (units), "heard" (the autopilot's frames), "by" (the three most refused sources)}."""
-        refused = self.rejected + self.link.foreign
+        refused = self.rejected + self.link.foreign + (self.link.dropped().get("others") or 0)
         return {"flooded": refused >= FLOOD_MIN and refused > self.frames_in,
                 "refused": refused, "heard": self.frames_in,
                 "by": self.refused_sources()[:3]}

@@ -261,6 +261,64 @@ def test_the_peer_is_heard_when_strangers_have_filled_the_port():
             s.close()
 
 
+def test_what_the_kernel_dropped_of_a_full_buffer_is_counted_by_socket():
+    """2000 strangers' datagrams and 300 of the peer's, none read, more than either socket's
+    buffer holds; then everything read. Each sender's datagrams are those read plus those the
+    kernel dropped unread, on its own socket. The totals are what the test sent."""
+    bound, peer, stranger = _sockets()
+    io = PeerSocket(bound, peer.getsockname(), RefusedSources())
+    try:
+        if io.drops()["others"] is None:
+            pytest.skip("the system does not say what it dropped (kernel_drops: not Linux)")
+        for _ in range(2000):
+            stranger.sendto(bytes(64), bound.getsockname())
+        for _ in range(300):
+            peer.sendto(b"p" * 64, bound.getsockname())
+        heard = 0
+        while chunk := io.recv(0.05):
+            heard += len(chunk) // 64
+        dropped = io.drops()
+        assert dropped["others"] > 0 and dropped["peer"] > 0  # both buffers overflowed
+        assert io.foreign + dropped["others"] == 2000
+        assert heard + dropped["peer"] == 300
+    finally:
+        io.close()
+        for s in (bound, peer, stranger):
+            s.close()
+    assert io.drops() == dropped  # as the sockets left them
+
+
+def test_a_burst_the_bench_could_not_hold_is_counted_whole_in_run_json(tmp_path):
+    """3000 datagrams from a stranger at once, in one step, to the bench's port: more than the
+    socket holds. run.json's rejected counts those the bench read (foreign_address) and those
+    the kernel dropped (foreign_dropped): 3000 in all, and the flood is named."""
+    port = free_udp_port()
+    stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    stranger.bind(("127.0.0.1", 0))
+    sent = [0]
+
+    def burst(ep, reply):
+        if ep.steps == 10 and not sent[0]:
+            for _ in range(3000):
+                stranger.sendto(bytes(64), ("127.0.0.1", port))
+            sent[0] = 3000
+    try:
+        with FakeAutopilot("udp", hook=burst) as ap:
+            r = run(SC, RunOptions(link="udp", external=True, peer=ap.address,
+                                   bind=f"127.0.0.1:{port}", duration=2.0, out=tmp_path))
+    finally:
+        stranger.close()
+    assert r.status == "completed", r.reason
+    timing = json.loads((r.run_dir / "run.json").read_text())["timing"]
+    if timing["kernel_dropped"]["others"] is None:
+        pytest.skip("the system does not say what it dropped (kernel_drops: not Linux)")
+    rejected = timing["rejected"]
+    assert sent[0] == 3000 and rejected["foreign_dropped"] > 0
+    assert rejected["foreign_address"] + rejected["foreign_dropped"] == 3000
+    assert timing["kernel_dropped"]["others"] == rejected["foreign_dropped"]
+    assert timing["flood"]["flooded"] and timing["flood"]["refused"] >= 3000
+
+
 def test_the_port_stays_the_bench_s_alone():
     """The peer's socket shares the port; nobody else binds it (a second bench is refused)."""
     bound, peer = _sockets(2)

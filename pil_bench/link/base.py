@@ -94,6 +94,11 @@ class Link:
         over UDP, that it refused the bench's datagrams."""
         return ""
 
+    def dropped(self) -> dict:
+        """What the system dropped unread for a full receive buffer, where it says (over UDP,
+        ``mavhil.ports.PeerSocket.drops``); {} where there is no such count."""
+        return {}
+
     def peer_exit(self) -> str:
         """How the firmware process this link started ended, in a few words ("" if it runs)."""
         fw = getattr(self, "firmware", None)

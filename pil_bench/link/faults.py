@@ -190,6 +190,9 @@ class FaultyLink(Link):
     def unreachable(self) -> str:
         return self.inner.unreachable()
 
+    def dropped(self) -> dict:
+        return self.inner.dropped()
+
     def link_info(self) -> dict:
         return getattr(self.inner, "link_info", dict)()
 

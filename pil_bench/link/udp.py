@@ -112,6 +112,11 @@ class UdpLink(Link):
         return (f"; {self.source()} refused the bench's datagrams ({n}x ICMP port unreachable: "
                 f"no program listens on that port)")
 
+    def dropped(self) -> dict:
+        """{"others": n, "peer": n} (the autopilot's socket of its own), or {"shared": n}:
+        datagrams the kernel dropped unread for a full buffer, None where it does not say."""
+        return self.io.drops() if self.io is not None else {}
+
     def close(self) -> None:
         if self.io is not None:  # kept: its counts are read for run.json after the close
             self.io.close()
