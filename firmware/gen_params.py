@@ -5,9 +5,9 @@ set and its internal-signal names, with an enum of indices for each. Never commi
 writes it beside the compiled core (firmware/build.py).
 
 Beside it, fw_contract.h: what pil-fw in C shares with the Python one from mavhil (the locked
-notice's text and period, the heartbeat period, the shipped vehicles, which vehicle-file table
-holds each airframe field and which keys each table may hold), so none of it is typed into C
-either.
+notice's text and period, the heartbeat period, the shipped vehicles, the airframe's fields (where
+each is in fw_airframe, which vehicle-file table holds it) and which keys each table may hold), so
+none of it is typed into C either.
 
     python -m firmware.gen_params OUT_DIR     # writes fw_params.h, fw_params.c, fw_contract.h
 """
@@ -138,6 +138,11 @@ def render_contract() -> str:
     from mavhil import airframes, contract
 
     fields = list(airframes.FIELDS.items())
+    for k, _ in fields:
+        if not _IDENT.match(k):
+            raise ValueError(f"airframe field {k!r} must be a C identifier (a member of "
+                             f"fw_airframe)")
+    offsets = [f"offsetof(fw_airframe, {k})" for k, _ in fields]
     known = [(t, k) for t, keys in airframes.KNOWN.items() for k in keys]
     shipped = airframes.names()
     return "".join([
@@ -154,6 +159,9 @@ def render_contract() -> str:
         "/* an airframe field, and the vehicle file's table that holds it under the same name */\n",
         f"#define FW_AIRFRAME_FIELDS {{{', '.join(_c_string(k) for k, _ in fields)}}}\n",
         f"#define FW_AIRFRAME_TABLES {{{', '.join(_c_string(t) for _, t in fields)}}}\n",
+        "/* where each of those fields is in fw_airframe (fw_core.h): a field the struct lacks "
+        "does not compile */\n",
+        f"#define FW_AIRFRAME_OFFSETS {{{', '.join(offsets)}}}\n",
         "/* every key pil-fw knows in a table it reads, and that table: another key there is "
         "refused */\n",
         f"#define FW_KNOWN_KEYS {{{', '.join(_c_string(k) for _, k in known)}}}\n",

@@ -4,30 +4,28 @@
 
 #include <ctype.h>
 #include <math.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-/* fw_airframe's fields, in its order; the vehicle file's table of each is mavhil.airframes'
- * (FW_AIRFRAME_FIELDS and FW_AIRFRAME_TABLES of the generated fw_contract.h). */
-static const char *AIRFRAME_KEYS[] = {"mass", "arm", "jxx", "jyy", "jzz", "g", "ct", "cd",
-                                      "omega_max"};
-#define N_AIRFRAME ((int)(sizeof AIRFRAME_KEYS / sizeof AIRFRAME_KEYS[0]))
+/* The airframe's fields (mavhil.airframes.FIELDS, in its order), the vehicle file's table that
+ * holds each and where each is in fw_airframe: the generated fw_contract.h. */
 static const char *const SHIPPED[] = FW_VEHICLES;
 static const char *const FIELD_NAMES[] = FW_AIRFRAME_FIELDS;
 static const char *const FIELD_TABLES[] = FW_AIRFRAME_TABLES;
+static const size_t FIELD_OFFSETS[] = FW_AIRFRAME_OFFSETS;
 #define N_FIELDS ((int)(sizeof FIELD_NAMES / sizeof FIELD_NAMES[0]))
+/* every member of fw_airframe is a field mavhil.airframes names (a negative size otherwise) */
+typedef char fw_every_member_is_a_field[sizeof(fw_airframe) == N_FIELDS * sizeof(float) ? 1 : -1];
 static const char *const KNOWN_KEYS[] = FW_KNOWN_KEYS;
 static const char *const KNOWN_TABLES[] = FW_KNOWN_TABLES;
 #define N_KNOWN ((int)(sizeof KNOWN_KEYS / sizeof KNOWN_KEYS[0]))
 
-/* The vehicle file's table that holds airframe key k, NULL if mavhil.airframes names none. */
-static const char *table_of(int k)
+/* fw_airframe's field k (FIELD_NAMES' order) */
+static float *field_of(fw_airframe *af, int k)
 {
-    for (int i = 0; i < N_FIELDS; i++)
-        if (strcmp(FIELD_NAMES[i], AIRFRAME_KEYS[k]) == 0)
-            return FIELD_TABLES[i];
-    return NULL;
+    return (float *)(void *)((char *)af + FIELD_OFFSETS[k]);
 }
 
 /* Whether pil-fw reads table (mavhil.airframes.KNOWN), and if it knows key there. */
@@ -129,8 +127,8 @@ static void note_unknown(toml_fault *f, const char *table, const char *key)
 static int airframe_from_toml(char *text, const char *path, fw_airframe *af, char *err,
                               int err_len)
 {
-    float af_vals[N_AIRFRAME], veh_vals[N_AIRFRAME], *vals = af_vals;
-    int af_seen[N_AIRFRAME] = {0}, veh_seen[N_AIRFRAME] = {0}, line_no = 0;
+    float af_vals[N_FIELDS], veh_vals[N_FIELDS], *vals = af_vals;
+    int af_seen[N_FIELDS] = {0}, veh_seen[N_FIELDS] = {0}, line_no = 0;
     int has_af = 0, tables_seen[N_FIELDS] = {0};
     toml_fault faults[2] = {{"", "", NULL, 0}, {"", "", NULL, 0}};
     char table[64] = "", base[64], *dot, *line = text;
@@ -174,10 +172,10 @@ static int airframe_from_toml(char *text, const char *path, fw_airframe *af, cha
             value = trim(eq + 1);
             if (reads_table(table) && !knows_key(table, key))
                 note_unknown(&faults[!in_af], table, key);
-            for (int k = 0; k < N_AIRFRAME; k++) {
-                const char *holder = table_of(k);
+            for (int k = 0; k < N_FIELDS; k++) {
+                const char *holder = FIELD_TABLES[k];
                 float *dst;
-                if (strcmp(key, AIRFRAME_KEYS[k]) != 0)
+                if (strcmp(key, FIELD_NAMES[k]) != 0)
                     continue;
                 if (in_af)
                     dst = &af_vals[k];
@@ -228,16 +226,15 @@ static int airframe_from_toml(char *text, const char *path, fw_airframe *af, cha
             unknown_key_error(path, fault->table, fault->key, err, err_len);
             return FW_EXIT_CONFIG;
         }
-        for (int k = 0; k < N_AIRFRAME; k++)
+        for (int k = 0; k < N_FIELDS; k++)
             if (!seen[k]) {
                 if (*missing)
                     strncat(missing, ", ", sizeof missing - strlen(missing) - 1);
                 if (!has_af) {
-                    strncat(missing, table_of(k) ? table_of(k) : "?",
-                            sizeof missing - strlen(missing) - 1);
+                    strncat(missing, FIELD_TABLES[k], sizeof missing - strlen(missing) - 1);
                     strncat(missing, ".", sizeof missing - strlen(missing) - 1);
                 }
-                strncat(missing, AIRFRAME_KEYS[k], sizeof missing - strlen(missing) - 1);
+                strncat(missing, FIELD_NAMES[k], sizeof missing - strlen(missing) - 1);
             }
         if (*missing) {
             if (has_af)
@@ -248,19 +245,12 @@ static int airframe_from_toml(char *text, const char *path, fw_airframe *af, cha
         }
         if (fault->bad_value) {
             snprintf(err, (size_t)err_len, "airframe.%s must be a positive finite number, got "
-                     "'%s'", AIRFRAME_KEYS[fault->bad_field], fault->bad_value);
+                     "'%s'", FIELD_NAMES[fault->bad_field], fault->bad_value);
             return FW_EXIT_CONFIG;
         }
     }
-    af->mass = vals[0];
-    af->arm = vals[1];
-    af->jxx = vals[2];
-    af->jyy = vals[3];
-    af->jzz = vals[4];
-    af->g = vals[5];
-    af->ct = vals[6];
-    af->cd = vals[7];
-    af->omega_max = vals[8];
+    for (int k = 0; k < N_FIELDS; k++)
+        *field_of(af, k) = vals[k];
     return 0;
 }
 
