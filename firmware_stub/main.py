@@ -7,6 +7,8 @@
 
 `pil-run SCENARIO --link udp --print-firmware-config` prints the pil-fw line the bench would
 start for that flight, and the pil-run line that flies it as an external autopilot.
+`pil-fw --airframe FILE --check-config` reads the options and files as at start, prints the
+airframe it would fly (an [airframe] table) and exits 0, or refuses them as at start (exit 2).
 --behave px4-hitl / px4-sitl: the PX4 emulation (firmware_stub/px4.py) in place of our contract.
 
 Exit status: 0 stopped by Ctrl-C, SIGTERM or SIGHUP; 2 refused at start (an option, a file, a
@@ -97,7 +99,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--signing-key", default=None, metavar="FILE",
                    help="MAVLink 2 signing: sign everything, accept only messages signed with "
                         "this key (64 hex digits in FILE)")
+    p.add_argument("--check-config", action="store_true",
+                   help="read the options and the files (airframe, parameter set, signing key) "
+                        "as at start, print the airframe flown as an [airframe] table and exit "
+                        "0, without opening a port (a refusal: as at start, exit 2)")
     return p
+
+
+def _airframe_table(airframe: Airframe) -> str:
+    """--check-config's output: the airframe flown, as an airframe file (mavhil.airframes)."""
+    return "[airframe]\n" + "".join(f"{k} = {v!r}\n" for k, v in airframe.as_dict().items())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -129,6 +140,9 @@ def main(argv: list[str] | None = None) -> int:
         endpoint = Endpoint(airframe, controller, 1.0 / args.rate, param_set,
                             params | dict(args.param), internals=not args.no_internals,
                             signing_key=key, signing_stamps=stamps)
+        if args.check_config:
+            print(_airframe_table(airframe), end="", flush=True)
+            return 0
         if args.link == "tcp":
             raise ValueError("--link tcp is PX4 SITL's simulator link: give --behave px4-sitl")
         if args.link == "udp":
@@ -281,6 +295,9 @@ def _px4_main(args) -> int:
         airframe = Airframe.from_mapping(airframes.load(args.airframe))
         emulator = Px4Emulator(airframe, mode, args.rate, args.controller or "fcs1",
                                args.param_set or "px4", args.gps_check_s)
+        if args.check_config:
+            print(_airframe_table(airframe), end="", flush=True)
+            return 0
         if mode == "hitl":
             if args.link != "serial" or not args.device:
                 raise ValueError("--behave px4-hitl flies over a serial link: give --link serial "

@@ -361,6 +361,10 @@ int fw_app_configure(fw_app_args *a, int argc, char **argv, const char *const *l
             a->internals = 0;
             continue;
         }
+        if (strcmp(flag, "--check-config") == 0) {
+            a->check_config = 1;
+            continue;
+        }
         if (strncmp(flag, "--", 2) != 0 || (eq && (size_t)(eq - flag) >= sizeof name)) {
             snprintf(err, (size_t)err_len, "unrecognized arguments: %s", flag);
             return FW_EXIT_CONFIG;
@@ -459,6 +463,38 @@ int fw_app_configure(fw_app_args *a, int argc, char **argv, const char *const *l
                      err_len) != 0)
         return FW_EXIT_CONFIG;
     return 0;
+}
+
+/* v in the fewest significant digits that read back as v in float32, written as a TOML float
+ * (1100.0, not 1.1e+03) */
+static void float32_text(float v, char *out, size_t len)
+{
+    int precision = 1;
+    for (; precision < 9; precision++) {
+        snprintf(out, len, "%.*g", precision, (double)v);
+        if ((float)strtod(out, NULL) == v)
+            break;
+    }
+    snprintf(out, len, "%.*g", precision, (double)v);
+    if (strchr(out, 'e') && fabsf(v) >= 1.0f && fabsf(v) < 1e9f) {
+        char whole[16];
+        int digits = snprintf(whole, sizeof whole, "%.0f", (double)fabsf(v));
+        if (digits >= precision)
+            snprintf(out, len, "%.*g", digits, (double)v);
+    }
+    if (!strpbrk(out, ".eni") && strlen(out) + 2 < len)
+        strcat(out, ".0");
+}
+
+int fw_app_airframe_text(const fw_airframe *af, char *out, int out_len)
+{
+    int n = snprintf(out, (size_t)out_len, "[airframe]\n");
+    for (int k = 0; k < N_FIELDS && n < out_len; k++) {
+        char digits[32];
+        float32_text(*field_of((fw_airframe *)(void *)af, k), digits, sizeof digits);
+        n += snprintf(out + n, (size_t)(out_len - n), "%s = %s\n", FIELD_NAMES[k], digits);
+    }
+    return n < out_len ? n : out_len - 1;
 }
 
 void fw_app_endpoint_config(const fw_app_args *a, const char *impl, uint64_t signing_timestamp,

@@ -21,6 +21,7 @@ typedef struct {
     long port, baud;
     float rate, idle_timeout;
     int internals;
+    int check_config; /* --check-config: configure, print the airframe, exit 0 */
     int n_overrides;
     const char *override_names[FW_MAX_PARAMS];
     float override_values[FW_MAX_PARAMS];
@@ -38,6 +39,9 @@ typedef int (*fw_read_file)(const char *path, char *buf, int cap, char *err, int
  * airframe and key files, configure the core. 0, or FW_EXIT_CONFIG with a one-line reason. */
 int fw_app_configure(fw_app_args *a, int argc, char **argv, const char *const *links,
                      fw_read_file read_file, char *err, int err_len);
+/* --check-config's output: the airframe flown as an [airframe] table, each value in the fewest
+ * digits that give its float32 again; the length written (at most out_len - 1). */
+int fw_app_airframe_text(const fw_airframe *af, char *out, int out_len);
 /* The endpoint configuration for the core configured above. */
 void fw_app_endpoint_config(const fw_app_args *a, const char *impl, uint64_t signing_timestamp,
                             const fw_counter *counter, fw_endpoint_config *cfg);

@@ -796,7 +796,7 @@ static void usage(void)
     printf("usage: pil-fw [--link {udp,serial}] [--bind BIND] [--port PORT] [--peer HOST:PORT] "
            "[--device DEVICE] [--baud BAUD] [--controller FCS] [--param-set SET] "
            "[--param NAME=VALUE] [--airframe NAME|FILE] [--rate HZ] [--idle-timeout S] "
-           "[--no-internals] [--gcs URL] [--signing-key FILE]\n\n"
+           "[--no-internals] [--gcs URL] [--signing-key FILE] [--check-config]\n\n"
            "pil-fw in C: the flags of pil-fw (firmware_stub/main.py), without --behave.\n"
            "  --peer HOST:PORT   UDP: hear only the simulator at this address, from the start\n"
            "                     (without it, the first to say HEARTBEAT is the one heard)\n"
@@ -809,8 +809,11 @@ static void usage(void)
            "                     udp:HOST:PORT): HEARTBEAT and the parameter protocol, PARAM_SET\n"
            "                     until a simulator shakes hands (repeatable, up to %d)\n"
            "  --signing-key FILE MAVLink 2 signing with the key in FILE; the signing timestamps\n"
-           "                     are kept beside it (FILE.%d.stamps)\n", FW_DEFAULT_VEHICLE,
-           MAX_GCS, FW_SYSID);
+           "                     are kept beside it (FILE.%d.stamps)\n"
+           "  --check-config     read the options and the files (airframe, signing key) as at\n"
+           "                     start, print the airframe flown as an [airframe] table and\n"
+           "                     exit 0, without opening a port (a refusal: as at start, exit 2)\n",
+           FW_DEFAULT_VEHICLE, MAX_GCS, FW_SYSID);
 }
 
 int main(int argc, char **argv)
@@ -881,6 +884,13 @@ int main(int argc, char **argv)
             return FW_EXIT_CONFIG;
         }
         st->saved_at = -SAVE_PERIOD_S; /* saved at the first heartbeat, as pil-fw */
+    }
+    if (args.check_config) { /* firmware_stub/main.py's --check-config: no port opened */
+        static char text[1024];
+        fw_app_airframe_text(&args.airframe, text, sizeof text);
+        fputs(text, stdout);
+        fflush(stdout);
+        return FW_EXIT_OK;
     }
     if (strcmp(args.link, "udp") == 0) {
         rc = 0;

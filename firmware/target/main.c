@@ -146,6 +146,11 @@ int main(void)
         say(line);
         return rc;
     }
+    if (args.check_config) { /* the airframe flown, on the host's stdout */
+        static char text[1024];
+        sh_write(fd_out, text, fw_app_airframe_text(&args.airframe, text, sizeof text));
+        return FW_EXIT_OK;
+    }
     SYST_RVR = COUNTER_MASK;
     SYST_CVR = 0;
     SYST_CSR = 0x7; /* processor clock, interrupt on wrap (wakes the USART loop), enabled */
