@@ -8,12 +8,18 @@ shipped with the bench are in ``mavhil/vehicles/`` (NAME.toml), named by scenari
 (``vehicle = "paper-quad"``) and by ``pil-fw --airframe paper-quad``. An airframe file holds only
 an [airframe] table of ``FIELDS``: the bench writes one into every run folder (firmware.toml) for
 the autopilot it starts, in Python or C. A key that the table read does not hold (``KNOWN``) is
-refused, as pil-run refuses it in a vehicle file.
+refused, as pil-run refuses it in a vehicle file, and so is a field that is not a positive finite
+number (an integer or a float; not a string or a boolean) in float32's range, the numbers pil-fw
+in C flies and MAVLink's parameters carry. Every refusal names the file. pil-fw in C reads these
+files with the same verdicts and words (firmware/endpoint/fw_toml.c, tomllib's parser in C).
 """
 
 from __future__ import annotations
 
+import math
+import struct
 import tomllib
+from datetime import date, datetime, time
 from importlib import resources
 from pathlib import Path
 
@@ -62,8 +68,36 @@ def _refuse_unknown(path: Path, table: str, keys) -> None:
                                 f"{', '.join(KNOWN[table])})")
 
 
+# what a value that is not a number is called in a refusal (tomllib's types; datetime is a date)
+_NOT_NUMBERS = ((bool, "a boolean"), (str, "a string"), (datetime, "a date-time"),
+                (date, "a date"), (time, "a time"), (list, "an array"), (dict, "a table"))
+
+
+def _number(path: Path, where: str, value) -> float:
+    """A field's value as the autopilot flies it: a positive finite number that float32 holds."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        what = next(word for kind, word in _NOT_NUMBERS if isinstance(value, kind))
+        raise AirframeError(f"{path}: {where} must be a positive finite number, got {what}")
+    try:
+        number = float(value)
+    except OverflowError:
+        raise AirframeError(f"{path}: {where} must be a positive finite number, got an integer "
+                            f"too large for a float") from None
+    if not (math.isfinite(number) and number > 0.0):
+        raise AirframeError(f"{path}: {where} must be a positive finite number, got {value!r}")
+    try:
+        single = struct.unpack("f", struct.pack("f", number))[0]
+    except OverflowError:
+        single = math.inf
+    if not (math.isfinite(single) and single > 0.0):
+        raise AirframeError(f"{path}: {where} must be within float32's range (pil-fw's "
+                            f"numbers), got {value!r}")
+    return number
+
+
 def load(name_or_path: str) -> dict:
-    """The airframe of a shipped vehicle's name, a vehicle file, or an airframe file."""
+    """The airframe of a shipped vehicle's name, a vehicle file, or an airframe file:
+    {field: float} of ``FIELDS``."""
     path = Path(name_or_path)
     if not path.is_file():
         shipped = vehicle_file(name_or_path)
@@ -76,18 +110,23 @@ def load(name_or_path: str) -> dict:
             data = tomllib.load(fh)
     except OSError as err:
         raise AirframeError(f"{path}: cannot be read: {err.strerror}") from None
+    except UnicodeDecodeError as err:
+        raise AirframeError(f"{path}: is not valid TOML: not UTF-8 ({err.reason} at byte "
+                            f"{err.start})") from None
     except tomllib.TOMLDecodeError as err:
         raise AirframeError(f"{path}: is not valid TOML: {err}") from None
-    if isinstance(data.get("airframe"), dict):
-        _refuse_unknown(path, "airframe", data["airframe"])
-        return data["airframe"]
-    tables = list(dict.fromkeys(FIELDS.values()))
-    if all(isinstance(data.get(t), dict) for t in tables):
-        for table in (t for t in data if t in tables):  # in the file's order, as the C reads it
-            _refuse_unknown(path, table, data[table])
-        missing = [f"{t}.{k}" for k, t in FIELDS.items() if k not in data[t]]
-        if missing:
-            raise AirframeError(f"{path}: the vehicle has no {', '.join(missing)}")
-        return from_vehicle(data)
-    raise AirframeError(f"{path}: neither an [airframe] table nor a vehicle's "
-                        f"{' and '.join(f'[{t}]' for t in tables)}")
+    if isinstance(data.get("airframe"), dict):  # read by [airframe] alone, vehicle tables or not
+        holders = dict.fromkeys(FIELDS, "airframe")
+    else:
+        holders = FIELDS
+        tables = list(dict.fromkeys(FIELDS.values()))
+        if not all(isinstance(data.get(t), dict) for t in tables):
+            raise AirframeError(f"{path}: neither an [airframe] table nor a vehicle's "
+                                f"{' and '.join(f'[{t}]' for t in tables)}")
+    for table in (t for t in data if t in holders.values()):  # in the file's order, as C reads
+        _refuse_unknown(path, table, data[table])
+    missing = [f"{t}.{k}" for k, t in holders.items() if k not in data[t]]
+    if missing:
+        what = "the airframe" if holders is not FIELDS else "the vehicle"
+        raise AirframeError(f"{path}: {what} has no {', '.join(missing)}")
+    return {k: _number(path, f"{t}.{k}", data[t][k]) for k, t in holders.items()}
