@@ -1,6 +1,7 @@
 /* firmware_stub/main.py's argument parsing and start-up checks, with the same one-line errors. */
 #include "fw_app.h"
 #include "fw_contract.h"
+#include "fw_toml.h"
 
 #include <ctype.h>
 #include <math.h>
@@ -18,6 +19,8 @@ static const size_t FIELD_OFFSETS[] = FW_AIRFRAME_OFFSETS;
 #define N_FIELDS ((int)(sizeof FIELD_NAMES / sizeof FIELD_NAMES[0]))
 /* every member of fw_airframe is a field mavhil.airframes names (a negative size otherwise) */
 typedef char fw_every_member_is_a_field[sizeof(fw_airframe) == N_FIELDS * sizeof(float) ? 1 : -1];
+/* the whole of a file read (FW_FILE_CAP - 1 bytes) fits fw_toml */
+typedef char fw_toml_reads_a_whole_file[FW_FILE_CAP <= FW_TOML_CAP ? 1 : -1];
 static const char *const KNOWN_KEYS[] = FW_KNOWN_KEYS;
 static const char *const KNOWN_TABLES[] = FW_KNOWN_TABLES;
 #define N_KNOWN ((int)(sizeof KNOWN_KEYS / sizeof KNOWN_KEYS[0]))
@@ -28,26 +31,19 @@ static float *field_of(fw_airframe *af, int k)
     return (float *)(void *)((char *)af + FIELD_OFFSETS[k]);
 }
 
-/* Whether pil-fw reads table (mavhil.airframes.KNOWN), and if it knows key there. */
-static int reads_table(const char *table)
+/* Whether pil-fw knows key (name[0, len)) in table (mavhil.airframes.KNOWN). */
+static int knows_key(const char *table, const char *name, int len)
 {
     for (int i = 0; i < N_KNOWN; i++)
-        if (strcmp(KNOWN_TABLES[i], table) == 0)
-            return 1;
-    return 0;
-}
-
-static int knows_key(const char *table, const char *key)
-{
-    for (int i = 0; i < N_KNOWN; i++)
-        if (strcmp(KNOWN_TABLES[i], table) == 0 && strcmp(KNOWN_KEYS[i], key) == 0)
+        if (strcmp(KNOWN_TABLES[i], table) == 0 && strlen(KNOWN_KEYS[i]) == (size_t)len &&
+            memcmp(KNOWN_KEYS[i], name, (size_t)len) == 0)
             return 1;
     return 0;
 }
 
 /* mavhil.airframes' refusal of an unknown key, with the keys known in its table. */
-static void unknown_key_error(const char *path, const char *table, const char *key, char *err,
-                              int err_len)
+static void unknown_key_error(const char *path, const char *table, const char *name, int len,
+                              char *err, int err_len)
 {
     char known[160] = "";
     for (int i = 0; i < N_KNOWN; i++)
@@ -56,8 +52,8 @@ static void unknown_key_error(const char *path, const char *table, const char *k
                 strncat(known, ", ", sizeof known - strlen(known) - 1);
             strncat(known, KNOWN_KEYS[i], sizeof known - strlen(known) - 1);
         }
-    snprintf(err, (size_t)err_len, "%.120s: %s.%s: unknown key (known here: %s)", path, table,
-             key, known);
+    snprintf(err, (size_t)err_len, "%.120s: %s.%.*s: unknown key (known here: %s)", path, table,
+             len, name, known);
 }
 
 static int parse_float(const char *text, float *out)
@@ -95,112 +91,77 @@ static char *trim(char *s)
     return s;
 }
 
-/* The first unknown key and the first bad value of the [airframe] table, or of the vehicle's
- * tables: kept, not refused at their line, because which of the two the file is read by is
- * known only at its end ([airframe] if it has one), and mavhil.airframes.load refuses an unknown
- * key before a missing field before a bad value. */
-typedef struct {
-    char table[32], key[64];
-    const char *bad_value;
-    int bad_field;
-} toml_fault;
-
-/* Keeps the first unknown key; a dotted one (a.b = 1) by its first part, a key of the table. */
-static void note_unknown(toml_fault *f, const char *table, const char *key)
+/* What a value that is not a number is called in a refusal (mavhil.airframes._NOT_NUMBERS). */
+static const char *not_a_number(fw_toml_type type)
 {
-    char part[64], *dot;
-    if (*f->key)
-        return;
-    snprintf(part, sizeof part, "%s", key);
-    dot = strchr(part, '.');
-    if (dot)
-        *dot = 0;
-    snprintf(f->table, sizeof f->table, "%s", table);
-    snprintf(f->key, sizeof f->key, "%s", trim(part));
+    switch (type) {
+    case FW_TOML_STRING:
+        return "a string";
+    case FW_TOML_BOOLEAN:
+        return "a boolean";
+    case FW_TOML_DATETIME:
+        return "a date-time";
+    case FW_TOML_DATE:
+        return "a date";
+    case FW_TOML_TIME:
+        return "a time";
+    case FW_TOML_ARRAY:
+        return "an array";
+    case FW_TOML_TABLE:
+        return "a table";
+    default:
+        return NULL;
+    }
 }
 
-/* The airframe of a TOML file (mavhil.airframes.load): its [airframe] table (firmware_stub/
- * airframe.py's fields), else a vehicle file's tables that hold them (mavhil.airframes.FIELDS).
- * key = number lines only; other tables are skipped; a line of [airframe] that is not
- * key = value is refused, and so is a key the table it is in does not know. A dotted key or a
- * sub-table ([rotor.x]) is, as tomllib reads it, its first part as a key of the table. */
-static int airframe_from_toml(char *text, const char *path, fw_airframe *af, char *err,
+/* mavhil.airframes._number: the field at node as the autopilot flies it, a positive finite
+ * number that float32 holds; 0, or FW_EXIT_CONFIG with mavhil.airframes' words. */
+static int field_value(int node, const char *path, const char *table, int k, float *out,
+                       char *err, int err_len)
+{
+    const char *what = not_a_number(fw_toml_type_of(node)), *must = "be a positive finite number";
+    char repr[64];
+    double v = 0.0;
+    if (!what && fw_toml_number(node, &v, repr, sizeof repr) != 0)
+        what = "an integer too large for a float";
+    else if (!what && !(isfinite(v) && v > 0))
+        what = repr;
+    else if (!what && !(isfinite((float)v) && (float)v > 0)) {
+        what = repr;
+        must = "be within float32's range (pil-fw's numbers)";
+    }
+    if (what) {
+        snprintf(err, (size_t)err_len, "%.120s: %s.%s must %s, got %s", path, table,
+                 FIELD_NAMES[k], must, what);
+        return FW_EXIT_CONFIG;
+    }
+    *out = (float)v;
+    return 0;
+}
+
+/* The airframe of a TOML file as mavhil.airframes.load reads it, read by tomllib's parser in C
+ * (fw_toml.c): its [airframe] table if it has one (a table: a header's, an inline one or one of
+ * dotted keys), else a vehicle file's tables that hold the fields (FW_AIRFRAME_TABLES). Refused
+ * in load's order: not TOML, neither, an unknown key of a table read (in the file's order), a
+ * field missing, a field's value (in the fields' order). */
+static int airframe_from_toml(char *text, int len, const char *path, fw_airframe *af, char *err,
                               int err_len)
 {
-    float af_vals[N_FIELDS], veh_vals[N_FIELDS], *vals = af_vals;
-    int af_seen[N_FIELDS] = {0}, veh_seen[N_FIELDS] = {0}, line_no = 0;
-    int has_af = 0, tables_seen[N_FIELDS] = {0};
-    toml_fault faults[2] = {{"", "", NULL, 0}, {"", "", NULL, 0}};
-    char table[64] = "", base[64], *dot, *line = text;
-    while (line && *line) {
-        char *next = strchr(line, '\n'), *eq, *key, *value, *hash;
-        if (next)
-            *next++ = 0;
-        line_no++;
-        hash = strchr(line, '#');
-        if (hash)
-            *hash = 0;
-        line = trim(line);
-        if (*line == '[') {
-            char *end = strchr(line, ']'), name[64];
-            snprintf(name, sizeof name, "%.*s", end ? (int)(end - line - 1) : 0, line + 1);
-            snprintf(table, sizeof table, "%s", trim(name));
-            /* [rotor.x]: a table inside [rotor], so rotor.x is its key; its own keys are not
-             * rotor's, and table keeps the whole name so that none is read as one */
-            snprintf(base, sizeof base, "%s", table);
-            dot = strchr(base, '.');
-            if (dot)
-                *dot++ = 0;
-            trim(base);
-            has_af |= strcmp(base, "airframe") == 0;
-            for (int i = 0; i < N_FIELDS; i++)
-                tables_seen[i] |= strcmp(base, FIELD_TABLES[i]) == 0;
-            if (dot && reads_table(base))
-                note_unknown(&faults[strcmp(base, "airframe") != 0], base, dot);
-        } else if (*line) {
-            int in_af = strcmp(table, "airframe") == 0;
-            eq = strchr(line, '=');
-            if (!eq) {
-                if (!in_af)
-                    goto next_line;
-                snprintf(err, (size_t)err_len, "%s: line %d of [airframe] is not key = value",
-                         path, line_no);
-                return FW_EXIT_CONFIG;
-            }
-            *eq = 0;
-            key = trim(line);
-            value = trim(eq + 1);
-            if (reads_table(table) && !knows_key(table, key))
-                note_unknown(&faults[!in_af], table, key);
-            for (int k = 0; k < N_FIELDS; k++) {
-                const char *holder = FIELD_TABLES[k];
-                float *dst;
-                if (strcmp(key, FIELD_NAMES[k]) != 0)
-                    continue;
-                if (in_af)
-                    dst = &af_vals[k];
-                else if (holder && strcmp(table, holder) == 0)
-                    dst = &veh_vals[k];
-                else
-                    continue;
-                if ((parse_float(value, dst) || !isfinite(*dst) || *dst <= 0.0f) &&
-                    !faults[!in_af].bad_value) {
-                    faults[!in_af].bad_value = value;
-                    faults[!in_af].bad_field = k;
-                }
-                (in_af ? af_seen : veh_seen)[k] = 1;
-            }
-        }
-    next_line:
-        line = next;
+    char why[FW_ERR_LEN], missing[160] = "";
+    const char *tables[N_FIELDS];
+    int holder[N_FIELDS], field[N_FIELDS], table, read_alone;
+    int rc = fw_toml_parse(text, len, why, sizeof why);
+    if (rc != FW_TOML_OK) {
+        snprintf(err, (size_t)err_len, "%.120s: %s%s", path,
+                 rc == FW_TOML_INVALID ? "is not valid TOML: " : "", why);
+        return FW_EXIT_CONFIG;
     }
-    {
-        char missing[160] = "";
-        int *seen = af_seen, all_tables = 1;
-        const toml_fault *fault = &faults[!has_af];
-        for (int i = 0; i < N_FIELDS; i++)
-            all_tables &= tables_seen[i];
-        if (!has_af && !all_tables) {
+    table = fw_toml_get(FW_TOML_ROOT, "airframe");
+    read_alone = table >= 0 && fw_toml_type_of(table) == FW_TOML_TABLE;
+    for (int k = 0; k < N_FIELDS; k++) {
+        tables[k] = read_alone ? "airframe" : FIELD_TABLES[k];
+        holder[k] = fw_toml_get(FW_TOML_ROOT, tables[k]);
+        if (holder[k] < 0 || fw_toml_type_of(holder[k]) != FW_TOML_TABLE) {
             char names[96] = "";
             for (int i = 0; i < N_FIELDS; i++) {
                 int first = 1;
@@ -214,43 +175,40 @@ static int airframe_from_toml(char *text, const char *path, fw_airframe *af, cha
                     strncat(names, "]", sizeof names - strlen(names) - 1);
                 }
             }
-            snprintf(err, (size_t)err_len, "%s: neither an [airframe] table nor a vehicle's %s",
-                     path, names);
-            return FW_EXIT_CONFIG;
-        }
-        if (!has_af) {
-            seen = veh_seen;
-            vals = veh_vals;
-        }
-        if (*fault->key) {
-            unknown_key_error(path, fault->table, fault->key, err, err_len);
-            return FW_EXIT_CONFIG;
-        }
-        for (int k = 0; k < N_FIELDS; k++)
-            if (!seen[k]) {
-                if (*missing)
-                    strncat(missing, ", ", sizeof missing - strlen(missing) - 1);
-                if (!has_af) {
-                    strncat(missing, FIELD_TABLES[k], sizeof missing - strlen(missing) - 1);
-                    strncat(missing, ".", sizeof missing - strlen(missing) - 1);
-                }
-                strncat(missing, FIELD_NAMES[k], sizeof missing - strlen(missing) - 1);
-            }
-        if (*missing) {
-            if (has_af)
-                snprintf(err, (size_t)err_len, "airframe is missing %s", missing);
-            else
-                snprintf(err, (size_t)err_len, "%s: the vehicle has no %s", path, missing);
-            return FW_EXIT_CONFIG;
-        }
-        if (fault->bad_value) {
-            snprintf(err, (size_t)err_len, "airframe.%s must be a positive finite number, got "
-                     "'%s'", FIELD_NAMES[fault->bad_field], fault->bad_value);
+            snprintf(err, (size_t)err_len, "%.120s: neither an [airframe] table nor a vehicle's "
+                     "%s", path, names);
             return FW_EXIT_CONFIG;
         }
     }
+    for (int t = fw_toml_next(FW_TOML_ROOT, -1); t >= 0; t = fw_toml_next(FW_TOML_ROOT, t)) {
+        const char *name = NULL;
+        for (int k = 0; k < N_FIELDS && !name; k++)
+            name = holder[k] == t ? tables[k] : NULL;
+        for (int key = name ? fw_toml_next(t, -1) : -1; key >= 0; key = fw_toml_next(t, key)) {
+            int n;
+            const char *text_of_key = fw_toml_key(key, &n);
+            if (!knows_key(name, text_of_key, n)) {
+                unknown_key_error(path, name, text_of_key, n, err, err_len);
+                return FW_EXIT_CONFIG;
+            }
+        }
+    }
     for (int k = 0; k < N_FIELDS; k++)
-        *field_of(af, k) = vals[k];
+        if ((field[k] = fw_toml_get(holder[k], FIELD_NAMES[k])) < 0) {
+            if (*missing)
+                strncat(missing, ", ", sizeof missing - strlen(missing) - 1);
+            strncat(missing, tables[k], sizeof missing - strlen(missing) - 1);
+            strncat(missing, ".", sizeof missing - strlen(missing) - 1);
+            strncat(missing, FIELD_NAMES[k], sizeof missing - strlen(missing) - 1);
+        }
+    if (*missing) {
+        snprintf(err, (size_t)err_len, "%.120s: the %s has no %s", path,
+                 read_alone ? "airframe" : "vehicle", missing);
+        return FW_EXIT_CONFIG;
+    }
+    for (int k = 0; k < N_FIELDS; k++)
+        if ((rc = field_value(field[k], path, tables[k], k, field_of(af, k), err, err_len)))
+            return rc;
     return 0;
 }
 
@@ -289,7 +247,7 @@ static int read_airframe(const char *name, fw_read_file read_file, char *file, i
                  path, cap - 1);
         return FW_EXIT_CONFIG;
     }
-    return airframe_from_toml(file, path, af, err, err_len);
+    return airframe_from_toml(file, n, path, af, err, err_len);
 }
 
 /* 64 hexadecimal digits, whitespace ignored (mavhil/signing.py's load_key). */
