@@ -1,6 +1,8 @@
-/* tomllib's parser in C (fw_toml.h). Each function below is the one of Lib/tomllib/_parser.py of
- * its name, statement for statement, with the same error words at the same position; the
- * document's dict (NestedDict) and its flags (Flags) are trees of nodes kept in two arrays. */
+/* tomllib's parser in C (fw_toml.h). The parse functions below are those of
+ * Lib/tomllib/_parser.py of their names (create_dict_rule, key_value_rule, parse_value, ...),
+ * statement for statement, with the same error words at the same position; the document's dict
+ * (NestedDict: d_nest is its get_or_create_nest) and its flags (Flags: f_is, f_set,
+ * f_unset_all) are trees of nodes kept in two arrays, and _re.py's expressions are match_*. */
 #include "fw_toml.h"
 
 #include <math.h>
@@ -207,7 +209,7 @@ static int d_new(int parent, const part *key, int type, int at)
     d = &nodes[n_nodes];
     d->parent = (int16_t)parent;
     d->type = (uint8_t)type;
-    d->element = key == NULL;
+    d->element = key == NULL && parent >= 0; /* an inline table is named when put in a table */
     d->name = key ? key->name : 0;
     d->len = key ? key->len : 0;
     d->at = (uint16_t)at;
@@ -778,7 +780,6 @@ static int parse_inline_table(int pos, int depth, value *v)
         return too_big("nests arrays and inline tables deeper than pil-fw in C reads (32)");
     if ((flags = f_new(LOCAL, NULL)) < 0 || (table = d_new(DETACHED, NULL, FW_TOML_TABLE, pos)) < 0)
         return -1;
-    nodes[table].element = 0;
     pos = skip_ws(pos + 1);
     if (at(pos) != '}')
         for (;;) {
