@@ -52,7 +52,7 @@ static void unknown_key_error(const char *path, const char *table, const char *n
                 strncat(known, ", ", sizeof known - strlen(known) - 1);
             strncat(known, KNOWN_KEYS[i], sizeof known - strlen(known) - 1);
         }
-    snprintf(err, (size_t)err_len, "%.120s: %s.%.*s: unknown key (known here: %s)", path, table,
+    snprintf(err, (size_t)err_len, "%.700s: %s.%.*s: unknown key (known here: %s)", path, table,
              len, name, known);
 }
 
@@ -131,7 +131,7 @@ static int field_value(int node, const char *path, const char *table, int k, flo
         must = "be within float32's range (pil-fw's numbers)";
     }
     if (what) {
-        snprintf(err, (size_t)err_len, "%.120s: %s.%s must %s, got %s", path, table,
+        snprintf(err, (size_t)err_len, "%.700s: %s.%s must %s, got %s", path, table,
                  FIELD_NAMES[k], must, what);
         return FW_EXIT_CONFIG;
     }
@@ -152,7 +152,7 @@ static int airframe_from_toml(char *text, int len, const char *path, fw_airframe
     int holder[N_FIELDS], field[N_FIELDS], table, read_alone;
     int rc = fw_toml_parse(text, len, why, sizeof why);
     if (rc != FW_TOML_OK) {
-        snprintf(err, (size_t)err_len, "%.120s: %s%s", path,
+        snprintf(err, (size_t)err_len, "%.700s: %s%s", path,
                  rc == FW_TOML_INVALID ? "is not valid TOML: " : "", why);
         return FW_EXIT_CONFIG;
     }
@@ -175,7 +175,7 @@ static int airframe_from_toml(char *text, int len, const char *path, fw_airframe
                     strncat(names, "]", sizeof names - strlen(names) - 1);
                 }
             }
-            snprintf(err, (size_t)err_len, "%.120s: neither an [airframe] table nor a vehicle's "
+            snprintf(err, (size_t)err_len, "%.700s: neither an [airframe] table nor a vehicle's "
                      "%s", path, names);
             return FW_EXIT_CONFIG;
         }
@@ -202,7 +202,7 @@ static int airframe_from_toml(char *text, int len, const char *path, fw_airframe
             strncat(missing, FIELD_NAMES[k], sizeof missing - strlen(missing) - 1);
         }
     if (*missing) {
-        snprintf(err, (size_t)err_len, "%.120s: the %s has no %s", path,
+        snprintf(err, (size_t)err_len, "%.700s: the %s has no %s", path,
                  read_alone ? "airframe" : "vehicle", missing);
         return FW_EXIT_CONFIG;
     }
@@ -227,7 +227,7 @@ static int read_airframe(const char *name, fw_read_file read_file, char *file, i
             path = shipped_path;
             n = read_file(path, file, cap, why, sizeof why);
             if (n < 0) {
-                snprintf(err, (size_t)err_len, "%.120s: cannot be read: %.100s", path, why);
+                snprintf(err, (size_t)err_len, "%.700s: cannot be read: %.100s", path, why);
                 return FW_EXIT_CONFIG;
             }
         }
@@ -238,12 +238,12 @@ static int read_airframe(const char *name, fw_read_file read_file, char *file, i
                 strncat(list, ", ", sizeof list - strlen(list) - 1);
             strncat(list, SHIPPED[i], sizeof list - strlen(list) - 1);
         }
-        snprintf(err, (size_t)err_len, "--airframe: no file '%.100s' and no vehicle of that "
+        snprintf(err, (size_t)err_len, "--airframe: no file '%.700s' and no vehicle of that "
                  "name (shipped: %s)", name, list);
         return FW_EXIT_CONFIG;
     }
     if (n >= cap - 1) {
-        snprintf(err, (size_t)err_len, "%.120s: longer than the %d bytes pil-fw in C reads",
+        snprintf(err, (size_t)err_len, "%.700s: longer than the %d bytes pil-fw in C reads",
                  path, cap - 1);
         return FW_EXIT_CONFIG;
     }

@@ -10,7 +10,7 @@
 #include "fw_core.h"
 #include "fw_endpoint.h"
 
-#define FW_ERR_LEN 256
+#define FW_ERR_LEN 1024 /* one error line: a file's path is cut at 700 bytes in it */
 #define FW_FILE_CAP 4096   /* bytes read of the airframe or key file */
 
 /* Exit codes of pil-fw (firmware_stub/main.py) */
