@@ -123,7 +123,7 @@ static int split(char *line, char **argv, int max)
 int main(void)
 {
     static const char *const links[] = {"semihosting", "usart", NULL};
-    static char cmdline[2048], err[FW_ERR_LEN], line[320];
+    static char cmdline[2048], err[FW_ERR_LEN], line[FW_ERR_LEN + 64]; /* "pil-fw: " and an error */
     static char *argv[64];
     static fw_app_args args;
     static uint8_t buf[2048];
