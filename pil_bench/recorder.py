@@ -38,9 +38,10 @@ RESERVE = ".reserve"  # space held for the end of the run: run.json with its rea
 RESERVE_BYTES = 64 * 1024  # twice a run.json (its tmp and itself), refused sources and all
 NAME_MAX_BYTES = 100  # of a scenario's name: the run folder's name stays far below 255
 _STAMP = struct.Struct(">Q").pack  # a tlog frame's time: big-endian Unix microseconds
-# bytes the tlog holds before a write: a step's frames are written in two or three pieces, and
-# io's default 8 KiB buffer cost each of them twice this one's (benchmarks/step_parts.py); the
-# tlog is flushed every second whatever the size
+# bytes the tlog holds before a write to the file: a step's frames come in two or three pieces
+# of a few hundred bytes, and with io's default 8 KiB a write of the file came every few steps
+# (benchmarks/step_parts.py times Recorder.tlog); the tlog is flushed every second whatever
+# the size, so a process killed outright loses at most its last second, as the module says
 TLOG_BUFFER = 64 * 1024
 
 
