@@ -46,13 +46,7 @@ def test_a_flooded_run_says_it_was_flooded_and_by_whom(tmp_path):
         for _ in range(10):
             flooder.sendto(os.urandom(64), ("127.0.0.1", port))
     clean = run(SC, RunOptions(link="inproc", duration=2.0, out=tmp_path / "clean"))
-    try:
-        with FakeAutopilot("udp", hook=flood) as ap:
-            r = run(SC, RunOptions(link="udp", external=True, peer=ap.address,
-                                   bind=f"127.0.0.1:{port}", duration=2.0, out=tmp_path))
-    finally:
-        flooder.close()
-    assert r.status == "completed", r.reason
+    r = _flown_with(flood, port, tmp_path, flooder)
     assert _same_rows(clean, r)
     info = json.loads((r.run_dir / "run.json").read_text())
     flood_info = info["timing"]["flood"]
@@ -62,6 +56,20 @@ def test_a_flooded_run_says_it_was_flooded_and_by_whom(tmp_path):
     rows = {row[0]: row[1] for row in _cells(summary_table(summary(info, r.run_dir)))}
     assert rows["  most from"].startswith(who)
     assert "link flooded: units refused / heard" in rows
+
+
+def _flown_with(hook, port: int, out, stranger: socket.socket):
+    """A completed 2 s flight over UDP, the bench on 127.0.0.1:``port``, to an external
+    autopilot that calls ``hook`` as it answers; ``stranger`` (the hook's socket) closed after
+    it."""
+    try:
+        with FakeAutopilot("udp", hook=hook) as ap:
+            r = run(SC, RunOptions(link="udp", external=True, peer=ap.address,
+                                   bind=f"127.0.0.1:{port}", duration=2.0, out=out))
+    finally:
+        stranger.close()
+    assert r.status == "completed", r.reason
+    return r
 
 
 # a stranger sending to 127.0.0.1:PORT as fast as Python can, from its own process; it prints
@@ -302,13 +310,7 @@ def test_a_burst_the_bench_could_not_hold_is_counted_whole_in_run_json(tmp_path)
             for _ in range(3000):
                 stranger.sendto(bytes(64), ("127.0.0.1", port))
             sent[0] = 3000
-    try:
-        with FakeAutopilot("udp", hook=burst) as ap:
-            r = run(SC, RunOptions(link="udp", external=True, peer=ap.address,
-                                   bind=f"127.0.0.1:{port}", duration=2.0, out=tmp_path))
-    finally:
-        stranger.close()
-    assert r.status == "completed", r.reason
+    r = _flown_with(burst, port, tmp_path, stranger)
     timing = json.loads((r.run_dir / "run.json").read_text())["timing"]
     if timing["kernel_dropped"]["others"] is None:
         pytest.skip("the system does not say what it dropped (kernel_drops: not Linux)")
