@@ -416,6 +416,27 @@ BAD_ARGS = [
 ]
 
 
+def test_c_refuses_a_parameter_set_file_and_says_who_reads_it(host_exe, tmp_path):
+    """A parameter-set file, which the Python pil-fw flies: pil-fw in C refuses it in one line
+    that names the file and the flags pil-run gives it in its place (it did take the path for a
+    set's name: "unknown parameter set")."""
+    from firmware_stub.paramfile import write
+
+    path = tmp_path / "searched.toml"
+    write(str(path), "fcs4", "searched", "25hz", {"k1_x": 0.125})
+    (tmp_path / "af.toml").write_text("[airframe]\n" + "".join(
+        f"{k} = {v!r}\n" for k, v in firmware_airframe(SC.vehicle).items()))
+    argv = ["--airframe", str(tmp_path / "af.toml"), "--param-set", str(path), "--check-config"]
+    py = subprocess.run([sys.executable, "-m", "firmware_stub.main", *argv],
+                        capture_output=True, text=True, timeout=30)
+    c = subprocess.run([host_exe, *argv], capture_output=True, text=True, timeout=30)
+    assert py.returncode == 0, py.stderr
+    assert c.returncode == 2 and c.stdout == ""
+    (line,) = c.stderr.strip().splitlines()
+    assert line.startswith(f"pil-fw: --param-set {path}: ") and "not a parameter-set file" in line
+    assert "unknown parameter set" not in line and "--param NAME=VALUE" in line
+
+
 @pytest.mark.parametrize("args", BAD_ARGS, ids=lambda a: " ".join(a[2:]) or a[1])
 def test_c_refuses_what_pil_fw_refuses(host_exe, tmp_path, args):
     (tmp_path / "af.toml").write_text("[airframe]\n" + "".join(

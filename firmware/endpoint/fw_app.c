@@ -359,6 +359,14 @@ int fw_app_configure(fw_app_args *a, int argc, char **argv, const char *const *l
                 return rc;
             a->controller = value;
         } else if (strcmp(name, "--param-set") == 0) {
+            size_t n = strlen(value);
+            if (n >= 5 && strcmp(value + n - 5, ".toml") == 0) { /* paramfile.is_file_name */
+                snprintf(err, (size_t)err_len, "--param-set %.700s: pil-fw in C takes a set's "
+                         "name, not a parameter-set file; pil-run reads the file and starts it "
+                         "with the file's controller, base set and values (--controller, "
+                         "--param-set BASE, --param NAME=VALUE)", value);
+                return FW_EXIT_CONFIG;
+            }
             a->param_set = value;
         } else if (strcmp(name, "--param") == 0) {
             const char *sep = strchr(value, '=');
