@@ -298,8 +298,9 @@ def test_what_the_kernel_dropped_of_a_full_buffer_is_counted_by_socket():
 
 def test_a_burst_the_bench_could_not_hold_is_counted_whole_in_run_json(tmp_path):
     """3000 datagrams from a stranger at once, in one step, to the bench's port: more than the
-    socket holds. run.json's rejected counts those the bench read (foreign_address) and those
-    the kernel dropped (foreign_dropped): 3000 in all, and the flood is named."""
+    socket holds unless the bench reads as they come. run.json's rejected counts those the bench
+    read (foreign_address) and those the kernel dropped (foreign_dropped): 3000 in all, and the
+    flood is named."""
     port = free_udp_port()
     stranger = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     stranger.bind(("127.0.0.1", 0))
@@ -314,10 +315,12 @@ def test_a_burst_the_bench_could_not_hold_is_counted_whole_in_run_json(tmp_path)
     timing = json.loads((r.run_dir / "run.json").read_text())["timing"]
     if timing["kernel_dropped"]["others"] is None:
         pytest.skip("the system does not say what it dropped (kernel_drops: not Linux)")
-    rejected = timing["rejected"]
-    assert sent[0] == 3000 and rejected["foreign_dropped"] > 0
-    assert rejected["foreign_address"] + rejected["foreign_dropped"] == 3000
-    assert timing["kernel_dropped"]["others"] == rejected["foreign_dropped"]
+    # how many the bench read before the buffer filled depends on the threads' timing; that
+    # each of the 3000 was read or dropped does not
+    read = timing["rejected"].get("foreign_address", 0)
+    dropped = timing["rejected"].get("foreign_dropped", 0)
+    assert sent[0] == 3000 and read + dropped == 3000
+    assert timing["kernel_dropped"]["others"] == dropped
     assert timing["flood"]["flooded"] and timing["flood"]["refused"] >= 3000
 
 
