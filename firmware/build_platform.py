@@ -36,7 +36,7 @@ FW_DIR = Path(__file__).resolve().parent
 ENDPOINT_DIR = FW_DIR / "endpoint"
 HOST_DIR = FW_DIR / "host"
 TARGET_DIR = FW_DIR / "target"
-ENDPOINT_SOURCES = ("fw_endpoint.c", "fw_app.c", "fw_toml.c")
+ENDPOINT_SOURCES = ("fw_endpoint.c", "fw_mavlink.c", "fw_app.c", "fw_toml.c")
 HOST_EXE_NAME = "pil-fw-c"
 HOST_EXE_FLAGS = ("-O2",)
 # The host's sockets and clocks are double-precision business: its main is not held to float32.

@@ -7,11 +7,7 @@
 #include <stdio.h>
 #include <string.h>
 
-#define MAVLINK_COMM_NUM_BUFFERS 1
-/* Fields copied byte by byte: mavlink_message_t is packed, and the Cortex-M4F's FPU and
- * double-word loads fault on an unaligned address (the host would not notice). */
-#define MAVLINK_ALIGNED_FIELDS 0
-#include "common/mavlink.h"
+#include "fw_mavlink.h"
 
 #define ARMED_MODE (MAV_MODE_FLAG_SAFETY_ARMED | MAV_MODE_FLAG_HIL_ENABLED)
 /* DEBUG_FLOAT_ARRAY arrays one answer may hold: the internals, then the budget. */
@@ -657,7 +653,7 @@ int fw_frame_ids(const uint8_t *data, size_t n, uint8_t *sysid, uint8_t *compid)
     static mavlink_message_t buf, msg;
     memset(&status, 0, sizeof status); /* no signing: a signed frame is read without the key */
     for (size_t i = 0; i < n; i++)
-        if (mavlink_frame_char_buffer(&buf, &status, data[i], &msg, NULL) == MAVLINK_FRAMING_OK) {
+        if (fw_frame_char_elsewhere(&buf, &status, data[i], &msg) == MAVLINK_FRAMING_OK) {
             *sysid = msg.sysid;
             *compid = msg.compid;
             return 1;
@@ -737,8 +733,8 @@ size_t fw_endpoint_gcs_receive(fw_endpoint *ep, const uint8_t *data, size_t n,
 {
     ep->out_len = 0;
     for (size_t i = 0; i < n; i++)
-        if (mavlink_frame_char_buffer(&ep->gcs_rx_buf, &ep->gcs_rx_status, data[i],
-                                      &ep->gcs_rx_msg, NULL) == MAVLINK_FRAMING_OK)
+        if (fw_frame_char_elsewhere(&ep->gcs_rx_buf, &ep->gcs_rx_status, data[i],
+                                    &ep->gcs_rx_msg) == MAVLINK_FRAMING_OK)
             gcs_handle(ep, &ep->gcs_rx_msg);
     *out = ep->out;
     return ep->out_len;
