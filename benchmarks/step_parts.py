@@ -12,12 +12,10 @@ frames as they were handed over; then each part is called again on them alone, t
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import statistics
-import subprocess
-import sys
 from pathlib import Path
+
+from speed import in_tree, load  # benchmarks/speed.py: a tree's code in its own process
 
 HERE = Path(__file__).resolve().parents[1]
 
@@ -83,20 +81,9 @@ REPLAY = """if True:
 """
 
 
-def _python(tree: Path) -> str:
-    venv = tree / ".venv" / "bin" / "python"
-    return str(venv) if venv.is_file() else sys.executable
-
-
 def replay(tree: Path, a) -> dict:
-    args = {"scenario": a.scenario, "controller": a.controller, "duration": a.duration,
-            "inner": 5}
-    out = subprocess.run([_python(tree), "-c", REPLAY, json.dumps(args)], capture_output=True,
-                         text=True, env=dict(os.environ, PYTHONPATH=str(tree)), cwd=tree,
-                         check=False)  # cwd: `python -c` puts it first on sys.path
-    if out.returncode:
-        raise SystemExit(f"{tree}: {out.stderr.strip().splitlines()[-1]}")
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return in_tree(tree, REPLAY, {"scenario": a.scenario, "controller": a.controller,
+                                  "duration": a.duration, "inner": 5})
 
 
 def main() -> None:
@@ -122,7 +109,7 @@ def main() -> None:
         b = statistics.median(r[part] for r in got["base"])
         h = statistics.median(r[part] for r in got["here"])
         print(f"{part:18s} {b:8.2f} {h:8.2f} {h / b:9.2f}x")
-    print(f"(load average {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
+    print(f"({load()})")
 
 
 if __name__ == "__main__":
