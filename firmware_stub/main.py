@@ -106,11 +106,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _airframe_table(airframe: Airframe) -> str:
-    """--check-config's output: the airframe flown, as an airframe file (mavhil.airframes)."""
-    return "[airframe]\n" + "".join(f"{k} = {v!r}\n" for k, v in airframe.as_dict().items())
-
-
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.behave != "pil":
@@ -141,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
                             params | dict(args.param), internals=not args.no_internals,
                             signing_key=key, signing_stamps=stamps)
         if args.check_config:
-            print(_airframe_table(airframe), end="", flush=True)
+            print(airframes.airframe_text(airframe.as_dict()), end="", flush=True)
             return 0
         if args.link == "tcp":
             raise ValueError("--link tcp is PX4 SITL's simulator link: give --behave px4-sitl")
@@ -296,7 +291,7 @@ def _px4_main(args) -> int:
         emulator = Px4Emulator(airframe, mode, args.rate, args.controller or "fcs1",
                                args.param_set or "px4", args.gps_check_s)
         if args.check_config:
-            print(_airframe_table(airframe), end="", flush=True)
+            print(airframes.airframe_text(airframe.as_dict()), end="", flush=True)
             return 0
         if mode == "hitl":
             if args.link != "serial" or not args.device:

@@ -61,6 +61,13 @@ def from_vehicle(vehicle: dict) -> dict:
     return {k: vehicle[table][k] for k, table in FIELDS.items()}
 
 
+def airframe_text(airframe: dict) -> str:
+    """An airframe file: the [airframe] table of {field: value}, each value its repr, which
+    ``load`` reads back to the same floats (the file the bench writes for the autopilot it
+    starts, and what pil-fw --check-config prints)."""
+    return "[airframe]\n" + "".join(f"{k} = {v!r}\n" for k, v in airframe.items())
+
+
 def _refuse_unknown(path: Path, table: str, keys) -> None:
     for key in keys:
         if key not in KNOWN[table]:

@@ -338,8 +338,7 @@ def _fly(profile, flight: autopilot.Flight, spec: FirmwareSpec, stopping, done: 
     status, reason, exit_status = "crashed", "unknown", 1
     t_wall0 = time.perf_counter()
     try:
-        rec.write_file(spec.airframe_file.name, "[airframe]\n" + "".join(
-            f"{k} = {v!r}\n" for k, v in spec.airframe.items()))
+        rec.write_file(spec.airframe_file.name, airframes.airframe_text(spec.airframe))
         if not opt.external:  # an external port was opened before the run folder
             if opt.firmware == "c":
                 spec.program = host_program()
