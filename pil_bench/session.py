@@ -250,10 +250,15 @@ class HostSession:
         out = dict(self.rejected_by)
         if self.link.foreign:
             out["foreign_address"] = self.link.foreign
-        others = self.link.dropped().get("others")
-        if others:
-            out["foreign_dropped"] = others
+        dropped = self._foreign_dropped()
+        if dropped:
+            out["foreign_dropped"] = dropped
         return out
+
+    def _foreign_dropped(self) -> int:
+        """Datagrams from other addresses that the system dropped unread (0 where it does not
+        say, or where they shared the autopilot's socket)."""
+        return self.link.dropped().get("others") or 0
 
     def refused_sources(self) -> list[dict]:
         """Every refused source (mavhil.sources), the link's and the session's, most first."""
@@ -264,7 +269,7 @@ class HostSession:
     def flood(self) -> dict:
         """Whether the link is flooded so far (FLOOD_MIN), and by whom: {"flooded", "refused"
         (units), "heard" (the autopilot's frames), "by" (the three most refused sources)}."""
-        refused = self.rejected + self.link.foreign + (self.link.dropped().get("others") or 0)
+        refused = self.rejected + self.link.foreign + self._foreign_dropped()
         return {"flooded": refused >= FLOOD_MIN and refused > self.frames_in,
                 "refused": refused, "heard": self.frames_in,
                 "by": self.refused_sources()[:3]}
