@@ -17,6 +17,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from firmware_stub.airframe import Airframe
 from firmware_stub.endpoint import Endpoint
+from mavhil.airframes import airframe_text
 from mavhil.contract import FW_SYSID
 from pil_bench.bench import firmware_airframe
 from pil_bench.scenario import load_scenario
@@ -30,7 +31,7 @@ def _airframe() -> dict:
 def airframe_file(folder) -> str:
     """pil-fw's --airframe file for scenario 2's vehicle, written in ``folder``."""
     path = folder / "airframe.toml"
-    path.write_text("[airframe]\n" + "".join(f"{k} = {v!r}\n" for k, v in _airframe().items()))
+    path.write_text(airframe_text(_airframe()))
     return str(path)
 
 

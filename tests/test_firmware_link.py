@@ -31,6 +31,7 @@ from pathlib import Path
 import default_signals
 import numpy as np
 import pytest
+from fake_autopilot import airframe_file
 from pymavlink.dialects.v20 import common as mavlink
 
 from firmware_stub.airframe import Airframe
@@ -213,10 +214,8 @@ class CFirmware:
     """pil-fw in C on a UDP port, driven by hand."""
 
     def __init__(self, exe: str, tmp: Path, *args: str) -> None:
-        af = tmp / "airframe.toml"
-        af.write_text("[airframe]\n" + "".join(
-            f"{k} = {v!r}\n" for k, v in firmware_airframe(SC.vehicle).items()))
-        self.proc = subprocess.Popen([exe, "--port", "0", "--airframe", str(af), *args],
+        af = airframe_file(tmp)
+        self.proc = subprocess.Popen([exe, "--port", "0", "--airframe", af, *args],
                                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         banner = self.proc.stdout.readline().strip()
         self.addr = ("127.0.0.1", int(banner.rsplit(":", 1)[1]))
@@ -424,9 +423,7 @@ def test_c_refuses_a_parameter_set_file_and_says_who_reads_it(host_exe, tmp_path
 
     path = tmp_path / "searched.toml"
     write(str(path), "fcs4", "searched", "25hz", {"k1_x": 0.125})
-    (tmp_path / "af.toml").write_text("[airframe]\n" + "".join(
-        f"{k} = {v!r}\n" for k, v in firmware_airframe(SC.vehicle).items()))
-    argv = ["--airframe", str(tmp_path / "af.toml"), "--param-set", str(path), "--check-config"]
+    argv = ["--airframe", airframe_file(tmp_path), "--param-set", str(path), "--check-config"]
     py = subprocess.run([sys.executable, "-m", "firmware_stub.main", *argv],
                         capture_output=True, text=True, timeout=30)
     c = subprocess.run([host_exe, *argv], capture_output=True, text=True, timeout=30)
@@ -439,13 +436,11 @@ def test_c_refuses_a_parameter_set_file_and_says_who_reads_it(host_exe, tmp_path
 
 @pytest.mark.parametrize("args", BAD_ARGS, ids=lambda a: " ".join(a[2:]) or a[1])
 def test_c_refuses_what_pil_fw_refuses(host_exe, tmp_path, args):
-    (tmp_path / "af.toml").write_text("[airframe]\n" + "".join(
-        f"{k} = {v!r}\n" for k, v in firmware_airframe(SC.vehicle).items()))
     (tmp_path / "bad_af.toml").write_text("[airframe]\nmass = -1.0\n")
     (tmp_path / "bad.key").write_text("abc\n")
     holder = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     holder.bind(("127.0.0.1", 0))
-    subst = {"af": tmp_path / "af.toml", "bad_af": tmp_path / "bad_af.toml",
+    subst = {"af": airframe_file(tmp_path), "bad_af": tmp_path / "bad_af.toml",
              "bad_key": tmp_path / "bad.key", "taken": holder.getsockname()[1]}
     argv = [a.format(**subst) for a in args]
     try:
@@ -477,7 +472,7 @@ def test_c_takes_a_shipped_vehicle_or_a_vehicle_file_as_its_airframe(host_exe, t
     """--airframe as pil-fw takes it (mavhil.airframes.load): a shipped vehicle's name (and it by
     default), or a vehicle file, read by the C from the shipped TOML itself: the flights equal
     the one on the [airframe] file the bench writes (the same numbers, from the one source)."""
-    from mavhil.airframes import load
+    from mavhil.airframes import airframe_text, load
 
     bench = _fly(tmp_path / "bench", firmware="c", link="udp")
     for argv in (["--airframe", "paper-quad"], []):
@@ -486,8 +481,7 @@ def test_c_takes_a_shipped_vehicle_or_a_vehicle_file_as_its_airframe(host_exe, t
         assert _differ(bench, r) == [], argv
     example = ROOT / "examples" / "vehicles" / "example-quad.toml"
     table = tmp_path / "example-airframe.toml"
-    table.write_text("[airframe]\n" + "".join(f"{k} = {v!r}\n"
-                                              for k, v in load(str(example)).items()))
+    table.write_text(airframe_text(load(str(example))))
     a, b = (_external_c(host_exe, tmp_path / "ext", "--airframe", str(f))
             for f in (example, table))
     assert a.status == b.status == "completed", (a.reason, b.reason)
@@ -508,12 +502,11 @@ UNKNOWN_KEYS = {
 
 
 def _unknown_key_file(tmp_path: Path, key: str) -> Path:
-    from mavhil.airframes import load
+    from mavhil.airframes import airframe_text, load
 
     source, table, line = UNKNOWN_KEYS[key]
     if source == "airframe":
-        text = "[airframe]\n" + "".join(f"{k} = {v!r}\n" for k, v in load(str(EXAMPLE_VEHICLE))
-                                        .items())
+        text = airframe_text(load(str(EXAMPLE_VEHICLE)))
     else:
         text = source.read_text()
     header = re.compile(rf"^\[{re.escape(table)}\].*$", re.M)  # not a comment naming it
