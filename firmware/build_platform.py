@@ -7,6 +7,7 @@ image for QEMU's netduinoplus2, each cached by a hash of its sources and flags.
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import os
 import shutil
@@ -99,7 +100,13 @@ def _build_once(out_dir: Path, product: str, make) -> Path:
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=out_dir) as tmp:
         built = make(Path(tmp))
-        os.replace(built, target)
+        try:
+            os.replace(built, target)
+        except OSError as e:
+            # a folder cannot replace one: a concurrent build of the same key (the same
+            # content) renamed its own into place first, and that one stands
+            if e.errno not in (errno.ENOTEMPTY, errno.EEXIST) or not target.is_dir():
+                raise
     return target
 
 

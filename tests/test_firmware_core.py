@@ -734,3 +734,31 @@ def test_the_estimate_kind_rounds_what_the_controller_is_given_and_nothing_else(
     for k in range(50):
         c = unrounded.update(estimate(k, False), sp, Wrench())
     assert (c.u_z, c.u_phi) != (a.u_z, a.u_phi)  # the rounding is felt
+
+
+def test_a_folder_built_twice_at_once_keeps_the_first_renamed_into_place(tmp_path):
+    """Two flights of a fresh machine build the same cached folder (MAVLink's C headers,
+    newlib's sources) at once; the one that renames second finds the folder there (a folder
+    cannot replace a folder: ENOTEMPTY) and takes it, as the first one's build of the same key."""
+    from firmware import build_platform
+
+    def make(tmp):
+        (tmp / "include").mkdir()
+        (tmp / "include" / "mine.h").write_text("second\n")
+        (tmp_path / "include").mkdir()  # the concurrent build wins the race meanwhile
+        (tmp_path / "include" / "mine.h").write_text("first\n")
+        return tmp / "include"
+
+    got = build_platform._build_once(tmp_path, "include", make)
+    assert got == tmp_path / "include"
+    assert (got / "mine.h").read_text() == "first\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["include"]  # no temporary left
+
+    def make_file_in_the_way(tmp):  # a file where the folder goes is no build of this key
+        (tmp_path / "file").write_text("")
+        (tmp / "file").mkdir()
+        (tmp / "file" / "x").write_text("")
+        return tmp / "file"
+
+    with pytest.raises(OSError):
+        build_platform._build_once(tmp_path, "file", make_file_in_the_way)
