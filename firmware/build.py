@@ -19,6 +19,8 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
+from mavhil.cache import cache_root
+
 from . import gen_params
 
 CORE_DIR = Path(__file__).resolve().parent / "core"
@@ -56,15 +58,6 @@ def find_tool(name: str) -> str:
         raise ToolchainMissing(f"{name} not found on PATH: install it to build the C firmware "
                                f"(Debian: apt-get install {name})")
     return path
-
-
-def cache_root() -> Path:
-    """$PIL_BENCH_CACHE, else $XDG_CACHE_HOME/pil-bench, else ~/.cache/pil-bench."""
-    env = os.environ.get("PIL_BENCH_CACHE")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "pil-bench"
 
 
 def generate(out_dir: Path) -> list[Path]:

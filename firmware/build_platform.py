@@ -16,6 +16,8 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
+from mavhil.cache import cache_root
+
 from . import gen_params
 from .build import (
     C_FLAGS,
@@ -24,7 +26,6 @@ from .build import (
     BuildError,
     ToolchainMissing,
     _key,
-    cache_root,
     compile_c,
     find_tool,
     generate,

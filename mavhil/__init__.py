@@ -9,7 +9,8 @@ standard library only (pyserial when a serial port is opened).
 - ``params``: the parameters an autopilot reports after the handshake;
 - ``framing``: packing with sequence numbers, packing again, what both ends refuse;
 - ``signing``: MAVLink 2 signing keys, set up the same way on both sides;
-- ``ports``: waiting for a readable descriptor, and the autopilot's UDP and serial ports.
+- ``ports``: waiting for a readable descriptor, and the autopilot's UDP and serial ports;
+- ``cache``: the folder where the bench's tools keep what they make once (builds, samples).
 """
 
 from __future__ import annotations
