@@ -46,6 +46,7 @@ from .schema import Field, check_field
 from .sensors import Sensors
 from .session import HostSession
 from .stop import EX_IOERR, Cancelled, Terminated, signal_status, signals_stop_the_run
+from .trajectory import cache as reference_cache
 from .trajectory import from_config as trajectory_from_config
 from .vehicle import TlogStream
 from .wind import DrydenWind
@@ -174,7 +175,7 @@ class World:
         self.method = d["plant"]["integrator"]
         self.substeps = d["plant"]["substeps"]
         self.state = plant.initial_state(d["initial"]["position"], d["initial"]["attitude_deg"])
-        self.reference = ReferenceChunks(trajectory_from_config(d["trajectory"]), dt, steps)
+        self.reference = ReferenceChunks(d["trajectory"], dt, steps)
         self.wind = DrydenWind.from_config(d["wind"], dt, stream(seed, "wind"))
         aero = d["aero_disturbance"]
         self.k_d = tuple(aero["k_d"]) if aero["enabled"] else None
@@ -196,22 +197,50 @@ class ReferenceChunks:
     would grow with the flight): t_k = k dt as one arange over the run would give it. 256 steps
     cost ~0.3 ms, within a realtime step's slack at 250 Hz; 4096 at once cost 4-6 ms, a
     deadline missed each time (docs/notebooks/2026-12-17-realtime-stalls.md), at the same cost
-    per step."""
+    per step. A flight of at most trajectory.cache.MAX_STEPS steps reads the samples a run
+    before kept (the trajectory is then never built: scipy is not imported), or samples them
+    all, chunk by chunk, before its first step and keeps them for the next run."""
 
-    def __init__(self, trajectory, dt: float, steps: int, chunk: int = 256) -> None:
-        self.trajectory, self.dt, self.steps, self.chunk = trajectory, dt, steps, chunk
+    def __init__(self, cfg: dict, dt: float, steps: int, chunk: int = 256) -> None:
+        self.cfg, self.dt, self.steps, self.chunk = cfg, dt, steps, chunk
+        self._trajectory = None
         self._from, self._to = 0, 0
         self._pos = self._vel = self._acc = self._yaw = self._yaw_rate = []
+        self._kept = None
+        if steps <= reference_cache.MAX_STEPS:
+            self._kept = reference_cache.load(cfg, dt, steps, chunk)
+            if self._kept is None:
+                self._kept = np.concatenate([self._sampled(a) for a in range(0, steps, chunk)])
+                reference_cache.save(cfg, dt, steps, chunk, self._kept)
+
+    @property
+    def trajectory(self):
+        """The trajectory itself, built when first asked for."""
+        if self._trajectory is None:
+            self._trajectory = trajectory_from_config(self.cfg)
+        return self._trajectory
+
+    def sample(self, t: np.ndarray):
+        """The trajectory sampled at times ``t`` (s), as its ``sample``: what a ground station's
+        mission reads, the trajectory built only then."""
+        return self.trajectory.sample(t)
+
+    def _sampled(self, start: int) -> np.ndarray:
+        """Steps [start, start + chunk) as (n, trajectory.cache.COLUMNS) samples."""
+        ref = self.trajectory.sample(np.arange(start, min(start + self.chunk, self.steps))
+                                     * self.dt)
+        return np.column_stack([ref.pos, ref.vel, ref.acc, ref.yaw, ref.yaw_rate])
 
     def __call__(self, k: int) -> tuple[list, list, list, float, float]:
         """Position, velocity, acceleration (NED), yaw and yaw rate at step k."""
         if not self._from <= k < self._to:
             self._from = k - k % self.chunk
             self._to = min(self._from + self.chunk, self.steps)
-            ref = self.trajectory.sample(np.arange(self._from, self._to) * self.dt)
-            self._pos, self._vel = ref.pos.tolist(), ref.vel.tolist()
-            self._acc, self._yaw = ref.acc.tolist(), ref.yaw.tolist()
-            self._yaw_rate = ref.yaw_rate.tolist()
+            got = (self._kept[self._from:self._to] if self._kept is not None
+                   else self._sampled(self._from))
+            self._pos, self._vel = got[:, 0:3].tolist(), got[:, 3:6].tolist()
+            self._acc, self._yaw = got[:, 6:9].tolist(), got[:, 9].tolist()
+            self._yaw_rate = got[:, 10].tolist()
         i = k - self._from
         return self._pos[i], self._vel[i], self._acc[i], self._yaw[i], self._yaw_rate[i]
 

@@ -196,17 +196,22 @@ def test_a_commanded_wrench_is_judged_on_the_whole_run_not_a_chunk():
      "yaw_law": "tangent"},
     {"kind": "waypoints", "points": [[0, 0, 0], [0, 0, 2], [3, 1, 2.5], [0, 3, 1]],
      "times": [1.0, 4.0, 8.0, 20.0]}])
-def test_the_reference_sampled_in_chunks_is_the_whole_runs_sampling(trajectory):
-    traj = from_config(check(trajectory, Path(".")))
+def test_the_reference_sampled_in_chunks_is_the_whole_runs_sampling(trajectory, tmp_path,
+                                                                     monkeypatch):
+    """Sampled chunk by chunk, the first run of a table, and read back as a run before kept
+    it (tests/test_reference_cache.py), the next: either is the whole run's one sampling."""
+    monkeypatch.setenv("PIL_BENCH_CACHE", str(tmp_path))
+    cfg = check(trajectory, Path("."))
     steps, dt = 1000, 1 / 37
-    whole = traj.sample(np.arange(steps) * dt)
-    ref = ReferenceChunks(traj, dt, steps, chunk=61)
-    got = [ref(k) for k in range(steps)]
-    assert [g[0] for g in got] == whole.pos.tolist()
-    assert [g[1] for g in got] == whole.vel.tolist()
-    assert [g[2] for g in got] == whole.acc.tolist()
-    assert [g[3] for g in got] == whole.yaw.tolist()
-    assert [g[4] for g in got] == whole.yaw_rate.tolist()
+    whole = from_config(cfg).sample(np.arange(steps) * dt)
+    for _ in ("sampled", "kept"):
+        ref = ReferenceChunks(cfg, dt, steps, chunk=61)
+        got = [ref(k) for k in range(steps)]
+        assert [g[0] for g in got] == whole.pos.tolist()
+        assert [g[1] for g in got] == whole.vel.tolist()
+        assert [g[2] for g in got] == whole.acc.tolist()
+        assert [g[3] for g in got] == whole.yaw.tolist()
+        assert [g[4] for g in got] == whole.yaw_rate.tolist()
 
 
 @pytest.mark.parametrize("block", [1, 7, NormalTriples.BLOCK, 4096])

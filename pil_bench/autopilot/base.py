@@ -71,7 +71,7 @@ class Flight:
         parameters, or "not reported"); ``pace``: "lockstep" or "realtime", as the loop flies."""
         title = f"{self.info['scenario']['name']} {self.plan.controller} {self.opt.link}"
         self.outputs.start(Shown(self.plan.columns, self.plan.rate, self.plan.rows, pace, HOME,
-                                 title, self.world.reference.trajectory.sample, reported,
+                                 title, self.world.reference.sample, reported,
                                  self.rec.tlog, self.info))
 
     def close(self) -> None:

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from ..errors import ConfigError
 from ..schema import Field, validate
+from . import cache
 from .base import Reference
 from .bspline import BSplineTrajectory
 from .circle import CircleTrajectory
@@ -43,14 +44,16 @@ def schema(kind: str) -> dict:
 def check(table: dict, scenario_dir: Path) -> dict:
     """The ``[trajectory]`` table validated against its kind's schema, with defaults filled in
     and file paths made absolute from the scenario file's folder. The trajectory is built once
-    here, so that every refusal comes before anything flies."""
+    here, so that every refusal comes before anything flies, unless a run before built and
+    sampled this very table (``cache.known``)."""
     kind = table.get("kind")
     if kind not in KINDS:
         raise ConfigError("trajectory.kind", f"must be one of {', '.join(KINDS)}; got {kind!r}")
     cfg = validate(table, schema(kind), "trajectory.")
     for key in getattr(KINDS[kind], "paths", ()):
         cfg[key] = str((scenario_dir / cfg[key]).resolve())
-    from_config(cfg)
+    if not cache.known(cfg):
+        from_config(cfg)
     return cfg
 
 

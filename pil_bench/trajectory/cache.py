@@ -1,0 +1,93 @@
+"""A flight's reference samples, kept from one run to the next in the bench's cache folder
+(mavhil.cache). The interpolating kinds fit scipy's splines, and importing scipy.interpolate (with
+the subpackages it pulls in) costs a run's start-up more CPU than the rest of it together; a
+flight whose reference was sampled before reads the very arrays its kind's ``sample`` gave then,
+bit for bit, and never imports scipy.
+
+The key is everything the samples depend on: the validated ``[trajectory]`` table, the bytes of
+the files it names, the source of this package and the versions of numpy and scipy; the file's
+name adds the step, the number of steps and the chunk they are sampled by. A folder for a key
+exists only once its trajectory was built and sampled without a refusal, so ``known`` also says
+that the table needs no building to be checked. A flight longer than ``MAX_STEPS`` is sampled
+as it flies, not kept (its start-up is a small part of it). A file that cannot be read is
+sampled again; a cache that cannot be written costs the next run its start-up, nothing else.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import os
+import tempfile
+from importlib.metadata import version
+from pathlib import Path
+
+import numpy as np
+
+from mavhil.cache import cache_root
+
+MAX_STEPS = 1 << 17  # 11.5 MB of samples: 87 min at 25 Hz, 5.5 min at 400 Hz
+COLUMNS = 11  # position, velocity, acceleration (NED), yaw, yaw rate
+
+_SOURCES = sorted(Path(__file__).parent.glob("*.py"))
+
+
+def key(cfg: dict) -> str:
+    from . import KINDS  # the kind's file keys
+
+    h = hashlib.sha256(json.dumps(cfg, sort_keys=True).encode())
+    for name in getattr(KINDS[cfg["kind"]], "paths", ()):
+        h.update(Path(cfg[name]).read_bytes())
+    for src in _SOURCES:
+        h.update(src.read_bytes())
+    h.update(_versions().encode())
+    return h.hexdigest()[:24]
+
+
+@functools.cache
+def _versions() -> str:  # from the packages' metadata, without importing scipy
+    return f"numpy {version('numpy')} scipy {version('scipy')}"
+
+
+def folder(cfg: dict) -> Path:
+    return cache_root() / f"reference-{key(cfg)}"
+
+
+def known(cfg: dict) -> bool:
+    """Whether this table's trajectory was built and sampled before (a folder for its key); a
+    file it names that cannot be read is for the kind to refuse."""
+    try:
+        return folder(cfg).is_dir()
+    except OSError:
+        return False
+
+
+def _file(cfg: dict, dt: float, steps: int, chunk: int) -> Path:
+    return folder(cfg) / f"{steps}-{float(dt).hex()}-{chunk}.npy"
+
+
+def load(cfg: dict, dt: float, steps: int, chunk: int) -> np.ndarray | None:
+    """The (steps, COLUMNS) samples kept for this flight, or None."""
+    try:
+        got = np.load(_file(cfg, dt, steps, chunk), allow_pickle=False)
+    except (OSError, ValueError, EOFError):
+        return None
+    return got if got.shape == (steps, COLUMNS) and got.dtype == np.float64 else None
+
+
+def save(cfg: dict, dt: float, steps: int, chunk: int, samples: np.ndarray) -> None:
+    """Keep ``samples``, written whole under a temporary name and renamed into place (a
+    concurrent flight of the same reference writes the same bytes)."""
+    try:
+        path = _file(cfg, dt, steps, chunk)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
+    except OSError:
+        return
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.save(f, samples, allow_pickle=False)
+        os.replace(tmp, path)
+    except OSError:
+        Path(tmp).unlink(missing_ok=True)
