@@ -26,8 +26,10 @@ CPU; realtime at 250 Hz for 10 min with no miss and lateness p99 < 0.5 ms on a q
   target ratio) against this floor.
 - startup: `pil-run --help` (wall and CPU), and the CPU from the process's start to the first
   step of `pil-run SCENARIO --quiet` (--scenario; in-process and UDP; pil-fw's own start-up
-  apart); beside them, the CPU of a process that only imports the libraries that flight had
-  imported by its first step (numpy, scipy's subpackages, pymavlink's dialect).
+  apart), twice in an empty cache folder: the first time the scenario's reference flies, and
+  again, its samples kept (pil_bench/trajectory/cache.py); beside them, the CPU of a process
+  that only imports the libraries each flight had imported by its first step (numpy, scipy's
+  subpackages, pymavlink's dialect).
 - realtime: this tree over UDP, paced, --rate Hz for --realtime seconds; beside each flight,
   the CPU time the hypervisor stole meanwhile (/proc/stat), which no scheduling of ours wins back.
 """
@@ -41,6 +43,7 @@ import resource
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -220,6 +223,7 @@ START = COMMON + """
         return exchange(self, *a)
 
     session.HostSession.exchange_lockstep = first
+    os.environ["PIL_BENCH_CACHE"] = args["cache"]  # the reference's samples kept there, or not
     with tempfile.TemporaryDirectory() as out:
         code = cli.main([args["scenario"], "--link", args["link"], "--duration", "0.04",
                          "--quiet", "--out", out])
@@ -384,18 +388,27 @@ def startup(trees, a) -> None:
     for n, rs in got.items():
         print(f"{n}: pil-run --help {med(w for w, _ in rs):.3f} s wall, "
               f"{med(c for _, c in rs):.3f} s CPU")
-    libs = None
+
+    def twice(tree, link):  # in an empty cache folder: the reference's first flight, then again
+        with tempfile.TemporaryDirectory() as cache:
+            args = {"scenario": a.scenario, "link": link, "cache": cache}
+            return [in_tree(tree, START, args) for _ in ("first", "again")]
+
+    libs = {}
     for link in ("inproc", "udp"):
-        args = {"scenario": a.scenario, "link": link}
-        got = alternated(trees, a.repeat, lambda tree, args=args: in_tree(tree, START, args))
+        got = alternated(trees, a.repeat, lambda tree, link=link: twice(tree, link))
         for n, rs in got.items():
-            print(f"{n}: pil-run {a.scenario} --link {link}: {med(r['cpu_s'] for r in rs):.3f} s "
-                  f"CPU to the first step" + (f" (pil-fw's own {med(r['fw_cpu_s'] for r in rs):.2f}"
-                                              f" s)" if link == "udp" else ""))
-        libs = libs or got["here"][0].get("libs")
-    if libs:  # what no start-up of this flight can go below, in this tree's Python
-        cpu = med(imports(HERE, libs) for _ in range(a.repeat))
-        print(f"here: a process importing only {', '.join(libs)}: {cpu:.3f} s CPU")
+            for i, when in enumerate(("the first run in an empty cache folder",
+                                      "the second run in the same folder")):
+                fw = med(r[i]["fw_cpu_s"] for r in rs)
+                print(f"{n}: pil-run {a.scenario} --link {link}: "
+                      f"{med(r[i]['cpu_s'] for r in rs):.3f} s CPU to the first step"
+                      + (f" (pil-fw's own {fw:.2f} s)" if link == "udp" else "") + f", {when}")
+        for i in range(2):
+            libs.setdefault(tuple(got["here"][0][i].get("libs") or ()), None)
+    for names in filter(None, libs):  # what no such start-up can go below, in this tree's Python
+        cpu = med(imports(HERE, names) for _ in range(a.repeat))
+        print(f"here: a process importing only {', '.join(names)}: {cpu:.3f} s CPU")
 
 
 def realtime(a) -> None:
