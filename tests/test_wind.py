@@ -57,6 +57,11 @@ def to_wind_frame(ned: np.ndarray) -> np.ndarray:
     return np.stack([u, v, down])
 
 
+# The tests that read the records share one worker under -n (--dist loadgroup), so that the
+# records (3.6 million samples, about half a minute) are made once, not once per worker.
+RECORDS = pytest.mark.xdist_group("wind_records")
+
+
 @pytest.fixture(scope="module")
 def records() -> dict[int, np.ndarray]:
     out = {}
@@ -86,6 +91,7 @@ def test_sigmas_are_the_low_altitude_form():
     assert wind.sigmas(100.0)[0] == pytest.approx(1.5 / (0.177 + 0.000823 * h) ** 0.4, rel=1e-12)
 
 
+@RECORDS
 @pytest.mark.slow
 @pytest.mark.parametrize("fs", [25, 250])
 def test_variance_per_axis_is_sigma_squared(records, fs):
@@ -113,6 +119,7 @@ def naive_gusts(fs: float, duration: float, rng: np.random.Generator) -> np.ndar
     return np.array(out)
 
 
+@RECORDS
 @pytest.mark.slow
 def test_variance_does_not_depend_on_rate_but_a_naive_filter_does(records):
     """The discretisation keeps the variance at any rate (25 Hz and 250 Hz agree within 10 %),
@@ -151,6 +158,7 @@ TOL_PSD_BAND = 0.15
 TOL_PSD_MEAN = 0.05
 
 
+@RECORDS
 @pytest.mark.slow
 @pytest.mark.parametrize("fs", [25, 250])
 def test_spectrum_is_the_dryden_psd(records, fs):
