@@ -27,6 +27,7 @@ and when the autopilot falls silent the error says what was heard instead.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from mavhil import mavlink
@@ -349,7 +350,12 @@ class HostSession:
         return good
 
     # -- one control step -------------------------------------------------------------------
-    def send_step(self, frames: list[bytes]) -> float:
+    def send_step(self, frames: list[bytes], meanwhile: Callable[[], None] | None = None) -> float:
+        """Send the step's frames; the time (perf_counter) they went. ``meanwhile`` runs once
+        they are on their way, before they are logged: the step loop's bookkeeping of the step
+        before, which the autopilot's answer does not wait for, and whose frames go to the tlog
+        before these (in time order). An autopilot that answers inside the send (inproc) has
+        it run first: nothing overlaps in one process."""
         now = time.monotonic()
         if now - self._last_hb >= HEARTBEAT_PERIOD_S:  # in wall-clock time
             # after the step's frames: packed after them, it must follow them, or with signing
@@ -358,9 +364,15 @@ class HostSession:
             self._last_hb = now
             if self.stamps is not None and self.stamps.due():
                 self.save_stamps()
+        if meanwhile is not None and self.link.answers_in_send:
+            meanwhile()
+            meanwhile = None
         self.link.send(b"".join(frames))
+        sent = time.perf_counter()
+        if meanwhile is not None:
+            meanwhile()
         self.recorder.tlog(frames)
-        return time.perf_counter()
+        return sent
 
     def wait_answer(self, time_usec: int, deadline: float, whole: bool = False) -> Answer | None:
         """Read until the answer to ``time_usec`` is complete or perf_counter passes deadline.
@@ -410,12 +422,13 @@ class HostSession:
         return Answer(tuple(msg.controls), msg.mode, msg.flags, internals, time.perf_counter(),
                       budget, whole)
 
-    def exchange_lockstep(self, time_usec: int, frames: list[bytes]) -> tuple[Answer, float]:
+    def exchange_lockstep(self, time_usec: int, frames: list[bytes],
+                          meanwhile: Callable[[], None] | None = None) -> tuple[Answer, float]:
         """The step's answer, whole: sent again after ``answer_timeout`` without it (the
         autopilot answers a step it has seen from its cache), up to ``retries`` times; an
         answer whose internals the link cut short is asked for again as well, and taken as
-        it is once the retries are spent."""
-        t_send = self.send_step(frames)
+        it is once the retries are spent. ``meanwhile``: as for send_step, at the first send."""
+        t_send = self.send_step(frames, meanwhile)
         partial = None
         for attempt in range(self.retries + 1):
             if attempt:

@@ -123,3 +123,22 @@ def test_each_frame_is_stamped_with_its_time_and_nothing_is_written_for_no_frame
     while (m := log.recv_match(type="HEARTBEAT")) is not None:
         got.append((m.custom_mode, round(m._timestamp * 1e6) - rec.epoch_us))
     assert got == [(0, 1_000_000), (1, 1_000_000), (2, 3_000_000)]
+
+
+@pytest.mark.parametrize("link", ["inproc", "udp"])
+def test_the_frames_are_in_time_order(tmp_path, link):
+    """Each frame's stamp is at or after the one before it, whatever the link: the step's row
+    and GCS stream are logged while the next step's answer is computed, before that step's
+    frames."""
+    from pymavlink import mavutil
+
+    r = run(load_scenario("scenario1"), RunOptions(duration=8.0, link=link, out=tmp_path))
+    assert r.status == "completed", r.reason
+    log = mavutil.mavlink_connection(str(r.run_dir / "mavlink.tlog"))
+    stamps, kinds = [], set()
+    while (m := log.recv_msg()) is not None:
+        stamps.append(m._timestamp)
+        kinds.add(m.get_type())
+    assert {"HIL_SENSOR", "HIL_ACTUATOR_CONTROLS", "GPS_RAW_INT"} <= kinds
+    assert all(b >= a for a, b in zip(stamps, stamps[1:]))
+    assert stamps[-1] - stamps[0] == pytest.approx(8.0 - 1 / 25, abs=1e-5)

@@ -99,7 +99,10 @@ def step_loop(world: World, session: HostSession, rec: Recorder, timing: dict,
               opt: RunOptions, dt: float, steps: int, n_internals: int,
               outputs: Outputs, n_budget: int = 0) -> tuple[str, str]:
     """One exchange per step, lockstep (the echoed time_usec) or realtime; the row, logged and
-    handed to the outputs; the plant to the next step."""
+    handed to the outputs; the plant to the next step. A step's row is logged and handed on
+    once the next step's frames are sent, while the autopilot computes their answer (in the
+    same order as the log had it: the row, its GCS stream, the next step's frames); the last
+    one when the flight ends, however it ends."""
     p = world.params
     state = world.state
     cmd = [0.0, 0.0, 0.0, 0.0]
@@ -117,77 +120,87 @@ def step_loop(world: World, session: HostSession, rec: Recorder, timing: dict,
     nan_internals = [math.nan] * n_internals
     nan_budget = [math.nan] * n_budget
     progress = opt.progress
-    for k in range(steps):
-        stop.check()
-        t = k * dt
-        time_usec = session.stamp(k)
-        wind, dist, m = sense(world, state, cmd, t)
-        ref = world.reference(k)
-        rp, rv, ra, ryaw, ryaw_rate = ref
-        frames = encoder.step(time_usec, m, rp, rv, ra, ryaw, ryaw_rate)
-        late = 0.0
-        missed = 0
-        retries_before = session.retries_used
-        if realtime:
-            send_at = t_start + k * dt
-            sleep_until(send_at)
-            late = time.perf_counter() - send_at
-            t_send = session.send_step(frames)
-            ans = session.wait_answer(time_usec, send_at + budget)
-            missed = 1 if ans is None else 0
-            window_misses += missed - recent[k % window]
-            recent[k % window] = missed
-            if missed:
-                timing["misses"] += 1
-                consecutive += 1
-                if consecutive >= opt.max_misses:
-                    failsafe = f"{consecutive} consecutive deadline misses"
-                elif k + 1 >= window and window_misses >= opt.max_miss_rate * window:
-                    failsafe = (f"{window_misses} of the last {window} answers missed their "
-                                f"deadline (the failsafe's rate: {opt.max_miss_rate:g})")
-                if failsafe:  # this row, the last, shows idle
-                    cmd, armed = [0.0, 0.0, 0.0, 0.0], 0.0
-                    failsafe = (f"failsafe: {failsafe} at t={t:.2f} s, motors to idle"
-                                f"{session.flooded_by()}{session.heard()}")
-                    timing["failsafe"] = {"t": t, "step": k, "consecutive_misses": consecutive,
-                                          "window_misses": window_misses,
-                                          "window_steps": window}
+    pending = []  # the last step's row, until it is logged
+
+    def log_pending() -> None:
+        if pending:
+            row = pending.pop()
+            rec.row(row)
+            outputs.step(row)
+
+    try:
+        for k in range(steps):
+            stop.check()
+            t = k * dt
+            time_usec = session.stamp(k)
+            wind, dist, m = sense(world, state, cmd, t)
+            ref = world.reference(k)
+            rp, rv, ra, ryaw, ryaw_rate = ref
+            frames = encoder.step(time_usec, m, rp, rv, ra, ryaw, ryaw_rate)
+            late = 0.0
+            missed = 0
+            retries_before = session.retries_used
+            if realtime:
+                send_at = t_start + k * dt
+                sleep_until(send_at)
+                late = time.perf_counter() - send_at
+                t_send = session.send_step(frames, log_pending)
+                ans = session.wait_answer(time_usec, send_at + budget)
+                missed = 1 if ans is None else 0
+                window_misses += missed - recent[k % window]
+                recent[k % window] = missed
+                if missed:
+                    timing["misses"] += 1
+                    consecutive += 1
+                    if consecutive >= opt.max_misses:
+                        failsafe = f"{consecutive} consecutive deadline misses"
+                    elif k + 1 >= window and window_misses >= opt.max_miss_rate * window:
+                        failsafe = (f"{window_misses} of the last {window} answers missed their "
+                                    f"deadline (the failsafe's rate: {opt.max_miss_rate:g})")
+                    if failsafe:  # this row, the last, shows idle
+                        cmd, armed = [0.0, 0.0, 0.0, 0.0], 0.0
+                        failsafe = (f"failsafe: {failsafe} at t={t:.2f} s, motors to idle"
+                                    f"{session.flooded_by()}{session.heard()}")
+                        timing["failsafe"] = {"t": t, "step": k, "consecutive_misses": consecutive,
+                                              "window_misses": window_misses,
+                                              "window_steps": window}
+                else:
+                    consecutive = 0
             else:
-                consecutive = 0
-        else:
-            ans, t_send = session.exchange_lockstep(time_usec, frames)
-        if ans is not None:
-            c = ans.controls
-            cmd = [c[0], c[1], c[2], c[3]]
-            cmd_wrench = [c[4], c[5], c[6], c[7]]
-            armed = 1.0 if ans.mode & ARMED else 0.0
-            t_recv = ans.t_recv
-            vals = ans.internals[:n_internals]
-            internals = vals + nan_internals[len(vals):]
-            spent = ans.budget[:n_budget]
-            internals += spent + nan_budget[len(spent):]
-        else:
-            t_recv = math.nan
-            internals = nan_internals + nan_budget
-        row = row_values(t, k, state, m, ref, cmd, cmd_wrench, armed, wind, dist, p) \
-            + internals \
-            + [t_send - t_start, t_recv - t_start, (t_recv - t_send) * 1e3, late * 1e3,
-               session.retries_used - retries_before, missed]
-        rec.row(row)
-        outputs.step(row)
-        if failsafe:
-            return "failed", failsafe
-        if progress is not None and (k % 50 == 0 or k == steps - 1):
-            progress(k + 1, steps)
-        state, why = advance(world, state, cmd, dist, dt, t, rp)
-        if why:
-            # in realtime, a vehicle lost while the link was late was lost by the link
-            n = min(k + 1, window)
-            if realtime and window_misses and window_misses >= 0.5 * opt.max_miss_rate * n:
-                return "failed", (f"the link was late: {window_misses} of the last {n} answers "
-                                  f"missed their deadline{session.flooded_by()}; then {why}")
-            return "diverged", why
-    return "completed", f"all {steps} steps flown"
+                ans, t_send = session.exchange_lockstep(time_usec, frames, log_pending)
+            if ans is not None:
+                c = ans.controls
+                cmd = [c[0], c[1], c[2], c[3]]
+                cmd_wrench = [c[4], c[5], c[6], c[7]]
+                armed = 1.0 if ans.mode & ARMED else 0.0
+                t_recv = ans.t_recv
+                vals = ans.internals[:n_internals]
+                internals = vals + nan_internals[len(vals):]
+                spent = ans.budget[:n_budget]
+                internals += spent + nan_budget[len(spent):]
+            else:
+                t_recv = math.nan
+                internals = nan_internals + nan_budget
+            row = row_values(t, k, state, m, ref, cmd, cmd_wrench, armed, wind, dist, p) \
+                + internals \
+                + [t_send - t_start, t_recv - t_start, (t_recv - t_send) * 1e3, late * 1e3,
+                   session.retries_used - retries_before, missed]
+            pending.append(row)
+            if failsafe:
+                return "failed", failsafe
+            if progress is not None and (k % 50 == 0 or k == steps - 1):
+                progress(k + 1, steps)
+            state, why = advance(world, state, cmd, dist, dt, t, rp)
+            if why:
+                # in realtime, a vehicle lost while the link was late was lost by the link
+                n = min(k + 1, window)
+                if realtime and window_misses and window_misses >= 0.5 * opt.max_miss_rate * n:
+                    return "failed", (f"the link was late: {window_misses} of the last {n} answers "
+                                      f"missed their deadline{session.flooded_by()}; then {why}")
+                return "diverged", why
+        return "completed", f"all {steps} steps flown"
+    finally:
+        log_pending()
 
 
 def _flown(reported: dict | str, controller: str, param_set: str | None, rate: float) -> dict:

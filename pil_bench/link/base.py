@@ -55,6 +55,9 @@ class Link:
     foreign: int = 0  # units from anyone but the peer (another address), dropped by the link
     refused = None  # mavhil.sources.RefusedSources of those units, on a link that has them
     carries_bytes: ClassVar[bool] = True  # False: values without frames (direct): no faults
+    # True: the autopilot answers inside send, in this process (inproc): nothing can run while
+    # it computes, so the step loop's bookkeeping goes before the send, not during the wait
+    answers_in_send: ClassVar[bool] = False
 
     def session(self, recorder, answer_timeout: float, retries: int,
                 signing_key: bytes | None = None, rate: float = 25.0, signing_stamps=None):

@@ -105,8 +105,11 @@ class DirectSession:
                 "fcs_id": int(named[table[-2][0]]), "rate_hz": named[table[-1][0]],
                 "param_count": len(table), "missing": [], "requests": 0}
 
-    def send_step(self, msgs) -> float:
-        """The step's messages to the autopilot, which answers at once."""
+    def send_step(self, msgs, meanwhile=None) -> float:
+        """The step's messages to the autopilot, which answers at once; ``meanwhile``
+        (HostSession.send_step's) first, as over inproc: nothing overlaps in one process."""
+        if meanwhile is not None:
+            meanwhile()
         t_send = time.perf_counter()
         ep = self.link.endpoint
         gps, state, target, sensor = msgs
@@ -125,8 +128,8 @@ class DirectSession:
         ans, self._answer = self._answer, None
         return ans
 
-    def exchange_lockstep(self, time_usec: int, msgs) -> tuple[Answer, float]:
-        t_send = self.send_step(msgs)
+    def exchange_lockstep(self, time_usec: int, msgs, meanwhile=None) -> tuple[Answer, float]:
+        t_send = self.send_step(msgs, meanwhile)
         return self.wait_answer(time_usec, 0.0), t_send
 
     # nothing crosses but the endpoint's values: nothing is refused, nothing floods, nothing is

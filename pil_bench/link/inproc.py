@@ -12,6 +12,7 @@ from .base import FirmwareSpec, Link
 
 class InprocLink(Link):
     name = "inproc"
+    answers_in_send = True
 
     def __init__(self, **_options) -> None:
         self.endpoint = None
