@@ -4,8 +4,10 @@ to NaN), the wall-clock timing columns left out, and for each column that differ
 difference. Main's steps.csv is read with Python's csv module and float(); this tree's
 steps.parquet with pyarrow. Their mavlink.tlog messages too, as pymavlink's tlog reader decodes
 them (sender and fields), less what follows the wall clock: the fields that carry the run's
-time base (time_usec, time_boot_ms), the bench's 1 Hz HEARTBEATs (sent by wall-clock time) and
-so the sequence numbers, which they advance. Prints what differs; asserts nothing.
+time base (time_usec, time_boot_ms), and the 1 Hz HEARTBEATs of both ends (each sends its own by
+wall-clock time: where one falls among the step's frames changes from run to run of one tree,
+and the bench's advance its sequence numbers), counted apart. Prints what differs; asserts
+nothing.
 
     python benchmarks/same_numbers.py                          # pil-run scenario2 --controller fcs4
     python benchmarks/same_numbers.py --main /work/main -- scenario1 --controller fcs2 --rate 50
@@ -52,15 +54,13 @@ def rows(folder: Path) -> dict:
 
 def tlog_messages(folder: Path) -> tuple[list[str], int]:
     """Each message of the run's tlog as text (repr: a NaN is the same text as a NaN), and how
-    many of the bench's HEARTBEATs were left out."""
+    many HEARTBEATs were left out."""
     from pymavlink import mavutil
-
-    from mavhil.contract import HOST_SYSID
 
     log = mavutil.mavlink_connection(str(folder / "mavlink.tlog"))
     out, beats = [], 0
     while (m := log.recv_msg()) is not None:
-        if m.get_type() == "HEARTBEAT" and m.get_srcSystem() == HOST_SYSID:
+        if m.get_type() == "HEARTBEAT":
             beats += 1
             continue
         fields = {k: v for k, v in m.to_dict().items() if k not in WALL_CLOCK}
@@ -132,8 +132,8 @@ def main() -> None:
     else:
         (m0, b0), (m1, b1) = tlogs
         off = [i for i, (x, y) in enumerate(zip(m0, m1)) if x != y]
-        print(f"  tlog: {len(m0)} / {len(m1)} messages (less {b0} / {b1} of the bench's "
-              f"HEARTBEATs, and {', '.join(WALL_CLOCK)}); "
+        print(f"  tlog: {len(m0)} / {len(m1)} messages (less {b0} / {b1} HEARTBEATs, "
+              f"and {', '.join(WALL_CLOCK)}); "
               + (f"differing: {len(off)}, the first at message {off[0]}: {m0[off[0]]} / "
                  f"{m1[off[0]]}" if off else "differing: none"))
 
