@@ -17,10 +17,10 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import importlib.util
 import json
 import os
 import tempfile
-from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
@@ -46,8 +46,12 @@ def key(cfg: dict) -> str:
 
 
 @functools.cache
-def _versions() -> str:  # from the packages' metadata, without importing scipy
-    return f"numpy {version('numpy')} scipy {version('scipy')}"
+def _versions() -> str:
+    # scipy's version file, found, not imported (nor read through importlib.metadata, whose
+    # import costs a start-up ~20 ms): its version and git revision
+    spec = importlib.util.find_spec("scipy")
+    scipy_version = Path(spec.origin).with_name("version.py").read_text() if spec else ""
+    return f"numpy {np.__version__} scipy {scipy_version}"
 
 
 def folder(cfg: dict) -> Path:
