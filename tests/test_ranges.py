@@ -128,11 +128,13 @@ def test_a_setpoint_out_of_range_names_its_line_and_column(write_scenario, tmp_p
                                       "1e+308 (range -5000 to 5000 m)")
 
 
+# A table header of 50 000 dotted parts costs tomllib 8.8 s (its time grows with the square of
+# the parts); 5 000 still nest the tables deeper than Python's recursion limit (1 000).
 @pytest.mark.parametrize("text,words", [
     ("[deep]\nx = " + "[" * 50_000 + "]" * 50_000, "nested too deeply"),
     ("[deep]\nx = " + "{a = " * 50_000 + "1" + "}" * 50_000, "nested too deeply"),
-    ("[" + ".".join(["trajectory"] + ["q"] * 50_000) + "]\nx = 1", "unknown key"),
-    ("[" + ".".join(["controllers", "fcs2", "params"] + ["a"] * 50_000) + "]\nx = 1",
+    ("[" + ".".join(["trajectory"] + ["q"] * 5_000) + "]\nx = 1", "unknown key"),
+    ("[" + ".".join(["controllers", "fcs2", "params"] + ["a"] * 5_000) + "]\nx = 1",
      "unknown parameter 'a'"),
 ])
 def test_a_file_nested_thousands_deep_is_refused(write_scenario, text, words):
