@@ -101,8 +101,8 @@ def step_loop(world: World, session: HostSession, rec: Recorder, timing: dict,
     """One exchange per step, lockstep (the echoed time_usec) or realtime; the row, logged and
     handed to the outputs; the plant to the next step. A step's row is logged and handed on
     once the next step's frames are sent, while the autopilot computes their answer (in the
-    same order as the log had it: the row, its GCS stream, the next step's frames); the last
-    one when the flight ends, however it ends."""
+    same order as the log had it: the row, its GCS stream, the next step's frames), and made
+    then too, from the step's values; the last one when the flight ends, however it ends."""
     p = world.params
     state = world.state
     cmd = [0.0, 0.0, 0.0, 0.0]
@@ -120,11 +120,16 @@ def step_loop(world: World, session: HostSession, rec: Recorder, timing: dict,
     nan_internals = [math.nan] * n_internals
     nan_budget = [math.nan] * n_budget
     progress = opt.progress
-    pending = []  # the last step's row, until it is logged
+    pending = []  # what the last step's row is made of, until it is made and logged
 
     def log_pending() -> None:
         if pending:
-            row = pending.pop()
+            (t, k, state, m, ref, cmd, cmd_wrench, armed, wind, dist, internals, t_send, t_recv,
+             late, retries, missed) = pending.pop()
+            row = row_values(t, k, state, m, ref, cmd, cmd_wrench, armed, wind, dist, p) \
+                + internals \
+                + [t_send - t_start, t_recv - t_start, (t_recv - t_send) * 1e3, late * 1e3,
+                   retries, missed]
             rec.row(row)
             outputs.step(row)
 
@@ -181,11 +186,9 @@ def step_loop(world: World, session: HostSession, rec: Recorder, timing: dict,
             else:
                 t_recv = math.nan
                 internals = nan_internals + nan_budget
-            row = row_values(t, k, state, m, ref, cmd, cmd_wrench, armed, wind, dist, p) \
-                + internals \
-                + [t_send - t_start, t_recv - t_start, (t_recv - t_send) * 1e3, late * 1e3,
-                   session.retries_used - retries_before, missed]
-            pending.append(row)
+            # none of these is changed after this step (the plant's step makes a new state)
+            pending.append((t, k, state, m, ref, cmd, cmd_wrench, armed, wind, dist, internals,
+                            t_send, t_recv, late, session.retries_used - retries_before, missed))
             if failsafe:
                 return "failed", failsafe
             if progress is not None and (k % 50 == 0 or k == steps - 1):
