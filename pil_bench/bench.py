@@ -208,10 +208,11 @@ class ReferenceChunks:
         self._pos = self._vel = self._acc = self._yaw = self._yaw_rate = []
         self._kept = None
         if steps <= reference_cache.MAX_STEPS:
-            self._kept = reference_cache.load(cfg, dt, steps, chunk)
+            kept = reference_cache.file(cfg, dt, steps, chunk)
+            self._kept = reference_cache.load(kept, steps)
             if self._kept is None:
                 self._kept = np.concatenate([self._sampled(a) for a in range(0, steps, chunk)])
-                reference_cache.save(cfg, dt, steps, chunk, self._kept)
+                reference_cache.save(kept, self._kept)
 
     @property
     def trajectory(self):

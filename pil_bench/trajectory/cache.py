@@ -30,28 +30,28 @@ from mavhil.cache import cache_root
 MAX_STEPS = 1 << 17  # 11.5 MB of samples: 87 min at 25 Hz, 5.5 min at 400 Hz
 COLUMNS = 11  # position, velocity, acceleration (NED), yaw, yaw rate
 
-_SOURCES = sorted(Path(__file__).parent.glob("*.py"))
-
-
 def key(cfg: dict) -> str:
     from . import KINDS  # the kind's file keys
 
     h = hashlib.sha256(json.dumps(cfg, sort_keys=True).encode())
     for name in getattr(KINDS[cfg["kind"]], "paths", ()):
         h.update(Path(cfg[name]).read_bytes())
-    for src in _SOURCES:
-        h.update(src.read_bytes())
-    h.update(_versions().encode())
+    h.update(_code())
     return h.hexdigest()[:24]
 
 
 @functools.cache
-def _versions() -> str:
-    # scipy's version file, found, not imported (nor read through importlib.metadata, whose
-    # import costs a start-up ~20 ms): its version and git revision
+def _code() -> bytes:
+    """What every key holds beside its table, the same for a whole process: this package's
+    source, numpy's version and scipy's version file (found, not imported, nor read through
+    importlib.metadata, whose import costs a start-up ~20 ms: its version and git revision)."""
+    h = hashlib.sha256()
+    for src in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(src.read_bytes())
     spec = importlib.util.find_spec("scipy")
     scipy_version = Path(spec.origin).with_name("version.py").read_text() if spec else ""
-    return f"numpy {np.__version__} scipy {scipy_version}"
+    h.update(f"numpy {np.__version__} scipy {scipy_version}".encode())
+    return h.digest()
 
 
 def folder(cfg: dict) -> Path:
@@ -67,24 +67,31 @@ def known(cfg: dict) -> bool:
         return False
 
 
-def _file(cfg: dict, dt: float, steps: int, chunk: int) -> Path:
-    return folder(cfg) / f"{steps}-{float(dt).hex()}-{chunk}.npy"
-
-
-def load(cfg: dict, dt: float, steps: int, chunk: int) -> np.ndarray | None:
-    """The (steps, COLUMNS) samples kept for this flight, or None."""
+def file(cfg: dict, dt: float, steps: int, chunk: int) -> Path | None:
+    """Where this flight's samples are kept (None if a file the table names cannot be read)."""
     try:
-        got = np.load(_file(cfg, dt, steps, chunk), allow_pickle=False)
+        return folder(cfg) / f"{steps}-{float(dt).hex()}-{chunk}.npy"
+    except OSError:
+        return None
+
+
+def load(path: Path | None, steps: int) -> np.ndarray | None:
+    """The (steps, COLUMNS) samples kept at ``path``, or None."""
+    if path is None:
+        return None
+    try:
+        got = np.load(path, allow_pickle=False)
     except (OSError, ValueError, EOFError):
         return None
     return got if got.shape == (steps, COLUMNS) and got.dtype == np.float64 else None
 
 
-def save(cfg: dict, dt: float, steps: int, chunk: int, samples: np.ndarray) -> None:
-    """Keep ``samples``, written whole under a temporary name and renamed into place (a
-    concurrent flight of the same reference writes the same bytes)."""
+def save(path: Path | None, samples: np.ndarray) -> None:
+    """Keep ``samples`` at ``path``, written whole under a temporary name and renamed into place
+    (a concurrent flight of the same reference writes the same bytes)."""
+    if path is None:
+        return
     try:
-        path = _file(cfg, dt, steps, chunk)
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
     except OSError:
