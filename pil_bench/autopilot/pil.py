@@ -124,10 +124,8 @@ def step_loop(world: World, session: HostSession, rec: Recorder, timing: dict,
 
     def log_pending() -> None:
         if pending:
-            (t, k, state, m, ref, cmd, cmd_wrench, armed, wind, dist, internals, t_send, t_recv,
-             late, retries, missed) = pending.pop()
-            row = row_values(t, k, state, m, ref, cmd, cmd_wrench, armed, wind, dist, p) \
-                + internals \
+            *values, internals, t_send, t_recv, late, retries, missed = pending.pop()
+            row = row_values(*values, p) + internals \
                 + [t_send - t_start, t_recv - t_start, (t_recv - t_send) * 1e3, late * 1e3,
                    retries, missed]
             rec.row(row)
@@ -186,7 +184,8 @@ def step_loop(world: World, session: HostSession, rec: Recorder, timing: dict,
             else:
                 t_recv = math.nan
                 internals = nan_internals + nan_budget
-            # none of these is changed after this step (the plant's step makes a new state)
+            # row_values' arguments, then the rest of the row: none of these is changed after
+            # this step (the plant's step makes a new state)
             pending.append((t, k, state, m, ref, cmd, cmd_wrench, armed, wind, dist, internals,
                             t_send, t_recv, late, session.retries_used - retries_before, missed))
             if failsafe:
