@@ -115,7 +115,7 @@ class Endpoint:
         refusals); return the bytes to send back (possibly empty)."""
         self.source = source
         try:
-            msgs = parse_buffer(self.mav, data)
+            msgs = parse_buffer(self.mav, data, records=True)
         except Exception:  # a corrupt frame that slipped past robust parsing: drop the buffer
             self._reject("bad_frames")
             return b""

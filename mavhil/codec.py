@@ -17,6 +17,12 @@ SHA-256 (hashlib), the way pymavlink signs.
   (receive buffer, counters, signing state) for whole MAVLink 2 frames of ``STEP_MESSAGES``; from
   the first byte that is anything else (garbage, a frame cut short, a CRC or another id, MAVLink 1,
   a frame left half-read by the last call) pymavlink parses the rest.
+- ``parse_buffer(mav, data, records=True)``: the same, and ``mav`` in the same state, but each
+  message the fast path parses is a ``StepMessage``: its fields as pymavlink decodes them (arrays
+  as tuples), read by the same names, and the frame's ids, sequence number and bytes by
+  pymavlink's getters. It is what the two ends of a step read: pymavlink's object keeps some
+  twenty attributes per message (its header object, payload, CRC, signing flags), and building
+  them cost more than parsing the frame.
 """
 
 from __future__ import annotations
@@ -126,10 +132,51 @@ def pack_message(msg, mav) -> bytes:
     return packer.pack(mav, *[getattr(msg, name) for name in cls.fieldnames])
 
 
+class StepMessage(tuple):
+    """A message of ``STEP_MESSAGES`` parsed into its fields alone (``parse_buffer``'s
+    ``records``): the values pymavlink's decode gives, in its field order (``fieldnames``), arrays
+    as tuples, then the frame's bytes; each field read by its name (a class per type,
+    ``_record_class``), and the frame by pymavlink's getters."""
+
+    __slots__ = ()
+    msgname = ""
+    fieldnames: tuple = ()
+
+    def get_type(self) -> str:
+        return self.msgname
+
+    def get_msgbuf(self) -> bytearray:
+        return self[-1]
+
+    def get_seq(self) -> int:
+        return self[-1][4]  # MAVLink 2 header: magic, len, incompat, compat, seq, sysid, compid
+
+    def get_srcSystem(self) -> int:
+        return self[-1][5]
+
+    def get_srcComponent(self) -> int:
+        return self[-1][6]
+
+    def __repr__(self) -> str:
+        fields = ", ".join(f"{n} : {v}" for n, v in zip(self.fieldnames, self))
+        return f"{self.msgname} {{{fields}}}"
+
+
+def _record_class(cls) -> type:
+    """The StepMessage class of a pymavlink message class: one read-only property per field."""
+    names = tuple(cls.fieldnames)
+    if any(name in vars(StepMessage) for name in names):
+        raise ValueError(f"{cls.msgname} has a field named as a StepMessage method")
+    ns = {name: property(itemgetter(i), doc=f"{cls.msgname}.{name}")
+          for i, name in enumerate(names)}
+    return type(cls.msgname, (StepMessage,), {"__slots__": (), "msgname": cls.msgname,
+                                              "fieldnames": names, **ns})
+
+
 class _Reader:
     """One message type, parsed as pymavlink's decode() does: its fields, the bytes it kept
     (_msgbuf, _payload, _crc), its header, and the attributes its class sets for every message
-    (taken from one instance pymavlink built)."""
+    (taken from one instance pymavlink built); or, as a ``StepMessage``, its fields and bytes."""
 
     def __init__(self, cls) -> None:
         self.cls = cls
@@ -145,6 +192,13 @@ class _Reader:
                            if t == "char")
         self.scalars = (itemgetter(*(tip for tip, _ in self.plan))
                         if not any(n for _, n in self.plan) else None)
+        # the fields of a StepMessage from the unpacked tuple, arrays as slices of it; a char
+        # field's index among them, to decode as below
+        items = [tip if not n else slice(tip, tip + n) for tip, n in self.plan]
+        get = itemgetter(*items)
+        self.values = get if len(items) > 1 else lambda t: (get(t),)
+        self.char_at = tuple(i for i, t in enumerate(cls.fieldtypes) if t == "char")
+        self.record = _record_class(cls)
         sample = cls(*(b"" if t == "char" else [0] * cls.array_lengths[w] if cls.array_lengths[w]
                        else 0 for w, t in zip(cls.orders, cls.fieldtypes)))
         per_frame = {"_header", "_payload", "_msgbuf", "_crc", "_signed", "_link_id"}
@@ -153,23 +207,33 @@ class _Reader:
                        and k not in {f"_{c}_raw" for c in self.chars}}
         self.zeros = tuple(bytes(self.size - n) for n in range(self.size + 1))  # by length
 
+    def unpack(self, msgbuf: bytearray, mlen: int) -> tuple:
+        if mlen == self.size:
+            return self.struct.unpack_from(msgbuf, HEADER_LEN)
+        # MAVLink 2 payloads lose their trailing zeros
+        return self.struct.unpack(msgbuf[HEADER_LEN:HEADER_LEN + mlen] + self.zeros[mlen])
+
+    def step_message(self, msgbuf: bytearray, mlen: int) -> StepMessage:
+        values = self.values(self.unpack(msgbuf, mlen))
+        if self.char_at:
+            values = list(values)
+            for i in self.char_at:
+                values[i] = _chars(values[i])[1]
+            values = tuple(values)
+        return tuple.__new__(self.record, values + (msgbuf,))
+
     def message(self, msgbuf: bytearray, mlen: int, flags: int, compat: int, seq: int, src: int,
                 comp: int, sig_len: int, signed: bool):
         body = HEADER_LEN + mlen
-        if mlen == self.size:
-            t = self.struct.unpack_from(msgbuf, HEADER_LEN)
-        else:  # MAVLink 2 payloads lose their trailing zeros
-            t = self.struct.unpack(msgbuf[HEADER_LEN:body] + self.zeros[mlen])
+        t = self.unpack(msgbuf, mlen)
         fields = self.common.copy()
         if self.scalars is not None:
             fields.update(zip(self.names, self.scalars(t)))
         else:
             for name, (tip, n) in zip(self.names, self.plan):
                 fields[name] = t[tip] if not n else list(t[tip:tip + n])
-        for c in self.chars:  # as pymavlink's decode and the class's __init__ leave a char[N]
-            raw = fields[c].rstrip(_NUL)
-            fields[f"_{c}_raw"] = raw
-            fields[c] = raw.split(_NUL, 1)[0].decode("ascii", errors="replace")
+        for c in self.chars:
+            fields[f"_{c}_raw"], fields[c] = _chars(fields[c])
         fields["_signed"] = signed
         fields["_link_id"] = msgbuf[-13] if signed else None
         fields["_msgbuf"] = msgbuf
@@ -181,12 +245,20 @@ class _Reader:
         return msg
 
 
+def _chars(raw: bytes) -> tuple[bytes, str]:
+    """A char[N] field's bytes as pymavlink's decode and its class's __init__ leave them: the raw
+    bytes without trailing NULs, and the text up to the first NUL."""
+    raw = raw.rstrip(_NUL)
+    return raw, raw.split(_NUL, 1)[0].decode("ascii", errors="replace")
+
+
 _READERS = {cls.id: _Reader(cls) for cls in STEP_MESSAGES}
 
 
-def parse_buffer(mav, data: bytes) -> list | None:
+def parse_buffer(mav, data: bytes, records: bool = False) -> list | None:
     """``mav.parse_buffer(data)``: the same messages (None for none), the same exception, and the
-    same state of ``mav`` after it."""
+    same state of ``mav`` after it; with ``records``, the messages of the fast path as
+    StepMessages."""
     if mav.buf or mav.callback is not None or mavlink.MAVLINK_IGNORE_CRC:
         return mav.parse_buffer(data)
     if not data:  # all pymavlink's parser does with nothing: forget an earlier bad prefix
@@ -226,7 +298,8 @@ def parse_buffer(mav, data: bytes) -> list | None:
                 out.append(mavlink.MAVLink_bad_data(msgbuf, "Invalid signature"))
                 i = end
                 continue
-        out.append(reader.message(msgbuf, mlen, flags, compat, seq, src, comp, sig_len, sig_ok))
+        out.append(reader.step_message(msgbuf, mlen) if records else
+                   reader.message(msgbuf, mlen, flags, compat, seq, src, comp, sig_len, sig_ok))
         i = end
     _parsed(mav, i, len(out))
     if i == n:

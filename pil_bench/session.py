@@ -328,7 +328,7 @@ class HostSession:
             return []
         self.bytes_in += len(data)
         try:
-            msgs = parse_buffer(self.mav, data)
+            msgs = parse_buffer(self.mav, data, records=True)
         except Exception:  # pymavlink raised on a frame robust parsing let through
             self._reject("bad_frames")
             return []

@@ -257,25 +257,49 @@ def receiver(how: str, robust: bool, timestamp: int):
     return mav
 
 
-def parsed(parse, *args):
+def as_read(m) -> dict:
+    """What the step's readers take from a message: its type, ids, sequence number and frame
+    bytes by pymavlink's getters, and each field by its name (arrays as tuples)."""
+    return {"type": m.get_type(), "ids": (m.get_srcSystem(), m.get_srcComponent()),
+            "seq": m.get_seq(), "msgbuf": bytes(m.get_msgbuf())} | {
+        name: norm(tuple(v) if isinstance(v, list) else v)
+        for name in m.fieldnames for v in [getattr(m, name)]}
+
+
+def parsed(parse, *args, **kwargs):
     try:
-        msgs = parse(*args)
+        msgs = parse(*args, **kwargs)
     except Exception as err:
         return (type(err).__name__, str(err))
-    return None if msgs is None else [message(m) for m in msgs]
+    return None if msgs is None else msgs
+
+
+def same_messages(got, want) -> bool:
+    """``got`` (codec.parse_buffer's, perhaps as StepMessages) is ``want`` (pymavlink's): message
+    for message, a StepMessage as it is read, any other in every attribute."""
+    if not isinstance(got, list) or not isinstance(want, list):
+        return got == want
+    return len(got) == len(want) and all(
+        as_read(a) == as_read(b) if isinstance(a, codec.StepMessage) else message(a) == message(b)
+        for a, b in zip(got, want))
 
 
 @SETTINGS
-@given(st.data(), st.sampled_from(sorted(RECEIVERS)), st.booleans(), st.booleans())
-def test_parsed_messages_and_receiver_state_are_pymavlinks(data, how, robust, quiet):
+@given(st.data(), st.sampled_from(sorted(RECEIVERS)), st.booleans(), st.booleans(),
+       st.booleans())
+def test_parsed_messages_and_receiver_state_are_pymavlinks(data, how, robust, quiet, records):
     """Whole, split and concatenated frames, corrupted bytes, signed, wrongly signed, replayed
     and unsigned frames, MAVLink 1, other messages and garbage, fed in pieces: after every piece
-    the same messages (or the same exception) and the same receiver state; with ``quiet`` a
-    half-read frame is dropped between pieces, as both ends do when the line goes quiet."""
+    the same messages (or the same exception), pymavlink's objects or with ``records`` the fast
+    path's as StepMessages, and the same receiver state; with ``quiet`` a half-read frame is
+    dropped between pieces, as both ends do when the line goes quiet."""
     timestamp = 10**12
     ours, theirs = (receiver(how, robust, timestamp) for _ in range(2))
     for piece in data.draw(traffic(timestamp)):
-        assert parsed(codec.parse_buffer, ours, piece) == parsed(theirs.parse_buffer, piece)
+        got = parsed(codec.parse_buffer, ours, piece, records=records)
+        assert same_messages(got, parsed(theirs.parse_buffer, piece))
+        if not records:
+            assert not any(isinstance(m, codec.StepMessage) for m in got or ())
         assert state(ours) == state(theirs)
         if quiet:
             assert drop_partial(ours) == drop_partial(theirs)
@@ -300,3 +324,29 @@ def test_whole_frames_of_the_step_never_reach_pymavlinks_parser(specs, key):
     msgs = codec.parse_buffer(rx, data)
     assert [m.get_type() for m in msgs] == [cls.msgname for cls, _ in specs]
     assert all(m.get_signed() == (key is not None) for m in msgs)
+    again = NoSlowPath(None)
+    again.robust_parsing = True
+    if key is not None:
+        enable(again, key)
+    records = codec.parse_buffer(again, data, records=True)
+    assert all(isinstance(m, codec.StepMessage) for m in records)
+    assert [as_read(m) for m in records] == [as_read(m) for m in msgs]
+
+
+def test_a_step_message_reads_as_pymavlinks_by_hand():
+    """One HIL_STATE_QUATERNION and one DEBUG_FLOAT_ARRAY as StepMessages, their values written
+    out: an array as a tuple, a char field as its text up to the first NUL, the ids and the
+    sequence number from the header."""
+    mav = sender(sysid=7, compid=9, seq=41)
+    data = (frame(mavlink.MAVLink_hil_state_quaternion_message(
+                5, [1.0, 0.0, 0.0, 0.5], 0.25, 0, 0, 1, 2, 3, 4, 5, 6, 100, 200, 0, 0, 0), mav)
+            + frame(mavlink.MAVLink_debug_float_array_message(9, b"fcs4\x00x", 2, [0.5] * 58),
+                    mav))
+    quat, array = codec.parse_buffer(mavlink.MAVLink(None), data, records=True)
+    assert quat.attitude_quaternion == (1.0, 0.0, 0.0, 0.5) and quat.rollspeed == 0.25
+    assert (quat.vx, quat.ind_airspeed, quat.true_airspeed) == (4, 100, 200)
+    assert (quat.get_srcSystem(), quat.get_srcComponent(), quat.get_seq()) == (7, 9, 41)
+    assert quat.get_type() == "HIL_STATE_QUATERNION" and array.get_seq() == 42
+    assert (array.time_usec, array.name, array.array_id, array.data) == (9, "fcs4", 2,
+                                                                         (0.5,) * 58)
+    assert bytes(array.get_msgbuf()) == data[len(data) - len(array.get_msgbuf()):]
