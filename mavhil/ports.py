@@ -19,19 +19,20 @@ from .sources import RefusedSources
 SPIN_S = 0.0005
 
 
-def wait_readable(fd, timeout: float) -> bool:
-    """True once ``fd`` (a socket or file descriptor, or a list of them: any one) has data,
-    False after ``timeout`` s."""
+def wait_readable(fd, timeout: float) -> list:
+    """Once ``fd`` (a socket or file descriptor, or a list of them) has data, those of them
+    that have (true); [] after ``timeout`` s."""
     fds = fd if isinstance(fd, list) else [fd]
     end = time.perf_counter() + min(timeout, SPIN_S)
     while True:
-        if select.select(fds, [], [], 0)[0]:
-            return True
+        ready = select.select(fds, [], [], 0)[0]
+        if ready:
+            return ready
         if time.perf_counter() >= end:
             break
         os.sched_yield()
     rest = timeout - SPIN_S
-    return rest > 0 and bool(select.select(fds, [], [], rest)[0])
+    return select.select(fds, [], [], rest)[0] if rest > 0 else []
 
 
 def resolve(text: str) -> tuple[str, int]:
@@ -116,13 +117,20 @@ class PeerSocket:
         while True:
             left = end - time.perf_counter()
             if flooded:  # more waits on the first socket: the peer's alone, a while, then both
-                wait_readable(self.conn, min(left, FLOOD_PAUSE_S))
+                ready = wait_readable(self.conn, min(left, FLOOD_PAUSE_S)) + [self.sock]
             else:
-                wait_readable([self.sock, self.conn], left)
-            before = self.foreign
-            chunks = self._read(self.sock, FOREIGN_READS)
-            flooded = self.foreign - before + len(chunks) >= FOREIGN_READS
-            chunks += self._read(self.conn)
+                ready = wait_readable([self.sock, self.conn], left)
+            # only the sockets select() found readable are read: a read of an empty one costs
+            # a system call and an exception
+            chunks = []
+            if self.sock in ready:
+                before = self.foreign
+                chunks = self._read(self.sock, FOREIGN_READS)
+                flooded = self.foreign - before + len(chunks) >= FOREIGN_READS
+            else:
+                flooded = False
+            if self.conn in ready:
+                chunks += self._read(self.conn)
             if chunks or time.perf_counter() >= end:
                 return b"".join(chunks)
 
