@@ -145,7 +145,7 @@ class StepMessage(tuple):
     def get_type(self) -> str:
         return self.msgname
 
-    def get_msgbuf(self) -> bytearray:
+    def get_msgbuf(self) -> bytes:
         return self[-1]
 
     def get_seq(self) -> int:
@@ -207,13 +207,13 @@ class _Reader:
                        and k not in {f"_{c}_raw" for c in self.chars}}
         self.zeros = tuple(bytes(self.size - n) for n in range(self.size + 1))  # by length
 
-    def unpack(self, msgbuf: bytearray, mlen: int) -> tuple:
+    def unpack(self, msgbuf: bytes | bytearray, mlen: int) -> tuple:
         if mlen == self.size:
             return self.struct.unpack_from(msgbuf, HEADER_LEN)
         # MAVLink 2 payloads lose their trailing zeros
         return self.struct.unpack(msgbuf[HEADER_LEN:HEADER_LEN + mlen] + self.zeros[mlen])
 
-    def step_message(self, msgbuf: bytearray, mlen: int) -> StepMessage:
+    def step_message(self, msgbuf: bytes, mlen: int) -> StepMessage:
         values = self.values(self.unpack(msgbuf, mlen))
         if self.char_at:
             values = list(values)
@@ -282,7 +282,8 @@ def parse_buffer(mav, data: bytes, records: bool = False) -> list | None:
             break
         if (signing.secret_key is None) == bool(signed):  # signed without a key, or unsigned
             break  # with one
-        msgbuf = bytearray(data[i:end])
+        # pymavlink keeps a bytearray; a StepMessage keeps the bytes as they came
+        msgbuf = data[i:end] if records else bytearray(data[i:end])
         sig_ok = False
         if signed:
             signing.sig_count += 1
@@ -295,7 +296,7 @@ def parse_buffer(mav, data: bytes, records: bool = False) -> list | None:
                     mav.buf = bytearray(data[end:])
                     raise mavlink.MAVError("Invalid signature")
                 mav.total_receive_errors += 1
-                out.append(mavlink.MAVLink_bad_data(msgbuf, "Invalid signature"))
+                out.append(mavlink.MAVLink_bad_data(bytearray(msgbuf), "Invalid signature"))
                 i = end
                 continue
         out.append(reader.step_message(msgbuf, mlen) if records else
