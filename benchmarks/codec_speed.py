@@ -1,8 +1,10 @@
 """The contract's codec against pymavlink, paired in one run (issue 19.2): microseconds to pack
 each per-step message and to parse one step's frames, by ``mavhil.codec`` and by pymavlink
 (``msg.pack`` with the sequence number advanced, ``MAVLink.parse_buffer``), the two cases
-alternated, medians over --repeat rounds. Every case is first checked to give pymavlink's bytes
-and messages. Prints figures and the machine's load average; asserts nothing.
+alternated, medians over --repeat rounds; a parse both into pymavlink's objects and into the
+StepMessages both ends of a step read (``records=True``). Every case is first checked to give
+pymavlink's bytes and messages (a StepMessage: its fields). Prints figures and the machine's load
+average; asserts nothing.
 
     python benchmarks/codec_speed.py --repeat 9 --n 2000
 """
@@ -66,25 +68,31 @@ def main() -> None:
         got = codec.parse_buffer(mavlink.MAVLink(None), data)
         want = mavlink.MAVLink(None).parse_buffer(data)
         assert [m.get_msgbuf() for m in got] == [m.get_msgbuf() for m in want], name
-        ours, theirs = mavlink.MAVLink(None), mavlink.MAVLink(None)
-        cases[f"parse {name} ({len(group)} frames, {len(data)} B)"] = (
-            lambda m=ours, d=data: codec.parse_buffer(m, d),
-            lambda m=theirs, d=data: m.parse_buffer(d))
+        records = codec.parse_buffer(mavlink.MAVLink(None), data, records=True)
+        assert [[getattr(r, f) for f in r.fieldnames] for r in records] == [
+            [tuple(v) if isinstance(v, list) else v for v in (getattr(m, f) for f in m.fieldnames)]
+            for m in want], name
+        for kind, as_records in (("objects", False), ("StepMessages", True)):
+            ours, theirs = mavlink.MAVLink(None), mavlink.MAVLink(None)
+            cases[f"parse {name} ({len(group)} frames, {len(data)} B), {kind}"] = (
+                lambda m=ours, d=data, r=as_records: codec.parse_buffer(m, d, records=r),
+                lambda m=theirs, d=data: m.parse_buffer(d))
     print(f"load average before: {os.getloadavg()[0]:.2f}")
     rounds = {k: ([], []) for k in cases}
     for _ in range(a.repeat):
         for k, (ours, theirs) in cases.items():
             rounds[k][0].append(timed(ours, a.n))
             rounds[k][1].append(timed(theirs, a.n))
-    print(f"{'operation':44s} {'mavhil.codec':>13s} {'pymavlink':>10s} {'ratio':>6s}")
+    print(f"{'operation':62s} {'mavhil.codec':>13s} {'pymavlink':>10s} {'ratio':>6s}")
     total = [0.0, 0.0]
     for k, (ours, theirs) in rounds.items():
         o, t = statistics.median(ours), statistics.median(theirs)
         ratio = statistics.median(x / y for x, y in zip(ours, theirs))
-        total[0] += o
-        total[1] += t
-        print(f"{k:44s} {o:10.2f} us {t:7.2f} us {ratio:6.2f}")
-    print(f"{'a step: the six packs and the two parses':44s} {total[0]:10.2f} us "
+        if not k.endswith("objects"):  # a step parses into StepMessages
+            total[0] += o
+            total[1] += t
+        print(f"{k:62s} {o:10.2f} us {t:7.2f} us {ratio:6.2f}")
+    print(f"{'a step: the six packs and the two parses (StepMessages)':62s} {total[0]:10.2f} us "
           f"{total[1]:7.2f} us {total[0] / total[1]:6.2f}")
     print(f"load average after: {os.getloadavg()[0]:.2f} (medians of {a.repeat} rounds of "
           f"{a.n}; ratio: the median of the rounds' ratios, the last line the sums' ratio)")
