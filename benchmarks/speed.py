@@ -20,8 +20,9 @@ CPU; realtime at 250 Hz for 10 min with no miss and lateness p99 < 0.5 ms on a q
   with it taken out is (base step - base controller) / (this step - this controller).
 - floor: this tree's flight done with nothing but physics (wind, disturbances, sensors,
   reference, plant), control (estimator, controller, mixer) and the codec (the host's four
-  frames packed and parsed, the answer's packed and parsed): no session, no endpoint dispatch,
-  no row, no tlog. Checked to fly the bench's flight (the last step's position, bit for bit).
+  frames packed and parsed, the answer's packed and parsed, into the StepMessages both ends
+  read): no session, no endpoint dispatch, no row, no tlog. Checked to fly the bench's flight
+  (the last step's position, bit for bit).
   Beside it, the step the lockstep target asks for (the base's in-process step over the
   target ratio) against this floor.
 - startup: `pil-run --help` (wall and CPU), and the CPU from the process's start to the first
@@ -170,7 +171,7 @@ FLOOR = COMMON + """
         rp, rv, ra, ryaw, ryaw_rate = world.reference(k)
         t1 = clock()
         msgs = codec.parse_buffer(fw, b"".join(enc.step(time_usec, m, rp, rv, ra, ryaw,
-                                                          ryaw_rate)))
+                                                          ryaw_rate)), records=True)
         t2 = clock()
         est.on_gps(msgs[0]); est.on_attitude(msgs[1]); est.on_target(msgs[2])
         est.on_sensor(msgs[3])
@@ -187,7 +188,7 @@ FLOOR = COMMON + """
         controls[0:4] = motors
         controls[4:8] = wrench.u_z, wrench.u_phi, wrench.u_theta, wrench.u_psi
         out.append(ACTUATOR_CONTROLS.pack(fw, time_usec, controls, ARMED_MODE, LOCKSTEP))
-        c = codec.parse_buffer(host_rx, b"".join(out))[-1].controls
+        c = codec.parse_buffer(host_rx, b"".join(out), records=True)[-1].controls
         t4 = clock()
         cmd = [c[0], c[1], c[2], c[3]]
         last_x = state[plant.X]
