@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -91,6 +92,30 @@ def test_a_cache_that_cannot_be_written_costs_nothing_but_the_keeping(tmp_path, 
     cfg = check(BSPLINE, Path("."))
     got, _ = _chunked(cfg, 0.04, 200)
     assert got == _whole(cfg, 0.04, 200) and not cache.known(cfg)
+
+
+def test_past_the_cap_the_least_recently_used_samples_are_deleted(cache_dir, monkeypatch):
+    """Three references of 300 steps where two fit: the one flown least recently goes, its
+    folder with it (so it is built again), the one read again since and the newest stay."""
+    first, second, third = (check(dict(BSPLINE, cruise_speed=v), Path(".")) for v in (0.4, 0.5,
+                                                                                       0.6))
+    _chunked(first, 0.04, 300)
+    _chunked(second, 0.04, 300)
+    (one,) = cache.folder(first).glob("*.npy")
+    (two,) = cache.folder(second).glob("*.npy")
+    size = one.stat().st_size
+    assert size == two.stat().st_size > 300 * cache.COLUMNS * 8  # the samples and npy's header
+    now = time.time_ns()
+    os.utime(one, ns=(now - 2 * 10**12, now - 2 * 10**12))  # flown long ago ...
+    os.utime(two, ns=(now - 10**12, now - 10**12))
+    monkeypatch.setattr(cache, "MAX_BYTES", 2 * size + size // 2)
+    again, ref = _chunked(first, 0.04, 300)  # ... but the first read again now
+    assert ref._trajectory is None
+    _chunked(third, 0.04, 300)  # a third file: past the cap
+    assert cache.known(first) and cache.known(third) and not cache.known(second)
+    assert sorted(p.stat().st_size for p in cache_dir.glob("reference-*/*.npy")) == [size] * 2
+    got, ref = _chunked(second, 0.04, 300)
+    assert ref._trajectory is not None and got == _whole(second, 0.04, 300)
 
 
 def test_a_flight_longer_than_the_cache_keeps_is_sampled_as_it_flies(cache_dir, monkeypatch):

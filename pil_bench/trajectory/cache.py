@@ -11,6 +11,11 @@ exists only once its trajectory was built and sampled without a refusal, so ``kn
 that the table needs no building to be checked. A flight longer than ``MAX_STEPS`` is sampled
 as it flies, not kept (its start-up is a small part of it). A file that cannot be read is
 sampled again; a cache that cannot be written costs the next run its start-up, nothing else.
+
+The kept samples together stay under ``MAX_BYTES``: a save that takes them past it deletes the
+files least recently used (a load marks its file used), and a folder left empty, so that a
+campaign over many trajectories does not fill the disk. A flight whose file was deleted, even
+while it starts, samples its reference again.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from mavhil.cache import cache_root
 
 MAX_STEPS = 1 << 17  # 11.5 MB of samples: 87 min at 25 Hz, 5.5 min at 400 Hz
 COLUMNS = 11  # position, velocity, acceleration (NED), yaw, yaw rate
+MAX_BYTES = 256 << 20  # all kept samples: ~1000 flights of scenario 1, 22 of MAX_STEPS
 
 def key(cfg: dict) -> str:
     from . import KINDS  # the kind's file keys
@@ -83,7 +89,13 @@ def load(path: Path | None, steps: int) -> np.ndarray | None:
         got = np.load(path, allow_pickle=False)
     except (OSError, ValueError, EOFError):
         return None
-    return got if got.shape == (steps, COLUMNS) and got.dtype == np.float64 else None
+    if got.shape != (steps, COLUMNS) or got.dtype != np.float64:
+        return None
+    try:
+        os.utime(path)  # used now: the last of the files to be pruned
+    except OSError:
+        pass
+    return got
 
 
 def save(path: Path | None, samples: np.ndarray) -> None:
@@ -102,3 +114,33 @@ def save(path: Path | None, samples: np.ndarray) -> None:
         os.replace(tmp, path)
     except OSError:
         Path(tmp).unlink(missing_ok=True)
+        return
+    prune(path.parent.parent, MAX_BYTES)
+
+
+def prune(root: Path, max_bytes: int) -> None:
+    """Delete the least recently used samples under ``root`` (and the folders they leave
+    empty) until those left take at most ``max_bytes``. A file another flight deletes or reads
+    meanwhile is skipped: pruning never fails a flight."""
+    kept = []
+    for path in root.glob("reference-*/*.npy"):
+        try:
+            st = path.stat()
+        except OSError:
+            continue
+        kept.append((st.st_mtime_ns, st.st_size, path))
+    total = sum(size for _, size, _ in kept)
+    for _, size, path in sorted(kept, key=lambda f: f[0]):
+        if total <= max_bytes:
+            break
+        try:
+            path.unlink()
+        except FileNotFoundError:  # another flight's pruning was first
+            pass
+        except OSError:
+            continue
+        total -= size
+        try:
+            path.parent.rmdir()  # refused while it still holds samples
+        except OSError:
+            pass
