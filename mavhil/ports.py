@@ -107,7 +107,9 @@ class PeerSocket:
         self.refused_sender = addr
 
     def recv(self, timeout: float) -> bytes:
-        """The peer's datagrams that arrived within ``timeout`` s, joined (b"" if none)."""
+        """What the peer sent within ``timeout`` s (b"" if nothing): with a socket of its own,
+        its first datagram waiting, and any of its datagrams that came on the shared socket,
+        joined; without, all waiting, joined."""
         if self.conn is None:
             if not wait_readable(self.sock, timeout):
                 return b""
@@ -129,8 +131,8 @@ class PeerSocket:
                 flooded = self.foreign - before + len(chunks) >= FOREIGN_READS
             else:
                 flooded = False
-            if self.conn in ready:
-                chunks += self._read(self.conn)
+            if self.conn in ready:  # one datagram (a write of the peer's): the next is
+                chunks += self._read(self.conn, 1)  # for the next call, without an empty read
             if chunks or time.perf_counter() >= end:
                 return b"".join(chunks)
 
