@@ -198,8 +198,9 @@ class ReferenceChunks:
     cost ~0.3 ms, within a realtime step's slack at 250 Hz; 4096 at once cost 4-6 ms, a
     deadline missed each time (docs/notebooks/2026-12-17-realtime-stalls.md), at the same cost
     per step. A flight of at most trajectory.cache.MAX_STEPS steps reads the samples a run
-    before kept (the trajectory is then never built: scipy is not imported), or samples them
-    all, chunk by chunk, before its first step and keeps them for the next run."""
+    before kept (the trajectory is then never built: scipy is not imported), or samples them,
+    chunk by chunk, from the last whole chunk kept on, before its first step, and keeps them for
+    the next run."""
 
     def __init__(self, cfg: dict, dt: float, steps: int, chunk: int = 256) -> None:
         self.cfg, self.dt, self.steps, self.chunk = cfg, dt, steps, chunk
@@ -208,11 +209,14 @@ class ReferenceChunks:
         self._pos = self._vel = self._acc = self._yaw = self._yaw_rate = []
         self._kept = None
         if steps <= reference_cache.MAX_STEPS:
-            kept = reference_cache.file(cfg, dt, steps, chunk)
-            self._kept = reference_cache.load(kept, steps)
-            if self._kept is None:
-                self._kept = np.concatenate([self._sampled(a) for a in range(0, steps, chunk)])
-                reference_cache.save(kept, self._kept)
+            path = reference_cache.file(cfg, dt, chunk)
+            kept = reference_cache.load(path, steps)
+            if kept is None or len(kept) < steps:  # none kept, or a shorter flight's
+                start = len(kept) - len(kept) % chunk if kept is not None else 0
+                kept = np.concatenate(([kept[:start]] if start else [])
+                                      + [self._sampled(a) for a in range(start, steps, chunk)])
+                reference_cache.save(path, kept)
+            self._kept = kept
 
     @property
     def trajectory(self):

@@ -61,12 +61,11 @@ def test_the_kept_samples_are_the_trajectorys_bit_for_bit(cache_dir, tmp_path):
         assert first == again == _whole(cfg, dt, steps)
 
 
-def test_the_key_holds_the_table_the_file_the_step_and_the_length(cache_dir, tmp_path):
+def test_the_key_holds_the_table_the_file_and_the_step(cache_dir, tmp_path):
     cfg = _setpoints(tmp_path, [(0, 0, 0, 0), (4, 1, 2, 1), (9, 3, 0, 2)])
     _chunked(cfg, 0.04, 300)
-    for steps, dt in ((300, 0.02), (299, 0.04)):  # another flight of the same reference
-        got, ref = _chunked(cfg, dt, steps)
-        assert ref._trajectory is not None and got == _whole(cfg, dt, steps)
+    got, ref = _chunked(cfg, 0.02, 300)  # another step
+    assert ref._trajectory is not None and got == _whole(cfg, 0.02, 300)
     moved = check(dict(BSPLINE, cruise_speed=0.6), Path("."))
     assert cache.key(moved) != cache.key(check(BSPLINE, Path(".")))
     before = cache.key(cfg)
@@ -74,6 +73,27 @@ def test_the_key_holds_the_table_the_file_the_step_and_the_length(cache_dir, tmp
     assert cache.key(cfg) != before and not cache.known(cfg)
     got, ref = _chunked(cfg, 0.04, 300)
     assert ref._trajectory is not None and got == _whole(cfg, 0.04, 300)
+
+
+def test_a_flight_of_another_length_reads_the_first_steps_or_samples_on(cache_dir):
+    """After a flight of 300 steps (chunks of 61: four whole, one of 56), one of 200 reads the
+    first 200 kept; one of 400 samples on from step 244, the last whole chunk's end (its
+    trajectory built), and keeps 400; one of 350 then reads them. Each is the whole run's
+    sampling."""
+    cfg = check(BSPLINE, Path("."))
+    _chunked(cfg, 0.04, 300)
+    (kept,) = cache.folder(cfg).glob("*.npy")
+    original = ReferenceChunks._sampled
+    for steps, built, rows in ((200, False, 300), (400, True, 400), (350, False, 400)):
+        sampled = []
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setattr(ReferenceChunks, "_sampled",
+                       lambda self, start, seen=sampled: seen.append(start) or original(self,
+                                                                                        start))
+            got, ref = _chunked(cfg, 0.04, steps)
+        assert (ref._trajectory is not None) == built
+        assert sampled == ([244, 305, 366] if built else [])
+        assert got == _whole(cfg, 0.04, steps) and np.load(kept).shape == (rows, cache.COLUMNS)
 
 
 def test_a_damaged_file_is_sampled_again_and_rewritten(cache_dir):

@@ -6,11 +6,14 @@ bit for bit, and never imports scipy.
 
 The key is everything the samples depend on: the validated ``[trajectory]`` table, the bytes of
 the files it names, the source of this package and the versions of numpy and scipy; the file's
-name adds the step, the number of steps and the chunk they are sampled by. A folder for a key
-exists only once its trajectory was built and sampled without a refusal, so ``known`` also says
-that the table needs no building to be checked. A flight longer than ``MAX_STEPS`` is sampled
-as it flies, not kept (its start-up is a small part of it). A file that cannot be read is
-sampled again; a cache that cannot be written costs the next run its start-up, nothing else.
+name adds the step and the chunk they are sampled by, not the flight's length: the file holds
+the steps of the longest flight kept, from step 0, and a shorter flight reads the first of them
+(a step's sample does not depend on how many are sampled with it: tests/test_steps.py), a
+longer one samples on from the last whole chunk. A folder for a key exists only once its
+trajectory was built and sampled without a refusal, so ``known`` also says that the table
+needs no building to be checked. A flight longer than ``MAX_STEPS`` is sampled as it flies, not
+kept (its start-up is a small part of it). A file that cannot be read is sampled again; a cache
+that cannot be written costs the next run its start-up, nothing else.
 
 The kept samples together stay under ``MAX_BYTES``: a save that takes them past it deletes the
 files least recently used (a load marks its file used), and a folder left empty, so that a
@@ -73,23 +76,26 @@ def known(cfg: dict) -> bool:
         return False
 
 
-def file(cfg: dict, dt: float, steps: int, chunk: int) -> Path | None:
-    """Where this flight's samples are kept (None if a file the table names cannot be read)."""
+def file(cfg: dict, dt: float, chunk: int) -> Path | None:
+    """Where this reference's samples at this step are kept (None if a file the table names
+    cannot be read)."""
     try:
-        return folder(cfg) / f"{steps}-{float(dt).hex()}-{chunk}.npy"
+        return folder(cfg) / f"{float(dt).hex()}-{chunk}.npy"
     except OSError:
         return None
 
 
 def load(path: Path | None, steps: int) -> np.ndarray | None:
-    """The (steps, COLUMNS) samples kept at ``path``, or None."""
+    """The first ``steps`` (at most) of the (n, COLUMNS) samples kept at ``path``, read into
+    memory, or None."""
     if path is None:
         return None
     try:
-        got = np.load(path, allow_pickle=False)
+        kept = np.load(path, mmap_mode="r", allow_pickle=False)
+        if kept.ndim != 2 or kept.shape[1] != COLUMNS or kept.dtype != np.float64:
+            return None
+        got = np.array(kept[:steps])
     except (OSError, ValueError, EOFError):
-        return None
-    if got.shape != (steps, COLUMNS) or got.dtype != np.float64:
         return None
     try:
         os.utime(path)  # used now: the last of the files to be pruned
