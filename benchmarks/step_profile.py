@@ -34,7 +34,7 @@ PARTS = (
     ("firmware_stub/endpoint.py", "pack_answer"),
     ("pil_bench/session.py", "wait_answer"),
     ("mavhil/codec.py", "parse_buffer"),
-    ("mavhil/codec.py", "message"),
+    ("mavhil/codec.py", "step_message"),
     ("mavhil/codec.py", "pack"),
     ("pil_bench/recorder.py", "row"),
     ("pil_bench/recorder.py", "tlog"),
