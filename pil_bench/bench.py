@@ -49,6 +49,7 @@ from .stop import EX_IOERR, Cancelled, Terminated, signal_status, signals_stop_t
 from .trajectory import cache as reference_cache
 from .trajectory import from_config as trajectory_from_config
 from .vehicle import TlogStream
+from .versions import scipy_version
 from .wind import DrydenWind
 
 NOTHING_FLOWN = "nothing flown"  # a run's reason starts so when it ended before its first step
@@ -605,19 +606,17 @@ def _signing_key(path: Path | None) -> bytes | None:
 
 def _versions() -> dict:
     """The versions run.json names: the same for every run of a process (a campaign worker's
-    flights), looked up once (importlib.metadata reads and parses scipy's metadata file)."""
+    flights), looked up once."""
     return dict(_versions_of_process())
 
 
 @functools.cache
 def _versions_of_process() -> dict:
-    from importlib.metadata import version
-
     import pymavlink
 
     return {"pil_bench": __version__, "firmware_stub": loopback.version(),
             "python": platform.python_version(), "numpy": np.__version__,
-            "scipy": version("scipy"),  # without importing scipy, which a run may not need
+            "scipy": scipy_version(),  # without importing scipy, which a run may not need
             "pymavlink": getattr(pymavlink, "__version__", "unknown"),
             "platform": platform.platform()}
 

@@ -4,6 +4,7 @@ model-in-the-loop equals processor-in-the-loop row for row; the tlog holds every
 import json
 import subprocess
 import sys
+from importlib.metadata import version
 
 import numpy as np
 import pytest
@@ -89,6 +90,8 @@ def test_run_json_records_the_run(flights):
     assert set(info["metrics"]["ise"]) == {"x", "y", "z"}
     assert set(info["timing"]["rtt_ms"]) == {"p50", "p99", "max"}
     assert "pymavlink" in info["versions"]
+    assert info["versions"]["scipy"] == version("scipy")  # its distribution's metadata says so
+    assert info["versions"]["numpy"] == version("numpy")
 
 
 def test_interrupted_run_leaves_a_readable_folder(tmp_path):

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import importlib.util
 import json
 import os
 import tempfile
@@ -34,6 +33,8 @@ from pathlib import Path
 import numpy as np
 
 from mavhil.cache import cache_root
+
+from ..versions import scipy_version_file
 
 MAX_STEPS = 1 << 17  # 11.5 MB of samples: 87 min at 25 Hz, 5.5 min at 400 Hz
 COLUMNS = 11  # position, velocity, acceleration (NED), yaw, yaw rate
@@ -57,9 +58,7 @@ def _code() -> bytes:
     h = hashlib.sha256()
     for src in sorted(Path(__file__).parent.glob("*.py")):
         h.update(src.read_bytes())
-    spec = importlib.util.find_spec("scipy")
-    scipy_version = Path(spec.origin).with_name("version.py").read_text() if spec else ""
-    h.update(f"numpy {np.__version__} scipy {scipy_version}".encode())
+    h.update(f"numpy {np.__version__} scipy {scipy_version_file()}".encode())
     return h.digest()
 
 

@@ -1,0 +1,37 @@
+"""scipy's version, found without importing scipy (which a run may not need: the spline kinds
+alone, and only when their samples are not kept) nor importlib.metadata (whose import, with the
+email package it parses metadata with, and its scan of the installed distributions cost a
+run's start-up ~30 ms)."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+from pathlib import Path
+
+_VERSION = re.compile(r"""^version\s*=\s*['"]([^'"]+)['"]""", re.M)
+
+
+def scipy_version_file() -> str:
+    """The text of the version.py scipy's build writes beside its __init__ ("" if there is
+    none)."""
+    spec = importlib.util.find_spec("scipy")
+    if spec is None or spec.origin is None:
+        return ""
+    try:
+        return Path(spec.origin).with_name("version.py").read_text(encoding="utf-8")
+    except OSError:
+        return ""
+
+
+def scipy_version() -> str:
+    """scipy's version as its version.py says it, else as its distribution's metadata does."""
+    found = _VERSION.search(scipy_version_file())
+    if found:
+        return found.group(1)
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("scipy")
+    except PackageNotFoundError:
+        return "not installed"
