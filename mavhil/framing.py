@@ -43,6 +43,8 @@ def refusal(msg, key: bytes | None = None) -> tuple[str, int] | None:
     pymavlink could not take (BAD_DATA, garbage counted in bytes), a message of another dialect
     (pymavlink skips the CRC and signature check of unknown ids), or MAVLink 1 (both sides speak
     MAVLink 2 only). None for a message to look at."""
+    if isinstance(msg, tuple):  # a mavhil.codec.StepMessage: a whole MAVLink 2 frame of the
+        return None  # contract's, read by the codec's fast path
     mtype = msg.get_type()
     if mtype == "BAD_DATA":
         return classify_bad(msg, key), (len(msg.data) if msg.reason == "Bad prefix" else 1)

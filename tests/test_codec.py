@@ -13,7 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from mavhil import codec, mavlink
-from mavhil.framing import drop_partial, frame
+from mavhil.framing import drop_partial, frame, refusal
 from mavhil.signing import enable
 
 EXAMPLES = int(os.environ.get("PIL_FUZZ_EXAMPLES", "150"))  # benchmarks/fuzz_link.py: many more
@@ -280,7 +280,8 @@ def same_messages(got, want) -> bool:
     if not isinstance(got, list) or not isinstance(want, list):
         return got == want
     return len(got) == len(want) and all(
-        as_read(a) == as_read(b) if isinstance(a, codec.StepMessage) else message(a) == message(b)
+        as_read(a) == as_read(b) and refusal(a) == refusal(b)  # the step's readers ask both
+        if isinstance(a, codec.StepMessage) else message(a) == message(b)
         for a, b in zip(got, want))
 
 
