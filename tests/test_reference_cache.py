@@ -155,13 +155,14 @@ def test_a_table_not_kept_is_still_built_by_the_check(cache_dir, tmp_path):
 
 
 def test_a_run_that_finds_its_samples_does_not_import_scipy_interpolate(tmp_path):
-    """Scenario 1 flown twice for a second, each in a process of its own: the first fits the
-    spline (scipy.interpolate imported), the second reads the samples the first kept."""
+    """Scenario 1 flown for two seconds and then for one, each in a process of its own: the
+    first fits the spline (scipy.interpolate imported), the second reads the first of the
+    samples the first kept."""
     code = ("import sys; from pil_bench.cli import main; "
-            f"code = main(['scenario1', '--duration', '1', '--quiet', '--out', {str(tmp_path)!r}]);"
-            "print(code, 'scipy.interpolate' in sys.modules)")
+            f"code = main(['scenario1', '--duration', sys.argv[1], '--quiet', '--out', "
+            f"{str(tmp_path)!r}]); print(code, 'scipy.interpolate' in sys.modules)")
     env = dict(os.environ, PIL_BENCH_CACHE=str(tmp_path / "cache"))
-    outs = [subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True,
-                           text=True, timeout=120) for _ in range(2)]
+    outs = [subprocess.run([sys.executable, "-c", code, seconds], cwd=ROOT, env=env,
+                           capture_output=True, text=True, timeout=120) for seconds in "21"]
     assert [o.stdout.split()[-2:] for o in outs] == [["0", "True"], ["0", "False"]], \
         [o.stderr[-2000:] for o in outs]
