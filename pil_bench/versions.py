@@ -1,7 +1,7 @@
 """scipy's version, found without importing scipy (which a run may not need: the spline kinds
-alone, and only when their samples are not kept) nor importlib.metadata (whose import, with the
-email package it parses metadata with, and its scan of the installed distributions cost a
-run's start-up ~30 ms)."""
+alone, and only when their samples are not kept) nor importlib.metadata (its import and the
+email package's it parses metadata with took 20 ms of a run's start-up here, python -X
+importtime, before its scan of the installed distributions)."""
 
 from __future__ import annotations
 

@@ -38,7 +38,7 @@ from ..versions import scipy_version_file
 
 MAX_STEPS = 1 << 17  # 11.5 MB of samples: 87 min at 25 Hz, 5.5 min at 400 Hz
 COLUMNS = 11  # position, velocity, acceleration (NED), yaw, yaw rate
-MAX_BYTES = 256 << 20  # all kept samples: ~1000 flights of scenario 1, 22 of MAX_STEPS
+MAX_BYTES = 256 << 20  # all kept samples: ~1100 flights of scenario 1, 23 of MAX_STEPS
 
 def key(cfg: dict) -> str:
     from . import KINDS  # the kind's file keys
@@ -125,8 +125,8 @@ def save(path: Path | None, samples: np.ndarray) -> None:
 
 def prune(root: Path, max_bytes: int) -> None:
     """Delete the least recently used samples under ``root`` (and the folders they leave
-    empty) until those left take at most ``max_bytes``. A file another flight deletes or reads
-    meanwhile is skipped: pruning never fails a flight."""
+    empty) until those left take at most ``max_bytes``. A file another flight deleted first
+    counts as gone, one that cannot be deleted is left: pruning never fails a flight."""
     kept = []
     for path in root.glob("reference-*/*.npy"):
         try:
