@@ -5,6 +5,7 @@ importtime, before its scan of the installed distributions)."""
 
 from __future__ import annotations
 
+import functools
 import importlib.util
 import re
 from pathlib import Path
@@ -12,9 +13,10 @@ from pathlib import Path
 _VERSION = re.compile(r"""^version\s*=\s*['"]([^'"]+)['"]""", re.M)
 
 
+@functools.cache
 def scipy_version_file() -> str:
     """The text of the version.py scipy's build writes beside its __init__ ("" if there is
-    none)."""
+    none), read once a process: run.json's version and the reference cache's key both ask."""
     spec = importlib.util.find_spec("scipy")
     if spec is None or spec.origin is None:
         return ""
