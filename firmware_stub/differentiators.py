@@ -42,9 +42,10 @@ def solve_levant2(r: float, a: float, b: float, c: float) -> float:
         t = q / b
         if t < y:
             y = t
+    a2 = 2.0 * a
     for _ in range(12):
         p = ((y + a) * y + b) * y - q
-        dy = p / ((3.0 * y + 2.0 * a) * y + b)
+        dy = p / ((3.0 * y + a2) * y + b)
         y -= dy
         if dy <= 1e-10 * y:
             break

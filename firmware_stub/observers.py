@@ -272,35 +272,38 @@ class FXESO:
         lp, h, delta = self.lp, self.h, self.delta
         half_h = 0.5 * h
         exp, log, pow_ = math.exp, math.log, math.pow
+        tol = IMPLICIT_TOLERANCE
         u = log(a)
         lo = -math.inf
         hi = u
         for _ in range(IMPLICIT_ITERATIONS):
             x = exp(u)  # > 0 (or 0 below the smallest float)
-            # (48)'s powers at l = x: fal(x, a_i, d) (scalar.fal, for x >= 0) and [x]^b_i
+            # (48)'s powers at l = x: [x]^b_i, and fal(x, a_i, d) (scalar.fal, for x >= 0)
+            q1 = rb1 * pow_(x, b1)
+            q2 = rb2 * pow_(x, b2)
+            q3 = rb3 * pow_(x, b3)
+            if x > delta:  # (49): sgmf(x, h, delta) = sign(x) = 1 outside (x >= 0 here)
+                sg = 1.0
+                ds = 0.0
+            else:  # (49): the logistic part; d/du of it x (h/2)(1 - sgmf^2)
+                sg = 2.0 / (1.0 + exp(-h * x)) - 1.0
+                ds = half_h * (1.0 - sg * sg) * x
+            # f = l + D(l) - a, and fp its d/du: each term times its exponent (1 inside fal's
+            # linear zone, where the power is a straight line)
             if x > d:
                 p1 = r1 * pow_(x, a1)
                 p2 = r2 * pow_(x, a2)
                 p3 = r3 * pow_(x, a3)
-                e1, e2, e3 = a1, a2, a3
+                f = x + dt * (p1 + q1) + dt2 * (p2 + q2) + dt3 * (p3 + q3 + lp * sg) - a
+                fp = (x + dt * (a1 * p1 + b1 * q1) + dt2 * (a2 * p2 + b2 * q2)
+                      + dt3 * (a3 * p3 + b3 * q3 + lp * ds))
             else:  # fal's linear zone
                 p1 = r1 * (x * k1)
                 p2 = r2 * (x * k2)
                 p3 = r3 * (x * k3)
-                e1 = e2 = e3 = 1.0
-            q1 = rb1 * pow_(x, b1)
-            q2 = rb2 * pow_(x, b2)
-            q3 = rb3 * pow_(x, b3)
-            if x > delta or x < -delta:  # (49): sgmf(x, h, delta), sign outside
-                sg = 1.0 if x > 0.0 else 0.0
-            else:  # (49): the logistic part
-                sg = 2.0 / (1.0 + exp(-h * x)) - 1.0
-            f = x + dt * (p1 + q1) + dt2 * (p2 + q2) + dt3 * (p3 + q3 + lp * sg) - a
-            # d/du of each term: its exponent times the term (1 inside fal's linear zone); of
-            # (49)'s logistic part x (h/2)(1 - sgmf^2), of its sign part 0
-            ds = half_h * (1.0 - sg * sg) * x if x <= delta else 0.0
-            fp = (x + dt * (e1 * p1 + b1 * q1) + dt2 * (e2 * p2 + b2 * q2)
-                  + dt3 * (e3 * p3 + b3 * q3 + lp * ds))
+                f = x + dt * (p1 + q1) + dt2 * (p2 + q2) + dt3 * (p3 + q3 + lp * sg) - a
+                fp = (x + dt * (p1 + b1 * q1) + dt2 * (p2 + b2 * q2)
+                      + dt3 * (p3 + b3 * q3 + lp * ds))
             if f == 0.0 or fp == 0.0:  # the root, or l below the smallest float (a ~ 1e-300)
                 return x
             if f > 0.0:
@@ -314,7 +317,8 @@ class FXESO:
             un = u + log(1.0 - q) if q < 1.0 else -math.inf
             if not lo < un < hi:
                 un = u - q
-            if abs(un - u) <= IMPLICIT_TOLERANCE:
+            step = un - u
+            if -tol <= step <= tol:
                 return exp(un)
             if not lo < un < hi:
                 un = 0.5 * (lo + hi)

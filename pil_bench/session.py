@@ -418,7 +418,9 @@ class HostSession:
         budget = self._budget.pop(msg.time_usec, [])
         self._arrays = max(self._arrays, len(arrays))
         self._budgeted = self._budgeted or bool(budget)
-        internals = [v for _, data in sorted(arrays.items()) for v in data]
+        internals = []
+        for _, data in sorted(arrays.items()):  # by array_id
+            internals += data
         return Answer(tuple(msg.controls), msg.mode, msg.flags, internals, time.perf_counter(),
                       budget, whole)
 

@@ -241,6 +241,10 @@ class CNTSMCAttitude:
         self.f[1] = f1
         self.f[2] = f2
         ref = self.ref
+        # the surface's exponents (28) and the reaching law's constants (32), as locals
+        a11, a21, a12, a22 = self.a11, self.a21, self.a12, self.a22
+        lam, xi, mu, eps = self.lam, self.xi, self.mu, self.eps
+        ddot_source = self.ddot_source
         for i in range(3):
             if i == 0:
                 ang, rate, f = est.phi, pd, f0
@@ -259,12 +263,12 @@ class CNTSMCAttitude:
                 e1 = wrap_pi(e1)
             e2 = rate - ref[3 + i]
             # (28) sum term: k1([e1]^a11 + e1 + [e1]^a21) + k2([e2]^a12 + e2 + [e2]^a22).
-            sig = (self.k1[i] * (spow(e1, self.a11) + e1 + spow(e1, self.a21))
-                   + self.k2[i] * (spow(e2, self.a12) + e2 + spow(e2, self.a22)))
+            sig = (self.k1[i] * (spow(e1, a11) + e1 + spow(e1, a21))
+                   + self.k2[i] * (spow(e2, a12) + e2 + spow(e2, a22)))
             ur = self.ur[i]
             # (28) with ERRATA 1: s = e'' + sum = eta'' - eta_d'' + sum. eta'' is not measured
             # (ERRATA 13):
-            if self.ddot_source == 1:
+            if ddot_source == 1:
                 # backward difference of the rate: the mean eta'' over the last interval.
                 eta_dd = (rate - self.rate_prev[i]) / dt if self.started else ref[6 + i] - sig
                 s = eta_dd - ref[6 + i] + sig
@@ -281,13 +285,13 @@ class CNTSMCAttitude:
                 # Sampled flow of (37) (Strang splitting of its two exact flows): the increment
                 # that takes s where (37) takes it in dt, never through zero, whatever |s| and dt
                 # (docs/fcs4.md, "The 25hz set").
-                ur_next = ur + reaching_flow(s, self.lam, self.xi, self.mu, self.eps, dt) - s
+                ur_next = ur + reaching_flow(s, lam, xi, mu, eps, dt) - s
             else:
                 # Forward Euler of (32): u_r,k+1 = u_r,k + dt (-lambda [s_k]^xi - mu [s_k]^eps).
-                ur_next = ur + dt * (-self.lam * spow(s, self.xi) - self.mu * spow(s, self.eps))
+                ur_next = ur + dt * (-lam * spow(s, xi) - mu * spow(s, eps))
             # The u_r in u_k is the one s_k was formed with (u_r,k for the FTO reading); the
             # backward difference sees u_k only at k+1, so it gets u_r,k+1 (no extra sample of lag).
-            ur_used = ur if self.ddot_source != 1 else ur_next
+            ur_used = ur if ddot_source != 1 else ur_next
             self.ur[i] = clamp(ur_next, -self.ur_max, self.ur_max)
             # (33) with ERRATA 2: u = g^-1 [-f - sum - d^ + eta_d'' + u_r].
             u = self.inv_g[i] * (-f - sig - dh + ref[6 + i] + ur_used)
