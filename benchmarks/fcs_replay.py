@@ -115,8 +115,8 @@ def first_difference(a: np.ndarray, b: np.ndarray, columns: list[str]) -> str:
         return "the same bit for bit"
     k, c = diff[0]
     rows = len(np.unique(diff[:, 0]))
-    return (f"DIFFERENT: first at period {k}, {columns[c]} ({float(a[k, c])!r} against {float(b[k, c])!r}); "
-            f"{rows} of {len(a)} periods differ")
+    return (f"DIFFERENT: first at period {k}, {columns[c]} ({float(a[k, c])!r} against "
+            f"{float(b[k, c])!r}); {rows} of {len(a)} periods differ")
 
 
 def main() -> None:
