@@ -32,6 +32,7 @@ class Mixer:
         self.w2_max = airframe.omega_max * airframe.omega_max
         self.inv_omega_max = 1.0 / airframe.omega_max
         self.w2 = [0.0, 0.0, 0.0, 0.0]
+        self.base = [0.0, 0.0, 0.0, 0.0]  # Omega_i^2 of thrust, roll and pitch alone
         self.saturated = False
         # The wrench the rotors actually produce after saturation (eq. 14 forward), which the
         # flight control system may use in place of the one it asked for (like PX4's control
@@ -45,21 +46,26 @@ class Mixer:
         r = u_phi / (4.0 * self.l_ct)
         p = u_theta / (4.0 * self.l_ct)
         y = u_psi / (4.0 * self.cd)
-        base = tuple(a + ROLL_SIGN[i] * r + PITCH_SIGN[i] * p for i in range(4))
-        ysign = YAW_SIGN
         hi = self.w2_max
+        base = self.base
         # Largest yaw share k in [0, 1] that keeps every rotor inside [0, hi] (if any does).
         k = 1.0
-        for b, s in zip(base, ysign):
-            d = s * y
+        for i in range(4):
+            b = base[i] = a + ROLL_SIGN[i] * r + PITCH_SIGN[i] * p
+            d = YAW_SIGN[i] * y
             if d > 0.0 and b + d > hi:
-                k = min(k, max(0.0, (hi - b) / d))
+                share = (hi - b) / d
             elif d < 0.0 and b + d < 0.0:
-                k = min(k, max(0.0, -b / d))
+                share = -b / d
+            else:
+                continue
+            share = share if share > 0.0 else 0.0  # max(0, share), NaN to 0
+            if share < k:
+                k = share
         self.saturated = k < 1.0
         w2 = self.w2
         for i in range(4):
-            v = base[i] + k * ysign[i] * y
+            v = base[i] + k * YAW_SIGN[i] * y
             if v < 0.0:
                 v = 0.0
                 self.saturated = True

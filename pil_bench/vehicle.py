@@ -17,6 +17,7 @@ position, as HIL_GPS carried it), the reference (POSITION_TARGET_LOCAL_NED) and 
 from __future__ import annotations
 
 import math
+from operator import itemgetter
 
 from mavhil import mavlink
 from mavhil import px4 as P
@@ -35,6 +36,7 @@ STREAM_HZ = {
 TLOG_STREAMS = ("GPS_RAW_INT", "GLOBAL_POSITION_INT")  # what every run's tlog carries
 STREAM_CLASSES = {name: getattr(mavlink, f"MAVLink_{name.lower()}_message") for name in STREAM_HZ}
 STREAM_PACKERS = {name: Packer(cls) for name, cls in STREAM_CLASSES.items()}
+_FIELDS = {name: "_" + name.lower() for name in STREAM_HZ}  # Vehicle's method of each stream
 
 # PX4's custom mode (mavhil.px4, from src/modules/commander/px4_custom_mode.h). The bench streams
 # the reference as setpoints: PX4 calls that Offboard.
@@ -115,7 +117,7 @@ class Vehicle:
 
     def __init__(self, flight: Flight, mission: list[tuple] | None = None) -> None:
         self.flight = flight
-        self.index = flight.index(*self.COLUMNS)
+        self.columns_of = itemgetter(*flight.index(*self.COLUMNS))  # a row -> COLUMNS' values
         self.i_retries, self.i_missed = flight.index("retries", "missed")
         # --autopilot px4: the mode PX4's HEARTBEAT says (OFFBOARD in the mission, AUTO.LAND
         # after it), in place of the bench's own
@@ -134,14 +136,14 @@ class Vehicle:
 
     def values(self, row: list) -> dict:
         """The row's values by name, for the messages of one step."""
-        self.state = dict(zip(self.COLUMNS, [row[i] for i in self.index]))
+        self.state = dict(zip(self.COLUMNS, self.columns_of(row)))
         if self.i_mode is not None and math.isfinite(row[self.i_mode]):
             self.state["custom_mode"] = int(row[self.i_mode])
         return self.state
 
     def fields(self, name: str, v: dict) -> tuple:
         """Stream ``name``'s message of the values ``v``, as its *_encode arguments."""
-        return getattr(self, "_" + name.lower())(v)
+        return getattr(self, _FIELDS[name])(v)
 
     def message(self, name: str, v: dict):
         return STREAM_CLASSES[name](*self.fields(name, v))

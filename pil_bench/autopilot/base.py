@@ -95,9 +95,8 @@ def clip_speeds(cmd, p) -> list:
 
 
 def sane(s: list) -> bool:
-    for v in s:
-        if not math.isfinite(v):
-            return False
+    if not all(map(math.isfinite, s)):
+        return False
     return (abs(s[plant.X]) < 1e4 and abs(s[plant.Y]) < 1e4 and abs(s[plant.Z]) < 1e4
             and abs(s[plant.DPHI]) < 1e3 and abs(s[plant.DTHETA]) < 1e3
             and abs(s[plant.DPSI]) < 1e3)
@@ -132,10 +131,11 @@ def row_values(t: float, k: int, state: list, m, ref, cmd, cmd_wrench, armed: fl
                dist, p) -> list:
     """A row's values up to the position error (bench.COLUMNS, in order). Positions,
     velocities, accelerations, forces and position errors are logged with z altitude up (the
-    paper's convention); the wind keeps its NED name and sign (wind_d)."""
+    paper's convention); the wind keeps its NED name and sign (wind_d). ``m`` is what the
+    sensors read of ``state`` (``sense``): its true gyro is the state's body rates."""
     rp, rv, ra, ryaw, ryaw_rate = ref
     u = plant.rotor_wrench(clip_speeds(cmd, p), p)[:4]
-    rates = plant.body_rates(state)
+    rates = m.gyro_true  # plant.body_rates(state), as the sensors computed it
     mp, mv, pe, g = m.position, m.velocity, m.position_error, m.gyro
     return [t, k, state[0], state[1], -state[2], state[3], state[4], -state[5],
             *state[6:9], *rates, mp[0], mp[1], -mp[2], mv[0], mv[1], -mv[2], *state[6:9], *g,
