@@ -5,7 +5,7 @@ import math
 from pathlib import Path
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from firmware_stub.airframe import Airframe
@@ -129,6 +129,36 @@ def test_mixer_saturation_keeps_roll_and_sheds_yaw(vehicle, params):
     assert w[0] == pytest.approx(20.0, rel=1e-9)
     assert w[1] == pytest.approx(0.3, rel=1e-9)
     assert 0.0 < w[3] < 5.0
+
+
+@given(u_z=st.floats(5.0, 40.0), u_phi=st.floats(-0.3, 0.3), u_theta=st.floats(-0.3, 0.3),
+       u_psi=st.floats(-3.0, 3.0).filter(lambda v: abs(v) > 1e-3))
+def test_mixer_gives_yaw_the_largest_share_that_fits(vehicle, params, u_z, u_phi, u_theta,
+                                                      u_psi):
+    """PX4's priorities: with thrust, roll and pitch inside the rotors' range, the yaw torque
+    made is the largest share k of the one asked for with every rotor inside its range. k is
+    found here by bisection on that condition, each candidate checked by the plant's rotor
+    model (inside the range: the wrench made is the wrench asked for)."""
+    mixer = Mixer(Airframe.from_mapping(firmware_airframe(vehicle)))
+
+    def fits(k: float) -> bool:
+        cmd = mixer.mix(u_z, u_phi, u_theta, k * u_psi, [0.0] * 4)
+        w = plant.rotor_wrench([c * params.omega_max for c in cmd], params)
+        return (w[3] == pytest.approx(k * u_psi, rel=1e-9, abs=1e-12)
+                and w[0] == pytest.approx(u_z, rel=1e-9))
+
+    assume(fits(0.0))  # thrust, roll and pitch alone fit
+    lo, hi = 0.0, 1.0
+    if fits(1.0):
+        lo = 1.0
+    else:
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if fits(mid) else (lo, mid)
+    cmd = mixer.mix(u_z, u_phi, u_theta, u_psi, [0.0] * 4)
+    w = plant.rotor_wrench([c * params.omega_max for c in cmd], params)
+    assert w[3] / u_psi == pytest.approx(lo, abs=1e-6)
+    assert w[:3] == pytest.approx((u_z, u_phi, u_theta), rel=1e-9, abs=1e-9)
 
 
 def test_motor_signs_are_px4_quad_x(params):
