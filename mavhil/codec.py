@@ -22,12 +22,14 @@ SHA-256 (hashlib), the way pymavlink signs.
   as tuples), read by the same names, and the frame's ids, sequence number and bytes by
   pymavlink's getters. It is what the two ends of a step read: pymavlink's object keeps some
   twenty attributes per message (its header object, payload, CRC, signing flags), and building
-  them cost more than parsing the frame.
+  them cost more than parsing the frame. It also answers ``to_dict``, ``to_json`` and
+  ``format_attr`` as pymavlink's message does, and ``pack_message`` packs it.
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 import struct
 from operator import itemgetter
 
@@ -122,7 +124,11 @@ _PACKERS: dict = {}  # message class -> its Packer, or None for one with char fi
 def pack_message(msg, mav) -> bytes:
     """``mavhil.framing.frame(msg, mav)``'s bytes, for a message object of pymavlink's, through
     its type's Packer (made once per type). A type with a char field goes through pymavlink: a
-    message parsed from a frame holds that field as str, pymavlink's encoder as bytes."""
+    message parsed from a frame holds that field as str, pymavlink's encoder as bytes. A
+    StepMessage packs as pymavlink packs the message it parses from the same frame (a char
+    field from the frame's bytes, as pymavlink keeps them)."""
+    if isinstance(msg, StepMessage):
+        return _READERS[msg.mavlink_id].repack(msg, mav)
     cls = type(msg)
     packer = _PACKERS.get(cls, False)
     if packer is False:
@@ -140,6 +146,7 @@ class StepMessage(tuple):
 
     __slots__ = ()
     msgname = ""
+    mavlink_id = -1  # the message id
     fieldnames: tuple = ()
 
     def get_type(self) -> str:
@@ -157,6 +164,22 @@ class StepMessage(tuple):
     def get_srcComponent(self) -> int:
         return self[-1][6]
 
+    def format_attr(self, field: str):
+        """pymavlink's ``format_attr``: the field's value (an array as a list, as pymavlink's
+        message holds it; a char field as its text)."""
+        v = getattr(self, field)
+        return list(v) if isinstance(v, tuple) else v
+
+    def to_dict(self) -> dict:
+        """pymavlink's ``to_dict``: ``mavpackettype`` and each field by ``format_attr``."""
+        d = {"mavpackettype": self.msgname}
+        for name, v in zip(self.fieldnames, self):
+            d[name] = list(v) if isinstance(v, tuple) else v
+        return d
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict())
+
     def __repr__(self) -> str:
         fields = ", ".join(f"{n} : {v}" for n, v in zip(self.fieldnames, self))
         return f"{self.msgname} {{{fields}}}"
@@ -170,7 +193,7 @@ def _record_class(cls) -> type:
     ns = {name: property(itemgetter(i), doc=f"{cls.msgname}.{name}")
           for i, name in enumerate(names)}
     return type(cls.msgname, (StepMessage,), {"__slots__": (), "msgname": cls.msgname,
-                                              "fieldnames": names, **ns})
+                                              "mavlink_id": cls.id, "fieldnames": names, **ns})
 
 
 class _Reader:
@@ -199,6 +222,7 @@ class _Reader:
         self.values = get if len(items) > 1 else lambda t: (get(t),)
         self.char_at = tuple(i for i, t in enumerate(cls.fieldtypes) if t == "char")
         self.record = _record_class(cls)
+        self.packer = Packer(cls)
         sample = cls(*(b"" if t == "char" else [0] * cls.array_lengths[w] if cls.array_lengths[w]
                        else 0 for w, t in zip(cls.orders, cls.fieldtypes)))
         per_frame = {"_header", "_payload", "_msgbuf", "_crc", "_signed", "_link_id"}
@@ -221,6 +245,18 @@ class _Reader:
                 values[i] = _chars(values[i])[1]
             values = tuple(values)
         return tuple.__new__(self.record, values + (msgbuf,))
+
+    def repack(self, record: StepMessage, mav) -> bytes:
+        """The frame pymavlink packs of the message it parses from ``record``'s frame: its
+        fields, a char field as the frame's bytes (what pymavlink's message keeps of it)."""
+        fields = record[:-1]
+        if self.char_at:
+            msgbuf = record[-1]
+            raw = self.unpack(msgbuf, msgbuf[1])
+            fields = list(fields)
+            for i in self.char_at:
+                fields[i] = raw[self.plan[i][0]].rstrip(_NUL)
+        return self.packer.pack(mav, *fields)
 
     def message(self, msgbuf: bytearray, mlen: int, flags: int, compat: int, seq: int, src: int,
                 comp: int, sig_len: int, signed: bool):

@@ -334,6 +334,35 @@ def test_whole_frames_of_the_step_never_reach_pymavlinks_parser(specs, key):
     assert [as_read(m) for m in records] == [as_read(m) for m in msgs]
 
 
+@settings(max_examples=max(40, EXAMPLES // 4), deadline=None)
+@given(st.lists(STEP_FIELDS, min_size=1, max_size=6), st.sampled_from([None, KEY]),
+       st.integers(0, 255), st.sampled_from([None, OTHER_KEY]))
+def test_a_step_message_packs_and_converts_as_pymavlinks(specs, key, seq, out_key):
+    """pack_message, to_dict, to_json and format_attr of a StepMessage give what they give of
+    pymavlink's message parsed from the same frame: a char field's bytes after its first NUL
+    and bytes outside ASCII included, the packing sender left in pymavlink's state."""
+    rx_ours, rx_theirs = mavlink.MAVLink(None), mavlink.MAVLink(None)
+    if key is not None:
+        enable(rx_ours, key)
+        enable(rx_theirs, key)
+    tx = sender(key=key, timestamp=rx_ours.signing.timestamp)
+    data = b"".join(frame(cls(*values), tx) for cls, values in specs)
+    records = codec.parse_buffer(rx_ours, data, records=True)
+    msgs = rx_theirs.parse_buffer(data)
+    assert len(records) == len(msgs) == len(specs)
+    for record, msg in zip(records, msgs):
+        assert isinstance(record, codec.StepMessage)
+        assert {k: norm(v) for k, v in record.to_dict().items()} == {
+            k: norm(v) for k, v in msg.to_dict().items()}
+        assert record.to_json() == msg.to_json()
+        assert all(norm(record.format_attr(n)) == norm(msg.format_attr(n))
+                   for n in msg.fieldnames)
+        ours, theirs = sender(seq=seq, key=out_key), sender(seq=seq, key=out_key)
+        assert (outcome(lambda: codec.pack_message(record, ours))
+                == outcome(lambda: frame(msg, theirs)))
+        assert state(ours) == state(theirs)
+
+
 def test_a_step_message_reads_as_pymavlinks_by_hand():
     """One HIL_STATE_QUATERNION and one DEBUG_FLOAT_ARRAY as StepMessages, their values written
     out: an array as a tuple, a char field as its text up to the first NUL, the ids and the
