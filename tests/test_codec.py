@@ -7,6 +7,7 @@ counters, signing counters and stream timestamps."""
 import math
 import os
 import struct
+from functools import partial
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -358,8 +359,8 @@ def test_a_step_message_packs_and_converts_as_pymavlinks(specs, key, seq, out_ke
         assert all(norm(record.format_attr(n)) == norm(msg.format_attr(n))
                    for n in msg.fieldnames)
         ours, theirs = sender(seq=seq, key=out_key), sender(seq=seq, key=out_key)
-        assert (outcome(lambda: codec.pack_message(record, ours))
-                == outcome(lambda: frame(msg, theirs)))
+        assert outcome(partial(codec.pack_message, record, ours)) == outcome(
+            partial(frame, msg, theirs))
         assert state(ours) == state(theirs)
 
 
