@@ -105,15 +105,16 @@ FLIGHT = COMMON + """
         r = run(load_scenario(args["scenario"]), RunOptions(
             link=args["link"], controller=args["controller"], duration=args["duration"],
             rate=args["rate"], pace=args["pace"], out=Path(out), progress=progress))
-    (d0, w0, c0, f0, s0, k0), (d1, w1, c1, f1, s1, k1) = marks[0], marks[-1]
-    n = d1 - d0
     out = {"status": r.status, "reason": r.reason, "steps": r.timing["steps_flown"],
-           "steps_per_s": r.timing["steps_per_s"], "wall_us": (w1 - w0) / n * 1e6,
-           "cpu_us": (c1 - c0) / n * 1e6, "fw_cpu_us": (f1 - f0) / n * 1e6,
-           "misses": r.timing["misses"], "rtt_ms": r.timing.get("rtt_ms"),
-           "late_ms": r.timing.get("late_ms")}
-    if args.get("controller_time"):
-        out["controller_us"] = (s1 - s0 - (k1 - k0) * empty) / n * 1e6
+           "steps_per_s": r.timing.get("steps_per_s"), "misses": r.timing.get("misses"),
+           "rtt_ms": r.timing.get("rtt_ms"), "late_ms": r.timing.get("late_ms")}
+    if len(marks) == 2:  # flown to its last step: the figures between the first and the last
+        (d0, w0, c0, f0, s0, k0), (d1, w1, c1, f1, s1, k1) = marks
+        n = d1 - d0
+        out |= {"wall_us": (w1 - w0) / n * 1e6, "cpu_us": (c1 - c0) / n * 1e6,
+                "fw_cpu_us": (f1 - f0) / n * 1e6}
+        if args.get("controller_time"):
+            out["controller_us"] = (s1 - s0 - (k1 - k0) * empty) / n * 1e6
     print(json.dumps(out))
 """
 
@@ -412,6 +413,12 @@ def startup(trees, a) -> None:
         print(f"here: a process importing only {', '.join(names)}: {cpu:.3f} s CPU")
 
 
+def quantiles(ms: dict | None) -> str:
+    if not ms:
+        return "none recorded"
+    return f"p50 {ms['p50']:.3f} p99 {ms['p99']:.3f} max {ms['max']:.3f}"
+
+
 def realtime(a) -> None:
     print(f"\n## realtime, this tree, UDP, {a.rate:g} Hz for {a.realtime:g} s, "
           f"{', '.join(a.controllers)} ({load()})")
@@ -421,10 +428,10 @@ def realtime(a) -> None:
                                    "duration": a.realtime, "rate": a.rate, "pace": "realtime"},
                     timeout=a.realtime * 3 + 600)
         s1, wall = steal(), time.perf_counter() - t0
-        late, rtt = r["late_ms"], r["rtt_ms"]
         print(f"{ctrl}: {r['status']}, {r['steps']} steps, misses {r['misses']}; lateness ms "
-              f"p50 {late['p50']:.3f} p99 {late['p99']:.3f} max {late['max']:.3f}; round trip ms "
-              f"p50 {rtt['p50']:.3f} p99 {rtt['p99']:.3f} max {rtt['max']:.3f} ({load()})")
+              f"{quantiles(r['late_ms'])}; round trip ms {quantiles(r['rtt_ms'])} ({load()})")
+        if r["status"] != "completed":
+            print(f"  why it stopped: {r['reason']}")
         if s0 is not None and s1 is not None:
             print(f"  stolen by the hypervisor while it flew: {s1 - s0:.2f} CPU s in "
                   f"{wall:.0f} s on {os.cpu_count()} CPUs "
