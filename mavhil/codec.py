@@ -173,8 +173,8 @@ class StepMessage(tuple):
     def to_dict(self) -> dict:
         """pymavlink's ``to_dict``: ``mavpackettype`` and each field by ``format_attr``."""
         d = {"mavpackettype": self.msgname}
-        for name, v in zip(self.fieldnames, self):
-            d[name] = list(v) if isinstance(v, tuple) else v
+        for name in self.fieldnames:
+            d[name] = self.format_attr(name)
         return d
 
     def to_json(self) -> str:
