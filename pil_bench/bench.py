@@ -615,6 +615,8 @@ def _versions_of_process() -> dict:
     import pymavlink
 
     return {"pil_bench": __version__, "firmware_stub": loopback.version(),
+            # the controller's kernels compiled (setup.py) in this process: inproc's controller
+            "firmware_stub_compiled": loopback.compiled(),
             "python": platform.python_version(), "numpy": np.__version__,
             "scipy": scipy_version(),  # without importing scipy, which a run may not need
             "pymavlink": getattr(pymavlink, "__version__", "unknown"),

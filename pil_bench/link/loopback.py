@@ -101,3 +101,10 @@ def version() -> str:
     import firmware_stub
 
     return firmware_stub.__version__
+
+
+def compiled() -> list[str]:
+    """firmware_stub's kernels this process runs compiled (firmware_stub.compiled)."""
+    import firmware_stub
+
+    return firmware_stub.compiled()

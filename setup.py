@@ -1,0 +1,29 @@
+"""The build's one step that pyproject.toml cannot say: firmware_stub's numerical kernels, the
+implicit solvers FCS4's update spends most of its time in, compiled from their own source by
+mypyc (mypy's compiler of typed Python to C extensions). The same source, the same float64
+operations in the same order, so the same numbers bit for bit (tests/test_compiled.py flies the
+installed package against this source); the .py files are installed beside them, and import
+falls back to them where no extension was built. The extensions are optional: without a C
+compiler, or with PIL_BENCH_PURE=1 in the environment, the package installs as pure Python.
+docs/firmware.md, "The Python reference, compiled"."""
+
+import os
+
+from setuptools import setup
+
+KERNELS = ["firmware_stub/scalar.py", "firmware_stub/differentiators.py",
+           "firmware_stub/observers.py"]
+
+
+def kernels() -> list:
+    if os.environ.get("PIL_BENCH_PURE"):
+        return []
+    from mypyc.build import mypycify
+
+    extensions = mypycify(KERNELS, opt_level="3")
+    for ext in extensions:
+        ext.optional = True  # a failed compile leaves the pure Python, not a failed install
+    return extensions
+
+
+setup(ext_modules=kernels())
