@@ -5,7 +5,7 @@ operations in the same order, so the same numbers bit for bit (tests/test_compil
 installed package against this source); the .py files are installed beside them, and import
 falls back to them where no extension was built. The extensions are optional: without a C
 compiler, or with PIL_BENCH_PURE=1 in the environment, the package installs as pure Python.
-docs/firmware.md, "The Python reference, compiled"."""
+docs/architecture.md, "The Python reference, compiled"."""
 
 import os
 

@@ -3,7 +3,9 @@ and over UDP lockstep, the controller's own share of a step, the floor of a step
 control and the contract's codec, nothing else), the start-up, and realtime at PX4's HITL rate.
 Every flight in a process of its own, in its tree's venv; the two trees' cases alternated, medians
 taken. Prints figures, with the machine's load average before and after each part; asserts
-nothing.
+nothing. A tree runs firmware_stub's kernels compiled only where they are built into it, as an
+installed package has them (docs/architecture.md, "The Python reference, compiled"); the first
+lines say which each tree runs.
 
     python benchmarks/speed.py --base /work/wt/speed-base          # everything but realtime
     python benchmarks/speed.py --base ../main-ab --repeat 7 --duration 400
@@ -252,6 +254,20 @@ def compile_tree(tree: Path) -> None:
         raise SystemExit(f"{tree}: compileall failed:\n{(done.stdout + done.stderr)[-3000:]}")
 
 
+KERNELS = """if True:
+    import firmware_stub
+    print(firmware_stub.compiled() if hasattr(firmware_stub, "compiled") else "(none built)")
+"""
+
+
+def kernels(tree: Path) -> str:
+    """Which of firmware_stub's kernels the tree's flights run compiled (setup.py): those built
+    into it (docs/architecture.md, "The Python reference, compiled"); a clone has none."""
+    done = subprocess.run([python_of(tree), "-c", KERNELS], env=dict(os.environ, PYTHONPATH=str(
+        tree)), cwd=tree, capture_output=True, text=True)
+    return done.stdout.strip() or done.stderr.strip()[-300:]
+
+
 def in_tree(tree: Path, code: str, args: dict, timeout: float = 3600) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree))
     done = subprocess.run([python_of(tree), "-c", code, json.dumps(args)], env=env, cwd=tree,
@@ -458,8 +474,9 @@ def main() -> None:
     head = subprocess.run(["git", "-C", str(trees["base"]), "log", "--oneline", "-1"],
                           capture_output=True, text=True).stdout.strip()
     print(f"base {trees['base']} ({head}) against {HERE}; {os.cpu_count()} CPUs")
-    for tree in trees.values():
+    for name, tree in trees.items():
         compile_tree(tree)
+        print(f"{name}: firmware_stub's compiled kernels: {kernels(tree)}")
     steps = lockstep(trees, a) if "lockstep" in parts else {}
     if "controller" in parts:
         controller(trees, a, steps)
