@@ -188,3 +188,15 @@ def test_mavlogdump_reads_the_tlog(flights):
     assert out.returncode == 0, out.stderr
     lines = [ln for ln in out.stdout.splitlines() if "HIL_ACTUATOR_CONTROLS" in ln]
     assert len(lines) == result.timing["steps_flown"]
+
+
+def test_pil_fw_runs_the_benchs_firmware_stub_whatever_the_working_folder(tmp_path, monkeypatch):
+    """Started from a folder that holds a firmware_stub of its own, the pil-fw the bench starts
+    imports the one the bench imported (pil_bench.link.base.firmware_env), not that one."""
+    decoy = tmp_path / "firmware_stub"
+    decoy.mkdir()
+    (decoy / "__init__.py").write_text('raise ImportError("the working folder\'s firmware_stub")\n')
+    (decoy / "main.py").write_text("")
+    monkeypatch.chdir(tmp_path)
+    r = run(load_scenario("scenario2"), RunOptions(link="udp", duration=1.0, out=tmp_path / "runs"))
+    assert r.status == "completed", r.reason

@@ -3,6 +3,7 @@ external), move bytes both ways, close. MAVLink framing lives above this, in pil
 
 from __future__ import annotations
 
+import os
 import select
 import subprocess
 import sys
@@ -32,7 +33,8 @@ class FirmwareSpec:
     extra: list = field(default_factory=list)  # further pil-fw options (the PX4 emulation's)
 
     def argv(self, *transport_args: str) -> list[str]:
-        program = self.program or (sys.executable, "-m", "firmware_stub.main")
+        # -P: not the working folder first (firmware_env says where firmware_stub comes from)
+        program = self.program or (sys.executable, "-P", "-m", "firmware_stub.main")
         cmd = [*program, *transport_args,
                "--controller", self.controller, "--airframe", str(self.airframe_file),
                "--rate", repr(self.rate)]
@@ -113,6 +115,19 @@ class Link:
         return fw.proc.pid if fw is not None else None
 
 
+def firmware_env() -> dict:
+    """pil-fw's environment: this process's, with the folder this process imported
+    firmware_stub from first on PYTHONPATH. pil-fw (``python -P``) then runs the same Python
+    autopilot, and its kernels as compiled or not (docs/architecture.md), as --link inproc
+    would here, from whatever folder pil-run was started in: the installed package's under the
+    installed pil-run, a source tree's under tests and PYTHONPATH=."""
+    import firmware_stub
+
+    first = str(Path(firmware_stub.__file__).resolve().parents[1])
+    return dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, (
+        first, os.environ.get("PYTHONPATH")))))
+
+
 class FirmwareProcess:
     """A pil-fw child process: started, watched, stopped. Its first stdout line says where it
     listens; its stderr goes to the run folder."""
@@ -127,7 +142,7 @@ class FirmwareProcess:
         self.log_file = log_file
         try:
             self.proc = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                         stderr=self.log)
+                                         stderr=self.log, env=firmware_env())
         except OSError as err:
             raise LinkError(f"cannot start the loopback firmware: {err}") from None
         self.banner = self._read_banner()
