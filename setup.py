@@ -8,11 +8,12 @@ compiler, or with PIL_BENCH_PURE=1 in the environment, the package installs as p
 docs/architecture.md, "The Python reference, compiled"."""
 
 import os
+import sys
 
 from setuptools import setup
 
-KERNELS = ["firmware_stub/scalar.py", "firmware_stub/differentiators.py",
-           "firmware_stub/observers.py"]
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from firmware_stub import KERNELS  # noqa: E402  (the standard library only: no dependency)
 
 
 def kernels() -> list:
@@ -20,7 +21,7 @@ def kernels() -> list:
         return []
     from mypyc.build import mypycify
 
-    extensions = mypycify(KERNELS, opt_level="3")
+    extensions = mypycify([f"firmware_stub/{name}.py" for name in KERNELS], opt_level="3")
     for ext in extensions:
         ext.optional = True  # a failed compile leaves the pure Python, not a failed install
     return extensions
