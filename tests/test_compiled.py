@@ -1,6 +1,7 @@
 """The installed package's compiled kernels (setup.py: firmware_stub's scalar, differentiators and
 observers, compiled by mypyc) against this tree's Python source, the same numbers bit for bit:
-the scalar laws on edge and random inputs (the value's bits, or the same exception), and whole
+the scalar laws on edge and random inputs (the value's bits, or the same exception), the
+observers and differentiators fed a random walk with a spike, infinity and NaN in it, and whole
 in-process flights of every controller and every FCS4 parameter set (every row's values but
 the wall-clock columns, and run.json's metrics). Each side runs in a process of its own: the
 installed package with ``python -P`` from an empty folder, the source with the tree first on
@@ -56,6 +57,49 @@ SCALARS = """if True:
     for x in xs:
         for abc in ((1.0, 0.5, 0.1), (0.0, 0.0, 0.0), (50.0, 1e-4, 0.0), (1e-4, 0.04, 1.0)):
             out[f"solve_levant2 {x!r} {abc!r}"] = bits(solve_levant2, x, *abc)
+    print(json.dumps(out))
+"""
+
+BLOCKS = """if True:
+    import json, math
+    import numpy as np
+    from firmware_stub.differentiators import REDBTD, SMBF
+    from firmware_stub.observers import FTO, FXESO
+
+    dt = 0.04
+    rng = np.random.default_rng(7)
+    walk = np.cumsum(rng.standard_normal(400)) * 0.3
+    walk[100:110] += 1e3  # a spike far outside flight
+    walk[200] = 1e-300
+    signal = walk.tolist() + [math.inf, 0.0, math.nan, 1.0]
+    accel = (rng.standard_normal(len(signal)) * 2.0).tolist()
+
+    def fxeso(**kw):
+        return FXESO(dt, (3.0, 3.0, 1.0), 2.0, 0.74, 1.2, 0.5, 100.0, **kw)
+
+    # the flags as the controllers pass them: bools (a compiled block takes no int for a bool)
+    blocks = {f"FTO implicit={i}": FTO(dt, 20.0, 15.0, 2.0, 3.0, implicit=bool(i))
+              for i in (0, 1)}
+    blocks.update({f"FXESO current={c} fal_delta={d}": fxeso(current=c, fal_delta=d)
+                   for c in (0, 1, 2) for d in (0.0, 0.01)})
+    blocks.update({f"REDBTD implicit={i}": REDBTD(dt, 8.0, implicit=bool(i)) for i in (0, 1)})
+    blocks.update({f"SMBF implicit={i}": SMBF(dt, 1.5, 1.2, 1.6, 2.5, implicit=bool(i))
+                   for i in (0, 1)})
+    out = {}
+    for name, block in blocks.items():
+        seen = []
+        try:
+            for x, u in zip(signal, accel):
+                if isinstance(block, FXESO):
+                    block.step(x, u)
+                    seen += [block.g1.hex(), block.g2.hex(), block.g3.hex()]
+                elif isinstance(block, FTO):
+                    seen.append(block.step(x, u).hex())
+                else:
+                    seen.append(block.update(x).hex())
+        except Exception as err:
+            seen.append(type(err).__name__)
+        out[name] = seen
     print(json.dumps(out))
 """
 
@@ -141,6 +185,14 @@ def test_the_compiled_scalar_laws_give_the_sources_bits(compiled_install):
     assert len(want) > 10000
     differ = {k: (got.get(k), v) for k, v in want.items() if got.get(k) != v}
     assert not differ, list(differ.items())[:10]
+
+
+def test_the_compiled_observers_and_differentiators_give_the_sources_bits(compiled_install):
+    want = result(source(BLOCKS))
+    got = result(installed(BLOCKS, tmp_path=compiled_install))
+    assert len(want) == 12 and all(len(seen) >= 100 for seen in want.values())
+    for name, seen in want.items():
+        assert got[name] == seen, name
 
 
 def test_compiled_flights_give_the_sources_rows(compiled_install):
