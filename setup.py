@@ -4,7 +4,8 @@ mypyc (mypy's compiler of typed Python to C extensions). The same source, the sa
 operations in the same order, so the same numbers bit for bit (tests/test_compiled.py flies the
 installed package against this source); the .py files are installed beside them, and import
 falls back to them where no extension was built. The extensions are optional: without a C
-compiler, or with PIL_BENCH_PURE=1 in the environment, the package installs as pure Python.
+compiler, with PIL_BENCH_PURE=1 in the environment, or installed editable (pip install -e), the
+package installs as pure Python.
 docs/architecture.md, "The Python reference, compiled"."""
 
 import os
@@ -17,7 +18,9 @@ from firmware_stub import KERNELS  # noqa: E402  (the standard library only: no 
 
 
 def kernels() -> list:
-    if os.environ.get("PIL_BENCH_PURE"):
+    # an editable install runs the source tree itself: an extension built into it would be
+    # imported instead of the .py being edited
+    if os.environ.get("PIL_BENCH_PURE") or {"editable_wheel", "develop"} & set(sys.argv):
         return []
     from mypyc.build import mypycify
 
