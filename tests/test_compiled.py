@@ -155,9 +155,9 @@ def compiled_install(tmp_path_factory):
     this tree's; else the test is skipped, saying why."""
     tmp = tmp_path_factory.mktemp("installed")
     done = installed(WHERE, tmp_path=tmp)
-    if done.returncode != 0:
+    if "No module named 'firmware_stub'" in done.stderr:
         pytest.skip(f"pil-bench is not installed in {sys.executable}")
-    where = json.loads(done.stdout)
+    where = result(done)  # an installed package that fails to import fails here
     folder = Path(where["file"]).parent
     if folder.resolve() == (ROOT / "firmware_stub").resolve():
         pytest.skip("the installed package is this source folder (an editable install)")
