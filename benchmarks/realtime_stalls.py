@@ -35,7 +35,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from speed import load, steal  # noqa: E402  benchmarks/speed.py
+from speed import load, steal, stolen  # noqa: E402  benchmarks/speed.py
 
 from pil_bench.autopilot.base import sleep_until  # noqa: E402
 from pil_bench.recorder import read_steps  # noqa: E402
@@ -212,8 +212,7 @@ def main() -> None:
         PARTS[name](a)
         s1, wall = steal(), time.perf_counter() - t0
         if s0 is not None and s1 is not None:
-            print(f"  ({load()}; stolen by the hypervisor meanwhile: {s1 - s0:.2f} CPU s in "
-                  f"{wall:.0f} s on {os.cpu_count()} CPUs)")
+            print(f"  ({load()}; stolen by the hypervisor meanwhile: {stolen(s1 - s0, wall)})")
 
 
 if __name__ == "__main__":

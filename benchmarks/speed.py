@@ -255,17 +255,16 @@ def compile_tree(tree: Path) -> None:
 
 
 KERNELS = """if True:
-    import firmware_stub
-    print(firmware_stub.compiled() if hasattr(firmware_stub, "compiled") else "(none built)")
+    import json, firmware_stub
+    print(json.dumps(firmware_stub.compiled() if hasattr(firmware_stub, "compiled")
+                     else "(none built)"))
 """
 
 
 def kernels(tree: Path) -> str:
     """Which of firmware_stub's kernels the tree's flights run compiled (setup.py): those built
     into it (docs/architecture.md, "The Python reference, compiled"); a clone has none."""
-    done = subprocess.run([python_of(tree), "-c", KERNELS], env=dict(os.environ, PYTHONPATH=str(
-        tree)), cwd=tree, capture_output=True, text=True)
-    return done.stdout.strip() or done.stderr.strip()[-300:]
+    return str(in_tree(tree, KERNELS, {}))
 
 
 def in_tree(tree: Path, code: str, args: dict, timeout: float = 3600) -> dict:
@@ -291,6 +290,12 @@ def steal() -> float | None:
         return int(fields[8]) / os.sysconf("SC_CLK_TCK")
     except (OSError, IndexError, ValueError):
         return None
+
+
+def stolen(cpu_s: float, wall: float) -> str:
+    """``cpu_s`` of steal (``steal``'s difference) over ``wall`` s, in words."""
+    return (f"{cpu_s:.2f} CPU s in {wall:.0f} s on {os.cpu_count()} CPUs "
+            f"({100 * cpu_s / (wall * os.cpu_count()):.2f} %)")
 
 
 def med(values) -> float:
@@ -449,9 +454,7 @@ def realtime(a) -> None:
         if r["status"] != "completed":
             print(f"  why it stopped: {r['reason']}")
         if s0 is not None and s1 is not None:
-            print(f"  stolen by the hypervisor while it flew: {s1 - s0:.2f} CPU s in "
-                  f"{wall:.0f} s on {os.cpu_count()} CPUs "
-                  f"({100 * (s1 - s0) / (wall * os.cpu_count()):.2f} %)")
+            print(f"  stolen by the hypervisor while it flew: {stolen(s1 - s0, wall)}")
 
 
 def main() -> None:
