@@ -129,19 +129,24 @@ FLIGHTS = """if True:
 """
 
 
-def installed(code: str, *args: str, tmp_path: Path) -> subprocess.CompletedProcess:
-    """``code`` in the interpreter's installed package: -P and an empty folder keep this tree's
-    source off sys.path."""
+def python(code: str, *args: str, cwd: Path, path: tuple = ()) -> subprocess.CompletedProcess:
+    """``code`` in this interpreter, with -P (the working folder not first on sys.path) and only
+    ``path`` on PYTHONPATH, before the installed packages."""
     env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
-    return subprocess.run([sys.executable, "-P", "-c", code, *args], cwd=tmp_path, env=env,
+    if any(path):
+        env["PYTHONPATH"] = os.pathsep.join(filter(None, path))
+    return subprocess.run([sys.executable, "-P", "-c", code, *args], cwd=cwd, env=env,
                           capture_output=True, text=True, timeout=600)
+
+
+def installed(code: str, *args: str, tmp_path: Path) -> subprocess.CompletedProcess:
+    """``code`` in the interpreter's installed package, from an empty folder."""
+    return python(code, *args, cwd=tmp_path)
 
 
 def source(code: str, *args: str) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, (
-        str(ROOT), os.environ.get("PYTHONPATH")))))
-    return subprocess.run([sys.executable, "-P", "-c", code, *args], cwd=ROOT, env=env,
-                          capture_output=True, text=True, timeout=600)
+    """``code`` in this tree's source, the tree first on PYTHONPATH."""
+    return python(code, *args, cwd=ROOT, path=(str(ROOT), os.environ.get("PYTHONPATH")))
 
 
 def result(done: subprocess.CompletedProcess):
